@@ -1,0 +1,48 @@
+"""Execute notebooks in place, saving outputs and widget state (nbval's references).
+
+Usage: ``python tools/run_notebook.py book/part/chapter.ipynb [...]``
+
+Each notebook runs with nbclient in its own folder (as Jupyter Book and nbval run it), with
+``store_widget_state=True`` so that the rendered page can show the widgets, and with
+``MPLBACKEND`` removed from the environment (it changes figure outputs; see facts.md).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+from nbclient import NotebookClient
+
+
+def run(path: Path, timeout: int = 600) -> float:
+    nb = nbformat.read(path, as_version=4)
+    t0 = time.perf_counter()
+    client = NotebookClient(
+        nb,
+        timeout=timeout,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(path.parent)}},
+        store_widget_state=True,
+    )
+    client.execute()
+    nbformat.write(nb, path)
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str]) -> int:
+    if not argv:
+        print(__doc__)
+        return 2
+    os.environ.pop("MPLBACKEND", None)
+    for p in argv:
+        dt = run(Path(p))
+        print(f"executed {p} in {dt:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
