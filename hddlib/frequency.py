@@ -158,7 +158,7 @@ class FRFData:
     def n_units(self) -> int:
         return 1 if self.response.ndim == 1 else self.response.shape[0]
 
-    def unit(self, i: int) -> "FRFData":
+    def unit(self, i: int) -> FRFData:
         """The ``i``-th unit of a population as single-unit ``FRFData``."""
         if self.response.ndim == 1:
             if i != 0:

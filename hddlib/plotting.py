@@ -7,8 +7,9 @@ small set of named styles so that the same quantity looks the same in every chap
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np

@@ -15,9 +15,10 @@ import importlib.util
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 __all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics"]
 

@@ -1,0 +1,77 @@
+"""The `python -m hddlib reproduce` mechanism."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import types
+
+import pytest
+
+from hddlib import reproduce as rp
+from hddlib.__main__ import main
+
+
+def _fake_part(monkeypatch):
+    mod = types.ModuleType("hddlib_fake_part")
+
+    def reproduce(out_dir):
+        from hddlib.plotting import mag_axes, plot_mag
+
+        fig, ax = mag_axes("fake")
+        plot_mag(ax, [1.0, 10.0, 100.0], [1.0, 0.1, 0.01])
+        figs = [rp.save_figure(fig, out_dir, "fig01")]
+        figs.append(rp.save_table(["a", "b"], [[1, 2.5], [3, 4.25]], out_dir, "table1"))
+        return rp.PartResult(figs, {"gain": rp.Metric(2.0, paper=2.5, unit="dB", note="test")})
+
+    mod.reproduce = reproduce
+    monkeypatch.setitem(sys.modules, "hddlib_fake_part", mod)
+    monkeypatch.setattr(rp, "PARTS", {"fake": "hddlib_fake_part"})
+    monkeypatch.setattr(rp, "available_parts", lambda: ["fake"])
+
+
+def test_unknown_part_exits_nonzero_listing_parts():
+    r = subprocess.run([sys.executable, "-m", "hddlib", "reproduce", "nosuchpart"], capture_output=True, text=True)
+    assert r.returncode != 0
+    for part in rp.PARTS:
+        assert part in r.stderr
+
+
+def test_run_writes_figures_tables_and_metrics(monkeypatch, tmp_path):
+    _fake_part(monkeypatch)
+    res = rp.run(["all"], tmp_path)
+    assert (tmp_path / "fake" / "fig01.png").stat().st_size > 1000
+    assert (tmp_path / "fake" / "table1.csv").read_text().splitlines()[0] == "a,b"
+    assert (tmp_path / "fake" / "table1.png").exists()
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert data == res
+    part = data["fake"]
+    assert part["figures"] == ["fig01", "table1"]
+    assert part["seconds"] >= 0
+    assert part["metrics"]["gain"] == {"value": 2.0, "paper": 2.5, "unit": "dB", "note": "test"}
+    table = rp.format_metrics(res)
+    assert "gain" in table and "2.5" in table
+
+
+def test_run_rejects_unknown_part(monkeypatch, tmp_path):
+    _fake_part(monkeypatch)
+    with pytest.raises(ValueError, match="unknown part 'kinneyy'"):
+        rp.run(["kinneyy"], tmp_path)
+
+
+def test_main_prints_table(monkeypatch, tmp_path, capsys):
+    _fake_part(monkeypatch)
+    monkeypatch.setattr("hddlib.__main__.PARTS", rp.PARTS)
+    monkeypatch.setattr("hddlib.__main__.available_parts", rp.available_parts)
+    assert main(["reproduce", "fake", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "gain" in out and "paper" in out
+
+
+def test_every_available_part_has_reproduce():
+    import importlib
+
+    for part in rp.available_parts():
+        mod = importlib.import_module(rp.PARTS[part])
+        assert callable(getattr(mod, "reproduce", None)), f"{rp.PARTS[part]} has no reproduce(out_dir)"
