@@ -1,0 +1,127 @@
+"""Balanced truncation and Hankel singular values, correct for discrete time.
+
+python-control 0.10.2's ``balred``/``balanced_reduction`` treats every system as continuous (a
+discrete model comes back with ``dt=0``) and its ``hankel_singular_values`` refuses discrete
+systems (see ``shared/notes/facts.md``). This module does it from the Gramians:
+
+* discrete time (``dt > 0``): ``A P A' - P + B B' = 0`` and ``A' Q A - Q + C' C = 0``
+  (``scipy.linalg.solve_discrete_lyapunov``);
+* continuous time: ``A P + P A' + B B' = 0`` and ``A' Q + Q A + C' C = 0``.
+
+The Hankel singular values are ``sigma_i = sqrt(lambda_i(P Q))``. Balanced truncation uses the
+square-root method (Laub et al.; the method MATLAB's ``balred`` uses, named in Chen & Tomizuka,
+Section VI): with factors ``P = R R'`` and ``Q = S S'`` and the SVD ``S' R = U Sigma V'``,
+``T = R V_r Sigma_r^{-1/2}``, ``T^+ = Sigma_r^{-1/2} U_r' S'``, the reduced model is
+``(T^+ A T, T^+ B, C T, D)``. For a stable system the truncation error obeys
+``sigma_{r+1} <= ||G - G_r||_inf <= 2 (sigma_{r+1} + ... + sigma_n)`` in both time domains.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["gramians", "hankel_singular_values", "balanced_truncation"]
+
+
+def _abcd(sys):
+    if not isinstance(sys, control.LTI):
+        raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
+    ss = control.ss(sys)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    dt = ss.dt
+    if dt is True:
+        raise ValueError("sys has an unspecified sampling time (dt=True); give it a numeric Ts")
+    discrete = bool(dt) and dt > 0
+    if A.shape[0] == 0:
+        raise ValueError("sys has no states; there is nothing to reduce")
+    eig = np.linalg.eigvals(A)
+    if discrete:
+        rho = float(np.max(np.abs(eig)))
+        if rho >= 1.0:
+            raise ValueError(
+                f"sys must be asymptotically stable (spectral radius {rho:.6g} >= 1); balanced "
+                "truncation here is for stable systems: split off the unstable part first"
+            )
+    else:
+        a = float(np.max(eig.real))
+        if a >= 0.0:
+            raise ValueError(
+                f"sys must be asymptotically stable (max Re(pole) = {a:.6g} >= 0); balanced "
+                "truncation here is for stable systems: split off the unstable part first"
+            )
+    return A, B, C, D, (float(dt) if discrete else 0.0)
+
+
+def _psd_factor(X: np.ndarray) -> np.ndarray:
+    """A factor ``R`` with ``X = R R'`` for a symmetric positive semidefinite ``X`` (via eigh)."""
+    X = 0.5 * (X + X.T)
+    w, V = np.linalg.eigh(X)
+    w = np.clip(w, 0.0, None)
+    return V * np.sqrt(w)
+
+
+def gramians(sys) -> tuple[np.ndarray, np.ndarray]:
+    """Controllability and observability Gramians ``(P, Q)`` of a stable LTI system.
+
+    Discrete time when ``sys.dt > 0`` (Stein equations), continuous otherwise (Lyapunov
+    equations). Raises ``ValueError`` for an unstable system, ``TypeError`` for a non-LTI object.
+    """
+    A, B, C, _, dt = _abcd(sys)
+    if dt:
+        P = sla.solve_discrete_lyapunov(A, B @ B.T)
+        Q = sla.solve_discrete_lyapunov(A.T, C.T @ C)
+    else:
+        P = sla.solve_continuous_lyapunov(A, -B @ B.T)
+        Q = sla.solve_continuous_lyapunov(A.T, -C.T @ C)
+    return 0.5 * (P + P.T), 0.5 * (Q + Q.T)
+
+
+def hankel_singular_values(sys) -> np.ndarray:
+    """Hankel singular values of a stable system, in decreasing order (discrete or continuous).
+
+    Computed as the singular values of ``S' R`` with ``P = R R'``, ``Q = S S'`` (equal to
+    ``sqrt(eig(P Q))`` but better conditioned). Raises ``ValueError`` for an unstable system.
+    """
+    P, Q = gramians(sys)
+    R, S = _psd_factor(P), _psd_factor(Q)
+    return np.linalg.svd(S.T @ R, compute_uv=False)
+
+
+def balanced_truncation(sys, order: int) -> tuple[control.StateSpace, np.ndarray]:
+    """Square-root balanced truncation of a stable system to ``order`` states.
+
+    Works for discrete time (``dt > 0``, keeps ``dt``) and continuous time. Returns
+    ``(reduced StateSpace, hsv)`` where ``hsv`` are all Hankel singular values of ``sys``
+    (decreasing). The reduced model is balanced (both Gramians ``diag(hsv[:order])``), stable, and
+    ``||sys - reduced||_inf <= 2 * sum(hsv[order:])``.
+
+    Raises ``ValueError`` when ``order`` is not an integer in ``1 .. n`` or when truncation would
+    split a (numerically) repeated Hankel singular value ``hsv[order-1] == hsv[order]`` (choose
+    another order), and for an unstable ``sys``.
+    """
+    A, B, C, D, dt = _abcd(sys)
+    n = A.shape[0]
+    if isinstance(order, bool) or int(order) != order or not (1 <= order <= n):
+        raise ValueError(f"order must be an integer between 1 and {n} (the number of states), got {order!r}")
+    order = int(order)
+    P, Q = gramians(sys)
+    R, S = _psd_factor(P), _psd_factor(Q)
+    U, sig, Vt = np.linalg.svd(S.T @ R)
+    if sig[order - 1] <= 0:
+        raise ValueError(
+            f"order {order} exceeds the number of nonzero Hankel singular values "
+            f"({int(np.sum(sig > 0))}); the extra states are not minimal, choose a lower order"
+        )
+    if order < n and abs(sig[order - 1] - sig[order]) <= 1e-10 * sig[0]:
+        raise ValueError(
+            f"hsv[{order - 1}] and hsv[{order}] are equal ({sig[order - 1]:.6g}); truncating between "
+            "them is not unique, choose order-1 or order+1"
+        )
+    s_r = sig[:order] ** -0.5
+    T = R @ Vt[:order].T * s_r
+    Ti = (s_r[:, None]) * (U[:, :order].T @ S.T)
+    Ar, Br, Cr = Ti @ A @ T, Ti @ B, C @ T
+    red = control.ss(Ar, Br, Cr, D, dt) if dt else control.ss(Ar, Br, Cr, D)
+    return red, sig
