@@ -22,20 +22,43 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["gramians", "hankel_singular_values", "balanced_truncation"]
+__all__ = ["ssbal", "gramians", "hankel_singular_values", "balanced_truncation"]
+
+
+def ssbal(sys) -> control.StateSpace:
+    """The same system in a diagonally scaled state basis with balanced ``[[A, B], [C, 0]]``.
+
+    A similarity transform (input-output behaviour unchanged) like MATLAB's ``ssbal``, computed
+    with ``scipy.linalg.matrix_balance`` (powers of two, so no rounding). Models printed with huge
+    gains (the Chen-Tomizuka VCM gain is 2.04e21) otherwise give Gramians that are numerically
+    indefinite. Keeps ``dt``. Raises ``TypeError`` for a non-LTI object.
+    """
+    if not isinstance(sys, control.LTI):
+        raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
+    ss = control.ss(sys)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    n = A.shape[0]
+    if n == 0:
+        return ss
+    M = np.block([[A, B], [C, np.zeros((C.shape[0], B.shape[1]))]])
+    _, (scale, _) = sla.matrix_balance(M, permute=False, separate=True)
+    t = scale[:n]
+    args = (A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :], D)
+    return control.ss(*args, ss.dt) if ss.dt else control.ss(*args)
 
 
 def _abcd(sys):
     if not isinstance(sys, control.LTI):
         raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
     ss = control.ss(sys)
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
     dt = ss.dt
     if dt is True:
         raise ValueError("sys has an unspecified sampling time (dt=True); give it a numeric Ts")
     discrete = bool(dt) and dt > 0
-    if A.shape[0] == 0:
+    if ss.nstates == 0:
         raise ValueError("sys has no states; there is nothing to reduce")
+    ss = ssbal(ss)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
     eig = np.linalg.eigvals(A)
     if discrete:
         rho = float(np.max(np.abs(eig)))
@@ -65,6 +88,9 @@ def _psd_factor(X: np.ndarray) -> np.ndarray:
 def gramians(sys) -> tuple[np.ndarray, np.ndarray]:
     """Controllability and observability Gramians ``(P, Q)`` of a stable LTI system.
 
+    The Gramians are those of the realisation ``ssbal(sys)`` (a diagonal rescaling of the states
+    of ``sys``); the Hankel singular values do not depend on the realisation.
+
     Discrete time when ``sys.dt > 0`` (Stein equations), continuous otherwise (Lyapunov
     equations). Raises ``ValueError`` for an unstable system, ``TypeError`` for a non-LTI object.
     """
@@ -89,18 +115,26 @@ def hankel_singular_values(sys) -> np.ndarray:
     return np.linalg.svd(S.T @ R, compute_uv=False)
 
 
-def balanced_truncation(sys, order: int) -> tuple[control.StateSpace, np.ndarray]:
+def balanced_truncation(sys, order: int, method: str = "truncate") -> tuple[control.StateSpace, np.ndarray]:
     """Square-root balanced truncation of a stable system to ``order`` states.
 
     Works for discrete time (``dt > 0``, keeps ``dt``) and continuous time. Returns
     ``(reduced StateSpace, hsv)`` where ``hsv`` are all Hankel singular values of ``sys``
-    (decreasing). The reduced model is balanced (both Gramians ``diag(hsv[:order])``), stable, and
-    ``||sys - reduced||_inf <= 2 * sum(hsv[order:])``.
+    (decreasing). The reduced model is stable and ``||sys - reduced||_inf <= 2 * sum(hsv[order:])``.
 
-    Raises ``ValueError`` when ``order`` is not an integer in ``1 .. n`` or when truncation would
-    split a (numerically) repeated Hankel singular value ``hsv[order-1] == hsv[order]`` (choose
-    another order), and for an unstable ``sys``.
+    ``method="truncate"`` (default) keeps the ``order`` leading states of the balanced realisation
+    (same ``D``: a strictly proper model stays strictly proper). ``method="matchdc"`` is the
+    singular-perturbation variant (MATLAB ``balred``'s default ``'MatchDC'``): the discarded states
+    are set to their steady state, so the DC gain is exact but ``D`` changes; in discrete time
+    ``A_r = A11 + A12 (I - A22)^-1 A21`` etc.
+
+    Raises ``ValueError`` when ``order`` is not an integer in ``1 .. n``, when it exceeds the
+    number of numerically nonzero Hankel singular values (the model is not minimal: choose a
+    lower order), when truncation would split a repeated value ``hsv[order-1] == hsv[order]``,
+    for an unknown ``method`` and for an unstable ``sys``.
     """
+    if method not in ("truncate", "matchdc"):
+        raise ValueError(f"method must be 'truncate' or 'matchdc', got {method!r}")
     A, B, C, D, dt = _abcd(sys)
     n = A.shape[0]
     if isinstance(order, bool) or int(order) != order or not (1 <= order <= n):
@@ -109,19 +143,28 @@ def balanced_truncation(sys, order: int) -> tuple[control.StateSpace, np.ndarray
     P, Q = gramians(sys)
     R, S = _psd_factor(P), _psd_factor(Q)
     U, sig, Vt = np.linalg.svd(S.T @ R)
-    if sig[order - 1] <= 0:
+    k = int(np.sum(sig > 1e-11 * sig[0]))  # numerically minimal order
+    if order > k:
         raise ValueError(
-            f"order {order} exceeds the number of nonzero Hankel singular values "
-            f"({int(np.sum(sig > 0))}); the extra states are not minimal, choose a lower order"
+            f"order {order} exceeds the number of numerically nonzero Hankel singular values ({k}); "
+            "the extra states are not minimal, choose a lower order"
         )
     if order < n and abs(sig[order - 1] - sig[order]) <= 1e-10 * sig[0]:
         raise ValueError(
             f"hsv[{order - 1}] and hsv[{order}] are equal ({sig[order - 1]:.6g}); truncating between "
             "them is not unique, choose order-1 or order+1"
         )
-    s_r = sig[:order] ** -0.5
-    T = R @ Vt[:order].T * s_r
-    Ti = (s_r[:, None]) * (U[:, :order].T @ S.T)
-    Ar, Br, Cr = Ti @ A @ T, Ti @ B, C @ T
-    red = control.ss(Ar, Br, Cr, D, dt) if dt else control.ss(Ar, Br, Cr, D)
+    keep = order if method == "truncate" else k
+    s_r = sig[:keep] ** -0.5
+    T = R @ Vt[:keep].T * s_r
+    Ti = (s_r[:, None]) * (U[:, :keep].T @ S.T)
+    Ab, Bb, Cb, Db = Ti @ A @ T, Ti @ B, C @ T, D.copy()
+    if method == "matchdc" and keep > order:
+        r = order
+        A11, A12, A21, A22 = Ab[:r, :r], Ab[:r, r:], Ab[r:, :r], Ab[r:, r:]
+        M = (np.eye(keep - r) - A22) if dt else -A22
+        X = np.linalg.solve(M, np.hstack([A21, Bb[r:]]))
+        XA, XB = X[:, :r], X[:, r:]
+        Ab, Bb, Cb, Db = A11 + A12 @ XA, Bb[:r] + A12 @ XB, Cb[:, :r] + Cb[:, r:] @ XA, Db + Cb[:, r:] @ XB
+    red = control.ss(Ab, Bb, Cb, Db, dt) if dt else control.ss(Ab, Bb, Cb, Db)
     return red, sig

@@ -8,10 +8,11 @@ python-control's continuous ``hsvd``/``balred`` (slycot) give an independent ref
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from hddlib.frequency import evaluate
 from hddlib.hardware.chen_benchmark import chen_benchmark
-from hddlib.reduction import balanced_truncation, gramians, hankel_singular_values
+from hddlib.reduction import balanced_truncation, hankel_singular_values, ssbal
 
 
 def _random_stable_discrete(n, seed, Ts=1e-3):
@@ -27,8 +28,6 @@ def _random_stable_discrete(n, seed, Ts=1e-3):
         else:
             blocks.append(np.array([[rng.uniform(-0.9, 0.98)]]))
             k += 1
-    import scipy.linalg as sla
-
     A = sla.block_diag(*blocks)
     M, _ = np.linalg.qr(rng.normal(size=(n, n)))
     A = M.T @ A @ M  # hide the modal structure (orthogonal similarity keeps it well conditioned)
@@ -92,7 +91,9 @@ def test_truncation_error_bounds_and_matches_continuous_route(seed, order):
     # truncation keeps its leading block (in discrete time the truncated model itself is not
     # exactly balanced, unlike in continuous time)
     full, _ = balanced_truncation(sysd, sysd.nstates)
-    P, Q = gramians(full)
+    A, B, C = (np.asarray(m) for m in (full.A, full.B, full.C))
+    P = sla.solve_discrete_lyapunov(A, B @ B.T)
+    Q = sla.solve_discrete_lyapunov(A.T, C.T @ C)
     np.testing.assert_allclose(P, np.diag(hsv), atol=1e-7 * hsv[0])
     np.testing.assert_allclose(Q, np.diag(hsv), atol=1e-7 * hsv[0])
     np.testing.assert_allclose(np.asarray(full.A)[:order, :order], np.asarray(red.A), atol=1e-8)
@@ -112,13 +113,31 @@ def test_full_order_reproduces_system():
     np.testing.assert_allclose(evaluate(red, f), evaluate(sysd, f), rtol=1e-7)
 
 
-def test_chen_loop_hsv_and_lhat():
+def test_matchdc_keeps_dc_gain_and_bound():
+    sysd = _random_stable_discrete(10, 12)
+    red, hsv = balanced_truncation(sysd, 4, method="matchdc")
+    dc = lambda s: float(np.real(control.evalfr(s, 1.0)))  # noqa: E731
+    assert dc(red) == pytest.approx(dc(sysd), rel=1e-8)
+    assert _hinf_dense(control.parallel(sysd, -red)) <= 2 * hsv[4:].sum() * (1 + 1e-6)
+
+
+def test_ssbal_same_response():
+    b = chen_benchmark("printed")
+    f = np.array([10.0, 1000.0, 6000.0])
+    np.testing.assert_allclose(evaluate(ssbal(b.Pv), f), evaluate(b.Pv, f), rtol=1e-9)
+
+
+def test_chen_loop_hsv_badly_scaled_model():
+    # L contains the printed VCM gain 2.04e21 (times 2.8e-9): without rescaling the observability
+    # Gramian comes out indefinite and the HSVs wrong; the error bound must hold on a dense grid
     b = chen_benchmark("matched")
     red, hsv = balanced_truncation(b.L, 4)
     assert red.dt == b.Ts and red.nstates == 4
-    assert hsv.size == b.L.nstates
-    assert np.all(np.diff(hsv) <= 0)
+    assert np.all(np.diff(hsv) <= 1e-12 * hsv[0])
     assert abs(float(red.D[0, 0])) < 1e-12  # L is strictly proper, so is Lhat
+    assert hsv[0] == pytest.approx(133.0, rel=0.01)
+    err = _hinf_dense(control.parallel(b.L, -red), n=20000)
+    assert hsv[4] <= err <= 2 * hsv[4:].sum()
 
 
 def test_bad_inputs():
