@@ -92,8 +92,8 @@ def vcm_continuous(gain_scale: float = 1.0) -> control.StateSpace:
 
     ``Pv(s) = 2.04e21 / (s + 3.14e4) * (s^2 + 2073 s + 4.3e8)
     / ((s^2 + 301.6 s + 2.58e5)(s^2 + 1244 s + 1.7e9))`` (s in rad/s), times ``gain_scale``.
-    Built as a series of low-order sections in state space (the gain sits in the output matrix),
-    which keeps the realisation well conditioned. Continuous time, 5 states.
+    Built as a series of low-order sections in state space (the gain sits in the output matrix;
+    :func:`chen_benchmark` rescales the states with ``hddlib.reduction.ssbal``). Continuous, 5 states.
     """
     if not (np.isfinite(gain_scale) and gain_scale > 0):
         raise ValueError(f"gain_scale must be a positive finite number, got {gain_scale!r}")
@@ -246,15 +246,18 @@ def chen_benchmark(vcm_gain: str | float = "printed") -> ChenBenchmark:
         scale = float(vcm_gain)
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"vcm_gain must be 'printed', 'matched' or a positive float, got {vcm_gain!r}")
-    Pv = vcm_continuous(scale)
-    Pm = ma_continuous()
+    from ..reduction import ssbal
+
+    Pv = ssbal(vcm_continuous(scale))
+    Pm = ssbal(ma_continuous())
     Pv_d = control.c2d(Pv, TS, method="zoh")
     Pm_d = control.c2d(Pm, TS, method="zoh")
     Nv, Nm = notch_vcm(), notch_ma()
     Cv, C2, C1 = controller_cv(), controller_c2(), controller_c1()
     P1 = control.series(control.ss(Nv), Pv_d)
     P2 = control.series(control.ss(Nm), Pm_d)
-    L = control.parallel(control.series(control.ss(C1), P1), control.series(control.ss(C2), P2))
+    P1, P2 = ssbal(P1), ssbal(P2)
+    L = ssbal(control.parallel(control.series(control.ss(C1), P1), control.series(control.ss(C2), P2)))
     name = "Chen-Tomizuka benchmark" + ("" if scale == 1.0 else f" (VCM gain x {scale:.4g})")
     return ChenBenchmark(
         Ts=TS, Pv=Pv, Pm=Pm, Pv_d=Pv_d, Pm_d=Pm_d, Nv=Nv, Nm=Nm, P1hat=p1_nominal(),

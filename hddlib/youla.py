@@ -1,0 +1,502 @@
+"""Reduced-complexity Youla (Youla-Kucera) parameterisation for dual-input single-output loops.
+
+Implements Chen & Tomizuka (``chen2016youla``), Sections III-VI:
+
+* :func:`loop_transfer` — the fictitious SISO plant ``L = P1 C1 + P2 C2`` (Eq. 6);
+* :func:`inverse_factorization` — the inverse-based coprime factorisation ``N = z^-m``,
+  ``D = z^-m Lhat^-1`` (Eqs. 12-13), ``Lhat`` from discrete-time balanced truncation;
+* :func:`youla_controller` — the add-on controller ``C~ = (1 + D Q)/(1 - N Q)`` (Eq. 8);
+* :func:`addon_closed_loop`, :func:`theorem2_poles` — the closed loop of Fig. 3 with a single
+  copy of ``Q`` and the pole bookkeeping of Theorem 2;
+* :func:`sensitivity_eq9` (``S = S0 (1 - N Q)``, exact when ``L = N/D``) and
+  :func:`sensitivity_exact` (any mismatch between ``L`` and ``Lhat``);
+* :func:`band_q` — the band-pass ``Q`` of Eq. 20 (one band) and Eq. 21 (``n`` bands) with the
+  band-centre relation of footnote 4;
+* :func:`repetitive_q` — the repetitive ``Q`` of Section VI;
+* :func:`peak_filter`, :func:`design_peak_filters` — resonant (peak) filters in the VCM path
+  for the comparison of Fig. 11;
+* :func:`theorem3_index`, :func:`multiplicative_weight` — robust stability (Theorem 3, Eq. 18).
+
+Conventions: frequencies in Hz, ``Ts`` in seconds. Filter coefficients are polynomials in
+``z^-1`` in ascending powers (``[b0, b1, ...]`` means ``b0 + b1 z^-1 + ...``) unless a docstring
+says otherwise; python-control objects carry ``dt = Ts``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from .frequency import check_grid, evaluate
+from .reduction import balanced_truncation, ssbal
+
+__all__ = [
+    "tf_zinv",
+    "ss_zinv",
+    "zinv_response",
+    "check_stable",
+    "loop_transfer",
+    "InverseFactorization",
+    "inverse_factorization",
+    "relative_degree",
+    "youla_controller",
+    "addon_closed_loop",
+    "theorem2_poles",
+    "sensitivity_eq9",
+    "sensitivity_exact",
+    "band_q_coefficients",
+    "band_q",
+    "repetitive_q_coefficients",
+    "repetitive_q",
+    "peak_filter",
+    "design_peak_filters",
+    "multiplicative_weight",
+    "theorem3_index",
+]
+
+
+# --------------------------------------------------------------------------- helpers
+def tf_zinv(num_zinv, den_zinv, Ts: float) -> control.TransferFunction:
+    """``TransferFunction`` from polynomials in ``z^-1`` (ascending powers), ``dt = Ts``."""
+    b = np.atleast_1d(np.asarray(num_zinv, dtype=float))
+    a = np.atleast_1d(np.asarray(den_zinv, dtype=float))
+    if a.size == 0 or a[0] == 0:
+        raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
+    n = max(b.size, a.size)
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    return control.tf(b, a, Ts)
+
+
+def ss_zinv(num_zinv, den_zinv, Ts: float) -> control.StateSpace:
+    """Controllable canonical state-space realisation of ``B(z^-1)/A(z^-1)`` (ascending powers of
+    ``z^-1``), built without any root finding: safe for long filters such as the repetitive ``Q``
+    (order ``N = 310``), whose ``TransferFunction`` poles python-control computes inaccurately."""
+    b = np.atleast_1d(np.asarray(num_zinv, dtype=float))
+    a = np.atleast_1d(np.asarray(den_zinv, dtype=float))
+    if a.size == 0 or a[0] == 0:
+        raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
+    b, a = b / a[0], a / a[0]
+    n = max(b.size, a.size) - 1
+    b = np.concatenate([b, np.zeros(n + 1 - b.size)])
+    a = np.concatenate([a, np.zeros(n + 1 - a.size)])
+    if n == 0:
+        return control.ss([], [], [], [[b[0]]], Ts)
+    A = np.zeros((n, n))
+    A[0, :] = -a[1:]
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = (b[1:] - a[1:] * b[0])[None, :]
+    return control.ss(A, B, C, [[b[0]]], Ts)
+
+
+def zinv_response(num_zinv, den_zinv, freq_hz, Ts: float) -> np.ndarray:
+    """Frequency response of ``B(z^-1)/A(z^-1)`` at ``z = exp(j 2 pi f Ts)`` (fast, no objects).
+
+    Rejects frequencies at or above Nyquist (``ValueError``)."""
+    f = check_grid(freq_hz, Ts=Ts)
+    zi = np.exp(-2j * np.pi * f * Ts)
+    b = np.asarray(num_zinv, dtype=float)
+    a = np.asarray(den_zinv, dtype=float)
+    return np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
+
+
+def check_stable(sys, name: str = "sys", margin: float = 0.0) -> None:
+    """Raise ``ValueError`` naming ``name`` unless the discrete system has all poles with
+    ``|p| < 1 - margin``; ``TypeError`` if it is not a discrete python-control LTI object."""
+    if not isinstance(sys, control.LTI):
+        raise TypeError(f"{name} must be a python-control LTI system, got {type(sys).__name__}")
+    if not control.isdtime(sys, strict=True):
+        raise TypeError(f"{name} must be discrete time (dt = Ts > 0)")
+    p = np.atleast_1d(control.poles(sys))
+    rho = float(np.max(np.abs(p))) if p.size else 0.0
+    if rho >= 1.0 - margin:
+        raise ValueError(
+            f"{name} must be stable (all poles inside the unit circle); its spectral radius is "
+            f"{rho:.6g}. Choose a stable {name} (e.g. alpha in (0, 1) for the band filters)"
+        )
+
+
+def _same_dt(name_a, a, name_b, b):
+    if a.dt != b.dt:
+        raise ValueError(f"{name_a} (dt={a.dt}) and {name_b} (dt={b.dt}) must have the same sampling time")
+
+
+# --------------------------------------------------------------------------- Eq. 6
+def loop_transfer(P1, P2, C1, C2) -> control.StateSpace:
+    """The fictitious SISO plant of Fig. 2, ``L = P1 C1 + P2 C2`` (Eq. 6), in state space.
+
+    All four must be discrete SISO systems with the same ``dt``."""
+    for nm, s in (("P1", P1), ("P2", P2), ("C1", C1), ("C2", C2)):
+        if not isinstance(s, control.LTI) or not control.isdtime(s, strict=True):
+            raise TypeError(f"{nm} must be a discrete-time python-control LTI system")
+    _same_dt("P1", P1, "P2", P2)
+    _same_dt("P1", P1, "C1", C1)
+    _same_dt("P1", P1, "C2", C2)
+    L = control.parallel(control.series(control.ss(C1), control.ss(P1)),
+                         control.series(control.ss(C2), control.ss(P2)))
+    return ssbal(L)
+
+
+# --------------------------------------------------------------------------- Eqs. 12-13
+def relative_degree(sys, tol: float = 1e-10, max_degree: int = 50) -> int:
+    """Number of leading zero Markov parameters of a discrete SISO system (its delay in samples).
+
+    ``D = 0, CB = 0, ..., CA^{r-2}B = 0, CA^{r-1}B != 0`` gives ``r``; a parameter counts as zero
+    below ``tol`` times the largest of the first ``max_degree`` parameters."""
+    ss = control.ss(sys)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    h = [float(D[0, 0])]
+    x = B[:, 0].copy()
+    for _ in range(max_degree):
+        h.append(float((C @ x)[0]))
+        x = A @ x
+    h = np.abs(np.array(h))
+    if h.max() == 0:
+        raise ValueError("sys is identically zero; it has no relative degree")
+    nz = np.nonzero(h > tol * h.max())[0]
+    return int(nz[0])
+
+
+def _shift_left(ss: control.StateSpace) -> control.StateSpace:
+    """``z G(z)`` for a strictly proper ``G = (A, B, C, 0)``: ``(A, B, C A, C B)``."""
+    A, B, C = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C))
+    return control.ss(A, B, C @ A, C @ B, ss.dt)
+
+
+def _inverse(ss: control.StateSpace) -> control.StateSpace:
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    d = float(D[0, 0])
+    return control.ss(A - B @ C / d, B / d, -C / d, np.array([[1.0 / d]]), ss.dt)
+
+
+def _delay(m: int, Ts: float) -> control.StateSpace:
+    if m == 0:
+        return control.ss([], [], [], [[1.0]], Ts)
+    A = np.eye(m, k=-1)
+    B = np.zeros((m, 1))
+    B[0, 0] = 1.0
+    C = np.zeros((1, m))
+    C[0, -1] = 1.0
+    return control.ss(A, B, C, [[0.0]], Ts)
+
+
+@dataclass(frozen=True)
+class InverseFactorization:
+    """The inverse-based factorisation ``L ~ N/D`` of Eqs. 12-13.
+
+    ``N = z^-m``; ``D = z^-m Lhat^-1``; ``Lm = z^r Lhat`` with ``r`` the relative degree of
+    ``Lhat`` (biproper, stable, minimum phase; ``Lm = D^-1`` when ``m = r``, the paper's case
+    ``m = r = 1``); ``Lhat`` the low-order nominal loop; ``hsv`` the Hankel singular values of
+    ``L`` when ``Lhat`` came from balanced truncation (else ``None``). Discrete StateSpace.
+    """
+
+    N: control.StateSpace
+    D: control.StateSpace
+    Lm: control.StateSpace
+    Lhat: control.StateSpace
+    m: int
+    r: int
+    hsv: np.ndarray | None
+
+
+def inverse_factorization(L=None, order: int = 4, m: int | None = None, Lhat=None) -> InverseFactorization:
+    """Inverse-based coprime factorisation of the loop (Eqs. 12-13 of Chen & Tomizuka).
+
+    ``Lhat`` is either given (e.g. the printed one) or obtained from ``L`` by discrete-time
+    balanced truncation to ``order`` states (:func:`hddlib.reduction.balanced_truncation`; the
+    paper uses the square-root method and ``order = 4``). ``m`` defaults to the relative degree
+    of ``Lhat``; a larger ``m`` adds delays (``D = z^-m Lhat^-1`` stays proper).
+
+    Raises ``ValueError`` when neither ``L`` nor ``Lhat`` is given, when ``m`` is smaller than the
+    relative degree of ``Lhat`` (``D`` would be improper), or when ``Lhat`` is not minimum phase
+    or not stable (``D`` or ``N/D`` would not be in the set of stable proper transfer functions).
+    """
+    hsv = None
+    if Lhat is None:
+        if L is None:
+            raise ValueError("give L (to reduce by balanced truncation) or Lhat (a nominal loop)")
+        Lhat, hsv = balanced_truncation(L, order)
+    Lhat = control.ss(Lhat)
+    if not control.isdtime(Lhat, strict=True):
+        raise TypeError("Lhat must be discrete time")
+    check_stable(Lhat, "Lhat")
+    r = relative_degree(Lhat)
+    if m is None:
+        m = r
+    if isinstance(m, bool) or int(m) != m or m < r:
+        raise ValueError(f"m must be an integer >= the relative degree {r} of Lhat (else D is improper), got {m!r}")
+    m = int(m)
+    Lr = Lhat
+    for _ in range(r):
+        Lr = _shift_left(Lr)  # z^r Lhat: biproper
+    Dr = _inverse(Lr)  # z^-r Lhat^-1
+    zeros = np.atleast_1d(control.poles(Dr))
+    if zeros.size and np.max(np.abs(zeros)) >= 1.0:
+        raise ValueError(
+            f"Lhat is not minimum phase (a zero at |z| = {np.max(np.abs(zeros)):.6g}); D = z^-m Lhat^-1 "
+            "would be unstable. Use another nominal model (other order) for the inverse factorisation"
+        )
+    Ts = Lhat.dt
+    D = control.series(Dr, _delay(m - r, Ts)) if m > r else Dr
+    return InverseFactorization(N=_delay(m, Ts), D=ssbal(D), Lm=Lr, Lhat=Lhat, m=m, r=r, hsv=hsv)
+
+
+# --------------------------------------------------------------------------- Eq. 8, Fig. 3, Thm 2
+def _as_ss(x, name):
+    if not isinstance(x, control.LTI):
+        raise TypeError(f"{name} must be a python-control LTI system, got {type(x).__name__}")
+    if not control.isdtime(x, strict=True):
+        raise TypeError(f"{name} must be discrete time (dt = Ts > 0)")
+    return control.ss(x)
+
+
+def youla_controller(N, D, Q) -> control.StateSpace:
+    """The add-on controller ``C~ = (1 + D Q)/(1 - N Q)`` of Eq. 8 (input: PES-side error ``e``,
+    output: the signal ``u`` that drives ``[C1; C2]``), realised as in Fig. 3 with a single copy of
+    ``Q``: ``u = e + Q (D e + N u)``.
+
+    Raises ``ValueError`` if ``Q`` (or ``N``, ``D``) is unstable, ``TypeError`` for non-discrete
+    input."""
+    N, D, Q = _as_ss(N, "N"), _as_ss(D, "D"), _as_ss(Q, "Q")
+    check_stable(Q, "Q")
+    check_stable(N, "N")
+    check_stable(D, "D")
+    _same_dt("N", N, "D", D)
+    _same_dt("N", N, "Q", Q)
+    Nn = control.ss(N.A, N.B, N.C, N.D, N.dt, inputs="u", outputs="nu", name="N")
+    Dd = control.ss(D.A, D.B, D.C, D.D, D.dt, inputs="e", outputs="de", name="D")
+    Qq = control.ss(Q.A, Q.B, Q.C, Q.D, Q.dt, inputs="r", outputs="v", name="Q")
+    sr = control.summing_junction(inputs=["de", "nu"], output="r", dt=N.dt, name="sr")
+    su = control.summing_junction(inputs=["e", "v"], output="u", dt=N.dt, name="su")
+    return control.interconnect([Nn, Dd, Qq, sr, su], inputs="e", outputs="u", check_unused=False)
+
+
+def addon_closed_loop(L, N, D, Q, addon: bool = True) -> control.StateSpace:
+    """Closed loop of Fig. 3: output disturbance ``d`` to PES ``y`` (the sensitivity ``S``).
+
+    ``y = L u + d``, ``e = -y``, ``u = e + Q (D e + N u)`` (``u = e`` when ``addon=False``).
+    States: those of ``L``, ``N``, ``D`` and ``Q`` (Theorem 2's full order, footnote 2). Works for
+    any ``L`` (not only ``L = N/D``): this is the direct computation against which Eq. 9 is
+    checked. Raises ``ValueError`` for an unstable ``Q``."""
+    L = _as_ss(L, "L")
+    if not addon:
+        return control.feedback(_delay(0, L.dt), L, sign=-1)
+    C = youla_controller(N, D, Q)
+    _same_dt("L", L, "Q", control.ss(Q))
+    return control.feedback(_delay(0, L.dt), control.series(C, L), sign=-1)
+
+
+def theorem2_poles(L, N, D, Q) -> dict[str, np.ndarray]:
+    """Pole bookkeeping of Theorem 2: ``{"closed_loop": poles of addon_closed_loop,
+    "baseline": poles of 1/(1+L), "Q", "N", "D"}`` (arrays of complex poles). For ``L = N/D``
+    exactly, ``closed_loop`` equals the union of the other four (footnote 2)."""
+    return {
+        "closed_loop": np.atleast_1d(control.poles(addon_closed_loop(L, N, D, Q))),
+        "baseline": np.atleast_1d(control.poles(control.feedback(_delay(0, L.dt), _as_ss(L, "L")))),
+        "Q": np.atleast_1d(control.poles(Q)),
+        "N": np.atleast_1d(control.poles(N)),
+        "D": np.atleast_1d(control.poles(D)),
+    }
+
+
+def sensitivity_eq9(S0_f, N_f, Q_f) -> np.ndarray:
+    """Eq. 9 on a grid: ``S = S0 (1 - N Q)`` (exact when ``L = N/D``; Eq. 14 approximation else).
+
+    Arguments are complex frequency responses on the same grid."""
+    return np.asarray(S0_f) * (1 - np.asarray(N_f) * np.asarray(Q_f))
+
+
+def sensitivity_exact(L_f, N_f, D_f, Q_f) -> np.ndarray:
+    """Sensitivity of the Fig. 3 loop on a grid for any ``L`` (``L`` need not equal ``N/D``):
+
+    ``S = (1 - N Q) / (1 + L + Q (L D - N))`` = ``S0 (1 - N Q) / (1 + S0 Q N (L/Lhat - 1))``.
+    Reduces to Eq. 9 when ``L D = N``. Complex arrays on the same grid."""
+    L_f, N_f, D_f, Q_f = (np.asarray(x) for x in (L_f, N_f, D_f, Q_f))
+    return (1 - N_f * Q_f) / (1 + L_f + Q_f * (L_f * D_f - N_f))
+
+
+# --------------------------------------------------------------------------- Eqs. 20-21
+def _check_alpha(alpha, closed: bool = False):
+    a = float(alpha)
+    ok = (0.0 <= a <= 1.0) if closed else (0.0 < a < 1.0)
+    if not np.isfinite(a) or not ok:
+        rng = "[0, 1]" if closed else "(0, 1)"
+        raise ValueError(f"alpha must lie in {rng} (it sets the band width; 1 would put Q's poles on the unit circle), got {alpha!r}")
+    return a
+
+
+def _check_Ts(Ts):
+    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
+        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
+    return float(Ts)
+
+
+def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients ``(B_Q, A_Q)`` (ascending powers of ``z^-1``) of the band filter of Eq. 21.
+
+    With ``A(z^-1) = prod_i (1 - 2 cos(2 pi Omega_i Ts) z^-1 + z^-2) = sum_k a_k z^-k`` (footnote 4;
+    ``a_k = a_{2n-k}``, ``a_0 = a_{2n} = 1``): ``A_Q(z^-1) = A(alpha z^-1) = sum_k a_k alpha^k z^-k``
+    and ``B_Q(z^-1) = sum_{k=1}^{2n} (alpha^k - 1) a_k z^-(k-1)``, so that
+    ``1 - z^-1 Q = A(z^-1)/A(alpha z^-1)``: zeros on the unit circle at every ``Omega_i``, poles at
+    radius ``alpha``. ``n = 1`` is Eq. 20 with ``a = -2 cos(2 pi Omega Ts)``. Designed for
+    ``N = z^-1`` (``m = 1``).
+
+    Raises ``ValueError`` for an empty list of centres, a centre ``<= 0`` or ``>=`` Nyquist
+    ``1/(2 Ts)``, or ``alpha`` outside ``(0, 1)``.
+    """
+    Ts = _check_Ts(Ts)
+    a = _check_alpha(alpha)
+    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
+    if c.ndim != 1 or c.size == 0:
+        raise ValueError("centres_hz must be a non-empty list of band centres in Hz")
+    nyq = 0.5 / Ts
+    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= nyq):
+        raise ValueError(
+            f"every band centre must lie strictly between 0 and the Nyquist frequency {nyq:.6g} Hz, "
+            f"got {c.tolist()}"
+        )
+    A = np.array([1.0])
+    for fc in c:
+        A = np.convolve(A, [1.0, -2.0 * np.cos(2 * np.pi * fc * Ts), 1.0])
+    k = np.arange(A.size)
+    AQ = A * a**k
+    BQ = ((a ** k[1:]) - 1.0) * A[1:]
+    return BQ, AQ
+
+
+def band_q(centres_hz, alpha: float, Ts: float) -> control.TransferFunction:
+    """The band filter ``Q(z^-1) = B_Q/A_Q`` of Eqs. 20-21 as a ``TransferFunction`` (``dt = Ts``).
+
+    See :func:`band_q_coefficients` for the formulas and the errors raised."""
+    BQ, AQ = band_q_coefficients(centres_hz, alpha, Ts)
+    return tf_zinv(BQ, AQ, Ts)
+
+
+# --------------------------------------------------------------------------- Section VI (RC)
+def repetitive_q_coefficients(N: int, m: int, alpha_N: float, q=(0.25, 0.5, 0.25)) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (ascending powers of ``z^-1``) of the repetitive ``Q`` of Section VI:
+
+    ``Q = z^-nq q(z, z^-1) (1 - alpha^N) z^-(N - m - nq) / (1 - alpha^N z^-N)``,
+
+    ``q`` the symmetric (zero-phase) FIR coefficients ``[q_-nq, ..., q_0, ..., q_nq]`` (default
+    ``(z + 2 + z^-1)/4``, ``nq = 1``; the paper does not print its ``q``). Then
+    ``1 - z^-m Q = (1 - alpha^N z^-N - (1 - alpha^N) z^-N q(z, z^-1)) / (1 - alpha^N z^-N)``: zeros
+    near every harmonic ``k/(N Ts)`` where ``q ~ 1``.
+
+    Raises ``ValueError`` for ``N`` not a positive integer, ``m < 0``, ``N - m - nq < 0``,
+    ``alpha_N`` outside ``[0, 1)``, or a ``q`` of even length / not symmetric.
+    """
+    if isinstance(N, bool) or int(N) != N or N < 1:
+        raise ValueError(f"N must be a positive integer period in samples, got {N!r}")
+    if isinstance(m, bool) or int(m) != m or m < 0:
+        raise ValueError(f"m must be a non-negative integer delay, got {m!r}")
+    aN = float(alpha_N)
+    if not (np.isfinite(aN) and 0.0 <= aN < 1.0):
+        raise ValueError(f"alpha_N (= alpha^N) must lie in [0, 1), got {alpha_N!r}")
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 1 or q.size % 2 == 0 or not np.allclose(q, q[::-1]):
+        raise ValueError("q must be symmetric FIR coefficients [q_-nq .. q_0 .. q_nq] of odd length (zero phase)")
+    nq = (q.size - 1) // 2
+    N, m = int(N), int(m)
+    lag = N - m - nq
+    if lag < 0:
+        raise ValueError(f"N - m - nq must be >= 0 (got N={N}, m={m}, nq={nq}); use a longer period or smaller m")
+    num = np.zeros(nq + lag + q.size)  # z^-nq q(z,z^-1) is causal: q[0] + q[1] z^-1 + ...
+    num[lag:lag + q.size] = (1.0 - aN) * q
+    den = np.zeros(N + 1)
+    den[0], den[N] = 1.0, -aN
+    return np.trim_zeros(num, "b"), den
+
+
+def repetitive_q(N: int, m: int, alpha_N: float, Ts: float, q=(0.25, 0.5, 0.25)) -> control.StateSpace:
+    """The repetitive ``Q`` of Section VI as a ``StateSpace`` (order ``N``, ``dt = Ts``; state space
+    because a degree-``N`` polynomial's roots are not computed reliably); see
+    :func:`repetitive_q_coefficients`."""
+    num, den = repetitive_q_coefficients(N, m, alpha_N, q)
+    return ss_zinv(num, den, _check_Ts(Ts))
+
+
+# --------------------------------------------------------------------------- peak filters
+def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts: float) -> control.TransferFunction:
+    """Resonant (peak) filter for the VCM path, discretised by Tustin with prewarping at the
+    centre (so the value at the centre is exact):
+
+    ``F(s) = gain * 2 zeta w (s cos(theta) + w sin(theta)) / (s^2 + 2 zeta w s + w^2)``,
+    ``w = 2 pi centre_hz``, ``theta = phase_deg``; ``F(j w) = gain * exp(-j theta)``. The phase
+    shift follows the phase-stabilised resonant filter of Atsumi et al. (ref. [27] of the paper).
+
+    Raises ``ValueError`` for a centre outside ``(0, Nyquist)``, ``gain < 0`` or ``zeta <= 0``."""
+    Ts = _check_Ts(Ts)
+    if not (0 < centre_hz < 0.5 / Ts):
+        raise ValueError(f"centre_hz must lie strictly between 0 and Nyquist {0.5 / Ts:.6g} Hz, got {centre_hz!r}")
+    if not (gain >= 0 and np.isfinite(gain)):
+        raise ValueError(f"gain must be a finite number >= 0, got {gain!r}")
+    if not (zeta > 0 and np.isfinite(zeta)):
+        raise ValueError(f"zeta must be positive (it sets the filter width), got {zeta!r}")
+    w = 2 * np.pi * centre_hz
+    th = np.deg2rad(phase_deg)
+    Fc = control.tf([gain * 2 * zeta * w * np.cos(th), gain * 2 * zeta * w * w * np.sin(th)],
+                    [1.0, 2 * zeta * w, w * w])
+    return control.sample_system(Fc, Ts, method="tustin", prewarp_frequency=w)
+
+
+def design_peak_filters(T_f, freq_hz, centres_hz, depth_db: float, widths_hz, Ts: float):
+    """Peak filters at ``centres_hz`` for the loop ``L' = L + P1 C1 F`` (filter in the VCM path).
+
+    With ``T = S0 P1 C1`` (frequency response ``T_f`` on ``freq_hz``), the new sensitivity is
+    ``S = S0 / (1 + T F)``. Each filter gets the phase ``theta_i = angle T(centre_i)`` (so that
+    ``T F`` is real positive at its centre), the gain ``(10^(-depth_db/20) - 1)/|T(centre_i)|``
+    (``|S/S0| = 10^(depth_db/20)`` at the centre if the others are negligible there) and
+    ``zeta_i = width_i / (2 centre_i)`` (half-power width ``~ width_i``).
+    Returns ``(list of TransferFunction, F_total TransferFunction)``. ``depth_db`` must be < 0.
+    """
+    f = check_grid(freq_hz, Ts=Ts)
+    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
+    w = np.broadcast_to(np.asarray(widths_hz, dtype=float), c.shape)
+    if not depth_db < 0:
+        raise ValueError(f"depth_db must be negative (an attenuation), got {depth_db!r}")
+    Tc = np.interp(c, f, np.real(T_f)) + 1j * np.interp(c, f, np.imag(T_f))
+    filters = []
+    for ci, wi, Ti in zip(c, w, Tc):
+        k = (10 ** (-depth_db / 20) - 1) / abs(Ti)
+        filters.append(peak_filter(ci, k, wi / (2 * ci), np.rad2deg(np.angle(Ti)), Ts))
+    total = filters[0]
+    for F in filters[1:]:
+        total = total + F
+    return filters, total
+
+
+# --------------------------------------------------------------------------- Theorem 3
+def multiplicative_weight(low: float, high: float, corner_hz: float, Ts: float) -> control.TransferFunction:
+    """First-order multiplicative-uncertainty weight ``W(z)`` (Tustin of
+    ``W(s) = (high s / wc + low)/(s / wc + 1)``, ``wc = 2 pi corner_hz``): ``|W| = low`` at DC, rising
+    through ``~ sqrt(low^2 + high^2)/sqrt(2)`` at ``corner_hz`` towards ``high``.
+
+    Raises ``ValueError`` unless ``0 <= low <= high`` and ``0 < corner_hz < Nyquist``."""
+    Ts = _check_Ts(Ts)
+    if not (0 <= low <= high):
+        raise ValueError(f"need 0 <= low <= high, got low={low!r}, high={high!r}")
+    if not (0 < corner_hz < 0.5 / Ts):
+        raise ValueError(f"corner_hz must lie strictly between 0 and Nyquist, got {corner_hz!r}")
+    wc = 2 * np.pi * corner_hz
+    return control.sample_system(control.tf([high / wc, low], [1 / wc, 1.0]), Ts, method="tustin")
+
+
+def theorem3_index(P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f) -> np.ndarray:
+    """Left side of Eq. 18 on a grid:
+    ``(|P1 W1 C1bar| + |P2 W2 C2bar|) / |1 + P1 C1bar + P2 C2bar|``.
+
+    Theorem 3: the loop is robustly stable for all ``|Delta_i| <= 1`` iff it is nominally stable
+    and this index is ``< 1`` at every frequency. ``C_ibar = C~ C_i`` (Eq. 16); for the baseline
+    take ``C~ = 1``."""
+    P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f = (np.asarray(x) for x in (P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f))
+    return (np.abs(P1_f * W1_f * C1bar_f) + np.abs(P2_f * W2_f * C2bar_f)) / np.abs(1 + P1_f * C1bar_f + P2_f * C2bar_f)
+
+
+def frequency_response(sys, freq_hz) -> np.ndarray:
+    """Shortcut for :func:`hddlib.frequency.evaluate` (SISO complex response on ``freq_hz``)."""
+    return evaluate(sys, freq_hz)
