@@ -1,0 +1,559 @@
+"""Spectral over-bounding on a frequency grid: the gridded LP and the SDP (Kinney et al. 2007, VI).
+
+The weight is represented by its spectrum ``Phi(w) = beta(w)/alpha(w)`` (Eqs. 14-16) with
+``alpha = A_0 + 2 sum A_k cos(k w)``, ``beta = B_0 + 2 sum B_k cos(k w)``. The squared bounds
+(Eq. 20) multiplied by ``alpha`` are linear in ``(A, B)``:
+
+    alpha(w_k) W_l(w_k)^2 <= beta(w_k) <= alpha(w_k) W_u(w_k)^2,      k = 1..N
+
+with ``W_u^2 = U_0 + g U_1``: the relative-error case (Section VI-C) is ``U_0 = W_l^2``,
+``U_1 = F`` (``F = delta_m^2``), ``g = gamma``; the control-relevant case (VI-D) is ``U_0 = 0``,
+``U_1 = 1/|T|^2``, ``g = gamma^2``. For fixed ``g`` the problem is convex; the smallest ``g`` is
+found by bisection (quasi-convexity).
+
+* ``method="lp"`` — Bayard & Chiang: positivity ``alpha, beta >= eps`` at the grid points only
+  (HiGHS through ``scipy.optimize.linprog``);
+* ``method="sdp"`` — positivity on the whole circle by the LMIs of Theorem 1 with margin ``eps``
+  (Eqs. 17-19), ``A_0 = 1`` (Eq. 21), Clarabel through cvxpy. The cvxpy problem is built once per
+  grid with ``g`` a ``Parameter`` (DPP) and re-solved along the bisection.
+
+Each fixed-``g`` test solves ``min t`` subject to the lower bound, positivity, ``A_0 = 1`` and the
+*relaxed* upper bound ``(beta - alpha W_u^2)/D <= t`` (``t >= -1``; every row is scaled to O(1):
+the lower-bound rows by ``1/W_l^2``, the upper-bound rows by ``1/D``, ``D`` the squared upper bound
+at a reference ``g``): always feasible and
+bounded, and ``g`` is feasible iff ``t* <= 0``. No decision relies on an infeasibility certificate,
+which is where interior-point solvers struggle at the edge of feasibility.
+
+**Clarabel panics.** Clarabel 0.11.1 can raise ``pyo3_runtime.PanicException`` (a
+``BaseException``) near the feasibility edge. Policy here: the same problem is re-solved with SCS;
+if SCS returns a solution its ``t*`` decides (feasible only if ``t* <= -1e-6``, a conservative
+threshold for SCS's accuracy); otherwise the ``g`` is treated as *infeasible*. Both cases are
+recorded in ``OverboundResult.events`` and logged at INFO level (never silently swallowed, never
+crashing a bisection). Treating a failure as infeasible is conservative: the returned ``gamma`` is
+always one at which a solve certified feasibility.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..frequency import check_grid, db
+from .nominal import OverboundError
+from .spectral import spectral_factor, theorem1_lmi, trig_matrix
+
+__all__ = [
+    "OverboundResult",
+    "DenseCheck",
+    "RefinementResult",
+    "relative_error_bounds",
+    "control_relevant_bounds",
+    "overbound",
+    "check_dense",
+    "refine_overbound",
+    "is_solver_panic",
+]
+
+log = logging.getLogger(__name__)
+
+_FEAS_TOL = 1e-9  # t* <= this counts as feasible (Clarabel, HiGHS)
+_SCS_FEAS_TOL = -1e-6  # stricter for SCS
+
+
+def is_solver_panic(exc: BaseException) -> bool:
+    """``True`` for a Rust panic surfacing from a pyo3 extension (``pyo3_runtime.PanicException``)."""
+    return type(exc).__name__ == "PanicException"
+
+
+@dataclass
+class OverboundResult:
+    """A solved over-bound. Coefficients are in the data's units (``Phi = beta/alpha``).
+
+    ``A``, ``B``: trigonometric coefficients ``[A_0 .. A_n]``, ``[B_0 .. B_n]`` (``A_0 = 1``).
+    ``g``: the value the returned coefficients achieve on the design grid (after polishing, see
+    :func:`overbound`), ``g_bisect``: the bisection's feasible end, ``g_lo``: a value shown
+    infeasible (or a valid lower bound); ``gamma``: ``g`` (relative) or ``sqrt(g)``
+    (control-relevant). ``events``: solver
+    incidents (panics, fallbacks). ``seconds``: wall time of the bisection; ``n_solves``.
+    """
+
+    method: str
+    kind: str
+    order: int
+    freq_hz: np.ndarray
+    Ts: float
+    A: np.ndarray
+    B: np.ndarray
+    g: float
+    g_lo: float
+    t_star: float
+    n_solves: int
+    seconds: float
+    build_seconds: float
+    rtol: float
+    eps: float
+    events: list = field(default_factory=list)
+    g_bisect: float = float("nan")
+
+    @property
+    def gamma(self) -> float:
+        return float(np.sqrt(self.g)) if self.kind == "control" else float(self.g)
+
+    def _w(self, freq_hz):
+        return 2 * np.pi * np.asarray(freq_hz, dtype=float) * self.Ts
+
+    def alpha(self, freq_hz) -> np.ndarray:
+        """Denominator spectrum ``alpha(w)`` (Eq. 15) at ``freq_hz`` (Hz)."""
+        return trig_matrix(self._w(freq_hz), self.order) @ self.A
+
+    def beta(self, freq_hz) -> np.ndarray:
+        """Numerator spectrum ``beta(w)`` (Eq. 15) at ``freq_hz`` (Hz)."""
+        return trig_matrix(self._w(freq_hz), self.order) @ self.B
+
+    def spectrum(self, freq_hz) -> np.ndarray:
+        """``Phi = beta/alpha`` (Eq. 16) at ``freq_hz``; may be negative for an LP solution."""
+        return self.beta(freq_hz) / self.alpha(freq_hz)
+
+    def magnitude(self, freq_hz) -> np.ndarray:
+        """``sqrt(Phi)`` where both ``alpha`` and ``beta`` are positive, ``NaN`` elsewhere (a break)."""
+        a, b = self.alpha(freq_hz), self.beta(freq_hz)
+        out = np.full(a.shape, np.nan)
+        ok = (a > 0) & (b > 0)
+        out[ok] = np.sqrt(b[ok] / a[ok])
+        return out
+
+    def weight(self, method: str = "roots"):
+        """Minimum-phase ``W(z) = b(z^-1)/a(z^-1)`` with ``|W|^2 = Phi`` (spectral factors of
+        ``beta`` and ``alpha``), a ``control.TransferFunction`` with ``dt = Ts``. Raises
+        :class:`~hddlib.overbound.spectral.SpectralFactorError` if a spectrum is not strictly
+        positive on the circle (typical of LP solutions)."""
+        import control
+
+        b = spectral_factor(self.B, method=method)
+        a = spectral_factor(self.A, method=method)
+        return control.TransferFunction(b, a, self.Ts)
+
+
+def relative_error_bounds(delta_m, F=None):
+    """``(lower, U_0, U_1)`` of the relative-error problem: ``W_l = delta_m``,
+    ``W_u^2 = delta_m^2 + gamma F`` with ``F = delta_m^2`` by default (Section VI-C)."""
+    d = _positive(delta_m, "delta_m")
+    F = d**2 if F is None else _positive(F, "F")
+    if F.shape != d.shape:
+        raise ValueError(f"F must have the shape of delta_m {d.shape}, got {F.shape}")
+    return d, d**2, F
+
+
+def control_relevant_bounds(delta_m, T):
+    """``(lower, U_0, U_1)`` of the control-relevant problem: ``W_l = delta_m``,
+    ``W_u = gamma/|T|`` (Section VI-D), ``T`` the complementary sensitivity on the same grid."""
+    d = _positive(delta_m, "delta_m")
+    Tm = np.abs(np.asarray(T))
+    if Tm.shape != d.shape:
+        raise ValueError(f"T must be on the grid of delta_m {d.shape}, got {Tm.shape}")
+    Tm = _positive(Tm, "|T|")
+    return d, np.zeros_like(d), 1.0 / Tm**2
+
+
+def _positive(x, name):
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contains non-finite values; clean the data first")
+    if np.any(x <= 0):
+        raise ValueError(f"{name} must be strictly positive")
+    return x
+
+
+class _Problem:
+    """One fixed grid and order; ``solve(g)`` returns ``(t*, A, B, status, solver)`` (scaled)."""
+
+    def __init__(self, w, L, U0, U1, order, method, eps, lower_margin, g0):
+        self.method, self.order, self.eps = method, order, eps
+        self.C = trig_matrix(w, order)
+        self.L = L * (1.0 + lower_margin)
+        # rows scaled to O(1): lower rows by 1/L, upper rows by 1/D with D = W_u^2 at g0
+        self.D = U0 + g0 * U1
+        self.U0, self.U1 = U0 / self.D, U1 / self.D
+        self.events: list[str] = []
+        if method == "sdp":
+            self._build_sdp()
+
+    # ---- SDP (cvxpy, built once, g as a Parameter) -------------------------------------------
+    def _build_sdp(self):
+        import cvxpy as cp
+
+        n = self.order
+        self.g = cp.Parameter(nonneg=True, value=1.0)
+        self.Av, self.Bv, self.t = cp.Variable(n + 1), cp.Variable(n + 1), cp.Variable()
+        alpha, beta = self.C @ self.Av, self.C @ self.Bv
+        e0 = np.zeros(n + 1)
+        e0[0] = self.eps
+        cons = [
+            self.Av[0] == 1.0,
+            cp.multiply(1.0 / self.L, beta) - alpha >= 0,
+            cp.multiply(1.0 / self.D, beta) - cp.multiply(self.U0, alpha)
+            - self.g * cp.multiply(self.U1, alpha) <= self.t,
+            self.t >= -1.0,
+        ]
+        if n >= 1:
+            PA = cp.Variable((n, n), symmetric=True)
+            PB = cp.Variable((n, n), symmetric=True)
+            MA = theorem1_lmi(self.Av - e0, PA)
+            MB = theorem1_lmi(self.Bv - e0, PB)
+            cons += [(MA + MA.T) / 2 >> 0, (MB + MB.T) / 2 >> 0]
+        else:
+            cons += [self.Av[0] >= self.eps, self.Bv[0] >= self.eps]
+        self.prob = cp.Problem(cp.Minimize(self.t), cons)
+
+    def _cvx_solve(self, solver):
+        """Returns (status, error-kind or None)."""
+        import cvxpy as cp
+
+        kw = {"max_iters": 20000, "eps_abs": 1e-9, "eps_rel": 1e-9} if solver == "SCS" else {}
+        try:
+            with warnings.catch_warnings():
+                # cvxpy warns "Solution may be inaccurate" on stderr; the status says the same and
+                # is handled (recorded as an event) below.
+                warnings.simplefilter("ignore")
+                self.prob.solve(solver=solver, **kw)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except cp.SolverError as exc:
+            return "solver_error", f"{solver} SolverError: {exc}"
+        except BaseException as exc:  # noqa: B036 - a Rust panic is a BaseException
+            if is_solver_panic(exc):
+                return "panic", f"{solver} panicked: {str(exc)[:120]}"
+            raise
+        return self.prob.status, None
+
+    def _solve_sdp(self, g):
+        self.g.value = float(g)
+        status, err = self._cvx_solve("CLARABEL")
+        solver = "CLARABEL"
+        if err is None and status == "optimal_inaccurate" and self.t.value is not None:
+            self._event(f"g={g:.6g}: CLARABEL optimal_inaccurate; feasible only if t* <= -1e-6")
+            return float(self.t.value), self.Av.value.copy(), self.Bv.value.copy(), status, "SCS"
+        if err is not None or status not in ("optimal", "optimal_inaccurate"):
+            msg = err or f"CLARABEL status {status}"
+            status2, err2 = self._cvx_solve("SCS")
+            solver = "SCS"
+            if err2 is None and status2 in ("optimal", "optimal_inaccurate") and self.t.value is not None:
+                ev = f"g={g:.6g}: {msg}; retried with SCS (status {status2})"
+                self._event(ev)
+                status = status2
+            else:
+                ev = f"g={g:.6g}: {msg}; SCS retry failed ({err2 or status2}); treated as infeasible"
+                self._event(ev)
+                return np.inf, None, None, "failed", solver
+        return float(self.t.value), self.Av.value.copy(), self.Bv.value.copy(), status, solver
+
+    def _event(self, ev):
+        self.events.append(ev)
+        log.info("overbound: %s", ev)
+
+    # ---- LP (scipy HiGHS, rebuilt per g: it is cheap) ----------------------------------------
+    def _solve_lp(self, g):
+        from scipy.optimize import linprog
+
+        C, n1 = self.C, self.order + 1
+        N = C.shape[0]
+        Wu2 = self.U0 + g * self.U1
+        Z = np.zeros((N, 1))
+        # x = [A, B, t];  rows  <= 0
+        Zt = -np.ones((N, 1))
+        A_ub = np.vstack([
+            np.hstack([C, -C / self.L[:, None], Z]),           # alpha - beta/L <= 0
+            np.hstack([-Wu2[:, None] * C, C / self.D[:, None], Zt]),  # (beta - alpha Wu2)/D <= t
+            np.hstack([-C, np.zeros((N, n1)), Z]),              # -alpha <= -eps
+            np.hstack([np.zeros((N, n1)), -C, Z]),              # -beta <= -eps
+        ])
+        b_ub = np.concatenate([np.zeros(2 * N), -self.eps * np.ones(2 * N)])
+        A_eq = np.zeros((1, 2 * n1 + 1))
+        A_eq[0, 0] = 1.0
+        cost = np.zeros(2 * n1 + 1)
+        cost[-1] = 1.0
+        bounds = [(None, None)] * (2 * n1) + [(-1.0, None)]
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs")
+        if res.status != 0:
+            self._event(f"g={g:.6g}: HiGHS status {res.status} ({res.message}); treated as infeasible")
+            return np.inf, None, None, f"highs_{res.status}", "HIGHS"
+        x = res.x
+        return float(x[-1]), x[:n1].copy(), x[n1: 2 * n1].copy(), "optimal", "HIGHS"
+
+    def solve(self, g):
+        t, A, B, status, solver = self._solve_sdp(g) if self.method == "sdp" else self._solve_lp(g)
+        tol = _SCS_FEAS_TOL if solver == "SCS" else _FEAS_TOL
+        return (A is not None and t <= tol), t, A, B, status
+
+
+def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str = "sdp",
+              kind: str = "relative", rtol: float = 1e-4, eps: float = 1e-6,
+              lower_margin: float = 1e-6, g_lo: float | None = None, g_hi: float | None = None,
+              max_solves: int = 200) -> OverboundResult:
+    """Smallest ``g`` for which an order-``order`` weight satisfies Eqs. (7)-(8) on the grid.
+
+    Parameters
+    ----------
+    freq_hz : (N,) design grid in Hz (below the Nyquist frequency of ``Ts``).
+    Ts : sampling time of the weight, s.
+    lower, upper0, upper1 : (N,) arrays from :func:`relative_error_bounds` or
+        :func:`control_relevant_bounds`: ``W_l``, and ``W_u^2 = upper0 + g upper1``.
+    order : degree ``n >= 1`` of the numerator and denominator of the weight.
+    method : ``"sdp"`` (Theorem 1 LMIs on the whole circle) or ``"lp"`` (grid points only).
+    kind : ``"relative"`` or ``"control"`` (only changes how ``gamma`` is reported).
+    rtol : bisection stops when ``g_hi - g_lo <= rtol g_hi``.
+    eps : positivity margin of Eq. (19) on the normalised spectra (``W_l`` is scaled so that its
+        median square is 1, and ``A_0 = 1``).
+    lower_margin : the lower bound is imposed as ``(1 + lower_margin) W_l^2``, so that solver
+        tolerances do not leave it violated at a design point.
+    g_lo, g_hi : optional known infeasible / feasible values (e.g. the LP's ``g`` is a valid lower
+        bound for the SDP, whose feasible set is smaller).
+
+    Raises ``ValueError`` for bad input and :class:`OverboundError` (with a status) when no
+    feasible ``g`` is found.
+    """
+    if int(order) != order or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if method not in ("sdp", "lp"):
+        raise ValueError(f"method must be 'sdp' or 'lp', got {method!r}")
+    if kind not in ("relative", "control"):
+        raise ValueError(f"kind must be 'relative' or 'control', got {kind!r}")
+    if not (0 < rtol < 1):
+        raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+    f = check_grid(freq_hz, Ts=Ts)
+    L = _positive(lower, "lower")
+    U0 = np.asarray(upper0, dtype=float)
+    U1 = _positive(upper1, "upper1")
+    for name, arr in (("lower", L), ("upper0", U0), ("upper1", U1)):
+        if arr.shape != f.shape:
+            raise ValueError(f"{name} must be on the design grid (shape {f.shape}), got {arr.shape}")
+    if not np.all(np.isfinite(U0)) or np.any(U0 < 0):
+        raise ValueError("upper0 must be finite and non-negative")
+    order = int(order)
+    if f.size < order + 1:
+        raise ValueError(f"order {order} needs at least {order + 1} grid points, got {f.size}")
+
+    L2 = L**2
+    s = float(np.median(L2))
+    Ls, U0s, U1s = L2 / s, U0 / s, U1 / s
+    w = 2 * np.pi * f * Ts
+    t0 = time.perf_counter()
+    # a g for which a constant spectrum max(L^2) is feasible, certified without a solve
+    g_easy = float(np.max((np.max(Ls) * (1 + lower_margin) - U0s) / U1s))
+    g_needed = float(max(0.0, np.max((Ls - U0s) / U1s)))  # W_u >= W_l on the grid is necessary
+    g0 = g_needed if g_needed > 0 else 1.0
+    prob = _Problem(w, Ls, U0s, U1s, order, method, eps, lower_margin, g0)
+    build = time.perf_counter() - t0
+    lo = max(g_needed, 0.0 if g_lo is None else float(g_lo))
+    n_solves = 0
+    best = None
+    t1 = time.perf_counter()
+
+    def test(g):
+        nonlocal n_solves
+        n_solves += 1
+        if n_solves > max_solves:
+            raise OverboundError(f"bisection exceeded {max_solves} solves", "max_solves")
+        return prob.solve(g)
+
+    hi = g_easy if g_hi is None else float(g_hi)
+    hi = max(hi, lo * (1 + 2 * rtol), 1e-12)
+    feas, t, A, B, status = test(hi)
+    k = 0
+    while not feas:
+        k += 1
+        if k > 40:
+            raise OverboundError(f"no feasible g found up to {hi:.3g}", status)
+        lo, hi = hi, hi * 4.0
+        feas, t, A, B, status = test(hi)
+    best = (hi, t, A, B)
+    while hi - lo > rtol * hi:
+        if lo <= 0:
+            mid = hi / 10.0
+        elif hi / lo > 4.0:
+            mid = float(np.sqrt(hi * lo))
+        else:
+            mid = 0.5 * (lo + hi)
+        feas, t, A, B, status = test(mid)
+        if feas:
+            hi, best = mid, (mid, t, A, B)
+        else:
+            lo = mid
+    seconds = time.perf_counter() - t1
+    g_bis, t, A, B = best
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    # Polish: solver tolerances act on alpha-weighted rows, so where alpha is small the ratio
+    # beta/alpha can miss a bound by more than the tolerance. Scale B up so that the lower bound
+    # holds exactly at every design point, and report the g this achieves on the grid.
+    a, b = prob.C @ A, prob.C @ B
+    if np.all(a > 0) and np.all(b > 0):
+        phi = b / a
+        B = B * max(1.0, float(np.max(Ls / phi)))
+        phi = (prob.C @ B) / a
+        g_ach = float(np.max((phi - U0s) / U1s))
+    else:  # cannot happen for feasible solutions (alpha, beta >= eps at the grid points)
+        raise OverboundError("solution not positive at the design points", "not_positive")
+    if g_ach > g_bis * (1 + 10 * rtol) + 1e-12:
+        prob._event(f"polish: achieved g={g_ach:.6g} above bisection g={g_bis:.6g}")
+    return OverboundResult(method=method, kind=kind, order=order, freq_hz=f, Ts=float(Ts),
+                           A=A, B=B * s, g=g_ach, g_lo=float(lo), t_star=float(t),
+                           n_solves=n_solves, seconds=seconds, build_seconds=build, rtol=rtol,
+                           eps=eps, events=list(prob.events), g_bisect=float(g_bis))
+
+
+@dataclass
+class DenseCheck:
+    """A bound evaluated on a dense grid (beyond the paper).
+
+    ``min_spectrum``: min over the dense grid of ``min(alpha/A_0, beta/B_0)`` (the normalised
+    numerator and denominator spectra; negative means the weight cannot be spectrally factored).
+    ``negative``: mask of dense points where ``alpha <= 0`` or ``beta <= 0`` (breaks of the curve).
+    ``violation_db``: ``20 log10(W_l/|W|)`` per dense point (``+inf`` where negative); positive
+    values violate the lower bound. ``worst_violation_db`` its maximum (``<= 0`` means the bound
+    holds on the dense grid); ``worst_freq_hz`` where it occurs.
+    """
+
+    freq_hz: np.ndarray
+    magnitude: np.ndarray
+    min_spectrum: float
+    negative: np.ndarray
+    violation_db: np.ndarray
+    worst_violation_db: float
+    worst_freq_hz: float
+    upper_violation_db: np.ndarray | None = None
+
+    @property
+    def worst_upper_violation_db(self) -> float:
+        """Largest ``20 log10(|W|/W_u)`` on the dense grid (``nan`` if no upper bound was given)."""
+        if self.upper_violation_db is None:
+            return float("nan")
+        return float(np.max(self.upper_violation_db))
+
+    @property
+    def n_negative(self) -> int:
+        return int(np.sum(self.negative))
+
+    @property
+    def violating(self) -> np.ndarray:
+        return self.violation_db > 0
+
+    def violating_bands(self) -> list[tuple[float, float, float]]:
+        """Contiguous runs of violating dense points: ``(f_start, f_stop, worst dB)`` (inf = negative)."""
+        v = self.violating
+        out, i = [], 0
+        while i < v.size:
+            if v[i]:
+                j = i
+                while j + 1 < v.size and v[j + 1]:
+                    j += 1
+                out.append((float(self.freq_hz[i]), float(self.freq_hz[j]),
+                            float(np.max(self.violation_db[i: j + 1]))))
+                i = j + 1
+            else:
+                i += 1
+        return out
+
+
+def check_dense(result: OverboundResult, freq_dense, lower_dense, upper0_dense=None,
+                upper1_dense=None) -> DenseCheck:
+    """Evaluate ``result`` on a dense grid against the lower bound ``lower_dense`` (``W_l`` there)
+    and, if ``upper0_dense``/``upper1_dense`` are given, the upper bound
+    ``W_u^2 = upper0 + g upper1`` at the result's ``g``."""
+    f = check_grid(freq_dense, Ts=result.Ts, name="freq_dense")
+    Wl = np.asarray(lower_dense, dtype=float)
+    if Wl.shape != f.shape:
+        raise ValueError(f"lower_dense must have the shape of freq_dense {f.shape}, got {Wl.shape}")
+    a, b = result.alpha(f), result.beta(f)
+    neg = (a <= 0) | (b <= 0)
+    mag = result.magnitude(f)
+    viol = np.full(f.shape, np.inf)
+    ok = ~neg
+    viol[ok] = db(Wl[ok] / mag[ok])
+    k = int(np.argmax(viol))
+    mins = float(min(np.min(a) / result.A[0], np.min(b) / result.B[0]))
+    up = None
+    if upper0_dense is not None and upper1_dense is not None:
+        Wu2 = np.asarray(upper0_dense, float) + result.g * np.asarray(upper1_dense, float)
+        up = np.full(f.shape, np.inf)
+        up[ok] = 10 * np.log10(mag[ok] ** 2 / Wu2[ok])
+    return DenseCheck(f, mag, mins, neg, viol, float(viol[k]), float(f[k]), up)
+
+
+@dataclass
+class RefinementResult:
+    """Grid refinement history: one ``(result, check)`` per round; ``result``/``check`` the last."""
+
+    rounds: list
+    design_idx: list
+
+    @property
+    def result(self) -> OverboundResult:
+        return self.rounds[-1][0]
+
+    @property
+    def check(self) -> DenseCheck:
+        return self.rounds[-1][1]
+
+    @property
+    def converged(self) -> bool:
+        return self.check.worst_violation_db <= 0
+
+
+def refine_overbound(freq_dense, Ts, lower, upper0, upper1, design_idx, order, method="sdp",
+                     kind="relative", max_rounds: int = 10, per_band: int = 1,
+                     refine_upper: bool = False, upper_tol_db: float = 0.1,
+                     **kw) -> RefinementResult:
+    """Solve on ``freq_dense[design_idx]``, check on the whole dense grid, add the worst dense point
+    of every violating band (``per_band`` points each), and re-solve until the lower bound holds on
+    the dense grid or ``max_rounds`` rounds ran (beyond the paper). With ``refine_upper`` the
+    points where ``|W|`` exceeds the upper bound by more than ``upper_tol_db`` are added as well
+    (the grid LP/SDP leaves the upper bound unchecked between grid points too).
+
+    ``lower``, ``upper0``, ``upper1`` are given on the dense grid. The previous round's ``g`` is a
+    valid lower bound for the next one (more constraints), which speeds the bisection up.
+    """
+    f = check_grid(freq_dense, Ts=Ts, name="freq_dense")
+    idx = sorted({int(i) for i in design_idx})
+    if not idx or idx[0] < 0 or idx[-1] >= f.size:
+        raise ValueError("design_idx must index into freq_dense")
+    L, U0, U1 = (np.asarray(x, dtype=float) for x in (lower, upper0, upper1))
+    rounds = []
+    g_lo = None
+    for _ in range(max_rounds):
+        ii = np.array(idx)
+        res = overbound(f[ii], Ts, L[ii], U0[ii], U1[ii], order, method=method, kind=kind,
+                        g_lo=g_lo, **kw)
+        chk = check_dense(res, f, L, U0, U1)
+        rounds.append((res, chk))
+        v = chk.violation_db.copy()
+        viol = v > 0
+        if refine_upper:
+            uv = chk.upper_violation_db - upper_tol_db
+            viol |= uv > 0
+            v = np.maximum(v, uv)
+        if not np.any(viol):
+            break
+        add = []
+        i = 0
+        while i < f.size:
+            if viol[i]:
+                j = i
+                while j + 1 < f.size and viol[j + 1]:
+                    j += 1
+                seg = np.arange(i, j + 1)
+                add += list(seg[np.argsort(-v[seg])][:per_band])
+                i = j + 1
+            else:
+                i += 1
+        new = set(idx) | {int(a) for a in add}
+        if len(new) == len(idx):
+            break
+        idx = sorted(new)
+        g_lo = res.g_lo
+    return RefinementResult(rounds=rounds, design_idx=idx)

@@ -1,0 +1,195 @@
+"""Nominal FRF, nominal model and multiplicative uncertainty (Kinney et al. 2007, Section V).
+
+* :func:`nominal_frf` — Eq. (9): at each frequency the complex ``F_nom`` with the smallest
+  worst-case relative error over the population. With ``G = 1/F_nom`` the error
+  ``|F_l G - 1|`` is affine in ``G`` inside a norm, so ``min_G max_l |F_l G - 1|`` is a small
+  second-order-cone program per frequency; all frequencies are solved as ONE cvxpy problem
+  (separable, so the sum of the per-frequency epigraph variables is minimised).
+* :func:`fit_nominal_model` — a discrete-time ``P_o(z) = b(z^-1)/a(z^-1)`` fitted to ``F_nom`` by
+  frequency-domain least squares (Sanathanan-Koerner iterations on the relative error), forced
+  stable.
+* :func:`multiplicative_uncertainty` — Eq. (10): ``delta_m = max_l |F_l/P_o - 1|``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..frequency import check_grid
+
+__all__ = [
+    "OverboundError",
+    "check_population",
+    "nominal_frf",
+    "worst_relative_error",
+    "fit_nominal_model",
+    "model_response",
+    "multiplicative_uncertainty",
+]
+
+
+class OverboundError(RuntimeError):
+    """A solve failed or was infeasible. ``status`` holds the solver status (a string)."""
+
+    def __init__(self, message: str, status: str = "unknown"):
+        super().__init__(f"{message} (solver status: {status})")
+        self.status = status
+
+
+def check_population(freq_hz, frf, Ts=None, name: str = "frf") -> tuple[np.ndarray, np.ndarray]:
+    """Validate a population of FRFs ``(n_units, n_freq)`` on ``freq_hz`` (Hz).
+
+    Raises ``ValueError`` for unequal grids (last axis not ``len(freq_hz)``), non-finite or zero
+    data, or a bad grid (see :func:`hddlib.frequency.check_grid`).
+    """
+    f = check_grid(freq_hz, Ts=Ts)
+    F = np.asarray(frf)
+    if not np.iscomplexobj(F):
+        F = F.astype(complex)
+    F = np.atleast_2d(F)
+    if F.ndim != 2 or F.shape[-1] != f.size:
+        raise ValueError(
+            f"{name} must have shape (n_units, n_freq) with n_freq = len(freq_hz) = {f.size}, got "
+            f"{np.shape(frf)}; measure every unit on the same grid"
+        )
+    if not np.all(np.isfinite(F)):
+        raise ValueError(f"{name} contains non-finite values; drop those frequencies or re-measure")
+    if np.any(F == 0):
+        raise ValueError(f"{name} contains exact zeros; the relative error is undefined there")
+    return f, F
+
+
+def nominal_frf(freq_hz, frf, solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (9): nominal FRF minimising the worst-case relative error at every frequency.
+
+    Parameters
+    ----------
+    freq_hz : (N,) grid in Hz.
+    frf : (p, N) complex population ``F_l(w_k)``.
+
+    Returns ``(F_nom, delta_f)``: the nominal FRF ``(N,)`` and its worst-case relative error
+    ``delta_f(w_k) = max_l |F_l/F_nom - 1|`` ``(N,)``.
+
+    Convex reformulation: ``G_k = 1/F_nom(w_k)`` and ``min sum_k t_k`` s.t.
+    ``|F_l(w_k) G_k - 1| <= t_k`` for all ``l, k`` — ``p N`` three-dimensional second-order cones,
+    one cvxpy problem. ``G_k`` is scaled by the median ``|F_l(w_k)|`` so all variables are O(1).
+    Raises :class:`OverboundError` with the solver status on failure.
+    """
+    import cvxpy as cp
+
+    _, F = check_population(freq_hz, frf)
+    p, N = F.shape
+    m = np.median(np.abs(F), axis=0)
+    Fs = F / m  # O(1); the variable H = m G is O(1) too
+    gr, gi = cp.Variable(N), cp.Variable(N)
+    t = cp.Variable(N)
+    fr, fi = Fs.real.ravel(), Fs.imag.ravel()
+    idx = np.tile(np.arange(N), p)
+    re = cp.multiply(fr, gr[idx]) - cp.multiply(fi, gi[idx]) - 1.0
+    im = cp.multiply(fr, gi[idx]) + cp.multiply(fi, gr[idx])
+    cons = [cp.SOC(t[idx], cp.vstack([re, im]), axis=0)]
+    prob = cp.Problem(cp.Minimize(cp.sum(t)), cons)
+    prob.solve(solver=solver)
+    if prob.status not in ("optimal", "optimal_inaccurate") or gr.value is None:
+        raise OverboundError("nominal FRF SOCP (Eq. 9) failed", prob.status)
+    G = (gr.value + 1j * gi.value) / m
+    F_nom = 1.0 / G
+    return F_nom, worst_relative_error(F, F_nom)
+
+
+def worst_relative_error(frf, reference) -> np.ndarray:
+    """``max_l |F_l / reference - 1|`` per frequency (Eqs. 9 and 10)."""
+    F = np.atleast_2d(np.asarray(frf))
+    return np.max(np.abs(F / np.asarray(reference)[None, :] - 1.0), axis=0)
+
+
+def _zinv_matrix(freq_hz, Ts, n):
+    w = 2 * np.pi * np.asarray(freq_hz) * Ts
+    return np.exp(-1j * np.outer(w, np.arange(n + 1)))  # columns z^-k on the circle
+
+
+def model_response(num, den, freq_hz, Ts) -> np.ndarray:
+    """``b(z^-1)/a(z^-1)`` at ``z = e^{j 2 pi f Ts}``; ``num``/``den`` are coefficients in z^-1."""
+    num, den = np.atleast_1d(num), np.atleast_1d(den)
+    n = max(num.size, den.size) - 1
+    Z = _zinv_matrix(freq_hz, Ts, n)
+    return (Z[:, : num.size] @ num) / (Z[:, : den.size] @ den)
+
+
+def _reflect_unstable(den):
+    r = np.roots(den)
+    bad = np.abs(r) >= 1.0
+    if not np.any(bad):
+        return den, 0
+    r[bad] = 1.0 / np.conj(r[bad])
+    return np.real(np.poly(r)) * den[0], int(np.sum(bad))
+
+
+def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
+                      relative_degree: int = 0, weight=None):
+    """Frequency-domain least-squares fit of a stable discrete-time nominal model ``P_o``.
+
+    ``P_o(z) = (b_d z^-d + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)`` (polynomials in
+    z^-1, ``d = relative_degree``), fitted to ``F_nom`` on ``freq_hz`` (Hz) with sampling time
+    ``Ts`` (s) by Sanathanan-Koerner iterations that minimise the *relative* error
+    ``sum_k w_k |P_o(w_k)/F_nom(w_k) - 1|^2`` (default ``w_k = 1``). Unstable poles of the
+    result are reflected into the unit disc and the numerator re-fitted. Returns a
+    ``control.TransferFunction`` with ``dt=Ts`` (coefficients in z, same degree, hence equal to the
+    z^-1 form). Raises ``ValueError`` for ``order < 1`` or bad data.
+    """
+    import control
+
+    if int(order) != order or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    order = int(order)
+    f = check_grid(freq_hz, Ts=Ts)
+    F = np.asarray(F_nom, dtype=complex)
+    if F.shape != f.shape:
+        raise ValueError(f"F_nom must have shape {f.shape} like freq_hz, got {F.shape}")
+    if not np.all(np.isfinite(F)) or np.any(F == 0):
+        raise ValueError("F_nom must be finite and non-zero")
+    if 2 * order + 1 - relative_degree > 2 * f.size:
+        raise ValueError(f"order {order} needs more than {f.size} frequencies; use a lower order")
+    wts = np.ones(f.size) if weight is None else np.asarray(weight, dtype=float)
+    Z = _zinv_matrix(f, Ts, order)
+    nb = np.arange(relative_degree, order + 1)
+    den = np.concatenate([[1.0], np.zeros(order)])
+    for _ in range(n_iter):
+        aprev = Z @ den
+        s = np.sqrt(wts) / np.abs(aprev) / np.abs(F)
+        # residual b(z) - F a(z) with a_0 = 1:  [Z_b, -F Z_a1] x = F
+        M = np.hstack([Z[:, nb], -F[:, None] * Z[:, 1:]]) * s[:, None]
+        rhs = F * s
+        Mr = np.vstack([M.real, M.imag])
+        rr = np.concatenate([rhs.real, rhs.imag])
+        cn = np.linalg.norm(Mr, axis=0)
+        cn[cn == 0] = 1.0
+        x, *_ = np.linalg.lstsq(Mr / cn, rr, rcond=None)
+        x = x / cn
+        new_den = np.concatenate([[1.0], x[nb.size:]])
+        if np.allclose(new_den, den, rtol=1e-10, atol=1e-12):
+            den = new_den
+            break
+        den = new_den
+    den, _ = _reflect_unstable(den)
+    # numerator for the (stable) denominator: linear least squares on the relative error
+    a = Z @ den
+    s = np.sqrt(wts) / np.abs(F)
+    M = (Z[:, nb] / a[:, None]) * s[:, None]
+    rhs = F * s
+    Mr = np.vstack([M.real, M.imag])
+    rr = np.concatenate([rhs.real, rhs.imag])
+    xb, *_ = np.linalg.lstsq(Mr, rr, rcond=None)
+    num = np.zeros(order + 1)
+    num[nb] = xb
+    return control.TransferFunction(num, den, Ts)
+
+
+def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
+    """Eq. (10): ``delta_m(w_k) = max_l |(F_l - P_o)/P_o|`` from the population ``(p, N)`` and
+    the nominal model's response ``(N,)`` on the same grid."""
+    F = np.atleast_2d(np.asarray(frf))
+    P = np.asarray(P_o_response)
+    if P.shape != F.shape[-1:]:
+        raise ValueError(f"P_o_response must have shape {F.shape[-1:]} (the FRF grid), got {P.shape}")
+    return worst_relative_error(F, P)

@@ -1,0 +1,207 @@
+"""Trigonometric polynomials, the positivity LMI of Theorem 1 and spectral factorisation.
+
+Kinney, de Callafon & de Oliveira (2007), Section VI-A. A *trigonometric polynomial* (a spectrum)
+of degree ``n`` is stored here as its coefficient vector ``c = [c_0, c_1, ..., c_n]`` (real), and
+means
+
+    phi(w) = c_0 + 2 * sum_{k=1..n} c_k cos(k w),     w in [-pi, pi] rad/sample   (Eq. 12, 15)
+
+i.e. ``phi(e^{jw}) = sum_{k=-n..n} c_|k| e^{jkw}`` (Eq. 11, 14). When ``c`` is the autocorrelation
+``c_k = sum_i y_i y_{i+k}`` of a real polynomial ``y``, ``phi = |y(e^{jw})|^2``.
+
+Polynomials that come out of a spectral factorisation are **in z^-1**:
+``y(z^-1) = y_0 + y_1 z^-1 + ... + y_n z^-n``, minimum phase (all roots of
+``y_0 z^n + ... + y_n`` strictly inside the unit circle). The paper writes its weight in positive
+powers of z; on the unit circle the two differ only by conjugation, which the spectrum does not see.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "SpectralFactorError",
+    "trig_matrix",
+    "trig_eval",
+    "autocorrelation",
+    "theorem1_lmi",
+    "trig_min_sdp",
+    "theorem1_feasible",
+    "spectral_factor",
+    "spectral_factor_roots",
+    "spectral_factor_cepstral",
+]
+
+
+class SpectralFactorError(ValueError):
+    """The spectrum is not strictly positive on the unit circle, so no minimum-phase factor exists."""
+
+
+def _coeffs(c, name: str = "c") -> np.ndarray:
+    c = np.asarray(c, dtype=float)
+    if c.ndim != 1 or c.size < 1:
+        raise ValueError(f"{name} must be a 1-D coefficient vector [c_0, ..., c_n], got shape {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f"{name} contains non-finite coefficients")
+    return c
+
+
+def trig_matrix(w, n: int) -> np.ndarray:
+    """Rows ``[1, 2cos(w), ..., 2cos(n w)]`` for each normalised frequency ``w`` (rad/sample).
+
+    ``trig_matrix(w, n) @ c`` evaluates the trigonometric polynomial ``c`` (Eq. 12) at ``w``.
+    """
+    w = np.asarray(w, dtype=float).ravel()
+    k = np.arange(n + 1)
+    M = 2.0 * np.cos(np.outer(w, k))
+    M[:, 0] = 1.0
+    return M
+
+
+def trig_eval(c, w) -> np.ndarray:
+    """Value of the trigonometric polynomial ``c`` (Eq. 12) at normalised frequencies ``w`` (rad/sample)."""
+    c = _coeffs(c)
+    return trig_matrix(w, c.size - 1) @ c
+
+
+def autocorrelation(y) -> np.ndarray:
+    """``x_k = sum_i y_i y_{i+k}``, k = 0..n (Theorem 1): the spectrum ``|y(e^{jw})|^2`` as coefficients."""
+    y = _coeffs(y, "y")
+    full = np.correlate(y, y, mode="full")
+    return full[y.size - 1:].copy()
+
+
+def theorem1_lmi(c, P):
+    """The matrix of Eq. (13), ``[[P, x~], [x~^T, c_0]] - [[0, 0], [0, P]]``, ``x~ = [c_n ... c_1]^T``.
+
+    Works for numpy arrays and for cvxpy expressions (``c`` and ``P`` may be cvxpy objects). ``P`` is
+    the symmetric ``n x n`` multiplier; the matrix is ``(n+1) x (n+1)``. By Theorem 1 (the KYP /
+    positive-real lemma) ``phi >= 0`` on the whole circle iff some symmetric ``P`` makes it PSD.
+    """
+    import cvxpy as cp
+
+    n = P.shape[0]
+    if isinstance(c, cp.Expression) or isinstance(P, cp.Expression):
+        xt = cp.reshape(c[n:0:-1] if n > 0 else c[:0], (n, 1), order="F")
+        c0 = cp.reshape(c[0], (1, 1), order="F")
+        top = cp.bmat([[P, xt], [xt.T, c0]])
+        zcol = np.zeros((1, 1))
+        shift = cp.bmat([[zcol, np.zeros((1, n))], [np.zeros((n, 1)), P]])
+        return top - shift
+    c = np.asarray(c, dtype=float)
+    xt = c[n:0:-1].reshape(n, 1)
+    top = np.block([[P, xt], [xt.T, np.array([[c[0]]])]])
+    shift = np.zeros((n + 1, n + 1))
+    shift[1:, 1:] = P
+    return top - shift
+
+
+def trig_min_sdp(c, solver: str = "CLARABEL") -> float:
+    """Minimum of the trigonometric polynomial ``c`` over the whole circle, by the LMI of Theorem 1.
+
+    Solves ``max t`` s.t. the Eq. (13) matrix of ``c - t e_0`` is PSD for some symmetric ``P``: the
+    largest ``t`` with ``phi(w) - t >= 0`` for all ``w`` is ``min_w phi(w)``. Raises
+    ``RuntimeError`` with the solver status if the solve fails.
+    """
+    import cvxpy as cp
+
+    c = _coeffs(c)
+    n = c.size - 1
+    if n == 0:
+        return float(c[0])
+    t = cp.Variable()
+    P = cp.Variable((n, n), symmetric=True)
+    shifted = cp.hstack([cp.reshape(c[0] - t, (1,), order="F"), c[1:]])
+    M = theorem1_lmi(shifted, P)
+    prob = cp.Problem(cp.Maximize(t), [(M + M.T) / 2 >> 0])
+    prob.solve(solver=solver)
+    if prob.status not in ("optimal", "optimal_inaccurate"):
+        raise RuntimeError(f"Theorem 1 SDP failed: status {prob.status}")
+    return float(t.value)
+
+
+def theorem1_feasible(c, eps: float = 0.0, solver: str = "CLARABEL") -> bool:
+    """``True`` iff the LMI of Theorem 1 (with margin ``eps``, Eq. 19) is feasible for ``c``.
+
+    That is, iff ``phi(w) >= eps`` on the whole unit circle (not only on a grid). Decided from the
+    optimal value of :func:`trig_min_sdp` (no reliance on an infeasibility certificate).
+    """
+    return trig_min_sdp(c, solver=solver) >= eps - 1e-9 * max(1.0, abs(float(np.asarray(c)[0])))
+
+
+def spectral_factor_roots(c, tol: float = 1e-9) -> np.ndarray:
+    """Minimum-phase factor of the spectrum ``c`` by polynomial roots.
+
+    The roots of ``z^n phi(z)`` come in pairs ``(r, 1/r*)``; keep the ``n`` inside the unit circle,
+    ``y(z^-1) = g prod(1 - r_i z^-1)`` with ``g > 0`` matching ``c_0``. Returns ``y`` (in z^-1,
+    ``y[0] > 0``). Raises :class:`SpectralFactorError` if a root lies on the unit circle (within
+    ``tol``), i.e. the spectrum is not strictly positive, or if ``c_0 <= 0``.
+    """
+    c = _coeffs(c)
+    n = c.size - 1
+    if c[0] <= 0:
+        raise SpectralFactorError(f"c_0 = {c[0]:.3g} <= 0: not a positive spectrum")
+    if n == 0:
+        return np.array([np.sqrt(c[0])])
+    # z^n phi(z) = c_n + ... + c_1 z^{n-1} + c_0 z^n + c_1 z^{n+1} + ... + c_n z^{2n} (palindromic)
+    pal = np.concatenate([c[::-1], c[1:]])
+    # strip negligible leading/trailing coefficients (degree drop) symmetrically
+    scale = np.max(np.abs(pal))
+    k = 0
+    while k < n and abs(pal[k]) <= 1e-14 * scale:
+        k += 1
+    core = pal[k: pal.size - k]
+    r = np.roots(core)
+    mags = np.abs(r)
+    m = n - k
+    order = np.argsort(mags)
+    inside = r[order[:m]]
+    if m and (np.abs(mags[order[m - 1]] - 1) < tol or mags[order[m - 1]] >= 1.0):
+        raise SpectralFactorError(
+            f"spectrum has a root on (or too near) the unit circle, |r| = {mags[order[m - 1]]:.12g}: "
+            "it is not strictly positive and has no minimum-phase factor"
+        )
+    q = np.real(np.poly(inside)) if m else np.array([1.0])
+    q = np.concatenate([q, np.zeros(k)])
+    g2 = c[0] / np.sum(q**2)
+    return np.sqrt(g2) * q
+
+
+def spectral_factor_cepstral(c, n_fft: int = 1 << 15) -> np.ndarray:
+    """Minimum-phase factor of the spectrum ``c`` by the Kolmogorov (cepstral) method.
+
+    ``log phi`` on ``n_fft`` points, its real cepstrum folded onto non-negative quefrencies, then
+    ``exp`` and an inverse FFT give the minimum-phase ``y`` (in z^-1), truncated to ``n+1`` terms.
+    Independent of :func:`spectral_factor_roots`; accurate to about ``rho^(n_fft/2)``, with ``rho``
+    the largest root radius. Raises :class:`SpectralFactorError` if ``phi <= 0`` somewhere on the
+    FFT grid.
+    """
+    c = _coeffs(c)
+    n = c.size - 1
+    if n_fft < 4 * (n + 1):
+        raise ValueError(f"n_fft must be at least 4 (n+1) = {4 * (n + 1)}, got {n_fft}")
+    w = 2 * np.pi * np.arange(n_fft) / n_fft
+    phi = trig_eval(c, w)
+    if np.min(phi) <= 0:
+        raise SpectralFactorError(
+            f"spectrum reaches {np.min(phi):.3g} <= 0 on the circle: no minimum-phase factor")
+    cep = np.fft.ifft(np.log(phi)).real
+    h = np.zeros(n_fft)
+    h[0] = cep[0] / 2
+    h[1: n_fft // 2] = cep[1: n_fft // 2]
+    h[n_fft // 2] = cep[n_fft // 2] / 2
+    y = np.fft.ifft(np.exp(np.fft.fft(h))).real
+    return y[: n + 1].copy()
+
+
+def spectral_factor(c, method: str = "roots") -> np.ndarray:
+    """Minimum-phase spectral factor ``y`` (in z^-1) with ``autocorrelation(y) == c``.
+
+    ``method`` is ``"roots"`` (exact, default) or ``"cepstral"`` (Kolmogorov). Raises
+    :class:`SpectralFactorError` when the spectrum is not strictly positive on the circle.
+    """
+    if method == "roots":
+        return spectral_factor_roots(c)
+    if method == "cepstral":
+        return spectral_factor_cepstral(c)
+    raise ValueError(f"method must be 'roots' or 'cepstral', got {method!r}")
