@@ -46,4 +46,46 @@ __all__ = [
     "pzt_suspension",
 ]
 
+from .disturbances import (
+    IEEJ_FAN_MODES,
+    IEEJ_SIM_TS,
+    Disturbance,
+    RepeatableRunout,
+    RunoutSpectrum,
+    ShapedNoise,
+    SumDisturbance,
+    WhiteNoise,
+    audio_vibration,
+    bagherieh_noise,
+    bagherieh_runout,
+    bagherieh_spectra,
+    chen_rro,
+    ieej_fan_vibration,
+    ieej_rotational_vibration,
+    ieej_rro,
+    ieej_sensor_noise,
+    spectral_sample,
+)
+
+__all__ += [
+    "IEEJ_FAN_MODES",
+    "IEEJ_SIM_TS",
+    "Disturbance",
+    "RepeatableRunout",
+    "RunoutSpectrum",
+    "ShapedNoise",
+    "SumDisturbance",
+    "WhiteNoise",
+    "audio_vibration",
+    "bagherieh_noise",
+    "bagherieh_runout",
+    "bagherieh_spectra",
+    "chen_rro",
+    "ieej_fan_vibration",
+    "ieej_rotational_vibration",
+    "ieej_rro",
+    "ieej_sensor_noise",
+    "spectral_sample",
+]
+
 # --- rig / servo exports (added by the rig/servo engineer) ---
