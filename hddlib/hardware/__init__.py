@@ -6,46 +6,6 @@ Modules: :mod:`~hddlib.hardware.models` (IEEJ benchmark plant, Kinney PZT-suspen
 The FRF rig (``rig``) and the track-following simulator (``servo``) add their exports below.
 """
 
-from .models import (
-    IEEJ_CASES,
-    IEEJ_KP_VCM,
-    IEEJ_MULTIRATE,
-    IEEJ_PZT_STROKE_NM,
-    IEEJ_TRACK_PITCH_NM,
-    SUSPENSION_PZT_GAIN_NM_PER_V,
-    SUSPENSION_RIG_TS,
-    TS_IEEJ,
-    DualStagePlant,
-    ModalModel,
-    PDController,
-    c2d_zoh,
-    ieej_dual_stage,
-    ieej_modal,
-    modal_ss,
-    pd_controller,
-    pzt_suspension,
-)
-
-__all__ = [
-    "IEEJ_CASES",
-    "IEEJ_KP_VCM",
-    "IEEJ_MULTIRATE",
-    "IEEJ_PZT_STROKE_NM",
-    "IEEJ_TRACK_PITCH_NM",
-    "SUSPENSION_PZT_GAIN_NM_PER_V",
-    "SUSPENSION_RIG_TS",
-    "TS_IEEJ",
-    "DualStagePlant",
-    "ModalModel",
-    "PDController",
-    "c2d_zoh",
-    "ieej_dual_stage",
-    "ieej_modal",
-    "modal_ss",
-    "pd_controller",
-    "pzt_suspension",
-]
-
 from .disturbances import (
     IEEJ_FAN_MODES,
     IEEJ_SIM_TS,
@@ -66,8 +26,55 @@ from .disturbances import (
     ieej_sensor_noise,
     spectral_sample,
 )
+from .models import (
+    IEEJ_CASES,
+    IEEJ_KP_VCM,
+    IEEJ_MULTIRATE,
+    IEEJ_PZT_STROKE_NM,
+    IEEJ_TRACK_PITCH_NM,
+    SUSPENSION_PZT_GAIN_NM_PER_V,
+    SUSPENSION_RIG_TS,
+    TS_IEEJ,
+    DualStagePlant,
+    ModalModel,
+    PDController,
+    c2d_zoh,
+    ieej_dual_stage,
+    ieej_modal,
+    modal_ss,
+    pd_controller,
+    pzt_suspension,
+)
+from .population import (
+    DEFAULT_SPREAD,
+    Spread,
+    draw_factors,
+    dual_stage_sets,
+    perturb_modal,
+    suspension_population,
+    suspension_population_modal,
+)
 
-__all__ += [
+# --- rig / servo imports (added by the rig/servo engineer) ---
+
+__all__ = [
+    "IEEJ_CASES",
+    "IEEJ_KP_VCM",
+    "IEEJ_MULTIRATE",
+    "IEEJ_PZT_STROKE_NM",
+    "IEEJ_TRACK_PITCH_NM",
+    "SUSPENSION_PZT_GAIN_NM_PER_V",
+    "SUSPENSION_RIG_TS",
+    "TS_IEEJ",
+    "DualStagePlant",
+    "ModalModel",
+    "PDController",
+    "c2d_zoh",
+    "ieej_dual_stage",
+    "ieej_modal",
+    "modal_ss",
+    "pd_controller",
+    "pzt_suspension",
     "IEEJ_FAN_MODES",
     "IEEJ_SIM_TS",
     "Disturbance",
@@ -86,6 +93,12 @@ __all__ += [
     "ieej_rro",
     "ieej_sensor_noise",
     "spectral_sample",
+    "DEFAULT_SPREAD",
+    "Spread",
+    "draw_factors",
+    "dual_stage_sets",
+    "perturb_modal",
+    "suspension_population",
+    "suspension_population_modal",
+    # --- rig / servo names (added by the rig/servo engineer) ---
 ]
-
-# --- rig / servo exports (added by the rig/servo engineer) ---
