@@ -242,3 +242,17 @@ def test_pzt_suspension_bad_input():
         pzt_suspension(pd_bandwidth_hz=3000.0)
     with pytest.raises(TypeError, match="ModalModel"):
         pzt_suspension(pzt=ieej_dual_stage().pzt)
+    with pytest.raises(TypeError, match="pd must"):
+        pzt_suspension(pd=1.0)
+
+
+def test_pzt_suspension_fixed_rig_controller():
+    """The rig's PD loop is designed once on the nominal VCM: a stiffer VCM unit sees the same K."""
+    vcm, pzt = ieej_modal("nominal")
+    strong = vcm.scaled(gain=1.1)
+    a = pzt_suspension(pzt, strong)
+    b = pzt_suspension(pzt, strong, pd=pd_controller(vcm))
+    f = np.array([50.0, 200.0, 1000.0])
+    np.testing.assert_allclose(evaluate(a, f), evaluate(b, f), rtol=1e-12)
+    c = pzt_suspension(pzt, strong, pd=pd_controller(strong))
+    assert not np.allclose(evaluate(a, f), evaluate(c, f))

@@ -465,7 +465,8 @@ def pd_controller(vcm: ModalModel, bandwidth_hz: float = 200.0, lead_ratio: floa
 
 def pzt_suspension(pzt: ModalModel | None = None, vcm: ModalModel | None = None,
                    pd_bandwidth_hz: float = 200.0,
-                   pzt_gain_nm_per_v: float = SUSPENSION_PZT_GAIN_NM_PER_V) -> control.StateSpace:
+                   pzt_gain_nm_per_v: float = SUSPENSION_PZT_GAIN_NM_PER_V,
+                   pd: PDController | None = None) -> control.StateSpace:
     """PZT-actuated suspension on the Kinney et al. rig: PZT voltage -> LDV slider position (nm).
 
     The rig of Kinney, de Callafon and de Oliveira (Sec. II): a Hutchinson Magnum 5E PZT-actuated
@@ -481,7 +482,9 @@ def pzt_suspension(pzt: ModalModel | None = None, vcm: ModalModel | None = None,
       modes coupling into the PZT path (14.8, 21.5 kHz) and suspension modes above 25 kHz. They
       stand in for the Magnum 5E, whose measured FRFs are not public.
     * PZT gain: ``pzt_gain_nm_per_v`` (default 20 nm/V, an assumption) times the unit-DC-gain PZT.
-    * PD loop: :func:`pd_controller` with ``pd_bandwidth_hz`` (default 200 Hz, an assumption).
+    * PD loop: ``pd`` if given, else :func:`pd_controller` designed on the **nominal** IEEJ VCM
+      for ``pd_bandwidth_hz`` (default 200 Hz, an assumption): one fixed rig controller for every
+      unit of a population, as on a real rig.
 
     ``pzt``/``vcm`` default to :func:`ieej_modal` ``("nominal")`` (the population generator passes
     perturbed ones; ``pzt`` is used as given, then scaled by ``pzt_gain_nm_per_v``). Returns a
@@ -495,7 +498,11 @@ def pzt_suspension(pzt: ModalModel | None = None, vcm: ModalModel | None = None,
         raise TypeError("pzt and vcm must be ModalModel objects (or None for the defaults)")
     if not (np.isfinite(pzt_gain_nm_per_v) and pzt_gain_nm_per_v != 0):
         raise ValueError(f"pzt_gain_nm_per_v must be finite and non-zero, got {pzt_gain_nm_per_v!r}")
-    K = pd_controller(vcm, pd_bandwidth_hz).ss()
+    if pd is None:
+        pd = pd_controller(v0, pd_bandwidth_hz)
+    elif not isinstance(pd, PDController):
+        raise TypeError(f"pd must be a PDController (see pd_controller) or None, got {type(pd).__name__}")
+    K = pd.ss()
     Pv, Pp = vcm.ss(), pzt.ss()
     Av, Bv, Cv = (np.asarray(m, float) for m in (Pv.A, Pv.B, Pv.C))
     Ap, Bp, Cp = (np.asarray(m, float) for m in (Pp.A, Pp.B, Pp.C))
@@ -515,6 +522,6 @@ def pzt_suspension(pzt: ModalModel | None = None, vcm: ModalModel | None = None,
     sys = control.ss(A, B, Cy, np.zeros((1, 1)))
     if np.max(np.real(np.linalg.eigvals(A))) >= 0:
         raise RuntimeError(
-            f"the PD loop (bandwidth {pd_bandwidth_hz} Hz) does not stabilise this VCM; lower pd_bandwidth_hz"
+            f"the PD loop (bandwidth {pd.bandwidth_hz} Hz) does not stabilise this VCM; lower pd_bandwidth_hz"
         )
     return sys
