@@ -444,30 +444,41 @@ def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts
     return control.sample_system(Fc, Ts, method="tustin", prewarp_frequency=w)
 
 
-def design_peak_filters(T_f, freq_hz, centres_hz, depth_db: float, widths_hz, Ts: float):
-    """Peak filters at ``centres_hz`` for the loop ``L' = L + P1 C1 F`` (filter in the VCM path).
+def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widths_hz, Ts: float):
+    """Peak filters ``F = sum_i F_i`` in the VCM path: loop ``L' = P1 C1 (1 + F) + P2 C2``.
 
-    With ``T = S0 P1 C1`` (frequency response ``T_f`` on ``freq_hz``), the new sensitivity is
-    ``S = S0 / (1 + T F)``. Each filter gets the phase ``theta_i = angle T(centre_i)`` (so that
-    ``T F`` is real positive at its centre), the gain ``(10^(-depth_db/20) - 1)/|T(centre_i)|``
-    (``|S/S0| = 10^(depth_db/20)`` at the centre if the others are negligible there) and
-    ``zeta_i = width_i / (2 centre_i)`` (half-power width ``~ width_i``).
-    Returns ``(list of TransferFunction, F_total TransferFunction)``. ``depth_db`` must be < 0.
+    Designed one after another on the grid ``freq_hz``: with the current sensitivity ``S_{i-1}``
+    (``S_0`` = baseline ``S0_f``) and ``T_i = S_{i-1} P1 C1``, the new sensitivity is
+    ``S_i = S_{i-1} / (1 + T_i F_i)``. Filter ``i`` gets the phase ``theta_i = angle T_i(c_i)`` (so
+    ``T_i F_i`` is real positive at its centre ``c_i``: the phase-stabilised resonant filter), the gain
+    ``(10^(-depth_db/20) - 1)/|T_i(c_i)|`` (``|S_i/S_{i-1}| = 10^(depth_db/20)`` at ``c_i``) and
+    ``zeta_i = width_i / (2 c_i)`` (half-power width ``~ width_i``). The closed loop must still be
+    checked for stability with the true models (the design uses only frequency responses).
+
+    Returns ``(list of TransferFunction F_i, S_f)`` with ``S_f`` the designed sensitivity on the grid.
+    Raises ``ValueError`` for ``depth_db >= 0`` or a centre outside the grid.
     """
     f = check_grid(freq_hz, Ts=Ts)
     c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
     w = np.broadcast_to(np.asarray(widths_hz, dtype=float), c.shape)
     if not depth_db < 0:
         raise ValueError(f"depth_db must be negative (an attenuation), got {depth_db!r}")
-    Tc = np.interp(c, f, np.real(T_f)) + 1j * np.interp(c, f, np.imag(T_f))
+    if np.any(c < f[0]) or np.any(c > f[-1]):
+        raise ValueError("every centre must lie inside the frequency grid freq_hz")
+    S = np.asarray(S0_f, dtype=complex).copy()
+    PC = np.asarray(P1C1_f, dtype=complex)
+    zi = np.exp(-2j * np.pi * f * Ts)
     filters = []
-    for ci, wi, Ti in zip(c, w, Tc):
+    for ci, wi in zip(c, w):
+        T = S * PC
+        Ti = np.interp(ci, f, np.real(T)) + 1j * np.interp(ci, f, np.imag(T))
         k = (10 ** (-depth_db / 20) - 1) / abs(Ti)
-        filters.append(peak_filter(ci, k, wi / (2 * ci), np.rad2deg(np.angle(Ti)), Ts))
-    total = filters[0]
-    for F in filters[1:]:
-        total = total + F
-    return filters, total
+        F = peak_filter(ci, k, wi / (2 * ci), np.rad2deg(np.angle(Ti)), Ts)
+        num, den = (np.asarray(x).ravel() for x in (F.num[0][0], F.den[0][0]))
+        Ff = np.polyval(num, 1 / zi) / np.polyval(den, 1 / zi)
+        S = S / (1 + T * Ff)
+        filters.append(F)
+    return filters, S
 
 
 # --------------------------------------------------------------------------- Theorem 3

@@ -130,6 +130,24 @@ def test_peak_filter_centre_value():
     assert v == pytest.approx(3.0 * np.exp(-1j * np.deg2rad(40.0)), rel=1e-9)
 
 
+def test_peak_filter_design_grid_matches_closed_loop(bench):
+    b, _ = bench
+    f = np.linspace(5.0, 12000.0, 3000)
+    L = evaluate(b.L, f)
+    S0 = 1 / (1 + L)
+    PC = evaluate(b.P1, f) * evaluate(b.C1, f)
+    filters, S = y.design_peak_filters(S0, PC, f, [800.0, 1500.0], -10.0, 80.0, b.Ts)
+    F = filters[0] + filters[1]
+    one = control.ss([], [], [], [[1.0]], b.Ts)
+    Lp = control.parallel(control.series(control.parallel(control.ss(F), one), control.ss(b.C1), b.P1),
+                          control.series(control.ss(b.C2), b.P2))
+    cl = control.feedback(one, Lp)
+    assert np.max(np.abs(cl.poles())) < 1
+    np.testing.assert_allclose(evaluate(cl, f), S, rtol=1e-6, atol=1e-9)
+    depth = np.abs(np.interp([800.0, 1500.0], f, np.abs(S)) / np.interp([800.0, 1500.0], f, np.abs(S0)))
+    assert np.all(depth < 10 ** (-9 / 20))
+
+
 def test_theorem3_index_zero_weight_and_scaling(bench):
     b, _ = bench
     f = np.geomspace(20, 12000, 50)
@@ -179,4 +197,4 @@ def test_bad_inputs(bench):
     with pytest.raises(ValueError, match="minimum phase"):
         y.inverse_factorization(Lhat=nmp)
     with pytest.raises(ValueError, match="depth_db"):
-        y.design_peak_filters(np.ones(3), [100.0, 200.0, 300.0], [200.0], 3.0, 20.0, TS)
+        y.design_peak_filters(np.ones(3), np.ones(3), [100.0, 200.0, 300.0], [200.0], 3.0, 20.0, TS)
