@@ -59,6 +59,12 @@ def test_generated_psd_matches_spectrum(make):
     assert np.mean(x**2) == pytest.approx(d.variance(TS), rel=0.08)
 
 
+def test_sample_lengths():
+    for d in (ieej_fan_vibration(), bagherieh_runout(), ieej_sensor_noise(), ieej_rro()):
+        for n in (1, 3, 100_001):
+            assert d.sample(n, TS, np.random.default_rng(0)).shape == (n,)
+
+
 def test_spectral_sample_generic_callable():
     psd = lambda f: 1e-3 * (1 + (np.asarray(f) / 3000.0) ** 2) ** -2  # noqa: E731
     x = spectral_sample(psd, N, 1e-5, np.random.default_rng(3))

@@ -22,6 +22,23 @@ narrowest resonance (a quarter of its half-power bandwidth), so truncation gives
 segment rather than a periodic one. The series is band-limited to the Nyquist frequency (an ideal
 anti-aliased signal): its PSD is ``psd`` on ``[0, 1/(2Ts))`` with no folding of higher frequencies.
 
+Levels (1 sigma, open loop, at the IEEJ rate ``Ts = 1/50400`` s; ``three_sigma`` gives 3x)
+--------------------------------------------------------------------------------------
+=====================================  ===========  ==========================================
+disturbance                            1 sigma      origin
+=====================================  ===========  ==========================================
+``ieej_fan_vibration()``               2.84 nm      IEEJ benchmark filters (facts: ≈2.8 nm)
+``ieej_rro()``                         0.50 nm      IEEJ benchmark RRO level (own phases)
+``ieej_sensor_noise()``                0.79 nm      NSS rule, 1.5 % of the 52.7 nm track pitch
+``audio_vibration()``                  5.0 nm       peaks after Chen & Tomizuka; level assumed
+``bagherieh_runout()``                 100 nm       shape after Bagherieh Fig. 5; level assumed
+``bagherieh_noise()``                  2.0 nm       NSS rule for a ~130 nm track; assumed
+``ieej_rotational_vibration()``        1.8e-9       VCM-input units (benchmark filters)
+=====================================  ===========  ==========================================
+
+Fan NRRO + RRO + sensor noise give about 9 nm 3 sigma open loop; the benchmark's controllers bring
+the head position to about 7 nm 3 sigma (facts.md), the right order for a modern drive.
+
 Sources (see each factory): IEEJ benchmark ``function_simulation.py`` (Atsumi 2022;
 macs-lab/HDDBenchmarkProblem) for fan-induced vibration, rotational vibration and the RRO level;
 the NSS benchmark (Hirata & Hara 2007) for the sensor-noise rule; Chen & Tomizuka (Sec. V, Fig. 10)
@@ -142,11 +159,11 @@ def spectral_sample(psd, n: int, Ts: float, rng: Any, min_df_hz: float | None = 
     n = _check_n(n)
     T = _check_Ts(Ts)
     g = _rng(rng)
-    L = max(n, 16)
+    L = 16
     if min_df_hz is not None and min_df_hz > 0:
-        L = max(L, int(np.ceil(1.0 / (min_df_hz * T))))
+        L = min(max(L, int(np.ceil(1.0 / (min_df_hz * T)))), 2**24)  # resolution, capped
+    L = max(L, n)
     L = int(2 ** np.ceil(np.log2(L)))
-    L = min(L, 2**24)
     f = np.arange(L // 2 + 1) / (L * T)
     S = np.asarray(psd(f), dtype=float)
     if S.shape != f.shape or not np.all(np.isfinite(S)) or np.any(S < 0):
