@@ -23,6 +23,7 @@ Randomness only through ``numpy.random.default_rng(seed)``.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -73,7 +74,7 @@ class Spread:
     def __post_init__(self) -> None:
         for name in ("freq_rel", "damping_log", "residue_rel", "gain_rel"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"Spread.{name} must be a finite number >= 0, got {v!r}")
         if not (np.isfinite(self.arm_share) and 0 <= self.arm_share <= 1):
             raise ValueError(f"Spread.arm_share must be in [0, 1], got {self.arm_share!r}")
@@ -99,7 +100,7 @@ def _spread(spread: Any) -> Spread:
         return DEFAULT_SPREAD
     if isinstance(spread, Spread):
         return spread
-    if isinstance(spread, (int, float)) and not isinstance(spread, bool):
+    if isinstance(spread, numbers.Real) and not isinstance(spread, bool):
         return DEFAULT_SPREAD.scaled(spread)
     raise TypeError(f"spread must be a Spread, a scale factor on the defaults, or None; got {type(spread).__name__}")
 
