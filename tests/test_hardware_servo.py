@@ -184,3 +184,29 @@ def test_bad_input():
         loop.simulate(100, pzt_input=1.0)
     with pytest.raises(ValueError, match="Nyquist"):
         loop.sensitivity([30000.0])
+
+
+def test_baseline_controller_on_the_ieej_model():
+    from hddlib.hardware.baseline import baseline_controller, loop_margins, simulate_baseline
+    from hddlib.hardware.models import ieej_dual_stage
+
+    p = ieej_dual_stage()
+    c = baseline_controller(p)
+    m = c.margins(p)
+    assert m["pzt"].crossover_hz == pytest.approx(2500, rel=0.01)
+    assert m["vcm"].crossover_hz == pytest.approx(700, rel=0.01)
+    assert 2000 < m["dual"].crossover_hz < 3000
+    assert m["dual"].phase_margin_deg > 35 and m["dual"].gain_margin_db > 5 and m["dual"].peak_sensitivity_db < 9
+    # the fast closed loop of the 62nd-order dual-stage loop against the direct recursion
+    loop = c.loop(p)
+    w = np.random.default_rng(0).standard_normal((400, 4)) * [1.0, 0.5, 1e-9, 0.1]
+    assert np.allclose(simulate_ss(loop.closed_loop, w), simulate_ss_direct(loop.closed_loop, w), rtol=1e-9,
+                       atol=1e-9)
+    res = simulate_baseline(p, n=2**15, seed=0)
+    single = simulate_baseline(p, n=2**15, seed=0, controller=c, structure="siso")
+    assert 8.0 < res.pes_3sigma < 20.0  # IEEJ example controllers: ~7 nm (multirate, tuned to the fan modes)
+    assert single.pes_3sigma > 1.5 * res.pes_3sigma
+    with pytest.raises(ValueError, match="crossover"):
+        baseline_controller(p, vcm_crossover_hz=3000, pzt_crossover_hz=2500)
+    with pytest.raises(ValueError, match="gain crossover"):
+        loop_margins(np.full(10, 0.1 + 0j), np.arange(1.0, 11.0))

@@ -56,6 +56,27 @@ from .population import (
 )
 
 # --- rig / servo imports (added by the rig/servo engineer) ---
+# isort: split
+from .baseline import (
+    BaselineController,
+    Margins,
+    baseline_controller,
+    ieej_disturbances,
+    loop_margins,
+    simulate_baseline,
+)
+from .rig import excited_lines, measure_frf, measure_population, rig_controller
+from .servo import (
+    ServoLoop,
+    ServoResult,
+    UnstableLoopError,
+    as_discrete,
+    frequency_response,
+    pes_spectrum,
+    simulate_ss,
+    three_sigma,
+    youla_addon,
+)
 
 __all__ = [
     "IEEJ_CASES",
@@ -101,4 +122,23 @@ __all__ = [
     "suspension_population",
     "suspension_population_modal",
     # --- rig / servo names (added by the rig/servo engineer) ---
+    "excited_lines",
+    "measure_frf",
+    "measure_population",
+    "rig_controller",
+    "ServoLoop",
+    "ServoResult",
+    "UnstableLoopError",
+    "as_discrete",
+    "frequency_response",
+    "pes_spectrum",
+    "simulate_ss",
+    "three_sigma",
+    "youla_addon",
+    "BaselineController",
+    "Margins",
+    "baseline_controller",
+    "ieej_disturbances",
+    "loop_margins",
+    "simulate_baseline",
 ]

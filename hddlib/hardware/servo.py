@@ -50,6 +50,7 @@ __all__ = [
     "as_discrete",
     "simulate_ss",
     "simulate_ss_direct",
+    "frequency_response",
     "resolve_signal",
     "ServoLoop",
     "ServoResult",
@@ -262,6 +263,37 @@ def simulate_ss_direct(sys: Any, w: Any, x0: Any = None) -> np.ndarray:
         y[k] = C @ x + D @ w[k]
         x = A @ x + B @ w[k]
     return y
+
+
+def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
+    """SISO frequency response of a discrete ``control.StateSpace`` on many frequencies, fast.
+
+    Same values as :func:`hddlib.frequency.evaluate` (``z = exp(j 2 pi f Ts)``), computed by
+    batched linear solves ``(zI - A) x = B`` over chunks of ``chunk`` frequencies; for dense grids
+    (thousands of points) on models of a few tens of states. Raises ``ValueError`` for a
+    non-SISO or continuous system or a frequency at or above Nyquist.
+    """
+    from ..frequency import check_grid
+
+    if not (isinstance(sys, control.StateSpace) and control.isdtime(sys, strict=True)):
+        raise ValueError("sys must be a discrete control.StateSpace")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError("sys must be SISO")
+    f = check_grid(freq_hz, Ts=sys.dt)
+    A, B, C, D = _mats(sys)
+    z = np.exp(2j * np.pi * f * sys.dt)
+    n = A.shape[0]
+    if n == 0:
+        return np.full(f.size, D[0, 0], dtype=complex)
+    out = np.empty(f.size, dtype=complex)
+    eye = np.eye(n)
+    b = B[:, 0].astype(complex)
+    for i in range(0, f.size, chunk):
+        zz = z[i:i + chunk]
+        M = zz[:, None, None] * eye[None] - A[None]
+        x = np.linalg.solve(M, np.broadcast_to(b, (zz.size, n))[..., None])[..., 0]
+        out[i:i + chunk] = x @ C[0] + D[0, 0]
+    return out
 
 
 # --------------------------------------------------------------------------------------------
