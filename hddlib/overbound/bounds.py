@@ -279,7 +279,8 @@ class _Problem:
         cost = np.zeros(2 * n1 + 1)
         cost[-1] = 1.0
         bounds = [(None, None)] * (2 * n1) + [(-1.0, None)]
-        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs")
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs",
+                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
         if res.status != 0:
             self._event(f"g={g:.6g}: HiGHS status {res.status} ({res.message}); treated as infeasible")
             return np.inf, None, None, f"highs_{res.status}", "HIGHS"
@@ -293,7 +294,7 @@ class _Problem:
 
 
 def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str = "sdp",
-              kind: str = "relative", rtol: float = 1e-4, eps: float = 1e-6,
+              kind: str = "relative", rtol: float = 1e-4, eps: float = 1e-4,
               lower_margin: float = 1e-6, g_lo: float | None = None, g_hi: float | None = None,
               max_solves: int = 200) -> OverboundResult:
     """Smallest ``g`` for which an order-``order`` weight satisfies Eqs. (7)-(8) on the grid.
@@ -411,8 +412,9 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
 class DenseCheck:
     """A bound evaluated on a dense grid (beyond the paper).
 
-    ``min_spectrum``: min over the dense grid of ``min(alpha/A_0, beta/B_0)`` (the normalised
-    numerator and denominator spectra; negative means the weight cannot be spectrally factored).
+    ``min_spectrum``: min over the dense grid of ``alpha/mean|alpha|`` and ``beta/mean|beta|`` (the
+    normalised denominator and numerator spectra; negative means the weight cannot be spectrally
+    factored).
     ``negative``: mask of dense points where ``alpha <= 0`` or ``beta <= 0`` (breaks of the curve).
     ``violation_db``: ``20 log10(W_l/|W|)`` per dense point (``+inf`` where negative); positive
     values violate the lower bound. ``worst_violation_db`` its maximum (``<= 0`` means the bound
@@ -476,7 +478,7 @@ def check_dense(result: OverboundResult, freq_dense, lower_dense, upper0_dense=N
     ok = ~neg
     viol[ok] = db(Wl[ok] / mag[ok])
     k = int(np.argmax(viol))
-    mins = float(min(np.min(a) / result.A[0], np.min(b) / result.B[0]))
+    mins = float(min(np.min(a) / np.mean(np.abs(a)), np.min(b) / np.mean(np.abs(b))))
     up = None
     if upper0_dense is not None and upper1_dense is not None:
         Wu2 = np.asarray(upper0_dense, float) + result.g * np.asarray(upper1_dense, float)

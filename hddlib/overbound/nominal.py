@@ -116,24 +116,28 @@ def model_response(num, den, freq_hz, Ts) -> np.ndarray:
     return (Z[:, : num.size] @ num) / (Z[:, : den.size] @ den)
 
 
-def _reflect_unstable(den):
+def _stabilise(den, max_radius):
     r = np.roots(den)
-    bad = np.abs(r) >= 1.0
-    if not np.any(bad):
-        return den, 0
+    mag = np.abs(r)
+    bad = mag >= 1.0
     r[bad] = 1.0 / np.conj(r[bad])
-    return np.real(np.poly(r)) * den[0], int(np.sum(bad))
+    mag = np.abs(r)
+    slow = mag > max_radius
+    r[slow] = r[slow] / mag[slow] * max_radius
+    return np.real(np.poly(r)) * den[0], int(np.sum(bad | slow))
 
 
 def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
-                      relative_degree: int = 0, weight=None):
+                      relative_degree: int = 0, weight=None, max_pole_radius: float = 0.999):
     """Frequency-domain least-squares fit of a stable discrete-time nominal model ``P_o``.
 
     ``P_o(z) = (b_d z^-d + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)`` (polynomials in
     z^-1, ``d = relative_degree``), fitted to ``F_nom`` on ``freq_hz`` (Hz) with sampling time
     ``Ts`` (s) by Sanathanan-Koerner iterations that minimise the *relative* error
     ``sum_k w_k |P_o(w_k)/F_nom(w_k) - 1|^2`` (default ``w_k = 1``). Unstable poles of the
-    result are reflected into the unit disc and the numerator re-fitted. Returns a
+    result are reflected into the unit disc, poles of radius above ``max_pole_radius`` are pulled
+    in radially to it (a resonance at the edge of the band is otherwise fitted by an undamped pole
+    on the unit circle), and the numerator is re-fitted. Returns a
     ``control.TransferFunction`` with ``dt=Ts`` (coefficients in z, same degree, hence equal to the
     z^-1 form). Raises ``ValueError`` for ``order < 1`` or bad data.
     """
@@ -141,6 +145,8 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
 
     if int(order) != order or order < 1:
         raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if not (0 < max_pole_radius < 1):
+        raise ValueError(f"max_pole_radius must be in (0, 1), got {max_pole_radius!r}")
     order = int(order)
     f = check_grid(freq_hz, Ts=Ts)
     F = np.asarray(F_nom, dtype=complex)
@@ -171,7 +177,7 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
             den = new_den
             break
         den = new_den
-    den, _ = _reflect_unstable(den)
+    den, _ = _stabilise(den, max_pole_radius)
     # numerator for the (stable) denominator: linear least squares on the relative error
     a = Z @ den
     s = np.sqrt(wts) / np.abs(F)

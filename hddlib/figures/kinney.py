@@ -1,0 +1,437 @@
+"""Figures of Kinney, de Callafon & de Oliveira (2007): spectral over-bounding of FRF data.
+
+One function per paper figure, each returning ``(fig, data)``:
+
+* :func:`fig2` — the 36 FRFs; nominal model ``P_o``, ``delta_m`` and the uncertainty set;
+* :func:`fig3` — ``delta_m``, the LP over-bound (breaks where its spectrum is negative, drawn on
+  the dense grid) and the SDP over-bound;
+* :func:`fig4` — ``|T|`` and ``|W T|`` for the robustly stabilising controller designed from the
+  relative-error bound;
+* :func:`fig5` — relative-error against control-relevant over-bound;
+* :func:`fig_refine` — beyond the paper: the SDP bound before and after grid refinement;
+* :func:`fig_po_order` — the nominal-model order sweep used to choose ``P_o``'s order.
+
+:func:`reproduce` draws and saves them all and returns the metrics.
+
+Data: the paper's 36 measured FRFs (4 E-block arms x 9 suspensions) are not public. They are
+replaced by 36 units of :func:`hddlib.hardware.population.suspension_population` measured with the
+simulated rig :func:`hddlib.hardware.rig.measure_population` (multisine, averaged) on every DFT
+line :data:`LINE_HZ` apart: that is the **dense grid**; the **design grid** is a log-spaced subset
+of it. Expensive steps are cached per process (``functools.lru_cache``).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..frequency import db, evaluate
+from ..overbound import (
+    OverboundResult,
+    check_dense,
+    closed_loop_stable,
+    complementary_sensitivity,
+    control_relevant_bounds,
+    design_robust_lag,
+    fit_nominal_model,
+    multiplicative_uncertainty,
+    nominal_frf,
+    overbound,
+    refine_overbound,
+    relative_error_bounds,
+)
+from ..plotting import COLORS, ROLE, finish_freq_axis, mag_axes, plot_mag, use_style
+
+__all__ = [
+    "SEED", "LINE_HZ", "F_MIN", "F_MAX", "N_DESIGN", "W_ORDER", "PO_ORDERS", "N_AVG", "NOISE_NM",
+    "ChapterData", "measured_population", "design_indices", "chapter_data", "select_po_order",
+    "solve", "refined", "check_grid_fine", "robust_controller", "fig2", "fig3", "fig4", "fig5", "fig_refine",
+    "fig_po_order", "reproduce",
+]
+
+#: Seed of the population and of the rig (explicit, reproducible).
+SEED = 2007
+#: Line spacing of the rig's multisine, Hz: the dense grid is every line in [F_MIN, F_MAX].
+LINE_HZ = 20.0
+#: Design band, Hz. The low end sits below the PD loop's 200 Hz bandwidth; the top below the
+#: 50 kHz Nyquist frequency of the rig and below the 42-46.5 kHz modes, whose unit-to-unit spread
+#: scatters the FRFs around the origin (no nominal then has a relative error below 1).
+F_MIN, F_MAX = 100.0, 40_000.0
+#: Design-grid points (the paper does not state its grid) and weight order (nor its order).
+N_DESIGN = 50
+W_ORDER = 8
+#: Candidate orders of the nominal model.
+PO_ORDERS = (4, 6, 8, 10, 12, 14, 16, 18, 20)
+#: Rig settings: averaged periods and white sensor noise (nm, 1 sigma) on a 10 nm RMS response.
+N_AVG = 3
+NOISE_NM = 0.05
+
+
+@functools.lru_cache(maxsize=2)
+def measured_population(seed: int = SEED):
+    """The 36 simulated suspensions and their rig measurement on every line in the design band.
+
+    Returns ``(frf, plants, Ts)``: ``FRFData`` with response ``(36, n_dense)``, the true
+    continuous models (kept for verification only) and the rig sampling time in s.
+    """
+    from ..hardware.models import SUSPENSION_RIG_TS
+    from ..hardware.population import suspension_population
+    from ..hardware.rig import measure_population
+
+    plants = suspension_population(n_arms=4, n_per_arm=9, seed=seed)
+    k0 = int(np.ceil(F_MIN / LINE_HZ))
+    k1 = int(np.floor(F_MAX / LINE_HZ))
+    freq = LINE_HZ * np.arange(k0, k1 + 1)
+    frf = measure_population(plants, freq, SUSPENSION_RIG_TS, seed=seed, n_avg=N_AVG,
+                             noise=NOISE_NM, controller="open")
+    return frf, plants, SUSPENSION_RIG_TS
+
+
+def design_indices(freq_dense, n_points: int, f_min: float = F_MIN, f_max: float = F_MAX) -> np.ndarray:
+    """Indices of ``n_points`` log-spaced frequencies in ``[f_min, f_max]``, snapped to the dense
+    grid (duplicates at the low end removed, so the count can be slightly smaller)."""
+    if int(n_points) != n_points or n_points < 2:
+        raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
+    f = np.asarray(freq_dense)
+    target = np.geomspace(max(f_min, f[0]), min(f_max, f[-1]), int(n_points))
+    idx = np.unique(np.clip(np.searchsorted(f, target), 0, f.size - 1))
+    return idx
+
+
+@dataclass
+class ChapterData:
+    """Everything derived from the measured population, on the dense and design grids."""
+
+    Ts: float
+    freq_dense: np.ndarray
+    frf_dense: np.ndarray
+    idx: np.ndarray
+    F_nom: np.ndarray
+    delta_f: np.ndarray
+    P_o: object
+    po_order: int
+    po_sweep: list
+    P_dense: np.ndarray
+    dm_dense: np.ndarray
+    plants: list
+    seconds_measure: float
+
+    @property
+    def freq(self) -> np.ndarray:
+        return self.freq_dense[self.idx]
+
+    @property
+    def frf(self) -> np.ndarray:
+        return self.frf_dense[:, self.idx]
+
+    @property
+    def dm(self) -> np.ndarray:
+        return self.dm_dense[self.idx]
+
+
+def select_po_order(freq, F_nom, Ts, freq_dense, frf_dense, orders=PO_ORDERS, tol_median: float = 0.05):
+    """Fit ``P_o`` to ``F_nom`` (on ``freq``) for every order in ``orders`` and judge it by
+    ``delta_m`` on the dense grid: pick the smallest order whose median ``delta_m`` is within
+    ``tol_median`` (relative) of the best over all orders (the maximum is set by the unit-to-unit
+    spread at the resonances, not by the order, see the book). Returns ``(order, P_o, rows)``, rows ``(order, max |P_o/F_nom - 1|, median delta_m,
+    max delta_m, max pole radius)`` (``delta_m`` on the dense grid)."""
+    rows, models = [], {}
+    for n in orders:
+        P = fit_nominal_model(freq, F_nom, Ts, n)
+        dm = multiplicative_uncertainty(frf_dense, evaluate(P, freq_dense))
+        rows.append((n, float(np.max(np.abs(evaluate(P, freq) / F_nom - 1))), float(np.median(dm)),
+                     float(np.max(dm)), float(np.max(np.abs(P.poles())))))
+        models[n] = P
+    best_med = min(r[2] for r in rows)
+    n_sel = next(r[0] for r in rows if r[2] <= best_med * (1 + tol_median))
+    return n_sel, models[n_sel], rows
+
+
+@functools.lru_cache(maxsize=8)
+def chapter_data(n_design: int = N_DESIGN, seed: int = SEED) -> ChapterData:
+    """Measure (cached), pick the design grid, compute ``F_nom`` (Eq. 9), fit ``P_o`` (order by
+    :func:`select_po_order`), and ``delta_m`` (Eq. 10) on the dense grid."""
+    t0 = time.perf_counter()
+    frf, plants, Ts = measured_population(seed)
+    t_meas = time.perf_counter() - t0
+    fd, Fd = frf.freq_hz, frf.response
+    idx = design_indices(fd, n_design)
+    # the nominal model is always fitted on the default design grid, so that delta_m (the data
+    # every bound is compared with) does not change with the widget's grid size
+    idx_fit = design_indices(fd, N_DESIGN)
+    F_nom, delta_f = nominal_frf(fd[idx_fit], Fd[:, idx_fit])
+    order, P_o, rows = select_po_order(fd[idx_fit], F_nom, Ts, fd, Fd)
+    P_dense = evaluate(P_o, fd)
+    dm_dense = multiplicative_uncertainty(Fd, P_dense)
+    if n_design != N_DESIGN:
+        F_nom, delta_f = nominal_frf(fd[idx], Fd[:, idx])
+    return ChapterData(Ts, fd, Fd, idx, F_nom, delta_f, P_o, order, rows, P_dense, dm_dense,
+                       plants, t_meas)
+
+
+def _bounds(cd: ChapterData, kind: str, grid: str = "design"):
+    if kind == "relative":
+        b = relative_error_bounds(cd.dm_dense)
+    elif kind == "control":
+        b = control_relevant_bounds(cd.dm_dense, robust_controller()["T_dense"])
+    else:
+        raise ValueError(f"kind must be 'relative' or 'control', got {kind!r}")
+    return b if grid == "dense" else tuple(x[cd.idx] for x in b)
+
+
+@functools.lru_cache(maxsize=128)
+def solve(order: int = W_ORDER, n_design: int = N_DESIGN, method: str = "sdp",
+          kind: str = "relative") -> OverboundResult:
+    """Over-bound of ``delta_m`` on the design grid (cached per argument set)."""
+    cd = chapter_data(n_design)
+    return overbound(cd.freq, cd.Ts, *_bounds(cd, kind), order, method=method, kind=kind)
+
+
+@functools.lru_cache(maxsize=32)
+def refined(order: int = W_ORDER, n_design: int = N_DESIGN, method: str = "sdp",
+            kind: str = "relative"):
+    """:func:`hddlib.overbound.refine_overbound` from the design grid on the dense grid (cached)."""
+    cd = chapter_data(n_design)
+    return refine_overbound(cd.freq_dense, cd.Ts, *_bounds(cd, kind, "dense"), cd.idx, order,
+                            method=method, kind=kind, max_rounds=12, refine_upper=True)
+
+
+def check_grid_fine(Ts: float) -> np.ndarray:
+    """Fine model-evaluation grid from 1 Hz to just below Nyquist (20 000 log-spaced points)."""
+    return np.geomspace(1.0, 0.4999 / Ts, 20_000)
+
+
+@functools.lru_cache(maxsize=1)
+def robust_controller() -> dict:
+    """The Fig. 4 controller: :func:`hddlib.overbound.design_robust_lag` on ``P_o`` with the
+    refined relative-error SDP weight (it bounds ``delta_m`` on the whole dense grid). Verified on
+    the dense grid, and on the 36 true units (closed-loop poles of the ZOH models)."""
+    from ..hardware.models import c2d_zoh
+
+    cd = chapter_data(N_DESIGN)
+    W = refined().result.weight()
+    fine = np.union1d(check_grid_fine(cd.Ts), cd.freq_dense)
+    des = design_robust_lag(cd.P_o, W, fine)
+    T = complementary_sensitivity(cd.P_o, des.K, cd.freq_dense)
+    WT = evaluate(W, cd.freq_dense) * T
+    WT_fine = evaluate(W, fine) * complementary_sensitivity(cd.P_o, des.K, fine)
+    radii = [closed_loop_stable(c2d_zoh(p, cd.Ts), des.K)[1] for p in cd.plants]
+    return {"design": des, "W": W, "T_dense": T, "WT_dense": WT, "freq_fine": fine,
+            "WT_fine": WT_fine, "true_pole_radii": np.array(radii)}
+
+
+# ------------------------------------------------------------------------------------------ figures
+def _mask_breaks(y, bad):
+    y = np.array(y, dtype=float)
+    y[bad] = np.nan
+    return y
+
+
+def fig2(n_design: int = N_DESIGN):
+    """Fig. 2: top, the 36 FRFs; bottom, ``P_o``, ``delta_m`` and the set ``|P_o| (1 +- delta_m)``."""
+    import matplotlib.pyplot as plt
+
+    cd = chapter_data(n_design)
+    use_style()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7.2, 6.4))
+    fd = cd.freq_dense
+    plot_mag(a1, fd, cd.frf_dense, role="population")
+    a1.plot([], [], **ROLE["population"], label="36 simulated FRFs (rig)")
+    a1.set_ylabel("Magnitude [dB]")
+    a1.set_title("Fig. 2 (top): PZT-suspension FRFs, 4 arms x 9 suspensions")
+    a1.legend(loc="lower left")
+    Pm = np.abs(cd.P_dense)
+    plot_mag(a2, fd, cd.P_dense, role="nominal", label=f"nominal model $P_o$ (order {cd.po_order})")
+    plot_mag(a2, fd, cd.dm_dense, role="weight", label=r"$\delta_m$ (Eq. 10)")
+    up = Pm * (1 + cd.dm_dense)
+    lo = Pm * np.clip(1 - cd.dm_dense, 1e-6, None)
+    a2.plot(fd, db(up), color=COLORS["green"], ls="--", lw=1.0, label=r"$|P_o|(1\pm\delta_m)$")
+    a2.plot(fd, db(lo), color=COLORS["green"], ls="--", lw=1.0)
+    a2.set_ylim(-60, 60)
+    a2.set_ylabel("Magnitude [dB]")
+    a2.set_title(f"Fig. 2 (bottom): nominal model, uncertainty ({fd.size} dense lines)")
+    a2.legend(loc="lower left", fontsize=8)
+    finish_freq_axis(a2, F_MIN, F_MAX)
+    fig.tight_layout()
+    inside = np.all(np.abs(cd.frf_dense / cd.P_dense - 1) <= cd.dm_dense + 1e-12)
+    return fig, {"freq_dense": fd, "P_o": cd.P_dense, "delta_m": cd.dm_dense, "all_inside": bool(inside),
+                 "po_order": cd.po_order}
+
+
+def fig3(order: int = W_ORDER, n_design: int = N_DESIGN):
+    """Fig. 3: ``delta_m`` on the design grid, LP and SDP relative-error over-bounds on the dense grid."""
+    cd = chapter_data(n_design)
+    lp, sdp = solve(order, n_design, "lp"), solve(order, n_design, "sdp")
+    c_lp = check_dense(lp, cd.freq_dense, cd.dm_dense)
+    c_sdp = check_dense(sdp, cd.freq_dense, cd.dm_dense)
+    fig, ax = mag_axes(f"Fig. 3: relative-error over-bounds, order {order}, {cd.idx.size} design points")
+    fd = cd.freq_dense
+    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ on the dense grid")
+    ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ at the design points")
+    ax.plot(fd, db(_mask_breaks(c_lp.magnitude, c_lp.negative)), color=COLORS["orange"], lw=1.5,
+            label=f"LP (grid positivity), $\\gamma$ = {lp.gamma:.3g}")
+    ax.plot(fd, db(c_sdp.magnitude), color=COLORS["green"], lw=1.5,
+            label=f"SDP (Theorem 1), $\\gamma$ = {sdp.gamma:.3g}")
+    if c_lp.n_negative:
+        fneg = fd[c_lp.negative]
+        ax.plot(fneg, np.full(fneg.size, ax.get_ylim()[0] + 2), "|", color=COLORS["red"], ms=8,
+                label="LP spectrum negative")
+    ax.legend(loc="upper left", fontsize=8)
+    finish_freq_axis(ax, F_MIN, F_MAX)
+    return fig, {"lp": lp, "sdp": sdp, "check_lp": c_lp, "check_sdp": c_sdp}
+
+
+def fig4():
+    """Fig. 4: ``|T|`` and ``|W T|`` of the controller designed from the relative-error bound."""
+    rc = robust_controller()
+    cd = chapter_data(N_DESIGN)
+    des = rc["design"]
+    fig, ax = mag_axes(f"Fig. 4: robust stability check, order-{W_ORDER} refined SDP weight")
+    plot_mag(ax, cd.freq_dense, rc["T_dense"], role="design", label="$|T|$")
+    plot_mag(ax, cd.freq_dense, rc["WT_dense"], role="bound", label=r"$|\hat W T|$")
+    ax.axhline(0, color=COLORS["grey"], lw=0.8, ls=":")
+    ax.set_ylim(-60, 10)
+    ax.legend(loc="lower left")
+    finish_freq_axis(ax, F_MIN, F_MAX)
+    return fig, {"design": des, "peak_WT": float(np.max(np.abs(rc["WT_dense"]))),
+                 "peak_WT_fine": float(np.max(np.abs(rc["WT_fine"]))),
+                 "true_pole_radii": rc["true_pole_radii"]}
+
+
+def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
+    """Fig. 5: relative-error vs control-relevant SDP over-bounds (``T`` of Fig. 4).
+
+    With ``refine`` (default) both bounds are the dense-grid-refined ones (lower and upper bounds
+    enforced on every dense line, see :func:`refined`); otherwise the design-grid solutions.
+    """
+    cd = chapter_data(n_design)
+    if refine:
+        rr, rc = refined(order, n_design, "sdp", "relative"), refined(order, n_design, "sdp", "control")
+        rel, cr = rr.result, rc.result
+        npts = f"{cd.idx.size} + refinement ({rel.freq_hz.size} / {cr.freq_hz.size}) points"
+    else:
+        rel, cr = solve(order, n_design, "sdp", "relative"), solve(order, n_design, "sdp", "control")
+        npts = f"{cd.idx.size} points"
+    fig, ax = mag_axes(f"Fig. 5: relative-error vs control-relevant bound, order {order}")
+    fd = cd.freq_dense
+    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
+    ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ (design points)")
+    ax.plot(fd, db(rel.magnitude(fd)), color=COLORS["green"], lw=1.5,
+            label=f"relative error, $\\gamma$ = {rel.gamma:.3g}")
+    ax.plot(fd, db(cr.magnitude(fd)), color=COLORS["blue"], lw=1.5,
+            label=f"control relevant, $\\gamma$ = {cr.gamma:.3g}")
+    T = robust_controller()["T_dense"]
+    ax.plot(fd, db(cr.gamma / np.abs(T)), color=COLORS["blue"], lw=0.8, ls=":",
+            label=r"its upper bound $\gamma/|T|$")
+    ax.set_ylim(-40, 30)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.text(0.99, 0.02, npts, transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
+    finish_freq_axis(ax, F_MIN, F_MAX)
+    return fig, {"relative": rel, "control": cr}
+
+
+def fig_refine(order: int = W_ORDER, n_design: int = N_DESIGN):
+    """Beyond the paper: SDP relative-error bound before and after dense-grid refinement."""
+    cd = chapter_data(n_design)
+    ref = refined(order, n_design)
+    (_r0, c0), (r1, c1) = ref.rounds[0], ref.rounds[-1]
+    fig, ax = mag_axes(f"Refinement: order {order}, {cd.idx.size} -> {r1.freq_hz.size} points "
+                       f"({len(ref.rounds)} rounds)")
+    fd = cd.freq_dense
+    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
+    ax.plot(fd, db(c0.magnitude), color=COLORS["green"], lw=1.2, ls="--",
+            label=f"SDP on the design grid, worst violation {c0.worst_violation_db:.2g} dB")
+    ax.plot(fd, db(c1.magnitude), color=COLORS["blue"], lw=1.4,
+            label=f"after refinement, worst violation {c1.worst_violation_db:.2g} dB")
+    v = c0.violating
+    ax.plot(fd[v], db(cd.dm_dense[v]), ".", color=COLORS["red"], ms=3, label="violations before")
+    added = np.setdiff1d(ref.design_idx, cd.idx)
+    ax.plot(fd[added], db(cd.dm_dense[added]), "x", color=COLORS["purple"], ms=5, label="added points")
+    ax.legend(loc="upper left", fontsize=8)
+    finish_freq_axis(ax, F_MIN, F_MAX)
+    return fig, {"refinement": ref}
+
+
+def fig_po_order(n_design: int = N_DESIGN):
+    """Nominal-model order sweep: median and max ``delta_m`` against the order of ``P_o``."""
+    import matplotlib.pyplot as plt
+
+    cd = chapter_data(n_design)
+    rows = np.array(cd.po_sweep)
+    use_style()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    ax.semilogy(rows[:, 0], rows[:, 2], "o-", color=COLORS["blue"], label=r"median $\delta_m$")
+    ax.semilogy(rows[:, 0], rows[:, 3], "s--", color=COLORS["red"], label=r"max $\delta_m$")
+    ax.axhline(float(np.median(cd.delta_f)), color=COLORS["grey"], ls=":",
+               label=r"median $\delta_f$ of $F_{nom}$ (Eq. 9)")
+    ax.axvline(cd.po_order, color=COLORS["green"], lw=0.8)
+    ax.set_xlabel("order of $P_o$")
+    ax.set_ylabel("relative error")
+    ax.set_title("Choice of the nominal-model order")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig, {"rows": cd.po_sweep, "order": cd.po_order}
+
+
+# -------------------------------------------------------------------------------------- reproduce
+def reproduce(out_dir: Path):
+    """Draw and save every figure of the part; return the metrics (``hddlib.reproduce.PartResult``)."""
+    from ..reproduce import Metric, PartResult, save_figure
+
+    out_dir = Path(out_dir)
+    ids = []
+    fig, d2 = fig2()
+    ids.append(save_figure(fig, out_dir, "fig02"))
+    fig, d3 = fig3()
+    ids.append(save_figure(fig, out_dir, "fig03"))
+    fig, d4 = fig4()
+    ids.append(save_figure(fig, out_dir, "fig04"))
+    fig, d5 = fig5()
+    ids.append(save_figure(fig, out_dir, "fig05"))
+    fig, dr = fig_refine()
+    ids.append(save_figure(fig, out_dir, "refinement"))
+    fig, _ = fig_po_order()
+    ids.append(save_figure(fig, out_dir, "po_order"))
+    lp, sdp = d3["lp"], d3["sdp"]
+    ref = dr["refinement"]
+    W = ref.result.weight()
+    cd = chapter_data()
+    # time one SDP bisection from scratch (build + bisection), not cached
+    t0 = time.perf_counter()
+    overbound(cd.freq, cd.Ts, *relative_error_bounds(cd.dm), W_ORDER, method="sdp")
+    t_sdp = time.perf_counter() - t0
+    grid = f"order {W_ORDER}, {cd.idx.size} design points, dense grid {cd.freq_dense.size} lines"
+    m = {
+        "lp_gamma": Metric(lp.gamma, note=f"relative-error LP, {grid}"),
+        "sdp_gamma": Metric(sdp.gamma, note=f"relative-error SDP, {grid}"),
+        "lp_min_spectrum_dense": Metric(d3["check_lp"].min_spectrum,
+                                        note="min of alpha/A0, beta/B0 on the dense grid (negative: not factorable)"),
+        "sdp_min_spectrum_dense": Metric(d3["check_sdp"].min_spectrum, note="same for the SDP (positive)"),
+        "worst_lower_bound_violation_db_before": Metric(ref.rounds[0][1].worst_violation_db, unit="dB",
+                                                        note="SDP bound below delta_m between design points"),
+        "worst_lower_bound_violation_db_after": Metric(ref.check.worst_violation_db, unit="dB",
+                                                       note=f"after refinement to {len(ref.design_idx)} points"),
+        "lp_worst_lower_bound_violation_db": Metric(d3["check_lp"].worst_violation_db, unit="dB",
+                                                    note="inf where the LP spectrum is negative"),
+        "w_order": Metric(W_ORDER),
+        "w_max_pole_radius": Metric(float(np.max(np.abs(W.poles())))),
+        "w_max_zero_radius": Metric(float(np.max(np.abs(W.zeros())))),
+        "sdp_bisection_seconds": Metric(t_sdp, unit="s", note=f"build + bisection to rtol 1e-4, {grid}"),
+        "control_relevant_gamma": Metric(d5["control"].gamma, paper=None,
+                                         note="gamma <= 1: robust stability with the Fig. 4 controller"),
+        "peak_WT_dense": Metric(d4["peak_WT"], note="max |W T| on the dense grid (< 1: robustly stable)"),
+        "peak_WT_fine": Metric(d4["peak_WT_fine"], note="max |W T| on 1 Hz .. Nyquist, 20 000 points"),
+        "controller_bandwidth_hz": Metric(d4["design"].bandwidth_hz, unit="Hz",
+                                          note="highest frequency with |T| >= -3 dB"),
+        "true_units_max_cl_pole_radius": Metric(float(np.max(d4["true_pole_radii"])),
+                                                note="Fig. 4 controller on the 36 true ZOH units (< 1: stable)"),
+        "po_order": Metric(cd.po_order, note="nominal model order (smallest with dense-grid median delta_m within 5 % of the best)"),
+        "max_delta_f": Metric(float(np.max(cd.delta_f)), note="worst-case relative error of F_nom (Eq. 9)"),
+        "max_delta_m": Metric(float(np.max(cd.dm_dense)), note="worst-case relative error of P_o (Eq. 10)"),
+        "all_frfs_inside_set": Metric(float(d2["all_inside"]), note="1: every FRF in (1 + delta_m Delta) P_o"),
+    }
+    return PartResult(figures=ids, metrics=m)
