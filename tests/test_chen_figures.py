@@ -1,0 +1,60 @@
+"""The Chen-Tomizuka chapter's figure module: key numbers, widget speed, independent checks."""
+
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from hddlib.figures import chen as C  # noqa: E402
+
+
+def test_model_checks_numbers():
+    mc = C.model_checks()
+    assert mc["baseline_rho_printed"] > 1 > mc["baseline_rho_matched"]
+    assert mc["lhat_order"] == 4
+    assert mc["err_bt"] <= mc["bt_bound"]
+    assert mc["s0_vs_s1s2_max_db"] < 2.0
+
+
+def test_widget_helpers_are_fast():
+    C.chapter()
+    C.band_curves(C.FIG9_CENTRES, C.FIG9_ALPHA)
+    C.rc_pes_analytic()
+    for fn in (lambda: C.band_curves((950.0, 2200.0), 0.93), lambda: C.audio_pes_curves((950.0, 2200.0), 0.93),
+               lambda: C.rc_pes_analytic(2, 0.98), lambda: C.theorem3_curves("fig9", 0.8)):
+        t = time.perf_counter()
+        fn()
+        assert time.perf_counter() - t < 0.2
+
+
+def test_band_curves_attenuate_at_centres():
+    c = C.band_curves((1234.0, 2345.0), 0.95)
+    for fc in (1234.0, 2345.0):
+        i = np.argmin(np.abs(c["f"] - fc))
+        assert abs(c["S"][i]) < 1e-6 * abs(c["S0"][i])
+
+
+def test_audio_time_domain_matches_analytic_and_youla_module():
+    sim = C.simulate_audio(n=2**15)
+    assert sim["max_diff_servo_vs_youla_nm"] < 1e-8
+    an = C.audio_pes_curves()
+    assert sim["reduction_pct"] == pytest.approx(an["reduction_pct"], abs=5.0)
+
+
+def test_rc_analytic_matches_simulation():
+    sim = C.simulate_rro()
+    an = C.rc_pes_analytic()
+    assert sim["rho"] < 1
+    assert sim["normalized"] == pytest.approx(an["normalized"], abs=5.0)
+    assert sim["rro_only_normalized"] < 20
+
+
+def test_diagrams_draw():
+    for fn in (C.fig01, C.fig02, C.fig03):
+        fig, _ = fn()
+        plt.close(fig)
