@@ -65,7 +65,7 @@ from .baseline import (
     loop_margins,
     simulate_baseline,
 )
-from .rig import excited_lines, measure_frf, measure_population, rig_controller
+from .rig import double_integrator_weights, excited_lines, measure_frf, measure_population, rig_controller
 from .servo import (
     ServoLoop,
     ServoResult,
@@ -122,6 +122,7 @@ __all__ = [
     "suspension_population",
     "suspension_population_modal",
     # --- rig / servo names (added by the rig/servo engineer) ---
+    "double_integrator_weights",
     "excited_lines",
     "measure_frf",
     "measure_population",

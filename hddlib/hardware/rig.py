@@ -47,7 +47,7 @@ import numpy as np
 from ..frequency import FRFData, check_grid, evaluate
 from .servo import _describe, _Net, as_discrete, resolve_signal, simulate_ss
 
-__all__ = ["excited_lines", "rig_controller", "measure_frf", "measure_population"]
+__all__ = ["excited_lines", "rig_controller", "measure_frf", "measure_population", "double_integrator_weights"]
 
 
 def _smooth_at_least(n: int) -> int:
@@ -97,6 +97,22 @@ def excited_lines(freq_hz: Any, Ts: float, period: int | None = None) -> tuple[n
             "freq_hz: two requested frequencies share a line; use a longer period or a coarser grid"
         )
     return k / (N * Ts), k, N
+
+
+def double_integrator_weights(freq_hz: Any, bandwidth_hz: float = 100.0) -> np.ndarray:
+    """Multisine line weights for a double-integrator-like actuator measured in closed loop.
+
+    ``w = (f² + (2 f_b)²) / f_0²``: rising like ``f²`` above the rig loop's bandwidth ``f_b``, so
+    that every line produces a similar output despite the ``1/f²`` plant, and levelling off below
+    ``2 f_b``, where the rig loop already suppresses the response (``|S| ~ (f/f_b)²``) and the low
+    lines need the extra amplitude. Pass as ``line_weights`` to :func:`measure_frf`.
+    """
+    f = np.asarray(freq_hz, dtype=float)
+    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
+        raise ValueError("freq_hz must be a non-empty 1-D array of positive, finite frequencies in Hz")
+    if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
+        raise ValueError(f"bandwidth_hz must be a positive frequency in Hz, got {bandwidth_hz!r}")
+    return (f**2 + (2.0 * bandwidth_hz) ** 2) / f[0] ** 2
 
 
 def _is_stable_discrete(sys: control.StateSpace) -> bool:
