@@ -5,6 +5,14 @@ parts:
   - caption: About this book
     chapters:
       - file: book/status
+  - caption: "Kinney, de Callafon, de Oliveira: spectral over-bounding"
+    chapters:
+      - file: book/kinney/overbound
+  - caption: "Chen and Tomizuka: reduced-complexity Youla parameterisation"
+    chapters:
+      - file: book/chen/youla
+      - file: book/chen/youla_bands
+      - file: book/chen/youla_repetitive
   - caption: References
     chapters:
       - file: book/bibliography
