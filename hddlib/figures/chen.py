@@ -45,9 +45,9 @@ __all__ = [
     "TS", "SEED", "F_MIN", "F_MAX", "FIG8_CENTRES", "FIG8_ALPHA", "FIG9_CENTRES", "FIG9_ALPHA",
     "FIG11_CENTRES", "FIG11_ALPHA", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
     "NRRO_CORNER_HZ", "W1_SPEC", "W2_SPEC", "Chapter", "chapter", "model_checks", "band_curves",
-    "addon_stable", "peak_filter_design", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
+    "addon_stable", "peak_filter_design", "peak_curves", "widget", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
     "weight", "simulate_audio", "simulate_rro", "fig01", "fig02", "fig03", "fig04", "fig05",
-    "fig06", "fig07", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "table1", "fig_thm3",
+    "fig06", "fig07", "fig_lhat", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "table1", "fig_thm3",
     "reproduce",
 ]
 
@@ -326,6 +326,31 @@ def fig04():
     return fig, {"f": ch.f, "L": ch.R["L"], "crossover_hz": mc["crossover_hz"]}
 
 
+def fig_lhat():
+    """Beyond the printed figures: ``|L|`` (22 states), our balanced truncation ``Lhat`` (4 states)
+    and the printed ``Lhat = z^-1 Lm`` (top), and their relative errors ``|Lhat/L - 1|`` (bottom)."""
+    import matplotlib.pyplot as plt
+
+    ch = chapter()
+    R = ch.R
+    use_style()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.6))
+    plot_mag(a1, ch.f, R["L"], role="true", lw=2.0, label=f"L ({ch.bench.L.nstates} states)")
+    plot_mag(a1, ch.f, R["Lhat_bt"], role="design", ls="--", label="L̂, balanced truncation (4 states)")
+    plot_mag(a1, ch.f, R["Lhat"], role="paper", label="L̂ printed (z⁻¹ Lm)")
+    a1.set_ylabel("Magnitude [dB]")
+    a1.legend(loc="lower left")
+    a1.set_title("Nominal loop L̂ for the inverse factorisation (Eqs. 12-13)")
+    plot_mag(a2, ch.f, R["Lhat_bt"] / R["L"] - 1, role="design", label="|L̂/L − 1|, balanced truncation")
+    plot_mag(a2, ch.f, R["Lhat"] / R["L"] - 1, role="paper", label="|L̂/L − 1|, printed")
+    a2.set_ylabel("Relative error [dB]")
+    a2.set_ylim(-60, 10)
+    a2.legend(loc="upper left")
+    finish_freq_axis(a2, F_MIN, F_MAX)
+    a1.set_xscale("log")
+    return fig, {"f": ch.f}
+
+
 # ============================================================================ Figs. 5-7
 def fig05(show_matched: bool = True):
     """Fig. 5: continuous plant responses ``Pv(s)``, ``Pm(s)`` as printed (and ``Pv`` scaled by the
@@ -599,6 +624,47 @@ def peak_filter_design(centres=FIG11_CENTRES, alpha=FIG11_ALPHA, depth_db: float
             "S_lin": evaluate(cl, ch.fl) if rho < 1 else None}
 
 
+def peak_curves(centres=FIG11_CENTRES, depth_db: float = -6.0, width_hz: float = 159.0) -> dict:
+    """Widget helper: peak-filter sensitivity on the log grid from the grid design (no closed-loop
+    frequency evaluation) and the spectral radius of the true closed loop (tens of ms)."""
+    ch = chapter()
+    b = ch.bench
+    fl, S = yk.design_peak_filters(ch.R["S0"], ch.R["P1"] * ch.R["C1"], ch.f, centres, depth_db, width_hz, TS)
+    F = fl[0]
+    for x in fl[1:]:
+        F = F + x
+    one = control.ss([], [], [], [[1.0]], TS)
+    Lp = control.parallel(control.series(control.parallel(ssbal(control.ss(F)), one), control.ss(b.C1), b.P1),
+                          control.series(control.ss(b.C2), b.P2))
+    A = np.asarray(control.feedback(one, Lp).A)
+    return {"f": ch.f, "S": S, "rho": float(np.max(np.abs(np.linalg.eigvals(A))))}
+
+
+def widget(draw, controls: dict, dpi: int = 72):
+    """An ipywidgets panel: ``controls`` (name -> widget) above an output area where
+    ``draw(**values)`` (returning a matplotlib figure) is redrawn on every change. Widgets should be
+    created with ``continuous_update=False``. The figure is shown at ``dpi`` to keep redraws fast."""
+    import ipywidgets as w
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
+    out = w.Output()
+
+    def update(_=None):
+        vals = {k: c.value for k, c in controls.items()}
+        with out:
+            out.clear_output(wait=True)
+            fig = draw(**vals)
+            fig.set_dpi(dpi)
+            display(fig)
+            plt.close(fig)
+
+    for c in controls.values():
+        c.observe(update, names="value")
+    update()
+    return w.VBox([w.HBox(list(controls.values())[:3]), w.HBox(list(controls.values())[3:]), out])
+
+
 def _band_stats(f, S, S0, lo, hi):
     m = (f >= lo) & (f <= hi)
     d = db(S[m]) - db(S0[m])
@@ -833,6 +899,7 @@ def reproduce(out_dir: Path):
     for fid, fn in (("fig01", fig01), ("fig02", fig02), ("fig03", fig03), ("fig04", fig04), ("fig05", fig05),
                     ("fig06", fig06), ("fig07", fig07)):
         figs.append(save_figure(fn()[0], out_dir, fid))
+    figs.append(save_figure(fig_lhat()[0], out_dir, "lhat"))
     fig, d8 = fig08()
     figs.append(save_figure(fig, out_dir, "fig08"))
     fig, d9 = fig09()
