@@ -1,0 +1,48 @@
+"""Data-driven mixed H2/H-infinity fixed-order control from FRF data (Bagherieh & Horowitz).
+
+Modules: :mod:`.factorizations` (Eqs. 3-11, 41), :mod:`.parameterizations` (Eqs. 12-22),
+:mod:`.conditions` (Eq. 23, Theorems IV.1-IV.3, Karimi & Kammer's condition), :mod:`.conic`
+(direct sparse conic programs for Clarabel), :mod:`.iterations` (the Fig. 2 iteration) and
+:mod:`.strategies` (sensitivity decoupling: SIMO and sequential SISO, verification, margins).
+"""
+
+from .conditions import (
+                         Loop,
+                         closed_loop,
+                         condition_I_holds,
+                         condition_II_holds,
+                         h2_true,
+                         h2_upper_bound,
+                         hinf_bound_holds,
+                         stability_IV3_holds,
+)
+from .conic import ConicProgram, DesignError, is_solver_panic
+from .factorizations import (
+                         PlantFactors,
+                         factorize_marginal,
+                         factorize_stable,
+                         factorize_with_controller,
+                         normalize_factors,
+)
+from .iterations import H2Term, HinfSpec, MixedProblem, run_mixed, trapezoid_weights
+from .parameterizations import ControllerParam
+from .strategies import (
+                         VCM_UNIT,
+                         DecouplingController,
+                         DualStageData,
+                         default_weights,
+                         design_sequential,
+                         design_simo,
+                         margins_from_frf,
+                         simo_problem,
+                         verify_design,
+)
+
+__all__ = [
+    "Loop", "closed_loop", "condition_I_holds", "condition_II_holds", "h2_true", "h2_upper_bound",
+    "hinf_bound_holds", "stability_IV3_holds", "ConicProgram", "DesignError", "is_solver_panic",
+    "PlantFactors", "factorize_marginal", "factorize_stable", "factorize_with_controller", "normalize_factors",
+    "H2Term", "HinfSpec", "MixedProblem", "run_mixed", "trapezoid_weights", "ControllerParam",
+    "VCM_UNIT", "DecouplingController", "DualStageData", "default_weights", "design_sequential",
+    "design_simo", "margins_from_frf", "simo_problem", "verify_design",
+]

@@ -1,0 +1,403 @@
+"""The mixed H2/H-infinity iteration of Bagherieh & Horowitz (Sec. IV-C, Fig. 2, Eqs. 24-41).
+
+Each iteration ``k``:
+
+1. normalises every loop's plant factors by ``P = N X_{k-1} + M Y_{k-1}`` of the previous
+   controller (Eq. 41; at ``k = 1`` by the initial controller), so that ``P_{k-1} = 1``;
+2. builds one convex program over the controller coefficients ``rho`` (Eqs. 15-16), with the
+   factor values lifted as variables:
+
+   * every H-infinity constraint ``||W H_i||_inf < 1`` as condition I (Theorem IV.1, Eq. 31):
+     ``||W num_i|| <= Re(P_i)``, a second-order cone per plant and frequency; or as condition II
+     (Karimi & Kammer): ``||W num_i||^2 <= 2 Re(P_i) - 1``, a rotated cone;
+   * every averaged H2 quantity (Eq. 26) through the upper bound of Theorem IV.2 (Eqs. 33-37):
+     ``||a_ik||^2 <= t_ik (2 Re(P_ik) - 1)`` (Eqs. 35-36 with the optimal Gamma: a rotated cone),
+     ``(1/l) sum_i sum_k t_ik`` being the bound;
+3. stage 1 (``k = 1``): H-infinity constraints only, maximising the smallest condition margin
+   (scale fixed by ``mean Re P = 1``); stage 2 (``k = 2``): minimise the H2 objective; stage 3
+   (``k >= 3``): the H2 objective plus the H2 constraints (Fig. 2 flowchart).
+
+The H2 quadrature uses one-sided power spectral densities ``S(f)`` (units^2/Hz) and trapezoidal
+weights over the design grid (Hz): ``var = sum_k w_k S(f_k) |H(f_k)|^2``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .conditions import Loop, denominator_coefs, numerator_coefs
+from .conic import ConicProgram, DesignError, SolveInfo
+from .factorizations import normalize_factors
+
+__all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult", "run_mixed",
+           "trapezoid_weights"]
+
+
+def trapezoid_weights(freq_hz: np.ndarray) -> np.ndarray:
+    """Trapezoidal quadrature weights (Hz) on a grid: ``sum(w * g) ~ integral g df``."""
+    f = np.asarray(freq_hz, float)
+    if f.size < 2:
+        raise ValueError("need at least two frequencies for a quadrature")
+    w = np.zeros_like(f)
+    d = np.diff(f)
+    w[:-1] += d / 2
+    w[1:] += d / 2
+    return w
+
+
+@dataclass
+class HinfSpec:
+    """``||W H_i||_inf < 1`` for every plant of ``loop``; ``weight(f_hz)`` -> magnitude, or a matrix."""
+
+    loop: str
+    tf: str
+    weight: Any
+    label: str = ""
+
+    def weight_on(self, f: np.ndarray):
+        w = self.weight
+        if callable(w):
+            return np.asarray(w(np.asarray(f, float)), float)
+        return w
+
+
+@dataclass
+class H2Term:
+    """An averaged variance ``(1/l) sum_i sum_c ||H_{c,i} sqrt(S_c)||_2^2`` (Eqs. 50-55).
+
+    ``components``: list of ``(tf, psd)`` with ``psd`` an array on the design grid (units^2/Hz).
+    ``eta``: the bound of Eq. 26 (``None`` for the objective of Eq. 27).
+    """
+
+    name: str
+    loop: str
+    components: list
+    eta: float | None = None
+
+
+@dataclass
+class MixedProblem:
+    """Everything one mixed design needs; see :func:`run_mixed`.
+
+    ``BZ (V, F, n_coef)``: factor channel values from coefficients; ``coef_channel (n_coef,)``:
+    channel each coefficient feeds (used for scaling); ``loops``: name -> :class:`Loop` with the
+    *unnormalised* plant factors; ``init``: loop name -> ``(X0 (n_in, F), Y0 (F,))`` factor values of
+    the initial controller used to normalise at iteration 1.
+    """
+
+    freq_hz: np.ndarray
+    Ts: float
+    BZ: np.ndarray
+    coef_channel: np.ndarray
+    loops: dict
+    hinf: list
+    objective: H2Term
+    constraints: list = field(default_factory=list)
+    init: dict = field(default_factory=dict)
+    condition: str = "I"
+    n_iter: int = 10
+    backoff: float = 1e-3
+    tol: float = 1e-7
+    ctrl_stab: list = field(default_factory=list)
+    design_mask: np.ndarray | None = None
+    stage1_retries: int = 3
+    soft_h2: bool = True
+    penalty: float = 100.0
+    stab_delta: float = 0.05
+    monitors: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.condition not in ("I", "II"):
+            raise ValueError(f"condition must be 'I' (Theorem IV.1) or 'II' (Karimi & Kammer), got {self.condition!r}")
+        if int(self.n_iter) != self.n_iter or self.n_iter < 1:
+            raise ValueError(f"n_iter must be an integer >= 1, got {self.n_iter!r}")
+        for s in self.hinf:
+            if s.loop not in self.loops:
+                raise ValueError(f"H-infinity constraint on unknown loop {s.loop!r}")
+        for t in [self.objective, *self.constraints]:
+            if t.loop not in self.loops:
+                raise ValueError(f"H2 term {t.name!r} on unknown loop {t.loop!r}")
+            if t.eta is not None and not t.eta > 0:
+                raise ValueError(f"H2 bound eta of {t.name!r} must be positive, got {t.eta!r}")
+
+
+@dataclass
+class IterationRecord:
+    k: int
+    stage: int
+    rho: np.ndarray
+    h2: dict            # name -> average variance on the grid (true value for the new controller)
+    h2_bound: dict      # name -> the solver's upper bound (Theorem IV.2), for the terms in the program
+    hinf_worst: dict    # label -> max_i max_k sigma(W H_i) on the design grid
+    info: SolveInfo
+    margin: float | None = None
+    solves: int = 1
+    etas: dict = field(default_factory=dict)  # H2 bounds imposed at this iteration
+    slacks: dict = field(default_factory=dict)  # relative violation allowed by the exact penalty (0 = met)
+
+
+@dataclass
+class MixedResult:
+    problem: MixedProblem
+    records: list
+    seconds: float
+
+    @property
+    def rho(self) -> np.ndarray:
+        return self.records[-1].rho
+
+
+# ---------------------------------------------------------------------------------------------
+def _complex_rows(C: np.ndarray, zc: np.ndarray):
+    """Real/imag rows of ``sum_v C[..., v] Z_v(k)``: ``C (l, F, q, V)`` -> vals ``(l, F, q, 2V)``."""
+    re = np.stack([C.real, -C.imag], axis=-1).reshape(*C.shape[:-1], -1)
+    im = np.stack([C.imag, C.real], axis=-1).reshape(*C.shape[:-1], -1)
+    cols = np.broadcast_to(zc[None, :, None, :], re.shape)
+    return cols, re, im
+
+
+def quad_weights(problem: MixedProblem) -> np.ndarray:
+    """Trapezoidal weights on the design points (zero on stability-only points)."""
+    f = problem.freq_hz
+    m = np.ones(f.size, bool) if problem.design_mask is None else np.asarray(problem.design_mask, bool)
+    w = np.zeros(f.size)
+    w[m] = trapezoid_weights(f[m])
+    return w
+
+
+def _h2_value(loop: Loop, term: H2Term, Z: np.ndarray, w: np.ndarray) -> float:
+    P = np.einsum("lfv,vf->lf", denominator_coefs(loop), Z)
+    tot = 0.0
+    for tf, psd in term.components:
+        a = np.einsum("lfqv,vf->lfq", numerator_coefs(loop, tf), Z)
+        tot += np.sum(w * psd * np.sum(np.abs(a) ** 2, axis=2) / np.abs(P) ** 2)
+    return float(tot / P.shape[0])
+
+
+def evaluate_terms(problem: MixedProblem, Z: np.ndarray) -> tuple[dict, dict]:
+    """True averaged H2 values and worst H-infinity ratios on the design grid for channel values Z."""
+    w = quad_weights(problem)
+    h2 = {t.name: _h2_value(problem.loops[t.loop], t, Z, w) for t in [problem.objective, *problem.constraints]}
+    from .conditions import closed_loop
+
+    hw = {}
+    for s in problem.hinf:
+        r = closed_loop(problem.loops[s.loop], s.tf, Z, s.weight_on(problem.freq_hz))
+        hw[s.label or f"{s.loop}:{s.tf}"] = float(np.max(r))
+    return h2, hw
+
+
+def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn=None) -> MixedResult:
+    """Run the iteration of Fig. 2 for ``problem.n_iter`` iterations; return every iterate.
+
+    Raises :class:`DesignError` (with the solver status, the iteration and the stage) when a step is
+    infeasible or fails, including stage 1 ending with a non-positive condition margin.
+    """
+    t_start = time.perf_counter()
+    f = problem.freq_hz
+    F = f.size
+    V = problem.BZ.shape[0]
+    n_coef = problem.BZ.shape[2]
+    w = quad_weights(problem)
+    dm = w > 0
+    Fd = int(dm.sum())
+    records: list[IterationRecord] = []
+    Z_prev = None
+    rho_prev = None
+    k = 0
+    stage1_tries = 0
+    while k < problem.n_iter:
+        k += 1
+        stage = 1 if k == 1 else (2 if k == 2 else 3)
+        # --- Eq. 41 normalisation ---------------------------------------------------------
+        loops = {}
+        for name, lp in problem.loops.items():
+            if Z_prev is None:
+                if name not in problem.init or problem.init[name] is None:  # no normalisation at k = 1
+                    loops[name] = lp
+                    continue
+                X0, Y0 = problem.init[name]
+            else:
+                X0, Y0 = lp.factors(Z_prev)
+            try:
+                fac_n, _ = normalize_factors(lp.fac, np.asarray(X0, complex), np.asarray(Y0, complex))
+            except ValueError as e:
+                raise DesignError(f"normalisation failed at iteration {k}: {e}", "NotStabilising", k, stage) from None
+            loops[name] = Loop(name, fac_n, lp.AX, lp.AY)
+        # --- variables --------------------------------------------------------------------
+        prog = ConicProgram()
+        o_rho = prog.add_vars(n_coef)
+        o_z = prog.add_vars(2 * V * F)
+        zr = o_z + 2 * (np.arange(V)[:, None] * F + np.arange(F)[None, :])  # (V, F)
+        zc = np.stack([zr, zr + 1], axis=-1).transpose(1, 0, 2).reshape(F, 2 * V)  # (F, 2V)
+        o_tau = prog.add_vars(1) if stage == 1 else None
+        # channel scaling from the size of each channel's contribution to P
+        s_v = np.zeros(V)
+        for lp in loops.values():
+            CP = denominator_coefs(lp)
+            s_v = np.maximum(s_v, np.sqrt(np.mean(np.abs(CP) ** 2, axis=1)).max(axis=0))
+        s_v = np.where(s_v > 0, 1.0 / np.where(s_v > 0, s_v, 1.0), 1.0)
+        # --- lifting equalities Z_v(k) = BZ[v, k] rho ----------------------------------------
+        B = problem.BZ  # (V, F, n_coef)
+        rows_c = np.concatenate([zr.reshape(-1, 1), np.broadcast_to(o_rho + np.arange(n_coef), (V * F, n_coef))], 1)
+        vals_re = np.concatenate([np.ones((V * F, 1)), -B.real.reshape(V * F, n_coef)], 1)
+        vals_im = np.concatenate([np.ones((V * F, 1)), -B.imag.reshape(V * F, n_coef)], 1)
+        rows_ci = rows_c.copy()
+        rows_ci[:, 0] += 1
+        prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re, vals_im]), np.zeros(2 * V * F))
+        # --- H-infinity constraints ----------------------------------------------------------
+        cond = problem.condition
+        bo = 1.0 + problem.backoff
+        for spec in problem.hinf:
+            lp = loops[spec.loop]
+            C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * bo  # (l, F, q, V): every point
+            CP = denominator_coefs(lp)[:, :, None, :]
+            l_, _, q, _ = C.shape
+            cols_a, are, aim = _complex_rows(C, zc)
+            cols_p, pre, _ = _complex_rows(CP, zc)
+            extra_c = np.full((l_, F, 1, 1), o_tau if o_tau is not None else 0)
+            tau_v = -1.0 if o_tau is not None else 0.0
+            a_cols = np.concatenate([cols_a, cols_a], axis=2)
+            a_vals = np.concatenate([are, aim], axis=2)
+            a_cols = np.concatenate([a_cols, np.broadcast_to(extra_c, (*a_cols.shape[:3], 1)) * 0], axis=3)
+            a_vals = np.concatenate([a_vals, np.zeros((*a_vals.shape[:3], 1))], axis=3)
+            if cond == "I":
+                r0_c = np.concatenate([cols_p, extra_c], axis=3)
+                r0_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v)], axis=3)
+                cols = np.concatenate([r0_c, a_cols], axis=2)
+                vals = np.concatenate([r0_v, a_vals], axis=2)
+                const = np.zeros(cols.shape[:3])
+            else:  # ||a||^2 <= b - tau, b = 2 Re P - 1:  [(1+b-tau)/2, (1-b+tau)/2, a]
+                rb_c = np.concatenate([cols_p, extra_c], axis=3)
+                rp_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v / 2)], axis=3)
+                cols = np.concatenate([rb_c, rb_c, a_cols], axis=2)
+                vals = np.concatenate([rp_v, -rp_v, a_vals], axis=2)
+                const = np.zeros(cols.shape[:3])
+                const[:, :, 0] = 0.0   # (1 + 2ReP - 1)/2 = ReP
+                const[:, :, 1] = 1.0   # (1 - 2ReP + 1)/2 = 1 - ReP
+            prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:]), vals.reshape(l_ * F, *vals.shape[2:]),
+                         const.reshape(l_ * F, -1))
+        F = f.size
+        # --- H2 terms (Theorem IV.2) ---------------------------------------------------------
+        terms = []
+        if stage >= 2:
+            terms.append(problem.objective)
+        if stage >= 3:
+            terms.extend(problem.constraints)
+        h2_cols = {}
+        slack_cols = {}
+        etas = {}
+        col_scale_t = []
+        J_prev_all, _ = evaluate_terms(problem, Z_prev) if Z_prev is not None else ({}, {})
+        for term in terms:
+            lp = loops[term.loop]
+            l_ = lp.fac.n_plants
+            J_ref = max(J_prev_all[term.name], 1e-300) if term.eta is None else term.eta
+            etas[term.name] = J_ref
+            F = Fd
+            sig = J_ref / F
+            blocks = []
+            for tf, psd in term.components:
+                psd = np.broadcast_to(np.asarray(psd, float), (f.size,))
+                if np.any(psd < 0) or not np.all(np.isfinite(psd)):
+                    raise ValueError(f"PSD of {term.name}/{tf} must be finite and non-negative")
+                blocks.append(numerator_coefs(lp, tf)[:, dm] * np.sqrt(w[dm] * psd[dm] / sig)[None, :, None, None])
+            C = np.concatenate(blocks, axis=2)
+            q = C.shape[2]
+            o_t = prog.add_vars(l_ * F)
+            tcol = (o_t + np.arange(l_ * F)).reshape(l_, F, 1, 1)
+            h2_cols[term.name] = (o_t, l_ * F, J_ref)
+            col_scale_t.append((o_t, l_ * F))
+            cols_a, are, aim = _complex_rows(C, zc[dm])
+            CP = denominator_coefs(lp)[:, dm, None, :]
+            cols_p, pre, _ = _complex_rows(CP, zc[dm])
+            # rows: (t + b)/2, (t - b)/2 with b = 2 Re P - 1, then a
+            r_c = np.concatenate([cols_p, tcol], axis=3)
+            r1_v = np.concatenate([pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
+            r2_v = np.concatenate([-pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
+            a_cols = np.concatenate([np.concatenate([cols_a, cols_a], axis=2),
+                                     np.broadcast_to(tcol, (l_, F, 2 * q, 1)) * 0], axis=3)
+            a_vals = np.concatenate([np.concatenate([are, aim], axis=2), np.zeros((l_, F, 2 * q, 1))], axis=3)
+            cols = np.concatenate([r_c, r_c, a_cols], axis=2)
+            vals = np.concatenate([r1_v, r2_v, a_vals], axis=2)
+            const = np.zeros(cols.shape[:3])
+            const[:, :, 0] = -0.5
+            const[:, :, 1] = 0.5
+            prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:]), vals.reshape(l_ * F, *vals.shape[2:]),
+                         const.reshape(l_ * F, -1))
+            tc = o_t + np.arange(l_ * F)
+            if term.eta is None:  # objective: (1/l) sum t ~ J / J_prev
+                prog.add_objective(tc, np.full(l_ * F, 1.0 / (l_ * F)))
+            elif problem.soft_h2:  # (1/l) sum sig t <= eta (1 + s), s >= 0 penalised (exact penalty)
+                o_s = prog.add_vars(1)
+                slack_cols[term.name] = o_s
+                prog.add_nonneg(np.concatenate([tc, [o_s]])[None, :],
+                                np.concatenate([-np.full(l_ * F, 1.0 / (l_ * F)), [1.0]])[None, :], np.ones(1))
+                prog.add_nonneg(np.array([[o_s]]), np.ones((1, 1)), np.zeros(1))
+                prog.add_objective([o_s], [problem.penalty])
+            else:  # (1/l) sum sig t <= eta  <=>  1 - sum t/(l F) >= 0
+                prog.add_nonneg(tc[None, :], -np.full((1, l_ * F), 1.0 / (l_ * F)), np.ones(1))
+            F = f.size
+        # --- controller stability (Theorem IV.3, Eq. 39 form) on a dense grid of the circle ---
+        for _name, Bq in problem.ctrl_stab:
+            qp = np.ones(Bq.shape[0]) if Z_prev is None else Bq @ rho_prev
+            aq = np.maximum(np.abs(qp), 1e-300)
+            cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho), well scaled
+            delta = 0.0 if Z_prev is None else problem.stab_delta
+            nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
+            prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
+        if stage == 1:
+            prog.add_objective([o_tau], [-1.0])
+            if cond == "I":  # fix the scale of the homogeneous condition: mean Re P = 1
+                rows_c, rows_v = [], []
+                cnt = 0
+                used = {sp_.loop for sp_ in problem.hinf}
+                for lp in loops.values():
+                    if lp.name not in used:
+                        continue
+                    CP = denominator_coefs(lp)[:, :, None, :]
+                    cols_p, pre, _ = _complex_rows(CP, zc)
+                    rows_c.append(cols_p.reshape(-1))
+                    rows_v.append(pre.reshape(-1))
+                    cnt += CP.shape[0] * F
+                prog.add_zero(np.concatenate(rows_c)[None, :], np.concatenate(rows_v)[None, :] / cnt, -np.ones(1))
+        # --- scaling and solve ----------------------------------------------------------------
+        scale = np.ones(prog.n)
+        scale[o_rho:o_rho + n_coef] = s_v[problem.coef_channel]
+        scale[o_z:o_z + 2 * V * F] = np.repeat(s_v, 2 * F)
+        try:
+            x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn)
+        except DesignError as e:
+            raise DesignError(f"iteration {k} (stage {stage}) failed", e.status, k, stage) from None
+        rho = x[o_rho:o_rho + n_coef]
+        Z = problem.BZ @ rho
+        margin = float(x[o_tau]) if o_tau is not None else None
+        if stage == 1 and not margin > 0 and stage1_tries < problem.stage1_retries:
+            # Stage 1 again, normalised by this solution (Eq. 41): the rotation F of Lemma VI.0.1
+            # is refined, which usually turns a slightly negative margin positive.
+            stage1_tries += 1
+            rho_prev = x[o_rho:o_rho + n_coef]
+            Z_prev = problem.BZ @ rho_prev
+            k -= 1
+            continue
+        if stage == 1 and not margin > 0:
+            raise DesignError(
+                "the H-infinity constraints cannot be met by this controller parameterisation "
+                f"(best condition-{cond} margin {margin:.3g} <= 0)", f"{info.status}, margin {margin:.3g} <= 0", k, stage)
+        h2, hw = evaluate_terms(problem, Z)
+        h2b = {name: float(J_ref / Fd * np.sum(x[o:o + cnt]) / problem.loops[t.loop].fac.n_plants)
+               for t in terms for name, (o, cnt, J_ref) in [(t.name, h2_cols[t.name])]}
+        rec = IterationRecord(k, stage, rho, h2, h2b, hw, info, margin, stage1_tries + 1 if stage == 1 else 1,
+                              {n_: v for n_, v in etas.items() if any(t.name == n_ for t in problem.constraints)},
+                              {n_: float(x[o_]) for n_, o_ in slack_cols.items()})
+        records.append(rec)
+        if callback is not None:
+            callback(rec)
+        Z_prev = Z
+        rho_prev = rho
+    return MixedResult(problem, records, time.perf_counter() - t_start)

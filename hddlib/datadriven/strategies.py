@@ -1,0 +1,595 @@
+"""Sensitivity-decoupling dual-stage design: SIMO and sequential SISO (Bagherieh & Horowitz, Sec. V).
+
+Structure (Fig. 3): ``u_m = K_m e``, ``u_v = K_v (e + G_m_hat u_m)`` with ``G_m_hat = z^-1``
+(Eq. 60), head position ``y = G_v u_v + G_m u_m``. Seen from the error the controller is
+``K_bar = [K_v (1 + K_m G_m_hat); K_m]`` (Eq. 42). When the milli-actuator fails (``u_m = 0``,
+``y_m_hat = 0``) the single-stage loop is ``u_v = K_v e``.
+
+* :func:`design_simo` (Eq. 59): ``K_bar = X/Y`` with the integrator structure of Eqs. 21-22
+  (``m = 2``), so ``K_v = X_1/(Y + z^-1 X_2)`` (Eq. 43) and ``K_m = X_2/Y`` (Eq. 44). Both loops
+  stay convex in the same coefficients: the single-stage loop has the factors
+  ``(X_1, Y + z^-1 X_2)``.
+* :func:`design_sequential` (Eqs. 57-58): first ``K_v = X_v/Y_v`` (integrator structure,
+  ``m = 1``) for the single-stage loop, then with ``K_v`` fixed ``K_m = X_m/Y_m`` (FIR, Eqs.
+  13-14) for the dual-stage loop, whose factors ``X_bar = [X_v (Y_m + z^-1 X_m); Y_v X_m]`` and
+  ``Y_bar = Y_v Y_m`` are linear in ``(X_m, Y_m)``.
+
+Units: positions in nm, MA input in nm of static stroke, VCM input in "V" = ``VCM_UNIT`` benchmark
+drive units (see :data:`VCM_UNIT`). Spectra are one-sided PSDs in nm^2/Hz.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from ..frequency import evaluate
+from .conditions import Loop
+from .factorizations import check_population, factorize_with_controller, same_grid
+from .iterations import H2Term, HinfSpec, MixedProblem, quad_weights, run_mixed
+from .parameterizations import ControllerParam, poly_freq, simo_polys_to_ss
+
+__all__ = [
+    "VCM_UNIT",
+    "DualStageData",
+    "DecouplingController",
+    "default_weights",
+    "initial_vcm_controller",
+    "simo_problem",
+    "design_simo",
+    "design_sequential",
+    "DecouplingDesign",
+    "verify_design",
+    "margins_from_frf",
+    "TF_LABELS",
+]
+
+#: The design's VCM input unit ("V") in benchmark drive units. The IEEJ plant gives its VCM input no
+#: unit and the paper's amplifier gain is unknown; with 1e-8, ``|G_v|`` is about 10 nm/V at 1 kHz
+#: and following the 100 nm run-out with a VCM loop of a few hundred Hz costs about the paper's
+#: 2 V RMS, so that the limit eta_uv = 2^2 V^2 of Eq. 54 means the same kind of thing here.
+VCM_UNIT: float = 1e-8
+
+#: Readable names of the closed loops used in the weights, per loop ("s" single, "d" dual).
+TF_LABELS = {
+    "S": "E r→e",
+    "T": "E n→e",
+    "U_r_u0": "U r→uv",
+    "U_r_u1": "U r→um",
+    "E_w0_e": "E wv→e",
+    "E_w1_e": "E wm→e",
+    "E_w_e": "E w→e (σ̄)",
+    "U_r_u": "U r→u (σ̄)",
+    "U_w_u": "U w→u (σ̄)",
+    "U_w0_u0": "U wv→uv",
+    "U_w0_u1": "U wv→um",
+    "U_w1_u0": "U wm→uv",
+    "U_w1_u1": "U wm→um",
+    "Y_r_y1": "Y r→ym",
+}
+
+
+@dataclass
+class DualStageData:
+    """FRF data of ``l`` VCM/MA pairs on one grid and the noise spectra (Figs. 4-5).
+
+    ``Gv``, ``Gm``: ``(l, F)`` complex (nm per VCM_UNIT, nm/nm); ``R``, ``N``: ``(F,)`` one-sided
+    PSDs of run-out and measurement noise (nm^2/Hz). Raises ``ValueError`` on a bad grid,
+    mismatched shapes, non-finite data or negative spectra.
+    """
+
+    freq_hz: np.ndarray
+    Ts: float
+    Gv: np.ndarray
+    Gm: np.ndarray
+    R: np.ndarray
+    N: np.ndarray
+    stab_freq_hz: np.ndarray | None = None
+    stab_Gv: np.ndarray | None = None
+    stab_Gm: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.stab_freq_hz is not None:
+            fs, sv = check_population(self.stab_freq_hz, self.stab_Gv, self.Ts, name="stab_Gv")
+            _, sm = check_population(fs, self.stab_Gm, self.Ts, name="stab_Gm")
+            if sv.shape != sm.shape or sv.shape[0] != np.shape(self.Gv)[0]:
+                raise ValueError("stab_Gv and stab_Gm must be (l, n_stab) with the l of Gv")
+            self.stab_freq_hz, self.stab_Gv, self.stab_Gm = fs, sv[:, 0], sm[:, 0]
+        f, Gv = check_population(self.freq_hz, self.Gv, self.Ts, name="Gv")
+        _, Gm = check_population(f, self.Gm, self.Ts, name="Gm")
+        if Gv.shape[1] != 1 or Gm.shape[1] != 1 or Gv.shape != Gm.shape:
+            raise ValueError(f"Gv and Gm must both be (l, n_freq) with the same l, got {np.shape(self.Gv)}, {np.shape(self.Gm)}")
+        for nm in ("R", "N"):
+            s = np.asarray(getattr(self, nm), float)
+            if s.shape != f.shape or not np.all(np.isfinite(s)) or np.any(s < 0):
+                raise ValueError(f"{nm} must be a finite non-negative PSD (nm^2/Hz) on the grid, shape {f.shape}")
+            setattr(self, nm, s)
+        self.freq_hz, self.Gv, self.Gm = f, Gv[:, 0], Gm[:, 0]
+
+    @classmethod
+    def from_frf(cls, vcm, ma, R, N, Ts: float) -> DualStageData:
+        """From two :class:`hddlib.frequency.FRFData` populations (VCM in benchmark units)."""
+        f = same_grid(vcm.freq_hz, ma.freq_hz, names=["VCM FRFs", "MA FRFs"])
+        return cls(f, Ts, np.atleast_2d(vcm.response) * VCM_UNIT, np.atleast_2d(ma.response), R, N)
+
+    @property
+    def n_plants(self) -> int:
+        return self.Gv.shape[0]
+
+    def design_grid(self):
+        """``(f_all, Gv_all, Gm_all, R_all, N_all, mask)``: design points then stability-only points."""
+        if self.stab_freq_hz is None:
+            return self.freq_hz, self.Gv, self.Gm, self.R, self.N, np.ones(self.freq_hz.size, bool)
+        fs = self.stab_freq_hz
+        z = np.zeros(fs.size)
+        return (np.concatenate([self.freq_hz, fs]), np.concatenate([self.Gv, self.stab_Gv], 1),
+                np.concatenate([self.Gm, self.stab_Gm], 1), np.concatenate([self.R, z]),
+                np.concatenate([self.N, z]), np.concatenate([np.ones(self.freq_hz.size, bool), z > 0]))
+
+
+@dataclass
+class DecouplingController:
+    """``K_v = kv_num/kv_den``, ``K_m = km_num/km_den`` (polynomials in z^-1, lowest power first)."""
+
+    kv_num: np.ndarray
+    kv_den: np.ndarray
+    km_num: np.ndarray
+    km_den: np.ndarray
+    Ts: float
+
+    def kv(self, f):
+        return poly_freq(self.kv_num, f, self.Ts) / poly_freq(self.kv_den, f, self.Ts)
+
+    def km(self, f):
+        return poly_freq(self.km_num, f, self.Ts) / poly_freq(self.km_den, f, self.Ts)
+
+    def kbar(self, f):
+        """``K_bar = [K_v (1 + z^-1 K_m); K_m]`` (Eq. 42) as ``(2, F)``."""
+        zi = np.exp(-2j * np.pi * np.asarray(f, float) * self.Ts)
+        km = self.km(f)
+        return np.stack([self.kv(f) * (1 + zi * km), km])
+
+    def kv_ss(self) -> control.StateSpace:
+        return simo_polys_to_ss(self.kv_num, self.kv_den, self.Ts)
+
+    def km_ss(self) -> control.StateSpace:
+        return simo_polys_to_ss(self.km_num, self.km_den, self.Ts)
+
+    def kbar_ss(self) -> control.StateSpace:
+        """The implementation of Fig. 3 as one state space e -> [u_v, u_m] (blocks K_v, K_m, z^-1)."""
+        Kv, Km = self.kv_ss(), self.km_ss()
+        Av, Bv, Cv, Dv = (np.asarray(m, float) for m in (Kv.A, Kv.B, Kv.C, Kv.D))
+        Am, Bm, Cm, Dm = (np.asarray(m, float) for m in (Km.A, Km.B, Km.C, Km.D))
+        nv, nm = Av.shape[0], Am.shape[0]
+        # states [xv, xm, xd]; u_m = Cm xm + Dm e; yhat = xd; xd+ = u_m; u_v = Cv xv + Dv (e + xd)
+        A = np.zeros((nv + nm + 1, nv + nm + 1))
+        B = np.zeros((nv + nm + 1, 1))
+        A[:nv, :nv] = Av
+        A[:nv, -1:] = Bv
+        B[:nv] = Bv
+        A[nv:nv + nm, nv:nv + nm] = Am
+        B[nv:nv + nm] = Bm
+        A[-1:, nv:nv + nm] = Cm
+        B[-1:] = Dm
+        C = np.zeros((2, nv + nm + 1))
+        D = np.zeros((2, 1))
+        C[0, :nv] = Cv[0]
+        C[0, -1] = Dv[0, 0]
+        D[0] = Dv[0, 0]
+        C[1, nv:nv + nm] = Cm[0]
+        D[1] = Dm[0, 0]
+        return control.ss(A, B, C, D, self.Ts)
+
+
+def _weight_const(db_level: float):
+    w = 10 ** (-db_level / 20)
+    return lambda f: np.full(np.shape(f), w)
+
+
+def _weight_shaped(lo_db: float, hi_db: float, f1: float, f2: float):
+    """``1/|W|`` equal to ``lo_db`` below ``f1``, ``hi_db`` above ``f2``, log-linear between."""
+    def fn(f):
+        f = np.asarray(f, float)
+        x = np.clip((np.log10(np.maximum(f, 1e-9)) - np.log10(f1)) / (np.log10(f2) - np.log10(f1)), 0, 1)
+        return 10 ** (-(lo_db + (hi_db - lo_db) * x) / 20)
+    return fn
+
+
+def default_weights(tight_wv_um: bool = False) -> list[HinfSpec]:
+    """The H-infinity constraints of Eqs. 45, 46, 48, 49 with this book's weights.
+
+    Constant weights like the paper's Eqs. 83-85 (their values, like ours, depend on the units);
+    levels are given as bounds ``1/|W|`` in dB in our units (nm, VCM_UNIT, nm of MA stroke).
+    ``tight_wv_um=True`` tightens ``U_{wv->um}`` at high frequency (Fig. 13).
+    """
+    c = _weight_const
+    W = [
+        # single-stage loop, Eq. 45
+        HinfSpec("single", "S", c(10.0), "s: E r→e"),
+        HinfSpec("single", "U_r_u0", c(0.0), "s: U r→uv"),
+        HinfSpec("single", "E_w0_e", c(40.0), "s: E wv→e"),
+        HinfSpec("single", "U_w0_u0", c(10.0), "s: U wv→uv"),
+        # dual-stage loop, Eq. 46 (MIMO, sigma_max; the matrix structure of Eqs. 83-85) ...
+        HinfSpec("dual", "S", c(10.0), "d: E r→e"),
+        HinfSpec("dual", "E_w_e", np.array([[1.0], [1.0]]) / np.sqrt(2) * 10 ** (-42.0 / 20), "d: E w→e (σ̄)"),
+        HinfSpec("dual", "U_r_u", np.eye(2) * 10 ** (-26.0 / 20), "d: U r→u (σ̄)"),
+        HinfSpec("dual", "U_w_u", np.array([[1.0, 1.0], [0.4, 1.0]]) * 10 ** (-40.0 / 20), "d: U w→u (σ̄)"),
+        # ... Eq. 48 (individual errors) ...
+        HinfSpec("dual", "E_w0_e", c(40.0), "d: E wv→e"),
+        HinfSpec("dual", "E_w1_e", c(20.0), "d: E wm→e"),
+        # ... and Eq. 49 (individual control inputs)
+        HinfSpec("dual", "U_r_u0", c(0.0), "d: U r→uv"),
+        HinfSpec("dual", "U_r_u1", c(20.0), "d: U r→um"),
+        HinfSpec("dual", "U_w0_u0", c(12.0), "d: U wv→uv"),
+        HinfSpec("dual", "U_w0_u1", _weight_shaped(46.0, 26.0, 3000.0, 12000.0) if tight_wv_um else c(46.0),
+                 "d: U wv→um"),
+        HinfSpec("dual", "U_w1_u0", c(6.0), "d: U wm→uv"),
+        HinfSpec("dual", "U_w1_u1", c(12.0), "d: U wm→um"),
+    ]
+    return W
+
+
+def initial_vcm_controller(freq_hz, Gv, Ts: float, fc_hz: float = 800.0) -> control.TransferFunction:
+    """A lead + integrator + low-pass VCM controller, its gain set from the FRF data.
+
+    It plays the part of the existing controller with which a drive is first servoed; it is used
+    only for the stable factorisation of Eqs. 7-8 (the VCM has two poles at ``z = 1``). Sections
+    (Tustin, written out): lead ``(s/(wc/3)+1)/(s/(3wc)+1)``, integrator ``(s + wc/8)/s``,
+    low-pass ``wl^2/(s^2 + 1.4 wl s + wl^2)`` with ``wl = 2 pi 4 fc``; gain such that
+    ``|G_v K| = 1`` at ``fc_hz`` for the median plant magnitude. A crossover of several hundred Hz
+    keeps the normalised factors smooth on the paper's 95 Hz grid.
+    """
+    c = 2.0 / Ts
+    wc = 2 * np.pi * fc_hz
+
+    def first(a, b):  # (s/a + 1)/(s/b + 1)
+        return np.array([c / a + 1, 1 - c / a]), np.array([c / b + 1, 1 - c / b])
+
+    n1, d1 = first(wc / 3, 3 * wc)
+    wi = wc / 8
+    n2, d2 = np.array([c + wi, wi - c]), np.array([c, -c])
+    wl = 2 * np.pi * 4 * fc_hz
+    p1, m1 = np.array([1.0, 1.0]), np.array([1.0, -1.0])
+    n3 = wl**2 * np.convolve(p1, p1)
+    d3 = c**2 * np.convolve(m1, m1) + 1.4 * wl * c * np.convolve(m1, p1) + wl**2 * np.convolve(p1, p1)
+    num = np.convolve(np.convolve(n1, n2), n3)
+    den = np.convolve(np.convolve(d1, d2), d3)
+    f = np.asarray(freq_hz, float)
+    g = np.median(np.abs(np.asarray(Gv)), axis=0)
+    gc = np.interp(fc_hz, f, g)
+    kc = abs(poly_freq(num, [fc_hz], Ts)[0] / poly_freq(den, [fc_hz], Ts)[0])
+    return control.tf(num / (gc * kc), den, Ts)
+
+
+def _factors(f, G, Ts, K0, data):
+    """Plant factors of the dual-stage plant ``G (l, 2, F)`` and of the VCM alone.
+
+    Eqs. 7-8 with a stabilising VCM controller ``K0`` (python-control, discrete; default
+    :func:`initial_vcm_controller`), the MA input left open: ``N = G/(1 + G_v K0)``,
+    ``M = 1/(1 + G_v K0)``. (The VCM's two poles at ``z = 1`` make Eqs. 5-6 inapplicable; with the
+    Eqs. 9-11 factors alone the first, H-infinity-only, step found no feasible controller.)
+    """
+    if K0 is None:
+        K0 = initial_vcm_controller(data.freq_hz, data.Gv, Ts)
+    k0 = _k_on(K0, f, Ts)
+    zero = np.zeros(f.size)
+    return (factorize_with_controller(f, G, Ts, np.stack([k0, zero]), check_grid=False),
+            factorize_with_controller(f, G[:, :1], Ts, k0[None], check_grid=False))
+
+
+def _k_on(K, f, Ts):
+    zz = np.exp(2j * np.pi * np.asarray(f, float) * Ts)
+    return np.asarray(K(zz), complex).ravel()
+
+
+def _h2_terms(R, N):
+    RN = R + N
+    e_d = H2Term("e_dual", "dual", [("S", R), ("T", N)])
+    uv_d = ("uv_dual", "dual", [("U_r_u0", RN)])
+    ym = ("ym", "dual", [("Y_r_y1", RN)])
+    uv_s = ("uv_single", "single", [("U_r_u0", RN)])
+    e_s = H2Term("e_single", "single", [("S", R), ("T", N)])
+    return e_d, uv_d, ym, uv_s, e_s
+
+
+def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
+                 eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
+                 n_iter: int = 10, K0=None) -> tuple[MixedProblem, ControllerParam]:
+    """The SIMO problem of Eq. 59 (minimise the dual-stage error variance, Eq. 50, subject to
+    Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation."""
+    Ts = data.Ts
+    f, Gv, Gm, R, N, mask = data.design_grid()
+    par = ControllerParam(n=n, m=2, kind="integrator", alpha=alpha)
+    BX, BY = par.basis(f, Ts)
+    BZ = np.stack([BX[0], BX[1], BY])
+    chan = np.repeat(np.arange(3), par.n_num)
+    F = f.size
+    zi = np.exp(-2j * np.pi * f * Ts)
+    one, zero = np.ones(F), np.zeros(F)
+    G = np.stack([Gv, Gm], axis=1)
+    fd, fs_ = _factors(f, G, Ts, K0, data)
+    dual = Loop("dual", fd, np.array([[one, zero, zero], [zero, one, zero]]), np.array([zero, zero, one]))
+    single = Loop("single", fs_, np.array([[one, zero, zero]]), np.array([zero, zi, one]))
+    e_d, uv_d, ym, uv_s, e_s = _h2_terms(R, N)
+    cons = [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym), H2Term(*uv_s, eta=eta_uv_s)]
+    prob = MixedProblem(f, Ts, BZ, chan, {"dual": dual, "single": single},
+                        list(weights if weights is not None else default_weights()), e_d, cons,
+                        init={}, condition=condition, n_iter=n_iter, design_mask=mask)
+    prob.monitors = [e_s]
+    # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep the
+    # sign of its integral action: conditions on the controller alone, on the whole circle.
+    prob.ctrl_stab = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0)
+    return prob, par
+
+
+def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: int, n_pts: int = 2001,
+                   radius: float = 0.99):
+    """Rows for the controller-only conditions (Theorem IV.3, Eq. 39 form).
+
+    ``q_v(z^-1) = sum_b c_b q_b / d`` is the denominator of ``K_v`` without its integrator
+    (``den_blocks``: block -> 1.0 or ``"zinv"`` for a factor ``z^-1``); ``Re(q_v,prev* q_v) > 0`` on
+    ``n_pts`` points of the circle ``|z| = radius`` (0 to pi inclusive) keeps the poles of ``K_v``
+    inside that circle once they are; at 0 Hz the numerator block ``x1_block`` keeps the sign of the
+    integral gain.
+    """
+    fs = np.linspace(0.0, 0.5 / Ts, n_pts)
+    zinv = np.exp(-2j * np.pi * fs * Ts) / radius
+    d = np.polynomial.polynomial.polyval(zinv, par.denominator())
+    mon = zinv[:, None] ** np.arange(par.n_num)[None, :] / d[:, None]
+    Bq = np.zeros((fs.size, par.n_coef), complex)
+    for b, w in den_blocks.items():
+        Bq[:, b * par.n_num:(b + 1) * par.n_num] += (zinv[:, None] if w == "zinv" else w) * mon
+    Bx = np.zeros((1, par.n_coef), complex)
+    Bx[0, x1_block * par.n_num:(x1_block + 1) * par.n_num] = mon[0]
+    return [("K_v poles", Bq), ("K_v integral gain sign", Bx)]
+
+
+@dataclass
+class DecouplingDesign:
+    """A finished design: controller, iteration history per step, timings."""
+
+    strategy: str
+    controller: DecouplingController
+    results: list            # MixedResult per step (SIMO: one; sequential: K_v step, K_m step)
+    history: dict            # quantity -> list over iterations (true values on the design grid)
+    bounds: dict             # quantity -> list over iterations (Theorem IV.2 bounds, nan if absent)
+    seconds: float
+    params: dict = field(default_factory=dict)
+
+
+def _history(results_monitored):
+    hist, bnd = {}, {}
+    for prob, res, Zs in results_monitored:
+        for rec, Z in zip(res.records, Zs):
+            from .iterations import _h2_value
+
+            w = quad_weights(prob)
+            vals = dict(rec.h2)
+            for m in getattr(prob, "monitors", []):
+                vals[m.name] = _h2_value(prob.loops[m.loop], m, Z, w)
+            for name, v in vals.items():
+                hist.setdefault(name, []).append(v)
+                bnd.setdefault(name, []).append(rec.h2_bound.get(name, np.nan))
+    return hist, bnd
+
+
+def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condition: str = "I",
+                weights=None, n_iter: int = 10, callback=None, **kw) -> DecouplingDesign:
+    """Run the SIMO strategy (Eq. 59) and return the design with its iteration history."""
+    t0 = time.perf_counter()
+    prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
+                             n_iter=n_iter, **kw)
+    res = run_mixed(prob, callback=callback)
+    qx, qy = par.split(res.rho)  # K_v = q1/((1-z^-1)(qy + z^-1 q2)), K_m = q2/qy
+    ys = np.concatenate([qy, [0.0]]) + np.concatenate([[0.0], qx[1]])
+    ctrl = DecouplingController(qx[0], np.convolve([1.0, -1.0], ys), qx[1], qy, data.Ts)
+    Zs = [prob.BZ @ r.rho for r in res.records]
+    hist, bnd = _history([(prob, res, Zs)])
+    return DecouplingDesign("SIMO", ctrl, [res], hist, bnd, time.perf_counter() - t0,
+                            {"n": n, "eta_ym": eta_ym, "condition": condition})
+
+
+def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
+                      eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
+                      condition: str = "I", n_iter: int = 10, K0=None, callback=None) -> DecouplingDesign:
+    """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``."""
+    t0 = time.perf_counter()
+    Ts = data.Ts
+    f, Gv, Gm, R, N, mask = data.design_grid()
+    F = f.size
+    one, zero = np.ones(F), np.zeros(F)
+    zi = np.exp(-2j * np.pi * f * Ts)
+    W = list(weights if weights is not None else default_weights())
+    e_d, uv_d, ym, uv_s, e_s = _h2_terms(R, N)
+    G = np.stack([Gv, Gm], axis=1)
+    fac_d, fac_s = _factors(f, G, Ts, K0, data)
+    # step 1: K_v on the single-stage loop (Eq. 57)
+    pv = ControllerParam(n=n_v, m=1, kind="integrator", alpha=alpha)
+    BX, BY = pv.basis(f, Ts)
+    single = Loop("single", fac_s, np.array([[one, zero]]), np.array([zero, one]))
+    p1 = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), pv.n_num), {"single": single},
+                      [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
+                      init={}, condition=condition, n_iter=n_iter, design_mask=mask)
+    p1.ctrl_stab = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0)
+    r1 = run_mixed(p1, callback=callback)
+    Xv, Yv = pv.factor_response(r1.rho, f, Ts)
+    Xv = Xv[0]
+    # step 2: K_m on the dual-stage loop with K_v fixed (Eq. 58)
+    pm = ControllerParam(n=n_m, m=1, kind="fir")
+    BXm, BYm = pm.basis(f, Ts)
+    dual = Loop("dual", fac_d,
+                np.array([[Xv * zi, Xv], [Yv, zero]]), np.array([zero, Yv]))
+    p2 = MixedProblem(f, Ts, np.stack([BXm[0], BYm]), np.repeat(np.arange(2), pm.n_num), {"dual": dual},
+                      [s for s in W if s.loop == "dual"], e_d, [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym)],
+                      init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
+                      design_mask=mask)
+    r2 = run_mixed(p2, callback=callback)
+    qxv, qyv = pv.split(r1.rho)
+    xm_n, ym_n = pm.numerators(r2.rho)
+    ctrl = DecouplingController(qxv[0], np.convolve([1.0, -1.0], qyv), xm_n[0], ym_n, Ts)
+    h1, b1 = _history([(p1, r1, [p1.BZ @ r.rho for r in r1.records])])
+    h2, b2 = _history([(p2, r2, [p2.BZ @ r.rho for r in r2.records])])
+    hist = {**h1, **h2}
+    bnd = {**b1, **b2}
+    return DecouplingDesign("sequential SISO", ctrl, [r1, r2], hist, bnd, time.perf_counter() - t0,
+                            {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition})
+
+
+# ---------------------------------------------------------------------------------------------
+# verification with the true models and margins from FRF data
+# ---------------------------------------------------------------------------------------------
+def _closed_loop_poles(P: control.StateSpace, K: control.StateSpace) -> np.ndarray:
+    """Poles of the loop ``u = K(-y)``, ``y = P u`` (no cancellations: every internal mode)."""
+    Ap, Bp, Cp, Dp = (np.asarray(m, float) for m in (P.A, P.B, P.C, P.D))
+    Ak, Bk, Ck, Dk = (np.asarray(m, float) for m in (K.A, K.B, K.C, K.D))
+    # u = Ck xk - Dk y, y = Cp xp + Dp u  =>  (I + Dk Dp) u = Ck xk - Dk Cp xp
+    Minv = np.linalg.inv(np.eye(Dk.shape[0]) + Dk @ Dp)
+    Uxp, Uxk = -Minv @ Dk @ Cp, Minv @ Ck
+    Yxp, Yxk = Cp + Dp @ Uxp, Dp @ Uxk
+    A = np.block([[Ap + Bp @ Uxp, Bp @ Uxk], [-Bk @ Yxp, Ak - Bk @ Yxk]])
+    return np.linalg.eigvals(A)
+
+
+def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, density: int = 10) -> dict:
+    """Check a design with the true models (never used in the design).
+
+    For every plant (``DualStagePlant`` with ``vcm_d``, ``pzt_d``) and both loops: the largest
+    closed-loop pole radius of the Fig. 3 implementation, and every H-infinity constraint on a
+    linear grid ``density`` times denser than ``freq_hz`` over the same band. Returns a dict with
+    ``max_pole_radius`` (per loop), ``hinf_worst`` (label -> worst sigma(W H), should be < 1),
+    ``worst_hinf`` and ``worst_label``.
+    """
+    ctrl = design.controller
+    Ts = ctrl.Ts
+    f = np.asarray(freq_hz, float)
+    fd = np.linspace(f[0], f[-1], density * (f.size - 1) + 1)
+    W = list(weights if weights is not None else default_weights())
+    radii = {"single": [], "dual": []}
+    Kv, Kb = ctrl.kv_ss(), ctrl.kbar_ss()
+    Gv, Gm = [], []
+    for p in plants:
+        vd = control.ss(p.vcm_d.A, p.vcm_d.B * VCM_UNIT, p.vcm_d.C, p.vcm_d.D * VCM_UNIT, Ts)
+        dual_p = control.ss(np.block([[vd.A, np.zeros((vd.nstates, p.pzt_d.nstates))],
+                                      [np.zeros((p.pzt_d.nstates, vd.nstates)), p.pzt_d.A]]),
+                            np.block([[vd.B, np.zeros((vd.nstates, 1))], [np.zeros((p.pzt_d.nstates, 1)), p.pzt_d.B]]),
+                            np.hstack([vd.C, p.pzt_d.C]), np.hstack([vd.D, p.pzt_d.D]), Ts)
+        radii["single"].append(float(np.max(np.abs(_closed_loop_poles(vd, Kv)))))
+        radii["dual"].append(float(np.max(np.abs(_closed_loop_poles(dual_p, Kb)))))
+        Gv.append(evaluate(vd, fd))
+        Gm.append(evaluate(p.pzt_d, fd))
+    Gv, Gm = np.array(Gv), np.array(Gm)
+    hw = hinf_on_grid(ctrl, fd, Gv, Gm, W)
+    worst_label = max(hw, key=hw.get)
+    return {"max_pole_radius": {k: max(v) for k, v in radii.items()}, "pole_radii": radii,
+            "hinf_worst": hw, "worst_hinf": hw[worst_label], "worst_label": worst_label, "dense_freq_hz": fd}
+
+
+def closed_loops_frf(ctrl: DecouplingController, f, Gv, Gm) -> dict:
+    """Every closed loop of both loops on a grid from plant FRFs ``Gv, Gm (l, F)`` (Eq. 23).
+
+    Keys ``"single"`` / ``"dual"`` -> dict of tf name -> complex array (``(l, F)`` for SISO,
+    ``(l, a, b, F)`` for the MIMO ones ``E_w_e`` (1x2), ``U_r_u`` (2x1), ``U_w_u`` (2x2)).
+    """
+    kv = ctrl.kv(f)
+    kb = ctrl.kbar(f)
+    out = {}
+    Ls = Gv * kv[None]
+    Ss = 1 / (1 + Ls)
+    out["single"] = {"S": Ss, "T": Ls * Ss, "U_r_u0": kv[None] * Ss, "E_w0_e": Gv * Ss, "U_w0_u0": Ls * Ss}
+    L = Gv * kb[0][None] + Gm * kb[1][None]
+    S = 1 / (1 + L)
+    G = np.stack([Gv, Gm], axis=1)  # (l, 2, F)
+    Ew = G * S[:, None, :]
+    Ur = kb[None] * S[:, None, :]
+    Uw = kb[None, :, None, :] * G[:, None, :, :] * S[:, None, None, :]
+    d = {"S": S, "T": L * S, "E_w_e": Ew[:, None], "U_r_u": Ur[:, :, None], "U_w_u": Uw,
+         "E_w0_e": Ew[:, 0], "E_w1_e": Ew[:, 1], "U_r_u0": Ur[:, 0], "U_r_u1": Ur[:, 1],
+         "Y_r_y1": Gm * Ur[:, 1], "Y_r_y0": Gv * Ur[:, 0]}
+    for a in range(2):
+        for b in range(2):
+            d[f"U_w{b}_u{a}"] = Uw[:, a, b]
+    out["dual"] = d
+    return out
+
+
+def _sigma_weighted(H, W, f):
+    """sigma_max(W H) per plant and frequency for the weight conventions of HinfSpec."""
+    w = W.weight_on(f)
+    H = np.asarray(H)
+    if H.ndim == 2:
+        return np.abs(H) * np.abs(w)[None]
+    Wm = np.asarray(w)
+    if Wm.ndim < 2:
+        Hs = H
+        scale = np.abs(w)
+    else:
+        Hs = np.einsum("rc,lcbf->lrbf", Wm, H) if W.tf != "E_w_e" else H * np.linalg.norm(Wm)
+        scale = 1.0
+    s = np.linalg.svd(np.moveaxis(Hs, -1, 1), compute_uv=False)[..., 0]  # (l, F)
+    return s * (scale if np.ndim(scale) == 0 else scale[None])
+
+
+def hinf_on_grid(ctrl: DecouplingController, f, Gv, Gm, weights) -> dict:
+    """Worst ``sigma_max(W H_i)`` over plants and grid for every constraint (label -> value)."""
+    cl = closed_loops_frf(ctrl, f, Gv, Gm)
+    return {W.label or f"{W.loop}:{W.tf}": float(np.max(_sigma_weighted(cl[W.loop][W.tf], W, f))) for W in weights}
+
+
+def _crossings(x, y):
+    """Indices i where the sign of y changes between i and i+1, with linear-interpolated x."""
+    s = np.sign(y)
+    idx = np.where(s[:-1] * s[1:] < 0)[0]
+    t = y[idx] / (y[idx] - y[idx + 1])
+    return idx, x[idx] + t * (x[idx + 1] - x[idx]), t
+
+
+def margins_from_frf(f, L) -> dict:
+    """Sensitivity peak, gain and phase margins and their frequencies from open-loop FRF data.
+
+    ``L``: ``(l, F)``. Per plant: peak of ``|1/(1+L)|`` (dB); phase margin = smallest
+    ``180 + angle(L)`` (deg, wrapped to (-180, 180]) over the gain crossovers, ``w_PM`` its
+    crossover (the first one, the bandwidth); gain margin = smallest ``-20 log|L|`` over the phase
+    crossovers (phase = -180 mod 360) with ``|L| < 1``, ``w_GM`` its frequency. Worst case over
+    plants as Eqs. 61-65. Returns per-plant arrays and the worst values.
+    """
+    f = np.asarray(f, float)
+    L = np.atleast_2d(L)
+    out = {"peak_db": [], "gm_db": [], "pm_deg": [], "f_gm": [], "f_pm": []}
+    for Li in L:
+        out["peak_db"].append(float(np.max(20 * np.log10(np.abs(1 / (1 + Li))))))
+        mag = 20 * np.log10(np.abs(Li))
+        idx, fx, t = _crossings(f, mag)
+        pms, fpm = [], []
+        for i, ff, tt in zip(idx, fx, t):
+            z = Li[i] * (1 - tt) + Li[i + 1] * tt
+            pms.append(abs(np.degrees(np.angle(-z))))  # angular distance of L from -1
+            fpm.append(ff)
+        if pms:
+            out["pm_deg"].append(float(np.min(pms)))
+            out["f_pm"].append(float(fpm[0]))
+        else:
+            out["pm_deg"].append(np.nan)
+            out["f_pm"].append(np.nan)
+        # phase crossovers: Im(L) = 0 with Re(L) < 0
+        idx, fx, t = _crossings(f, np.imag(Li))
+        gms, fgm = [], []
+        for i, ff, tt in zip(idx, fx, t):
+            z = Li[i] * (1 - tt) + Li[i + 1] * tt
+            if np.real(z) < 0 and abs(z) < 1:
+                gms.append(-20 * np.log10(abs(z)))
+                fgm.append(ff)
+        if gms:
+            j = int(np.argmin(gms))
+            out["gm_db"].append(float(gms[j]))
+            out["f_gm"].append(float(fgm[j]))
+        else:
+            out["gm_db"].append(np.inf)
+            out["f_gm"].append(np.nan)
+    res = {k: np.array(v) for k, v in out.items()}
+    res["worst"] = {"peak_db": float(np.max(res["peak_db"])), "gm_db": float(np.min(res["gm_db"])),
+                    "pm_deg": float(np.nanmin(res["pm_deg"])), "f_gm": float(np.nanmin(res["f_gm"])),
+                    "f_pm": float(np.nanmin(res["f_pm"]))}
+    return res
