@@ -40,8 +40,11 @@ def main() -> int:
     ok = True
     for n_pts in (50, 100, 200, 400):
         idx = K.design_indices(fd, n_pts)
-        if idx.size < n_pts:  # 20 Hz lines are too coarse at the low end for a pure log grid
-            idx = np.unique(np.concatenate([idx, np.linspace(0, fd.size - 1, n_pts - idx.size).astype(int)]))
+        k = 0
+        while idx.size < n_pts:  # 20 Hz lines are too coarse at the low end for a pure log grid
+            k += n_pts - idx.size
+            idx = np.unique(np.concatenate([K.design_indices(fd, n_pts),
+                                            np.linspace(0, fd.size - 1, k).astype(int)]))[:n_pts]
         f = fd[idx]
         b = relative_error_bounds(cd.dm_dense[idx])
         t_nom, _ = best_of(lambda f=f, idx=idx: nominal_frf(f, cd.frf_dense[:, idx]))
@@ -49,6 +52,9 @@ def main() -> int:
             t_lp, lp = best_of(lambda f=f, b=b, order=order: overbound(f, Ts, *b, order, method="lp"))
             t_sdp, sdp = best_of(lambda f=f, b=b, order=order: overbound(f, Ts, *b, order, method="sdp"))
             flag = "ok" if t_sdp <= BUDGET_S else "OVER BUDGET"
+            if sdp.g < lp.g_lo:
+                flag += ", SDP gamma below the LP's certified lower bound!"
+                ok = False
             ok &= t_sdp <= BUDGET_S or order > 8 or idx.size > 400
             print(f"N={idx.size:4d} order={order}: nominal SOCP {t_nom:6.3f} s | LP bisection {t_lp:6.3f} s "
                   f"({lp.n_solves} solves, gamma {lp.gamma:.4g}) | SDP bisection {t_sdp:6.3f} s "

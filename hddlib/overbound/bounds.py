@@ -279,8 +279,14 @@ class _Problem:
         cost = np.zeros(2 * n1 + 1)
         cost[-1] = 1.0
         bounds = [(None, None)] * (2 * n1) + [(-1.0, None)]
+        # tight tolerances first (alpha can be ~eps at grid points, so the row tolerance matters);
+        # on numerical trouble retry with HiGHS's defaults
+        tight = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
         res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs",
-                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+                      options=tight)
+        if res.status == 4:
+            self._event(f"g={g:.6g}: HiGHS numerical difficulties at 1e-10 tolerances; retried with defaults")
+            res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs")
         if res.status != 0:
             self._event(f"g={g:.6g}: HiGHS status {res.status} ({res.message}); treated as infeasible")
             return np.inf, None, None, f"highs_{res.status}", "HIGHS"
