@@ -158,6 +158,22 @@ def test_theorem3_index_zero_weight_and_scaling(bench):
     assert np.all(y.theorem3_index(P1, P2, C1, C2, 0 * W, 0 * W) == 0)
 
 
+def test_theorem3_worst_case_perturbation_reaches_minus_one(bench):
+    # the proof's worst case: |Delta_i| = |1 + P C| / sum |P_i C_i W_i|, phases aligned, makes
+    # 1 + P~1 C1 + P~2 C2 vanish at that frequency (so index > 1 <=> some |Delta| < 1 destabilises)
+    b, _ = bench
+    f = np.array([3000.0, 6000.0])
+    P1, P2, C1, C2 = (evaluate(s, f) for s in (b.P1, b.P2, b.C1, b.C2))
+    W = evaluate(y.multiplicative_weight(0.1, 1.0, 5000.0, b.Ts), f)
+    idx = y.theorem3_index(P1, P2, C1, C2, W, W)
+    ret = 1 + P1 * C1 + P2 * C2
+    d0 = 1 / idx
+    D1 = d0 * np.exp(-1j * np.angle(P1 * C1 * W / ret)) * -1
+    D2 = d0 * np.exp(-1j * np.angle(P2 * C2 * W / ret)) * -1
+    pert = 1 + P1 * (1 + W * D1) * C1 + P2 * (1 + W * D2) * C2
+    np.testing.assert_allclose(pert, 0, atol=1e-9)
+
+
 def test_inverse_factorization_properties(bench):
     b, fac = bench
     assert fac.m == 1 and fac.Lhat.nstates == 4

@@ -320,8 +320,9 @@ def fig04():
     ax.axvline(mc["crossover_hz"], color=COLORS["grey"], ls=":", lw=1)
     ax.text(30, 25, "high gain:\ndisturbance rejection", fontsize=9)
     ax.text(mc["crossover_hz"] * 1.1, 10, f"crossover\n≈ {mc['crossover_hz']:.0f} Hz", fontsize=9)
-    ax.text(5000, -35, "roll-off:\nrobustness", fontsize=9)
+    ax.text(4500, 25, "roll-off:\nrobustness", fontsize=9)
     finish_freq_axis(ax, F_MIN, F_MAX)
+    ax.set_ylim(-20, 55)
     ax.legend(loc="lower left")
     return fig, {"f": ch.f, "L": ch.R["L"], "crossover_hz": mc["crossover_hz"]}
 
@@ -352,14 +353,18 @@ def fig_lhat():
 
 
 # ============================================================================ Figs. 5-7
+@functools.lru_cache(maxsize=1)
+def _fig05_data():
+    ch = chapter()
+    return evaluate(ch.printed.Pv, ch.f), evaluate(ch.bench.Pv, ch.f), evaluate(ch.bench.Pm, ch.f)
+
+
 def fig05(show_matched: bool = True):
     """Fig. 5: continuous plant responses ``Pv(s)``, ``Pm(s)`` as printed (and ``Pv`` scaled by the
     VCM gain factor of :func:`model_checks`)."""
     ch = chapter()
     f = ch.f
-    Pv_p = evaluate(ch.printed.Pv, f)
-    Pv_m = evaluate(ch.bench.Pv, f)
-    Pm = evaluate(ch.bench.Pm, f)
+    Pv_p, Pv_m, Pm = _fig05_data()
     fig, (am, ap) = bode_axes("Fig. 5: plant frequency responses (continuous)")
     plot_mag(am, f, Pv_p, role="true", label="Pv as printed")
     plot_phase(ap, f, Pv_p, role="true")
