@@ -287,3 +287,35 @@ def test_bad_input_raises_clear_errors(data):
         overbound(f * 2, TS, *relative_error_bounds(dm), 4)
     with pytest.raises(ValueError, match="shape"):
         multiplicative_uncertainty(F, evaluate(data["P"], f)[:-1])
+
+
+def test_nominal_and_theorem1_fall_back_to_scs_on_panic(data, monkeypatch):
+    import cvxpy as cp
+
+    real_solve = cp.Problem.solve
+    seen = []
+
+    def panicking(self, *a, **kw):
+        seen.append(kw.get("solver"))
+        if kw.get("solver") == "CLARABEL":
+            raise PanicException("simulated")
+        return real_solve(self, *a, **kw)
+
+    monkeypatch.setattr(cp.Problem, "solve", panicking)
+    Fn, df = nominal_frf(data["f"][:10], data["F"][:, :10])
+    assert seen[:2] == ["CLARABEL", "SCS"]
+    assert np.allclose(df, data["df"][:10], rtol=1e-3, atol=1e-4)
+    c = np.array([1.0, 0.3])
+    assert trig_min_sdp(c) == pytest.approx(1 - 0.6, abs=1e-4)
+
+
+def test_nominal_raises_with_status_when_all_solvers_fail(data, monkeypatch):
+    import cvxpy as cp
+
+    def failing(self, *a, **kw):
+        raise cp.SolverError("simulated")
+
+    monkeypatch.setattr(cp.Problem, "solve", failing)
+    with pytest.raises(OverboundError) as ei:
+        nominal_frf(data["f"][:5], data["F"][:, :5])
+    assert ei.value.status == "solver_error"

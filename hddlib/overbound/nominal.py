@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frequency import check_grid
+from .spectral import solve_with_fallback
 
 __all__ = [
     "OverboundError",
@@ -73,7 +74,8 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL") -> tuple[np.ndarray, np.
     Convex reformulation: ``G_k = 1/F_nom(w_k)`` and ``min sum_k t_k`` s.t.
     ``|F_l(w_k) G_k - 1| <= t_k`` for all ``l, k`` — ``p N`` three-dimensional second-order cones,
     one cvxpy problem. ``G_k`` is scaled by the median ``|F_l(w_k)|`` so all variables are O(1).
-    Raises :class:`OverboundError` with the solver status on failure.
+    A Clarabel failure or panic is retried with SCS (:func:`~.spectral.solve_with_fallback`).
+    Raises :class:`OverboundError` with the solver status if both fail.
     """
     import cvxpy as cp
 
@@ -89,9 +91,9 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL") -> tuple[np.ndarray, np.
     im = cp.multiply(fr, gi[idx]) + cp.multiply(fi, gr[idx])
     cons = [cp.SOC(t[idx], cp.vstack([re, im]), axis=0)]
     prob = cp.Problem(cp.Minimize(cp.sum(t)), cons)
-    prob.solve(solver=solver)
-    if prob.status not in ("optimal", "optimal_inaccurate") or gr.value is None:
-        raise OverboundError("nominal FRF SOCP (Eq. 9) failed", prob.status)
+    status = solve_with_fallback(prob, solver)
+    if status not in ("optimal", "optimal_inaccurate") or gr.value is None:
+        raise OverboundError("nominal FRF SOCP (Eq. 9) failed", status)
     G = (gr.value + 1j * gi.value) / m
     F_nom = 1.0 / G
     return F_nom, worst_relative_error(F, F_nom)

@@ -30,6 +30,7 @@ __all__ = [
     "spectral_factor",
     "spectral_factor_roots",
     "spectral_factor_cepstral",
+    "solve_with_fallback",
 ]
 
 
@@ -114,10 +115,39 @@ def trig_min_sdp(c, solver: str = "CLARABEL") -> float:
     shifted = cp.hstack([cp.reshape(c[0] - t, (1,), order="F"), c[1:]])
     M = theorem1_lmi(shifted, P)
     prob = cp.Problem(cp.Maximize(t), [(M + M.T) / 2 >> 0])
-    prob.solve(solver=solver)
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        raise RuntimeError(f"Theorem 1 SDP failed: status {prob.status}")
+    status = solve_with_fallback(prob, solver)
+    if status not in ("optimal", "optimal_inaccurate") or t.value is None:
+        raise RuntimeError(f"Theorem 1 SDP failed: status {status}")
     return float(t.value)
+
+
+def solve_with_fallback(prob, solver: str = "CLARABEL", fallback: str = "SCS") -> str:
+    """Solve a cvxpy problem without warnings on stderr; on a solver error or a Rust panic
+    (``pyo3_runtime.PanicException``, a ``BaseException``) retry with ``fallback``. Returns the
+    final status string ("panic"/"solver_error" if both attempts failed). ``KeyboardInterrupt``
+    and ``SystemExit`` propagate."""
+    import warnings
+
+    import cvxpy as cp
+
+    status = "unknown"
+    for s in (solver, fallback):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=s)
+            status = prob.status
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except cp.SolverError:
+            status = "solver_error"
+        except BaseException as exc:  # noqa: B036 - a Rust panic is a BaseException
+            if type(exc).__name__ != "PanicException":
+                raise
+            status = "panic"
+        if status in ("optimal", "optimal_inaccurate"):
+            return status
+    return status
 
 
 def theorem1_feasible(c, eps: float = 0.0, solver: str = "CLARABEL") -> bool:
