@@ -319,3 +319,22 @@ def test_nominal_raises_with_status_when_all_solvers_fail(data, monkeypatch):
     with pytest.raises(OverboundError) as ei:
         nominal_frf(data["f"][:5], data["F"][:, :5])
     assert ei.value.status == "solver_error"
+
+
+def test_spectral_factor_property_random_spectra():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=30, deadline=None)
+    @given(st.integers(1, 9), st.integers(0, 10_000))
+    def check(n, seed):
+        rng = np.random.default_rng(seed)
+        y = _random_minphase(rng, n, rmax=0.9)
+        c = autocorrelation(y)
+        for yf in (spectral_factor_roots(c), spectral_factor_cepstral(c)):
+            w = np.linspace(0, np.pi, 257)
+            Y = np.polyval(yf[::-1], np.exp(-1j * w))  # y(z^-1) on the circle
+            assert np.allclose(np.abs(Y) ** 2, trig_eval(c, w), rtol=1e-8, atol=1e-10)
+            assert np.all(np.abs(np.roots(yf)) < 1) if n else True
+
+    check()

@@ -290,7 +290,8 @@ def fig4():
     rc = robust_controller()
     cd = chapter_data(N_DESIGN)
     des = rc["design"]
-    fig, ax = mag_axes(f"Fig. 4: robust stability check, order-{W_ORDER} refined SDP weight")
+    npts = refined().result.freq_hz.size
+    fig, ax = mag_axes(f"Fig. 4: robust stability, order-{W_ORDER} SDP weight refined to {npts} points")
     plot_mag(ax, cd.freq_dense, rc["T_dense"], role="design", label="$|T|$")
     plot_mag(ax, cd.freq_dense, rc["WT_dense"], role="bound", label=r"$|\hat W T|$")
     ax.axhline(0, color=COLORS["grey"], lw=0.8, ls=":")
