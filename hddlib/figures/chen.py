@@ -922,6 +922,7 @@ def reproduce(out_dir: Path):
     fig, dt = fig_thm3()
     figs.append(save_figure(fig, out_dir, "thm3"))
     mc = model_checks()
+    ch_ = chapter()
     M = {
         "p1_over_p1hat_lowfreq_gain": Metric(mc["p1_over_p1hat_printed"], 1.0, "", "|Pv Nv / P1hat| at 10 Hz, printed Pv (implied 1)"),
         "p1_over_p1hat_lowfreq_gain_matched": Metric(mc["p1_over_p1hat_matched"], 1.0, "", "after the DC gain match"),
@@ -940,6 +941,17 @@ def reproduce(out_dir: Path):
     for nm, dd in mc["notch_depth_db"].items():
         for fz, v in dd.items():
             M[f"notch_depth_db_{nm}_{fz:.0f}Hz"] = Metric(v, None, "dB", f"|{nm}| at its zero frequency")
+    for tag, cen, al in (("fig8", FIG8_CENTRES, FIG8_ALPHA), ("fig9", FIG9_CENTRES, FIG9_ALPHA)):
+        for fc in cen:
+            pts = np.array([0.99 * fc, fc, 1.01 * fc])
+            BQ, AQ = yk.band_q_coefficients(cen, al, TS)
+            Qp = yk.zinv_response(BQ, AQ, pts, TS)
+            Lp = evaluate(ch_.bench.L, pts)
+            Sp = yk.sensitivity_exact(Lp, np.exp(-2j * np.pi * pts * TS), evaluate(ch_.fac.D, pts), Qp)
+            ratio = db(Sp) - db(1 / (1 + Lp))
+            M[f"notch_depth_db_{tag}_{fc:.0f}Hz"] = Metric(float(max(ratio[1], -150.0)), None, "dB",
+                                                          "dB(S/S0) at the band centre, clipped at -150 (exact zero up to rounding)")
+            M[f"notch_depth_db_{tag}_{fc:.0f}Hz_detuned_1pct"] = Metric(float(max(ratio[0], ratio[2])), None, "dB", "dB(S/S0) 1 % off the centre (worse side)")
     M["fig8_max_amplification_db"] = Metric(d8["max_amplification_db"], None, "dB", "max dB(S/S0)")
     M["fig9_max_amplification_db"] = Metric(d9["max_amplification_db"], None, "dB", "max dB(S/S0)")
     M["fig9_closed_loop_spectral_radius"] = Metric(d9["rho"], None, "", "true L with add-on")
