@@ -36,6 +36,21 @@ def test_eq9_against_direct_closed_loop_exact_factorisation(bench):
                                rtol=1e-7, atol=1e-10)
 
 
+def test_eq9_exact_inverse_factorisation_of_L(bench):
+    # L is minimum phase with one delay: N = z^-1, D = z^-1 L^-1 is an exact factorisation, and
+    # S = S0 (1 - z^-1 Q) must hold exactly (Eq. 14 without approximation)
+    b, _ = bench
+    fx = y.inverse_factorization(Lhat=b.L)
+    assert fx.m == 1
+    Q = y.band_q([1000.0, 2300.0], 0.9, b.Ts)
+    S = y.addon_closed_loop(b.L, fx.N, fx.D, Q)
+    f = np.geomspace(20, 12000, 150)
+    S0 = 1 / (1 + evaluate(b.L, f))
+    np.testing.assert_allclose(evaluate(S, f), S0 * (1 - np.exp(-2j * np.pi * f * b.Ts) * evaluate(Q, f)),
+                               rtol=1e-6, atol=1e-9)
+    assert np.max(np.abs(S.poles())) < 1
+
+
 def test_exact_formula_against_direct_closed_loop_with_mismatch(bench):
     b, fac = bench
     Q = y.band_q([1000.0, 2300.0], 0.95, b.Ts)

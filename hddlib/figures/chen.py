@@ -193,7 +193,9 @@ def model_checks() -> dict:
     Lf = ch.RL["L"]
     i = np.argmin(np.abs(np.abs(Lf) - 1) + (ch.fl < 200) * 1e3)
     out["crossover_hz"] = float(ch.fl[i])
+    out["phase_margin_deg"] = float(180.0 + np.degrees(np.angle(Lf[i])))
     out["s0_peak_db"] = float(np.max(db(ch.RL["S0"])))
+    out["modulus_margin"] = float(1.0 / np.max(np.abs(ch.RL["S0"])))
     return out
 
 
@@ -937,6 +939,8 @@ def reproduce(out_dir: Path):
         "lhat_printed_hinf_error": Metric(mc["err_printed"], None, "", "printed Lhat against our L"),
         "lm_bt_vs_printed_max_db": Metric(mc["lm_bt_vs_printed_max_db"], 0.0, "dB", "our Lm vs printed Lm"),
         "crossover_hz": Metric(mc["crossover_hz"], None, "Hz", "|L| = 1"),
+        "baseline_phase_margin_deg": Metric(mc["phase_margin_deg"], None, "deg", "at the crossover"),
+        "baseline_s0_peak_db": Metric(mc["s0_peak_db"], None, "dB", "max |S0|"),
     }
     for nm, dd in mc["notch_depth_db"].items():
         for fz, v in dd.items():
