@@ -421,15 +421,21 @@ def repetitive_q(N: int, m: int, alpha_N: float, Ts: float, q=(0.25, 0.5, 0.25))
 
 
 # --------------------------------------------------------------------------- peak filters
-def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts: float) -> control.TransferFunction:
+def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts: float,
+                form: str = "zero_dc") -> control.TransferFunction:
     """Resonant (peak) filter for the VCM path, discretised by Tustin with prewarping at the
     centre (so the value at the centre is exact):
 
-    ``F(s) = gain * 2 zeta w (s cos(theta) + w sin(theta)) / (s^2 + 2 zeta w s + w^2)``,
-    ``w = 2 pi centre_hz``, ``theta = phase_deg``; ``F(j w) = gain * exp(-j theta)``. The phase
-    shift follows the phase-stabilised resonant filter of Atsumi et al. (ref. [27] of the paper).
+    ``form="atsumi"``: ``F(s) = gain * 2 zeta w (s cos(theta) + w sin(theta)) / (s^2 + 2 zeta w s + w^2)``
+    (the phase-stabilised resonant filter of Atsumi et al., ref. [27] of the paper; DC gain
+    ``2 gain zeta sin(theta)``);
+    ``form="zero_dc"`` (default): ``F(s) = gain * 2 zeta s (w cos(theta) - s sin(theta)) / (s^2 + 2 zeta w s + w^2)``
+    (same value at the centre, zero DC gain, so it leaves the low-frequency loop alone when it
+    multiplies a controller; high-frequency gain ``-2 gain zeta sin(theta)``).
+    Both: ``w = 2 pi centre_hz``, ``theta = phase_deg``, ``F(j w) = gain * exp(-j theta)``.
 
-    Raises ``ValueError`` for a centre outside ``(0, Nyquist)``, ``gain < 0`` or ``zeta <= 0``."""
+    Raises ``ValueError`` for a centre outside ``(0, Nyquist)``, ``gain < 0``, ``zeta <= 0`` or an
+    unknown ``form``."""
     Ts = _check_Ts(Ts)
     if not (0 < centre_hz < 0.5 / Ts):
         raise ValueError(f"centre_hz must lie strictly between 0 and Nyquist {0.5 / Ts:.6g} Hz, got {centre_hz!r}")
@@ -439,12 +445,18 @@ def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts
         raise ValueError(f"zeta must be positive (it sets the filter width), got {zeta!r}")
     w = 2 * np.pi * centre_hz
     th = np.deg2rad(phase_deg)
-    Fc = control.tf([gain * 2 * zeta * w * np.cos(th), gain * 2 * zeta * w * w * np.sin(th)],
-                    [1.0, 2 * zeta * w, w * w])
+    if form == "atsumi":
+        num = [gain * 2 * zeta * w * np.cos(th), gain * 2 * zeta * w * w * np.sin(th)]
+    elif form == "zero_dc":
+        num = [-gain * 2 * zeta * np.sin(th), gain * 2 * zeta * w * np.cos(th), 0.0]
+    else:
+        raise ValueError(f"form must be 'zero_dc' or 'atsumi', got {form!r}")
+    Fc = control.tf(num, [1.0, 2 * zeta * w, w * w])
     return control.sample_system(Fc, Ts, method="tustin", prewarp_frequency=w)
 
 
-def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widths_hz, Ts: float):
+def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widths_hz, Ts: float,
+                        form: str = "zero_dc"):
     """Peak filters ``F = sum_i F_i`` in the VCM path: loop ``L' = P1 C1 (1 + F) + P2 C2``.
 
     Designed one after another on the grid ``freq_hz``: with the current sensitivity ``S_{i-1}``
@@ -452,7 +464,8 @@ def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widt
     ``S_i = S_{i-1} / (1 + T_i F_i)``. Filter ``i`` gets the phase ``theta_i = angle T_i(c_i)`` (so
     ``T_i F_i`` is real positive at its centre ``c_i``: the phase-stabilised resonant filter), the gain
     ``(10^(-depth_db/20) - 1)/|T_i(c_i)|`` (``|S_i/S_{i-1}| = 10^(depth_db/20)`` at ``c_i``) and
-    ``zeta_i = width_i / (2 c_i)`` (half-power width ``~ width_i``). The closed loop must still be
+    ``zeta_i = width_i / (2 c_i)`` (half-power width ``~ width_i``); ``form`` as in
+    :func:`peak_filter`. The closed loop must still be
     checked for stability with the true models (the design uses only frequency responses).
 
     Returns ``(list of TransferFunction F_i, S_f)`` with ``S_f`` the designed sensitivity on the grid.
@@ -473,7 +486,7 @@ def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widt
         T = S * PC
         Ti = np.interp(ci, f, np.real(T)) + 1j * np.interp(ci, f, np.imag(T))
         k = (10 ** (-depth_db / 20) - 1) / abs(Ti)
-        F = peak_filter(ci, k, wi / (2 * ci), np.rad2deg(np.angle(Ti)), Ts)
+        F = peak_filter(ci, k, wi / (2 * ci), np.rad2deg(np.angle(Ti)), Ts, form=form)
         num, den = (np.asarray(x).ravel() for x in (F.num[0][0], F.den[0][0]))
         Ff = np.polyval(num, 1 / zi) / np.polyval(den, 1 / zi)
         S = S / (1 + T * Ff)

@@ -139,10 +139,16 @@ def test_repetitive_q_attenuates_harmonics():
     assert np.all(gm > 0.9)
 
 
-def test_peak_filter_centre_value():
-    F = y.peak_filter(1500.0, 3.0, 0.05, 40.0, TS)
+@pytest.mark.parametrize("form", ["zero_dc", "atsumi"])
+def test_peak_filter_centre_value(form):
+    F = y.peak_filter(1500.0, 3.0, 0.05, -40.0, TS, form=form)
     v = evaluate(F, [1500.0])[0]
-    assert v == pytest.approx(3.0 * np.exp(-1j * np.deg2rad(40.0)), rel=1e-9)
+    assert v == pytest.approx(3.0 * np.exp(1j * np.deg2rad(40.0)), rel=1e-9)
+    dc = float(np.real(control.evalfr(F, 1.0)))
+    if form == "zero_dc":
+        assert abs(dc) < 1e-12
+    else:
+        assert dc == pytest.approx(2 * 3.0 * 0.05 * np.sin(np.deg2rad(-40.0)), rel=1e-6)
 
 
 def test_peak_filter_design_grid_matches_closed_loop(bench):

@@ -43,7 +43,7 @@ from ..reduction import balanced_truncation, ssbal
 
 __all__ = [
     "TS", "SEED", "F_MIN", "F_MAX", "FIG8_CENTRES", "FIG8_ALPHA", "FIG9_CENTRES", "FIG9_ALPHA",
-    "FIG11_CENTRES", "FIG11_ALPHA", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
+    "FIG11_CENTRES", "FIG11_ALPHA", "PEAK_SENS_LIMIT_DB", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
     "NRRO_CORNER_HZ", "W1_SPEC", "W2_SPEC", "Chapter", "chapter", "model_checks", "band_curves",
     "addon_stable", "peak_filter_design", "peak_curves", "widget", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
     "weight", "simulate_audio", "simulate_rro", "fig01", "fig02", "fig03", "fig04", "fig05",
@@ -67,6 +67,8 @@ FIG9_ALPHA = 0.9
 #: Fig. 11: six wide bands (centres not printed; chosen over the audio-vibration range).
 FIG11_CENTRES = (800.0, 1000.0, 1200.0, 2000.0, 2300.0, 2600.0)
 FIG11_ALPHA = 0.98
+#: Fig. 11: admissible rise of the sensitivity peak for the peak-filter design, dB.
+PEAK_SENS_LIMIT_DB = 3.0
 #: Section VI repetitive Q: period N, delay m, alpha^N, zero-phase q (n_q = 1; q not printed).
 RC_N, RC_M, RC_ALPHA_N = 310, 2, 0.99
 RC_Q = (0.25, 0.5, 0.25)
@@ -596,8 +598,9 @@ def fig10(centres=FIG9_CENTRES, alpha=FIG9_ALPHA):
 def peak_filter_design(centres=FIG11_CENTRES, alpha=FIG11_ALPHA, depth_db: float | None = None,
                        width_hz: float | None = None) -> dict:
     """Peak filters in the VCM path at the Fig. 11 centres, width = the band width of the Youla
-    design ``(1 - alpha)/(pi Ts)`` unless given; ``depth_db=None`` picks the deepest of -4, -6, ...,
-    -20 dB for which the true closed loop is stable (the Youla design is stable at any depth).
+    design ``(1 - alpha)/(pi Ts)`` unless given; ``depth_db=None`` picks the deepest of -1, -2, ...,
+    -20 dB for which the true closed loop is stable and ``max |S|`` stays within
+    :data:`PEAK_SENS_LIMIT_DB` of the baseline peak (the Youla design is stable at any depth).
     Returns the filters, the sensitivity on both grids, the spectral radius and the chosen depth."""
     ch = chapter()
     b = ch.bench
@@ -616,13 +619,17 @@ def peak_filter_design(centres=FIG11_CENTRES, alpha=FIG11_ALPHA, depth_db: float
 
     if depth_db is None:
         chosen = None
-        for dpt in np.arange(-4.0, -20.5, -2.0):
+        s0_peak = float(np.max(db(ch.R["S0"])))
+        for dpt in np.arange(-1.0, -20.5, -1.0):
+            fl, S_grid = yk.design_peak_filters(ch.R["S0"], ch.R["P1"] * ch.R["C1"], ch.f, centres, float(dpt), w, TS)
+            if np.max(db(S_grid)) > s0_peak + PEAK_SENS_LIMIT_DB:
+                break
             fl, cl, rho = build(float(dpt))
             if rho >= 1:
                 break
             chosen = (float(dpt), fl, cl, rho)
         if chosen is None:
-            raise RuntimeError("no stable peak-filter depth found down to -4 dB; widen the grid of depths")
+            raise RuntimeError("no admissible peak-filter depth found down to -1 dB; relax PEAK_SENS_LIMIT_DB")
         depth, fl, cl, rho = chosen
     else:
         depth = float(depth_db)
@@ -963,7 +970,7 @@ def reproduce(out_dir: Path):
     M["audio_pes_3sigma_reduction_pct_analytic"] = Metric(d10["analytic_reduction_pct"], 42.3, "%", "integral of |S|^2 PSD")
     M["audio_pes_3sigma_baseline_nm"] = Metric(d10["three_sigma_base"], None, "nm", "")
     M["servo_vs_youla_pes_max_diff_nm"] = Metric(d10["max_diff_servo_vs_youla_nm"], 0.0, "nm", "two independent simulations")
-    M["peak_filter_depth_db"] = Metric(d11["depth_db"], None, "dB", "deepest stable depth (2 dB steps)")
+    M["peak_filter_depth_db"] = Metric(d11["depth_db"], None, "dB", "deepest depth (1 dB steps), stable, max|S| within 3 dB of max|S0|")
     M["peak_filter_closed_loop_spectral_radius"] = Metric(d11["rho_peak"], None, "", "")
     M["youla_six_band_mean_change_db"] = Metric(d11["youla_mean_change_db"], None, "dB", "mean dB(S/S0) over the bands' span")
     M["peak_six_band_mean_change_db"] = Metric(d11["peak_mean_change_db"], None, "dB", "")
