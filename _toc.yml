@@ -5,6 +5,9 @@ parts:
   - caption: About this book
     chapters:
       - file: book/status
+  - caption: "The simulated drive"
+    chapters:
+      - file: book/hardware/simulated_drive
   - caption: "Kinney, de Callafon, de Oliveira: spectral over-bounding"
     chapters:
       - file: book/kinney/overbound

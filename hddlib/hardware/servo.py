@@ -686,13 +686,11 @@ class ServoLoop:
             raise ValueError(f"output must be one of {LOOP_OUTPUTS}, got {output!r}")
         if input not in LOOP_INPUTS:
             raise ValueError(f"input must be one of {LOOP_INPUTS}, got {input!r}")
-        from ..frequency import evaluate
-
         i, j = LOOP_OUTPUTS.index(output), LOOP_INPUTS.index(input)
         cl = self.closed_loop
         sub = control.ss(cl.A, np.asarray(cl.B)[:, [j]], np.asarray(cl.C)[[i], :],
                          np.asarray(cl.D)[i, j], dt=self.Ts)
-        return evaluate(sub, freq_hz)
+        return frequency_response(sub, freq_hz)
 
     def sensitivity(self, freq_hz: Any) -> np.ndarray:
         """``E_{r→e}``: the sensitivity function of the whole loop (add-on included)."""
