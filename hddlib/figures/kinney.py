@@ -48,6 +48,7 @@ from ..plotting import COLORS, ROLE, finish_freq_axis, mag_axes, plot_mag, use_s
 
 __all__ = [
     "SEED", "LINE_HZ", "F_MIN", "F_MAX", "N_DESIGN", "W_ORDER", "PO_ORDERS", "N_AVG", "NOISE_NM",
+    "EXCITATION_V",
     "ChapterData", "measured_population", "design_indices", "chapter_data", "select_po_order",
     "solve", "refined", "check_grid_fine", "robust_controller", "fig2", "fig3", "fig4", "fig5", "fig_refine",
     "fig_po_order", "reproduce",
@@ -69,6 +70,10 @@ PO_ORDERS = (4, 6, 8, 10, 12, 14, 16, 18, 20)
 #: Rig settings: averaged periods and white sensor noise (nm, 1 sigma) on a 10 nm RMS response.
 N_AVG = 3
 NOISE_NM = 0.05
+#: Multisine RMS amplitude, V, set once for the whole population as an operator sets the analyser
+#: (about what gives a 10 nm RMS response on a typical unit; fixing it skips the rig's per-unit
+#: amplitude search, which costs more than the experiment itself).
+EXCITATION_V = 0.35
 
 
 @functools.lru_cache(maxsize=2)
@@ -87,7 +92,7 @@ def measured_population(seed: int = SEED):
     k1 = int(np.floor(F_MAX / LINE_HZ))
     freq = LINE_HZ * np.arange(k0, k1 + 1)
     frf = measure_population(plants, freq, SUSPENSION_RIG_TS, seed=seed, n_avg=N_AVG,
-                             noise=NOISE_NM, controller="open")
+                             noise=NOISE_NM, controller="open", amplitude=EXCITATION_V)
     return frf, plants, SUSPENSION_RIG_TS
 
 
