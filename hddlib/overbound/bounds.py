@@ -61,7 +61,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _FEAS_TOL = 1e-9  # t* <= this counts as feasible (Clarabel, HiGHS)
-_SCS_FEAS_TOL = -1e-6  # stricter for SCS
+_STRICT_FEAS_TOL = -1e-6  # for SCS results and Clarabel "optimal_inaccurate"
 
 
 def is_solver_panic(exc: BaseException) -> bool:
@@ -238,11 +238,11 @@ class _Problem:
         solver = "CLARABEL"
         if err is None and status == "optimal_inaccurate" and self.t.value is not None:
             self._event(f"g={g:.6g}: CLARABEL optimal_inaccurate; feasible only if t* <= -1e-6")
-            return float(self.t.value), self.Av.value.copy(), self.Bv.value.copy(), status, "SCS"
+            return float(self.t.value), self.Av.value.copy(), self.Bv.value.copy(), status, "strict"
         if err is not None or status not in ("optimal", "optimal_inaccurate"):
             msg = err or f"CLARABEL status {status}"
             status2, err2 = self._cvx_solve("SCS")
-            solver = "SCS"
+            solver = "strict"
             if err2 is None and status2 in ("optimal", "optimal_inaccurate") and self.t.value is not None:
                 ev = f"g={g:.6g}: {msg}; retried with SCS (status {status2})"
                 self._event(ev)
@@ -295,7 +295,7 @@ class _Problem:
 
     def solve(self, g):
         t, A, B, status, solver = self._solve_sdp(g) if self.method == "sdp" else self._solve_lp(g)
-        tol = _SCS_FEAS_TOL if solver == "SCS" else _FEAS_TOL
+        tol = _STRICT_FEAS_TOL if solver == "strict" else _FEAS_TOL
         return (A is not None and t <= tol), t, A, B, status
 
 
