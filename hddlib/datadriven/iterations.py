@@ -108,6 +108,8 @@ class MixedProblem:
     stage1_retries: int = 3
     soft_h2: bool = True
     penalty: float = 100.0
+    prune_below: float = 0.5
+    Z0: np.ndarray | None = None  # channel values of the initial controller (for the active set at k = 1)
     stab_delta: float = 0.05
     monitors: list = field(default_factory=list)
 
@@ -200,7 +202,6 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
     """
     t_start = time.perf_counter()
     f = problem.freq_hz
-    F = f.size
     V = problem.BZ.shape[0]
     n_coef = problem.BZ.shape[2]
     w = quad_weights(problem)
@@ -229,151 +230,197 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             except ValueError as e:
                 raise DesignError(f"normalisation failed at iteration {k}: {e}", "NotStabilising", k, stage) from None
             loops[name] = Loop(name, fac_n, lp.AX, lp.AY)
-        # --- variables --------------------------------------------------------------------
-        prog = ConicProgram()
-        o_rho = prog.add_vars(n_coef)
-        o_z = prog.add_vars(2 * V * F)
-        zr = o_z + 2 * (np.arange(V)[:, None] * F + np.arange(F)[None, :])  # (V, F)
-        zc = np.stack([zr, zr + 1], axis=-1).transpose(1, 0, 2).reshape(F, 2 * V)  # (F, 2V)
-        o_tau = prog.add_vars(1) if stage == 1 else None
-        # channel scaling from the size of each channel's contribution to P
-        s_v = np.zeros(V)
-        for lp in loops.values():
-            CP = denominator_coefs(lp)
-            s_v = np.maximum(s_v, np.sqrt(np.mean(np.abs(CP) ** 2, axis=1)).max(axis=0))
-        s_v = np.where(s_v > 0, 1.0 / np.where(s_v > 0, s_v, 1.0), 1.0)
-        # --- lifting equalities Z_v(k) = BZ[v, k] rho ----------------------------------------
-        B = problem.BZ  # (V, F, n_coef)
-        rows_c = np.concatenate([zr.reshape(-1, 1), np.broadcast_to(o_rho + np.arange(n_coef), (V * F, n_coef))], 1)
-        vals_re = np.concatenate([np.ones((V * F, 1)), -B.real.reshape(V * F, n_coef)], 1)
-        vals_im = np.concatenate([np.ones((V * F, 1)), -B.imag.reshape(V * F, n_coef)], 1)
-        rows_ci = rows_c.copy()
-        rows_ci[:, 0] += 1
-        prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re, vals_im]), np.zeros(2 * V * F))
-        # --- H-infinity constraints ----------------------------------------------------------
-        cond = problem.condition
-        bo = 1.0 + problem.backoff
+        def _solve_round(keeps, loops=loops, stage=stage, Z_prev=Z_prev, rho_prev=rho_prev, k=k):
+            F = f.size
+            # --- variables --------------------------------------------------------------------
+            prog = ConicProgram()
+            o_rho = prog.add_vars(n_coef)
+            o_z = prog.add_vars(2 * V * F)
+            zr = o_z + 2 * (np.arange(V)[:, None] * F + np.arange(F)[None, :])  # (V, F)
+            zc = np.stack([zr, zr + 1], axis=-1).transpose(1, 0, 2).reshape(F, 2 * V)  # (F, 2V)
+            o_tau = prog.add_vars(1) if stage == 1 else None
+            # channel scaling from the size of each channel's contribution to P
+            s_v = np.zeros(V)
+            for lp in loops.values():
+                CP = denominator_coefs(lp)
+                s_v = np.maximum(s_v, np.sqrt(np.mean(np.abs(CP) ** 2, axis=1)).max(axis=0))
+            s_v = np.where(s_v > 0, 1.0 / np.where(s_v > 0, s_v, 1.0), 1.0)
+            # --- lifting equalities Z_v(k) = BZ[v, k] rho ----------------------------------------
+            B = problem.BZ  # (V, F, n_coef)
+            rows_c = np.concatenate([zr.reshape(-1, 1), np.broadcast_to(o_rho + np.arange(n_coef), (V * F, n_coef))], 1)
+            vals_re = np.concatenate([np.ones((V * F, 1)), -B.real.reshape(V * F, n_coef)], 1)
+            vals_im = np.concatenate([np.ones((V * F, 1)), -B.imag.reshape(V * F, n_coef)], 1)
+            rows_ci = rows_c.copy()
+            rows_ci[:, 0] += 1
+            prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re, vals_im]), np.zeros(2 * V * F))
+            # --- H-infinity constraints ----------------------------------------------------------
+            cond = problem.condition
+            bo = 1.0 + problem.backoff
+            for ispec, spec in enumerate(problem.hinf):
+                lp = loops[spec.loop]
+                C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * bo  # (l, F, q, V): every point
+                CP = denominator_coefs(lp)[:, :, None, :]
+                l_, _, q, _ = C.shape
+                cols_a, are, aim = _complex_rows(C, zc)
+                cols_p, pre, _ = _complex_rows(CP, zc)
+                extra_c = np.full((l_, F, 1, 1), o_tau if o_tau is not None else 0)
+                tau_v = -1.0 if o_tau is not None else 0.0
+                a_cols = np.concatenate([cols_a, cols_a], axis=2)
+                a_vals = np.concatenate([are, aim], axis=2)
+                a_cols = np.concatenate([a_cols, np.broadcast_to(extra_c, (*a_cols.shape[:3], 1)) * 0], axis=3)
+                a_vals = np.concatenate([a_vals, np.zeros((*a_vals.shape[:3], 1))], axis=3)
+                if cond == "I":
+                    r0_c = np.concatenate([cols_p, extra_c], axis=3)
+                    r0_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v)], axis=3)
+                    cols = np.concatenate([r0_c, a_cols], axis=2)
+                    vals = np.concatenate([r0_v, a_vals], axis=2)
+                    const = np.zeros(cols.shape[:3])
+                else:  # ||a||^2 <= b - tau, b = 2 Re P - 1:  [(1+b-tau)/2, (1-b+tau)/2, a]
+                    rb_c = np.concatenate([cols_p, extra_c], axis=3)
+                    rp_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v / 2)], axis=3)
+                    cols = np.concatenate([rb_c, rb_c, a_cols], axis=2)
+                    vals = np.concatenate([rp_v, -rp_v, a_vals], axis=2)
+                    const = np.zeros(cols.shape[:3])
+                    const[:, :, 0] = 0.0   # (1 + 2ReP - 1)/2 = ReP
+                    const[:, :, 1] = 1.0   # (1 - 2ReP + 1)/2 = 1 - ReP
+                kp = keeps[ispec].reshape(-1)
+                prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:])[kp], vals.reshape(l_ * F, *vals.shape[2:])[kp],
+                             const.reshape(l_ * F, -1)[kp])
+            F = f.size
+            # --- H2 terms (Theorem IV.2) ---------------------------------------------------------
+            terms = []
+            if stage >= 2:
+                terms.append(problem.objective)
+            if stage >= 3:
+                terms.extend(problem.constraints)
+            h2_cols = {}
+            slack_cols = {}
+            etas = {}
+            col_scale_t = []
+            J_prev_all, _ = evaluate_terms(problem, Z_prev) if Z_prev is not None else ({}, {})
+            for term in terms:
+                lp = loops[term.loop]
+                l_ = lp.fac.n_plants
+                J_ref = max(J_prev_all[term.name], 1e-300) if term.eta is None else term.eta
+                etas[term.name] = J_ref
+                F = Fd
+                sig = J_ref / F
+                blocks = []
+                for tf, psd in term.components:
+                    psd = np.broadcast_to(np.asarray(psd, float), (f.size,))
+                    if np.any(psd < 0) or not np.all(np.isfinite(psd)):
+                        raise ValueError(f"PSD of {term.name}/{tf} must be finite and non-negative")
+                    blocks.append(numerator_coefs(lp, tf)[:, dm] * np.sqrt(w[dm] * psd[dm] / sig)[None, :, None, None])
+                C = np.concatenate(blocks, axis=2)
+                q = C.shape[2]
+                o_t = prog.add_vars(l_ * F)
+                tcol = (o_t + np.arange(l_ * F)).reshape(l_, F, 1, 1)
+                h2_cols[term.name] = (o_t, l_ * F, J_ref)
+                col_scale_t.append((o_t, l_ * F))
+                cols_a, are, aim = _complex_rows(C, zc[dm])
+                CP = denominator_coefs(lp)[:, dm, None, :]
+                cols_p, pre, _ = _complex_rows(CP, zc[dm])
+                # rows: (t + b)/2, (t - b)/2 with b = 2 Re P - 1, then a
+                r_c = np.concatenate([cols_p, tcol], axis=3)
+                r1_v = np.concatenate([pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
+                r2_v = np.concatenate([-pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
+                a_cols = np.concatenate([np.concatenate([cols_a, cols_a], axis=2),
+                                         np.broadcast_to(tcol, (l_, F, 2 * q, 1)) * 0], axis=3)
+                a_vals = np.concatenate([np.concatenate([are, aim], axis=2), np.zeros((l_, F, 2 * q, 1))], axis=3)
+                cols = np.concatenate([r_c, r_c, a_cols], axis=2)
+                vals = np.concatenate([r1_v, r2_v, a_vals], axis=2)
+                const = np.zeros(cols.shape[:3])
+                const[:, :, 0] = -0.5
+                const[:, :, 1] = 0.5
+                prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:]), vals.reshape(l_ * F, *vals.shape[2:]),
+                             const.reshape(l_ * F, -1))
+                tc = o_t + np.arange(l_ * F)
+                if term.eta is None:  # objective: (1/l) sum t ~ J / J_prev
+                    prog.add_objective(tc, np.full(l_ * F, 1.0 / (l_ * F)))
+                elif problem.soft_h2:  # (1/l) sum sig t <= eta (1 + s), s >= 0 penalised (exact penalty)
+                    o_s = prog.add_vars(1)
+                    slack_cols[term.name] = o_s
+                    prog.add_nonneg(np.concatenate([tc, [o_s]])[None, :],
+                                    np.concatenate([-np.full(l_ * F, 1.0 / (l_ * F)), [1.0]])[None, :], np.ones(1))
+                    prog.add_nonneg(np.array([[o_s]]), np.ones((1, 1)), np.zeros(1))
+                    prog.add_objective([o_s], [problem.penalty])
+                else:  # (1/l) sum sig t <= eta  <=>  1 - sum t/(l F) >= 0
+                    prog.add_nonneg(tc[None, :], -np.full((1, l_ * F), 1.0 / (l_ * F)), np.ones(1))
+                F = f.size
+            # --- controller stability (Theorem IV.3, Eq. 39 form) on a dense grid of the circle ---
+            for _name, Bq in problem.ctrl_stab:
+                qp = np.ones(Bq.shape[0]) if Z_prev is None else Bq @ rho_prev
+                aq = np.maximum(np.abs(qp), 1e-300)
+                cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho), well scaled
+                delta = 0.0 if Z_prev is None else problem.stab_delta
+                nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
+                prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
+            if stage == 1:
+                prog.add_objective([o_tau], [-1.0])
+                prog.add_nonneg(np.array([[o_tau]]), -np.ones((1, 1)), np.ones(1))  # tau <= 1 (bounded)
+                if cond == "I":  # fix the scale of the homogeneous condition: mean Re P = 1
+                    rows_c, rows_v = [], []
+                    cnt = 0
+                    used = {sp_.loop for sp_ in problem.hinf}
+                    for lp in loops.values():
+                        if lp.name not in used:
+                            continue
+                        CP = denominator_coefs(lp)[:, :, None, :]
+                        cols_p, pre, _ = _complex_rows(CP, zc)
+                        rows_c.append(cols_p.reshape(-1))
+                        rows_v.append(pre.reshape(-1))
+                        cnt += CP.shape[0] * F
+                    prog.add_zero(np.concatenate(rows_c)[None, :], np.concatenate(rows_v)[None, :] / cnt, -np.ones(1))
+            # --- scaling and solve ----------------------------------------------------------------
+            scale = np.ones(prog.n)
+            scale[o_rho:o_rho + n_coef] = s_v[problem.coef_channel]
+            scale[o_z:o_z + 2 * V * F] = np.repeat(s_v, 2 * F)
+            try:
+                x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn)
+            except DesignError as e:
+                raise DesignError(f"iteration {k} (stage {stage}) failed", e.status, k, stage) from None
+            return x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas
+
+        # --- active set: leave out H-infinity cones far from active at the previous iterate ------
+        hinf_data = []
         for spec in problem.hinf:
             lp = loops[spec.loop]
-            C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * bo  # (l, F, q, V): every point
-            CP = denominator_coefs(lp)[:, :, None, :]
-            l_, _, q, _ = C.shape
-            cols_a, are, aim = _complex_rows(C, zc)
-            cols_p, pre, _ = _complex_rows(CP, zc)
-            extra_c = np.full((l_, F, 1, 1), o_tau if o_tau is not None else 0)
-            tau_v = -1.0 if o_tau is not None else 0.0
-            a_cols = np.concatenate([cols_a, cols_a], axis=2)
-            a_vals = np.concatenate([are, aim], axis=2)
-            a_cols = np.concatenate([a_cols, np.broadcast_to(extra_c, (*a_cols.shape[:3], 1)) * 0], axis=3)
-            a_vals = np.concatenate([a_vals, np.zeros((*a_vals.shape[:3], 1))], axis=3)
-            if cond == "I":
-                r0_c = np.concatenate([cols_p, extra_c], axis=3)
-                r0_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v)], axis=3)
-                cols = np.concatenate([r0_c, a_cols], axis=2)
-                vals = np.concatenate([r0_v, a_vals], axis=2)
-                const = np.zeros(cols.shape[:3])
-            else:  # ||a||^2 <= b - tau, b = 2 Re P - 1:  [(1+b-tau)/2, (1-b+tau)/2, a]
-                rb_c = np.concatenate([cols_p, extra_c], axis=3)
-                rp_v = np.concatenate([pre, np.full((l_, F, 1, 1), tau_v / 2)], axis=3)
-                cols = np.concatenate([rb_c, rb_c, a_cols], axis=2)
-                vals = np.concatenate([rp_v, -rp_v, a_vals], axis=2)
-                const = np.zeros(cols.shape[:3])
-                const[:, :, 0] = 0.0   # (1 + 2ReP - 1)/2 = ReP
-                const[:, :, 1] = 1.0   # (1 - 2ReP + 1)/2 = 1 - ReP
-            prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:]), vals.reshape(l_ * F, *vals.shape[2:]),
-                         const.reshape(l_ * F, -1))
-        F = f.size
-        # --- H2 terms (Theorem IV.2) ---------------------------------------------------------
-        terms = []
-        if stage >= 2:
-            terms.append(problem.objective)
-        if stage >= 3:
-            terms.extend(problem.constraints)
-        h2_cols = {}
-        slack_cols = {}
-        etas = {}
-        col_scale_t = []
-        J_prev_all, _ = evaluate_terms(problem, Z_prev) if Z_prev is not None else ({}, {})
-        for term in terms:
-            lp = loops[term.loop]
-            l_ = lp.fac.n_plants
-            J_ref = max(J_prev_all[term.name], 1e-300) if term.eta is None else term.eta
-            etas[term.name] = J_ref
-            F = Fd
-            sig = J_ref / F
-            blocks = []
-            for tf, psd in term.components:
-                psd = np.broadcast_to(np.asarray(psd, float), (f.size,))
-                if np.any(psd < 0) or not np.all(np.isfinite(psd)):
-                    raise ValueError(f"PSD of {term.name}/{tf} must be finite and non-negative")
-                blocks.append(numerator_coefs(lp, tf)[:, dm] * np.sqrt(w[dm] * psd[dm] / sig)[None, :, None, None])
-            C = np.concatenate(blocks, axis=2)
-            q = C.shape[2]
-            o_t = prog.add_vars(l_ * F)
-            tcol = (o_t + np.arange(l_ * F)).reshape(l_, F, 1, 1)
-            h2_cols[term.name] = (o_t, l_ * F, J_ref)
-            col_scale_t.append((o_t, l_ * F))
-            cols_a, are, aim = _complex_rows(C, zc[dm])
-            CP = denominator_coefs(lp)[:, dm, None, :]
-            cols_p, pre, _ = _complex_rows(CP, zc[dm])
-            # rows: (t + b)/2, (t - b)/2 with b = 2 Re P - 1, then a
-            r_c = np.concatenate([cols_p, tcol], axis=3)
-            r1_v = np.concatenate([pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
-            r2_v = np.concatenate([-pre, np.full((l_, F, 1, 1), 0.5)], axis=3)
-            a_cols = np.concatenate([np.concatenate([cols_a, cols_a], axis=2),
-                                     np.broadcast_to(tcol, (l_, F, 2 * q, 1)) * 0], axis=3)
-            a_vals = np.concatenate([np.concatenate([are, aim], axis=2), np.zeros((l_, F, 2 * q, 1))], axis=3)
-            cols = np.concatenate([r_c, r_c, a_cols], axis=2)
-            vals = np.concatenate([r1_v, r2_v, a_vals], axis=2)
-            const = np.zeros(cols.shape[:3])
-            const[:, :, 0] = -0.5
-            const[:, :, 1] = 0.5
-            prog.add_soc(cols.reshape(l_ * F, *cols.shape[2:]), vals.reshape(l_ * F, *vals.shape[2:]),
-                         const.reshape(l_ * F, -1))
-            tc = o_t + np.arange(l_ * F)
-            if term.eta is None:  # objective: (1/l) sum t ~ J / J_prev
-                prog.add_objective(tc, np.full(l_ * F, 1.0 / (l_ * F)))
-            elif problem.soft_h2:  # (1/l) sum sig t <= eta (1 + s), s >= 0 penalised (exact penalty)
-                o_s = prog.add_vars(1)
-                slack_cols[term.name] = o_s
-                prog.add_nonneg(np.concatenate([tc, [o_s]])[None, :],
-                                np.concatenate([-np.full(l_ * F, 1.0 / (l_ * F)), [1.0]])[None, :], np.ones(1))
-                prog.add_nonneg(np.array([[o_s]]), np.ones((1, 1)), np.zeros(1))
-                prog.add_objective([o_s], [problem.penalty])
-            else:  # (1/l) sum sig t <= eta  <=>  1 - sum t/(l F) >= 0
-                prog.add_nonneg(tc[None, :], -np.full((1, l_ * F), 1.0 / (l_ * F)), np.ones(1))
-            F = f.size
-        # --- controller stability (Theorem IV.3, Eq. 39 form) on a dense grid of the circle ---
-        for _name, Bq in problem.ctrl_stab:
-            qp = np.ones(Bq.shape[0]) if Z_prev is None else Bq @ rho_prev
-            aq = np.maximum(np.abs(qp), 1e-300)
-            cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho), well scaled
-            delta = 0.0 if Z_prev is None else problem.stab_delta
-            nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
-            prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
-        if stage == 1:
-            prog.add_objective([o_tau], [-1.0])
-            if cond == "I":  # fix the scale of the homogeneous condition: mean Re P = 1
-                rows_c, rows_v = [], []
-                cnt = 0
-                used = {sp_.loop for sp_ in problem.hinf}
-                for lp in loops.values():
-                    if lp.name not in used:
-                        continue
-                    CP = denominator_coefs(lp)[:, :, None, :]
-                    cols_p, pre, _ = _complex_rows(CP, zc)
-                    rows_c.append(cols_p.reshape(-1))
-                    rows_v.append(pre.reshape(-1))
-                    cnt += CP.shape[0] * F
-                prog.add_zero(np.concatenate(rows_c)[None, :], np.concatenate(rows_v)[None, :] / cnt, -np.ones(1))
-        # --- scaling and solve ----------------------------------------------------------------
-        scale = np.ones(prog.n)
-        scale[o_rho:o_rho + n_coef] = s_v[problem.coef_channel]
-        scale[o_z:o_z + 2 * V * F] = np.repeat(s_v, 2 * F)
-        try:
-            x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn)
-        except DesignError as e:
-            raise DesignError(f"iteration {k} (stage {stage}) failed", e.status, k, stage) from None
+            C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * (1.0 + problem.backoff)
+            hinf_data.append((C, denominator_coefs(lp)))
+        Z_ref = Z_prev if Z_prev is not None else problem.Z0
+        if Z_ref is None or problem.prune_below <= 0:
+            keeps = [np.ones(C.shape[:2], bool) for C, _ in hinf_data]
+        else:  # after Eq. 41, P = 1 at Z_prev (and at Z0, the initial controller), so ||a|| is the ratio
+            keeps = []
+            for C, CP in hinf_data:
+                an = np.linalg.norm(np.einsum("lfqv,vf->lfq", C, Z_ref), axis=2)
+                pn = np.abs(np.einsum("lfv,vf->lf", CP, Z_ref))
+                keeps.append(an >= problem.prune_below * pn)
+        n_cones_total = sum(kp.size for kp in keeps)
+        solves_here = 0
+        info_total = 0.0
+        while True:
+            x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
+            solves_here += 1
+            info_total += info.seconds + info.build_seconds
+            Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
+            added = 0
+            for j, (C, CP) in enumerate(hinf_data):
+                an = np.linalg.norm(np.einsum("lfqv,vf->lfq", C, Zs), axis=2)
+                rp = np.real(np.einsum("lfv,vf->lf", CP, Zs))
+                tau = float(x[o_tau]) if o_tau is not None else 0.0
+                viol = (an > rp - tau + 1e-6) if problem.condition == "I" else (an**2 > 2 * rp - 1 - tau + 1e-6)
+                new_ = viol & ~keeps[j]
+                added += int(new_.sum())
+                if new_.any():  # re-centre the active set on the new point as well
+                    near = an >= problem.prune_below * np.abs(np.einsum("lfv,vf->lf", CP, Zs))
+                    keeps[j] = keeps[j] | new_ | near
+            if added == 0 or solves_here >= 5:
+                break
+        info.note = (info.note + " " if info.note else "") + (
+            f"{sum(int(kp.sum()) for kp in keeps)} of {n_cones_total} H-infinity cones in the program, "
+            f"{solves_here} solve(s), {info_total:.2f} s")
+        info.seconds = info_total
         rho = x[o_rho:o_rho + n_coef]
         Z = problem.BZ @ rho
         margin = float(x[o_tau]) if o_tau is not None else None
@@ -388,7 +435,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         if stage == 1 and not margin > 0:
             raise DesignError(
                 "the H-infinity constraints cannot be met by this controller parameterisation "
-                f"(best condition-{cond} margin {margin:.3g} <= 0)", f"{info.status}, margin {margin:.3g} <= 0", k, stage)
+                f"(best condition-{problem.condition} margin {margin:.3g} <= 0)", f"{info.status}, margin {margin:.3g} <= 0", k, stage)
         h2, hw = evaluate_terms(problem, Z)
         h2b = {name: float(J_ref / Fd * np.sum(x[o:o + cnt]) / problem.loops[t.loop].fac.n_plants)
                for t in terms for name, (o, cnt, J_ref) in [(t.name, h2_cols[t.name])]}

@@ -45,12 +45,15 @@ __all__ = [
     "verify_design",
     "margins_from_frf",
     "TF_LABELS",
+    "controller_at",
+    "closed_loops_frf",
+    "hinf_on_grid",
 ]
 
 #: The design's VCM input unit ("V") in benchmark drive units. The IEEJ plant gives its VCM input no
-#: unit and the paper's amplifier gain is unknown; with 1e-8, ``|G_v|`` is about 10 nm/V at 1 kHz
-#: and following the 100 nm run-out with a VCM loop of a few hundred Hz costs about the paper's
-#: 2 V RMS, so that the limit eta_uv = 2^2 V^2 of Eq. 54 means the same kind of thing here.
+#: unit and the paper's amplifier gain is unknown. With 1e-8, ``|G_v|`` is about 10 nm/V at 1 kHz
+#: and the paper's limit eta_uv = 2^2 V^2 (Eq. 54) is active: it holds the single-stage VCM loop to
+#: a few hundred Hz under the 100 nm run-out of :mod:`hddlib.hardware.disturbances`.
 VCM_UNIT: float = 1e-8
 
 #: Readable names of the closed loops used in the weights, per loop ("s" single, "d" dual).
@@ -297,7 +300,7 @@ def _h2_terms(R, N):
 
 def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
                  eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
-                 n_iter: int = 10, K0=None) -> tuple[MixedProblem, ControllerParam]:
+                 n_iter: int = 10, K0=None, tol: float = 1e-6) -> tuple[MixedProblem, ControllerParam]:
     """The SIMO problem of Eq. 59 (minimise the dual-stage error variance, Eq. 50, subject to
     Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation."""
     Ts = data.Ts
@@ -317,7 +320,7 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     cons = [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym), H2Term(*uv_s, eta=eta_uv_s)]
     prob = MixedProblem(f, Ts, BZ, chan, {"dual": dual, "single": single},
                         list(weights if weights is not None else default_weights()), e_d, cons,
-                        init={}, condition=condition, n_iter=n_iter, design_mask=mask)
+                        init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     prob.monitors = [e_s]
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep the
     # sign of its integral action: conditions on the controller alone, on the whole circle.
@@ -325,7 +328,7 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     return prob, par
 
 
-def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: int, n_pts: int = 2001,
+def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: int, n_pts: int = 1001,
                    radius: float = 0.99):
     """Rows for the controller-only conditions (Theorem IV.3, Eq. 39 form).
 
@@ -383,18 +386,17 @@ def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condi
     prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
                              n_iter=n_iter, **kw)
     res = run_mixed(prob, callback=callback)
-    qx, qy = par.split(res.rho)  # K_v = q1/((1-z^-1)(qy + z^-1 q2)), K_m = q2/qy
-    ys = np.concatenate([qy, [0.0]]) + np.concatenate([[0.0], qx[1]])
-    ctrl = DecouplingController(qx[0], np.convolve([1.0, -1.0], ys), qx[1], qy, data.Ts)
+    ctrl = _simo_ctrl(par, res.rho, data.Ts)
     Zs = [prob.BZ @ r.rho for r in res.records]
     hist, bnd = _history([(prob, res, Zs)])
     return DecouplingDesign("SIMO", ctrl, [res], hist, bnd, time.perf_counter() - t0,
-                            {"n": n, "eta_ym": eta_ym, "condition": condition})
+                            {"n": n, "eta_ym": eta_ym, "condition": condition, "par": par})
 
 
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
-                      condition: str = "I", n_iter: int = 10, K0=None, callback=None) -> DecouplingDesign:
+                      condition: str = "I", n_iter: int = 10, K0=None, callback=None,
+                      tol: float = 1e-6) -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``."""
     t0 = time.perf_counter()
     Ts = data.Ts
@@ -412,7 +414,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     single = Loop("single", fac_s, np.array([[one, zero]]), np.array([zero, one]))
     p1 = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), pv.n_num), {"single": single},
                       [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
-                      init={}, condition=condition, n_iter=n_iter, design_mask=mask)
+                      init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     p1.ctrl_stab = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0)
     r1 = run_mixed(p1, callback=callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
@@ -425,7 +427,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     p2 = MixedProblem(f, Ts, np.stack([BXm[0], BYm]), np.repeat(np.arange(2), pm.n_num), {"dual": dual},
                       [s for s in W if s.loop == "dual"], e_d, [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym)],
                       init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
-                      design_mask=mask)
+                      design_mask=mask, tol=tol)
+    p2.ctrl_stab = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0)[:1]  # K_m stable as well
     r2 = run_mixed(p2, callback=callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
@@ -435,7 +438,28 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     hist = {**h1, **h2}
     bnd = {**b1, **b2}
     return DecouplingDesign("sequential SISO", ctrl, [r1, r2], hist, bnd, time.perf_counter() - t0,
-                            {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition})
+                            {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition, "pv": pv, "pm": pm})
+
+
+def _simo_ctrl(par, rho, Ts):
+    qx, qy = par.split(rho)  # K_v = q1/((1-z^-1)(qy + z^-1 q2)), K_m = q2/qy
+    ys = np.concatenate([qy, [0.0]]) + np.concatenate([[0.0], qx[1]])
+    return DecouplingController(qx[0], np.convolve([1.0, -1.0], ys), qx[1], qy, Ts)
+
+
+def controller_at(design: DecouplingDesign, k: int) -> DecouplingController:
+    """The controller after iteration ``k`` (1-based). Sequential SISO: ``K_v`` of step 1 at
+    iteration ``k`` and ``K_m`` of step 2 at iteration ``k`` (designed with the final ``K_v``)."""
+    Ts = design.controller.Ts
+    n_it = len(design.results[0].records)
+    if not 1 <= k <= n_it:
+        raise ValueError(f"iteration k must be in 1..{n_it}, got {k}")
+    if design.strategy == "SIMO":
+        return _simo_ctrl(design.params["par"], design.results[0].records[k - 1].rho, Ts)
+    pv, pm = design.params["pv"], design.params["pm"]
+    qxv, qyv = pv.split(design.results[0].records[k - 1].rho)
+    xm, ym_ = pm.numerators(design.results[1].records[k - 1].rho)
+    return DecouplingController(qxv[0], np.convolve([1.0, -1.0], qyv), xm[0], ym_, Ts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -589,7 +613,10 @@ def margins_from_frf(f, L) -> dict:
             out["gm_db"].append(np.inf)
             out["f_gm"].append(np.nan)
     res = {k: np.array(v) for k, v in out.items()}
+    def _nanmin(x):
+        x = np.asarray(x, float)
+        return float(np.min(x[np.isfinite(x)])) if np.any(np.isfinite(x)) else float("nan")
+
     res["worst"] = {"peak_db": float(np.max(res["peak_db"])), "gm_db": float(np.min(res["gm_db"])),
-                    "pm_deg": float(np.nanmin(res["pm_deg"])), "f_gm": float(np.nanmin(res["f_gm"])),
-                    "f_pm": float(np.nanmin(res["f_pm"]))}
+                    "pm_deg": _nanmin(res["pm_deg"]), "f_gm": _nanmin(res["f_gm"]), "f_pm": _nanmin(res["f_pm"])}
     return res

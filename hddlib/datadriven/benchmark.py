@@ -1,0 +1,152 @@
+"""Our conic formulation against the direct LMI transcription of the same design step.
+
+The *direct LMI transcription* is what one writes in a modelling layer straight from the paper
+(YALMIP in the paper; cvxpy here): every per-frequency condition as a Hermitian LMI in the
+controller coefficients, ``[[Re(P) I, a], [a*, Re(P)]] >= 0`` for condition I (Eq. 31) and
+``[[Gamma, a], [a*, 2 Re(P) - 1]] >= 0`` with a Hermitian ``Gamma`` for the H2 bound (Eqs. 35-36),
+the minimised quantity ``sum w Tr(Gamma)``. Ours (:func:`run_mixed`) writes the same conditions as
+(rotated) second-order cones over lifted factor values, directly for Clarabel, and leaves out the
+cones that are far from active (re-adding any that the solution violates).
+
+:func:`compare_stage2` builds both for the stage-2 problem of a design (H-infinity constraints +
+H2 objective, normalised by the stage-1 controller) on the same data and solves both with Clarabel.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import replace
+
+import numpy as np
+
+from .conditions import Loop, denominator_coefs, numerator_coefs
+from .factorizations import normalize_factors
+from .iterations import quad_weights, run_mixed
+
+__all__ = ["subsample", "compare_stage2", "speedup_vs_lmi"]
+
+
+def subsample(data, n_plants: int | None = None, step: int = 1):
+    """A smaller :class:`DualStageData`: the first ``n_plants`` plants, every ``step``-th design line
+    and every ``step``-th extra line (for a benchmark that the LMI transcription can finish)."""
+    from .strategies import DualStageData
+
+    lp = slice(0, n_plants)
+    s = slice(0, None, step)
+    kw = {}
+    if data.stab_freq_hz is not None:
+        kw = dict(stab_freq_hz=data.stab_freq_hz[s], stab_Gv=data.stab_Gv[lp, s], stab_Gm=data.stab_Gm[lp, s])
+    return DualStageData(data.freq_hz[s], data.Ts, data.Gv[lp, s], data.Gm[lp, s], data.R[s], data.N[s], **kw)
+
+
+def _stage2_inputs(problem):
+    """Run stage 1, then return the normalised loops and the H2 objective data of stage 2."""
+    p1 = replace(problem, n_iter=1)
+    r1 = run_mixed(p1)
+    Z1 = problem.BZ @ r1.rho
+    loops = {}
+    for name, lp in problem.loops.items():
+        X, Y = lp.factors(Z1)
+        fac, _ = normalize_factors(lp.fac, X, Y)
+        loops[name] = Loop(name, fac, lp.AX, lp.AY)
+    from .iterations import evaluate_terms
+
+    J1, _ = evaluate_terms(problem, Z1)
+    return r1, loops, J1[problem.objective.name]
+
+
+def _lmi_solve(problem, loops, J1, rho1):
+    import cvxpy as cp
+
+    f = problem.freq_hz
+    w = quad_weights(problem)
+    dm = w > 0
+    F = f.size
+    n_coef = problem.BZ.shape[2]
+    rho = cp.Variable(n_coef)
+    cons = []
+    t0 = time.perf_counter()
+    BZ = problem.BZ  # (V, F, n)
+    for spec in problem.hinf:
+        lp = loops[spec.loop]
+        C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * (1 + problem.backoff)  # (l, F, q, V)
+        CP = denominator_coefs(lp)  # (l, F, V)
+        A = np.einsum("lfqv,vfn->lfqn", C, BZ)  # a = A rho (dense in the coefficients)
+        p = np.einsum("lfv,vfn->lfn", CP, BZ)
+        for i in range(A.shape[0]):
+            for k in range(F):
+                q = A.shape[2]
+                a = A[i, k] @ rho
+                rp = cp.real(p[i, k] @ rho)
+                M = cp.bmat([[rp * np.eye(q), cp.reshape(a, (q, 1), order="F")],
+                             [cp.reshape(cp.conj(a), (1, q), order="F"), cp.reshape(rp, (1, 1), order="F")]])
+                cons.append(M >> 0)
+    term = problem.objective
+    lp = loops[term.loop]
+    blocks = [numerator_coefs(lp, tf)[:, dm] * np.sqrt(w[dm] * np.asarray(psd)[dm])[None, :, None, None]
+              for tf, psd in term.components]
+    C = np.concatenate(blocks, axis=2)
+    CP = denominator_coefs(lp)[:, dm]
+    A = np.einsum("lfqv,vfn->lfqn", C, BZ[:, dm])
+    p = np.einsum("lfv,vfn->lfn", CP, BZ[:, dm])
+    obj = 0
+    l_, Fd, q = A.shape[:3]
+    for i in range(l_):
+        for k in range(Fd):
+            G = cp.Variable((q, q), hermitian=True)
+            a = A[i, k] @ rho
+            b = 2 * cp.real(p[i, k] @ rho) - 1
+            M = cp.bmat([[G, cp.reshape(a, (q, 1), order="F")],
+                         [cp.reshape(cp.conj(a), (1, q), order="F"), cp.reshape(b, (1, 1), order="F")]])
+            cons.append(M >> 0)
+            obj = obj + cp.real(cp.trace(G))
+    for _name, Bq in problem.ctrl_stab:  # the controller-only rows, as in ours
+        qp = Bq @ rho1
+        aq = np.abs(qp)
+        cq = (np.conj(qp) / aq)[:, None] * Bq
+        cons.append(cq.real @ rho >= problem.stab_delta * aq)
+    prob = cp.Problem(cp.Minimize(obj / (l_ * J1)), cons)
+    t_build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.solve(solver="CLARABEL")
+    t_total = time.perf_counter() - t1
+    st = prob.solver_stats
+    return {"status": prob.status, "objective": float(prob.value), "build_seconds": t_build,
+            "solve_seconds": float(st.solve_time) if st.solve_time is not None else np.nan,
+            "compile_plus_solve_seconds": t_total, "n_lmis": len(cons), "iterations": st.num_iters}
+
+
+def compare_stage2(data, n: int = 25) -> dict:
+    """Solve the stage-2 SIMO problem on ``data`` both ways; times (s) and objectives.
+
+    Returns ``{"ours": {...}, "lmi": {...}, "speedup": lmi_total / ours_total}`` where ``total`` is
+    modelling + solver time for the LMI version and program assembly + solver time (every cone,
+    no active-set pruning: the same problem) for ours.
+    """
+    from .strategies import simo_problem
+
+    prob, _ = simo_problem(data, n=n, n_iter=2)
+    r1, loops, J1 = _stage2_inputs(prob)
+    # ours: the same stage-2 problem, every cone kept
+    t0 = time.perf_counter()
+    r2 = run_mixed(replace(prob, prune_below=0.0))
+    ours_total = r2.records[1].info.seconds + r2.records[1].info.build_seconds
+    ours = {"objective": r2.records[1].h2_bound[prob.objective.name] / J1, "seconds": ours_total,
+            "iterations": r2.records[1].info.iterations, "n_cones": r2.records[1].info.n_cones,
+            "nnz": r2.records[1].info.nnz, "wall_two_iterations": time.perf_counter() - t0}
+    lmi = _lmi_solve(prob, loops, J1, r1.rho)
+    lmi_total = lmi["build_seconds"] + lmi["compile_plus_solve_seconds"]
+    return {"ours": ours, "lmi": lmi, "speedup": lmi_total / ours_total, "lmi_total": lmi_total}
+
+
+def speedup_vs_lmi(data, n_plants: int = 2, step: int = 8) -> dict:
+    """:func:`compare_stage2` on a subsample small enough for the LMI transcription (reproduce())."""
+    small = subsample(data, n_plants, step)
+    r = compare_stage2(small)
+    note = (f"stage-2 SIMO solve, {n_plants} plants x {small.freq_hz.size}+{small.stab_freq_hz.size} lines, "
+            f"LMI (cvxpy+Clarabel) {r['lmi_total']:.3g} s vs ours {r['ours']['seconds']:.3g} s; "
+            f"objectives {r['lmi']['objective']:.4g} vs {r['ours']['objective']:.4g}")
+    return {**r, "note": note}

@@ -1,0 +1,591 @@
+"""Figures and tables of Bagherieh & Horowitz, *Mixed H2/H-infinity data-driven control design for
+hard disk drives*, reproduced on the simulated drive.
+
+Data (what a designer would have): five VCM and five milli-actuator (PZT) FRFs measured by the
+simulated rig (:func:`hddlib.hardware.rig.measure_population`) on the paper's linear grid of 200
+points from 10 Hz to 19 kHz, plus 63 lines from 19.1 kHz to just below Nyquist (25.2 kHz) where only
+the H-infinity constraints are imposed (see the chapter: without them the designs were unstable),
+and the run-out / noise spectra R and N of :mod:`hddlib.hardware.disturbances`. The true models
+are used only to verify. Every design is computed by :mod:`hddlib.datadriven` at run time and
+cached in the process (``functools.lru_cache``).
+
+Units: positions in nm (the paper plots in units of 10 nm), the VCM input in "V" =
+:data:`hddlib.datadriven.VCM_UNIT` benchmark drive units, the MA input in nm of static stroke.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..datadriven import VCM_UNIT, DesignError, DualStageData, default_weights
+from ..datadriven.strategies import (
+    TF_LABELS,
+    closed_loops_frf,
+    controller_at,
+    design_sequential,
+    design_simo,
+    margins_from_frf,
+    verify_design,
+)
+from ..frequency import db, evaluate, linear_grid
+from ..plotting import COLORS, ROLE, finish_freq_axis, mag_axes, plot_mag, use_style
+from ..reproduce import Metric, PartResult, save_figure, save_table
+
+__all__ = [
+    "SEED", "SCENARIOS", "chapter_data", "design", "verification", "fig04", "fig05", "fig06", "fig07", "fig08",
+    "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig_weights", "table1", "table2", "table3",
+    "closed_loop_view", "reproduce",
+]
+
+SEED = 2018
+#: Table I of the paper: name -> (strategy, sqrt(eta_ym) in nm, marker)
+SCENARIOS = {
+    "SIMO1": ("SIMO", 44.0, "+"),
+    "SIMO2": ("SIMO", 42.0, "x"),
+    "SIMO3": ("SIMO", 40.0, "<"),
+    "SIMO4": ("SIMO", 38.0, ">"),
+    "SISO1": ("sequential SISO", 44.0, "o"),
+}
+SC_COLORS = {"SIMO1": COLORS["blue"], "SIMO2": COLORS["green"], "SIMO3": COLORS["orange"],
+             "SIMO4": COLORS["purple"], "SISO1": COLORS["red"]}
+#: Tables II and III of the paper (worst case over the five data sets):
+#: peak of E r->e (dB), GM (dB), PM (deg), w_GM (Hz), w_PM (Hz)
+PAPER_TABLE2 = {"SIMO1": (9.97, 3.45, 25.83, 2206, 1242), "SIMO2": (10.01, 3.30, 28.55, 2319, 1230),
+                "SIMO3": (10.17, 3.22, 31.17, 2427, 1244), "SIMO4": (10.03, 3.28, 32.46, 2548, 1276),
+                "SISO1": (10.10, 3.28, 31.45, 2493, 1344)}
+PAPER_TABLE3 = {"SIMO1": (9.63, 8.85, 19.13, 12392, 4924), "SIMO2": (9.62, 8.85, 19.14, 12393, 4922),
+                "SIMO3": (9.55, 8.86, 19.36, 12390, 4914), "SIMO4": (9.43, 8.87, 19.74, 12401, 4884),
+                "SISO1": (9.58, 8.90, 19.23, 12377, 4857)}
+N_DESIGN = 200
+F_MIN, F_MAX = 10.0, 19000.0
+
+
+def _grid_request(Ts: float) -> np.ndarray:
+    """The requested lines: the paper's 200-point grid, then 63 stability/robustness lines to Nyquist."""
+    return np.concatenate([linear_grid(F_MIN, F_MAX, N_DESIGN), np.linspace(19100.0, 25100.0, 61),
+                           [25150.0, 25190.0]])
+
+
+@functools.lru_cache(maxsize=4)
+def chapter_data(seed: int = SEED, n_avg: int = 32):
+    """Plants, rig-measured FRFs and spectra: ``dict`` with ``plants``, ``data`` (:class:`DualStageData`),
+    ``vcm_frf``, ``ma_frf`` (FRFData on every measured line), ``f`` (design lines, Hz)."""
+    from ..hardware import rig
+    from ..hardware.disturbances import (
+        bagherieh_noise,
+        bagherieh_runout,
+        ieej_fan_vibration,
+        ieej_sensor_noise,
+    )
+    from ..hardware.population import dual_stage_sets
+
+    plants = dual_stage_sets(5, seed=seed)
+    Ts = plants[0].Ts
+    fr = _grid_request(Ts)
+    noise = [ieej_fan_vibration(), ieej_sensor_noise()]
+    kw = dict(noise=noise, n_avg=n_avg, target_rms_nm=50.0)
+    vcm = rig.measure_population([p.vcm for p in plants], fr, Ts, seed=seed + 1,
+                                 line_weights=rig.double_integrator_weights(fr), **kw)
+    ma = rig.measure_population([p.pzt for p in plants], fr, Ts, seed=seed + 2, **kw)
+    f_all = vcm.freq_hz
+    f = f_all[:N_DESIGN]
+    runout, meas = bagherieh_runout(Ts=Ts), bagherieh_noise(Ts=Ts)
+    R, N = runout.psd(f), meas.psd(f)
+    data = DualStageData(f, Ts, vcm.response[:, :N_DESIGN] * VCM_UNIT, ma.response[:, :N_DESIGN], R, N,
+                         f_all[N_DESIGN:], vcm.response[:, N_DESIGN:] * VCM_UNIT, ma.response[:, N_DESIGN:])
+    return {"plants": plants, "data": data, "vcm_frf": vcm, "ma_frf": ma, "f": f, "Ts": Ts,
+            "runout": runout, "noise": meas}
+
+
+@functools.lru_cache(maxsize=32)
+def design(name: str, condition: str = "I", tight_wv_um: bool = False, seed: int = SEED):
+    """The design of scenario ``name`` (Table I), or the :class:`DesignError` it raised."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    strat, s_eta, _ = SCENARIOS[name]
+    data = chapter_data(seed)["data"]
+    W = default_weights(tight_wv_um=tight_wv_um)
+    try:
+        if strat == "SIMO":
+            return design_simo(data, eta_ym=s_eta**2, condition=condition, weights=W)
+        return design_sequential(data, eta_ym=s_eta**2, condition=condition, weights=W)
+    except DesignError as e:
+        return e
+
+
+@functools.lru_cache(maxsize=32)
+def verification(name: str, condition: str = "I", seed: int = SEED) -> dict:
+    """:func:`~hddlib.datadriven.strategies.verify_design` with the true models (10x denser grid)."""
+    d = design(name, condition, seed=seed)
+    if isinstance(d, DesignError):
+        raise d
+    ch = chapter_data(seed)
+    return verify_design(d, ch["plants"], ch["f"])
+
+
+def _ok(name, condition="I"):
+    d = design(name, condition)
+    return None if isinstance(d, DesignError) else d
+
+
+def _loops(name, k=None):
+    ch = chapter_data()
+    d = _ok(name)
+    ctrl = d.controller if k is None else controller_at(d, k)
+    data = ch["data"]
+    return closed_loops_frf(ctrl, data.freq_hz, data.Gv, data.Gm), ctrl
+
+
+def _legend_sc(ax, names):
+    for n in names:
+        ax.plot([], [], color=SC_COLORS[n], marker=SCENARIOS[n][2], ls="-", label=n)
+    ax.legend(fontsize=7, ncol=2)
+
+
+# ---------------------------------------------------------------------------------------------
+def fig04():
+    """Fig. 4: the 5 VCM and 5 MA FRFs measured by the rig (design lines and the extra lines)."""
+    ch = chapter_data()
+    fv, v, m = ch["vcm_frf"].freq_hz, ch["vcm_frf"].response * VCM_UNIT, ch["ma_frf"].response
+    use_style()
+    fig, axs = plt.subplots(2, 2, figsize=(9, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    for col, (H, name, unit) in enumerate([(v, "VCM  $G_v$", "nm/V"), (m, "MA  $G_m$", "nm/nm")]):
+        plot_mag(axs[0, col], fv, H, role="population")
+        axs[0, col].axvline(F_MAX, color=COLORS["grey"], lw=0.8, ls=":")
+        axs[0, col].set_title(f"{name} [{unit}]")
+        for h in H:
+            axs[1, col].plot(fv, np.degrees(np.unwrap(np.angle(h))), **ROLE["population"])
+        axs[0, col].set_ylabel("Magnitude [dB]")
+        axs[1, col].set_ylabel("Phase [deg]")
+        finish_freq_axis(axs[1, col], fv[0], fv[-1])
+    fig.tight_layout()
+    return fig, {"f": fv, "vcm": v, "ma": m}
+
+
+def fig05():
+    """Fig. 5: magnitudes |R| and |N| of the noise models (units of 10 nm, as in the paper)."""
+    from ..hardware.disturbances import bagherieh_spectra
+
+    ch = chapter_data()
+    f = ch["f"]
+    R, N = bagherieh_spectra(f, ch["Ts"])
+    fig, ax = mag_axes("Noise models R (run-out) and N (measurement noise), units of 10 nm")
+    plot_mag(ax, f, R, role="design", label="R")
+    plot_mag(ax, f, N, role="baseline", label="N")
+    ax.legend()
+    return fig, {"f": f, "R": R, "N": N, "sigma_r_nm": float(np.sqrt(ch["runout"].variance(ch["Ts"]))),
+                 "sigma_n_nm": float(np.sqrt(ch["noise"].variance(ch["Ts"])))}
+
+
+def _hist(name, q):
+    d = _ok(name)
+    return np.sqrt(np.array(d.history[q])), np.sqrt(np.array(d.bounds[q]))
+
+
+def _iter_plot(ax, q, names, title, bound=None, show_bound=True):
+    for n in names:
+        if _ok(n) is None or q not in _ok(n).history:
+            continue
+        v, b = _hist(n, q)
+        it = np.arange(1, v.size + 1)
+        ax.plot(it, v, color=SC_COLORS[n], marker=SCENARIOS[n][2], label=n)
+        if show_bound:
+            ax.plot(it, b, color=SC_COLORS[n], marker="s", mfc="none", ls="none", ms=6)
+    if bound is not None:
+        ax.axhline(bound, **ROLE["bound"], label="constraint")
+    ax.set_xlabel("iteration")
+    ax.set_title(title, fontsize=9)
+    ax.set_yscale("log")
+    ax.legend(fontsize=7, ncol=2)
+
+
+def fig06(names=tuple(SCENARIOS)):
+    """Fig. 6: single-stage loop over the iterations: (a) error RMS (nm), (b) VCM input RMS (V).
+    Squares: the Theorem IV.2 upper bound, where the quantity is in the program."""
+    use_style()
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    _iter_plot(axs[0], "e_single", names, "(a) single stage: RMS of e [nm]")
+    _iter_plot(axs[1], "uv_single", names, "(b) single stage: RMS of $u_v$ [V]", bound=2.0)
+    fig.tight_layout()
+    return fig, {n: {q: _hist(n, q)[0] for q in ("e_single", "uv_single")} for n in names if _ok(n)}
+
+
+def fig08(names=tuple(SCENARIOS)):
+    """Fig. 8: dual-stage loop over the iterations: (a) VCM input RMS (V), (b) MA output RMS (nm)."""
+    use_style()
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    _iter_plot(axs[0], "uv_dual", names, "(a) dual stage: RMS of $u_v$ [V]", bound=2.0)
+    _iter_plot(axs[1], "ym", names, "(b) dual stage: RMS of $y_m$ [nm]")
+    for n in names:
+        axs[1].axhline(SCENARIOS[n][1], color=SC_COLORS[n], lw=0.8, ls=":")
+    fig.tight_layout()
+    return fig, {n: {q: _hist(n, q)[0] for q in ("uv_dual", "ym")} for n in names if _ok(n)}
+
+
+def fig09(names=tuple(SCENARIOS)):
+    """Fig. 9: dual-stage error RMS over the iterations (nm)."""
+    use_style()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    _iter_plot(ax, "e_dual", names, "dual stage: RMS of e [nm]")
+    fig.tight_layout()
+    return fig, {n: _hist(n, "e_dual")[0] for n in names if _ok(n)}
+
+
+def fig07(names=tuple(SCENARIOS)):
+    """Fig. 7: single-stage sensitivity |E^s r->e| for every scenario and data set."""
+    fig, ax = mag_axes("Single-stage sensitivity $E^s_{r\\to e}$ (5 data sets per scenario)")
+    out = {}
+    for n in names:
+        if _ok(n) is None:
+            continue
+        cl, _ = _loops(n)
+        f = chapter_data()["f"]
+        plot_mag(ax, f, cl["single"]["S"], color=SC_COLORS[n], lw=0.8, label=n)
+        out[n] = cl["single"]["S"]
+    ax.legend(fontsize=7)
+    return fig, out
+
+
+def fig10(names=tuple(SCENARIOS)):
+    """Fig. 10: dual-stage closed loops: (a) |E r->e|, (b) |Y r->y_v| and |Y r->y_m|."""
+    use_style()
+    fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
+    f = chapter_data()["f"]
+    out = {}
+    for n in names:
+        if _ok(n) is None:
+            continue
+        cl, _ = _loops(n)
+        d = cl["dual"]
+        plot_mag(axs[0], f, d["S"], color=SC_COLORS[n], lw=0.8, label=n)
+        plot_mag(axs[1], f, d["Y_r_y0"], color=SC_COLORS[n], lw=1.4, label=f"{n} $y_v$")
+        plot_mag(axs[1], f, d["Y_r_y1"], color=SC_COLORS[n], lw=0.7, ls="--", label=f"{n} $y_m$")
+        out[n] = {k: d[k] for k in ("S", "Y_r_y0", "Y_r_y1")}
+    axs[0].set_title("(a) $E_{r\\to e}$", fontsize=9)
+    axs[1].set_title("(b) $Y_{r\\to y_v}$ (solid), $Y_{r\\to y_m}$ (dashed)", fontsize=9)
+    for ax in axs:
+        finish_freq_axis(ax)
+        ax.set_ylabel("Magnitude [dB]")
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig, out
+
+
+def fig11(names=tuple(SCENARIOS)):
+    """Fig. 11: compensators K_v (thick, V/nm) and K_m (thin, nm/nm), magnitude and phase."""
+    use_style()
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    f = np.geomspace(10, 25000, 600)
+    out = {}
+    for n in names:
+        d = _ok(n)
+        if d is None:
+            continue
+        kv, km = d.controller.kv(f), d.controller.km(f)
+        for K, lw in ((kv, 1.8), (km, 0.8)):
+            axs[0].plot(f, db(K), color=SC_COLORS[n], lw=lw)
+            axs[1].plot(f, np.degrees(np.angle(K)), color=SC_COLORS[n], lw=lw)
+        out[n] = {"kv": kv, "km": km}
+    _legend_sc(axs[0], [n for n in names if _ok(n)])
+    axs[0].set_ylabel("Magnitude [dB]")
+    axs[1].set_ylabel("Phase [deg]")
+    axs[0].set_title("Compensators: $K_v$ thick, $K_m$ thin")
+    finish_freq_axis(axs[1], 10, 25000)
+    fig.tight_layout()
+    return fig, {"f": f, **out}
+
+
+def _stable_parts(d):
+    """``K_v`` without its integrator (q1/q_v) and ``K_m`` as discrete state space."""
+    from ..datadriven.parameterizations import simo_polys_to_ss
+
+    c = d.controller
+    kv_den_noint = np.polydiv(c.kv_den[::-1], np.array([1.0, -1.0])[::-1])[0][::-1]
+    return simo_polys_to_ss(c.kv_num, kv_den_noint, c.Ts), simo_polys_to_ss(c.km_num, c.km_den, c.Ts)
+
+
+def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_km: int = 20):
+    """Fig. 12: Hankel singular values of K_v (integrator removed) and K_m, discrete-time balanced
+    truncation (``hddlib.reduction``) to ``order_kv`` (+ the integrator) and ``order_km`` states, and
+    the full against the reduced responses (for the first scenario)."""
+    from ..reduction import balanced_truncation, hankel_singular_values
+
+    use_style()
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6))
+    out = {}
+    f = np.geomspace(10, 25000, 500)
+    for n in names:
+        d = _ok(n)
+        if d is None:
+            continue
+        kvs, kms = _stable_parts(d)
+        hv, hm = hankel_singular_values(kvs), hankel_singular_values(kms)
+        axs[0, 0].semilogy(np.arange(1, hv.size + 1), hv, color=SC_COLORS[n], marker=SCENARIOS[n][2], label=n)
+        axs[0, 1].semilogy(np.arange(1, hm.size + 1), hm, color=SC_COLORS[n], marker=SCENARIOS[n][2], label=n)
+        out[n] = {"hsv_kv": hv, "hsv_km": hm}
+    for ax, o, nm in ((axs[0, 0], order_kv, "$K_v$ (without integrator)"), (axs[0, 1], order_km, "$K_m$")):
+        ax.axvspan(o + 0.5, ax.get_xlim()[1], color=COLORS["grey"], alpha=0.2, label="eliminated")
+        ax.set_xlabel("index")
+        ax.set_ylabel("Hankel singular value")
+        ax.set_title(nm, fontsize=9)
+        ax.legend(fontsize=7)
+    d = _ok(names[0])
+    kvs, kms = _stable_parts(d)
+    kvr, _ = balanced_truncation(kvs, order_kv)
+    kmr, _ = balanced_truncation(kms, order_km)
+    zi = np.exp(-2j * np.pi * f * d.controller.Ts)
+    integ = 1 / (1 - zi)
+    full_v, red_v = evaluate(kvs, f) * integ, evaluate(kvr, f) * integ
+    full_m, red_m = evaluate(kms, f), evaluate(kmr, f)
+    for ax, a, b, nm in ((axs[1, 0], full_v, red_v, f"$K_v$ full ({kvs.nstates + 1}) vs reduced ({order_kv + 1})"),
+                         (axs[1, 1], full_m, red_m, f"$K_m$ full ({kms.nstates}) vs reduced ({order_km})")):
+        plot_mag(ax, f, a, role="design", label="full")
+        plot_mag(ax, f, b, role="bound", label="reduced")
+        finish_freq_axis(ax, 10, 25000)
+        ax.set_ylabel("Magnitude [dB]")
+        ax.set_title(f"{names[0]}: {nm}", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    err_v = float(np.max(np.abs(red_v - full_v) / np.abs(full_v)))
+    err_m = float(np.max(np.abs(red_m - full_m) / np.abs(full_m)))
+    return fig, {**out, "max_rel_err_kv": err_v, "max_rel_err_km": err_m}
+
+
+def fig13():
+    """Fig. 13: U_{wv->um} of SIMO1 designed with a tightened weight; the sequential SISO design with
+    the same weight (its result or the error it raised)."""
+    f = chapter_data()["f"]
+    loose = [w for w in default_weights() if w.label == "d: U wv→um"][0]
+    tight = [w for w in default_weights(tight_wv_um=True) if w.label == "d: U wv→um"][0]
+    fig, ax = mag_axes("$U_{w_v\\to u_m}$ of SIMO1 with the tightened weight")
+    d_simo = design("SIMO1", tight_wv_um=True)
+    d_seq = design("SISO1", tight_wv_um=True)
+    out = {"simo_ok": not isinstance(d_simo, DesignError), "seq_ok": not isinstance(d_seq, DesignError),
+           "seq_status": d_seq.status if isinstance(d_seq, DesignError) else "feasible"}
+    if out["simo_ok"]:
+        cl = closed_loops_frf(d_simo.controller, f, chapter_data()["data"].Gv, chapter_data()["data"].Gm)
+        plot_mag(ax, f, cl["dual"]["U_w0_u1"], color=SC_COLORS["SIMO1"], lw=0.9, label="SIMO1 (tight weight)")
+        out["simo_curve"] = cl["dual"]["U_w0_u1"]
+    if out["seq_ok"]:
+        cl = closed_loops_frf(d_seq.controller, f, chapter_data()["data"].Gv, chapter_data()["data"].Gm)
+        plot_mag(ax, f, cl["dual"]["U_w0_u1"], color=SC_COLORS["SISO1"], lw=0.9, ls="--", label="SISO1 (tight weight)")
+    ax.plot(f, -db(loose.weight_on(f)), color=COLORS["cyan"], ls=":", lw=1.6, label="less stringent $1/|W|$")
+    ax.plot(f, -db(tight.weight_on(f)), color=COLORS["red"], ls=":", lw=1.6, label="more stringent $1/|W|$")
+    ax.legend(fontsize=7)
+    return fig, out
+
+
+def fig14(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4")):
+    """Fig. 14: dual-stage error RMS over the iterations, condition I (large markers) against
+    condition II (small markers)."""
+    use_style()
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    out = {}
+    for n in names:
+        for cond, ms, ls in (("I", 8, "-"), ("II", 4, "--")):
+            d = design(n, cond)
+            if isinstance(d, DesignError):
+                out[(n, cond)] = None
+                continue
+            v = np.sqrt(np.array(d.history["e_dual"]))
+            ax.plot(np.arange(1, v.size + 1), v, color=SC_COLORS[n], marker=SCENARIOS[n][2], ms=ms, ls=ls,
+                    label=f"{n} cond. {cond}")
+            out[(n, cond)] = v
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("RMS of e [nm]")
+    ax.set_title("Condition I (solid, large) vs condition II (dashed, small)", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return fig, out
+
+
+_FIG_GROUPS = {
+    "fig16": ("single", ["S", "U_r_u0", "E_w0_e", "U_w0_u0"], "Single-stage loop, Eq. 45"),
+    "fig17": ("dual", ["S", "T", "Y_r_y0", "Y_r_y1"], "Dual-stage loop: closed loops"),
+    "fig18": ("dual", ["S", "E_w_e", "U_r_u", "U_w_u"], "Dual-stage loop, Eq. 46 (σ̄ for MIMO)"),
+    "fig19": ("dual", ["E_w0_e", "E_w1_e"], "Dual-stage loop, Eq. 48"),
+    "fig20": ("dual", ["U_r_u0", "U_r_u1"], "Dual-stage loop, Eq. 49 (from r)"),
+    "fig21": ("dual", ["U_w0_u0", "U_w0_u1", "U_w1_u0", "U_w1_u1"], "Dual-stage loop, Eq. 49 (from w)"),
+}
+
+
+def _bound_db(spec, f):
+    """``1/|W|`` (SISO) or ``1/sigma_min(W)`` (matrix weights) in dB."""
+    w = spec.weight_on(f)
+    Wm = np.asarray(w)
+    if Wm.ndim == 2:
+        s = np.linalg.norm(Wm) if spec.tf == "E_w_e" else np.linalg.svd(Wm, compute_uv=False)[-1]
+        return np.full(f.shape, -20 * np.log10(s))
+    return -db(w)
+
+
+def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
+    """Figs. 16-21: closed loops (sigma_max for the MIMO ones) of every scenario and data set
+    against the inverse of their H-infinity weights (dotted)."""
+    loop, tfs, title = _FIG_GROUPS[fig_id]
+    f = chapter_data()["f"]
+    specs = {(w.loop, w.tf): w for w in default_weights()}
+    use_style()
+    ncol = 2
+    nrow = (len(tfs) + 1) // 2
+    fig, axs = plt.subplots(nrow, ncol, figsize=(10, 3.2 * nrow), squeeze=False)
+    out = {}
+    for ax, tf in zip(axs.ravel(), tfs):
+        for n in names:
+            if _ok(n) is None:
+                continue
+            cl, _ = _loops(n)
+            H = cl[loop][tf]
+            if H.ndim > 2:
+                H = np.linalg.svd(np.moveaxis(H, -1, 1), compute_uv=False)[..., 0]
+            plot_mag(ax, f, H, color=SC_COLORS[n], lw=0.8, label=n)
+            out[(n, tf)] = H
+        if (loop, tf) in specs:
+            ax.plot(f, _bound_db(specs[(loop, tf)], f), color=COLORS["cyan"], ls=":", lw=1.8, label="$1/|W|$")
+        finish_freq_axis(ax, f[0], f[-1])
+        ax.set_ylabel("Magnitude [dB]")
+        ax.set_title(f"{'single' if loop == 'single' else 'dual'}: {TF_LABELS.get(tf, tf)}", fontsize=9)
+    axs.ravel()[0].legend(fontsize=6, ncol=2)
+    for ax in axs.ravel()[len(tfs):]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig, out
+
+
+# ---------------------------------------------------------------------------------------------
+def _margins(name):
+    cl, ctrl = _loops(name)
+    data = chapter_data()["data"]
+    f = data.freq_hz
+    Ls = data.Gv * ctrl.kv(f)[None]
+    kb = ctrl.kbar(f)
+    Ld = data.Gv * kb[0][None] + data.Gm * kb[1][None]
+    return margins_from_frf(f, Ls), margins_from_frf(f, Ld)
+
+
+def table1():
+    header = ["index", "scenario", "strategy", "eta_ym (nm^2)", "marker"]
+    rows = [[i + 1, n, s, f"{e:.0f}^2", mk] for i, (n, (s, e, mk)) in enumerate(SCENARIOS.items())]
+    return header, rows
+
+
+def _margin_table(which):
+    paper = PAPER_TABLE2 if which == 0 else PAPER_TABLE3
+    header = ["scenario", "peak dB (paper)", "peak dB", "GM dB (paper)", "GM dB", "PM deg (paper)", "PM deg",
+              "f_GM Hz (paper)", "f_GM Hz", "f_PM Hz (paper)", "f_PM Hz"]
+    rows = []
+    for n in SCENARIOS:
+        if _ok(n) is None:
+            continue
+        w = _margins(n)[which]["worst"]
+        ours = (w["peak_db"], w["gm_db"], w["pm_deg"], w["f_gm"], w["f_pm"])
+        row = [n]
+        for p, o, fmt in zip(paper[n], ours, ("{:.2f}", "{:.2f}", "{:.1f}", "{:.0f}", "{:.0f}")):
+            row += [fmt.format(p), fmt.format(o)]
+        rows.append(row)
+    return header, rows
+
+
+def table2():
+    """Table II: worst-case single-stage margins from the FRF data (Eqs. 61-65), paper vs ours."""
+    return _margin_table(0)
+
+
+def table3():
+    """Table III: worst-case dual-stage margins (open loop r -> y) from the FRF data, paper vs ours."""
+    return _margin_table(1)
+
+
+def closed_loop_view(name: str, k: int, loop: str, tf: str):
+    """Widget view: one closed loop of scenario ``name`` after iteration ``k`` (cached designs)."""
+    d = _ok(name)
+    if d is None:
+        fig, ax = mag_axes(f"{name}: no design")
+        return fig
+    ch = chapter_data()
+    data = ch["data"]
+    ctrl = controller_at(d, k)
+    cl = closed_loops_frf(ctrl, data.freq_hz, data.Gv, data.Gm)[loop]
+    H = cl[tf]
+    if H.ndim > 2:
+        H = np.linalg.svd(np.moveaxis(H, -1, 1), compute_uv=False)[..., 0]
+    fig, ax = mag_axes(f"{name}, iteration {k}: {loop} loop, {TF_LABELS.get(tf, tf)}")
+    plot_mag(ax, data.freq_hz, H, color=SC_COLORS[name], lw=0.9)
+    specs = {(w.loop, w.tf): w for w in default_weights()}
+    if (loop, tf) in specs:
+        ax.plot(data.freq_hz, _bound_db(specs[(loop, tf)], data.freq_hz), color=COLORS["cyan"], ls=":", lw=1.8,
+                label="$1/|W|$")
+        ax.legend(fontsize=7)
+    return fig
+
+
+def scenario_metrics(name: str) -> dict:
+    """RMS values (design grid, FRF data), true-model pole radius and worst margins of one scenario."""
+    d = _ok(name)
+    v = verification(name)
+    ms, md = _margins(name)
+    h = {k: float(np.sqrt(x[-1])) for k, x in d.history.items()}
+    return {"dual_e_rms": h["e_dual"], "single_e_rms": h["e_single"], "dual_uv_rms": h["uv_dual"],
+            "single_uv_rms": h["uv_single"], "ym_rms": h["ym"],
+            "max_cl_pole_radius": max(v["max_pole_radius"].values()),
+            "worst_gm_db": min(ms["worst"]["gm_db"], md["worst"]["gm_db"]),
+            "worst_pm_deg": min(ms["worst"]["pm_deg"], md["worst"]["pm_deg"]),
+            "worst_hinf_dense": v["worst_hinf"], "worst_hinf_label": v["worst_label"], "seconds": d.seconds}
+
+
+def reproduce(out_dir: Path) -> PartResult:
+    """Draw and save every figure and table of the part; return the metrics."""
+    out_dir = Path(out_dir)
+    figs = []
+    t0 = time.perf_counter()
+    chapter_data()
+    for fn, fid in ((fig04, "fig04"), (fig05, "fig05")):
+        figs.append(save_figure(fn()[0], out_dir, fid))
+    t_simo = time.perf_counter()
+    design("SIMO1")
+    simo_seconds = time.perf_counter() - t_simo
+    for fn, fid in ((fig06, "fig06"), (fig07, "fig07"), (fig08, "fig08"), (fig09, "fig09"), (fig10, "fig10"),
+                    (fig11, "fig11"), (fig12, "fig12"), (fig13, "fig13"), (fig14, "fig14")):
+        figs.append(save_figure(fn()[0], out_dir, fid))
+    for fid in _FIG_GROUPS:
+        figs.append(save_figure(fig_weights(fid)[0], out_dir, fid))
+    for tab, tid, title in ((table1, "table1", "Table I: design scenarios"),
+                            (table2, "table2", "Table II: single-stage worst-case margins (paper | ours)"),
+                            (table3, "table3", "Table III: dual-stage worst-case margins (paper | ours)")):
+        h, r = tab()
+        figs.append(save_table(h, r, out_dir, tid, title=title))
+    metrics = {}
+    for n in SCENARIOS:
+        if _ok(n) is None:
+            continue
+        m = scenario_metrics(n)
+        p2, p3 = PAPER_TABLE2[n], PAPER_TABLE3[n]
+        metrics[f"{n}.dual_e_rms"] = Metric(m["dual_e_rms"], None, "nm", "design grid, FRF data")
+        metrics[f"{n}.single_e_rms"] = Metric(m["single_e_rms"], None, "nm", "design grid, FRF data")
+        metrics[f"{n}.dual_uv_rms"] = Metric(m["dual_uv_rms"], 2.0, "V", "paper: the bound eta_uv = 2^2")
+        metrics[f"{n}.single_uv_rms"] = Metric(m["single_uv_rms"], 2.0, "V", "paper: the bound")
+        metrics[f"{n}.ym_rms"] = Metric(m["ym_rms"], SCENARIOS[n][1], "nm", "paper: the bound sqrt(eta_ym)")
+        metrics[f"{n}.max_cl_pole_radius"] = Metric(m["max_cl_pole_radius"], None, "", "true models, both loops")
+        metrics[f"{n}.worst_gm_db"] = Metric(m["worst_gm_db"], min(p2[1], p3[1]), "dB", "min over both loops")
+        metrics[f"{n}.worst_pm_deg"] = Metric(m["worst_pm_deg"], min(p2[2], p3[2]), "deg", "min over both loops")
+        metrics[f"{n}.worst_hinf_dense"] = Metric(m["worst_hinf_dense"], None, "", "max sigma(W H), 10x grid, true")
+    for n in ("SIMO1", "SIMO2", "SIMO3", "SIMO4"):
+        d1, d2 = design(n, "I"), design(n, "II")
+        if isinstance(d1, DesignError) or isinstance(d2, DesignError):
+            continue
+        metrics[f"{n}.condII_over_condI_cost"] = Metric(d2.history["e_dual"][-1] / d1.history["e_dual"][-1], None, "",
+                                                        "final dual error variance, condition II / I (paper: > 1)")
+    metrics["simo_design_seconds"] = Metric(simo_seconds, None, "s", "SIMO1, 10 iterations, this machine")
+    from ..datadriven.benchmark import speedup_vs_lmi
+
+    sp = speedup_vs_lmi(chapter_data()["data"])
+    metrics["speedup_vs_lmi"] = Metric(sp["speedup"], None, "x", sp["note"])
+    metrics["total_seconds"] = Metric(time.perf_counter() - t0, None, "s", "")
+    return PartResult(figures=figs, metrics=metrics)
