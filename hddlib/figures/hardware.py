@@ -18,6 +18,7 @@ per process (``functools.lru_cache``); every random draw has an explicit seed.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from pathlib import Path
@@ -94,21 +95,35 @@ def baseline():
     return p, c, c.margins(p)
 
 
-@functools.lru_cache(maxsize=16)
-def baseline_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = None,
-                 structure: str = "decoupled"):
-    """Baseline PES simulation under the IEEJ disturbances (cached). ``sensor_sigma_nm`` overrides
-    the NSS-rule sensor noise level (0 switches it off)."""
+@functools.lru_cache(maxsize=8)
+def _pes_parts(n: int, seed: int, structure: str):
+    """The baseline loop's response to the IEEJ disturbances without sensor noise, and to unit
+    (1 nm, 1σ) white sensor noise, from the same seed. The loop is linear and
+    :meth:`~hddlib.hardware.servo.ServoLoop.simulate` draws each channel from its own child
+    generator, so ``parts[0] + σ·parts[1]`` is exactly the record simulated with sensor noise σ:
+    a widget can move σ without re-simulating."""
     hw = _hw()
     p, c, _ = baseline()
     loop = c.loop(p, structure=structure)
-    dist = hw.ieej_disturbances(sensor_noise=True)
-    if sensor_sigma_nm is not None:
-        dist["noise"] = float(sensor_sigma_nm) if sensor_sigma_nm > 0 else None
     m = n + n // 20
-    res = loop.simulate(m, seed=seed, **dist)
-    cut = m - n
-    return res, cut
+    dist = hw.ieej_disturbances(sensor_noise=False)
+    dist.pop("noise", None)
+    return loop.simulate(m, seed=seed, **dist), loop.simulate(m, seed=seed, noise=1.0), m - n
+
+
+def baseline_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = None,
+                 structure: str = "decoupled"):
+    """Baseline PES simulation under the IEEJ disturbances, ``(ServoResult, cut)`` with the first
+    ``cut`` samples a start-up transient. ``sensor_sigma_nm`` overrides the NSS-rule sensor noise
+    level (0.79 nm; 0 switches it off). Built by superposition from the cached :func:`_pes_parts`."""
+    sigma = _hw().ieej_sensor_noise().variance(_hw().TS_IEEJ) ** 0.5 if sensor_sigma_nm is None \
+        else float(sensor_sigma_nm)
+    if not np.isfinite(sigma) or sigma < 0:
+        raise ValueError(f"sensor_sigma_nm must be a finite level >= 0 nm, got {sensor_sigma_nm!r}")
+    d, u, cut = _pes_parts(int(n), int(seed), structure)
+    arrays = {k: (None if getattr(d, k) is None else getattr(d, k) + sigma * getattr(u, k))
+              for k in ("pes", "pes_measured", "u_vcm", "u_pzt", "y_vcm", "y_pzt", "y", "controller_input")}
+    return dataclasses.replace(d, meta=dict(d.meta, sensor_sigma_nm=sigma), **arrays), cut
 
 
 def sim_speed(n: int = 1_000_000) -> tuple[float, int]:
@@ -291,21 +306,47 @@ def fig_disturbances(n: int = 2**18, seed: int = SEED):
     return fig, data
 
 
+@functools.lru_cache(maxsize=1)
+def _true_responses():
+    """True ZOH responses of the nominal IEEJ VCM and PZT on a dense log grid (cached)."""
+    hw = _hw()
+    p = hw.ieej_dual_stage()
+    f_true = _grid(p.Ts, f_min=10.0, n=2000)
+    return f_true, hw.frequency_response(p.vcm_d, f_true), hw.frequency_response(p.pzt_d, f_true)
+
+
+#: Slider values of the chapter's FRF widget; :func:`frf_widget_cache` measures them all up front.
+WIDGET_AVERAGES = (1, 4, 16, 64)
+WIDGET_SENSOR_NM = (0.0, 0.79, 2.0, 5.0)
+
+
+def frf_widget_cache() -> int:
+    """Run the rig once for every widget setting (:data:`WIDGET_AVERAGES` x
+    :data:`WIDGET_SENSOR_NM`), filling the cache of :func:`measured_frfs` so that the widget
+    only redraws. Returns the number of experiments run."""
+    for s in WIDGET_SENSOR_NM:
+        for n in WIDGET_AVERAGES:
+            measured_frfs(n, s, SEED)
+    return len(WIDGET_SENSOR_NM) * len(WIDGET_AVERAGES)
+
+
 def fig_frf_measured(n_avgs: tuple = (N_AVG_LOW, N_AVG_HIGH), sensor_sigma_nm: float | None = None,
-                     seed: int = SEED):
+                     seed: int = SEED, coherence: bool = True):
     """Rig measurements on :data:`FRF_GRID` against the true ZOH responses: magnitude (top),
     coherence (middle), relative error |Ĝ/G - 1| (bottom) for the VCM (closed loop) and the PZT
     (open loop), with ``n_avgs`` averages; noise = fan vibration + sensor noise."""
-    hw = _hw()
-    p = hw.ieej_dual_stage()
     meas = {n: measured_frfs(int(n), sensor_sigma_nm, seed) for n in n_avgs}
-    f_true = _grid(p.Ts, f_min=10.0, n=2000)
-    data = {"n_avgs": tuple(n_avgs), "meas": meas, "f_true": f_true,
-            "vcm_true": hw.frequency_response(p.vcm_d, f_true), "pzt_true": hw.frequency_response(p.pzt_d, f_true),
+    f_true, vcm_true, pzt_true = _true_responses()
+    data = {"n_avgs": tuple(n_avgs), "meas": meas, "f_true": f_true, "vcm_true": vcm_true, "pzt_true": pzt_true,
             "errors": {n: frf_errors(*meas[n]) for n in n_avgs}}
     styles = [dict(color=COLORS["orange"], lw=0.9, alpha=0.9), dict(color=COLORS["blue"], lw=1.1)]
     use_style()
-    fig, axes = plt.subplots(3, 2, sharex=True, figsize=(9.5, 7.0), gridspec_kw={"height_ratios": [3, 1.4, 1.8]})
+    if coherence:
+        fig, axes = plt.subplots(3, 2, sharex=True, figsize=(9.5, 7.0),
+                                 gridspec_kw={"height_ratios": [3, 1.4, 1.8]})
+    else:  # the lighter widget version: magnitude and error only
+        fig, ax2 = plt.subplots(2, 2, sharex=True, figsize=(9.5, 5.0), gridspec_kw={"height_ratios": [3, 1.8]})
+        axes = np.array([ax2[0], [None, None], ax2[1]], dtype=object)
     for col, key in enumerate(("vcm", "pzt")):
         ax = axes[0, col]
         plot_mag(ax, f_true, data[key + "_true"], role="true", lw=1.6, label="true (ZOH model)")
@@ -313,21 +354,27 @@ def fig_frf_measured(n_avgs: tuple = (N_AVG_LOW, N_AVG_HIGH), sensor_sigma_nm: f
             frf = meas[n][col]
             st = styles[min(i, 1)]
             plot_mag(ax, frf.freq_hz, frf.response, label=f"measured, {n} avg.", **st)
-            axes[1, col].plot(frf.freq_hz, frf.coherence, **st)
+            if coherence:
+                axes[1, col].plot(frf.freq_hz, frf.coherence, **st)
             axes[2, col].plot(frf.freq_hz, db(data["errors"][n][key]), **st)
         ax.set_title("VCM, closed loop (in-drive)" if key == "vcm" else "PZT, open loop")
         ax.set_ylabel("Magnitude [dB]")
-        axes[1, col].set_ylabel("Coherence")
-        axes[1, col].set_ylim(0, 1.05)
+        if coherence:
+            axes[1, col].set_ylabel("Coherence")
+            axes[1, col].set_ylim(0, 1.05)
         axes[2, col].set_ylabel("|Ĝ/G - 1| [dB]")
         axes[2, col].set_ylim(-80, 20)
-        for a in axes[:, col]:
+        col_axes = [a for a in axes[:, col] if a is not None]
+        for a in col_axes:
             finish_freq_axis(a, 10.0, 20000.0)
-        for a in axes[:2, col]:
+        for a in col_axes[:-1]:
             a.set_xlabel("")
     axes[0, 1].set_ylim(-30, 25)
     axes[0, 0].legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
+    if coherence:
+        fig.tight_layout()
+    else:  # fixed margins: tight_layout costs more than the drawing itself in a widget callback
+        fig.subplots_adjust(left=0.08, right=0.98, top=0.94, bottom=0.1, hspace=0.1, wspace=0.28)
     return fig, data
 
 
@@ -367,6 +414,27 @@ def fig_baseline_loop():
     return fig, data
 
 
+@functools.lru_cache(maxsize=2)
+def _pes_prediction(nperseg: int):
+    """Frequency-domain prediction of the baseline PES spectrum on the Welch grid of ``nperseg``
+    samples: ``Σ |closed-loop response|² × PSD`` for runout and rotational vibration, the same for
+    1 nm (1σ) white sensor noise (to be scaled by σ²), and the RRO lines through ``|S|²`` (a line's
+    peak in a Hann-window Welch estimate is its power over the window's noise bandwidth, 1.5 bins)."""
+    hw = _hw()
+    p, c, _ = baseline()
+    loop = c.loop(p)
+    fw = np.fft.rfftfreq(nperseg, d=p.Ts)
+    fg = fw[1:-1]
+    dist = hw.ieej_disturbances()
+    pred_dist = (np.abs(loop.response("pes", "runout", fg)) ** 2 * dist["runout"][0].psd(fg)
+                 + np.abs(loop.response("pes", "vcm_input", fg)) ** 2 * dist["vcm_input"].psd(fg))
+    pred_unit = np.abs(loop.response("pes", "noise", fg)) ** 2 * 2 * p.Ts
+    rro = dist["runout"][1]
+    fh = rro.harmonics_hz[rro.harmonics_hz < fg[-1]]
+    rro_pred = np.abs(loop.sensitivity(fh)) ** 2 * rro.line_powers()[: fh.size] / (1.5 * (fw[1] - fw[0]))
+    return fg, pred_dist, pred_unit, fh, rro_pred
+
+
 def fig_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = None, revolutions: int = 3):
     """Baseline PES under the IEEJ disturbances (fan vibration + RRO at the head, rotational
     vibration at the VCM input, NSS-rule sensor noise): time trace of the first ``revolutions``
@@ -380,17 +448,9 @@ def fig_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = No
     res_s, cut_s = baseline_pes(n, seed, sensor_sigma_nm, "siso")
     pes, pes_s = res.pes[cut:], res_s.pes[cut_s:]
     fw, pw = hw.pes_spectrum(pes, p.Ts, nperseg=8192)
-    loop = c.loop(p)
-    fg = fw[1:-1]
-    dist = hw.ieej_disturbances()
-    sens = hw.ieej_sensor_noise().psd(fg) if sensor_sigma_nm is None else \
-        2 * p.Ts * float(sensor_sigma_nm) ** 2 * np.ones_like(fg)
-    pred = (np.abs(loop.response("pes", "runout", fg)) ** 2 * dist["runout"][0].psd(fg)
-            + np.abs(loop.response("pes", "vcm_input", fg)) ** 2 * dist["vcm_input"].psd(fg)
-            + np.abs(loop.response("pes", "noise", fg)) ** 2 * sens)
-    rro = dist["runout"][1].dist
-    fh = rro.harmonics_hz[rro.harmonics_hz < fg[-1]]
-    rro_pred = np.abs(loop.sensitivity(fh)) ** 2 * rro.line_powers()[: fh.size] / (1.5 * (fw[1] - fw[0]))
+    fg, pred_dist, pred_unit_noise, fh, rro_pred = _pes_prediction(8192)
+    sigma = res.meta["sensor_sigma_nm"]
+    pred = pred_dist + sigma**2 * pred_unit_noise
     k = revolutions * 420
     data = {"rro_f": fh, "rro_pred": rro_pred, "t": np.arange(k) * p.Ts, "pes": pes, "pes_single": pes_s, "f": fw, "psd": pw, "f_pred": fg,
             "psd_pred": pred, "three_sigma": hw.three_sigma(pes), "three_sigma_single": hw.three_sigma(pes_s),

@@ -223,30 +223,6 @@ def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: f
     return ctrl
 
 
-class _OnePeriodTiled:
-    """Sample a periodic disturbance over one period and tile it (same samples, far faster).
-
-    Valid when the period is an integer number ``N`` of samples (the IEEJ RRO: 120 Hz x 420
-    sectors at ``Ts = 1/(120*420)``); otherwise it falls back to the object's own ``sample``."""
-
-    def __init__(self, dist: Any):
-        self.dist = dist
-        self.enters = getattr(dist, "enters", "output")
-
-    def psd(self, *a: Any, **k: Any) -> Any:
-        return self.dist.psd(*a, **k)
-
-    def sample(self, n: int, Ts: float, rng: Any) -> np.ndarray:
-        N = 1.0 / (self.dist.fundamental_hz * Ts)
-        if abs(N - round(N)) > 1e-9 * N or round(N) >= n:
-            return self.dist.sample(n, Ts, rng)
-        one = np.asarray(self.dist.sample(int(round(N)), Ts, rng), dtype=float)
-        return np.tile(one, -(-n // one.size))[:n]
-
-    def __repr__(self) -> str:  # pragma: no cover - cosmetic
-        return f"tiled({self.dist!r})"
-
-
 def ieej_disturbances(sensor_noise: bool = True, rro_seed: int = 0) -> dict[str, Any]:
     """The IEEJ benchmark's disturbances, keyed by where they enter :meth:`ServoLoop.simulate`.
 
@@ -257,7 +233,7 @@ def ieej_disturbances(sensor_noise: bool = True, rro_seed: int = 0) -> dict[str,
     from . import disturbances as dist
 
     out: dict[str, Any] = {
-        "runout": [dist.ieej_fan_vibration(), _OnePeriodTiled(dist.ieej_rro(seed=rro_seed))],
+        "runout": [dist.ieej_fan_vibration(), dist.ieej_rro(seed=rro_seed)],
         "vcm_input": dist.ieej_rotational_vibration(),
     }
     out["noise"] = dist.ieej_sensor_noise() if sensor_noise else None

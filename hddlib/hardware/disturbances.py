@@ -455,9 +455,13 @@ class RepeatableRunout(Disturbance):
                 f"the highest RRO harmonic ({self.harmonics_hz[-1]:.6g} Hz) is at or above the Nyquist "
                 f"frequency of Ts={T:.6g} s; use fewer harmonics or a smaller Ts"
             )
-        t = np.arange(n) * T
-        arg = 2 * np.pi * np.outer(t, self.harmonics_hz) + self.phases_rad
-        return np.sin(arg) @ self.amplitudes_nm
+        # When one revolution is a whole number N of samples (e.g. 420 sectors at Ts = 1/(120*420))
+        # the record is periodic: evaluate one period and tile it (same samples, n/N times less work).
+        N = 1.0 / (self.fundamental_hz * T)
+        m = int(round(N)) if abs(N - round(N)) <= 1e-9 * N and round(N) < n else n
+        t = np.arange(m) * T
+        one = np.sin(2 * np.pi * np.outer(t, self.harmonics_hz) + self.phases_rad) @ self.amplitudes_nm
+        return one if m == n else np.tile(one, -(-n // m))[:n]
 
 
 # ---------------------------------------------------------------------------------------------
