@@ -96,8 +96,10 @@ class Diagram:
 def kinney_fig01():
     """Fig. 1 of Kinney et al.: the robust-performance loop with multiplicative uncertainty.
 
-    ``P_Delta = (1 + W1 Delta) P`` (their Eq. 3) in feedback with ``K``; ``W2`` weights the
-    sensitivity (performance) channel and ``W1`` the uncertainty channel, as in their Eqs. (1)-(2).
+    ``P_Delta = (1 + W1 Delta) P`` (their Eq. 3) in feedback with ``K``: the uncertainty branch
+    takes the plant output ``P u``, passes it through ``W1`` and ``Delta`` and adds it to it, so
+    ``y = (1 + W1 Delta) P u``. ``W2`` weights the sensitivity (performance) channel, as in their
+    Eqs. (1)-(2).
     """
     d = Diagram(8.6, 3.6, (0, 11), (0, 4.6),
                 "Kinney et al., Fig. 1: multiplicative uncertainty and robust performance")
@@ -105,22 +107,22 @@ def kinney_fig01():
     d.junction(1.1, 2.0, minus="bottom")
     d.wire([(1.22, 2.0), (2.1, 2.0)], "e", (1.6, 2.05))
     d.box(2.7, 2.0, 1.1, 0.7, "$K$")
-    d.wire([(3.25, 2.0), (4.3, 2.0)], "u", (3.9, 2.05))
-    d.wire([(3.9, 2.0), (3.9, 3.6), (4.6, 3.6)])
-    d.box(5.2, 3.6, 1.1, 0.6, "$W_1$")
-    d.box(6.7, 3.6, 1.1, 0.6, r"$\Delta$")
-    d.wire([(5.75, 3.6), (6.15, 3.6)])
+    d.wire([(3.25, 2.0), (4.35, 2.0)], "u", (3.8, 2.05))
     d.box(4.9, 2.0, 1.1, 0.7, "$P$")
     d.wire([(5.45, 2.0), (7.58, 2.0)])
+    d.wire([(5.9, 2.0), (5.9, 3.6), (6.0, 3.6)])
+    d.box(6.5, 3.6, 0.9, 0.6, "$W_1$")
+    d.wire([(6.95, 3.6), (7.25, 3.6)])
+    d.box(7.7, 3.6, 0.9, 0.6, r"$\Delta$")
     d.junction(7.7, 2.0)
-    d.wire([(7.25, 3.6), (7.7, 3.6), (7.7, 2.12)])
+    d.wire([(8.15, 3.6), (8.4, 3.6), (8.4, 2.6), (7.7, 2.6), (7.7, 2.12)])
     d.wire([(7.82, 2.0), (10.6, 2.0)], "y", (10.3, 2.05))
     d.wire([(9.7, 2.0), (9.7, 0.5), (1.1, 0.5), (1.1, 1.88)])
     d.wire([(1.6, 2.0), (1.6, 1.1), (2.35, 1.1)])
     d.box(2.9, 1.1, 1.0, 0.5, "$W_2$")
     d.wire([(3.4, 1.1), (4.2, 1.1)], "$z_2 = W_2 S r$", (4.7, 1.0), ha="left")
-    d.frame(3.7, 1.45, 8.0, 4.1, r"$P_\Delta = (1 + W_1\Delta)P$")
-    d.text(8.3, 3.9, r"$\|\Delta\|_\infty < 1$", fontsize=9, ha="left")
+    d.frame(4.1, 1.45, 8.7, 4.1, r"$P_\Delta = (1 + W_1\Delta)P$")
+    d.text(8.85, 3.9, r"$\|\Delta\|_\infty < 1$", fontsize=9, ha="left")
     return d.fig, {}
 
 

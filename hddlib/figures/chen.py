@@ -34,6 +34,7 @@ import control
 import numpy as np
 
 from .. import youla as yk
+from ..diagrams import Diagram
 from ..frequency import db, evaluate
 from ..hardware import disturbances as dist
 from ..hardware import servo
@@ -202,66 +203,30 @@ def model_checks() -> dict:
 
 
 # ============================================================================ diagrams
-def _box(ax, x, y, w, h, text, dashed=False, fc="white"):
-    import matplotlib.patches as mp
-
-    ax.add_patch(mp.FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.02",
-                                   fc=fc, ec="black", lw=1.2, ls="--" if dashed else "-"))
-    ax.text(x, y, text, ha="center", va="center", fontsize=11)
-
-
-def _arrow(ax, pts, text=None, tpos=None, head=True):
-    xs, ys = zip(*pts)
-    ax.plot(xs, ys, color="black", lw=1.0)
-    if head:
-        ax.annotate("", xy=pts[-1], xytext=pts[-2], arrowprops=dict(arrowstyle="-|>", color="black", lw=1.0))
-    if text:
-        ax.text(*(tpos or pts[0]), text, fontsize=10, ha="center", va="bottom")
-
-
-def _sum(ax, x, y, signs=""):
-    import matplotlib.patches as mp
-
-    ax.add_patch(mp.Circle((x, y), 0.12, fc="white", ec="black", lw=1.0))
-    ax.text(x, y, "+", ha="center", va="center", fontsize=8)
-    if signs:
-        ax.text(x - 0.2, y + 0.12, signs, fontsize=9)
-
-
-def _canvas(w=8.0, h=3.2, xlim=(0, 10), ylim=(0, 4)):
-    import matplotlib.pyplot as plt
-
-    use_style()
-    fig, ax = plt.subplots(figsize=(w, h))
-    ax.set_xlim(*xlim)
-    ax.set_ylim(*ylim)
-    ax.axis("off")
-    return fig, ax
-
-
 def fig01():
     """Fig. 1: general DISO loop, SIDO controller ``[C1; C2]`` and plant ``[P1, P2]``."""
-    fig, ax = _canvas()
-    _sum(ax, 1.2, 2.0)
+    d = Diagram()
+    fig, ax = d.fig, d.ax
+    d.junction(1.2, 2.0)
     ax.text(0.95, 2.2, "−", fontsize=12)
-    _arrow(ax, [(0.2, 2.0), (1.08, 2.0)], "r = 0", (0.45, 2.05))
-    _arrow(ax, [(1.32, 2.0), (2.2, 2.0)], "e", (1.75, 2.05))
-    _arrow(ax, [(2.2, 2.0), (2.2, 3.0), (3.0, 3.0)], head=True)
-    _arrow(ax, [(2.2, 2.0), (2.2, 1.0), (3.0, 1.0)], head=True)
-    _box(ax, 3.6, 3.0, 1.2, 0.7, "$C_1$")
-    _box(ax, 3.6, 1.0, 1.2, 0.7, "$C_2$")
-    _arrow(ax, [(4.2, 3.0), (5.4, 3.0)], "$u_1$", (4.8, 3.05))
-    _arrow(ax, [(4.2, 1.0), (5.4, 1.0)], "$u_2$", (4.8, 1.05))
-    _box(ax, 6.0, 3.0, 1.2, 0.7, "$P_1$ (VCM)")
-    _box(ax, 6.0, 1.0, 1.2, 0.7, "$P_2$ (MA)")
-    _sum(ax, 7.6, 2.0)
-    _arrow(ax, [(6.6, 3.0), (7.6, 3.0), (7.6, 2.12)])
-    _arrow(ax, [(6.6, 1.0), (7.6, 1.0), (7.6, 1.88)])
-    _sum(ax, 8.3, 2.0)
-    _arrow(ax, [(8.3, 3.0), (8.3, 2.12)], "d", (8.45, 2.7))
-    _arrow(ax, [(7.72, 2.0), (8.18, 2.0)])
-    _arrow(ax, [(8.42, 2.0), (9.6, 2.0)], "y", (9.2, 2.05))
-    _arrow(ax, [(8.9, 2.0), (8.9, 0.25), (1.2, 0.25), (1.2, 1.88)])
+    d.wire([(0.2, 2.0), (1.08, 2.0)], "r = 0", (0.45, 2.05))
+    d.wire([(1.32, 2.0), (2.2, 2.0)], "e", (1.75, 2.05))
+    d.wire([(2.2, 2.0), (2.2, 3.0), (3.0, 3.0)])
+    d.wire([(2.2, 2.0), (2.2, 1.0), (3.0, 1.0)])
+    d.box(3.6, 3.0, 1.2, 0.7, "$C_1$")
+    d.box(3.6, 1.0, 1.2, 0.7, "$C_2$")
+    d.wire([(4.2, 3.0), (5.4, 3.0)], "$u_1$", (4.8, 3.05))
+    d.wire([(4.2, 1.0), (5.4, 1.0)], "$u_2$", (4.8, 1.05))
+    d.box(6.0, 3.0, 1.2, 0.7, "$P_1$ (VCM)")
+    d.box(6.0, 1.0, 1.2, 0.7, "$P_2$ (MA)")
+    d.junction(7.6, 2.0)
+    d.wire([(6.6, 3.0), (7.6, 3.0), (7.6, 2.12)])
+    d.wire([(6.6, 1.0), (7.6, 1.0), (7.6, 1.88)])
+    d.junction(8.3, 2.0)
+    d.wire([(8.3, 3.0), (8.3, 2.12)], "d", (8.45, 2.7))
+    d.wire([(7.72, 2.0), (8.18, 2.0)])
+    d.wire([(8.42, 2.0), (9.6, 2.0)], "y", (9.2, 2.05))
+    d.wire([(8.9, 2.0), (8.9, 0.25), (1.2, 0.25), (1.2, 1.88)])
     ax.text(3.6, 3.7, "SIDO controller C", ha="center", fontsize=9)
     ax.text(6.0, 3.7, "DISO plant P", ha="center", fontsize=9)
     ax.set_title("Fig. 1: DISO feedback loop (drawn after Chen & Tomizuka)")
@@ -270,42 +235,44 @@ def fig01():
 
 def fig02():
     """Fig. 2: the SISO viewpoint, fictitious plant ``L = P1 C1 + P2 C2`` with unit feedback."""
-    fig, ax = _canvas(h=2.4, ylim=(0, 3))
-    _sum(ax, 1.5, 1.7)
+    d = Diagram(h=2.4, ylim=(0, 3))
+    fig, ax = d.fig, d.ax
+    d.junction(1.5, 1.7)
     ax.text(1.25, 1.9, "−", fontsize=12)
-    _arrow(ax, [(0.3, 1.7), (1.38, 1.7)], "r = 0", (0.7, 1.75))
-    _box(ax, 3.0, 1.7, 1.0, 0.7, "1")
-    _arrow(ax, [(1.62, 1.7), (2.5, 1.7)], "e", (2.0, 1.75))
-    _box(ax, 5.5, 1.7, 2.6, 0.8, "$L = P_1C_1 + P_2C_2$")
-    _arrow(ax, [(3.5, 1.7), (4.2, 1.7)])
-    _arrow(ax, [(6.8, 1.7), (9.0, 1.7)], "y", (8.2, 1.75))
-    _arrow(ax, [(8.5, 1.7), (8.5, 0.5), (1.5, 0.5), (1.5, 1.58)])
+    d.wire([(0.3, 1.7), (1.38, 1.7)], "r = 0", (0.7, 1.75))
+    d.box(3.0, 1.7, 1.0, 0.7, "1")
+    d.wire([(1.62, 1.7), (2.5, 1.7)], "e", (2.0, 1.75))
+    d.box(5.5, 1.7, 2.6, 0.8, "$L = P_1C_1 + P_2C_2$")
+    d.wire([(3.5, 1.7), (4.2, 1.7)])
+    d.wire([(6.8, 1.7), (9.0, 1.7)], "y", (8.2, 1.75))
+    d.wire([(8.5, 1.7), (8.5, 0.5), (1.5, 0.5), (1.5, 1.58)])
     ax.set_title("Fig. 2: SISO viewpoint of the DISO loop (identity controller)")
     return fig, {}
 
 
 def fig03():
     """Fig. 3: the add-on Youla box around the identity controller: ``u = e + Q (D e + N u)``."""
-    fig, ax = _canvas(h=3.6, ylim=(0, 4.4))
-    _sum(ax, 1.0, 3.2)
+    d = Diagram(h=3.6, ylim=(0, 4.4))
+    fig, ax = d.fig, d.ax
+    d.junction(1.0, 3.2)
     ax.text(0.75, 3.4, "−", fontsize=12)
-    _arrow(ax, [(0.1, 3.2), (0.88, 3.2)], "r = 0", (0.4, 3.25))
-    _arrow(ax, [(1.12, 3.2), (3.88, 3.2)], "e", (1.6, 3.25))
-    _sum(ax, 4.0, 3.2)
-    _arrow(ax, [(4.12, 3.2), (7.2, 3.2)], "u", (6.3, 3.25))
-    _box(ax, 8.0, 3.2, 1.6, 0.7, "$[C_1; C_2]$,\n$[P_1, P_2]$")
-    _arrow(ax, [(8.8, 3.2), (9.8, 3.2)], "y", (9.4, 3.25))
-    _arrow(ax, [(9.5, 3.2), (9.5, 0.15), (1.0, 0.15), (1.0, 3.08)])
-    _box(ax, 2.5, 1.9, 1.0, 0.6, "$D$")
-    _box(ax, 5.6, 1.9, 1.0, 0.6, "$N$")
-    _arrow(ax, [(2.0, 3.2), (2.0, 2.5), (2.5, 2.5), (2.5, 2.2)])
-    _arrow(ax, [(6.8, 3.2), (6.8, 2.5), (5.6, 2.5), (5.6, 2.2)])
-    _sum(ax, 4.0, 1.0)
-    _arrow(ax, [(2.5, 1.6), (2.5, 1.0), (3.88, 1.0)])
-    _arrow(ax, [(5.6, 1.6), (5.6, 1.0), (4.12, 1.0)])
-    _box(ax, 4.0, 2.05, 0.8, 0.55, "$Q$")
-    _arrow(ax, [(4.0, 1.12), (4.0, 1.77)])
-    _arrow(ax, [(4.0, 2.33), (4.0, 3.08)])
+    d.wire([(0.1, 3.2), (0.88, 3.2)], "r = 0", (0.4, 3.25))
+    d.wire([(1.12, 3.2), (3.88, 3.2)], "e", (1.6, 3.25))
+    d.junction(4.0, 3.2)
+    d.wire([(4.12, 3.2), (7.2, 3.2)], "u", (6.3, 3.25))
+    d.box(8.0, 3.2, 1.6, 0.7, "$[C_1; C_2]$,\n$[P_1, P_2]$")
+    d.wire([(8.8, 3.2), (9.8, 3.2)], "y", (9.4, 3.25))
+    d.wire([(9.5, 3.2), (9.5, 0.15), (1.0, 0.15), (1.0, 3.08)])
+    d.box(2.5, 1.9, 1.0, 0.6, "$D$")
+    d.box(5.6, 1.9, 1.0, 0.6, "$N$")
+    d.wire([(2.0, 3.2), (2.0, 2.5), (2.5, 2.5), (2.5, 2.2)])
+    d.wire([(6.8, 3.2), (6.8, 2.5), (5.6, 2.5), (5.6, 2.2)])
+    d.junction(4.0, 1.0)
+    d.wire([(2.5, 1.6), (2.5, 1.0), (3.88, 1.0)])
+    d.wire([(5.6, 1.6), (5.6, 1.0), (4.12, 1.0)])
+    d.box(4.0, 2.05, 0.8, 0.55, "$Q$")
+    d.wire([(4.0, 1.12), (4.0, 1.77)])
+    d.wire([(4.0, 2.33), (4.0, 3.08)])
     import matplotlib.patches as mp
 
     ax.add_patch(mp.Rectangle((1.7, 0.55), 5.5, 2.95, fill=False, ls="--", lw=1.0, ec=COLORS["blue"]))
