@@ -11,6 +11,9 @@ parts:
   - caption: "Kinney, de Callafon, de Oliveira: spectral over-bounding"
     chapters:
       - file: book/kinney/overbound
+  - caption: "Bagherieh and Horowitz: data-driven mixed H2/H∞ design"
+    chapters:
+      - file: book/bagherieh/datadriven
   - caption: "Chen and Tomizuka: reduced-complexity Youla parameterisation"
     chapters:
       - file: book/chen/youla
