@@ -159,7 +159,9 @@ def fig04():
         axs[0, col].axvline(F_MAX, color=COLORS["grey"], lw=0.8, ls=":")
         axs[0, col].set_title(f"{name} [{unit}]")
         for h in H:
-            axs[1, col].plot(fv, np.degrees(np.unwrap(np.angle(h))), **ROLE["population"])
+            ph = np.degrees(np.unwrap(np.angle(h)))
+            ph -= 360.0 * np.ceil(ph[0] / 360.0)  # start in (-360, 0]
+            axs[1, col].plot(fv, ph, **ROLE["population"])
         axs[0, col].set_ylabel("Magnitude [dB]")
         axs[1, col].set_ylabel("Phase [deg]")
         finish_freq_axis(axs[1, col], fv[0], fv[-1])
@@ -311,8 +313,9 @@ def _stable_parts(d):
 
 def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_km: int = 20):
     """Fig. 12: Hankel singular values of K_v (integrator removed) and K_m, discrete-time balanced
-    truncation (``hddlib.reduction``) to ``order_kv`` (+ the integrator) and ``order_km`` states, and
-    the full against the reduced responses (for the first scenario)."""
+    truncation (``hddlib.reduction``) to ``order_kv`` (+ the integrator; DC-matched, so that the
+    low-frequency gain survives) and ``order_km`` states, and the full against the reduced responses
+    (for the first scenario)."""
     from ..reduction import balanced_truncation, hankel_singular_values
 
     use_style()
@@ -336,7 +339,7 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
         ax.legend(fontsize=7)
     d = _ok(names[0])
     kvs, kms = _stable_parts(d)
-    kvr, _ = balanced_truncation(kvs, order_kv)
+    kvr, _ = balanced_truncation(kvs, order_kv, method="matchdc")  # keeps the low-frequency gain
     kmr, _ = balanced_truncation(kms, order_km)
     zi = np.exp(-2j * np.pi * f * d.controller.Ts)
     integ = 1 / (1 - zi)
