@@ -9,6 +9,7 @@ Each notebook runs with nbclient in its own folder (as Jupyter Book and nbval ru
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import time
@@ -18,12 +19,23 @@ import nbformat
 from nbclient import NotebookClient
 
 
+def _cell_timeout(cell) -> int:
+    """Widget cells (tagged nbval-ignore-output) get 30 s. nbclient 0.11 sometimes waits idle for the
+    whole cell timeout after a cell that opens widget comms, with every output already received and
+    no error; a short timeout caps that stall. Other cells keep the long default."""
+    return 30 if "nbval-ignore-output" in cell.get("metadata", {}).get("tags", []) else 600
+
+
 def run(path: Path, timeout: int = 600) -> float:
     nb = nbformat.read(path, as_version=4)
+    for i, cell in enumerate(nb.cells):  # cells added by hand lack the id nbformat 4.5 requires
+        if not cell.get("id"):
+            cell["id"] = hashlib.sha1(f"{path.name}:{i}:{cell.source}".encode()).hexdigest()[:12]
     t0 = time.perf_counter()
     client = NotebookClient(
         nb,
         timeout=timeout,
+        timeout_func=_cell_timeout,
         kernel_name="python3",
         resources={"metadata": {"path": str(path.parent)}},
         store_widget_state=True,

@@ -390,6 +390,10 @@ def reproduce(out_dir: Path):
 
     out_dir = Path(out_dir)
     ids = []
+    from ..diagrams import kinney_fig01
+
+    fig, _ = kinney_fig01()
+    ids.append(save_figure(fig, out_dir, "fig01"))
     fig, d2 = fig2()
     ids.append(save_figure(fig, out_dir, "fig02"))
     fig, d3 = fig3()
