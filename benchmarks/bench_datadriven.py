@@ -36,8 +36,13 @@ def main() -> None:
     print(f"  LMI transcription (cvxpy + Clarabel): {lm['n_lmis']} LMIs, build {lm['build_seconds']:.2f} s, "
           f"compile + solve {lm['compile_plus_solve_seconds']:.2f} s (Clarabel {lm['solve_seconds']:.2f} s, "
           f"{lm['iterations']} iterations), status {lm['status']}, objective {lm['objective']:.6g}")
-    print(f"  hddlib cones: {us['n_cones']} cones, {us['nnz']} nonzeros, {us['seconds']:.3f} s "
-          f"(assembly + Clarabel, {us['iterations']} iterations), objective {us['objective']:.6g}")
+    print(f"  hddlib cones (active set, as in the designs): {us['seconds']:.3f} s (assembly + Clarabel; "
+          f"{us['note']}), last solve {us['n_cones']} cones, {us['nnz']} nonzeros, objective {us['objective']:.6g}")
+    ua = r["ours_all_cones"]
+    if "seconds" in ua:
+        print(f"  hddlib cones, every cone kept: {ua['seconds']:.3f} s, {ua['n_cones']} cones, objective {ua['objective']:.6g}")
+    else:
+        print(f"  hddlib cones, every cone kept: Clarabel status {ua['status']}")
     print(f"  speed-up: {r['speedup']:.1f}x")
     print("full SIMO design (SIMO1, 10 iterations, all plants and lines):")
     t0 = time.perf_counter()
