@@ -911,7 +911,7 @@ def reproduce(out_dir: Path):
         "lhat_order": Metric(mc["lhat_order"], 4, "", "balanced truncation"),
         "lhat_bt_hinf_error": Metric(mc["err_bt"], None, "", f"bound 2*tail HSV = {mc['bt_bound']:.3g}"),
         "lhat_printed_hinf_error": Metric(mc["err_printed"], None, "", "printed Lhat against our L"),
-        "lm_bt_vs_printed_max_db": Metric(mc["lm_bt_vs_printed_max_db"], 0.0, "dB", "our Lm vs printed Lm"),
+        "lm_bt_vs_printed_max_db": Metric(mc["lm_bt_vs_printed_max_db"], None, "dB", "max |dB difference| of our Lm against the printed Lm (the paper prints Lm, no error)"),
         "crossover_hz": Metric(mc["crossover_hz"], None, "Hz", "|L| = 1"),
         "baseline_phase_margin_deg": Metric(mc["phase_margin_deg"], None, "deg", "at the crossover"),
         "baseline_s0_peak_db": Metric(mc["s0_peak_db"], None, "dB", "max |S0|"),
@@ -936,7 +936,7 @@ def reproduce(out_dir: Path):
     M["audio_pes_3sigma_reduction_pct"] = Metric(d10["reduction_pct"], 42.3, "%", "time-domain, simulated audio vibration")
     M["audio_pes_3sigma_reduction_pct_analytic"] = Metric(d10["analytic_reduction_pct"], 42.3, "%", "integral of |S|^2 PSD")
     M["audio_pes_3sigma_baseline_nm"] = Metric(d10["three_sigma_base"], None, "nm", "")
-    M["servo_vs_youla_pes_max_diff_nm"] = Metric(d10["max_diff_servo_vs_youla_nm"], 0.0, "nm", "two independent simulations")
+    M["servo_vs_youla_pes_max_diff_nm"] = Metric(d10["max_diff_servo_vs_youla_nm"], None, "nm", "two independent simulations, ideally 0 (not a paper number)")
     M["peak_filter_depth_db"] = Metric(d11["depth_db"], None, "dB", "deepest depth (1 dB steps), stable, max|S| within 3 dB of max|S0|")
     M["peak_filter_closed_loop_spectral_radius"] = Metric(d11["rho_peak"], None, "", "")
     M["youla_six_band_mean_change_db"] = Metric(d11["youla_mean_change_db"], None, "dB", "mean dB(S/S0) over the bands' span")
