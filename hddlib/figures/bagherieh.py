@@ -549,7 +549,11 @@ def reproduce(out_dir: Path) -> PartResult:
     figs = []
     t0 = time.perf_counter()
     chapter_data()
-    for fn, fid in ((fig04, "fig04"), (fig05, "fig05")):
+    from .. import diagrams
+
+    for fn, fid in ((diagrams.bagherieh_fig01, "fig01"), (diagrams.bagherieh_fig02, "fig02"),
+                    (diagrams.bagherieh_fig03, "fig03"), (diagrams.bagherieh_fig15, "fig15"),
+                    (fig04, "fig04"), (fig05, "fig05")):
         figs.append(save_figure(fn()[0], out_dir, fid))
     t_simo = time.perf_counter()
     design("SIMO1")

@@ -624,7 +624,8 @@ def peak_curves(centres=FIG11_CENTRES, depth_db: float = -6.0, width_hz: float =
 def widget(draw, controls: dict, dpi: int = 72):
     """An ipywidgets panel: ``controls`` (name -> widget) above an output area where
     ``draw(**values)`` (returning a matplotlib figure) is redrawn on every change. Widgets should be
-    created with ``continuous_update=False``. The figure is shown at ``dpi`` to keep redraws fast."""
+    created with ``continuous_update=False``. The figure is shown at ``dpi`` and without minor ticks to
+    keep redraws fast (about 0.1-0.2 s for the two-axis figures on this machine)."""
     import ipywidgets as w
     import matplotlib.pyplot as plt
     from IPython.display import display
@@ -637,6 +638,8 @@ def widget(draw, controls: dict, dpi: int = 72):
             out.clear_output(wait=True)
             fig = draw(**vals)
             fig.set_dpi(dpi)
+            for ax in fig.axes:  # minor log ticks cost a third of the redraw; the static figure keeps them
+                ax.minorticks_off()
             display(fig)
             plt.close(fig)
 
