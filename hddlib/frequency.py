@@ -21,6 +21,7 @@ __all__ = [
     "log_grid",
     "evaluate",
     "check_grid",
+    "check_Ts",
     "db",
     "hinf_norm_grid",
     "h2_norm_grid",
@@ -31,6 +32,21 @@ def db(x: Any) -> np.ndarray:
     """Magnitude in decibels, ``20 log10 |x|`` (zeros map to ``-inf`` without a warning)."""
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(np.abs(np.asarray(x)))
+
+
+def check_Ts(Ts: Any, name: str = "Ts") -> float:
+    """Validate a sampling time in seconds and return it as a float.
+
+    ``TypeError`` naming ``name`` if it is not a number, ``ValueError`` if it is not finite and
+    positive. Every module of ``hddlib`` that takes a ``Ts`` checks it here.
+    """
+    try:
+        T = float(Ts)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a positive sampling time in seconds, got {Ts!r}") from None
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"{name} must be a positive, finite sampling time in seconds, got {Ts!r}")
+    return T
 
 
 def check_grid(freq_hz: Any, Ts: float | None = None, name: str = "freq_hz") -> np.ndarray:
@@ -50,8 +66,7 @@ def check_grid(freq_hz: Any, Ts: float | None = None, name: str = "freq_hz") -> 
     if f.size > 1 and np.any(np.diff(f) <= 0):
         raise ValueError(f"{name} must be strictly increasing; sort it and drop duplicates")
     if Ts is not None:
-        if not (np.isfinite(Ts) and Ts > 0):
-            raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
+        Ts = check_Ts(Ts)
         nyq = 0.5 / Ts
         if f[-1] >= nyq:
             raise ValueError(

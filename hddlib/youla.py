@@ -30,6 +30,7 @@ import control
 import numpy as np
 
 from .frequency import check_grid, evaluate
+from .frequency import check_Ts as _check_Ts
 from .reduction import balanced_truncation, ssbal
 
 __all__ = [
@@ -329,10 +330,6 @@ def _check_alpha(alpha, closed: bool = False):
     return a
 
 
-def _check_Ts(Ts):
-    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
-    return float(Ts)
 
 
 def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:

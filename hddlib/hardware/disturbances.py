@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from hddlib.frequency import check_grid
+from hddlib.frequency import check_Ts as _check_Ts
 
 from .models import IEEJ_TRACK_PITCH_NM, TS_IEEJ
 
@@ -96,14 +97,6 @@ IEEJ_FAN_MODES: tuple[tuple[float, float, float], ...] = (
 # ---------------------------------------------------------------------------------------------
 # validation helpers
 # ---------------------------------------------------------------------------------------------
-def _check_Ts(Ts: Any) -> float:
-    try:
-        T = float(Ts)
-    except (TypeError, ValueError):
-        raise TypeError(f"Ts must be a positive sampling time in seconds, got {Ts!r}") from None
-    if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"Ts must be a positive, finite sampling time in seconds, got {Ts!r}")
-    return T
 
 
 def _check_n(n: Any) -> int:

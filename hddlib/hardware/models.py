@@ -47,6 +47,8 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
+from ..frequency import check_Ts as _check_Ts
+
 __all__ = [
     "TS_IEEJ",
     "IEEJ_KP_VCM",
@@ -135,14 +137,6 @@ def _as_vector(x: Any, name: str, n: int | None = None) -> np.ndarray:
     return v if n is None or v.size == n else np.full(n, v[0])
 
 
-def _check_Ts(Ts: Any, name: str = "Ts") -> float:
-    try:
-        T = float(Ts)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a positive sampling time in seconds, got {Ts!r}") from None
-    if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"{name} must be a positive, finite sampling time in seconds, got {Ts!r}")
-    return T
 
 
 # ---------------------------------------------------------------------------------------------

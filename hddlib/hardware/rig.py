@@ -44,7 +44,7 @@ from typing import Any
 import control
 import numpy as np
 
-from ..frequency import FRFData, check_grid, evaluate
+from ..frequency import FRFData, check_grid, check_Ts, evaluate
 from .servo import _describe, _Net, as_discrete, resolve_signal, simulate_ss
 
 __all__ = ["excited_lines", "rig_controller", "measure_frf", "measure_population", "double_integrator_weights"]
@@ -254,9 +254,7 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
     ``excitation``/``estimator``, non-positive ``amplitude``, a non-SISO plant, an unstable open
     loop with ``controller="open"``, an unstable closed loop.
     """
-    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
-    Ts = float(Ts)
+    Ts = check_Ts(Ts)
     if isinstance(n_avg, bool) or not isinstance(n_avg, (int, np.integer)) or n_avg < 1:
         raise ValueError(f"n_avg must be a positive integer number of averaged periods, got {n_avg!r}")
     if n_transient is not None and (isinstance(n_transient, bool) or not isinstance(n_transient, (int, np.integer))
@@ -402,8 +400,7 @@ def measure_population(plants: Any, freq_hz: Any, Ts: float, seed: int = 0, cont
     plants = list(plants) if not isinstance(plants, control.LTI) else [plants]
     if len(plants) == 0:
         raise ValueError("plants must be a non-empty sequence of LTI models")
-    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
+    Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts, name="freq_hz")
     _, _, N = excited_lines(f, Ts, kwargs.pop("period", None))
     if controller is None:

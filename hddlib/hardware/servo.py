@@ -45,6 +45,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal
 
+from ..frequency import check_Ts
+
 __all__ = [
     "UnstableLoopError",
     "as_discrete",
@@ -89,8 +91,7 @@ def as_discrete(sys: Any, Ts: float, name: str = "sys") -> control.StateSpace:
     Raises ``TypeError`` for other objects and ``ValueError`` (naming ``name``) for a mismatched
     or unspecified sampling time or a non-finite model.
     """
-    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
+    Ts = check_Ts(Ts)
     if isinstance(sys, (int, float, np.integer, np.floating)) and not isinstance(sys, bool):
         if not np.isfinite(sys):
             raise ValueError(f"{name} is a non-finite static gain")
@@ -474,8 +475,7 @@ def pes_spectrum(x: Any, Ts: float, nperseg: int | None = None) -> tuple[np.ndar
     (nm²/Hz for a PES in nm), one-sided so that ``∫ psd df`` over ``[0, 1/(2Ts)]`` is the
     variance. Raises ``ValueError`` for bad ``Ts``/``nperseg`` or a non-finite record."""
     a = np.asarray(x, dtype=float).reshape(-1)
-    if not (np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time in seconds, got {Ts!r}")
+    Ts = check_Ts(Ts)
     if a.size < 8:
         raise ValueError("x must have at least 8 samples")
     if not np.all(np.isfinite(a)):
