@@ -263,3 +263,26 @@ def test_parameterisations_and_state_space():
     z = np.exp(2j * np.pi * f * TS)
     d = (1 - 0.2 / z) * (1 + 0.3 / z)
     np.testing.assert_allclose(BY[:, fir.n_num + 2], z**-2 / d, rtol=1e-12)
+
+
+def test_pruned_solve_failure_is_retried_with_every_cone():
+    """A numerical failure of a pruned (active-set) solve falls back to the program with every cone."""
+    from hddlib.datadriven import conic
+
+    f = _grid()
+    W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S"),
+         HinfSpec("l", "U_r_u0", lambda x: np.full(np.shape(x), 10 ** (-20 / 20)), "U")]
+    prob, _ = _siso_problem(f, W, eta=None, n_iter=2)
+    seen = []
+
+    def flaky(q, A, b, spec, tol, max_iter):
+        n_hinf = sum(s[2] for s in spec if s[0] == "q" and s[1] == 3)  # the H-inf cones (SISO: dim 3)
+        seen.append(n_hinf)
+        if n_hinf < seen[0]:  # the first solve (stage 1, no reference controller) has every cone
+            return None, "NumericalError", 0, float("nan"), 0.0
+        return conic._clarabel_solve(q, A, b, spec, tol, max_iter)
+
+    res = run_mixed(prob, _solve_fn=flaky)
+    assert min(seen) < seen[0]  # a pruned solve was attempted ...
+    assert "solved with every cone" in res.records[1].info.note  # ... and replaced
+    assert max(res.records[1].hinf_worst.values()) <= 1 + 1e-6

@@ -108,8 +108,13 @@ class MixedProblem:
     stage1_retries: int = 3
     soft_h2: bool = True
     penalty: float = 100.0
-    prune_below: float = 0.5
-    Z0: np.ndarray | None = None  # channel values of the initial controller (for the active set at k = 1)
+    # Active set: a cone is left out when its ratio ||W H|| at the reference controller is below
+    # prune_below (violated cones are added back and the step solved again). Measured on SIMO1:
+    # 0.5 -> 22 solves, 20-22 s; 0.3 -> 16 solves, 13-14 s; 0.1 -> larger programs, 18 s.
+    prune_below: float = 0.3
+    # Channel values (V, F) of the initial controller: the reference for the active set at k = 1
+    # (they need not lie in the parameterisation; only the closed loops they give are used).
+    Z0: np.ndarray | None = None
     stab_delta: float = 0.05
     monitors: list = field(default_factory=list)
 
@@ -399,8 +404,18 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         n_cones_total = sum(kp.size for kp in keeps)
         solves_here = 0
         info_total = 0.0
+        fallback_note = ""
         while True:
-            x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
+            try:
+                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
+            except DesignError as e:
+                # A pruned program can be numerically harder than the whole one (seen: Clarabel
+                # NumericalError where the program with every cone solves). Retry once with every cone.
+                if e.status in ("PrimalInfeasible", "DualInfeasible") or all(kp.all() for kp in keeps):
+                    raise
+                keeps = [np.ones_like(kp) for kp in keeps]
+                fallback_note = f"a pruned solve failed ({e.status}); solved with every cone. "
+                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
             solves_here += 1
             info_total += info.seconds + info.build_seconds
             Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
@@ -417,7 +432,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                     keeps[j] = keeps[j] | new_ | near
             if added == 0 or solves_here >= 5:
                 break
-        info.note = (info.note + " " if info.note else "") + (
+        info.note = (info.note + " " if info.note else "") + fallback_note + (
             f"{sum(int(kp.sum()) for kp in keeps)} of {n_cones_total} H-infinity cones in the program, "
             f"{solves_here} solve(s), {info_total:.2f} s")
         info.seconds = info_total
