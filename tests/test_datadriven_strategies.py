@@ -99,3 +99,65 @@ def test_margins_from_frf_match_a_known_loop():
     assert m["worst"]["pm_deg"] == pytest.approx(pm, abs=0.5)
     assert m["worst"]["f_pm"] == pytest.approx(wgc / (2 * np.pi), rel=0.01)
     assert m["worst"]["gm_db"] == pytest.approx(20 * np.log10(gm), abs=0.2)
+
+
+def test_fig13_weights_change_only_the_two_stated_bounds():
+    from hddlib.datadriven.strategies import default_weights, fig13_weights
+
+    f = np.array([10.0, 100.0, 200.0, 2000.0])
+    base = {w.label: w for w in default_weights()}
+    for stringent in (False, True):
+        w13 = {w.label: w for w in fig13_weights(stringent)}
+        assert w13.keys() == base.keys()
+        changed = {k for k in base if not np.allclose(np.abs(np.asarray(w13[k].weight_on(f))),
+                                                      np.abs(np.asarray(base[k].weight_on(f))))}
+        assert changed == ({"d: E r→e", "d: U wv→um"} if stringent else {"d: E r→e"})
+    w13 = {w.label: w for w in fig13_weights(True)}
+    bound_db = lambda w: -20 * np.log10(np.abs(w.weight_on(f)))  # noqa: E731
+    np.testing.assert_allclose(bound_db(w13["d: E r→e"]), [-65.0, -25.0, -12.96, 10.0], atol=0.01)
+    np.testing.assert_allclose(bound_db(w13["d: U wv→um"]), [30.0, 30.0, 30.0, 46.0], atol=1e-9)
+
+
+def test_km_pointwise_floor_agrees_with_the_design_and_with_k_zero(simo):
+    """mu(f) <= the design's own worst dual-stage ratio at f (its K_m value is a candidate); where
+    K_m = 0 meets every other bound the floor of the target is -inf; bad input raises."""
+    from hddlib.datadriven.strategies import hinf_on_grid, km_pointwise_floor
+
+    d, data, plants, f = simo
+    c = d.controller
+    W = _weights()
+    r = km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, W, target="d: Tm", n_r=31, n_th=24, extra=c.km(f))
+    own = np.array([max(hinf_on_grid(c, f[j:j + 1], data.Gv[:, j:j + 1], data.Gm[:, j:j + 1],
+                                     [w for w in W if w.loop == "dual"]).values()) for j in range(f.size)])
+    assert np.all(r["mu"] <= own * (1 + 1e-9))
+    assert np.all(r["mu"] > 0)
+    # K_m = 0: the dual loop is the single loop with the design's K_v, whose |S| meets 10 dB here
+    s_ok = np.max(np.abs(closed_loops_frf(c, f, data.Gv, data.Gm)["single"]["S"]), axis=0) < 10 ** 0.5
+    rr = km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, [w for w in W if w.label in ("d: S", "d: Tm")],
+                            target="d: Tm", n_r=5, n_th=4)
+    assert np.all(np.isneginf(rr["floor_db"][s_ok]))
+    with pytest.raises(ValueError, match="target"):
+        km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, W, target="s: S")
+    with pytest.raises(ValueError, match="kv must be"):
+        km_pointwise_floor(c.kv(f)[:-1], f, data.Gv, data.Gm, TS, W, target="d: Tm")
+
+
+def test_chapter_caches_ignore_how_arguments_are_spelled(monkeypatch):
+    """design()/chapter_data() of the chapter are cached per process; a positional and a keyword
+    spelling of the same arguments must not run the (expensive) computation twice."""
+    import hddlib.figures.bagherieh as B
+
+    calls = []
+    monkeypatch.setattr(B, "design_simo", lambda data, **kw: calls.append(kw) or ("design", kw["eta_ym"]))
+    monkeypatch.setattr(B, "chapter_data", lambda seed=B.SEED: {"data": ("data", seed)})
+    B._design.cache_clear()
+    try:
+        a = B.design("SIMO2")
+        b = B.design("SIMO2", "I", seed=B.SEED)
+        c = B.design("SIMO2", condition="I", weight_set="default")
+        assert a is b is c and len(calls) == 1
+        assert B.design("SIMO2", "II") is not a and len(calls) == 2
+        with pytest.raises(ValueError, match="weight_set"):
+            B.design("SIMO2", weight_set="tight")
+    finally:
+        B._design.cache_clear()

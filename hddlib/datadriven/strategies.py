@@ -37,6 +37,8 @@ __all__ = [
     "DualStageData",
     "DecouplingController",
     "default_weights",
+    "fig13_weights",
+    "km_pointwise_floor",
     "initial_vcm_controller",
     "simo_problem",
     "design_simo",
@@ -201,12 +203,12 @@ def _weight_shaped(lo_db: float, hi_db: float, f1: float, f2: float):
     return fn
 
 
-def default_weights(tight_wv_um: bool = False) -> list[HinfSpec]:
+def default_weights() -> list[HinfSpec]:
     """The H-infinity constraints of Eqs. 45, 46, 48, 49 with this book's weights.
 
     Constant weights like the paper's Eqs. 83-85 (their values, like ours, depend on the units);
     levels are given as bounds ``1/|W|`` in dB in our units (nm, VCM_UNIT, nm of MA stroke).
-    ``tight_wv_um=True`` tightens ``U_{wv->um}`` at high frequency (Fig. 13).
+    The Fig. 13 experiment uses :func:`fig13_weights`.
     """
     c = _weight_const
     W = [
@@ -227,12 +229,50 @@ def default_weights(tight_wv_um: bool = False) -> list[HinfSpec]:
         HinfSpec("dual", "U_r_u0", c(0.0), "d: U r→uv"),
         HinfSpec("dual", "U_r_u1", c(20.0), "d: U r→um"),
         HinfSpec("dual", "U_w0_u0", c(12.0), "d: U wv→uv"),
-        HinfSpec("dual", "U_w0_u1", _weight_shaped(46.0, 26.0, 3000.0, 12000.0) if tight_wv_um else c(46.0),
-                 "d: U wv→um"),
+        HinfSpec("dual", "U_w0_u1", c(46.0), "d: U wv→um"),
         HinfSpec("dual", "U_w1_u0", c(6.0), "d: U wm→uv"),
         HinfSpec("dual", "U_w1_u1", c(12.0), "d: U wm→um"),
     ]
     return W
+
+
+#: Fig. 13 experiment: the dual-stage sensitivity bound is ``MA_DUTY_DB_AT_10HZ`` at 10 Hz, rising at
+#: 40 dB/decade up to the 10 dB of :func:`default_weights`. The VCM loop alone reaches about -60 dB
+#: at 10 Hz with the same slope, so the dual-stage loop must do about 5 dB better: the MA has work.
+MA_DUTY_DB_AT_10HZ: float = -65.0
+#: Fig. 13 experiment: the stringent ``U_{wv->um}`` bound, ``(level dB below f1, f1 Hz, f2 Hz)``;
+#: log-linear from the level at ``f1`` back to the 46 dB of :func:`default_weights` at ``f2``.
+STRINGENT_WV_UM: tuple = (30.0, 300.0, 1000.0)
+
+
+def _sd_duty(db_at_10hz: float):
+    def fn(f):
+        f = np.maximum(np.asarray(f, float), 1e-9)
+        return 10 ** (-np.minimum(10.0, db_at_10hz + 40.0 * np.log10(f / 10.0)) / 20)
+    return fn
+
+
+def fig13_weights(stringent: bool = True) -> list[HinfSpec]:
+    """The weights of this book's Fig. 13 experiment: :func:`default_weights` with two changes.
+
+    1. ``d: E r→e`` becomes ``|S_d| <= min(10 dB, MA_DUTY_DB_AT_10HZ + 40 log10(f/10 Hz))``: a
+       dual-stage loop that must reject run-out better than the VCM loop alone below ~700 Hz. With
+       the default set ``K_m = 0`` meets every dual-stage bound (the dual-stage loop is then the
+       single-stage loop), so no tightening of a bound on ``K_m`` alone could make the sequential
+       step infeasible; this requirement removes that escape.
+    2. ``stringent=True``: ``d: U wv→um`` is lowered from 46 dB to ``STRINGENT_WV_UM`` (30 dB below
+       300 Hz, back to 46 dB at 1 kHz), where ``U_{wv->um} ~ G_v S_v (1 - S_m)/G_m`` is fixed by
+       ``K_v`` once the MA must act (see :func:`km_pointwise_floor`).
+    """
+    out = []
+    for w in default_weights():
+        if w.label == "d: E r→e":
+            w = HinfSpec("dual", "S", _sd_duty(MA_DUTY_DB_AT_10HZ), "d: E r→e")
+        elif w.label == "d: U wv→um" and stringent:
+            lo, f1, f2 = STRINGENT_WV_UM
+            w = HinfSpec("dual", "U_w0_u1", _weight_shaped(lo, 46.0, f1, f2), "d: U wv→um")
+        out.append(w)
+    return out
 
 
 def initial_vcm_controller(freq_hz, Gv, Ts: float, fc_hz: float = 800.0) -> control.TransferFunction:
@@ -265,6 +305,17 @@ def initial_vcm_controller(freq_hz, Gv, Ts: float, fc_hz: float = 800.0) -> cont
     gc = np.interp(fc_hz, f, g)
     kc = abs(poly_freq(num, [fc_hz], Ts)[0] / poly_freq(den, [fc_hz], Ts)[0])
     return control.tf(num / (gc * kc), den, Ts)
+
+
+def _initial_channels(f, Ts, K0, data, kind: str) -> np.ndarray:
+    """Channel values of the initial controller (VCM ``K0``, ``K_m = 0``) for the active set at k = 1:
+    SIMO ``(X_1, X_2, Y) = (K0, 0, 1)``, the ``K_v`` step ``(X, Y) = (K0, 1)``, the ``K_m`` step
+    ``(X_m, Y_m) = (0, 1)``."""
+    if K0 is None:
+        K0 = initial_vcm_controller(data.freq_hz, data.Gv, Ts)
+    k0 = _k_on(K0, f, Ts)
+    one, zero = np.ones(f.size, complex), np.zeros(f.size, complex)
+    return {"simo": np.stack([k0, zero, one]), "kv": np.stack([k0, one]), "km": np.stack([zero, one])}[kind]
 
 
 def _factors(f, G, Ts, K0, data):
@@ -322,6 +373,7 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
                         list(weights if weights is not None else default_weights()), e_d, cons,
                         init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     prob.monitors = [e_s]
+    prob.Z0 = _initial_channels(f, Ts, K0, data, "simo")
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep the
     # sign of its integral action: conditions on the controller alone, on the whole circle.
     prob.ctrl_stab = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0)
@@ -416,6 +468,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     p1.ctrl_stab = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0)
+    p1.Z0 = _initial_channels(f, Ts, K0, data, "kv")
     r1 = run_mixed(p1, callback=callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
@@ -429,6 +482,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
                       design_mask=mask, tol=tol)
     p2.ctrl_stab = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0)[:1]  # K_m stable as well
+    p2.Z0 = _initial_channels(f, Ts, K0, data, "km")
     r2 = run_mixed(p2, callback=callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
@@ -620,3 +674,76 @@ def margins_from_frf(f, L) -> dict:
     res["worst"] = {"peak_db": float(np.max(res["peak_db"])), "gm_db": float(np.min(res["gm_db"])),
                     "pm_deg": _nanmin(res["pm_deg"]), "f_gm": _nanmin(res["f_gm"]), "f_pm": _nanmin(res["f_pm"])}
     return res
+
+
+# ---------------------------------------------------------------------------------------------
+# a controller-independent check of the sequential step (Fig. 13)
+# ---------------------------------------------------------------------------------------------
+class _PointController:
+    """Duck-typed controller whose frequency values are given (one per "frequency" entry)."""
+
+    def __init__(self, kv, kbar):
+        self._kv, self._kbar = kv, kbar
+
+    def kv(self, f):
+        return self._kv
+
+    def kbar(self, f):
+        return self._kbar
+
+
+def km_pointwise_floor(kv, f, Gv, Gm, Ts: float, weights, target: str = "d: U wv→um",
+                       n_r: int = 121, n_th: int = 120, r_range=(1e-4, 1e4), extra=None) -> dict:
+    """With ``K_v`` fixed, what any ``K_m`` can do at each frequency (the sequential step, Eq. 58).
+
+    At one frequency every dual-stage closed loop depends on ``K_v`` and on the single complex
+    number ``k = K_m(e^{jw})``, shared by all plants. Over a log-polar grid of ``k`` (``n_r`` radii
+    in ``r_range``, ``n_th`` angles, plus ``k = 0`` and the values ``extra (F,)`` if given, e.g. a
+    design's own ``K_m``) this returns, per frequency of ``f``:
+
+    * ``mu``: ``min_k max`` over every dual-stage constraint of ``sigma(W H)``. ``mu > 1`` means no
+      ``K_m`` of any order or structure meets the dual-stage constraints there (up to the grid);
+    * ``floor_db``: the smallest ``max_i |H_target|`` (dB) over the ``k`` that meet the others
+      (``+inf`` if none does), to compare with the target's bound ``1/|W|``.
+
+    ``kv (F,)`` complex values of ``K_v``; ``Gv, Gm (l, F)`` plant FRFs; ``weights``: the
+    :class:`HinfSpec` list (only ``loop == "dual"`` entries are used; ``target`` must be one).
+    """
+    f = np.asarray(f, float)
+    kv = np.asarray(kv, complex)
+    Gv, Gm = np.atleast_2d(Gv), np.atleast_2d(Gm)
+    if kv.shape != f.shape or Gv.shape != Gm.shape or Gv.shape[1] != f.size:
+        raise ValueError("kv must be (F,) and Gv, Gm (l, F) on the grid f")
+    dual = [w for w in weights if w.loop == "dual"]
+    if target not in [w.label for w in dual]:
+        raise ValueError(f"target {target!r} is not a dual-stage constraint; choose from {[w.label for w in dual]}")
+    if next(w for w in dual if w.label == target).tf in ("E_w_e", "U_r_u", "U_w_u"):
+        raise ValueError(f"target {target!r} must be a SISO closed loop (its floor is a magnitude)")
+    r = np.logspace(np.log10(r_range[0]), np.log10(r_range[1]), int(n_r))
+    th = np.linspace(-np.pi, np.pi, int(n_th), endpoint=False)
+    grid = np.concatenate([[0.0], (r[:, None] * np.exp(1j * th)[None]).ravel()])
+    mu = np.empty(f.size)
+    floor = np.empty(f.size)
+    k_best = np.empty(f.size, complex)
+    for j, fj in enumerate(f):
+        k = grid if extra is None else np.concatenate([grid, [np.asarray(extra, complex)[j]]])
+        K = k.size
+        zi = np.exp(-2j * np.pi * fj * Ts)
+        fr = np.full(K, fj)
+        pc = _PointController(np.full(K, kv[j]), np.stack([kv[j] * (1 + zi * k), k]))
+        cl = closed_loops_frf(pc, fr, np.repeat(Gv[:, j:j + 1], K, 1), np.repeat(Gm[:, j:j + 1], K, 1))["dual"]
+        worst = np.zeros(K)
+        others = np.zeros(K)
+        for w in dual:
+            ratio = np.max(_sigma_weighted(cl[w.tf], w, fr), axis=0)
+            worst = np.maximum(worst, ratio)
+            if w.label == target:
+                tgt = np.max(np.abs(cl[w.tf]), axis=0)
+            else:
+                others = np.maximum(others, ratio)
+        i = int(np.argmin(worst))
+        mu[j], k_best[j] = worst[i], k[i]
+        ok = others < 1
+        floor[j] = float(20 * np.log10(np.min(tgt[ok]))) if ok.any() and np.min(tgt[ok]) > 0 else (
+            -np.inf if ok.any() else np.inf)
+    return {"freq_hz": f, "mu": mu, "floor_db": floor, "k_best": k_best}

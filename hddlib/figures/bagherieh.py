@@ -29,6 +29,9 @@ from ..datadriven.strategies import (
     controller_at,
     design_sequential,
     design_simo,
+    fig13_weights,
+    hinf_on_grid,
+    km_pointwise_floor,
     margins_from_frf,
     verify_design,
 )
@@ -71,10 +74,15 @@ def _grid_request(Ts: float) -> np.ndarray:
                            [25150.0, 25190.0]])
 
 
-@functools.lru_cache(maxsize=4)
 def chapter_data(seed: int = SEED, n_avg: int = 32):
     """Plants, rig-measured FRFs and spectra: ``dict`` with ``plants``, ``data`` (:class:`DualStageData`),
-    ``vcm_frf``, ``ma_frf`` (FRFData on every measured line), ``f`` (design lines, Hz)."""
+    ``vcm_frf``, ``ma_frf`` (FRFData on every measured line), ``f`` (design lines, Hz). Cached per
+    process (one entry per ``(seed, n_avg)``, however the arguments are spelled)."""
+    return _chapter_data(int(seed), int(n_avg))
+
+
+@functools.lru_cache(maxsize=4)
+def _chapter_data(seed: int, n_avg: int):
     from ..hardware import rig
     from ..hardware.disturbances import (
         bagherieh_noise,
@@ -102,14 +110,25 @@ def chapter_data(seed: int = SEED, n_avg: int = 32):
             "runout": runout, "noise": meas}
 
 
+def design(name: str, condition: str = "I", weight_set: str = "default", seed: int = SEED):
+    """The design of scenario ``name`` (Table I), or the :class:`DesignError` it raised.
+
+    ``weight_set``: ``"default"`` (:func:`~hddlib.datadriven.default_weights`) or ``"fig13"`` (the
+    stringent set of the Fig. 13 experiment, :func:`~hddlib.datadriven.strategies.fig13_weights`).
+    Cached per process: every spelling of the same arguments hits the same entry.
+    """
+    return _design(name, condition, weight_set, int(seed))
+
+
 @functools.lru_cache(maxsize=32)
-def design(name: str, condition: str = "I", tight_wv_um: bool = False, seed: int = SEED):
-    """The design of scenario ``name`` (Table I), or the :class:`DesignError` it raised."""
+def _design(name: str, condition: str, weight_set: str, seed: int):
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    if weight_set not in ("default", "fig13"):
+        raise ValueError(f"weight_set must be 'default' or 'fig13', got {weight_set!r}")
     strat, s_eta, _ = SCENARIOS[name]
     data = chapter_data(seed)["data"]
-    W = default_weights(tight_wv_um=tight_wv_um)
+    W = default_weights() if weight_set == "default" else fig13_weights(stringent=True)
     try:
         if strat == "SIMO":
             return design_simo(data, eta_ym=s_eta**2, condition=condition, weights=W)
@@ -118,7 +137,6 @@ def design(name: str, condition: str = "I", tight_wv_um: bool = False, seed: int
         return e
 
 
-@functools.lru_cache(maxsize=32)
 def verification(name: str, condition: str = "I", seed: int = SEED) -> dict:
     """:func:`~hddlib.datadriven.strategies.verify_design` with the true models (10x denser grid)."""
     d = design(name, condition, seed=seed)
@@ -359,27 +377,82 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
     return fig, {**out, "max_rel_err_kv": err_v, "max_rel_err_km": err_m}
 
 
+FIG13_F_MAX = 2000.0  # the pointwise check runs up to here (the stringent bound ends at 1 kHz)
+
+
 def fig13():
-    """Fig. 13: U_{wv->um} of SIMO1 designed with a tightened weight; the sequential SISO design with
-    the same weight (its result or the error it raised)."""
-    f = chapter_data()["f"]
-    loose = [w for w in default_weights() if w.label == "d: U wv→um"][0]
-    tight = [w for w in default_weights(tight_wv_um=True) if w.label == "d: U wv→um"][0]
-    fig, ax = mag_axes("$U_{w_v\\to u_m}$ of SIMO1 with the tightened weight")
-    d_simo = design("SIMO1", tight_wv_um=True)
-    d_seq = design("SISO1", tight_wv_um=True)
+    """Fig. 13 experiment: SIMO1 and SISO1 with the weights of
+    :func:`~hddlib.datadriven.strategies.fig13_weights`.
+
+    (a) ``U_{wv->um}`` of SIMO1 designed with the stringent bound, the two bounds, and the smallest
+    ``max_i |U_{wv->um}|`` that *any* ``K_m`` can reach with SISO1's fixed ``K_v`` while meeting
+    the other dual-stage bounds; (b) ``mu(f)`` of :func:`km_pointwise_floor` for the two ``K_v``:
+    above 1, no ``K_m`` value meets every dual-stage bound at that frequency.
+
+    Returns ``(fig, out)``: feasibility and status of both designs, ``mu`` and floors, and the
+    worst ratios of the Table I designs against the less stringent set.
+    """
+    ch = chapter_data()
+    data = ch["data"]
+    f = data.freq_hz
+    loose_set, tight_set = fig13_weights(stringent=False), fig13_weights(stringent=True)
+    loose = next(w for w in loose_set if w.label == "d: U wv→um")
+    tight = next(w for w in tight_set if w.label == "d: U wv→um")
+    d_simo = design("SIMO1", weight_set="fig13")
+    d_seq = design("SISO1", weight_set="fig13")
+    base_seq, base_simo = _ok("SISO1"), _ok("SIMO1")
     out = {"simo_ok": not isinstance(d_simo, DesignError), "seq_ok": not isinstance(d_seq, DesignError),
-           "seq_status": d_seq.status if isinstance(d_seq, DesignError) else "feasible"}
+           "seq_status": d_seq.status if isinstance(d_seq, DesignError) else "feasible",
+           "simo_status": d_simo.status if isinstance(d_simo, DesignError) else "feasible"}
+    # the Table I designs meet the less stringent Fig. 13 set: both strategies are feasible there
+    out["tableI_vs_loose"] = {n: max(hinf_on_grid(d.controller, f, data.Gv, data.Gm, loose_set).values())
+                              for n, d in (("SIMO1", base_simo), ("SISO1", base_seq))}
+    sel = f <= FIG13_F_MAX
+    fs = f[sel]
+    pw = {}
+    for n, d in (("SISO1", base_seq), ("SIMO1 (stringent)", d_simo if out["simo_ok"] else None)):
+        if d is None:
+            continue
+        c = d.controller
+        pw[n] = km_pointwise_floor(c.kv(fs), fs, data.Gv[:, sel], data.Gm[:, sel], data.Ts, tight_set,
+                                   extra=c.km(fs))
+        # what K_v sets: the single-stage E_{wv->e} = G_v S_v (max over the drives, dB)
+        pw[n]["ewv_single_db"] = db(np.max(np.abs(closed_loops_frf(c, fs, data.Gv[:, sel], data.Gm[:, sel])
+                                                  ["single"]["E_w0_e"]), axis=0))
+    out["pointwise"] = pw
+    use_style()
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.0))
+    ax = axs[0]
     if out["simo_ok"]:
-        cl = closed_loops_frf(d_simo.controller, f, chapter_data()["data"].Gv, chapter_data()["data"].Gm)
-        plot_mag(ax, f, cl["dual"]["U_w0_u1"], color=SC_COLORS["SIMO1"], lw=0.9, label="SIMO1 (tight weight)")
+        cl = closed_loops_frf(d_simo.controller, f, data.Gv, data.Gm)
+        for i in range(data.n_plants):
+            ax.semilogx(f, db(cl["dual"]["U_w0_u1"][i]), color=SC_COLORS["SIMO1"], lw=0.9,
+                        label="SIMO1, stringent set (5 drives)" if i == 0 else None)
         out["simo_curve"] = cl["dual"]["U_w0_u1"]
-    if out["seq_ok"]:
-        cl = closed_loops_frf(d_seq.controller, f, chapter_data()["data"].Gv, chapter_data()["data"].Gm)
-        plot_mag(ax, f, cl["dual"]["U_w0_u1"], color=SC_COLORS["SISO1"], lw=0.9, ls="--", label="SISO1 (tight weight)")
-    ax.plot(f, -db(loose.weight_on(f)), color=COLORS["cyan"], ls=":", lw=1.6, label="less stringent $1/|W|$")
-    ax.plot(f, -db(tight.weight_on(f)), color=COLORS["red"], ls=":", lw=1.6, label="more stringent $1/|W|$")
+        out["simo_e_rms"] = float(np.sqrt(d_simo.history["e_dual"][-1]))
+        v = verify_design(d_simo, ch["plants"], ch["f"], weights=tight_set)  # true models, 10x grid
+        out["simo_verify"] = {"max_pole_radius": max(v["max_pole_radius"].values()),
+                              "worst_hinf_dense": v["worst_hinf"], "worst_label": v["worst_label"]}
+    fl = pw["SISO1"]["floor_db"]
+    ax.semilogx(fs, np.where(np.isfinite(fl), fl, np.nan), color=SC_COLORS["SISO1"], lw=1.2, ls="--",
+                marker="o", ms=4, label="lowest any $K_m$ reaches with SISO1's $K_v$ (data lines)")
+    ax.semilogx(f, -db(loose.weight_on(f)), color=COLORS["cyan"], ls=":", lw=1.8, label="less stringent $1/|W|$")
+    ax.semilogx(f, -db(tight.weight_on(f)), color=COLORS["red"], ls=":", lw=1.8, label="more stringent $1/|W|$")
+    finish_freq_axis(ax, 10, 25000)
+    ax.set_ylabel("Magnitude [dB]")
+    ax.set_title("(a) $U_{w_v\\to u_m}$", fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+    ax = axs[1]
+    for n, r in pw.items():
+        ax.semilogx(fs, r["mu"], color=SC_COLORS["SISO1" if n == "SISO1" else "SIMO1"], marker="o", ms=3,
+                    label=f"$K_v$ of {n}")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlim(fs[0], fs[-1])
+    ax.set_xlabel("Frequency [Hz]")
+    ax.set_ylabel("$\\mu$ = min over $K_m$ of the worst $\\bar\\sigma(WH)$")
+    ax.set_title("(b) dual-stage bounds reachable by some $K_m$ value? ($\\mu \\leq 1$)", fontsize=9)
     ax.legend(fontsize=7)
+    fig.tight_layout()
     return fig, out
 
 
@@ -559,8 +632,10 @@ def reproduce(out_dir: Path) -> PartResult:
     design("SIMO1")
     simo_seconds = time.perf_counter() - t_simo
     for fn, fid in ((fig06, "fig06"), (fig07, "fig07"), (fig08, "fig08"), (fig09, "fig09"), (fig10, "fig10"),
-                    (fig11, "fig11"), (fig12, "fig12"), (fig13, "fig13"), (fig14, "fig14")):
+                    (fig11, "fig11"), (fig12, "fig12"), (fig14, "fig14")):
         figs.append(save_figure(fn()[0], out_dir, fid))
+    fig, d13 = fig13()
+    figs.append(save_figure(fig, out_dir, "fig13"))
     for fid in _FIG_GROUPS:
         figs.append(save_figure(fig_weights(fid)[0], out_dir, fid))
     for tab, tid, title in ((table1, "table1", "Table I: design scenarios"),
@@ -589,6 +664,10 @@ def reproduce(out_dir: Path) -> PartResult:
             continue
         metrics[f"{n}.condII_over_condI_cost"] = Metric(d2.history["e_dual"][-1] / d1.history["e_dual"][-1], None, "",
                                                         "final dual error variance, condition II / I (paper: > 1)")
+    metrics["fig13.simo_feasible"] = Metric(float(d13["simo_ok"]), 1.0, "", "SIMO1 with the stringent Fig. 13 set")
+    metrics["fig13.sequential_feasible"] = Metric(float(d13["seq_ok"]), 0.0, "", f"SISO1, same set: {d13['seq_status']}")
+    metrics["fig13.sequential_max_mu"] = Metric(float(d13["pointwise"]["SISO1"]["mu"].max()), None, "",
+                                                "pointwise check with SISO1's K_v; > 1: no K_m meets the bounds")
     metrics["simo_design_seconds"] = Metric(simo_seconds, None, "s", "SIMO1, 10 iterations, this machine")
     from ..datadriven.benchmark import speedup_vs_lmi
 
