@@ -161,3 +161,23 @@ def test_chapter_caches_ignore_how_arguments_are_spelled(monkeypatch):
             B.design("SIMO2", weight_set="tight")
     finally:
         B._design.cache_clear()
+
+
+def test_kv_keeps_a_real_integrator_and_stable_poles(simo):
+    """The integral gain of K_v stays >= KI_MIN_FRACTION of K0's (it decayed to ~1e-10 without the
+    floor) and the poles of K_v stay inside KV_POLE_RADIUS (checked on the roots, not the grid)."""
+    from hddlib.datadriven.strategies import (
+        KI_MIN_FRACTION,
+        KV_POLE_RADIUS,
+        _integral_gain,
+        initial_vcm_controller,
+    )
+
+    assert _integral_gain(control.tf([2.0, 0.0], [1.0, -1.0], TS)) == pytest.approx(2.0)
+    d, data, plants, f = simo
+    c = d.controller
+    ki = np.sum(c.kv_num) / np.sum(np.polydiv(c.kv_den, [1.0, -1.0])[0])
+    ki0 = _integral_gain(initial_vcm_controller(data.freq_hz, data.Gv, TS))
+    assert ki >= KI_MIN_FRACTION * ki0 * (1 - 1e-6)
+    poles = np.roots(np.polydiv(c.kv_den, [1.0, -1.0])[0])
+    assert np.all(np.abs(poles) < KV_POLE_RADIUS + 1e-6)

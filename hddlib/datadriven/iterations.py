@@ -104,6 +104,14 @@ class MixedProblem:
     backoff: float = 1e-3
     tol: float = 1e-7
     ctrl_stab: list = field(default_factory=list)
+    # The same controller-only conditions on many more points (same order as ctrl_stab). Every
+    # solve is checked on them and violated points join the program: on the program's points alone
+    # a K_v pole crossed the circle between two points (seen with condition II).
+    ctrl_stab_dense: list = field(default_factory=list)
+    # (name, a, b, r_min): the ratio (a . rho)/(b . rho) of two real linear functions of the
+    # coefficients stays >= r_min (e.g. K_v's integral gain), written linearly with the sign of
+    # b . rho at the previous controller.
+    ctrl_ratio_min: list = field(default_factory=list)
     design_mask: np.ndarray | None = None
     stage1_retries: int = 3
     soft_h2: bool = True
@@ -199,6 +207,26 @@ def evaluate_terms(problem: MixedProblem, Z: np.ndarray) -> tuple[dict, dict]:
     return h2, hw
 
 
+def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_stab: list) -> int:
+    """Check the controller-only conditions on ``problem.ctrl_stab_dense``; add violated points
+    (and two neighbours each side) to ``extra_stab`` in place; return how many were added."""
+    added = 0
+    for j, Bd in enumerate(problem.ctrl_stab_dense):
+        Bd = Bd[1] if isinstance(Bd, tuple) else Bd
+        q = Bd @ rho
+        qp = np.ones(Bd.shape[0]) if rho_prev is None else Bd @ rho_prev
+        aq = np.maximum(np.abs(qp), 1e-300)
+        delta = 0.0 if rho_prev is None else problem.stab_delta
+        m = np.real(np.conj(qp) * q) / aq - delta * aq
+        bad = np.flatnonzero(m < -1e-6 * np.maximum(1.0, aq))
+        if bad.size == 0:
+            continue
+        idx = np.unique(np.clip((bad[:, None] + np.arange(-2, 3)[None, :]).ravel(), 0, Bd.shape[0] - 1))
+        extra_stab[j] = Bd[idx] if extra_stab[j] is None else np.vstack([extra_stab[j], Bd[idx]])
+        added += idx.size
+    return added
+
+
 def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn=None) -> MixedResult:
     """Run the iteration of Fig. 2 for ``problem.n_iter`` iterations; return every iterate.
 
@@ -235,7 +263,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             except ValueError as e:
                 raise DesignError(f"normalisation failed at iteration {k}: {e}", "NotStabilising", k, stage) from None
             loops[name] = Loop(name, fac_n, lp.AX, lp.AY)
-        def _solve_round(keeps, loops=loops, stage=stage, Z_prev=Z_prev, rho_prev=rho_prev, k=k):
+        def _solve_round(keeps, extra_stab, loops=loops, stage=stage, Z_prev=Z_prev, rho_prev=rho_prev, k=k):
             F = f.size
             # --- variables --------------------------------------------------------------------
             prog = ConicProgram()
@@ -353,13 +381,20 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                     prog.add_nonneg(tc[None, :], -np.full((1, l_ * F), 1.0 / (l_ * F)), np.ones(1))
                 F = f.size
             # --- controller stability (Theorem IV.3, Eq. 39 form) on a dense grid of the circle ---
-            for _name, Bq in problem.ctrl_stab:
+            for j_s, (_name, Bq) in enumerate(problem.ctrl_stab):
+                if extra_stab[j_s] is not None:
+                    Bq = np.vstack([Bq, extra_stab[j_s]])
                 qp = np.ones(Bq.shape[0]) if Z_prev is None else Bq @ rho_prev
                 aq = np.maximum(np.abs(qp), 1e-300)
                 cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho), well scaled
                 delta = 0.0 if Z_prev is None else problem.stab_delta
                 nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
                 prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
+            for _name, a_r, b_r, r_min in problem.ctrl_ratio_min:
+                sgn = 1.0 if rho_prev is None or Z_prev is None else float(np.sign(b_r @ rho_prev) or 1.0)
+                row = sgn * (np.asarray(a_r, float) - r_min * np.asarray(b_r, float))
+                nzr = np.flatnonzero(row)
+                prog.add_nonneg((o_rho + nzr)[None, :], row[nzr][None, :] / np.max(np.abs(row)), np.zeros(1))
             if stage == 1:
                 prog.add_objective([o_tau], [-1.0])
                 prog.add_nonneg(np.array([[o_tau]]), -np.ones((1, 1)), np.ones(1))  # tau <= 1 (bounded)
@@ -405,9 +440,11 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         solves_here = 0
         info_total = 0.0
         fallback_note = ""
+        extra_stab = [None] * len(problem.ctrl_stab)
+        n_stab_added = 0
         while True:
             try:
-                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
+                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
             except DesignError as e:
                 # A pruned program can be numerically harder than the whole one (seen: Clarabel
                 # NumericalError where the program with every cone solves). Retry once with every cone.
@@ -415,7 +452,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                     raise
                 keeps = [np.ones_like(kp) for kp in keeps]
                 fallback_note = f"a pruned solve failed ({e.status}); solved with every cone. "
-                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps)
+                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
             solves_here += 1
             info_total += info.seconds + info.build_seconds
             Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
@@ -430,11 +467,20 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                 if new_.any():  # re-centre the active set on the new point as well
                     near = an >= problem.prune_below * np.abs(np.einsum("lfv,vf->lf", CP, Zs))
                     keeps[j] = keeps[j] | new_ | near
-            if added == 0 or solves_here >= 5:
+            added += _add_violated_stab(problem, x[o_rho:o_rho + n_coef], rho_prev if Z_prev is not None else None,
+                                        extra_stab)
+            n_stab_added = sum(0 if es is None else es.shape[0] for es in extra_stab)
+            if added == 0:
                 break
+            if solves_here >= 8:  # never return a solution that violates a left-out constraint
+                raise DesignError(f"the active set did not settle in {solves_here} solves at iteration {k}",
+                                  "ActiveSetNotConverged", k, stage)
+            if solves_here >= 5:  # still moving: keep every cone from now on
+                keeps = [np.ones_like(kp) for kp in keeps]
         info.note = (info.note + " " if info.note else "") + fallback_note + (
             f"{sum(int(kp.sum()) for kp in keeps)} of {n_cones_total} H-infinity cones in the program, "
-            f"{solves_here} solve(s), {info_total:.2f} s")
+            f"{solves_here} solve(s), {info_total:.2f} s"
+            + (f", {n_stab_added} controller-condition points added" if n_stab_added else ""))
         info.seconds = info_total
         rho = x[o_rho:o_rho + n_coef]
         Z = problem.BZ @ rho

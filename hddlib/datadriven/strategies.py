@@ -377,19 +377,59 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep the
     # sign of its integral action: conditions on the controller alone, on the whole circle.
     prob.ctrl_stab = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0)
+    prob.ctrl_stab_dense = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0, n_pts=DENSE_STAB_POINTS)
+    K0_ = K0 if K0 is not None else initial_vcm_controller(data.freq_hz, data.Gv, Ts)
+    prob.ctrl_ratio_min = [_ki_floor(par, {2: 1.0, 1: "zinv"}, 0, _integral_gain(K0_), KI_MIN_FRACTION)]
     return prob, par
 
 
+#: Controller-only condition: the poles of K_v (and of the sequential K_m) stay inside this radius.
+#: With 0.99, condition II parked a K_v pole pair on that circle at 10.8 kHz and the dual-stage loop
+#: of two true drives was unstable (radius 1.007), with nothing visible on the 95 Hz data grid; with
+#: 0.97 every design is stable with the true models and the condition-I designs do not change.
+KV_POLE_RADIUS: float = 0.97
+
+#: K_v keeps at least this fraction of the integral gain of the initial controller K0 (whose
+#: integrator corner is at fc/8 = 100 Hz). Without a floor the designs let the integral gain decay
+#: by about 20x per iteration, to 1e-10 of K0's: a closed-loop pole at 1 - 4e-9, an integrator in
+#: name only (the paper asks for an integrator in the VCM path).
+KI_MIN_FRACTION: float = 0.1
+
+#: Points on the half circle where every solve's controller-only conditions are checked (the
+#: program itself carries 1001; violated points are added to it, see MixedProblem.ctrl_stab_dense).
+DENSE_STAB_POINTS: int = 20001
+
+
+def _integral_gain(K) -> float:
+    """``lim_{z->1} (1 - z^-1) K(z)`` of a discrete python-control transfer function with one pole at 1."""
+    num = np.asarray(K.num[0][0], float)
+    den = np.asarray(K.den[0][0], float)
+    d1, _ = np.polydiv(den, [1.0, -1.0])  # den(z) = (z - 1) d1(z) + r, r ~ rounding
+    return float(np.polyval(num, 1.0) / np.polyval(d1, 1.0))
+
+
+def _ki_floor(par: ControllerParam, den_blocks: dict, x1_block: int, ki0: float, fraction: float):
+    """``(name, a, b, r_min)`` for :attr:`MixedProblem.ctrl_ratio_min`: ``K_v``'s integral gain
+    ``q_x1(1)/q_v(1)`` (the fixed denominator cancels) at least ``fraction * ki0``."""
+    a = np.zeros(par.n_coef)
+    b = np.zeros(par.n_coef)
+    a[x1_block * par.n_num:(x1_block + 1) * par.n_num] = 1.0
+    for blk in den_blocks:
+        b[blk * par.n_num:(blk + 1) * par.n_num] += 1.0
+    return ("K_v integral gain floor", a, b, fraction * ki0)
+
+
 def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: int, n_pts: int = 1001,
-                   radius: float = 0.99):
+                   radius: float | None = None):
     """Rows for the controller-only conditions (Theorem IV.3, Eq. 39 form).
 
     ``q_v(z^-1) = sum_b c_b q_b / d`` is the denominator of ``K_v`` without its integrator
     (``den_blocks``: block -> 1.0 or ``"zinv"`` for a factor ``z^-1``); ``Re(q_v,prev* q_v) > 0`` on
     ``n_pts`` points of the circle ``|z| = radius`` (0 to pi inclusive) keeps the poles of ``K_v``
-    inside that circle once they are; at 0 Hz the numerator block ``x1_block`` keeps the sign of the
-    integral gain.
+    inside that circle once they are; at ``z = 1`` the numerator block ``x1_block`` keeps the sign of
+    the integral gain (a row on the inner circle let the gain at ``z = 1`` change sign).
     """
+    radius = KV_POLE_RADIUS if radius is None else radius
     fs = np.linspace(0.0, 0.5 / Ts, n_pts)
     zinv = np.exp(-2j * np.pi * fs * Ts) / radius
     d = np.polynomial.polynomial.polyval(zinv, par.denominator())
@@ -397,8 +437,10 @@ def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: 
     Bq = np.zeros((fs.size, par.n_coef), complex)
     for b, w in den_blocks.items():
         Bq[:, b * par.n_num:(b + 1) * par.n_num] += (zinv[:, None] if w == "zinv" else w) * mon
+    # the integral gain is X_1 at z = 1 itself (0 Hz on the unit circle, not on the inner circle)
+    mon1 = np.ones(par.n_num) / np.polynomial.polynomial.polyval(1.0, par.denominator())
     Bx = np.zeros((1, par.n_coef), complex)
-    Bx[0, x1_block * par.n_num:(x1_block + 1) * par.n_num] = mon[0]
+    Bx[0, x1_block * par.n_num:(x1_block + 1) * par.n_num] = mon1
     return [("K_v poles", Bq), ("K_v integral gain sign", Bx)]
 
 
@@ -468,6 +510,9 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     p1.ctrl_stab = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0)
+    p1.ctrl_stab_dense = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0, n_pts=DENSE_STAB_POINTS)
+    K0_ = K0 if K0 is not None else initial_vcm_controller(data.freq_hz, data.Gv, Ts)
+    p1.ctrl_ratio_min = [_ki_floor(pv, {1: 1.0}, 0, _integral_gain(K0_), KI_MIN_FRACTION)]
     p1.Z0 = _initial_channels(f, Ts, K0, data, "kv")
     r1 = run_mixed(p1, callback=callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
@@ -482,6 +527,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
                       design_mask=mask, tol=tol)
     p2.ctrl_stab = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0)[:1]  # K_m stable as well
+    p2.ctrl_stab_dense = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0, n_pts=DENSE_STAB_POINTS)[:1]
     p2.Z0 = _initial_channels(f, Ts, K0, data, "km")
     r2 = run_mixed(p2, callback=callback)
     qxv, qyv = pv.split(r1.rho)
