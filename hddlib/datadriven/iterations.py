@@ -207,6 +207,24 @@ def evaluate_terms(problem: MixedProblem, Z: np.ndarray) -> tuple[dict, dict]:
     return h2, hw
 
 
+def _near_zero_stab(problem: MixedProblem, rho_prev, rel: float = 0.1) -> list:
+    """Dense points where the previous controller's ``|q|`` is below ``rel`` times its median: a pole
+    close to the circle, where the condition changes fastest. They join the program from the first
+    solve of the iteration (otherwise they are typically found violated and the step solved again)."""
+    out = [None] * len(problem.ctrl_stab)
+    if rho_prev is None:
+        return out
+    for j, Bd in enumerate(problem.ctrl_stab_dense):
+        Bd = Bd[1] if isinstance(Bd, tuple) else Bd
+        if Bd.shape[0] < 3:
+            continue
+        qa = np.abs(Bd @ rho_prev)
+        idx = np.flatnonzero(qa < rel * np.median(qa))
+        if idx.size:
+            out[j] = Bd[idx]
+    return out
+
+
 def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_stab: list) -> int:
     """Check the controller-only conditions on ``problem.ctrl_stab_dense``; add violated points
     (and two neighbours each side) to ``extra_stab`` in place; return how many were added."""
@@ -217,8 +235,11 @@ def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_s
         qp = np.ones(Bd.shape[0]) if rho_prev is None else Bd @ rho_prev
         aq = np.maximum(np.abs(qp), 1e-300)
         delta = 0.0 if rho_prev is None else problem.stab_delta
-        m = np.real(np.conj(qp) * q) / aq - delta * aq
-        bad = np.flatnonzero(m < -1e-6 * np.maximum(1.0, aq))
+        # The program asks Re(qp* q)/|qp|^2 >= delta; between its points an active row dips a little
+        # (seen: 1 % of delta). What the winding argument needs is Re(qp* q) > 0: a point counts as
+        # violated when it keeps less than half of delta (or, at k = 1, when Re q < 0).
+        m = np.real(np.conj(qp) * q) / aq - 0.5 * delta * aq
+        bad = np.flatnonzero(m < -1e-9 * np.maximum(1.0, aq))
         if bad.size == 0:
             continue
         idx = np.unique(np.clip((bad[:, None] + np.arange(-2, 3)[None, :]).ravel(), 0, Bd.shape[0] - 1))
@@ -440,7 +461,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         solves_here = 0
         info_total = 0.0
         fallback_note = ""
-        extra_stab = [None] * len(problem.ctrl_stab)
+        extra_stab = _near_zero_stab(problem, rho_prev if Z_prev is not None else None)
         n_stab_added = 0
         while True:
             try:

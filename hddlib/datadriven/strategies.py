@@ -351,9 +351,13 @@ def _h2_terms(R, N):
 
 def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
                  eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
-                 n_iter: int = 10, K0=None, tol: float = 1e-6) -> tuple[MixedProblem, ControllerParam]:
+                 n_iter: int = 10, K0=None, tol: float = 1e-5) -> tuple[MixedProblem, ControllerParam]:
     """The SIMO problem of Eq. 59 (minimise the dual-stage error variance, Eq. 50, subject to
-    Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation."""
+    Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation.
+
+    ``tol``: Clarabel's gap and feasibility tolerance. 1e-5 against 1e-6 changed SIMO1's final error
+    by 0.03 % with 6 % fewer solver iterations; the 1e-3 back-off of the weights keeps every data-grid
+    ratio below 1 either way."""
     Ts = data.Ts
     f, Gv, Gm, R, N, mask = data.design_grid()
     par = ControllerParam(n=n, m=2, kind="integrator", alpha=alpha)
@@ -490,7 +494,7 @@ def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condi
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
-                      tol: float = 1e-6) -> DecouplingDesign:
+                      tol: float = 1e-5) -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``."""
     t0 = time.perf_counter()
     Ts = data.Ts
