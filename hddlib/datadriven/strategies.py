@@ -237,8 +237,8 @@ def default_weights() -> list[HinfSpec]:
 
 
 #: Fig. 13 experiment: the dual-stage sensitivity bound is ``MA_DUTY_DB_AT_10HZ`` at 10 Hz, rising at
-#: 40 dB/decade up to the 10 dB of :func:`default_weights`. The VCM loop alone reaches about -60 dB
-#: at 10 Hz with the same slope, so the dual-stage loop must do about 5 dB better: the MA has work.
+#: 40 dB/decade up to the 10 dB of :func:`default_weights`. From about 100 to 400 Hz this is 3-5 dB
+#: below what the sequential design's VCM loop reaches alone, so the MA has work there.
 MA_DUTY_DB_AT_10HZ: float = -65.0
 #: Fig. 13 experiment: the stringent ``U_{wv->um}`` bound, ``(level dB below f1, f1 Hz, f2 Hz)``;
 #: log-linear from the level at ``f1`` back to the 46 dB of :func:`default_weights` at ``f2``.
@@ -256,7 +256,7 @@ def fig13_weights(stringent: bool = True) -> list[HinfSpec]:
     """The weights of this book's Fig. 13 experiment: :func:`default_weights` with two changes.
 
     1. ``d: E r→e`` becomes ``|S_d| <= min(10 dB, MA_DUTY_DB_AT_10HZ + 40 log10(f/10 Hz))``: a
-       dual-stage loop that must reject run-out better than the VCM loop alone below ~700 Hz. With
+       dual-stage loop that must reject run-out better than the VCM loop alone (100-400 Hz). With
        the default set ``K_m = 0`` meets every dual-stage bound (the dual-stage loop is then the
        single-stage loop), so no tightening of a bound on ``K_m`` alone could make the sequential
        step infeasible; this requirement removes that escape.
