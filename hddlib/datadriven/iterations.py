@@ -104,7 +104,7 @@ class MixedProblem:
     backoff: float = 1e-3
     tol: float = 1e-7
     ctrl_stab: list = field(default_factory=list)
-    # The same controller-only conditions on many more points (same order as ctrl_stab). Every
+    # The same controller-only conditions, (name, rows), on many more points (same order as ctrl_stab). Every
     # solve is checked on them and violated points join the program: on the program's points alone
     # a K_v pole crossed the circle between two points (seen with condition II).
     ctrl_stab_dense: list = field(default_factory=list)
@@ -214,8 +214,7 @@ def _near_zero_stab(problem: MixedProblem, rho_prev, rel: float = 0.1) -> list:
     out = [None] * len(problem.ctrl_stab)
     if rho_prev is None:
         return out
-    for j, Bd in enumerate(problem.ctrl_stab_dense):
-        Bd = Bd[1] if isinstance(Bd, tuple) else Bd
+    for j, (_name, Bd) in enumerate(problem.ctrl_stab_dense):
         if Bd.shape[0] < 3:
             continue
         qa = np.abs(Bd @ rho_prev)
@@ -229,8 +228,7 @@ def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_s
     """Check the controller-only conditions on ``problem.ctrl_stab_dense``; add violated points
     (and two neighbours each side) to ``extra_stab`` in place; return how many were added."""
     added = 0
-    for j, Bd in enumerate(problem.ctrl_stab_dense):
-        Bd = Bd[1] if isinstance(Bd, tuple) else Bd
+    for j, (_name, Bd) in enumerate(problem.ctrl_stab_dense):
         q = Bd @ rho
         qp = np.ones(Bd.shape[0]) if rho_prev is None else Bd @ rho_prev
         aq = np.maximum(np.abs(qp), 1e-300)
@@ -412,7 +410,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                 nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
                 prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
             for _name, a_r, b_r, r_min in problem.ctrl_ratio_min:
-                sgn = 1.0 if rho_prev is None or Z_prev is None else float(np.sign(b_r @ rho_prev) or 1.0)
+                sgn = 1.0 if rho_prev is None else float(np.sign(b_r @ rho_prev) or 1.0)
                 row = sgn * (np.asarray(a_r, float) - r_min * np.asarray(b_r, float))
                 nzr = np.flatnonzero(row)
                 prog.add_nonneg((o_rho + nzr)[None, :], row[nzr][None, :] / np.max(np.abs(row)), np.zeros(1))

@@ -307,28 +307,30 @@ def initial_vcm_controller(freq_hz, Gv, Ts: float, fc_hz: float = 800.0) -> cont
     return control.tf(num / (gc * kc), den, Ts)
 
 
-def _initial_channels(f, Ts, K0, data, kind: str) -> np.ndarray:
-    """Channel values of the initial controller (VCM ``K0``, ``K_m = 0``) for the active set at k = 1:
-    SIMO ``(X_1, X_2, Y) = (K0, 0, 1)``, the ``K_v`` step ``(X, Y) = (K0, 1)``, the ``K_m`` step
-    ``(X_m, Y_m) = (0, 1)``."""
-    if K0 is None:
-        K0 = initial_vcm_controller(data.freq_hz, data.Gv, Ts)
-    k0 = _k_on(K0, f, Ts)
-    one, zero = np.ones(f.size, complex), np.zeros(f.size, complex)
+def _initial_channels(k0: np.ndarray, kind: str) -> np.ndarray:
+    """Channel values of the initial controller (VCM values ``k0``, ``K_m = 0``) for the active set
+    at k = 1: SIMO ``(X_1, X_2, Y) = (K0, 0, 1)``, the ``K_v`` step ``(X, Y) = (K0, 1)``, the ``K_m``
+    step ``(X_m, Y_m) = (0, 1)``."""
+    one, zero = np.ones(k0.size, complex), np.zeros(k0.size, complex)
     return {"simo": np.stack([k0, zero, one]), "kv": np.stack([k0, one]), "km": np.stack([zero, one])}[kind]
 
 
-def _factors(f, G, Ts, K0, data):
+def _initial_controller(K0, data: DualStageData, f):
+    """``(K0, K0(e^{j 2 pi f Ts}))``: the given stabilising VCM controller or, if ``None``,
+    :func:`initial_vcm_controller` of the data."""
+    if K0 is None:
+        K0 = initial_vcm_controller(data.freq_hz, data.Gv, data.Ts)
+    return K0, _k_on(K0, f, data.Ts)
+
+
+def _factors(f, G, Ts, k0):
     """Plant factors of the dual-stage plant ``G (l, 2, F)`` and of the VCM alone.
 
-    Eqs. 7-8 with a stabilising VCM controller ``K0`` (python-control, discrete; default
+    Eqs. 7-8 with a stabilising VCM controller ``K0`` (its values ``k0`` on ``f``; default
     :func:`initial_vcm_controller`), the MA input left open: ``N = G/(1 + G_v K0)``,
     ``M = 1/(1 + G_v K0)``. (The VCM's two poles at ``z = 1`` make Eqs. 5-6 inapplicable; with the
     Eqs. 9-11 factors alone the first, H-infinity-only, step found no feasible controller.)
     """
-    if K0 is None:
-        K0 = initial_vcm_controller(data.freq_hz, data.Gv, Ts)
-    k0 = _k_on(K0, f, Ts)
     zero = np.zeros(f.size)
     return (factorize_with_controller(f, G, Ts, np.stack([k0, zero]), check_grid=False),
             factorize_with_controller(f, G[:, :1], Ts, k0[None], check_grid=False))
@@ -368,7 +370,8 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     zi = np.exp(-2j * np.pi * f * Ts)
     one, zero = np.ones(F), np.zeros(F)
     G = np.stack([Gv, Gm], axis=1)
-    fd, fs_ = _factors(f, G, Ts, K0, data)
+    K0, k0 = _initial_controller(K0, data, f)
+    fd, fs_ = _factors(f, G, Ts, k0)
     dual = Loop("dual", fd, np.array([[one, zero, zero], [zero, one, zero]]), np.array([zero, zero, one]))
     single = Loop("single", fs_, np.array([[one, zero, zero]]), np.array([zero, zi, one]))
     e_d, uv_d, ym, uv_s, e_s = _h2_terms(R, N)
@@ -377,13 +380,10 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
                         list(weights if weights is not None else default_weights()), e_d, cons,
                         init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     prob.monitors = [e_s]
-    prob.Z0 = _initial_channels(f, Ts, K0, data, "simo")
-    # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep the
-    # sign of its integral action: conditions on the controller alone, on the whole circle.
-    prob.ctrl_stab = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0)
-    prob.ctrl_stab_dense = _kv_conditions(par, Ts, {2: 1.0, 1: "zinv"}, x1_block=0, n_pts=DENSE_STAB_POINTS)
-    K0_ = K0 if K0 is not None else initial_vcm_controller(data.freq_hz, data.Gv, Ts)
-    prob.ctrl_ratio_min = [_ki_floor(par, {2: 1.0, 1: "zinv"}, 0, _integral_gain(K0_), KI_MIN_FRACTION)]
+    prob.Z0 = _initial_channels(k0, "simo")
+    # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep real
+    # integral action: conditions on the controller alone, on the whole circle.
+    _set_controller_conditions(prob, par, Ts, {2: 1.0, 1: "zinv"}, ki0=_integral_gain(K0))
     return prob, par
 
 
@@ -421,6 +421,19 @@ def _ki_floor(par: ControllerParam, den_blocks: dict, x1_block: int, ki0: float,
     for blk in den_blocks:
         b[blk * par.n_num:(blk + 1) * par.n_num] += 1.0
     return ("K_v integral gain floor", a, b, fraction * ki0)
+
+
+def _set_controller_conditions(prob: MixedProblem, par: ControllerParam, Ts: float, den_blocks: dict,
+                               ki0: float | None) -> None:
+    """Set ``prob``'s controller-only conditions for the compensator in block 0 over ``den_blocks``:
+    poles inside :data:`KV_POLE_RADIUS` (program rows and the :data:`DENSE_STAB_POINTS` check) and,
+    when ``ki0`` is given (a compensator with an integrator), the sign of the integral gain and its
+    floor of :data:`KI_MIN_FRACTION` times ``ki0``."""
+    rows = _kv_conditions(par, Ts, den_blocks, x1_block=0)
+    dense = _kv_conditions(par, Ts, den_blocks, x1_block=0, n_pts=DENSE_STAB_POINTS)
+    keep = len(rows) if ki0 is not None else 1
+    prob.ctrl_stab, prob.ctrl_stab_dense = rows[:keep], dense[:keep]
+    prob.ctrl_ratio_min = [] if ki0 is None else [_ki_floor(par, den_blocks, 0, ki0, KI_MIN_FRACTION)]
 
 
 def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: int, n_pts: int = 1001,
@@ -505,7 +518,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     W = list(weights if weights is not None else default_weights())
     e_d, uv_d, ym, uv_s, e_s = _h2_terms(R, N)
     G = np.stack([Gv, Gm], axis=1)
-    fac_d, fac_s = _factors(f, G, Ts, K0, data)
+    K0, k0 = _initial_controller(K0, data, f)
+    fac_d, fac_s = _factors(f, G, Ts, k0)
     # step 1: K_v on the single-stage loop (Eq. 57)
     pv = ControllerParam(n=n_v, m=1, kind="integrator", alpha=alpha)
     BX, BY = pv.basis(f, Ts)
@@ -513,11 +527,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     p1 = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), pv.n_num), {"single": single},
                       [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
-    p1.ctrl_stab = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0)
-    p1.ctrl_stab_dense = _kv_conditions(pv, Ts, {1: 1.0}, x1_block=0, n_pts=DENSE_STAB_POINTS)
-    K0_ = K0 if K0 is not None else initial_vcm_controller(data.freq_hz, data.Gv, Ts)
-    p1.ctrl_ratio_min = [_ki_floor(pv, {1: 1.0}, 0, _integral_gain(K0_), KI_MIN_FRACTION)]
-    p1.Z0 = _initial_channels(f, Ts, K0, data, "kv")
+    _set_controller_conditions(p1, pv, Ts, {1: 1.0}, ki0=_integral_gain(K0))
+    p1.Z0 = _initial_channels(k0, "kv")
     r1 = run_mixed(p1, callback=callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
@@ -530,9 +541,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       [s for s in W if s.loop == "dual"], e_d, [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym)],
                       init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
                       design_mask=mask, tol=tol)
-    p2.ctrl_stab = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0)[:1]  # K_m stable as well
-    p2.ctrl_stab_dense = _kv_conditions(pm, Ts, {1: 1.0}, x1_block=0, n_pts=DENSE_STAB_POINTS)[:1]
-    p2.Z0 = _initial_channels(f, Ts, K0, data, "km")
+    _set_controller_conditions(p2, pm, Ts, {1: 1.0}, ki0=None)  # K_m stable as well (no integrator)
+    p2.Z0 = _initial_channels(k0, "km")
     r2 = run_mixed(p2, callback=callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)

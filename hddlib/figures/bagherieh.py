@@ -124,11 +124,9 @@ def design(name: str, condition: str = "I", weight_set: str = "default", seed: i
 def _design(name: str, condition: str, weight_set: str, seed: int):
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
-    if weight_set not in ("default", "fig13"):
-        raise ValueError(f"weight_set must be 'default' or 'fig13', got {weight_set!r}")
+    W = _weights(weight_set)
     strat, s_eta, _ = SCENARIOS[name]
     data = chapter_data(seed)["data"]
-    W = default_weights() if weight_set == "default" else fig13_weights(stringent=True)
     try:
         if strat == "SIMO":
             return design_simo(data, eta_ym=s_eta**2, condition=condition, weights=W)
@@ -137,13 +135,20 @@ def _design(name: str, condition: str, weight_set: str, seed: int):
         return e
 
 
-def verification(name: str, condition: str = "I", seed: int = SEED) -> dict:
-    """:func:`~hddlib.datadriven.strategies.verify_design` with the true models (10x denser grid)."""
-    d = design(name, condition, seed=seed)
+def _weights(weight_set: str) -> list:
+    if weight_set not in ("default", "fig13"):
+        raise ValueError(f"weight_set must be 'default' or 'fig13', got {weight_set!r}")
+    return default_weights() if weight_set == "default" else fig13_weights(stringent=True)
+
+
+def verification(name: str, condition: str = "I", seed: int = SEED, weight_set: str = "default") -> dict:
+    """:func:`~hddlib.datadriven.strategies.verify_design` with the true models (10x denser grid),
+    against the weights the design was made with."""
+    d = design(name, condition, weight_set=weight_set, seed=seed)
     if isinstance(d, DesignError):
         raise d
     ch = chapter_data(seed)
-    return verify_design(d, ch["plants"], ch["f"])
+    return verify_design(d, ch["plants"], ch["f"], weights=_weights(weight_set))
 
 
 def _ok(name, condition="I"):
@@ -430,7 +435,7 @@ def fig13():
                         label="SIMO1, stringent set (5 drives)" if i == 0 else None)
         out["simo_curve"] = cl["dual"]["U_w0_u1"]
         out["simo_e_rms"] = float(np.sqrt(d_simo.history["e_dual"][-1]))
-        v = verify_design(d_simo, ch["plants"], ch["f"], weights=tight_set)  # true models, 10x grid
+        v = verification("SIMO1", weight_set="fig13")  # true models, 10x grid
         out["simo_verify"] = {"max_pole_radius": max(v["max_pole_radius"].values()),
                               "worst_hinf_dense": v["worst_hinf"], "worst_label": v["worst_label"]}
     fl = pw["SISO1"]["floor_db"]
