@@ -1,4 +1,9 @@
-"""Command line: ``python -m hddlib reproduce [PART ...] [--out DIR]``."""
+"""Command line: ``python -m hddlib reproduce [PART ...] [--out DIR]``.
+
+Bad arguments (an unknown part, ``--out`` naming a file or an unwritable place, an existing
+malformed ``DIR/metrics.json``) end the program with exit status 2 and one line on stderr,
+before any part runs.
+"""
 
 from __future__ import annotations
 
@@ -6,34 +11,51 @@ import argparse
 import sys
 from pathlib import Path
 
-from .reproduce import PARTS, available_parts, format_metrics, run
+from .reproduce import PARTS, available_parts, check_out_dir, format_metrics, read_metrics, run
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (exit status 2, as argparse's own)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _fail(msg: str) -> int:
+    print(f"python -m hddlib: error: {msg}", file=sys.stderr)
+    return 2
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hddlib", description="hddlib: reproduce the book's figures")
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    ap = _Parser(prog="python -m hddlib", description="hddlib: reproduce the book's figures")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     rp = sub.add_parser("reproduce", help="regenerate figures and metrics.json for book parts")
     rp.add_argument("parts", nargs="*", default=["all"],
                     help=f"parts to reproduce: {', '.join(PARTS)} or all (default: all)")
     rp.add_argument("--out", default="figures-out", help="output directory (default: figures-out)")
     args = ap.parse_args(argv)
-    parts = args.parts or ["all"]
-    if "all" in parts and len(parts) > 1:
-        parts = ["all"]
+    parts = list(dict.fromkeys(args.parts or ["all"]))
     bad = [p for p in parts if p != "all" and p not in PARTS]
     if bad:
-        print(f"unknown part(s): {', '.join(bad)}; choose from: {', '.join(list(PARTS) + ['all'])}",
-              file=sys.stderr)
-        return 2
-    missing = [p for p in parts if p != "all" and p not in available_parts()]
+        return _fail(f"unknown part(s): {', '.join(bad)}; choose from: {', '.join(list(PARTS) + ['all'])}")
+    avail = available_parts()
+    missing = [p for p in parts if p != "all" and p not in avail]
     if missing:
-        print(f"part(s) not available yet: {', '.join(missing)}; available: {', '.join(available_parts())}",
-              file=sys.stderr)
-        return 2
+        return _fail(f"part(s) not available yet: {', '.join(missing)}; available: {', '.join(avail)}")
+    if "all" in parts:
+        parts = ["all"]
+    if not args.out:
+        return _fail("--out must name a directory, got an empty string")
+    out = Path(args.out)
+    try:
+        check_out_dir(out)
+        read_metrics(out / "metrics.json")
+    except ValueError as exc:
+        return _fail(str(exc))
     import matplotlib
 
     matplotlib.use("Agg")
-    results = run(parts, Path(args.out))
+    results = run(parts, out)
     print(format_metrics(results))
     print(f"\nfigures and metrics.json written to {args.out}")
     return 0

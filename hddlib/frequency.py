@@ -15,6 +15,8 @@ from typing import Any
 import control
 import numpy as np
 
+from .validation import check_complex_array, check_grid, check_int, check_real, check_Ts
+
 __all__ = [
     "FRFData",
     "linear_grid",
@@ -34,73 +36,119 @@ def db(x: Any) -> np.ndarray:
         return 20.0 * np.log10(np.abs(np.asarray(x)))
 
 
-def check_Ts(Ts: Any, name: str = "Ts") -> float:
-    """Validate a sampling time in seconds and return it as a float.
-
-    ``TypeError`` naming ``name`` if it is not a number, ``ValueError`` if it is not finite and
-    positive. Every module of ``hddlib`` that takes a ``Ts`` checks it here.
-    """
-    try:
-        T = float(Ts)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a positive sampling time in seconds, got {Ts!r}") from None
-    if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"{name} must be a positive, finite sampling time in seconds, got {Ts!r}")
-    return T
-
-
-def check_grid(freq_hz: Any, Ts: float | None = None, name: str = "freq_hz") -> np.ndarray:
-    """Validate a frequency grid and return it as a float array.
-
-    Raises ``ValueError`` naming ``name`` when the grid is empty, not one-dimensional, non-finite,
-    negative, not strictly increasing, or (for ``Ts`` given) reaches the Nyquist frequency
-    ``1/(2 Ts)``.
-    """
-    f = np.asarray(freq_hz, dtype=float)
-    if f.ndim != 1 or f.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D array of frequencies in Hz, got shape {f.shape}")
-    if not np.all(np.isfinite(f)):
-        raise ValueError(f"{name} contains non-finite values; pass finite frequencies in Hz")
-    if np.any(f < 0):
-        raise ValueError(f"{name} contains negative frequencies; pass frequencies >= 0 Hz")
-    if f.size > 1 and np.any(np.diff(f) <= 0):
-        raise ValueError(f"{name} must be strictly increasing; sort it and drop duplicates")
-    if Ts is not None:
-        Ts = check_Ts(Ts)
-        nyq = 0.5 / Ts
-        if f[-1] >= nyq:
-            raise ValueError(
-                f"{name} reaches {f[-1]:.6g} Hz, at or above the Nyquist frequency {nyq:.6g} Hz "
-                f"of Ts={Ts:.6g} s; keep every frequency below 1/(2 Ts)"
-            )
-    return f
+def _grid_ends(f_min: Any, f_max: Any, positive: bool) -> tuple[float, float]:
+    lo = check_real(f_min, "f_min", lo=0.0, lo_open=positive, unit="Hz")
+    hi = check_real(f_max, "f_max", lo=0.0, lo_open=True, unit="Hz")
+    if not lo < hi:
+        raise ValueError(f"need f_min < f_max, got f_min={f_min!r}, f_max={f_max!r} (Hz)")
+    return lo, hi
 
 
 def linear_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
-    """``n`` linearly spaced frequencies from ``f_min`` to ``f_max`` Hz (inclusive)."""
-    if int(n) != n or n < 1:
-        raise ValueError(f"n must be a positive integer number of points, got {n!r}")
-    if not (0 <= f_min < f_max):
-        raise ValueError(f"need 0 <= f_min < f_max, got f_min={f_min!r}, f_max={f_max!r}")
-    return np.linspace(f_min, f_max, int(n))
+    """``n`` linearly spaced frequencies from ``f_min`` to ``f_max`` Hz (inclusive).
+
+    Raises ``TypeError``/``ValueError`` unless ``0 <= f_min < f_max`` are finite and ``n`` is an
+    integer ``>= 1``.
+
+    Examples
+    --------
+    >>> linear_grid(0.0, 100.0, 3).tolist()
+    [0.0, 50.0, 100.0]
+    """
+    lo, hi = _grid_ends(f_min, f_max, positive=False)
+    return np.linspace(lo, hi, check_int(n, "n", min_value=1))
 
 
 def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
-    """``n`` logarithmically spaced frequencies from ``f_min`` to ``f_max`` Hz (inclusive)."""
-    if int(n) != n or n < 1:
-        raise ValueError(f"n must be a positive integer number of points, got {n!r}")
-    if not (0 < f_min < f_max):
-        raise ValueError(f"need 0 < f_min < f_max, got f_min={f_min!r}, f_max={f_max!r}")
-    return np.geomspace(f_min, f_max, int(n))
+    """``n`` logarithmically spaced frequencies from ``f_min`` to ``f_max`` Hz (inclusive).
+
+    Raises ``TypeError``/``ValueError`` unless ``0 < f_min < f_max`` are finite and ``n`` is an
+    integer ``>= 1``.
+
+    Examples
+    --------
+    >>> log_grid(10.0, 1000.0, 3).tolist()
+    [10.0, 100.0, 1000.0]
+    """
+    lo, hi = _grid_ends(f_min, f_max, positive=True)
+    return np.geomspace(lo, hi, check_int(n, "n", min_value=1))
+
+
+def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 pts: np.ndarray) -> np.ndarray:
+    """``C (p I - A)^-1 B + D`` at every point ``p``, accurate for badly scaled ``A``.
+
+    ``A`` is first balanced (``scipy.linalg.matrix_balance``: a permutation and a diagonal
+    similarity by powers of 2, exact in floating point) so that its rows and columns have
+    comparable norms, then reduced to Hessenberg form (each solve O(n^2)); every solve gets one
+    step of iterative refinement against the balanced matrix.
+    """
+    import scipy.linalg as sla
+
+    n = A.shape[0]
+    Ab, (sc, perm) = sla.matrix_balance(A, permute=True, scale=True, separate=True)
+    # Ab = T^-1 A T with T = P diag(sc): x = T xb, so B -> T^-1 B, C -> C T
+    Pm = np.eye(n)[:, perm]
+    Bb = (Pm.T @ B) / sc[:, None]
+    Cb = (C @ Pm) * sc[None, :]
+    H, Qh = sla.hessenberg(Ab, calc_q=True)
+    Bh, Ch = Qh.T @ Bb, Cb @ Qh
+    eye = np.eye(n)
+    out = np.empty((C.shape[0], B.shape[1], pts.size), dtype=complex)
+    import warnings
+
+    for k, p in enumerate(pts):
+        M = p * eye - H
+        with warnings.catch_warnings():
+            # an ill-conditioned (p I - H) is handled by the refinement step below
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            lu = sla.lu_factor(M, check_finite=False)
+            X = sla.lu_solve(lu, Bh, check_finite=False)
+            X = X + sla.lu_solve(lu, Bh - M @ X, check_finite=False)
+        out[:, :, k] = Ch @ X + D
+    return out
 
 
 def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     """Frequency response of a python-control LTI system on a grid in Hz.
 
-    Continuous systems are evaluated at ``s = j 2 pi f``, discrete ones at
-    ``z = exp(j 2 pi f Ts)``. Returns a complex array of shape ``(n_freq,)`` for a SISO system
-    and ``(n_out, n_in, n_freq)`` otherwise. A discrete system must not be evaluated at or above
-    its Nyquist frequency (``ValueError``).
+    Parameters
+    ----------
+    sys : control.LTI
+        ``StateSpace``, ``TransferFunction`` or any python-control LTI object; a discrete system
+        must carry a numeric sampling time.
+    freq_hz : array_like
+        Strictly increasing frequencies in Hz, ``>= 0``, below the Nyquist frequency
+        ``1/(2 Ts)`` for a discrete system.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, ``(n_freq,)`` for a SISO system and ``(n_out, n_in, n_freq)`` otherwise.
+        Continuous systems are evaluated at ``s = j 2 pi f``, discrete ones at
+        ``z = exp(j 2 pi f Ts)``.
+
+    Raises
+    ------
+    TypeError
+        ``sys`` is not a python-control LTI object.
+    ValueError
+        A bad grid, a frequency at or above Nyquist, ``dt=True``, or non-finite system
+        matrices.
+
+    Notes
+    -----
+    State-space models are balanced (diagonal similarity) and put in Hessenberg form before the
+    solves, so badly scaled models (cond(A) ~ 1e22, e.g. a VCM in tracks/A with a Pade delay)
+    are evaluated to near machine accuracy instead of only warning.
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.ss(-1.0, 1.0, 1.0, 0.0)           # 1/(s + 1)
+    >>> H = evaluate(G, [0.0])
+    >>> float(abs(H[0]))
+    1.0
     """
     if not isinstance(sys, control.LTI):
         raise TypeError(f"sys must be a python-control LTI system, got {type(sys).__name__}")
@@ -112,19 +160,15 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     pts = np.exp(1j * w * Ts) if Ts else 1j * w
     if isinstance(sys, control.StateSpace):
         A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+        for nm, m in zip("ABCD", (A, B, C, D)):
+            if not np.all(np.isfinite(m)):
+                raise ValueError(f"sys.{nm} contains non-finite values; the model is not usable")
         n = A.shape[0]
-        out = np.empty((C.shape[0], B.shape[1], f.size), dtype=complex)
         if n == 0:
+            out = np.empty((C.shape[0], B.shape[1], f.size), dtype=complex)
             out[:] = D[:, :, None]
         else:
-            # Hessenberg form makes each solve O(n^2); scipy's solver is robust near resonances.
-            import scipy.linalg as sla
-
-            H, Qh = sla.hessenberg(A, calc_q=True)
-            Bh, Ch = Qh.T @ B, C @ Qh
-            eye = np.eye(n)
-            for k, p in enumerate(pts):
-                out[:, :, k] = Ch @ sla.solve(p * eye - H, Bh) + D
+            out = _ss_response(A, B, C, D, pts)
     else:
         out = np.asarray(sys(pts), dtype=complex)
         if out.ndim == 1:
@@ -152,9 +196,10 @@ class FRFData:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        f = check_grid(self.freq_hz, Ts=self.Ts)
-        r = np.asarray(self.response, dtype=complex)
-        if r.shape[-1] != f.size or r.ndim not in (1, 2):
+        Ts = None if self.Ts is None else check_Ts(self.Ts)
+        f = check_grid(self.freq_hz, Ts=Ts)
+        r = check_complex_array(self.response, "response", finite=False)
+        if r.ndim not in (1, 2) or r.shape[-1] != f.size:
             raise ValueError(
                 f"response must have shape (n_freq,) or (n_units, n_freq) with n_freq={f.size}, "
                 f"got {r.shape}"
@@ -162,10 +207,12 @@ class FRFData:
         if not np.all(np.isfinite(r)):
             raise ValueError("response contains non-finite values; drop or re-measure those points")
         if self.coherence is not None:
-            c = np.asarray(self.coherence, dtype=float)
-            if c.shape != r.shape:
-                raise ValueError(f"coherence must have the shape of response {r.shape}, got {c.shape}")
-            object.__setattr__(self, "coherence", c)
+            from .validation import check_coherence
+
+            object.__setattr__(self, "coherence", check_coherence(self.coherence, r.shape))
+        if not isinstance(self.meta, dict):
+            raise TypeError(f"meta must be a dict, got {type(self.meta).__name__}")
+        object.__setattr__(self, "Ts", Ts)
         object.__setattr__(self, "freq_hz", f)
         object.__setattr__(self, "response", r)
 
@@ -190,8 +237,18 @@ class FRFData:
 
 
 def hinf_norm_grid(H: Any) -> float:
-    """Peak magnitude of a SISO response sampled on a grid (a lower bound of the H-infinity norm)."""
-    return float(np.max(np.abs(np.asarray(H))))
+    """Peak magnitude of a SISO response sampled on a grid (a lower bound of the H-infinity norm).
+
+    Raises ``ValueError`` for an empty or non-finite ``H`` (a NaN would otherwise be silently
+    skipped or returned).
+
+    Examples
+    --------
+    >>> hinf_norm_grid([1.0, -3.0j, 2.0])
+    3.0
+    """
+    h = check_complex_array(H, "H")
+    return float(np.max(np.abs(h)))
 
 
 def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
@@ -199,7 +256,22 @@ def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
 
     Trapezoidal rule for ``sqrt( (1/pi) \\int_0^pi |H(e^{jw})|^2 dw )``; accurate only when the grid
     resolves the response and spans the band where it matters.
+
+    Parameters
+    ----------
+    H : (n_freq,) array_like
+        Complex (or magnitude) response on ``freq_hz``.
+    freq_hz : (n_freq,) array_like
+        Strictly increasing grid in Hz below ``1/(2 Ts)``, at least 2 points.
+    Ts : float
+        Sampling time, s.
+
+    Raises
+    ------
+    ValueError
+        Non-finite ``H``, a length different from ``freq_hz``, a bad grid or ``Ts``.
     """
-    f = check_grid(freq_hz, Ts=Ts)
+    f = check_grid(freq_hz, Ts=Ts, min_size=2)
+    h = check_complex_array(H, "H", shape=f.shape)
     w = 2 * np.pi * f * Ts
-    return float(np.sqrt(np.trapezoid(np.abs(np.asarray(H)) ** 2, w) / np.pi))
+    return float(np.sqrt(np.trapezoid(np.abs(h) ** 2, w) / np.pi))

@@ -14,13 +14,48 @@ import importlib
 import importlib.util
 import json
 import math
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics"]
+__all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics",
+           "encode_number", "decode_number", "read_metrics", "check_parts", "check_out_dir"]
+
+#: How non-finite numbers are written in ``metrics.json`` (JSON has no inf/NaN): explicit strings.
+_NONFINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
+
+
+def encode_number(v: Any) -> float | str | None:
+    """A metric value for JSON: a finite float as is, ``inf``/``-inf``/``NaN`` as the strings
+    ``"inf"``, ``"-inf"``, ``"nan"``, ``None`` as ``null``.
+
+    >>> [encode_number(x) for x in (1.5, float("inf"), -float("inf"), float("nan"), None)]
+    [1.5, 'inf', '-inf', 'nan', None]
+    """
+    if v is None:
+        return None
+    v = float(v)
+    if math.isfinite(v):
+        return v
+    return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+
+
+def decode_number(v: Any, where: str = "value") -> float | None:
+    """Inverse of :func:`encode_number`; ``ValueError`` for anything else (a malformed file).
+
+    >>> decode_number("-inf"), decode_number(2), decode_number(None)
+    (-inf, 2.0, None)
+    """
+    if v is None:
+        return None
+    if isinstance(v, str) and v in _NONFINITE:
+        return _NONFINITE[v]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{where} must be a number, null, 'inf', '-inf' or 'nan', got {v!r}")
+    return float(v)
 
 #: The book's parts, in book order, and the module that reproduces each.
 PARTS: dict[str, str] = {
@@ -41,10 +76,9 @@ class Metric:
     note: str = ""
 
     def to_json(self) -> dict[str, Any]:
-        v = float(self.value)
         return {
-            "value": v if math.isfinite(v) else None,
-            "paper": None if self.paper is None else float(self.paper),
+            "value": encode_number(self.value),
+            "paper": encode_number(self.paper),
             "unit": self.unit,
             "note": self.note,
         }
@@ -111,29 +145,113 @@ def format_metrics(results: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
+    """Read a ``metrics.json`` written by :func:`run`, with non-finite values decoded.
+
+    Returns ``{}`` if the file does not exist. Raises ``ValueError`` naming the file and the
+    problem when it is not valid JSON or not ``{part: {"figures": [...], "seconds": s,
+    "metrics": {name: {"value", "paper", "unit", "note"}}}}``.
+    """
+    path = Path(path)
+    if not path.exists():
+        return {}
+    bad = f"existing {path} is malformed"
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{bad} ({exc}); delete or fix it, or choose another --out") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{bad}: top level must be an object of parts, got {type(data).__name__}")
+    out: dict[str, dict[str, Any]] = {}
+    try:
+        for part, res in data.items():
+            if not isinstance(res, dict) or not {"figures", "seconds", "metrics"} <= set(res):
+                raise ValueError(f"part {part!r} must have 'figures', 'seconds' and 'metrics'")
+            if not isinstance(res["figures"], list) or not all(isinstance(x, str) for x in res["figures"]):
+                raise ValueError(f"{part}.figures must be a list of figure ids")
+            if not isinstance(res["metrics"], dict):
+                raise ValueError(f"{part}.metrics must be an object")
+            mets = {}
+            for name, m in res["metrics"].items():
+                if not isinstance(m, dict) or not {"value", "paper", "unit", "note"} <= set(m):
+                    raise ValueError(f"{part}.metrics.{name} must have value, paper, unit and note")
+                mets[name] = {"value": decode_number(m["value"], f"{part}.metrics.{name}.value"),
+                              "paper": decode_number(m["paper"], f"{part}.metrics.{name}.paper"),
+                              "unit": str(m["unit"]), "note": str(m["note"])}
+            out[part] = {"figures": list(res["figures"]),
+                         "seconds": decode_number(res["seconds"], f"{part}.seconds"),
+                         "metrics": mets}
+    except ValueError as exc:
+        raise ValueError(f"{bad}: {exc}; delete or fix it, or choose another --out") from None
+    return out
+
+
+def _encode_results(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    return {p: {"figures": r["figures"], "seconds": encode_number(r["seconds"]),
+                "metrics": {k: dict(m, value=encode_number(m["value"]), paper=encode_number(m["paper"]))
+                            for k, m in r["metrics"].items()}}
+            for p, r in results.items()}
+
+
+def check_parts(parts: Sequence[str] | None) -> list[str]:
+    """The parts to run: every available part for ``[]``/``["all"]``, else the named ones in the
+    order given (duplicates dropped). ``ValueError`` for an unknown or unavailable name, also
+    when it comes with ``all``."""
+    parts = list(parts or ["all"])
+    if any(not isinstance(p, str) for p in parts):
+        raise ValueError(f"parts must be names (strings), got {parts!r}")
+    bad = [p for p in parts if p != "all" and p not in PARTS]
+    if bad:
+        raise ValueError(f"unknown part {', '.join(map(repr, bad))}; choose from {', '.join(list(PARTS) + ['all'])}")
+    avail = available_parts()
+    missing = [p for p in parts if p != "all" and p not in avail]
+    if missing:
+        raise ValueError(f"part(s) {', '.join(map(repr, missing))} not available in this installation; "
+                         f"available: {', '.join(avail)}")
+    if "all" in parts:
+        return avail
+    return list(dict.fromkeys(parts))
+
+
+def check_out_dir(out: Path) -> Path:
+    """Make sure ``out`` is, or can be created as, a writable directory (it is created, and a
+    probe file written and removed); ``ValueError`` naming the path otherwise."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a directory; give a directory path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".hddlib-write-test-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"--out {out} is not a writable directory ({exc.strerror or exc}); "
+                         "choose a writable directory") from None
+    mpath = out / "metrics.json"
+    if mpath.exists() and not mpath.is_file():
+        raise ValueError(f"--out {out}: {mpath} exists and is not a file")
+    return out
+
+
 def run(parts: Sequence[str], out: Path) -> dict[str, dict[str, Any]]:
     """Reproduce ``parts`` (or every available part for ``["all"]``) into ``out``.
 
-    Writes ``out/PART/<id>.png`` (and ``.csv`` for tables) and ``out/metrics.json``; returns the
-    metrics dictionary. Raises ``ValueError`` for an unknown or unavailable part.
+    Writes ``out/PART/<id>.png`` (and ``.csv`` for tables) and ``out/metrics.json`` (non-finite
+    values as the strings ``"inf"``, ``"-inf"``, ``"nan"``; read it back with
+    :func:`read_metrics`); returns the metrics dictionary (numbers decoded).
+
+    Raises
+    ------
+    ValueError
+        Before any part runs: an unknown or unavailable part, an ``out`` that is not a writable
+        directory, or an existing ``out/metrics.json`` that is malformed.
     """
-    avail = available_parts()
-    if not parts or list(parts) == ["all"]:
-        parts = avail
-    for p in parts:
-        if p not in PARTS:
-            raise ValueError(f"unknown part {p!r}; choose from {', '.join(list(PARTS) + ['all'])}")
-        if p not in avail:
-            raise ValueError(f"part {p!r} is not available in this installation; available: {', '.join(avail)}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict[str, Any]] = {}
+    parts = check_parts(parts)
+    out = check_out_dir(Path(out))
     mpath = out / "metrics.json"
-    if mpath.exists():  # keep the parts not regenerated this time
-        try:
-            results = json.loads(mpath.read_text())
-        except json.JSONDecodeError:
-            results = {}
+    results = read_metrics(mpath)  # keep the parts not regenerated this time
+    out.mkdir(parents=True, exist_ok=True)
     for p in parts:
         mod = importlib.import_module(PARTS[p])
         t0 = time.perf_counter()
@@ -141,7 +259,9 @@ def run(parts: Sequence[str], out: Path) -> dict[str, dict[str, Any]]:
         results[p] = {
             "figures": list(res.figures),
             "seconds": round(time.perf_counter() - t0, 2),
-            "metrics": {k: m.to_json() for k, m in res.metrics.items()},
+            "metrics": {k: {"value": None if m.value is None else float(m.value),
+                            "paper": None if m.paper is None else float(m.paper),
+                            "unit": m.unit, "note": m.note} for k, m in res.metrics.items()},
         }
-    mpath.write_text(json.dumps(results, indent=2) + "\n")
+    mpath.write_text(json.dumps(_encode_results(results), indent=2, allow_nan=False) + "\n")
     return {p: results[p] for p in parts}
