@@ -46,3 +46,28 @@ __all__ = [
     "VCM_UNIT", "DecouplingController", "DualStageData", "default_weights", "design_sequential",
     "design_simo", "margins_from_frf", "simo_problem", "verify_design",
 ]
+
+# Single-stage designs from a user's FRFs, and the lines they need (issue 14).
+from .grids import (  # noqa: E402
+    DataSupport,
+    DataSupportError,
+    DataSupportWarning,
+    append_stability_lines,
+    check_data_support,
+    dense_lines,
+    nyquist_lines,
+)
+from .single_stage import (  # noqa: E402
+    SingleStageDesign,
+    SingleStageReport,
+    design_single_stage,
+    initial_controller,
+    single_stage_problem,
+    verify_single_stage,
+)
+
+__all__ += [
+    "DataSupport", "DataSupportError", "DataSupportWarning", "append_stability_lines", "check_data_support",
+    "dense_lines", "nyquist_lines", "SingleStageDesign", "SingleStageReport", "design_single_stage",
+    "initial_controller", "single_stage_problem", "verify_single_stage",
+]

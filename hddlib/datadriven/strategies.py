@@ -126,13 +126,12 @@ class DualStageData:
 
     def design_grid(self):
         """``(f_all, Gv_all, Gm_all, R_all, N_all, mask)``: design points then stability-only points."""
-        if self.stab_freq_hz is None:
-            return self.freq_hz, self.Gv, self.Gm, self.R, self.N, np.ones(self.freq_hz.size, bool)
-        fs = self.stab_freq_hz
-        z = np.zeros(fs.size)
-        return (np.concatenate([self.freq_hz, fs]), np.concatenate([self.Gv, self.stab_Gv], 1),
-                np.concatenate([self.Gm, self.stab_Gm], 1), np.concatenate([self.R, z]),
-                np.concatenate([self.N, z]), np.concatenate([np.ones(self.freq_hz.size, bool), z > 0]))
+        from .grids import append_stability_lines  # the shared helper (single-stage designs use it too)
+
+        f, (Gv, Gm, R, N), mask = append_stability_lines(
+            self.freq_hz, [self.Gv, self.Gm, self.R, self.N], self.stab_freq_hz,
+            [self.stab_Gv, self.stab_Gm, None, None])
+        return f, Gv, Gm, R, N, mask
 
 
 @dataclass

@@ -1,0 +1,466 @@
+"""A single-stage fixed-order data-driven design from the FRFs of any number of plants.
+
+The method is the one of Bagherieh & Horowitz (Sec. IV, Fig. 2) applied to one actuator, exactly
+as step 1 of their sequential strategy (Eq. 57) designs the VCM compensator:
+
+* plant factors ``N = G/(1 + G K0)``, ``M = 1/(1 + G K0)`` (Eqs. 7-8) from an initial stabilising
+  controller ``K0`` (:func:`initial_controller`);
+* the controller ``K = X/Y`` with the integrator structure of Eqs. 21-22 (``m = 1``):
+  ``K(z) = q_x(z^-1) / ((1 - z^-1) q_y(z^-1))``, both ``q`` of degree ``order - 1`` in ``z^-1``, so
+  ``K`` has order ``order`` and an integrator;
+* H-infinity bounds on ``S`` (r -> e), ``T`` (n -> e), ``KS`` (r -> u) and ``GS`` (input
+  disturbance -> e) as condition I (Theorem IV.1, Eq. 31) or II on every line and plant; the
+  averaged error variance ``(1/l) sum_i ||S_i sqrt(R)||^2 + ||T_i sqrt(N)||^2`` (Eq. 51) as the H2
+  objective through Theorem IV.2, and optionally the control-input variance (Eq. 54) as an H2
+  constraint; the three stages of Fig. 2 (:func:`hddlib.datadriven.run_mixed`);
+* the controller-only conditions of the dual-stage designs: the poles of ``K`` other than the
+  integrator inside ``KV_POLE_RADIUS`` (Theorem IV.3, Eq. 39 form, on the whole circle) and a floor
+  on the integral gain.
+
+Before designing, :func:`hddlib.datadriven.grids.check_data_support` judges whether the lines can
+support a stability claim (close enough to Nyquist, every sharp resonance resolved) and warns or
+raises with the ranges to measure more densely. :func:`verify_single_stage` checks a controller
+with true models (closed-loop poles, margins on a dense grid) or, with data only, margins and
+peaks on every line, with a warning where the data cannot show stability.
+
+Units: frequencies in Hz, ``Ts`` in s, the plant in the user's units (e.g. nm/V); spectra are
+one-sided PSDs in output units^2/Hz (nm^2/Hz). Polynomials are in ``z^-1``, lowest power first.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import control
+import numpy as np
+
+from ..frequency import FRFData, check_Ts, db, log_grid
+from .conditions import Loop
+from .factorizations import factorize_with_controller
+from .grids import DataSupport, DataSupportWarning, append_stability_lines, check_data_support
+from .iterations import H2Term, HinfSpec, MixedProblem, MixedResult, run_mixed
+from .parameterizations import ControllerParam
+from .strategies import (
+    _closed_loop_poles,
+    _integral_gain,
+    _set_controller_conditions,
+    initial_vcm_controller,
+    margins_from_frf,
+)
+
+__all__ = ["SINGLE_LOOPS", "DEFAULT_BOUNDS_DB", "SingleStageReport", "SingleStageDesign", "initial_controller",
+           "single_stage_problem", "design_single_stage", "verify_single_stage", "controller_tf",
+           "closed_loops"]
+
+#: Names accepted in ``bounds_db`` -> closed loop of :mod:`hddlib.datadriven.conditions`.
+SINGLE_LOOPS = {"S": "S", "T": "T", "KS": "U_r_u0", "GS": "E_w0_e"}
+#: Default H-infinity bounds (dB): ``|S| <= 6 dB`` (gain margin >= 6 dB, phase margin >= 29 deg on the
+#: lines) and ``|T| <= 6 dB``.
+DEFAULT_BOUNDS_DB = {"S": 6.0, "T": 6.0}
+
+
+def _as_frf(frf: Any, name: str) -> FRFData:
+    if not isinstance(frf, FRFData):
+        raise TypeError(f"{name} must be hddlib.frequency.FRFData (read one with hddlib.io), got "
+                        f"{type(frf).__name__}")
+    if frf.Ts is None:
+        raise ValueError(f"{name}.Ts is None: state the sampling time of the measurement (s)")
+    return frf
+
+
+def _weight_fn(name: str, b) -> Callable:
+    """``|W(f)|`` (so that ``|W H| < 1`` is the bound) from a dB number, a callable of f -> bound in
+    dB, or an LTI weight ``W`` (its magnitude is used)."""
+    if isinstance(b, control.LTI):
+        def fn(f, W=b):
+            Ts = W.dt if control.isdtime(W, strict=True) else None
+            pts = np.exp(2j * np.pi * np.asarray(f, float) * Ts) if Ts else 2j * np.pi * np.asarray(f, float)
+            return np.abs(np.asarray(W(pts), complex).ravel())
+        return fn
+    if callable(b):
+        return lambda f, b=b: 10 ** (-np.asarray(b(np.asarray(f, float)), float) / 20)
+    try:
+        v = float(b)
+    except (TypeError, ValueError):
+        raise TypeError(f"bounds_db[{name!r}] must be a number (dB), a callable f_hz -> dB, or an LTI weight; "
+                        f"got {type(b).__name__}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"bounds_db[{name!r}] must be finite, got {b!r}")
+    return lambda f, v=v: np.full(np.shape(f), 10 ** (-v / 20))
+
+
+def _psd(name: str, p, f) -> np.ndarray:
+    if p is None:
+        return np.zeros(f.size)
+    v = np.asarray(p(f) if callable(p) else p, float)
+    v = np.broadcast_to(v, f.shape).astype(float)
+    if not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise ValueError(f"{name} must be a finite, non-negative PSD (units^2/Hz) on the lines")
+    return v
+
+
+def _k_values(K, f, Ts) -> np.ndarray:
+    zz = np.exp(2j * np.pi * np.asarray(f, float) * Ts)
+    return np.asarray(K(zz), complex).ravel()
+
+
+def _check_controller(K, Ts, name="controller"):
+    if not isinstance(K, control.LTI) or not control.isdtime(K, strict=True):
+        raise TypeError(f"{name} must be a discrete python-control system with dt = Ts; got {type(K).__name__}"
+                        + ("" if not isinstance(K, control.LTI) else f" with dt={K.dt!r}"))
+    if not np.isclose(float(K.dt), Ts, rtol=1e-9, atol=0):
+        raise ValueError(f"{name}.dt = {K.dt!r} s but the data have Ts = {Ts!r} s")
+    if K.ninputs != 1 or K.noutputs != 1:
+        raise ValueError(f"{name} must be SISO, got {K.noutputs}x{K.ninputs}")
+
+
+def initial_controller(frf: FRFData, fc_hz=None, min_pm_deg: float = 15.0, min_gm_db: float = 3.0):
+    """An initial stabilising controller for the factorisation of Eqs. 7-8, chosen from the data.
+
+    A lead + integrator + low-pass controller (:func:`hddlib.datadriven.strategies.initial_vcm_controller`)
+    whose gain sets ``|G K| = 1`` at ``fc_hz`` for the median plant magnitude. ``fc_hz`` is a
+    crossover in Hz or a sequence of candidates; default ``(800, 600, 400, 300, 200, 150, 100)``.
+    The first candidate whose worst margins on every line of every plant are at least
+    ``min_pm_deg`` and ``min_gm_db`` (:func:`margins_from_frf`) is returned as a discrete
+    ``TransferFunction`` (``dt = Ts``). The data cannot prove stability (see
+    :func:`verify_single_stage`); the margins are the check a user has.
+
+    Raises ``ValueError`` when no candidate meets the margins (name a lower ``fc_hz`` or pass your
+    own stabilising ``K0`` to :func:`design_single_stage`).
+    """
+    frf = _as_frf(frf, "frf")
+    Ts = frf.Ts
+    G = np.atleast_2d(frf.response)
+    f = frf.freq_hz
+    cands = (800.0, 600.0, 400.0, 300.0, 200.0, 150.0, 100.0) if fc_hz is None else np.atleast_1d(fc_hz)
+    tried = []
+    for fc in cands:
+        fc = float(fc)
+        if not f[0] < fc < f[-1]:
+            raise ValueError(f"fc_hz={fc!r} must lie inside the measured band {f[0]:.4g}-{f[-1]:.4g} Hz")
+        K0 = initial_vcm_controller(f, G, Ts, fc_hz=fc)
+        m = margins_from_frf(f, G * _k_values(K0, f, Ts)[None])["worst"]
+        tried.append(f"{fc:g} Hz: PM {m['pm_deg']:.3g} deg, GM {m['gm_db']:.3g} dB")
+        if m["pm_deg"] >= min_pm_deg and m["gm_db"] >= min_gm_db:
+            return K0
+    raise ValueError("no initial controller met the margins on the data (" + "; ".join(tried)
+                     + "); pass a lower fc_hz or your own stabilising K0")
+
+
+def controller_tf(par: ControllerParam, rho, Ts: float) -> control.TransferFunction:
+    """``K = q_x / ((1 - z^-1) q_y)`` (Eqs. 21-22, ``m = 1``) as a discrete ``TransferFunction``."""
+    qx, qy = par.split(rho)
+    num = np.asarray(qx[0], float)
+    den = np.convolve([1.0, -1.0], qy)
+    L = max(num.size, den.size)
+    num = np.concatenate([num, np.zeros(L - num.size)])
+    den = np.concatenate([den, np.zeros(L - den.size)])
+    # sum_j c_j z^-j = z^-(L-1) sum_j c_j z^(L-1-j): the same coefficient lists in descending powers of z
+    s = den[0]
+    return control.tf(num / s, den / s, Ts)
+
+
+@dataclass
+class SingleStageReport:
+    """What :func:`design_single_stage` did and what its controller achieves on the lines.
+
+    ``iterations``: one dict per iteration (``k``, ``stage``, ``status``, ``seconds``, ``h2``: true
+    averaged variances, ``hinf_worst``: worst ``|W H|`` per bound, ``note``); ``status``: the last
+    solver status; ``margins``: worst ``gm_db``, ``pm_deg``, ``peak_db`` (of ``|S|``) and their
+    frequencies over every plant and line (:func:`margins_from_frf`); ``peaks_db``: worst ``|H|``
+    in dB of S, T, KS, GS on the lines; ``hinf_worst``: worst ``|W H|`` per bound (< 1 = met);
+    ``controller_pole_radius``: largest modulus of the poles of ``K`` other than its integrator;
+    ``support``: the data-support check; ``seconds``: wall time.
+    """
+
+    iterations: list
+    status: str
+    margins: dict
+    peaks_db: dict
+    hinf_worst: dict
+    controller_pole_radius: float
+    support: DataSupport
+    seconds: float
+    n_plants: int
+    n_lines: int
+    order: int
+
+    def summary(self) -> str:
+        m = self.margins
+        return (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
+                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s; "
+                f"worst on the lines: GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
+                f"|S| peak {m['peak_db']:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
+
+
+@dataclass
+class SingleStageDesign:
+    """``controller`` (``TransferFunction``, ``dt = Ts``), ``report``, the raw iteration ``result``
+    and the parameterisation; unpacks as ``K, report = design``."""
+
+    controller: control.TransferFunction
+    report: SingleStageReport
+    result: MixedResult
+    param: ControllerParam
+    problem: MixedProblem = field(repr=False, default=None)
+
+    def __iter__(self):
+        yield self.controller
+        yield self.report
+
+
+def closed_loops(K, f, G, Ts) -> dict:
+    """``S, T, KS, GS`` of the loop ``u = -K y`` on lines ``f`` for plant FRFs ``G (l, F)``."""
+    k = _k_values(K, f, Ts)[None]
+    G = np.atleast_2d(G)
+    S = 1 / (1 + G * k)
+    return {"S": S, "T": G * k * S, "KS": k * S, "GS": G * S}
+
+
+def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
+                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
+                         n_iter: int = 8, alpha: float = 0.5, condition: str = "I",
+                         tol: float = 1e-5) -> tuple[MixedProblem, ControllerParam, control.LTI]:
+    """The convex iteration of :func:`design_single_stage`, not yet run: ``(problem, param, K0)``.
+
+    Exposed so that the problem can be inspected or run with :func:`run_mixed` directly; see
+    :func:`design_single_stage` for the arguments.
+    """
+    frf = _as_frf(frf, "frf")
+    Ts = check_Ts(frf.Ts)
+    if isinstance(order, bool) or int(order) != order or order < 2:
+        raise ValueError(f"order must be an integer >= 2 (K has an integrator and order-1 more poles), got {order!r}")
+    order = int(order)
+    f_d = frf.freq_hz
+    G_d = np.atleast_2d(frf.response)
+    if stab_frf is not None:
+        stab_frf = _as_frf(stab_frf, "stab_frf")
+        if not np.isclose(stab_frf.Ts, Ts, rtol=1e-9, atol=0):
+            raise ValueError(f"stab_frf.Ts = {stab_frf.Ts!r} differs from frf.Ts = {Ts!r}")
+        Gs = np.atleast_2d(stab_frf.response)
+        if Gs.shape[0] != G_d.shape[0]:
+            raise ValueError(f"stab_frf has {Gs.shape[0]} units, frf {G_d.shape[0]}: measure the same plants")
+    R_d, N_d = _psd("runout_psd", 1.0 if runout_psd is None else runout_psd, f_d), _psd("noise_psd", noise_psd, f_d)
+    f, (G, R, N), mask = append_stability_lines(
+        f_d, [G_d, R_d, N_d], None if stab_frf is None else stab_frf.freq_hz,
+        None if stab_frf is None else [Gs, None, None])
+    bounds = dict(DEFAULT_BOUNDS_DB if bounds_db is None else bounds_db)
+    for key in bounds:
+        if key not in SINGLE_LOOPS:
+            raise ValueError(f"unknown bound {key!r} in bounds_db; use {sorted(SINGLE_LOOPS)}")
+    if not bounds:
+        raise ValueError("bounds_db is empty: give at least one H-infinity bound, e.g. {'S': 6.0}")
+    if K0 is None:
+        K0 = initial_controller(frf)
+    _check_controller(K0, Ts, "K0")
+    k0 = _k_values(K0, f, Ts)
+    if not np.all(np.isfinite(k0)):
+        raise ValueError("K0 has a pole on a measured line (non-finite response)")
+    fac = factorize_with_controller(f, G, Ts, k0[None], check_grid=False)
+    par = ControllerParam(n=order, m=1, kind="integrator", alpha=alpha)
+    BX, BY = par.basis(f, Ts)
+    F = f.size
+    one, zero = np.ones(F), np.zeros(F)
+    loop = Loop("single", fac, np.array([[one, zero]]), np.array([zero, one]))
+    W = [HinfSpec("single", SINGLE_LOOPS[k], _weight_fn(k, b), k) for k, b in bounds.items()]
+    obj = H2Term("e", "single", [("S", R), ("T", N)])
+    cons = [] if u_var_max is None else [H2Term("u", "single", [("U_r_u0", R + N)], eta=float(u_var_max))]
+    prob = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), par.n_num), {"single": loop},
+                        W, obj, cons, init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
+    try:
+        ki0 = _integral_gain(K0) if abs(np.polyval(np.asarray(K0.den[0][0], float), 1.0)) < 1e-9 * np.max(
+            np.abs(K0.den[0][0])) else None
+    except AttributeError:  # a StateSpace K0
+        ki0 = None
+    _set_controller_conditions(prob, par, Ts, {1: 1.0}, ki0=ki0)
+    prob.Z0 = np.stack([k0, one.astype(complex)])
+    return prob, par, K0
+
+
+def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
+                        u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
+                        n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = 1e-5,
+                        support: str = "warn", callback=None) -> SingleStageDesign:
+    """Fixed-order discrete controller for every plant of ``frf`` (Bagherieh & Horowitz, Eq. 57 form).
+
+    Parameters
+    ----------
+    frf : FRFData
+        FRFs of ``l >= 1`` plants on one grid (``response (l, F)``, output per input unit, e.g.
+        nm/V), with ``Ts``. Every line carries the H-infinity bounds and the H2 quadrature.
+    order : int
+        Controller order ``n`` (>= 2): ``K = q_x/((1 - z^-1) q_y)`` with ``deg q = n - 1`` (Eqs. 21-22).
+    bounds_db : dict
+        H-infinity bounds ``|H| <= bound`` on every plant and line, keys ``"S"`` (r -> e), ``"T"``
+        (n -> e), ``"KS"`` (r -> u), ``"GS"`` (input disturbance -> e); values a number (dB), a
+        callable ``f_hz -> dB``, or an LTI weight ``W`` meaning ``|W H| < 1`` (e.g. an uncertainty
+        weight from :mod:`hddlib.overbound` on ``T``). Default :data:`DEFAULT_BOUNDS_DB`.
+    runout_psd, noise_psd : array on the lines, callable ``f_hz -> PSD`` or number
+        One-sided PSDs (output units^2/Hz) of the output disturbance (through ``S``) and the
+        measurement noise (through ``T``); the H2 objective is the averaged error variance
+        (Eq. 51). Defaults: a flat 1 and none.
+    u_var_max : float, optional
+        Bound on the averaged control-input variance ``(1/l) sum ||KS sqrt(R+N)||^2`` (Eq. 54 form),
+        input units^2.
+    K0 : discrete LTI, optional
+        Stabilising initial controller for the factorisation (Eqs. 7-8); default
+        :func:`initial_controller` of the data. Must stabilise every plant.
+    stab_frf : FRFData, optional
+        Extra lines of the same plants that carry only the H-infinity and stability conditions
+        (e.g. lines close to Nyquist), :func:`hddlib.datadriven.grids.append_stability_lines`.
+    n_iter, alpha, condition, tol
+        Iterations of Fig. 2 (stage 1, 2, then 3), the factor pole of Eqs. 21-22, ``"I"``
+        (Theorem IV.1) or ``"II"`` (Karimi & Kammer), Clarabel's tolerance.
+    support : ``"warn"`` or ``"raise"``
+        What :func:`check_data_support` does when the lines cannot support a stability claim.
+    callback : called with each :class:`hddlib.datadriven.iterations.IterationRecord`.
+
+    Returns
+    -------
+    SingleStageDesign: ``controller`` (``TransferFunction``, ``dt = Ts``) and ``report``
+    (:class:`SingleStageReport`); unpack as ``K, report = design_single_stage(...)``.
+
+    Raises
+    ------
+    TypeError / ValueError naming the argument for bad input; DataSupportError (a ValueError) with
+    ``support="raise"``; :class:`DesignError` with the solver status when a step is infeasible or
+    fails (e.g. bounds no controller of this order meets on the data).
+    """
+    if support not in ("warn", "raise"):
+        raise ValueError(f"support must be 'warn' or 'raise' (the check is never skipped), got {support!r}")
+    t0 = time.perf_counter()
+    frf = _as_frf(frf, "frf")
+    Ts = frf.Ts
+    # the check sees every line the design sees
+    f_all, G_all = frf.freq_hz, np.atleast_2d(frf.response)
+    if stab_frf is not None:
+        _as_frf(stab_frf, "stab_frf")
+        f_all = np.concatenate([f_all, stab_frf.freq_hz])
+        G_all = np.concatenate([G_all, np.atleast_2d(stab_frf.response)], axis=1)
+        o = np.argsort(f_all)
+        f_all, G_all = f_all[o], G_all[:, o]
+    sup = check_data_support(f_all, G_all, Ts, action="report")
+    if not sup.ok:
+        if support == "raise":
+            from .grids import DataSupportError
+
+            raise DataSupportError(sup.message(), sup)
+        warnings.warn(sup.message(), DataSupportWarning, stacklevel=2)
+    prob, par, K0 = single_stage_problem(frf, order, bounds_db, runout_psd, noise_psd, u_var_max, K0, stab_frf,
+                                         n_iter, alpha, condition, tol)
+    res = run_mixed(prob, callback=callback)
+    K = controller_tf(par, res.rho, Ts)
+    its = [{"k": r.k, "stage": r.stage, "status": r.info.status, "seconds": float(r.info.seconds),
+            "h2": dict(r.h2), "hinf_worst": dict(r.hinf_worst), "margin": r.margin, "note": r.info.note}
+           for r in res.records]
+    cl = closed_loops(K, f_all, G_all, Ts)
+    marg = margins_from_frf(f_all, G_all * _k_values(K, f_all, Ts)[None])["worst"]
+    peaks = {k: float(np.max(db(v))) for k, v in cl.items()}
+    hw = {}
+    for spec in prob.hinf:
+        key = next(k for k, v in SINGLE_LOOPS.items() if v == spec.tf)
+        hw[spec.label] = float(np.max(np.abs(cl[key]) * spec.weight_on(f_all)[None]))
+    qx, qy = par.split(res.rho)
+    # poles of K besides z = 1: q_y(z^-1) = 0, i.e. the roots of sum_j qy_j z^(n-1-j)
+    rq = np.roots(qy)
+    prad = float(np.max(np.abs(rq))) if rq.size else 0.0
+    rep = SingleStageReport(its, res.records[-1].info.status, marg, peaks, hw, prad, sup,
+                            time.perf_counter() - t0, G_all.shape[0], f_all.size, int(order))
+    return SingleStageDesign(K, rep, res, par, prob)
+
+
+def _fast_response(sys: control.StateSpace, f: np.ndarray) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` on the unit circle by eigen-decomposition (modal models), with a
+    fallback to :func:`hddlib.frequency.evaluate` when ``A`` is badly conditioned for it."""
+    from ..frequency import evaluate
+
+    A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
+    z = np.exp(2j * np.pi * f * float(sys.dt))
+    if A.shape[0] == 0:
+        return np.full(f.size, D[0, 0], complex)
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > 1e8:
+        return evaluate(sys, f)
+    cb = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]
+    return (cb[None, :] / (z[:, None] - lam[None, :])).sum(axis=1) + D[0, 0]
+
+
+def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int = 20000,
+                        f_min_hz: float | None = None) -> dict:
+    """Check a single-stage controller on true models or on FRF data.
+
+    Parameters
+    ----------
+    controller : discrete python-control SISO system (``dt = Ts``).
+    plants_or_frf : a sequence of discrete SISO plant models (``dt = Ts``) or an :class:`FRFData`.
+    bounds_db : the bounds of :func:`design_single_stage` to re-check (default none).
+    n_dense : models only: log-spaced lines from ``f_min_hz`` (default 1 Hz) to 0.99999 Nyquist.
+
+    Returns
+    -------
+    dict with ``source`` (``"models"`` / ``"data"``), ``stable`` (models: every closed loop
+    ``u = -K y`` has its poles inside the unit circle; data: ``None``, the data cannot show it),
+    ``max_pole_radius`` (per plant, models), ``margins`` (per plant and ``"worst"``:
+    :func:`margins_from_frf` on the dense grid or on every line), ``peaks_db`` (worst ``|S|``,
+    ``|T|``, ``|KS|``, ``|GS|``), ``hinf_worst`` (per bound), ``freq_hz``, and for data
+    ``support`` (:class:`DataSupport`).
+
+    With data only it warns (:class:`DataSupportWarning`) with the frequency ranges where the lines
+    cannot show stability, and when a plant has no gain crossover on the lines. Raises
+    ``TypeError``/``ValueError`` for a controller or models that are not discrete at one ``Ts``.
+    """
+    out: dict = {}
+    if isinstance(plants_or_frf, FRFData):
+        frf = _as_frf(plants_or_frf, "plants_or_frf")
+        Ts = frf.Ts
+        _check_controller(controller, Ts)
+        f, G = frf.freq_hz, np.atleast_2d(frf.response)
+        sup = check_data_support(f, G, Ts, action="report")
+        out.update(source="data", stable=None, support=sup, max_pole_radius=None)
+        if not sup.ok:
+            warnings.warn("stability cannot be shown from these lines: " + sup.message(), DataSupportWarning,
+                          stacklevel=2)
+    else:
+        plants = list(plants_or_frf) if not isinstance(plants_or_frf, control.LTI) else [plants_or_frf]
+        if not plants:
+            raise ValueError("plants_or_frf is empty")
+        Ts = None
+        for j, p in enumerate(plants):
+            if not isinstance(p, control.LTI) or not control.isdtime(p, strict=True):
+                raise TypeError(f"plants_or_frf[{j}] must be a discrete python-control model (discretise it, "
+                                "e.g. hddlib.hardware.models.c2d_zoh) or pass FRFData")
+            Ts = float(p.dt) if Ts is None else Ts
+            if not np.isclose(float(p.dt), Ts, rtol=1e-9, atol=0):
+                raise ValueError(f"plants_or_frf[{j}].dt = {p.dt!r} differs from the first plant's {Ts!r}")
+        _check_controller(controller, Ts)
+        Kss = control.ss(controller)
+        f = log_grid(1.0 if f_min_hz is None else f_min_hz, 0.99999 * 0.5 / Ts, int(n_dense))
+        radii, G = [], []
+        for p in plants:
+            pss = control.ss(p)
+            radii.append(float(np.max(np.abs(_closed_loop_poles(pss, Kss)))))
+            G.append(_fast_response(pss, f))
+        G = np.array(G)
+        radii = np.array(radii)
+        out.update(source="models", stable=bool(np.all(radii < 1)), max_pole_radius=radii)
+    L = G * _k_values(controller, f, Ts)[None]
+    m = margins_from_frf(f, L)
+    if out["source"] == "data" and np.any(~np.isfinite(m["pm_deg"])):
+        warnings.warn(f"{int(np.sum(~np.isfinite(m['pm_deg'])))} plant(s) have no gain crossover on the lines: "
+                      "their phase margin is not measured", DataSupportWarning, stacklevel=2)
+    cl = closed_loops(controller, f, G, Ts)
+    out["margins"] = m
+    out["peaks_db"] = {k: float(np.max(db(v))) for k, v in cl.items()}
+    hw = {}
+    for k, b in (bounds_db or {}).items():
+        if k not in SINGLE_LOOPS:
+            raise ValueError(f"unknown bound {k!r}; use {sorted(SINGLE_LOOPS)}")
+        hw[k] = float(np.max(np.abs(cl[k]) * _weight_fn(k, b)(f)[None]))
+    out["hinf_worst"] = hw
+    out["freq_hz"] = f
+    return out
+

@@ -1,0 +1,168 @@
+"""Single-stage data-driven design, its verification, and the data-support check (issue 14)."""
+
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+from hddlib.datadriven import (
+    DataSupportError,
+    DataSupportWarning,
+    DualStageData,
+    append_stability_lines,
+    check_data_support,
+    design_single_stage,
+    initial_controller,
+    nyquist_lines,
+    verify_single_stage,
+)
+from hddlib.figures.own_drive import NOMINAL, TS, c2d_zoh_delay, vcm_family
+from hddlib.frequency import FRFData, evaluate, log_grid
+from hddlib.hardware.models import ModalModel
+
+
+def _easy_family(n=3, seed=1):
+    """Rigid body + two well-damped modes, 10 us delay: resolvable by a short log grid."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        a = 1 + 0.05 * rng.standard_normal()
+        m = ModalModel([0.0, 6000.0 * a, 12000.0], [0.0, 0.05, 0.05], 4e9 * np.array([1.0, -0.3, 0.2]) * a)
+        out.append(c2d_zoh_delay(m.ss(), TS, 10e-6))
+    return out
+
+
+def _frf(plants, f):
+    return FRFData(f, np.array([evaluate(p, f) for p in plants]), Ts=TS, meta={"units": "nm/A"})
+
+
+def test_c2d_zoh_delay_matches_the_delayed_continuous_model():
+    m = NOMINAL
+    P0 = c2d_zoh_delay(m.ss(), TS, 0.0)
+    P1 = c2d_zoh_delay(m.ss(), TS, 10e-6)
+    f = np.array([200.0, 2000.0])
+    # at low frequency the ZOH adds half a sample; the delay adds 10 us more of phase lag
+    lag = np.angle(evaluate(P1, f) / evaluate(P0, f))
+    np.testing.assert_allclose(lag, -2 * np.pi * f * 10e-6, rtol=2e-3)
+    with pytest.raises(ValueError, match="delay_s"):
+        c2d_zoh_delay(m.ss(), TS, TS)
+
+
+def test_data_support_flags_the_gap_to_nyquist_and_the_sharp_mode():
+    plants, _ = vcm_family(4, seed=3)
+    f = log_grid(20.0, 18000.0, 200)
+    G = np.array([evaluate(p, f) for p in plants])
+    with pytest.warns(DataSupportWarning, match="Nyquist"):
+        sup = check_data_support(f, G, TS)
+    assert not sup.ok
+    assert sup.nyquist_gap[0] == pytest.approx(18000.0)
+    assert any(lo <= 5250.0 * 0.9 and hi >= 5250 * 0.9 or lo <= 5250 <= hi for lo, hi, *_ in sup.ranges) or any(
+        4800 < lo < 5700 for lo, *_ in sup.ranges)
+    assert sup.suggested_freq_hz.size > 0 and sup.suggested_freq_hz.max() <= 0.9995 * 0.5 / TS + 1e-9
+    with pytest.raises(DataSupportError) as ei:
+        check_data_support(f, G, TS, action="raise")
+    assert ei.value.support.ranges
+    # measuring the suggested lines (twice, as the ranges narrow) removes every flag
+    for _ in range(4):
+        sup = check_data_support(f, G, TS, action="report")
+        if sup.ok:
+            break
+        f = np.union1d(f, sup.suggested_freq_hz)
+        G = np.array([evaluate(p, f) for p in plants])
+    assert sup.ok, sup.message()
+    with pytest.raises(ValueError, match="action"):
+        check_data_support(f, G, TS, action="ignore")
+
+
+def test_nyquist_lines_and_stability_lines():
+    fs = nyquist_lines(20000.0, TS)
+    assert fs[0] > 20000 and fs[-1] == pytest.approx(0.9995 * 22000.0)
+    f = np.array([1.0, 2.0])
+    fa, (a, b), mask = append_stability_lines(f, [np.ones((2, 2)), np.ones(2)], [3.0], [np.full((2, 1), 5.0), None])
+    np.testing.assert_array_equal(fa, [1, 2, 3])
+    np.testing.assert_array_equal(mask, [True, True, False])
+    assert a[:, 2].tolist() == [5.0, 5.0] and b.tolist() == [1, 1, 0]
+    with pytest.raises(ValueError, match="repeats"):
+        append_stability_lines(f, [np.ones(2)], [2.0], [None])
+
+
+def test_dual_stage_data_uses_the_shared_helper():
+    f = np.array([10.0, 20.0])
+    d = DualStageData(f, TS, np.ones((2, 2)), np.ones((2, 2)), np.ones(2), np.ones(2),
+                      np.array([21000.0]), np.full((2, 1), 2.0), np.full((2, 1), 3.0))
+    fa, Gv, Gm, R, N, mask = d.design_grid()
+    np.testing.assert_array_equal(fa, [10, 20, 21000])
+    assert Gv[:, -1].tolist() == [2, 2] and Gm[:, -1].tolist() == [3, 3]
+    assert R.tolist() == [1, 1, 0] and mask.tolist() == [True, True, False]
+
+
+@pytest.fixture(scope="module")
+def easy_design():
+    plants = _easy_family()
+    f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TS))
+    for _ in range(3):  # measure where the check asks for lines, as a user would
+        sup = check_data_support(f, _frf(plants, f).response, TS, action="report")
+        f = np.union1d(f, sup.suggested_freq_hz)
+    frf = _frf(plants, f)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataSupportWarning)
+        d = design_single_stage(frf, 6, bounds_db={"S": 6.0, "T": 6.0, "KS": 60.0},
+                                runout_psd=lambda f: 1e3 / np.maximum(f, 1.0) ** 2, noise_psd=1e-4, n_iter=4)
+    return plants, frf, d
+
+
+def test_design_single_stage_returns_a_checked_controller(easy_design):
+    plants, frf, d = easy_design
+    K, rep = d
+    assert isinstance(K, control.TransferFunction) and K.dt == TS
+    assert np.max(np.abs(K.poles() - 1.0).min()) < 1e-9  # the integrator
+    assert len(K.den[0][0]) - 1 == 6
+    assert len(rep.iterations) == 4 and [it["stage"] for it in rep.iterations] == [1, 2, 3, 3]
+    assert rep.status == "Solved"
+    assert all(v < 1 for v in rep.hinf_worst.values()), rep.hinf_worst
+    assert rep.peaks_db["S"] <= 6.0 + 1e-6
+    assert rep.margins["gm_db"] > 5.0 and rep.margins["pm_deg"] > 25.0
+    assert rep.controller_pole_radius <= 0.97 + 1e-6
+    assert rep.support.ok
+    # H2 objective decreases over stages 2-3
+    e = [it["h2"]["e"] for it in rep.iterations]
+    assert e[-1] < e[0]
+
+
+def test_verify_single_stage_with_models_and_with_data(easy_design):
+    plants, frf, d = easy_design
+    v = verify_single_stage(d.controller, plants, bounds_db={"S": 7.0})
+    assert v["source"] == "models" and v["stable"] is True
+    assert np.all(v["max_pole_radius"] < 1)
+    assert v["hinf_worst"]["S"] < 1
+    # a destabilising gain is caught by the poles
+    bad = verify_single_stage(d.controller * 20, plants)
+    assert bad["stable"] is False
+    # data only: no stability claim; a coarse grid warns with the ranges
+    coarse = _frf(plants, log_grid(30.0, 15000.0, 40))
+    with pytest.warns(DataSupportWarning, match="stability cannot be shown"):
+        vd = verify_single_stage(d.controller, coarse)
+    assert vd["stable"] is None and vd["source"] == "data"
+    assert np.isfinite(vd["margins"]["worst"]["gm_db"])
+
+
+def test_bad_input_raises_with_the_argument_named(easy_design):
+    plants, frf, d = easy_design
+    with pytest.raises(TypeError, match="FRFData"):
+        design_single_stage(np.ones(3), 6)
+    with pytest.raises(ValueError, match="order"):
+        design_single_stage(frf, 1)
+    with pytest.raises(ValueError, match="unknown bound"):
+        design_single_stage(frf, 6, bounds_db={"U": 3.0})
+    with pytest.raises(ValueError, match="support"):
+        design_single_stage(frf, 6, support="ignore")
+    with pytest.raises(TypeError, match="discrete"):
+        verify_single_stage(d.controller, [control.tf([1], [1, 0, 0])])
+    with pytest.raises(ValueError, match="dt"):
+        verify_single_stage(control.tf([1], [1, -0.5], 1e-4), plants)
+    coarse = _frf(plants, log_grid(30.0, 15000.0, 40))
+    with pytest.raises(DataSupportError):
+        design_single_stage(coarse, 6, support="raise")
+    with pytest.raises(ValueError, match="no initial controller"):
+        initial_controller(frf, fc_hz=[800.0], min_pm_deg=89.0)
