@@ -14,11 +14,11 @@ CLEAN_ENV := env -u MPLBACKEND
 NBVAL  := $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with book/sanitize.cfg -p no:cacheprovider -q
 NOTEBOOKS = $(shell git ls-files 'book/*.ipynb' 2>/dev/null || find book -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*')
 
-.PHONY: help setup book test lint unit nbval book-strict lab reproduce bench clean
+.PHONY: help setup assets book test lint unit doctest nbval book-strict browser lab reproduce bench clean
 
 help:
 	@echo "make book       build the HTML book into _build/html (sets up .venv first)"
-	@echo "make test       ruff, pytest tests/, strict nbval over book/, -W book build"
+	@echo "make test       ruff, pytest tests/, doctests, strict nbval over book/, -W book build, browser check"
 	@echo "make lab        JupyterLab on the book's notebooks"
 	@echo "make reproduce  regenerate every figure and metrics.json into figures-out/"
 	@echo "make bench      the benchmark scripts (speed budgets of the issues)"
@@ -32,7 +32,12 @@ $(STAMP): requirements.txt pyproject.toml
 
 setup: $(STAMP)
 
-book: $(STAMP)
+# The pages load MathJax 3, require.js and the widget manager from the build (issue 12): npm ci from
+# the committed package-lock.json, then a copy into book_assets/ (html_static_path in _config.yml).
+assets: $(STAMP)
+	@$(BIN)/python tools/book_assets.py
+
+book: $(STAMP) assets
 	@$(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going
 	@echo ""
 	@echo "Book built: open _build/html/index.html"
@@ -43,19 +48,32 @@ lint: $(STAMP)
 unit: $(STAMP)
 	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q
 
+# The Examples sections of the library's docstrings, run as doctests.
+doctest: $(STAMP)
+	@$(TIMED) "doctest hddlib" $(CLEAN_ENV) $(BIN)/pytest --doctest-modules hddlib -q -p no:cacheprovider
+
 nbval: $(STAMP)
 	@if [ -n "$(strip $(NOTEBOOKS))" ]; then $(TIMED) "nbval (strict) book/" $(CLEAN_ENV) $(NBVAL) $(NOTEBOOKS); \
 	 else echo "[stage] nbval: no notebooks under book/ yet"; fi
 
-book-strict: $(STAMP)
+book-strict: $(STAMP) assets
 	@$(TIMED) "jupyter-book build -W" $(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going -q
+
+# Every page of the built book in headless Chromium, offline (tools/browser_check.py): math typeset,
+# sliders move the precomputed frames, no external request, no overflow; screenshots in
+# _build/screenshots/. Without a browser: a failure under CI=true, otherwise install instructions.
+browser: $(STAMP)
+	@$(TIMED) "browser check" $(CLEAN_ENV) $(BIN)/python tools/browser_check.py
 
 test: $(STAMP)
 	@$(TIMED) "ruff check" $(BIN)/ruff check .
 	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q
+	@$(TIMED) "doctest hddlib" $(CLEAN_ENV) $(BIN)/pytest --doctest-modules hddlib -q -p no:cacheprovider
 	@if [ -n "$(strip $(NOTEBOOKS))" ]; then $(TIMED) "nbval (strict) book/" $(CLEAN_ENV) $(NBVAL) $(NOTEBOOKS); \
 	 else echo "[stage] nbval: no notebooks under book/ yet"; fi
+	@$(TIMED) "book assets (npm)" $(BIN)/python tools/book_assets.py
 	@$(TIMED) "jupyter-book build -W" $(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going -q
+	@$(TIMED) "browser check" $(CLEAN_ENV) $(BIN)/python tools/browser_check.py
 	@echo "make test: all stages passed"
 
 lab: $(STAMP)
@@ -68,4 +86,4 @@ bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
 
 clean:
-	rm -rf _build figures-out
+	rm -rf _build figures-out book_assets

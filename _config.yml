@@ -12,6 +12,8 @@ exclude_patterns:
   - figures-out/*
   - benchmarks/*
   - tests/*
+  - node_modules/*
+  - book_assets/*
 
 execute:
   # "off": the book renders the outputs committed in each notebook and never re-executes.
@@ -44,7 +46,33 @@ html:
   home_page_in_navbar: true
 
 sphinx:
+  # Merge `config:` into Jupyter Book's own Sphinx settings instead of replacing whole entries, so
+  # the `html:` options above survive `html_theme_options` below.
+  recursive_update: true
+  # Exercises with hidden solutions and numbered theorems (issue 13). Jupyter Book 1 already loads
+  # sphinx_togglebutton (the dropdowns); listing it again would include its script twice.
+  extra_extensions:
+    - sphinx_exercise
+    - sphinx_proof
+    - sphinx.ext.autodoc
+    - sphinx.ext.napoleon
+  local_extensions:
+    book_html: book/_ext
   config:
+    # Offline pages (issue 12): every script comes from the build. `make book` installs MathJax 3,
+    # require.js and the ipywidgets 8 HTML manager from the npm registry (package-lock.json) and
+    # copies them into book_assets/, whose content Sphinx copies into _build/html/_static/. The
+    # folder is not named `_static`: Jupyter Book 1 would inject each of its scripts into every page.
+    html_static_path:
+      - book_assets
+    mathjax_path: mathjax/tex-mml-chtml.js
+    nb_ipywidgets_js:
+      requirejs/require.js: {}
+      hdd-widgets-offline.js: {}   # book/_ext/static: module path + MathJax 3 bridge
+      html-manager/embed-amd.js: {}
+    html_theme_options:
+      # No second search bar across the top of every page (pydata-sphinx-theme default).
+      navbar_persistent: []
     bibtex_reference_style: author_year
     bibtex_default_style: plain
     html_show_copyright: false

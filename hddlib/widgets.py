@@ -30,6 +30,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import io
 import itertools
 import math
@@ -350,9 +351,21 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
         connect(sliders[0], stack)
     for s, i in zip(sliders, index):
         s.index = i  # the Python links carry it to the stacks
-    box = widgets.VBox(
+    box = _frame_box_class(widgets)(
         [*sliders, stack],
         layout=widgets.Layout(width="100%", max_width="100%"),
     )
     box._hdd_links = links  # keep the links with the widget (they would be garbage-collected)
+    box._hdd_repr = f"frame_widget({frames!r})"
     return box
+
+
+@functools.cache
+def _frame_box_class(widgets: Any) -> type:
+    class FrameBox(widgets.VBox):
+        """A VBox whose text form is one short line (the notebook's text/plain output)."""
+
+        def __repr__(self) -> str:
+            return getattr(self, "_hdd_repr", "frame_widget(...)")
+
+    return FrameBox
