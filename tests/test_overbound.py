@@ -239,7 +239,9 @@ def test_clarabel_panic_falls_back_to_scs_and_is_recorded(data, monkeypatch):
     monkeypatch.setattr(cp.Problem, "solve", fake_solve)
     b = relative_error_bounds(data["dm"])
     res = overbound(data["f"], TS, *b, 4, method="sdp")
-    assert len(res.events) >= 2 and all("panicked" in e for e in res.events)
+    assert sum("panicked" in e for e in res.events) >= 2
+    # the fallback answers were re-checked: every other event is a certificate note
+    assert all("panicked" in e or "certificate" in e or "understates" in e for e in res.events)
     assert any("SCS" in e for e in res.events)
     assert np.all(res.magnitude(data["f"]) >= data["dm"] * (1 - 1e-5))
 

@@ -42,9 +42,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..frequency import check_grid, db
+from ..frequency import db
+from ..validation import (
+    check_choice,
+    check_grid,
+    check_int,
+    check_real,
+    check_real_array,
+    check_Ts,
+)
 from .nominal import OverboundError
-from .spectral import spectral_factor, theorem1_lmi, trig_matrix
+from .spectral import SpectralFactorError, spectral_factor, theorem1_lmi, trig_matrix
 
 __all__ = [
     "OverboundResult",
@@ -62,6 +70,9 @@ log = logging.getLogger(__name__)
 
 _FEAS_TOL = 1e-9  # t* <= this counts as feasible (Clarabel, HiGHS)
 _STRICT_FEAS_TOL = -1e-6  # for SCS results and Clarabel "optimal_inaccurate"
+_G_ATOL = 1e-12  # absolute resolution of the bisection on g (scaled problem)
+_CERT_TOL = 1e-6  # certificate check of non-optimal / fallback answers (scaled problem, A_0 = 1)
+_CERT_GRID = 8193  # dense grid on [0, pi] for the positivity part of the certificate
 
 
 def is_solver_panic(exc: BaseException) -> bool:
@@ -133,9 +144,19 @@ class OverboundResult:
         positive on the circle (typical of LP solutions)."""
         import control
 
-        b = spectral_factor(self.B, method=method)
-        a = spectral_factor(self.A, method=method)
-        return control.TransferFunction(b, a, self.Ts)
+        factors = []
+        for name, c in (("numerator spectrum beta", self.B), ("denominator spectrum alpha", self.A)):
+            try:
+                factors.append(spectral_factor(c, method=method))
+            except SpectralFactorError as exc:
+                hz = [(a / (2 * np.pi * self.Ts), b / (2 * np.pi * self.Ts)) for a, b in exc.w_ranges]
+                where = ", ".join(f"{a:.5g} Hz" if a == b else f"{a:.5g}-{b:.5g} Hz" for a, b in hz)
+                raise SpectralFactorError(
+                    f"the {self.method.upper()} weight has no minimum-phase factor: its {name} is "
+                    f"<= 0 on {where or 'no grid point (a root too near the circle)'}; use "
+                    "method='sdp' (positivity on the whole circle) or a denser grid there",
+                    exc.w_ranges) from exc
+        return control.TransferFunction(factors[0], factors[1], self.Ts)
 
 
 def relative_error_bounds(delta_m, F=None):
@@ -160,14 +181,7 @@ def control_relevant_bounds(delta_m, T):
 
 
 def _positive(x, name):
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1 or x.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D array, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contains non-finite values; clean the data first")
-    if np.any(x <= 0):
-        raise ValueError(f"{name} must be strictly positive")
-    return x
+    return check_real_array(x, name, ndim=1, positive=True)
 
 
 class _Problem:
@@ -176,6 +190,7 @@ class _Problem:
     def __init__(self, w, L, U0, U1, order, method, eps, lower_margin, g0):
         self.method, self.order, self.eps = method, order, eps
         self.C = trig_matrix(w, order)
+        self.L0 = L
         self.L = L * (1.0 + lower_margin)
         # rows scaled to O(1): lower rows by 1/L, upper rows by 1/D with D = W_u^2 at g0
         self.D = U0 + g0 * U1
@@ -293,9 +308,72 @@ class _Problem:
         x = res.x
         return float(x[-1]), x[:n1].copy(), x[n1: 2 * n1].copy(), "optimal", "HIGHS"
 
+    def certify(self, g, t, A, B, polished: bool = False):
+        """Re-check an answer against the problem's own constraints; ``None`` if it passes, else
+        a description of the first violated check. On the scaled problem: ``A_0 = 1``; the
+        auxiliary ``t >= -1``; the lower-bound rows at the design points (the relaxed
+        upper-bound rows define ``t``: :meth:`row_t` recomputes it from the answer); ``alpha, beta >= eps`` at the design points (LP) or on a dense grid of
+        the circle (SDP, Theorem 1 positivity)."""
+        tol = _CERT_TOL
+        if A is None or B is None or not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+            return "no finite solution"
+        if abs(A[0] - 1.0) > tol:
+            return f"A_0 = {A[0]:.6g}, not 1 (Eq. 21)"
+        a, b = self.C @ A, self.C @ B
+        bscale = max(1.0, abs(float(B[0])))
+        if polished:  # the polished answer: lower bound exact, positivity at the design points
+            if np.any(a <= 0) or np.any(b <= 0):
+                return "spectrum not positive at the design points"
+            if np.min(b / a / self.L0) < 1.0 - tol:
+                return "lower bound (Eq. 7) violated at a design point after polishing"
+        else:
+            if t is None or not np.isfinite(t):
+                return "auxiliary variable t is not finite"
+            if t < -1.0 - tol:
+                return f"auxiliary variable t = {t:.6g} below its bound -1"
+            low = np.min(b / self.L - a)
+            if low < -tol * bscale:
+                return f"lower bound (Eq. 7) violated at a design point by {-low:.3g}"
+            if self.method == "lp" and (np.min(a) < self.eps - tol or np.min(b) < self.eps - tol * bscale):
+                return (f"positivity at the design points violated (min alpha {np.min(a):.3g}, "
+                        f"min beta {np.min(b):.3g}, eps {self.eps:.3g})")
+        if self.method == "sdp":  # Theorem 1 positivity, checked on a dense grid of the circle
+            Cd = self._dense()
+            ad, bd = Cd @ A, Cd @ B
+            if np.min(ad) <= 0 or np.min(ad) < self.eps - tol:
+                return (f"alpha not positive on the circle (min {np.min(ad):.3g} on a dense grid, "
+                        f"eps {self.eps:.3g})")
+            if np.min(bd) <= 0 or (not polished and np.min(bd) < self.eps - tol * bscale):
+                return (f"beta not positive on the circle (min {np.min(bd):.3g} on a dense grid, "
+                        f"eps {self.eps:.3g})")
+        return None
+
+    def row_t(self, g, A, B):
+        """The smallest ``t`` the answer ``(A, B)`` achieves in the relaxed upper-bound rows
+        ``(beta - alpha W_u^2)/D <= t`` (not below the auxiliary bound ``-1``)."""
+        a, b = self.C @ A, self.C @ B
+        return max(float(np.max(b / self.D - self.U0 * a - g * self.U1 * a)), -1.0)
+
+    def _dense(self):
+        if getattr(self, "_Cd", None) is None:
+            self._Cd = trig_matrix(np.linspace(0.0, np.pi, _CERT_GRID), self.order)
+        return self._Cd
+
     def solve(self, g):
         t, A, B, status, solver = self._solve_sdp(g) if self.method == "sdp" else self._solve_lp(g)
         tol = _STRICT_FEAS_TOL if solver == "strict" else _FEAS_TOL
+        if A is not None and (solver == "strict" or status != "optimal"):
+            # not an "optimal" answer, or a fallback solver's: its status is not a certificate
+            bad = self.certify(g, t, A, B)
+            if bad is not None:
+                self._event(f"g={g:.6g}: {status} answer rejected by the certificate check ({bad}); "
+                            "treated as infeasible")
+                return False, np.inf, None, None, f"{status}; certificate failed: {bad}"
+            t_rows = self.row_t(g, A, B)
+            if t_rows > t + _CERT_TOL:
+                self._event(f"g={g:.6g}: {status} answer's t*={t:.3g} understates its upper-bound "
+                            f"rows; decided on the rows' t={t_rows:.3g}")
+                t = t_rows
         return (A is not None and t <= tol), t, A, B, status
 
 
@@ -307,42 +385,70 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
 
     Parameters
     ----------
-    freq_hz : (N,) design grid in Hz (below the Nyquist frequency of ``Ts``).
-    Ts : sampling time of the weight, s.
-    lower, upper0, upper1 : (N,) arrays from :func:`relative_error_bounds` or
-        :func:`control_relevant_bounds`: ``W_l``, and ``W_u^2 = upper0 + g upper1``.
-    order : degree ``n >= 1`` of the numerator and denominator of the weight.
-    method : ``"sdp"`` (Theorem 1 LMIs on the whole circle) or ``"lp"`` (grid points only).
-    kind : ``"relative"`` or ``"control"`` (only changes how ``gamma`` is reported).
-    rtol : bisection stops when ``g_hi - g_lo <= rtol g_hi``.
-    eps : positivity margin of Eq. (19) on the normalised spectra (``W_l`` is scaled so that its
-        median square is 1, and ``A_0 = 1``).
-    lower_margin : the lower bound is imposed as ``(1 + lower_margin) W_l^2``, so that solver
-        tolerances do not leave it violated at a design point.
-    g_lo, g_hi : optional known infeasible / feasible values (e.g. the LP's ``g`` is a valid lower
-        bound for the SDP, whose feasible set is smaller).
+    freq_hz : (N,) array_like
+        Design grid in Hz, strictly increasing, below the Nyquist frequency of ``Ts``.
+    Ts : float
+        Sampling time of the weight, s.
+    lower, upper0, upper1 : (N,) array_like
+        From :func:`relative_error_bounds` or :func:`control_relevant_bounds`: ``W_l > 0``, and
+        ``W_u^2 = upper0 + g upper1`` with ``upper0 >= 0``, ``upper1 > 0`` (finite, real).
+    order : int
+        Degree ``n >= 1`` of the numerator and denominator of the weight (``N >= n + 1``).
+    method : {"sdp", "lp"}
+        Theorem 1 LMIs on the whole circle, or positivity at the grid points only.
+    kind : {"relative", "control"}
+        Only changes how ``gamma`` is reported (``g`` or ``sqrt(g)``).
+    rtol : float
+        Bisection stops when ``g_hi - g_lo <= rtol g_hi``; in ``(0, 1)``.
+    eps : float
+        Positivity margin of Eq. (19) on the normalised spectra (``W_l`` is scaled so that its
+        median square is 1, and ``A_0 = 1``), in ``[0, 1)``: ``alpha`` has mean ``A_0 = 1`` over
+        the circle, so ``alpha >= eps`` is impossible for ``eps >= 1``.
+    lower_margin : float
+        The lower bound is imposed as ``(1 + lower_margin) W_l^2``, in ``[0, 0.1]``, so that
+        solver tolerances do not leave it violated at a design point.
+    g_lo, g_hi : float, optional
+        Known infeasible / feasible values (e.g. the LP's ``g`` is a valid lower bound for the
+        SDP, whose feasible set is smaller).
+    max_solves : int
+        Largest number of convex solves of the bisection.
 
-    Raises ``ValueError`` for bad input and :class:`OverboundError` (with a status) when no
-    feasible ``g`` is found.
+    Returns
+    -------
+    OverboundResult
+        When the bound is already met at the smallest admissible ``g`` (``g = 0``, or the ``g``
+        at which ``W_u = W_l`` somewhere), that ``g`` is returned after one solve.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad input, naming the argument.
+    OverboundError
+        With the solver status when no feasible ``g`` is found, or when the returned answer
+        fails its certificate check. Every answer that is not ``optimal`` and every fallback
+        (SCS) answer is re-checked against the problem's constraints (``A_0 = 1``, the
+        auxiliary bound ``t >= -1``, the rows at the design points, and for the SDP
+        ``alpha, beta >= eps`` on a dense grid of the circle) and counts as infeasible if it
+        fails; the returned answer is re-checked in the same way.
     """
-    if int(order) != order or order < 1:
-        raise ValueError(f"order must be an integer >= 1, got {order!r}")
-    if method not in ("sdp", "lp"):
-        raise ValueError(f"method must be 'sdp' or 'lp', got {method!r}")
-    if kind not in ("relative", "control"):
-        raise ValueError(f"kind must be 'relative' or 'control', got {kind!r}")
-    if not (0 < rtol < 1):
-        raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+    order = check_int(order, "order", min_value=1)
+    check_choice(method, "method", ("sdp", "lp"))
+    check_choice(kind, "kind", ("relative", "control"))
+    rtol = check_real(rtol, "rtol", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    # alpha has mean A_0 = 1 over the circle, so a margin eps >= 1 can never be met
+    eps = check_real(eps, "eps", lo=0.0, hi=1.0, hi_open=True)
+    lower_margin = check_real(lower_margin, "lower_margin", lo=0.0, hi=0.1)
+    g_lo = check_real(g_lo, "g_lo", none_ok=True)
+    g_hi = check_real(g_hi, "g_hi", none_ok=True)
+    max_solves = check_int(max_solves, "max_solves", min_value=1)
+    Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts)
     L = _positive(lower, "lower")
-    U0 = np.asarray(upper0, dtype=float)
+    U0 = check_real_array(upper0, "upper0", ndim=1, nonneg=True)
     U1 = _positive(upper1, "upper1")
     for name, arr in (("lower", L), ("upper0", U0), ("upper1", U1)):
         if arr.shape != f.shape:
             raise ValueError(f"{name} must be on the design grid (shape {f.shape}), got {arr.shape}")
-    if not np.all(np.isfinite(U0)) or np.any(U0 < 0):
-        raise ValueError("upper0 must be finite and non-negative")
-    order = int(order)
     if f.size < order + 1:
         raise ValueError(f"order {order} needs at least {order + 1} grid points, got {f.size}")
 
@@ -370,8 +476,18 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
         return prob.solve(g)
 
     hi = g_easy if g_hi is None else float(g_hi)
-    hi = max(hi, lo * (1 + 2 * rtol), 1e-12)
-    feas, t, A, B, status = test(hi)
+    easy = hi <= lo  # the smallest admissible g is already feasible (certified without a solve)
+    if easy:
+        feas, t, A, B, status = test(lo)
+        if feas:
+            hi = lo
+            prob._event(f"g={lo:.6g}: the bound is met at the smallest admissible g (easy bound); "
+                        "no bisection needed")
+        else:
+            easy = False
+    if not easy:
+        hi = max(hi, lo * (1 + 2 * rtol), 1e-12)
+        feas, t, A, B, status = test(hi)
     k = 0
     while not feas:
         k += 1
@@ -380,7 +496,7 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
         lo, hi = hi, hi * 4.0
         feas, t, A, B, status = test(hi)
     best = (hi, t, A, B)
-    while hi - lo > rtol * hi:
+    while hi - lo > rtol * hi and hi > _G_ATOL:
         if lo <= 0:
             mid = hi / 10.0
         elif hi / lo > 4.0:
@@ -405,7 +521,13 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
         phi = (prob.C @ B) / a
         g_ach = float(np.max((phi - U0s) / U1s))
     else:  # cannot happen for feasible solutions (alpha, beta >= eps at the grid points)
-        raise OverboundError("solution not positive at the design points", "not_positive")
+        raise OverboundError(f"solution not positive at the design points (last solver status {status})",
+                             "not_positive")
+    bad = prob.certify(g_ach, None, A, B, polished=True)
+    if bad is not None:  # the returned answer is re-checked whatever the solver said
+        raise OverboundError(f"the over-bound at g={g_ach:.6g} fails its certificate check: {bad}",
+                             f"{status}; certificate failed")
+    g_ach = max(g_ach, g_needed)  # gamma >= 0: an easy bound is reported at the smallest admissible g
     if g_ach > g_bis * (1 + 10 * rtol) + 1e-12:
         prob._event(f"polish: achieved g={g_ach:.6g} above bisection g={g_bis:.6g}")
     return OverboundResult(method=method, kind=kind, order=order, freq_hz=f, Ts=float(Ts),
