@@ -181,3 +181,32 @@ def test_kv_keeps_a_real_integrator_and_stable_poles(simo):
     assert ki >= KI_MIN_FRACTION * ki0 * (1 - 1e-3)  # met to the solver tolerance (the bug was 1e-9)
     poles = np.roots(np.polydiv(c.kv_den, [1.0, -1.0])[0])
     assert np.all(np.abs(poles) < KV_POLE_RADIUS + 1e-6)
+
+
+def test_stopping_rule_needs_two_small_steps_and_met_constraints():
+    from hddlib.datadriven.strategies import stopping_rule
+
+    met, viol = {"ym": 0.0}, {"ym": 0.2}
+    J = [5.0, 2.0, 1.5, 1.0004, 1.0]
+    assert not stopping_rule(J, [{}, {}, met, met, met])  # 1.5 -> 1.0004 is a large step
+    J = [5.0, 2.0, 1.0008, 1.0004, 1.0]
+    assert stopping_rule(J, [{}, {}, met, met, met])
+    assert not stopping_rule(J, [{}, {}, met, met, viol])  # an H2 constraint still violated
+    assert not stopping_rule(J[:3], [{}, {}, met])  # needs stage 3 twice
+    with pytest.raises(ValueError, match="rtol"):
+        stopping_rule(J, [{}] * 5, rtol=0.0)
+
+
+def test_design_stops_when_the_rule_holds_and_reports_it():
+    """A loose tolerance stops the iteration early (the loop really ends, fewer records than the
+    maximum), and the last iterations satisfy the rule; without stop_rtol it runs n_iter."""
+    from hddlib.datadriven.strategies import stopping_rule
+
+    data, plants, f = _data()
+    kw = dict(n=6, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
+    d = design_simo(data, n_iter=12, stop_rtol=0.05, **kw)
+    recs = d.results[0].records
+    assert 4 <= len(recs) < 12 and d.params["converged"]
+    J = [r.h2["e_dual"] for r in recs]
+    assert stopping_rule(J, [r.slacks for r in recs], 0.05)
+    assert len(recs) == 4  # the first iteration at which the rule can hold here

@@ -43,6 +43,8 @@ __all__ = [
     "simo_problem",
     "design_simo",
     "design_sequential",
+    "stopping_rule",
+    "STOP_RTOL",
     "DecouplingDesign",
     "verify_design",
     "margins_from_frf",
@@ -73,6 +75,7 @@ TF_LABELS = {
     "U_w0_u1": "U wv→um",
     "U_w1_u0": "U wm→uv",
     "U_w1_u1": "U wm→um",
+    "Y_r_y0": "Y r→yv",
     "Y_r_y1": "Y r→ym",
 }
 
@@ -489,25 +492,81 @@ def _history(results_monitored):
     return hist, bnd
 
 
+#: Default relative tolerance of the stopping rule (see :func:`stopping_rule`).
+STOP_RTOL: float = 1e-3
+
+
+def stopping_rule(objective: list, slacks: list, rtol: float = STOP_RTOL) -> bool:
+    """The stopping rule of the Fig. 2 iteration: converged after iteration ``k`` when the H2
+    objective changed by less than ``rtol`` (relative) over each of the last two iterations and
+    every H2 constraint is met (all exact-penalty slacks zero).
+
+    ``objective``: the objective's value after each iteration so far (the true averaged variance
+    of Eq. 50 or 51); ``slacks``: the slack dict of each iteration (empty before stage 3). The
+    rule needs stage 3 for at least two iterations (``k >= 4``)."""
+    if not rtol > 0:
+        raise ValueError(f"rtol must be positive, got {rtol!r}")
+    J = np.asarray(objective, float)
+    if J.size < 4 or not slacks or not slacks[-1]:
+        return False
+    if max(slacks[-1].values()) > 1e-6:
+        return False
+    rel = np.abs(np.diff(J[-3:])) / np.abs(J[-3:-1])
+    return bool(np.all(rel < rtol))
+
+
+def _stop_callback(prob: MixedProblem, stop_rtol, callback):
+    """Wrap ``callback`` so that the iteration ends (``prob.n_iter`` lowered to the current
+    iteration) once :func:`stopping_rule` holds; ``prob.n_iter`` is then the maximum."""
+    if stop_rtol is None:
+        return callback
+    J, sl = [], []
+
+    def cb(rec):
+        if callback is not None:
+            callback(rec)
+        J.append(rec.h2[prob.objective.name])
+        sl.append(dict(rec.slacks))
+        if stopping_rule(J, sl, stop_rtol):
+            prob.n_iter = rec.k
+    return cb
+
+
 def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condition: str = "I",
-                weights=None, n_iter: int = 10, callback=None, **kw) -> DecouplingDesign:
-    """Run the SIMO strategy (Eq. 59) and return the design with its iteration history."""
+                weights=None, n_iter: int = 10, callback=None, stop_rtol: float | None = None,
+                **kw) -> DecouplingDesign:
+    """Run the SIMO strategy (Eq. 59) and return the design with its iteration history.
+
+    ``n_iter`` iterations (the paper's 10), or, with ``stop_rtol``, until :func:`stopping_rule`
+    holds with that tolerance, at most ``n_iter`` iterations (``params["converged"]`` says which).
+    """
     t0 = time.perf_counter()
     prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
                              n_iter=n_iter, **kw)
-    res = run_mixed(prob, callback=callback)
+    res = run_mixed(prob, callback=_stop_callback(prob, stop_rtol, callback))
+    conv = len(res.records) < n_iter or _converged(res, prob, stop_rtol)
     ctrl = _simo_ctrl(par, res.rho, data.Ts)
     Zs = [prob.BZ @ r.rho for r in res.records]
     hist, bnd = _history([(prob, res, Zs)])
     return DecouplingDesign("SIMO", ctrl, [res], hist, bnd, time.perf_counter() - t0,
-                            {"n": n, "eta_ym": eta_ym, "condition": condition, "par": par})
+                            {"n": n, "eta_ym": eta_ym, "condition": condition, "par": par,
+                             "stop_rtol": stop_rtol, "n_iter_max": n_iter, "converged": conv})
+
+
+def _converged(res, prob, stop_rtol) -> bool:
+    if stop_rtol is None:
+        return False
+    J = [r.h2[prob.objective.name] for r in res.records]
+    return stopping_rule(J, [dict(r.slacks) for r in res.records], stop_rtol)
 
 
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
-                      tol: float = 1e-5) -> DecouplingDesign:
-    """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``."""
+                      tol: float = 1e-5, stop_rtol: float | None = None) -> DecouplingDesign:
+    """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``.
+
+    ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective."""
     t0 = time.perf_counter()
     Ts = data.Ts
     f, Gv, Gm, R, N, mask = data.design_grid()
@@ -528,7 +587,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     _set_controller_conditions(p1, pv, Ts, {1: 1.0}, ki0=_integral_gain(K0))
     p1.Z0 = _initial_channels(k0, "kv")
-    r1 = run_mixed(p1, callback=callback)
+    r1 = run_mixed(p1, callback=_stop_callback(p1, stop_rtol, callback))
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
     # step 2: K_m on the dual-stage loop with K_v fixed (Eq. 58)
@@ -542,7 +601,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       design_mask=mask, tol=tol)
     _set_controller_conditions(p2, pm, Ts, {1: 1.0}, ki0=None)  # K_m stable as well (no integrator)
     p2.Z0 = _initial_channels(k0, "km")
-    r2 = run_mixed(p2, callback=callback)
+    r2 = run_mixed(p2, callback=_stop_callback(p2, stop_rtol, callback))
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
     ctrl = DecouplingController(qxv[0], np.convolve([1.0, -1.0], qyv), xm_n[0], ym_n, Ts)
@@ -551,7 +610,10 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     hist = {**h1, **h2}
     bnd = {**b1, **b2}
     return DecouplingDesign("sequential SISO", ctrl, [r1, r2], hist, bnd, time.perf_counter() - t0,
-                            {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition, "pv": pv, "pm": pm})
+                            {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition, "pv": pv, "pm": pm,
+                             "stop_rtol": stop_rtol, "n_iter_max": n_iter,
+                             "converged": all(len(r.records) < n_iter or _converged(r, p, stop_rtol)
+                                              for r, p in ((r1, p1), (r2, p2)))})
 
 
 def _simo_ctrl(par, rho, Ts):
@@ -562,16 +624,18 @@ def _simo_ctrl(par, rho, Ts):
 
 def controller_at(design: DecouplingDesign, k: int) -> DecouplingController:
     """The controller after iteration ``k`` (1-based). Sequential SISO: ``K_v`` of step 1 at
-    iteration ``k`` and ``K_m`` of step 2 at iteration ``k`` (designed with the final ``K_v``)."""
+    iteration ``k`` and ``K_m`` of step 2 at iteration ``k`` (designed with the final ``K_v``);
+    a step that stopped earlier contributes its last iterate."""
     Ts = design.controller.Ts
-    n_it = len(design.results[0].records)
+    n_it = max(len(r.records) for r in design.results)
     if not 1 <= k <= n_it:
         raise ValueError(f"iteration k must be in 1..{n_it}, got {k}")
     if design.strategy == "SIMO":
         return _simo_ctrl(design.params["par"], design.results[0].records[k - 1].rho, Ts)
     pv, pm = design.params["pv"], design.params["pm"]
-    qxv, qyv = pv.split(design.results[0].records[k - 1].rho)
-    xm, ym_ = pm.numerators(design.results[1].records[k - 1].rho)
+    r1, r2 = design.results
+    qxv, qyv = pv.split(r1.records[min(k, len(r1.records)) - 1].rho)
+    xm, ym_ = pm.numerators(r2.records[min(k, len(r2.records)) - 1].rho)
     return DecouplingController(qxv[0], np.convolve([1.0, -1.0], qyv), xm[0], ym_, Ts)
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..datadriven import VCM_UNIT, DesignError, DualStageData, default_weights
 from ..datadriven.strategies import (
+    STOP_RTOL,
     TF_LABELS,
     closed_loops_frf,
     controller_at,
@@ -42,7 +43,8 @@ from ..reproduce import Metric, PartResult, save_figure, save_table
 __all__ = [
     "SEED", "SCENARIOS", "chapter_data", "design", "verification", "fig04", "fig05", "fig06", "fig07", "fig08",
     "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig_weights", "table1", "table2", "table3",
-    "closed_loop_view", "reproduce",
+    "closed_loop_view", "reproduce", "use_design", "iterations", "design_kwargs", "margins",
+    "reduced_check", "reduced_controller", "h2_values", "true_frf", "N_ITER_MAX", "subsampled_data",
 ]
 
 SEED = 2018
@@ -66,6 +68,12 @@ PAPER_TABLE3 = {"SIMO1": (9.63, 8.85, 19.13, 12392, 4924), "SIMO2": (9.62, 8.85,
                 "SISO1": (9.58, 8.90, 19.23, 12377, 4857)}
 N_DESIGN = 200
 F_MIN, F_MAX = 10.0, 19000.0
+#: Every design iterates until :func:`~hddlib.datadriven.strategies.stopping_rule` holds with
+#: ``STOP_RTOL`` (relative objective change below 1e-3 over two iterations, H2 constraints met),
+#: at most this many iterations (the paper stops at 10 for every scenario).
+N_ITER_MAX = 30
+#: Designs computed elsewhere (the chapter's explicit calls), keyed like :func:`design`.
+_GIVEN: dict = {}
 
 
 def _grid_request(Ts: float) -> np.ndarray:
@@ -110,6 +118,20 @@ def _chapter_data(seed: int, n_avg: int):
             "runout": runout, "noise": meas}
 
 
+def subsampled_data(step: int = 4, stab_step: int = 3, n_plants: int = 5) -> DualStageData:
+    """The chapter's data on every ``step``-th design line and every ``stab_step``-th extra line
+    (the first ``n_plants`` drives): a smaller problem for quick experiments (the exercises)."""
+    d = chapter_data()["data"]
+    if int(step) < 1 or int(stab_step) < 1 or not 1 <= int(n_plants) <= d.n_plants:
+        raise ValueError(f"step, stab_step >= 1 and 1 <= n_plants <= {d.n_plants}; got "
+                         f"{step!r}, {stab_step!r}, {n_plants!r}")
+    i = slice(None, None, int(step))
+    j = slice(None, None, int(stab_step))
+    p = slice(0, int(n_plants))
+    return DualStageData(d.freq_hz[i], d.Ts, d.Gv[p, i], d.Gm[p, i], d.R[i], d.N[i],
+                         d.stab_freq_hz[j], d.stab_Gv[p, j], d.stab_Gm[p, j])
+
+
 def design(name: str, condition: str = "I", weight_set: str = "default", seed: int = SEED):
     """The design of scenario ``name`` (Table I), or the :class:`DesignError` it raised.
 
@@ -117,20 +139,51 @@ def design(name: str, condition: str = "I", weight_set: str = "default", seed: i
     stringent set of the Fig. 13 experiment, :func:`~hddlib.datadriven.strategies.fig13_weights`).
     Cached per process: every spelling of the same arguments hits the same entry.
     """
-    return _design(name, condition, weight_set, int(seed))
+    key = (name, condition, weight_set, int(seed))
+    if key in _GIVEN:
+        return _GIVEN[key]
+    return _design(*key)
+
+
+def design_kwargs(name: str, condition: str = "I") -> dict:
+    """The keyword arguments :func:`design` passes to ``design_simo`` / ``design_sequential``
+    for scenario ``name`` (besides the data and the weights)."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    return {"eta_ym": SCENARIOS[name][1] ** 2, "condition": condition, "n_iter": N_ITER_MAX,
+            "stop_rtol": STOP_RTOL}
+
+
+def use_design(name: str, d, condition: str = "I", weight_set: str = "default", seed: int = SEED):
+    """Let :func:`design` (and every figure) reuse a design computed by an explicit call.
+
+    Raises ``ValueError`` unless ``d`` was made with the arguments :func:`design` would use
+    (strategy, eta_ym, condition, maximum iterations and stopping tolerance)."""
+    want = design_kwargs(name, condition)
+    strat = SCENARIOS[name][0]
+    got = {"eta_ym": d.params.get("eta_ym"), "condition": d.params.get("condition"),
+           "n_iter": d.params.get("n_iter_max"), "stop_rtol": d.params.get("stop_rtol")}
+    if d.strategy != strat or got != want:
+        raise ValueError(f"design for {name!r} must be {strat} with {want}, got {d.strategy} with {got}")
+    _GIVEN[(name, condition, weight_set, int(seed))] = d
+
+
+def iterations(name: str, condition: str = "I") -> int:
+    """Iterations the design of ``name`` ran (the longest step for the sequential strategy)."""
+    d = _ok(name, condition)
+    return max(len(r.records) for r in d.results)
 
 
 @functools.lru_cache(maxsize=32)
 def _design(name: str, condition: str, weight_set: str, seed: int):
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
     W = _weights(weight_set)
-    strat, s_eta, _ = SCENARIOS[name]
+    strat = SCENARIOS[name][0] if name in SCENARIOS else None
+    kw = design_kwargs(name, condition)
     data = chapter_data(seed)["data"]
     try:
         if strat == "SIMO":
-            return design_simo(data, eta_ym=s_eta**2, condition=condition, weights=W)
-        return design_sequential(data, eta_ym=s_eta**2, condition=condition, weights=W)
+            return design_simo(data, weights=W, **kw)
+        return design_sequential(data, weights=W, **kw)
     except DesignError as e:
         return e
 
@@ -156,18 +209,70 @@ def _ok(name, condition="I"):
     return None if isinstance(d, DesignError) else d
 
 
-def _loops(name, k=None):
-    ch = chapter_data()
-    d = _ok(name)
+def _all_lines():
+    """Every measured line (design lines, then the extra lines to Nyquist): ``(f, Gv, Gm)``."""
+    f, Gv, Gm, *_ = chapter_data()["data"].design_grid()
+    return f, Gv, Gm
+
+
+def _loops(name, k=None, condition="I"):
+    """Closed loops of a design on every measured line (10 Hz to 25.19 kHz)."""
+    d = _ok(name, condition)
     ctrl = d.controller if k is None else controller_at(d, k)
-    data = ch["data"]
-    return closed_loops_frf(ctrl, data.freq_hz, data.Gv, data.Gm), ctrl
+    f, Gv, Gm = _all_lines()
+    return closed_loops_frf(ctrl, f, Gv, Gm), ctrl
+
+
+def _nyquist():
+    return 0.5 / chapter_data()["Ts"]
+
+
+def _mark_band(ax, label=True):
+    """Dotted lines where the H2 band ends (19 kHz; above: extra lines, H-infinity only) and at
+    Nyquist; the x axis from 1 Hz to Nyquist (the data start at the first line, 9.8 Hz)."""
+    fn = _nyquist()
+    for x in (F_MAX, fn):
+        ax.axvline(x, color=COLORS["grey"], lw=0.8, ls=":")
+    if label:
+        ax.text(F_MAX, 0.02, " H∞ only ", transform=ax.get_xaxis_transform(), fontsize=6,
+                color=COLORS["grey"], ha="left")
+    finish_freq_axis(ax, 1.0, fn * 1.02)
+
+
+@functools.lru_cache(maxsize=2)
+def _true_frf_cached(n_lin: int):
+    ch = chapter_data()
+    Ts = ch["Ts"]
+    fn = 0.5 / Ts
+    fd = np.unique(np.concatenate([np.geomspace(1.0, 100.0, 200), np.linspace(100.0, fn * (1 - 1e-6), n_lin)]))
+    import control
+
+    Gv, Gm = [], []
+    for p in ch["plants"]:
+        vd = control.ss(p.vcm_d.A, p.vcm_d.B * VCM_UNIT, p.vcm_d.C, p.vcm_d.D * VCM_UNIT, Ts)
+        Gv.append(evaluate(vd, fd))
+        Gm.append(evaluate(p.pzt_d, fd))
+    return fd, np.array(Gv), np.array(Gm)
+
+
+def true_frf(n_lin: int = 20001):
+    """The five true drives on a dense grid from 1 Hz to Nyquist (200 log-spaced points below
+    100 Hz, ``n_lin`` linear points above, about 1.3 Hz apart): ``(f, Gv, Gm)`` (verification only)."""
+    return _true_frf_cached(int(n_lin))
 
 
 def _legend_sc(ax, names):
     for n in names:
         ax.plot([], [], color=SC_COLORS[n], marker=SCENARIOS[n][2], ls="-", label=n)
     ax.legend(fontsize=7, ncol=2)
+
+
+def _marked(n, f):
+    """Line style of scenario ``n`` with its Table I marker at 12 log-spaced points of the grid
+    ``f`` (as in the legend)."""
+    f = np.asarray(f, float)
+    idx = np.unique(np.searchsorted(f, np.geomspace(f[0], f[-1], 12)).clip(0, f.size - 1))
+    return {"color": SC_COLORS[n], "marker": SCENARIOS[n][2], "markevery": idx.tolist(), "ms": 5}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,9 +286,12 @@ def fig04():
         plot_mag(axs[0, col], fv, H, role="population")
         axs[0, col].axvline(F_MAX, color=COLORS["grey"], lw=0.8, ls=":")
         axs[0, col].set_title(f"{name} [{unit}]")
+        ref = None
         for h in H:
             ph = np.degrees(np.unwrap(np.angle(h)))
-            ph -= 360.0 * np.ceil(ph[0] / 360.0)  # start in (-360, 0]
+            if ref is None:  # the first drive starts in (-270, 90], the others on its branch
+                ref = ph[0] - 360.0 * np.ceil((ph[0] - 90.0) / 360.0)
+            ph -= 360.0 * np.round((ph[0] - ref) / 360.0)
             axs[1, col].plot(fv, ph, **ROLE["population"])
         axs[0, col].set_ylabel("Magnitude [dB]")
         axs[1, col].set_ylabel("Phase [deg]")
@@ -261,18 +369,30 @@ def fig09(names=tuple(SCENARIOS)):
     return fig, {n: _hist(n, "e_dual")[0] for n in names if _ok(n)}
 
 
+def _true_loops(name, condition="I"):
+    d = _ok(name, condition)
+    fd, Gv, Gm = true_frf()
+    return fd, closed_loops_frf(d.controller, fd, Gv, Gm)
+
+
 def fig07(names=tuple(SCENARIOS)):
-    """Fig. 7: single-stage sensitivity |E^s r->e| for every scenario and data set."""
+    """Fig. 7: single-stage sensitivity |E^s r->e| for every scenario and data set, on every
+    measured line; grey: the true models on a dense grid from 1 Hz to Nyquist."""
     fig, ax = mag_axes("Single-stage sensitivity $E^s_{r\\to e}$ (5 data sets per scenario)")
     out = {}
+    f = _all_lines()[0]
     for n in names:
         if _ok(n) is None:
             continue
+        fd, clt = _true_loops(n)
+        plot_mag(ax, fd, clt["single"]["S"], color=COLORS["grey"], lw=0.5, alpha=0.5,
+                 label="true models (dense)" if not out else None)
         cl, _ = _loops(n)
-        f = chapter_data()["f"]
-        plot_mag(ax, f, cl["single"]["S"], color=SC_COLORS[n], lw=0.8, label=n)
+        plot_mag(ax, f, cl["single"]["S"], lw=0.8, label=n, **_marked(n, f))
         out[n] = cl["single"]["S"]
-    ax.legend(fontsize=7)
+    _mark_band(ax)
+    ax.set_ylim(-90, 15)
+    ax.legend(fontsize=7, loc="lower right")
     return fig, out
 
 
@@ -280,23 +400,27 @@ def fig10(names=tuple(SCENARIOS)):
     """Fig. 10: dual-stage closed loops: (a) |E r->e|, (b) |Y r->y_v| and |Y r->y_m|."""
     use_style()
     fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
-    f = chapter_data()["f"]
+    f = _all_lines()[0]
     out = {}
     for n in names:
         if _ok(n) is None:
             continue
+        fd, clt = _true_loops(n)
+        plot_mag(axs[0], fd, clt["dual"]["S"], color=COLORS["grey"], lw=0.5, alpha=0.5,
+                 label="true models (dense)" if not out else None)
         cl, _ = _loops(n)
         d = cl["dual"]
-        plot_mag(axs[0], f, d["S"], color=SC_COLORS[n], lw=0.8, label=n)
+        plot_mag(axs[0], f, d["S"], lw=0.8, label=n, **_marked(n, f))
         plot_mag(axs[1], f, d["Y_r_y0"], color=SC_COLORS[n], lw=1.4, label=f"{n} $y_v$")
         plot_mag(axs[1], f, d["Y_r_y1"], color=SC_COLORS[n], lw=0.7, ls="--", label=f"{n} $y_m$")
         out[n] = {k: d[k] for k in ("S", "Y_r_y0", "Y_r_y1")}
     axs[0].set_title("(a) $E_{r\\to e}$", fontsize=9)
     axs[1].set_title("(b) $Y_{r\\to y_v}$ (solid), $Y_{r\\to y_m}$ (dashed)", fontsize=9)
     for ax in axs:
-        finish_freq_axis(ax)
+        _mark_band(ax, label=ax is axs[0])
         ax.set_ylabel("Magnitude [dB]")
-    axs[0].legend(fontsize=7)
+    axs[0].set_ylim(-90, 15)
+    axs[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig, out
 
@@ -313,8 +437,8 @@ def fig11(names=tuple(SCENARIOS)):
             continue
         kv, km = d.controller.kv(f), d.controller.km(f)
         for K, lw in ((kv, 1.8), (km, 0.8)):
-            axs[0].plot(f, db(K), color=SC_COLORS[n], lw=lw)
-            axs[1].plot(f, np.degrees(np.angle(K)), color=SC_COLORS[n], lw=lw)
+            axs[0].plot(f, db(K), lw=lw, **_marked(n, f))
+            axs[1].plot(f, np.degrees(np.angle(K)), lw=lw, **_marked(n, f))
         out[n] = {"kv": kv, "km": km}
     _legend_sc(axs[0], [n for n in names if _ok(n)])
     axs[0].set_ylabel("Magnitude [dB]")
@@ -380,6 +504,84 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
     err_v = float(np.max(np.abs(red_v - full_v) / np.abs(full_v)))
     err_m = float(np.max(np.abs(red_m - full_m) / np.abs(full_m)))
     return fig, {**out, "max_rel_err_kv": err_v, "max_rel_err_km": err_m}
+
+
+def _ss_to_polys(sys):
+    """Numerator and denominator of a discrete SISO state space as polynomials in z^-1 (lowest
+    power first; the form of :class:`DecouplingController`)."""
+    import control
+
+    tf = control.ss2tf(sys)
+    num = np.atleast_1d(np.squeeze(tf.num[0][0])).astype(float)
+    den = np.atleast_1d(np.squeeze(tf.den[0][0])).astype(float)
+    num = np.concatenate([np.zeros(den.size - num.size), num])  # proper: pad to the degree of den
+    return num / den[0], den / den[0]
+
+
+def reduced_controller(name: str, order_kv: int = 16, order_km: int = 20, condition: str = "I"):
+    """The Fig. 12 reduced compensators of a design as a :class:`DecouplingController`:
+    ``K_v`` = integrator times the DC-matched balanced truncation of its stable part to
+    ``order_kv`` states, ``K_m`` balanced-truncated to ``order_km`` states."""
+    from ..datadriven.strategies import DecouplingController
+    from ..reduction import balanced_truncation
+
+    d = _ok(name, condition)
+    kvs, kms = _stable_parts(d)
+    kvr, _ = balanced_truncation(kvs, order_kv, method="matchdc")
+    kmr, _ = balanced_truncation(kms, order_km)
+    vn, vd = _ss_to_polys(kvr)
+    mn, md = _ss_to_polys(kmr)
+    return DecouplingController(vn, np.convolve(vd, [1.0, -1.0]), mn, md, d.controller.Ts)
+
+
+def h2_values(ctrl, data=None) -> dict:
+    """Averaged RMS values (Eqs. 50-55) of a controller on the design lines of the FRF data:
+    ``e_dual``, ``e_single`` (nm), ``uv_dual``, ``uv_single`` (V), ``ym`` (nm); the same
+    quadrature as the design (trapezoid over the 200 design lines, one-sided PSDs R, N)."""
+    from ..datadriven import trapezoid_weights
+
+    data = chapter_data()["data"] if data is None else data
+    f = data.freq_hz
+    cl = closed_loops_frf(ctrl, f, data.Gv, data.Gm)
+    w = trapezoid_weights(f)
+    R, N = data.R, data.N
+
+    def var(H, psd):
+        return float(np.mean(np.sum(w * psd * np.abs(H) ** 2, axis=-1)))
+
+    s, d = cl["single"], cl["dual"]
+    v = {"e_dual": var(d["S"], R) + var(d["T"], N), "e_single": var(s["S"], R) + var(s["T"], N),
+         "uv_dual": var(d["U_r_u0"], R + N), "uv_single": var(s["U_r_u0"], R + N),
+         "ym": var(d["Y_r_y1"], R + N)}
+    return {k: float(np.sqrt(x)) for k, x in v.items()}
+
+
+def reduced_check(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_km: int = 20) -> dict:
+    """The Fig. 12 reduced controllers closed around the true models, beside the full order.
+
+    Per scenario and for ``"full"`` and ``"reduced"``: the largest closed-loop pole radius of
+    both loops with the true models, the peaks of the single- and dual-stage ``|S|`` on the
+    dense true grid (1 Hz to Nyquist, dB), the worst ``sigma(W H)`` of the 10x-grid check and the
+    RMS values of :func:`h2_values` on the FRF data."""
+    from types import SimpleNamespace
+
+    ch = chapter_data()
+    fd, Gv, Gm = true_frf()
+    out = {}
+    for n in names:
+        d = _ok(n)
+        if d is None:
+            continue
+        row = {}
+        for kind, c in (("full", d.controller), ("reduced", reduced_controller(n, order_kv, order_km))):
+            v = verify_design(SimpleNamespace(controller=c), ch["plants"], ch["f"])
+            cl = closed_loops_frf(c, fd, Gv, Gm)
+            row[kind] = {"max_pole_radius": max(v["max_pole_radius"].values()),
+                         "s_peak_single_db": float(np.max(db(cl["single"]["S"]))),
+                         "s_peak_dual_db": float(np.max(db(cl["dual"]["S"]))),
+                         "worst_hinf": v["worst_hinf"], "worst_label": v["worst_label"], **h2_values(c)}
+        out[n] = row
+    return out
 
 
 FIG13_F_MAX = 2000.0  # the pointwise check runs up to here (the stringent bound ends at 1 kHz)
@@ -476,11 +678,16 @@ def fig14(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4")):
             v = np.sqrt(np.array(d.history["e_dual"]))
             ax.plot(np.arange(1, v.size + 1), v, color=SC_COLORS[n], marker=SCENARIOS[n][2], ms=ms, ls=ls,
                     label=f"{n} cond. {cond}")
+            if d.params.get("converged"):
+                ax.plot([v.size], [v[-1]], color=SC_COLORS[n], marker="*", ms=10, ls="none")
             out[(n, cond)] = v
+    ax.axvline(10, color=COLORS["grey"], lw=0.8, ls=":")
+    ax.text(10, 0.97, " paper stops at 10", transform=ax.get_xaxis_transform(), fontsize=7, va="top",
+            color=COLORS["grey"])
     ax.set_yscale("log")
     ax.set_xlabel("iteration")
     ax.set_ylabel("RMS of e [nm]")
-    ax.set_title("Condition I (solid, large) vs condition II (dashed, small)", fontsize=9)
+    ax.set_title("Condition I (solid, large) vs condition II (dashed, small); ★ stopping rule met", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return fig, out
@@ -496,12 +703,16 @@ _FIG_GROUPS = {
 }
 
 
-def _bound_db(spec, f):
-    """``1/|W|`` (SISO) or ``1/sigma_min(W)`` (matrix weights) in dB."""
+def _bound_db(spec, f, which="min"):
+    """``1/|W|`` (SISO) or, for matrix weights, ``1/sigma_min(W)`` (``which="min"``, the paper's
+    dotted line: a necessary bound on ``sigma_max(H)``) or ``1/sigma_max(W)`` (``"max"``:
+    sufficient) in dB. ``sigma_max(W H) <= 1`` binds between the two, depending on the direction
+    of ``H``."""
     w = spec.weight_on(f)
     Wm = np.asarray(w)
     if Wm.ndim == 2:
-        s = np.linalg.norm(Wm) if spec.tf == "E_w_e" else np.linalg.svd(Wm, compute_uv=False)[-1]
+        sv = np.linalg.svd(Wm, compute_uv=False)
+        s = np.linalg.norm(Wm) if spec.tf == "E_w_e" else (sv[-1] if which == "min" else sv[0])
         return np.full(f.shape, -20 * np.log10(s))
     return -db(w)
 
@@ -510,7 +721,7 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
     """Figs. 16-21: closed loops (sigma_max for the MIMO ones) of every scenario and data set
     against the inverse of their H-infinity weights (dotted)."""
     loop, tfs, title = _FIG_GROUPS[fig_id]
-    f = chapter_data()["f"]
+    f = _all_lines()[0]
     specs = {(w.loop, w.tf): w for w in default_weights()}
     use_style()
     ncol = 2
@@ -528,8 +739,15 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
             plot_mag(ax, f, H, color=SC_COLORS[n], lw=0.8, label=n)
             out[(n, tf)] = H
         if (loop, tf) in specs:
-            ax.plot(f, _bound_db(specs[(loop, tf)], f), color=COLORS["cyan"], ls=":", lw=1.8, label="$1/|W|$")
-        finish_freq_axis(ax, f[0], f[-1])
+            sp = specs[(loop, tf)]
+            mimo = np.ndim(sp.weight_on(f[:1])) == 2 and tf != "E_w_e"
+            ax.plot(f, _bound_db(sp, f), color=COLORS["cyan"], ls=":", lw=1.8,
+                    label="$1/\\underline{\\sigma}(W)$" if mimo else "$1/|W|$")
+            if mimo:
+                ax.plot(f, _bound_db(sp, f, "max"), color=COLORS["cyan"], ls="-.", lw=1.2,
+                        label="$1/\\bar\\sigma(W)$")
+                ax.legend(fontsize=6, loc="lower right")
+        _mark_band(ax, label=False)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title(f"{'single' if loop == 'single' else 'dual'}: {TF_LABELS.get(tf, tf)}", fontsize=9)
     axs.ravel()[0].legend(fontsize=6, ncol=2)
@@ -541,14 +759,24 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
 
 
 # ---------------------------------------------------------------------------------------------
-def _margins(name):
-    cl, ctrl = _loops(name)
-    data = chapter_data()["data"]
-    f = data.freq_hz
-    Ls = data.Gv * ctrl.kv(f)[None]
+def _margins_on(ctrl, f, Gv, Gm):
+    Ls = Gv * ctrl.kv(f)[None]
     kb = ctrl.kbar(f)
-    Ld = data.Gv * kb[0][None] + data.Gm * kb[1][None]
+    Ld = Gv * kb[0][None] + Gm * kb[1][None]
     return margins_from_frf(f, Ls), margins_from_frf(f, Ld)
+
+
+def _margins(name, condition="I"):
+    """Single- and dual-stage margins on every measured line (263 lines, 9.8 Hz to 25.19 kHz)."""
+    return _margins_on(_ok(name, condition).controller, *_all_lines())
+
+
+@functools.lru_cache(maxsize=16)
+def margins(name: str, condition: str = "I") -> dict:
+    """Worst-case margins (Eqs. 61-65) of a design: ``"data"`` on every measured line and
+    ``"true"`` with the true models on the dense grid of :func:`true_frf` (1 Hz to Nyquist);
+    each a pair (single stage, dual stage) of :func:`margins_from_frf` results."""
+    return {"data": _margins(name, condition), "true": _margins_on(_ok(name, condition).controller, *true_frf())}
 
 
 def table1():
@@ -558,29 +786,31 @@ def table1():
 
 
 def _margin_table(which):
+    """Rows per scenario: the paper, ours on every measured line, ours with the true models."""
     paper = PAPER_TABLE2 if which == 0 else PAPER_TABLE3
-    header = ["scenario", "peak dB (paper)", "peak dB", "GM dB (paper)", "GM dB", "PM deg (paper)", "PM deg",
-              "f_GM Hz (paper)", "f_GM Hz", "f_PM Hz (paper)", "f_PM Hz"]
+    header = ["scenario", "source", "peak dB", "GM dB", "PM deg", "f_GM Hz", "f_PM Hz"]
+    fmts = ("{:.2f}", "{:.2f}", "{:.1f}", "{:.0f}", "{:.0f}")
     rows = []
     for n in SCENARIOS:
         if _ok(n) is None:
             continue
-        w = _margins(n)[which]["worst"]
-        ours = (w["peak_db"], w["gm_db"], w["pm_deg"], w["f_gm"], w["f_pm"])
-        row = [n]
-        for p, o, fmt in zip(paper[n], ours, ("{:.2f}", "{:.2f}", "{:.1f}", "{:.0f}", "{:.0f}")):
-            row += [fmt.format(p), fmt.format(o)]
-        rows.append(row)
+        m = margins(n)
+        rows.append([n, "paper"] + [fm.format(p) for p, fm in zip(paper[n], fmts)])
+        for src, key in (("data", "data"), ("true", "true")):
+            w = m[key][which]["worst"]
+            ours = (w["peak_db"], w["gm_db"], w["pm_deg"], w["f_gm"], w["f_pm"])
+            rows.append(["", src] + [fm.format(o) for o, fm in zip(ours, fmts)])
     return header, rows
 
 
 def table2():
-    """Table II: worst-case single-stage margins from the FRF data (Eqs. 61-65), paper vs ours."""
+    """Table II: worst-case single-stage margins (Eqs. 61-65): the paper; ours from the FRF data on
+    every measured line (9.8 Hz to 25.19 kHz); ours with the true models (1 Hz to Nyquist)."""
     return _margin_table(0)
 
 
 def table3():
-    """Table III: worst-case dual-stage margins (open loop r -> y) from the FRF data, paper vs ours."""
+    """Table III: worst-case dual-stage margins (open loop r -> y), as :func:`table2`."""
     return _margin_table(1)
 
 
@@ -590,20 +820,22 @@ def closed_loop_view(name: str, k: int, loop: str, tf: str):
     if d is None:
         fig, ax = mag_axes(f"{name}: no design")
         return fig
-    ch = chapter_data()
-    data = ch["data"]
+    f, Gv, Gm = _all_lines()
+    k = min(int(k), iterations(name))
     ctrl = controller_at(d, k)
-    cl = closed_loops_frf(ctrl, data.freq_hz, data.Gv, data.Gm)[loop]
+    cl = closed_loops_frf(ctrl, f, Gv, Gm)[loop]
     H = cl[tf]
     if H.ndim > 2:
         H = np.linalg.svd(np.moveaxis(H, -1, 1), compute_uv=False)[..., 0]
-    fig, ax = mag_axes(f"{name}, iteration {k}: {loop} loop, {TF_LABELS.get(tf, tf)}")
-    plot_mag(ax, data.freq_hz, H, color=SC_COLORS[name], lw=0.9)
+    fig, ax = mag_axes(f"{name}, iteration {k}: {loop} loop, {TF_LABELS.get(tf, tf)}", figsize=(6.4, 3.6))
+    plot_mag(ax, f, H, color=SC_COLORS[name], lw=0.9)
     specs = {(w.loop, w.tf): w for w in default_weights()}
     if (loop, tf) in specs:
-        ax.plot(data.freq_hz, _bound_db(specs[(loop, tf)], data.freq_hz), color=COLORS["cyan"], ls=":", lw=1.8,
+        ax.plot(f, _bound_db(specs[(loop, tf)], f), color=COLORS["cyan"], ls=":", lw=1.8,
                 label="$1/|W|$")
         ax.legend(fontsize=7)
+    _mark_band(ax)
+    ax.set_ylim(-60, 20) if tf == "S" else None
     return fig
 
 
@@ -612,12 +844,18 @@ def scenario_metrics(name: str) -> dict:
     d = _ok(name)
     v = verification(name)
     ms, md = _margins(name)
+    mt = margins(name)["true"]
     h = {k: float(np.sqrt(x[-1])) for k, x in d.history.items()}
     return {"dual_e_rms": h["e_dual"], "single_e_rms": h["e_single"], "dual_uv_rms": h["uv_dual"],
             "single_uv_rms": h["uv_single"], "ym_rms": h["ym"],
             "max_cl_pole_radius": max(v["max_pole_radius"].values()),
             "worst_gm_db": min(ms["worst"]["gm_db"], md["worst"]["gm_db"]),
             "worst_pm_deg": min(ms["worst"]["pm_deg"], md["worst"]["pm_deg"]),
+            "s_peak_db": max(ms["worst"]["peak_db"], md["worst"]["peak_db"]),
+            "true_worst_gm_db": min(mt[0]["worst"]["gm_db"], mt[1]["worst"]["gm_db"]),
+            "true_worst_pm_deg": min(mt[0]["worst"]["pm_deg"], mt[1]["worst"]["pm_deg"]),
+            "true_s_peak_db": max(mt[0]["worst"]["peak_db"], mt[1]["worst"]["peak_db"]),
+            "iterations": iterations(name), "converged": bool(d.params.get("converged")),
             "worst_hinf_dense": v["worst_hinf"], "worst_hinf_label": v["worst_label"], "seconds": d.seconds}
 
 
@@ -660,15 +898,37 @@ def reproduce(out_dir: Path) -> PartResult:
         metrics[f"{n}.single_uv_rms"] = Metric(m["single_uv_rms"], 2.0, "V", "paper: the bound")
         metrics[f"{n}.ym_rms"] = Metric(m["ym_rms"], SCENARIOS[n][1], "nm", "paper: the bound sqrt(eta_ym)")
         metrics[f"{n}.max_cl_pole_radius"] = Metric(m["max_cl_pole_radius"], None, "", "true models, both loops")
-        metrics[f"{n}.worst_gm_db"] = Metric(m["worst_gm_db"], min(p2[1], p3[1]), "dB", "min over both loops")
-        metrics[f"{n}.worst_pm_deg"] = Metric(m["worst_pm_deg"], min(p2[2], p3[2]), "deg", "min over both loops")
+        metrics[f"{n}.worst_gm_db"] = Metric(m["worst_gm_db"], min(p2[1], p3[1]), "dB",
+                                             "min over both loops, all 263 measured lines to 25.19 kHz")
+        metrics[f"{n}.worst_pm_deg"] = Metric(m["worst_pm_deg"], min(p2[2], p3[2]), "deg",
+                                              "min over both loops, all 263 measured lines")
+        metrics[f"{n}.s_peak_db"] = Metric(m["s_peak_db"], max(p2[0], p3[0]), "dB",
+                                           "max |S| over both loops, all 263 measured lines")
+        metrics[f"{n}.true_s_peak_db"] = Metric(m["true_s_peak_db"], None, "dB",
+                                                "true models, dense grid 1 Hz to Nyquist")
+        metrics[f"{n}.true_worst_gm_db"] = Metric(m["true_worst_gm_db"], None, "dB",
+                                                  "true models, dense grid 1 Hz to Nyquist")
+        metrics[f"{n}.iterations"] = Metric(float(m["iterations"]), 10.0, "",
+                                            f"stopping rule (rtol {STOP_RTOL:g}, max {N_ITER_MAX}); "
+                                            f"converged: {m['converged']}; paper: fixed 10")
         metrics[f"{n}.worst_hinf_dense"] = Metric(m["worst_hinf_dense"], None, "", "max sigma(W H), 10x grid, true")
+    ratios = []
     for n in ("SIMO1", "SIMO2", "SIMO3", "SIMO4"):
         d1, d2 = design(n, "I"), design(n, "II")
         if isinstance(d1, DesignError) or isinstance(d2, DesignError):
             continue
-        metrics[f"{n}.condII_over_condI_cost"] = Metric(d2.history["e_dual"][-1] / d1.history["e_dual"][-1], None, "",
+        r = d2.history["e_dual"][-1] / d1.history["e_dual"][-1]
+        ratios.append(r)
+        metrics[f"{n}.condII_over_condI_cost"] = Metric(r, None, "",
                                                         "final dual error variance, condition II / I (paper: > 1)")
+        metrics[f"{n}.condII_iterations"] = Metric(float(iterations(n, "II")), 10.0, "", "condition II, stopping rule")
+    if ratios:
+        metrics["condII_over_condI_cost"] = Metric(float(np.mean(ratios)), None, "",
+                                                   "mean over SIMO1-4 of the converged dual error variance, "
+                                                   "condition II / I (paper: > 1)")
+    for n, r in reduced_check().items():
+        metrics[f"{n}.reduced_max_cl_pole_radius"] = Metric(r["reduced"]["max_pole_radius"], None, "",
+                                                            "Fig. 12 reduced K_v (17), K_m (20), true models")
     metrics["fig13.simo_feasible"] = Metric(float(d13["simo_ok"]), 1.0, "", "SIMO1 with the stringent Fig. 13 set")
     metrics["fig13.sequential_feasible"] = Metric(float(d13["seq_ok"]), 0.0, "", f"SISO1, same set: {d13['seq_status']}")
     metrics["fig13.sequential_max_mu"] = Metric(float(d13["pointwise"]["SISO1"]["mu"].max()), None, "",
