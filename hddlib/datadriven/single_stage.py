@@ -192,7 +192,7 @@ class SingleStageReport:
     def summary(self) -> str:
         m = self.margins
         return (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
-                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s; "
+                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s wall; "
                 f"worst on the lines: GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
                 f"|S| peak {m['peak_db']:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
 
