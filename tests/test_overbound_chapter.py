@@ -58,3 +58,24 @@ def test_design_indices_and_controller_inputs():
         lag_controller(1.0, 6e4, 1e-5)
     with pytest.raises(ValueError, match="k must"):
         lag_controller(-1.0, 100.0, 1e-5)
+
+
+def test_fig4_controller_meets_servo_limits_on_the_whole_band(cd):
+    """Issue 10: max |S| <= 6 dB and max |T| <= 3 dB from 1 Hz to Nyquist, |W T| < 1 where W is
+    backed by data, the true relative error times |T| < 1 outside the measured band, and all 36
+    true loops stable."""
+    rc = K.robust_controller()
+    f = rc["freq_fine"]
+    assert f[0] <= 1.0 and f[-1] >= 0.499 / cd.Ts
+    assert 20 * np.log10(np.max(np.abs(rc["S_fine"]))) <= K.S_MAX_DB + 1e-9
+    assert 20 * np.log10(np.max(np.abs(rc["T_fine"]))) <= K.T_MAX_DB + 1e-9
+    assert np.max(np.abs(rc["WT_fine"][rc["band_mask"]])) < 1
+    assert rc["true_outside_peak"] < 1
+    assert np.all(rc["true_pole_radii"] < 1)
+    # the prescribed zeros at z = 1 make P_o follow the true units below the first line
+    from hddlib.frequency import evaluate as ev
+    from hddlib.hardware.models import c2d_zoh
+
+    f_low = np.array([1.0, 10.0, 50.0])
+    Pt = np.array([ev(c2d_zoh(p, cd.Ts), f_low) for p in cd.plants[:4]])
+    assert np.max(np.abs(Pt / ev(cd.P_o, f_low)[None, :] - 1)) < 1

@@ -5,8 +5,8 @@ One function per paper figure, each returning ``(fig, data)``:
 * :func:`fig2` — the 36 FRFs; nominal model ``P_o``, ``delta_m`` and the uncertainty set;
 * :func:`fig3` — ``delta_m``, the LP over-bound (breaks where its spectrum is negative, drawn on
   the dense grid) and the SDP over-bound;
-* :func:`fig4` — ``|T|`` and ``|W T|`` for the robustly stabilising controller designed from the
-  relative-error bound;
+* :func:`fig4` — ``|T|``, ``|S|`` and ``|W T|`` for the robustly stabilising controller designed
+  from the relative-error bound, 1 Hz to Nyquist, with the 36 true loops;
 * :func:`fig5` — relative-error against control-relevant over-bound;
 * :func:`fig_refine` — beyond the paper: the SDP bound before and after grid refinement;
 * :func:`fig_po_order` — the nominal-model order sweep used to choose ``P_o``'s order.
@@ -37,20 +37,21 @@ from ..overbound import (
     complementary_sensitivity,
     control_relevant_bounds,
     design_robust_lag,
-    fit_nominal_model,
     multiplicative_uncertainty,
     nominal_frf,
     overbound,
     refine_overbound,
     relative_error_bounds,
+    select_nominal_order,
 )
 from ..plotting import COLORS, ROLE, finish_freq_axis, mag_axes, plot_mag, use_style
 
 __all__ = [
     "SEED", "LINE_HZ", "F_MIN", "F_MAX", "N_DESIGN", "W_ORDER", "PO_ORDERS", "N_AVG", "NOISE_NM",
     "EXCITATION_V",
-    "ChapterData", "measured_population", "design_indices", "chapter_data", "select_po_order",
-    "solve", "refined", "check_grid_fine", "robust_controller", "fig2", "fig3", "fig4", "fig5", "fig_refine",
+    "PO_DC_ZEROS", "CONTROLLER_POLES", "S_MAX_DB", "T_MAX_DB",
+    "ChapterData", "measured_population", "design_indices", "chapter_data",
+    "solve", "refined", "check_grid_fine", "robust_controller", "shade_no_data", "modal_response", "fig2", "fig3", "fig4", "fig5", "fig_refine",
     "fig_po_order", "reproduce",
 ]
 
@@ -67,6 +68,15 @@ N_DESIGN = 50
 W_ORDER = 8
 #: Candidate orders of the nominal model.
 PO_ORDERS = (4, 6, 8, 10, 12, 14, 16, 18, 20)
+#: Zeros of ``P_o`` prescribed at z = 1: the rig's PD loop holds the VCM, so the PZT-to-slider
+#: response has no DC gain (it rises as s^2 below the PD bandwidth). The data start at 100 Hz and
+#: cannot show this; the physics does.
+PO_DC_ZEROS = 2
+#: Candidate pole sets of the Fig. 4 controller (Hz): a pole at 1 Hz (integral action across the
+#: band, for a plant with no DC gain) and a roll-off pole near the crossover.
+CONTROLLER_POLES = ((1.0, 3000.0), (1.0, 5000.0), (1.0, 8000.0))
+#: Peaks a servo engineer accepts for the Fig. 4 loop, over 1 Hz to Nyquist (dB).
+S_MAX_DB, T_MAX_DB = 6.0, 3.0
 #: Rig settings: averaged periods and white sensor noise (nm, 1 sigma) on a 10 nm RMS response.
 N_AVG = 3
 NOISE_NM = 0.05
@@ -138,28 +148,11 @@ class ChapterData:
         return self.dm_dense[self.idx]
 
 
-def select_po_order(freq, F_nom, Ts, freq_dense, frf_dense, orders=PO_ORDERS, tol_median: float = 0.05):
-    """Fit ``P_o`` to ``F_nom`` (on ``freq``) for every order in ``orders`` and judge it by
-    ``delta_m`` on the dense grid: pick the smallest order whose median ``delta_m`` is within
-    ``tol_median`` (relative) of the best over all orders (the maximum is set by the unit-to-unit
-    spread at the resonances, not by the order, see the book). Returns ``(order, P_o, rows)``, rows ``(order, max |P_o/F_nom - 1|, median delta_m,
-    max delta_m, max pole radius)`` (``delta_m`` on the dense grid)."""
-    rows, models = [], {}
-    for n in orders:
-        P = fit_nominal_model(freq, F_nom, Ts, n)
-        dm = multiplicative_uncertainty(frf_dense, evaluate(P, freq_dense))
-        rows.append((n, float(np.max(np.abs(evaluate(P, freq) / F_nom - 1))), float(np.median(dm)),
-                     float(np.max(dm)), float(np.max(np.abs(P.poles())))))
-        models[n] = P
-    best_med = min(r[2] for r in rows)
-    n_sel = next(r[0] for r in rows if r[2] <= best_med * (1 + tol_median))
-    return n_sel, models[n_sel], rows
-
-
 @functools.lru_cache(maxsize=8)
 def chapter_data(n_design: int = N_DESIGN, seed: int = SEED) -> ChapterData:
-    """Measure (cached), pick the design grid, compute ``F_nom`` (Eq. 9), fit ``P_o`` (order by
-    :func:`select_po_order`), and ``delta_m`` (Eq. 10) on the dense grid."""
+    """Measure (cached), pick the design grid, compute ``F_nom`` (Eq. 9), fit ``P_o`` with
+    ``PO_DC_ZEROS`` zeros at z = 1 (order by :func:`hddlib.overbound.select_nominal_order`), and
+    ``delta_m`` (Eq. 10) on the dense grid."""
     t0 = time.perf_counter()
     frf, plants, Ts = measured_population(seed)
     t_meas = time.perf_counter() - t0
@@ -169,7 +162,8 @@ def chapter_data(n_design: int = N_DESIGN, seed: int = SEED) -> ChapterData:
     # every bound is compared with) does not change with the widget's grid size
     idx_fit = design_indices(fd, N_DESIGN)
     F_nom, delta_f = nominal_frf(fd[idx_fit], Fd[:, idx_fit])
-    order, P_o, rows = select_po_order(fd[idx_fit], F_nom, Ts, fd, Fd)
+    order, P_o, rows = select_nominal_order(fd[idx_fit], F_nom, Ts, fd, Fd, PO_ORDERS,
+                                            dc_zeros=PO_DC_ZEROS)
     P_dense = evaluate(P_o, fd)
     dm_dense = multiplicative_uncertainty(Fd, P_dense)
     if n_design != N_DESIGN:
@@ -210,34 +204,96 @@ def check_grid_fine(Ts: float) -> np.ndarray:
     return np.geomspace(1.0, 0.4999 / Ts, 20_000)
 
 
+def modal_response(sys, freq_hz) -> np.ndarray:
+    """Frequency response of a SISO discrete state-space model through the eigen-decomposition
+    of its balanced ``A``, ``C V diag(1/(z - lambda)) V^-1 B + D``: ``O(n)`` per frequency, for the 36 true units on
+    a 1 Hz .. Nyquist grid. Raises ``ValueError`` if ``V`` is too ill-conditioned (the caller
+    should then use :func:`hddlib.frequency.evaluate`)."""
+    import control
+
+    ss = control.ss(sys)
+    from scipy.linalg import matrix_balance
+
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    A, Tb = matrix_balance(A)  # A_bal = Tb^-1 A Tb, Tb diagonal
+    d = np.diag(Tb)
+    B, C = B / d[:, None], C * d[None, :]
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > 1e8:
+        raise ValueError("eigenvector matrix too ill-conditioned for a modal evaluation")
+    cv = (C @ V).ravel()
+    vb = np.linalg.solve(V, B).ravel()
+    z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * float(ss.dt))
+    return (cv * vb) @ (1.0 / (z[None, :] - lam[:, None])) + D[0, 0]
+
+
+def _data_band_grid(cd: ChapterData) -> np.ndarray:
+    """The dense lines plus the fine grid inside the measured band: where the weight is backed by
+    data."""
+    fine = check_grid_fine(cd.Ts)
+    inside = fine[(fine >= cd.freq_dense[0]) & (fine <= cd.freq_dense[-1])]
+    return np.union1d(inside, cd.freq_dense)
+
+
 @functools.lru_cache(maxsize=1)
 def robust_controller() -> dict:
     """The Fig. 4 controller: :func:`hddlib.overbound.design_robust_lag` on ``P_o`` with the
-    refined relative-error SDP weight (it bounds ``delta_m`` on the whole dense grid). Verified on
-    the dense grid, and on the 36 true units (closed-loop poles of the ZOH models)."""
+    refined relative-error SDP weight (it bounds ``delta_m`` on every dense line), the poles
+    ``CONTROLLER_POLES``, ``|W T| <= 0.8`` where the weight is backed by data, and ``|S|``,
+    ``|T|`` peaks within ``S_MAX_DB``/``T_MAX_DB`` from 1 Hz to Nyquist (the nominal loop) and
+    on every measured line of every unit (the 36 measured loops).
+
+    Verified on the 36 true units (ZOH models): closed-loop poles, ``|S|``/``|T|`` peaks, and,
+    outside the measured band, the true relative error times ``|T|`` (the small-gain test with
+    the real deviation where the weight is an extrapolation).
+    """
     from ..hardware.models import c2d_zoh
 
     cd = chapter_data(N_DESIGN)
     W = refined().result.weight()
-    fine = np.union1d(check_grid_fine(cd.Ts), cd.freq_dense)
-    des = design_robust_lag(cd.P_o, W, fine)
+    band = _data_band_grid(cd)
+    full = np.union1d(check_grid_fine(cd.Ts), cd.freq_dense)
+    des = design_robust_lag(cd.P_o, W, band, corners_hz=CONTROLLER_POLES, freq_perf=full,
+                            s_max_db=S_MAX_DB, t_max_db=T_MAX_DB,
+                            frf_perf=(cd.freq_dense, cd.frf_dense))
     T = complementary_sensitivity(cd.P_o, des.K, cd.freq_dense)
-    WT = evaluate(W, cd.freq_dense) * T
-    WT_fine = evaluate(W, fine) * complementary_sensitivity(cd.P_o, des.K, fine)
-    radii = [closed_loop_stable(c2d_zoh(p, cd.Ts), des.K)[1] for p in cd.plants]
-    return {"design": des, "W": W, "T_dense": T, "WT_dense": WT, "freq_fine": fine,
-            "WT_fine": WT_fine, "true_pole_radii": np.array(radii)}
+    T_full = complementary_sensitivity(cd.P_o, des.K, full)
+    W_full = evaluate(W, full)
+    true_d = [c2d_zoh(p, cd.Ts) for p in cd.plants]
+    radii = [closed_loop_stable(p, des.K)[1] for p in true_d]
+    Kf = evaluate(des.K, full)
+    Pt = np.array([modal_response(p, full) for p in true_d])
+    Lt = Pt * Kf[None, :]
+    P_full = evaluate(cd.P_o, full)
+    outside = (full < cd.freq_dense[0]) | (full > cd.freq_dense[-1])
+    rel_true = np.abs(Pt / P_full[None, :] - 1.0)
+    return {"design": des, "W": W, "T_dense": T, "WT_dense": evaluate(W, cd.freq_dense) * T,
+            "freq_fine": full, "T_fine": T_full, "S_fine": 1.0 - T_full, "W_fine": W_full,
+            "WT_fine": W_full * T_full, "band_mask": ~outside,
+            "true_pole_radii": np.array(radii),
+            "true_S_fine": 1.0 / (1.0 + Lt), "true_T_fine": Lt / (1.0 + Lt),
+            "true_rel_err_fine": rel_true,
+            "true_outside_peak": float(np.max(rel_true[:, outside] * np.abs(T_full[outside])))}
+
+
+def shade_no_data(ax, cd: ChapterData, label: bool = True):
+    """Grey bands over the frequencies outside the measured lines (1 Hz .. first line, last line
+    .. Nyquist) and the axis limits 1 Hz to Nyquist."""
+    nyq = 0.5 / cd.Ts
+    kw = dict(color=COLORS["grey"], alpha=0.15, lw=0)
+    ax.axvspan(1.0, cd.freq_dense[0], **kw, label="no data (extrapolated)" if label else None)
+    ax.axvspan(cd.freq_dense[-1], nyq, **kw)
+    finish_freq_axis(ax, 1.0, nyq)
 
 
 # ------------------------------------------------------------------------------------------ figures
-def _mask_breaks(y, bad):
-    y = np.array(y, dtype=float)
-    y[bad] = np.nan
-    return y
+def _full_grid(cd: ChapterData) -> np.ndarray:
+    return np.union1d(check_grid_fine(cd.Ts), cd.freq_dense)
 
 
 def fig2(n_design: int = N_DESIGN):
-    """Fig. 2: top, the 36 FRFs; bottom, ``P_o``, ``delta_m`` and the set ``|P_o| (1 +- delta_m)``."""
+    """Fig. 2: top, the 36 FRFs; bottom, ``P_o`` (1 Hz to Nyquist), ``delta_m`` and the set
+    ``|P_o| (1 +- delta_m)`` on the measured lines."""
     import matplotlib.pyplot as plt
 
     cd = chapter_data(n_design)
@@ -248,9 +304,12 @@ def fig2(n_design: int = N_DESIGN):
     a1.plot([], [], **ROLE["population"], label="36 simulated FRFs (rig)")
     a1.set_ylabel("Magnitude [dB]")
     a1.set_title("Fig. 2 (top): PZT-suspension FRFs, 4 arms x 9 suspensions")
-    a1.legend(loc="lower left")
+    shade_no_data(a1, cd)
+    a1.legend(loc="lower right", fontsize=8)
     Pm = np.abs(cd.P_dense)
-    plot_mag(a2, fd, cd.P_dense, role="nominal", label=f"nominal model $P_o$ (order {cd.po_order})")
+    ff = _full_grid(cd)
+    plot_mag(a2, ff, evaluate(cd.P_o, ff), role="nominal",
+             label=f"nominal model $P_o$ (order {cd.po_order})")
     plot_mag(a2, fd, cd.dm_dense, role="weight", label=r"$\delta_m$ (Eq. 10)")
     up = Pm * (1 + cd.dm_dense)
     lo = Pm * np.clip(1 - cd.dm_dense, 1e-6, None)
@@ -259,8 +318,8 @@ def fig2(n_design: int = N_DESIGN):
     a2.set_ylim(-60, 60)
     a2.set_ylabel("Magnitude [dB]")
     a2.set_title(f"Fig. 2 (bottom): nominal model, uncertainty ({fd.size} dense lines)")
-    a2.legend(loc="lower left", fontsize=8)
-    finish_freq_axis(a2, F_MIN, F_MAX)
+    shade_no_data(a2, cd, label=False)
+    a2.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     inside = np.all(np.abs(cd.frf_dense / cd.P_dense - 1) <= cd.dm_dense + 1e-12)
     return fig, {"freq_dense": fd, "P_o": cd.P_dense, "delta_m": cd.dm_dense, "all_inside": bool(inside),
@@ -268,48 +327,69 @@ def fig2(n_design: int = N_DESIGN):
 
 
 def fig3(order: int = W_ORDER, n_design: int = N_DESIGN):
-    """Fig. 3: ``delta_m`` on the design grid, LP and SDP relative-error over-bounds on the dense grid."""
+    """Fig. 3: ``delta_m`` (dense and design lines), LP and SDP relative-error over-bounds drawn
+    from 1 Hz to Nyquist (breaks where the LP spectrum is negative)."""
     cd = chapter_data(n_design)
     lp, sdp = solve(order, n_design, "lp"), solve(order, n_design, "sdp")
     c_lp = check_dense(lp, cd.freq_dense, cd.dm_dense)
     c_sdp = check_dense(sdp, cd.freq_dense, cd.dm_dense)
     fig, ax = mag_axes(f"Fig. 3: relative-error over-bounds, order {order}, {cd.idx.size} design points")
-    fd = cd.freq_dense
+    fd, ff = cd.freq_dense, _full_grid(cd)
     ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ on the dense grid")
     ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ at the design points")
-    ax.plot(fd, db(_mask_breaks(c_lp.magnitude, c_lp.negative)), color=COLORS["orange"], lw=1.5,
+    ax.plot(ff, db(lp.magnitude(ff)), color=COLORS["orange"], lw=1.5,
             label=f"LP (grid positivity), $\\gamma$ = {lp.gamma:.3g}")
-    ax.plot(fd, db(c_sdp.magnitude), color=COLORS["green"], lw=1.5,
+    ax.plot(ff, db(sdp.magnitude(ff)), color=COLORS["green"], lw=1.5,
             label=f"SDP (Theorem 1), $\\gamma$ = {sdp.gamma:.3g}")
-    if c_lp.n_negative:
-        fneg = fd[c_lp.negative]
-        ax.plot(fneg, np.full(fneg.size, ax.get_ylim()[0] + 2), "|", color=COLORS["red"], ms=8,
+    neg = np.isnan(lp.magnitude(ff))
+    if np.any(neg):
+        ax.plot(ff[neg], np.full(neg.sum(), ax.get_ylim()[0] + 2), "|", color=COLORS["red"], ms=8,
                 label="LP spectrum negative")
+    shade_no_data(ax, cd)
     ax.legend(loc="upper left", fontsize=8)
-    finish_freq_axis(ax, F_MIN, F_MAX)
     return fig, {"lp": lp, "sdp": sdp, "check_lp": c_lp, "check_sdp": c_sdp}
 
 
 def fig4():
-    """Fig. 4: ``|T|`` and ``|W T|`` of the controller designed from the relative-error bound."""
+    """Fig. 4: ``|T|``, ``|S|`` and ``|W T|`` of the controller designed from the relative-error
+    bound, 1 Hz to Nyquist; the 36 true loops' ``|T|`` and ``|S|`` in thin lines."""
+    import matplotlib.pyplot as plt
+
     rc = robust_controller()
     cd = chapter_data(N_DESIGN)
     des = rc["design"]
     npts = refined().result.freq_hz.size
-    fig, ax = mag_axes(f"Fig. 4: robust stability, order-{W_ORDER} SDP weight refined to {npts} points")
-    plot_mag(ax, cd.freq_dense, rc["T_dense"], role="design", label="$|T|$")
-    plot_mag(ax, cd.freq_dense, rc["WT_dense"], role="bound", label=r"$|\hat W T|$")
+    use_style()
+    fig, ax = plt.subplots(figsize=(7.2, 4.2))
+    ff = rc["freq_fine"]
+    for i, (St, Tt) in enumerate(zip(rc["true_S_fine"], rc["true_T_fine"])):
+        ax.plot(ff, db(Tt), color=COLORS["blue"], lw=0.3, alpha=0.4,
+                label="36 true units" if i == 0 else None)
+        ax.plot(ff, db(St), color=COLORS["orange"], lw=0.3, alpha=0.4)
+    plot_mag(ax, ff, rc["T_fine"], role="design", label="$|T|$ (nominal)")
+    ax.plot(ff, db(rc["S_fine"]), color=COLORS["orange"], lw=1.4, label="$|S|$ (nominal)")
+    band = rc["band_mask"]
+    WT = np.where(band, np.abs(rc["WT_fine"]), np.nan)
+    ax.plot(ff, db(WT), color=COLORS["red"], lw=1.4, label=r"$|\hat W T|$ (measured band)")
+    ax.plot(ff, db(np.where(band, np.nan, np.abs(rc["WT_fine"]))), color=COLORS["red"], lw=1.0,
+            ls="--", label=r"$|\hat W T|$, $\hat W$ extrapolated")
     ax.axhline(0, color=COLORS["grey"], lw=0.8, ls=":")
-    ax.set_ylim(-60, 10)
-    ax.legend(loc="lower left")
-    finish_freq_axis(ax, F_MIN, F_MAX)
+    ax.axhline(S_MAX_DB, color=COLORS["orange"], lw=0.6, ls=":")
+    ax.axhline(T_MAX_DB, color=COLORS["blue"], lw=0.6, ls=":")
+    ax.set_ylim(-60, 12)
+    ax.set_ylabel("Magnitude [dB]")
+    ax.set_title(f"Fig. 4: robust stability, order-{W_ORDER} SDP weight refined to {npts} points")
+    shade_no_data(ax, cd)
+    ax.legend(loc="lower center", fontsize=7, ncol=2)
+    fig.tight_layout()
     return fig, {"design": des, "peak_WT": float(np.max(np.abs(rc["WT_dense"]))),
-                 "peak_WT_fine": float(np.max(np.abs(rc["WT_fine"]))),
+                 "peak_WT_fine": float(np.max(np.abs(rc["WT_fine"][band]))),
                  "true_pole_radii": rc["true_pole_radii"]}
 
 
 def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
-    """Fig. 5: relative-error vs control-relevant SDP over-bounds (``T`` of Fig. 4).
+    """Fig. 5: relative-error vs control-relevant SDP over-bounds (``T`` of Fig. 4), drawn from
+    1 Hz to Nyquist.
 
     With ``refine`` (default) both bounds are the dense-grid-refined ones (lower and upper bounds
     enforced on every dense line, see :func:`refined`); otherwise the design-grid solutions.
@@ -323,20 +403,20 @@ def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
         rel, cr = solve(order, n_design, "sdp", "relative"), solve(order, n_design, "sdp", "control")
         npts = f"{cd.idx.size} points"
     fig, ax = mag_axes(f"Fig. 5: relative-error vs control-relevant bound, order {order}")
-    fd = cd.freq_dense
+    fd, ff = cd.freq_dense, _full_grid(cd)
     ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
     ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ (design points)")
-    ax.plot(fd, db(rel.magnitude(fd)), color=COLORS["green"], lw=1.5,
+    ax.plot(ff, db(rel.magnitude(ff)), color=COLORS["green"], lw=1.5,
             label=f"relative error, $\\gamma$ = {rel.gamma:.3g}")
-    ax.plot(fd, db(cr.magnitude(fd)), color=COLORS["blue"], lw=1.5,
+    ax.plot(ff, db(cr.magnitude(ff)), color=COLORS["blue"], lw=1.5,
             label=f"control relevant, $\\gamma$ = {cr.gamma:.3g}")
     T = robust_controller()["T_dense"]
     ax.plot(fd, db(cr.gamma / np.abs(T)), color=COLORS["blue"], lw=0.8, ls=":",
             label=r"its upper bound $\gamma/|T|$")
     ax.set_ylim(-40, 30)
+    shade_no_data(ax, cd)
     ax.legend(loc="upper left", fontsize=8)
     ax.text(0.99, 0.02, npts, transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
-    finish_freq_axis(ax, F_MIN, F_MAX)
     return fig, {"relative": rel, "control": cr}
 
 
@@ -344,21 +424,21 @@ def fig_refine(order: int = W_ORDER, n_design: int = N_DESIGN):
     """Beyond the paper: SDP relative-error bound before and after dense-grid refinement."""
     cd = chapter_data(n_design)
     ref = refined(order, n_design)
-    (_r0, c0), (r1, c1) = ref.rounds[0], ref.rounds[-1]
+    (r0, c0), (r1, c1) = ref.rounds[0], ref.rounds[-1]
     fig, ax = mag_axes(f"Refinement: order {order}, {cd.idx.size} -> {r1.freq_hz.size} points "
                        f"({len(ref.rounds)} rounds)")
-    fd = cd.freq_dense
+    fd, ff = cd.freq_dense, _full_grid(cd)
     ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
-    ax.plot(fd, db(c0.magnitude), color=COLORS["green"], lw=1.2, ls="--",
+    ax.plot(ff, db(r0.magnitude(ff)), color=COLORS["green"], lw=1.2, ls="--",
             label=f"SDP on the design grid, worst violation {c0.worst_violation_db:.2g} dB")
-    ax.plot(fd, db(c1.magnitude), color=COLORS["blue"], lw=1.4,
+    ax.plot(ff, db(r1.magnitude(ff)), color=COLORS["blue"], lw=1.4,
             label=f"after refinement, worst violation {c1.worst_violation_db:.2g} dB")
     v = c0.violating
     ax.plot(fd[v], db(cd.dm_dense[v]), ".", color=COLORS["red"], ms=3, label="violations before")
     added = np.setdiff1d(ref.design_idx, cd.idx)
     ax.plot(fd[added], db(cd.dm_dense[added]), "x", color=COLORS["purple"], ms=5, label="added points")
+    shade_no_data(ax, cd)
     ax.legend(loc="upper left", fontsize=8)
-    finish_freq_axis(ax, F_MIN, F_MAX)
     return fig, {"refinement": ref}
 
 
@@ -434,11 +514,24 @@ def reproduce(out_dir: Path):
         "control_relevant_gamma": Metric(d5["control"].gamma, paper=None,
                                          note="gamma <= 1: robust stability with the Fig. 4 controller"),
         "peak_WT_dense": Metric(d4["peak_WT"], note="max |W T| on the dense grid (< 1: robustly stable)"),
-        "peak_WT_fine": Metric(d4["peak_WT_fine"], note="max |W T| on 1 Hz .. Nyquist, 20 000 points"),
+        "peak_WT_fine": Metric(d4["peak_WT_fine"], note="max |W T| on a fine grid over the measured band"),
         "controller_bandwidth_hz": Metric(d4["design"].bandwidth_hz, unit="Hz",
                                           note="highest frequency with |T| >= -3 dB"),
         "true_units_max_cl_pole_radius": Metric(float(np.max(d4["true_pole_radii"])),
                                                 note="Fig. 4 controller on the 36 true ZOH units (< 1: stable)"),
+        "s_peak_db_full_range": Metric(d4["design"].peak_S_db, unit="dB",
+                                       note=f"max |S| of the nominal Fig. 4 loop, 1 Hz .. Nyquist (limit {S_MAX_DB:g} dB)"),
+        "t_peak_db_full_range": Metric(d4["design"].peak_T_db, unit="dB",
+                                       note=f"max |T| of the nominal Fig. 4 loop, 1 Hz .. Nyquist (limit {T_MAX_DB:g} dB)"),
+        "true_units_s_peak_db_full_range": Metric(
+            float(db(np.max(np.abs(robust_controller()["true_S_fine"])))), unit="dB",
+            note="max |S| over the 36 true units, 1 Hz .. Nyquist"),
+        "true_units_t_peak_db_full_range": Metric(
+            float(db(np.max(np.abs(robust_controller()["true_T_fine"])))), unit="dB",
+            note="max |T| over the 36 true units, 1 Hz .. Nyquist"),
+        "true_rel_err_times_T_outside_band": Metric(
+            robust_controller()["true_outside_peak"],
+            note="max over units of |P_l/P_o - 1| |T| below the first and above the last line (< 1: robust there)"),
         "po_order": Metric(cd.po_order, note="nominal model order (smallest with dense-grid median delta_m within 5 % of the best)"),
         "max_delta_f": Metric(float(np.max(cd.delta_f)), note="worst-case relative error of F_nom (Eq. 9)"),
         "max_delta_m": Metric(float(np.max(cd.dm_dense)), note="worst-case relative error of P_o (Eq. 10)"),

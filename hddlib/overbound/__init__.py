@@ -26,11 +26,13 @@ from .bounds import (
 )
 from .nominal import (
     OverboundError,
+    UninformativeLinesWarning,
     check_population,
     fit_nominal_model,
     model_response,
     multiplicative_uncertainty,
     nominal_frf,
+    select_nominal_order,
     worst_relative_error,
 )
 from .spectral import (
@@ -50,7 +52,7 @@ __all__ = [
     "DenseCheck", "OverboundResult", "RefinementResult", "check_dense", "control_relevant_bounds",
     "is_solver_panic", "overbound", "refine_overbound", "relative_error_bounds", "OverboundError",
     "check_population", "fit_nominal_model", "model_response", "multiplicative_uncertainty",
-    "nominal_frf", "worst_relative_error", "SpectralFactorError", "autocorrelation",
+    "nominal_frf", "worst_relative_error", "select_nominal_order", "UninformativeLinesWarning", "SpectralFactorError", "autocorrelation",
     "spectral_factor", "spectral_factor_cepstral", "spectral_factor_roots", "theorem1_feasible",
     "theorem1_lmi", "trig_eval", "trig_matrix", "trig_min_sdp",
 ]
@@ -60,7 +62,8 @@ from .robust import (  # noqa: E402
     complementary_sensitivity,
     design_robust_lag,
     lag_controller,
+    lowpass_controller,
 )
 
 __all__ += ["RobustDesign", "closed_loop_stable", "complementary_sensitivity", "design_robust_lag",
-            "lag_controller"]
+            "lag_controller", "lowpass_controller"]

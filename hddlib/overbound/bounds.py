@@ -144,18 +144,22 @@ class OverboundResult:
         positive on the circle (typical of LP solutions)."""
         import control
 
-        factors = []
+        factors, msgs, ranges, first = [], [], [], None
         for name, c in (("numerator spectrum beta", self.B), ("denominator spectrum alpha", self.A)):
             try:
                 factors.append(spectral_factor(c, method=method))
             except SpectralFactorError as exc:
+                first = first or exc
                 hz = [(a / (2 * np.pi * self.Ts), b / (2 * np.pi * self.Ts)) for a, b in exc.w_ranges]
                 where = ", ".join(f"{a:.5g} Hz" if a == b else f"{a:.5g}-{b:.5g} Hz" for a, b in hz)
-                raise SpectralFactorError(
-                    f"the {self.method.upper()} weight has no minimum-phase factor: its {name} is "
-                    f"<= 0 on {where or 'no grid point (a root too near the circle)'}; use "
-                    "method='sdp' (positivity on the whole circle) or a denser grid there",
-                    exc.w_ranges) from exc
+                msgs.append(f"its {name} is <= 0 on "
+                            f"{where or 'no grid point (a root too near the circle)'}")
+                ranges += exc.w_ranges
+        if msgs:
+            raise SpectralFactorError(
+                f"the {self.method.upper()} weight has no minimum-phase factor: " + "; ".join(msgs)
+                + "; use method='sdp' (positivity on the whole circle) or a denser grid there",
+                sorted(ranges)) from first
         return control.TransferFunction(factors[0], factors[1], self.Ts)
 
 

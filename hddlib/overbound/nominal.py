@@ -26,7 +26,27 @@ __all__ = [
     "fit_nominal_model",
     "model_response",
     "multiplicative_uncertainty",
+    "select_nominal_order",
+    "UninformativeLinesWarning",
 ]
+
+
+class UninformativeLinesWarning(UserWarning):
+    """Some lines carry no multiplicative information: no nominal has relative error below 1."""
+
+
+def _ranges_hz(freq_hz, mask) -> str:
+    """``"a-b Hz, c Hz, ..."`` for the runs of ``True`` in ``mask`` (at most 6 listed)."""
+    f = np.asarray(freq_hz)
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return "none"
+    cuts = np.flatnonzero(np.diff(idx) > 1)
+    starts, stops = np.r_[idx[0], idx[cuts + 1]], np.r_[idx[cuts], idx[-1]]
+    parts = [f"{f[a]:.6g} Hz" if a == b else f"{f[a]:.6g}-{f[b]:.6g} Hz"
+             for a, b in zip(starts, stops)]
+    more = f" and {len(parts) - 6} more" if len(parts) > 6 else ""
+    return ", ".join(parts[:6]) + more
 
 
 class OverboundError(RuntimeError):
@@ -60,16 +80,28 @@ def check_population(freq_hz, frf, Ts=None, name: str = "frf") -> tuple[np.ndarr
     return f, F
 
 
-def nominal_frf(freq_hz, frf, solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
+def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = False,
+                tol: float = 1e-3):
     """Eq. (9): nominal FRF minimising the worst-case relative error at every frequency.
 
     Parameters
     ----------
     freq_hz : (N,) grid in Hz.
     frf : (p, N) complex population ``F_l(w_k)``.
+    return_mask : also return the mask of uninformative lines (see below).
+    tol : a line is uninformative when the optimal ``delta_f`` is above ``1 - tol``.
 
-    Returns ``(F_nom, delta_f)``: the nominal FRF ``(N,)`` and its worst-case relative error
-    ``delta_f(w_k) = max_l |F_l/F_nom - 1|`` ``(N,)``.
+    Returns ``(F_nom, delta_f)``, or ``(F_nom, delta_f, uninformative)`` with ``return_mask``:
+    the nominal FRF ``(N,)``, its worst-case relative error
+    ``delta_f(w_k) = max_l |F_l/F_nom - 1|`` ``(N,)``, and a boolean mask ``(N,)``.
+
+    Uninformative lines: where the units' responses surround the origin (e.g. a mode whose
+    frequency spreads widely), the best ``G = 1/F_nom`` is 0 and the optimum is
+    ``delta_f = 1``: no nominal describes the units multiplicatively there, and ``1/G`` would
+    be an absurd magnitude. At those lines ``F_nom`` is the average of the units instead (a
+    finite, representative value; its ``delta_f`` is reported, and is >= 1), and an
+    :class:`UninformativeLinesWarning` names their frequency ranges: drop them from the design
+    band, or describe the units there with an additive rather than a multiplicative set.
 
     Convex reformulation: ``G_k = 1/F_nom(w_k)`` and ``min sum_k t_k`` s.t.
     ``|F_l(w_k) G_k - 1| <= t_k`` for all ``l, k`` — ``p N`` three-dimensional second-order cones,
@@ -94,9 +126,20 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL") -> tuple[np.ndarray, np.
     status = solve_with_fallback(prob, solver)
     if status not in ("optimal", "optimal_inaccurate") or gr.value is None:
         raise OverboundError("nominal FRF SOCP (Eq. 9) failed", status)
-    G = (gr.value + 1j * gi.value) / m
-    F_nom = 1.0 / G
-    return F_nom, worst_relative_error(F, F_nom)
+    H = gr.value + 1j * gi.value
+    t_opt = np.max(np.abs(Fs * H[None, :] - 1.0), axis=0)
+    bad = (t_opt > 1.0 - tol) | (np.abs(H) < 1e-6)
+    F_nom = np.where(bad, F.mean(axis=0), m / np.where(bad, 1.0, H))
+    if np.any(bad):
+        import warnings
+
+        warnings.warn(
+            f"nominal_frf: at {int(bad.sum())} of {N} lines no nominal has a worst-case relative "
+            f"error below 1 (the units surround the origin): {_ranges_hz(freq_hz, bad)}; the "
+            "average of the units is returned there. Leave these lines out of the design band.",
+            UninformativeLinesWarning, stacklevel=2)
+    df = worst_relative_error(F, F_nom)
+    return (F_nom, df, bad) if return_mask else (F_nom, df)
 
 
 def worst_relative_error(frf, reference) -> np.ndarray:
@@ -130,7 +173,8 @@ def _stabilise(den, max_radius):
 
 
 def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
-                      relative_degree: int = 0, weight=None, max_pole_radius: float = 0.999):
+                      relative_degree: int = 0, weight=None, max_pole_radius: float = 0.999,
+                      dc_zeros: int = 0):
     """Frequency-domain least-squares fit of a stable discrete-time nominal model ``P_o``.
 
     ``P_o(z) = (b_d z^-d + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)`` (polynomials in
@@ -142,6 +186,12 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     on the unit circle), and the numerator is re-fitted. Returns a
     ``control.TransferFunction`` with ``dt=Ts`` (coefficients in z, same degree, hence equal to the
     z^-1 form). Raises ``ValueError`` for ``order < 1`` or bad data.
+
+    ``dc_zeros = m`` prescribes ``m`` zeros at ``z = 1``: the numerator is
+    ``(1 - z^-1)^m b~(z^-1)`` with ``b~`` of degree ``order - m``. Use it for a plant known to
+    have no DC gain, such as the PZT path measured with the VCM held by a PD loop (``m = 2``):
+    the data then say nothing below the first line, the physics does. Requires
+    ``relative_degree + dc_zeros <= order``.
     """
     import control
 
@@ -150,6 +200,10 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     if not (0 < max_pole_radius < 1):
         raise ValueError(f"max_pole_radius must be in (0, 1), got {max_pole_radius!r}")
     order = int(order)
+    if int(dc_zeros) != dc_zeros or dc_zeros < 0 or relative_degree + dc_zeros > order:
+        raise ValueError(f"dc_zeros must be an integer in [0, order - relative_degree] = "
+                         f"[0, {order - relative_degree}], got {dc_zeros!r}")
+    dc_zeros = int(dc_zeros)
     f = check_grid(freq_hz, Ts=Ts)
     F = np.asarray(F_nom, dtype=complex)
     if F.shape != f.shape:
@@ -160,13 +214,15 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
         raise ValueError(f"order {order} needs more than {f.size} frequencies; use a lower order")
     wts = np.ones(f.size) if weight is None else np.asarray(weight, dtype=float)
     Z = _zinv_matrix(f, Ts, order)
-    nb = np.arange(relative_degree, order + 1)
+    nb = np.arange(relative_degree, order + 1 - dc_zeros)
+    fac = np.atleast_1d(np.poly(np.ones(dc_zeros)))  # (1 - z^-1)^m, in z^-1
+    Zb = (Z[:, : fac.size] @ fac)[:, None] * Z[:, nb]
     den = np.concatenate([[1.0], np.zeros(order)])
     for _ in range(n_iter):
         aprev = Z @ den
         s = np.sqrt(wts) / np.abs(aprev) / np.abs(F)
         # residual b(z) - F a(z) with a_0 = 1:  [Z_b, -F Z_a1] x = F
-        M = np.hstack([Z[:, nb], -F[:, None] * Z[:, 1:]]) * s[:, None]
+        M = np.hstack([Zb, -F[:, None] * Z[:, 1:]]) * s[:, None]
         rhs = F * s
         Mr = np.vstack([M.real, M.imag])
         rr = np.concatenate([rhs.real, rhs.imag])
@@ -183,13 +239,14 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     # numerator for the (stable) denominator: linear least squares on the relative error
     a = Z @ den
     s = np.sqrt(wts) / np.abs(F)
-    M = (Z[:, nb] / a[:, None]) * s[:, None]
+    M = (Zb / a[:, None]) * s[:, None]
     rhs = F * s
     Mr = np.vstack([M.real, M.imag])
     rr = np.concatenate([rhs.real, rhs.imag])
     xb, *_ = np.linalg.lstsq(Mr, rr, rcond=None)
-    num = np.zeros(order + 1)
-    num[nb] = xb
+    bt = np.zeros(order + 1 - dc_zeros)
+    bt[nb] = xb
+    num = np.convolve(fac, bt)
     return control.TransferFunction(num, den, Ts)
 
 
@@ -201,3 +258,41 @@ def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
     if P.shape != F.shape[-1:]:
         raise ValueError(f"P_o_response must have shape {F.shape[-1:]} (the FRF grid), got {P.shape}")
     return worst_relative_error(F, P)
+
+
+def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, orders=range(4, 21, 2),
+                         tol_median: float = 0.05, **fit_kw):
+    """Choose the order of the nominal model ``P_o`` from the relative error of the units.
+
+    For each order in ``orders`` fit ``P_o`` to ``F_nom`` on ``freq_hz`` with
+    :func:`fit_nominal_model` (keywords ``fit_kw``, e.g. ``dc_zeros=2``), and compute
+    ``delta_m`` (Eq. 10) of the population ``frf_check`` ``(p, M)`` on ``freq_check`` (Hz; every
+    measured line, not only the fitting grid). The maximum of ``delta_m`` is set by the
+    unit-to-unit spread at the resonances and hardly depends on the order, so the rule uses the
+    median: the **smallest** order whose median ``delta_m`` is within ``tol_median`` (relative) of
+    the best median over ``orders``.
+
+    Returns ``(order, P_o, rows)`` with one row per order: ``(order, max |P_o/F_nom - 1|,
+    median delta_m, max delta_m, max pole radius of P_o)``. Raises ``ValueError`` for an empty
+    ``orders``, a negative ``tol_median`` or mismatched shapes.
+    """
+    from ..frequency import evaluate
+
+    orders = [int(n) for n in orders]
+    if not orders:
+        raise ValueError("orders must hold at least one model order")
+    if not (np.isfinite(tol_median) and tol_median >= 0):
+        raise ValueError(f"tol_median must be a non-negative number, got {tol_median!r}")
+    fck, Fck = check_population(freq_check, frf_check, Ts=Ts, name="frf_check")
+    Fn = np.asarray(F_nom, dtype=complex)
+    rows, models = [], {}
+    for n in orders:
+        P = fit_nominal_model(freq_hz, Fn, Ts, n, **fit_kw)
+        dm = multiplicative_uncertainty(Fck, evaluate(P, fck))
+        rows.append((n, float(np.max(np.abs(evaluate(P, freq_hz) / Fn - 1))),
+                     float(np.median(dm)), float(np.max(dm)),
+                     float(np.max(np.abs(P.poles())))))
+        models[n] = P
+    best = min(r[2] for r in rows)
+    n_sel = next(r[0] for r in rows if r[2] <= best * (1 + tol_median))
+    return n_sel, models[n_sel], rows

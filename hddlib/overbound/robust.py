@@ -2,27 +2,27 @@
 
 Kinney et al. (Section VI-D) need a complementary sensitivity ``T`` for the control-relevant bound
 and generate it from "a robustly stabilizing controller for the uncertainty weighting filter" of
-the relative-error bound; they do not say which. Here: the one-knob loop
+the relative-error bound; they do not say which. Here: a gain and a few real low-pass poles,
 
-    K(z) = k [(1 - rho) z / (z - rho)]^2,   rho = exp(-2 pi f_c Ts)     (in z)
+    K(z) = k prod_i (1 - rho_i) z / (z - rho_i),   rho_i = exp(-2 pi f_i Ts)      (in z)
 
-a second-order low-pass (DC gain ``k``, roll-off above the corner ``f_c``) on the nominal model
-``P_o``, with the **largest** gain ``k`` such that
+(DC gain ``k``; :func:`lowpass_controller`), on the nominal model ``P_o``, with the **largest**
+gain ``k`` such that
 
 1. the nominal closed loop ``T = P_o K / (1 + P_o K)`` is stable (closed-loop poles inside the
-   unit circle), and
-2. ``|W(e^{jw}) T(e^{jw})| <= target`` (default 0.8) on a dense grid — the small-gain
-   robust-stability test for the multiplicative set ``(1 + W Delta) P_o``, ``||Delta|| < 1``
-   (Eq. 3, condition (1) with ``W_2 = 0``).
+   unit circle),
+2. ``|W(e^{jw}) T(e^{jw})| <= target`` (default 0.8) on the grid where ``W`` is backed by data —
+   the small-gain robust-stability test for the multiplicative set ``(1 + W Delta) P_o``,
+   ``||Delta|| < 1`` (Eq. 3, condition (1) with ``W_2 = 0``), and optionally
+3. ``max |S| <= s_max_db`` and ``max |T| <= t_max_db`` on a performance grid (typically 1 Hz to
+   Nyquist): the peaks a servo engineer accepts (6 dB and 3 dB are usual).
 
-Above ``f_c`` the loop gain rolls off as ``1/f^2``, so ``T`` is near ``k P/(1 + k P)`` below the
-corner and small beyond; the gain is limited by the suspension resonances, where ``|W|`` is
-large. The corner is chosen from a few candidates, the one giving the widest band with
-``|T| >= 1/sqrt(2)``. An integrator is avoided on purpose: the PZT path measured with the VCM held by a PD
-loop has (nearly) zero DC gain, and an integrator pole at ``z = 1`` next to the fitted model's
-zeros near ``z = 1`` gives a closed-loop pole on the wrong side of the unit circle. ``k`` is found
-by a logarithmic scan followed by bisection between the last admissible and first inadmissible
-gain.
+A first pole at a few Hz makes ``K`` act as an integrator across the band, which suits a plant
+with no DC gain (``P ~ s^2`` below the PD loop of the Kinney rig): the loop phase is then near
++90 deg where the loop gain rises through 1 at low frequency, instead of near 180 deg. A second
+pole near the crossover adds roll-off at the resonances. Among the candidate pole sets the design
+with the widest band where ``|T| >= 1/sqrt(2)`` is kept; ``k`` is found by a logarithmic scan
+followed by bisection between the last admissible and the first inadmissible gain.
 """
 
 from __future__ import annotations
@@ -33,28 +33,53 @@ import numpy as np
 
 from ..frequency import check_grid, evaluate
 
-__all__ = ["RobustDesign", "lag_controller", "complementary_sensitivity", "closed_loop_stable",
-           "design_robust_lag"]
+__all__ = ["RobustDesign", "lag_controller", "lowpass_controller", "complementary_sensitivity",
+           "closed_loop_stable", "design_robust_lag"]
 
 
-def lag_controller(k: float, corner_hz: float, Ts: float, n_poles: int = 2):
-    """``K(z) = k [(1 - rho) z/(z - rho)]^m``, ``rho = exp(-2 pi corner_hz Ts)``, ``m = n_poles``:
-    DC gain ``k`` and an ``m``-th order roll-off above ``corner_hz``
-    (``control.TransferFunction``, ``dt = Ts``, polynomials in z)."""
+def _check_corners(corners_hz, Ts):
+    c = np.atleast_1d(np.asarray(corners_hz, dtype=float))
+    if c.ndim != 1 or c.size < 1:
+        raise ValueError(f"corners_hz must be one or more frequencies in Hz, got {corners_hz!r}")
+    if not np.all(np.isfinite(c) & (c > 0) & (c < 0.5 / Ts)):
+        raise ValueError(f"corner_hz must be in (0, Nyquist = {0.5 / Ts:g} Hz), got {corners_hz!r}")
+    return c
+
+
+def lowpass_controller(k: float, corners_hz, Ts: float):
+    """``K(z) = k prod_i (1 - rho_i) z/(z - rho_i)``, ``rho_i = exp(-2 pi f_i Ts)``: DC gain ``k``
+    and one real pole per corner ``f_i`` in ``corners_hz`` (Hz). ``control.TransferFunction``,
+    ``dt = Ts``, polynomials in z. Raises ``ValueError`` for ``k <= 0`` or a corner outside
+    ``(0, Nyquist)``."""
     import control
 
     if not (np.isfinite(k) and k > 0):
         raise ValueError(f"k must be a positive gain, got {k!r}")
-    if not (np.isfinite(corner_hz) and 0 < corner_hz < 0.5 / Ts):
-        raise ValueError(f"corner_hz must be in (0, Nyquist), got {corner_hz!r}")
+    c = _check_corners(corners_hz, Ts)
+    K = control.TransferFunction([k], [1.0], Ts)
+    for fc in c:
+        rho = float(np.exp(-2 * np.pi * fc * Ts))
+        K = K * control.TransferFunction([1 - rho, 0.0], [1.0, -rho], Ts)
+    return K
+
+
+def lag_controller(k: float, corner_hz: float, Ts: float, n_poles: int = 2):
+    """``K(z) = k [(1 - rho) z/(z - rho)]^m``, ``rho = exp(-2 pi corner_hz Ts)``, ``m = n_poles``:
+    :func:`lowpass_controller` with ``m`` poles at the same corner."""
     if int(n_poles) != n_poles or n_poles < 1:
         raise ValueError(f"n_poles must be an integer >= 1, got {n_poles!r}")
-    rho = float(np.exp(-2 * np.pi * corner_hz * Ts))
-    one = control.TransferFunction([1 - rho, 0.0], [1.0, -rho], Ts)
-    K = control.TransferFunction([k], [1.0], Ts)
-    for _ in range(int(n_poles)):
-        K = K * one
-    return K
+    if not (np.isfinite(corner_hz) and 0 < corner_hz < 0.5 / Ts):
+        raise ValueError(f"corner_hz must be in (0, Nyquist), got {corner_hz!r}")
+    return lowpass_controller(k, [corner_hz] * int(n_poles), Ts)
+
+
+def _lowpass_response(corners, freq_hz, Ts):
+    z = np.exp(2j * np.pi * np.asarray(freq_hz) * Ts)
+    out = np.ones(z.shape, dtype=complex)
+    for fc in corners:
+        rho = np.exp(-2 * np.pi * fc * Ts)
+        out *= (1 - rho) * z / (z - rho)
+    return out
 
 
 def complementary_sensitivity(P, K, freq_hz) -> np.ndarray:
@@ -75,7 +100,14 @@ def closed_loop_stable(P, K) -> tuple[bool, float]:
 
 @dataclass
 class RobustDesign:
-    """Result of :func:`design_robust_lag` (``crossover_hz``: highest frequency with ``|L| >= 1``)."""
+    """Result of :func:`design_robust_lag`.
+
+    ``K`` the controller, ``k`` its DC gain, ``corners_hz`` its poles (Hz; ``corner_hz`` the
+    first), ``bandwidth_hz`` the highest frequency with ``|T| >= 1/sqrt(2)``, ``crossover_hz``
+    the highest with ``|L| >= 1``, ``peak_WT`` the largest ``|W T|`` on the check grid,
+    ``pole_radius`` the largest nominal closed-loop pole radius, ``peak_S_db``/``peak_T_db`` the
+    largest ``|S|``, ``|T|`` (dB) on the performance grid, ``target`` the ``|W T|`` limit.
+    """
 
     K: object
     k: float
@@ -85,23 +117,51 @@ class RobustDesign:
     pole_radius: float
     crossover_hz: float
     target: float
+    corners_hz: tuple = ()
+    peak_S_db: float = float("nan")
+    peak_T_db: float = float("nan")
 
 
-def _admissible(P, W, k, corner_hz, Ts, f, target):
-    K = lag_controller(k, corner_hz, Ts)
-    stable, rad = closed_loop_stable(P, K)
-    if not stable:
-        return False, np.inf, rad
-    T = complementary_sensitivity(P, K, f)
-    peak = float(np.max(np.abs(evaluate(W, f) * T)))
-    return peak <= target, peak, rad
+class _Loop:
+    """Responses of ``P`` and ``W`` cached on the two grids, for fast admissibility tests."""
+
+    def __init__(self, P, W, f_check, f_perf, Ts, target, s_max, t_max, frf_perf=None):
+        self.P, self.Ts, self.target = P, Ts, target
+        self.fc, self.fp = f_check, f_perf
+        self.Pc, self.Wc = evaluate(P, f_check), np.abs(evaluate(W, f_check))
+        self.Pp = evaluate(P, f_perf)
+        self.s_max, self.t_max = s_max, t_max
+        self.frf = frf_perf
+
+    def peaks(self, k, corners):
+        Lc = self.Pc * k * _lowpass_response(corners, self.fc, self.Ts)
+        Lp = self.Pp * k * _lowpass_response(corners, self.fp, self.Ts)
+        if self.frf is not None:  # every measured unit on its lines, beside the nominal model
+            fm, Fm = self.frf
+            Lm = Fm * (k * _lowpass_response(corners, fm, self.Ts))[None, :]
+            Lp = np.concatenate([Lp, Lm.ravel()])
+        wt = float(np.max(self.Wc * np.abs(Lc / (1 + Lc))))
+        s = float(20 * np.log10(np.max(np.abs(1 / (1 + Lp)))))
+        t = float(20 * np.log10(np.max(np.abs(Lp / (1 + Lp)))))
+        return wt, s, t
+
+    def admissible(self, k, corners):
+        wt, s, t = self.peaks(k, corners)
+        ok = wt <= self.target
+        if self.s_max is not None:
+            ok &= s <= self.s_max
+        if self.t_max is not None:
+            ok &= t <= self.t_max
+        if not ok:
+            return False
+        return closed_loop_stable(self.P, lowpass_controller(k, corners, self.Ts))[0]
 
 
-def _design_one(P_o, W, f, corner_hz, target, k_min, k_max, n_scan, n_bisect, Ts):
+def _design_one(loop, corners, k_min, k_max, n_scan, n_bisect):
     gains = np.geomspace(k_min, k_max, n_scan)
     good = bad = None
     for k in gains:
-        if _admissible(P_o, W, k, corner_hz, Ts, f, target)[0]:
+        if loop.admissible(k, corners):
             good = k
         elif good is not None:
             bad = k
@@ -112,42 +172,79 @@ def _design_one(P_o, W, f, corner_hz, target, k_min, k_max, n_scan, n_bisect, Ts
         lo, hi = good, bad
         for _ in range(n_bisect):
             mid = np.sqrt(lo * hi)
-            if _admissible(P_o, W, mid, corner_hz, Ts, f, target)[0]:
+            if loop.admissible(mid, corners):
                 lo = mid
             else:
                 hi = mid
             if hi / lo < 1 + 1e-3:
                 break
         good = lo
-    _, peak, rad = _admissible(P_o, W, good, corner_hz, Ts, f, target)
-    K = lag_controller(good, corner_hz, Ts)
-    L = evaluate(P_o, f) * evaluate(K, f)
+    K = lowpass_controller(good, corners, loop.Ts)
+    _, rad = closed_loop_stable(loop.P, K)
+    wt, s, t = loop.peaks(good, corners)
+    f = np.union1d(loop.fc, loop.fp)
+    L = evaluate(loop.P, f) * evaluate(K, f)
     T = np.abs(L / (1 + L))
     above = np.flatnonzero(np.abs(L) >= 1.0)
-    fc = float(f[above[-1]]) if above.size else float("nan")
+    fx = float(f[above[-1]]) if above.size else float("nan")
     band = np.flatnonzero(T >= 1 / np.sqrt(2))
     bw = float(f[band[-1]]) if band.size else 0.0
-    return RobustDesign(K=K, k=float(good), corner_hz=float(corner_hz), bandwidth_hz=bw, peak_WT=peak,
-                        pole_radius=rad, crossover_hz=fc, target=target)
+    return RobustDesign(K=K, k=float(good), corner_hz=float(corners[0]), bandwidth_hz=bw,
+                        peak_WT=wt, pole_radius=rad, crossover_hz=fx, target=loop.target,
+                        corners_hz=tuple(float(c) for c in corners), peak_S_db=s, peak_T_db=t)
 
 
 def design_robust_lag(P_o, W, freq_check, corners_hz=(100.0, 300.0, 1000.0, 3000.0),
-                      target: float = 0.8, k_min: float = 1e-4, k_max: float = 1e4, n_scan: int = 41,
-                      n_bisect: int = 30) -> RobustDesign:
-    """Largest gain ``k`` of :func:`lag_controller` with a stable nominal loop and
-    ``max |W T| <= target`` on ``freq_check``, for each corner in ``corners_hz``; returns the design
-    with the widest ``|T| >= 1/sqrt(2)`` band (``bandwidth_hz``; ties: larger ``k``).
+                      target: float = 0.8, k_min: float = 1e-4, k_max: float = 1e4,
+                      n_scan: int = 41, n_bisect: int = 30, freq_perf=None,
+                      s_max_db: float | None = None,
+                      t_max_db: float | None = None, frf_perf=None) -> RobustDesign:
+    """Largest gain ``k`` of :func:`lowpass_controller` with a stable nominal loop,
+    ``max |W T| <= target`` on ``freq_check`` and, if given, ``max |S| <= s_max_db`` and
+    ``max |T| <= t_max_db`` on ``freq_perf``; one design per entry of ``corners_hz``, the one with
+    the widest ``|T| >= 1/sqrt(2)`` band returned (``bandwidth_hz``; ties: larger ``k``).
 
-    ``P_o`` and ``W`` are discrete python-control systems with the same ``dt``; ``freq_check``
-    (Hz) should be a fine grid over the whole band up to Nyquist. Raises ``ValueError`` when no
-    gain in ``[k_min, k_max]`` is admissible for any corner.
+    Parameters
+    ----------
+    P_o, W : discrete python-control systems with the same ``dt`` (nominal model and weight).
+    freq_check : grid (Hz) where ``W`` is backed by data; the robust-stability test.
+    corners_hz : candidate pole sets: a number ``c`` means two poles at ``c`` (the lag of
+        :func:`lag_controller`), a tuple the poles of :func:`lowpass_controller`.
+    target : limit on ``|W T|`` in (0, 1].
+    freq_perf : grid (Hz) for the ``|S|``, ``|T|`` peaks, e.g. 1 Hz to Nyquist (default
+        ``freq_check``).
+    s_max_db, t_max_db : optional limits on the peaks (dB).
+    frf_perf : optional ``(freq_hz, frf)`` of measured units, ``frf`` ``(p, M)``: the ``|S|``,
+        ``|T|`` limits then hold for every measured unit on its lines as well as for ``P_o``
+        (``peak_S_db``/``peak_T_db`` report the worst of both).
+
+    Raises ``ValueError`` for bad arguments or when no gain in ``[k_min, k_max]`` is admissible
+    for any candidate.
     """
     if not (0 < target <= 1):
         raise ValueError(f"target must be in (0, 1], got {target!r}")
     Ts = float(P_o.dt)
-    f = check_grid(freq_check, Ts=Ts, name="freq_check")
-    designs = [d for c in corners_hz
-               if (d := _design_one(P_o, W, f, c, target, k_min, k_max, n_scan, n_bisect, Ts)) is not None]
+    fc = check_grid(freq_check, Ts=Ts, name="freq_check")
+    fp = fc if freq_perf is None else check_grid(freq_perf, Ts=Ts, name="freq_perf")
+    for name, v in (("s_max_db", s_max_db), ("t_max_db", t_max_db)):
+        if v is not None and not np.isfinite(v):
+            raise ValueError(f"{name} must be a finite number of dB or None, got {v!r}")
+    cands = [tuple(_check_corners(c if np.ndim(c) else [c, c], Ts)) for c in corners_hz]
+    if not cands:
+        raise ValueError("corners_hz must hold at least one candidate")
+    if frf_perf is not None:
+        if not (isinstance(frf_perf, tuple) and len(frf_perf) == 2):
+            raise TypeError("frf_perf must be a tuple (freq_hz, frf) or None")
+        fm = check_grid(frf_perf[0], Ts=Ts, name="frf_perf[0]")
+        Fm = np.atleast_2d(np.asarray(frf_perf[1], dtype=complex))
+        if Fm.ndim != 2 or Fm.shape[1] != fm.size or not np.all(np.isfinite(Fm)):
+            raise ValueError(f"frf_perf[1] must be finite with shape (n_units, {fm.size}), "
+                             f"got {Fm.shape}")
+        frf_perf = (fm, Fm)
+    loop = _Loop(P_o, W, fc, fp, Ts, target, s_max_db, t_max_db, frf_perf)
+    designs = [d for c in cands
+               if (d := _design_one(loop, c, k_min, k_max, n_scan, n_bisect)) is not None]
     if not designs:
-        raise ValueError(f"no gain in [{k_min:g}, {k_max:g}] satisfies |W T| <= {target} with a stable loop")
+        raise ValueError(f"no gain in [{k_min:g}, {k_max:g}] satisfies |W T| <= {target} "
+                         f"(and the |S|, |T| limits) with a stable loop")
     return max(designs, key=lambda d: (d.bandwidth_hz, d.k))

@@ -21,6 +21,7 @@ import numpy as np
 
 __all__ = [
     "SpectralFactorError",
+    "nonpositive_ranges",
     "trig_matrix",
     "trig_eval",
     "autocorrelation",
@@ -35,7 +36,42 @@ __all__ = [
 
 
 class SpectralFactorError(ValueError):
-    """The spectrum is not strictly positive on the unit circle, so no minimum-phase factor exists."""
+    """The spectrum is not strictly positive on the unit circle, so no minimum-phase factor exists.
+
+    ``w_ranges``: the intervals ``(w_start, w_stop)`` of ``[0, pi]`` (rad/sample) where the
+    spectrum is <= 0 (a touching zero gives a single-point interval). Multiply by
+    ``1/(2 pi Ts)`` for Hz; :meth:`~hddlib.overbound.OverboundResult.weight` reports Hz.
+    """
+
+    def __init__(self, message: str, w_ranges=()):
+        super().__init__(message)
+        self.w_ranges = [(float(a), float(b)) for a, b in w_ranges]
+
+
+def nonpositive_ranges(c, n_grid: int = 1 << 14, touch=()) -> list[tuple[float, float]]:
+    """Intervals of ``[0, pi]`` (rad/sample) where the trigonometric polynomial ``c`` is <= 0.
+
+    Evaluated on ``n_grid + 1`` equally spaced points; ``touch`` adds the angles of roots on the
+    circle (a double root touches zero without a sign change) as single-point intervals.
+    """
+    c = _coeffs(c)
+    w = np.linspace(0.0, np.pi, int(n_grid) + 1)
+    neg = trig_eval(c, w) <= 0
+    out = []
+    idx = np.flatnonzero(neg)
+    if idx.size:
+        cuts = np.flatnonzero(np.diff(idx) > 1)
+        for a, b in zip(np.r_[idx[0], idx[cuts + 1]], np.r_[idx[cuts], idx[-1]]):
+            out.append((float(w[a]), float(w[b])))
+    for t in touch:
+        t = abs(float(t))
+        if not any(a - np.pi / n_grid <= t <= b + np.pi / n_grid for a, b in out):
+            out.append((t, t))
+    return sorted(out)
+
+
+def _fmt_w(ranges) -> str:
+    return ", ".join(f"{a:.4g}" if a == b else f"{a:.4g}-{b:.4g}" for a, b in ranges) + " rad/sample"
 
 
 def _coeffs(c, name: str = "c") -> np.ndarray:
@@ -170,7 +206,9 @@ def spectral_factor_roots(c, tol: float = 1e-9) -> np.ndarray:
     c = _coeffs(c)
     n = c.size - 1
     if c[0] <= 0:
-        raise SpectralFactorError(f"c_0 = {c[0]:.3g} <= 0: not a positive spectrum")
+        rng = nonpositive_ranges(c)
+        raise SpectralFactorError(f"c_0 = {c[0]:.3g} <= 0: not a positive spectrum; <= 0 on "
+                                  f"{_fmt_w(rng)}", rng)
     if n == 0:
         return np.array([np.sqrt(c[0])])
     # z^n phi(z) = c_n + ... + c_1 z^{n-1} + c_0 z^n + c_1 z^{n+1} + ... + c_n z^{2n} (palindromic)
@@ -187,10 +225,12 @@ def spectral_factor_roots(c, tol: float = 1e-9) -> np.ndarray:
     order = np.argsort(mags)
     inside = r[order[:m]]
     if m and (np.abs(mags[order[m - 1]] - 1) < tol or mags[order[m - 1]] >= 1.0):
+        on = r[np.abs(mags - 1) < max(tol, 1e-6)]
+        rng = nonpositive_ranges(c, touch=np.angle(on))
         raise SpectralFactorError(
             f"spectrum has a root on (or too near) the unit circle, |r| = {mags[order[m - 1]]:.12g}: "
-            "it is not strictly positive and has no minimum-phase factor"
-        )
+            f"it is not strictly positive and has no minimum-phase factor; <= 0 on {_fmt_w(rng)}",
+            rng)
     q = np.real(np.poly(inside)) if m else np.array([1.0])
     q = np.concatenate([q, np.zeros(k)])
     g2 = c[0] / np.sum(q**2)
@@ -213,8 +253,10 @@ def spectral_factor_cepstral(c, n_fft: int = 1 << 15) -> np.ndarray:
     w = 2 * np.pi * np.arange(n_fft) / n_fft
     phi = trig_eval(c, w)
     if np.min(phi) <= 0:
+        rng = nonpositive_ranges(c)
         raise SpectralFactorError(
-            f"spectrum reaches {np.min(phi):.3g} <= 0 on the circle: no minimum-phase factor")
+            f"spectrum reaches {np.min(phi):.3g} <= 0 on the circle: no minimum-phase factor; "
+            f"<= 0 on {_fmt_w(rng)}", rng)
     cep = np.fft.ifft(np.log(phi)).real
     h = np.zeros(n_fft)
     h[0] = cep[0] / 2
