@@ -58,3 +58,42 @@ def test_diagrams_draw():
     for fn in (C.fig01, C.fig02, C.fig03):
         fig, _ = fn()
         plt.close(fig)
+
+
+def test_whole_band_grid():
+    ch = C.chapter()
+    assert ch.f[0] <= 1.0 and ch.f[-1] >= C.NYQUIST - 1.0 - 1e-9
+    f_rc = C.rc_curves()["f"]
+    assert f_rc[0] <= 1.0 + 1e-9 and f_rc[-1] > 0.99 * C.NYQUIST
+
+
+def test_state_count_of_L():
+    mc = C.model_checks()
+    assert mc["l_order"] == 22
+    assert mc["l_order_minimal"] == 21
+    assert mc["l_order_numerical"] <= mc["l_order_minimal"]
+    assert mc["l_numerical_rel_err"] < 1e-9
+    assert np.allclose(mc["shared_controller_poles"], [0.9158])
+
+
+def test_theorem3_claims_of_the_chapter():
+    base = C.theorem3_curves("rc")["max_base"]
+    assert base < 1
+    assert C.theorem3_curves("rc")["robust"]
+    for kind in ("fig9", "fig11", "fig11_matched"):
+        assert not C.theorem3_curves(kind)["robust"]
+    assert C.theorem3_curves("fig11_matched")["max_addon"] < C.theorem3_curves("fig11")["max_addon"]
+
+
+def test_fig11_matched_depth_comparison():
+    fig, d = C.fig11()
+    plt.close(fig)
+    assert d["rho_peak"] < 1 and d["rho_youla_matched"] < 1
+    # matched depth: the scaled Youla Q reaches the peak filters' design depth within 0.5 dB
+    assert np.all(np.abs(d["youla_matched_depth_at_centres_db"] - d["depth_db"]) < 0.5)
+    # between the groups the peak filters amplify, the Youla designs keep S ~ S0
+    assert d["peak_gap_max_change_db"] > 5.0
+    assert d["youla_matched_gap_max_abs_change_db"] < 2.0
+    assert d["youla_gap_max_abs_change_db"] < 2.0
+    # over the span the Youla add-on at matched depth attenuates more than the peak filters
+    assert d["youla_matched_mean_change_db"] < d["peak_mean_change_db"]

@@ -44,10 +44,10 @@ from ..reduction import balanced_truncation, ssbal
 
 __all__ = [
     "TS", "SEED", "F_MIN", "F_MAX", "FIG8_CENTRES", "FIG8_ALPHA", "FIG9_CENTRES", "FIG9_ALPHA",
-    "FIG11_CENTRES", "FIG11_ALPHA", "PEAK_SENS_LIMIT_DB", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
+    "FIG11_CENTRES", "FIG11_ALPHA", "FIG11_GAP_HZ", "NYQUIST", "matched_gain", "PEAK_SENS_LIMIT_DB", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
     "NRRO_CORNER_HZ", "W1_SPEC", "W2_SPEC", "Chapter", "chapter", "model_checks", "band_curves",
-    "addon_stable", "peak_filter_design", "peak_curves", "widget", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
-    "weight", "simulate_audio", "simulate_rro", "fig01", "fig02", "fig03", "fig04", "fig05",
+    "addon_stable", "peak_filter_design", "peak_curves", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
+    "THM3_KINDS", "weight", "simulate_audio", "simulate_rro", "fig01", "fig02", "fig03", "fig04", "fig05",
     "fig06", "fig07", "fig_lhat", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "table1", "fig_thm3",
     "reproduce",
 ]
@@ -56,8 +56,10 @@ __all__ = [
 TS = 4e-5
 #: Seed of every random disturbance record of the chapter.
 SEED = 2016
-#: Plot band, Hz (up to just below Nyquist 12.5 kHz).
-F_MIN, F_MAX = 10.0, 12400.0
+#: Nyquist frequency of the benchmark, Hz.
+NYQUIST = 0.5 / TS
+#: Band of every frequency-domain result: from 1 Hz to 1 Hz below Nyquist (12.5 kHz).
+F_MIN, F_MAX = 1.0, NYQUIST - 1.0
 #: Fig. 8: three narrow bands (centres not printed in the paper: chosen close together near 1 kHz).
 FIG8_CENTRES = (900.0, 1000.0, 1100.0)
 FIG8_ALPHA = 0.995
@@ -68,6 +70,8 @@ FIG9_ALPHA = 0.9
 #: Fig. 11: six wide bands (centres not printed; chosen over the audio-vibration range).
 FIG11_CENTRES = (800.0, 1000.0, 1200.0, 2000.0, 2300.0, 2600.0)
 FIG11_ALPHA = 0.98
+#: Fig. 11: the gap between the two groups of bands, Hz.
+FIG11_GAP_HZ = (1300.0, 1900.0)
 #: Fig. 11: admissible rise of the sensitivity peak for the peak-filter design, dB.
 PEAK_SENS_LIMIT_DB = 3.0
 #: Section VI repetitive Q: period N, delay m, alpha^N, zero-phase q (n_q = 1; q not printed).
@@ -119,14 +123,25 @@ def chapter() -> Chapter:
     p = chen_benchmark("printed")
     fac = yk.inverse_factorization(b.L, 4)
     facp = yk.inverse_factorization(Lhat=b.Lhat)
-    f = np.geomspace(F_MIN, F_MAX, 900)
-    fl = np.linspace(2.0, F_MAX, 12400)
+    f = np.geomspace(F_MIN, F_MAX, 1200)
+    fl = np.linspace(1.0, F_MAX, 12499)
     return Chapter(b, p, fac, facp, f, fl, _responses(b, fac, facp, f), _responses(b, fac, facp, fl))
 
 
 def _no_minor_labels(ax):
     from matplotlib.ticker import NullFormatter
 
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def _hz_ticks(ax, lo, hi):
+    """Plain-number ticks in Hz on a zoomed log axis (1-2-5 steps inside ``[lo, hi]``)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    t = [m * 10.0**e for e in range(0, 5) for m in (1, 1.5, 2, 3, 5, 7)]
+    t = [x for x in t if lo <= x <= hi]
+    ax.xaxis.set_major_locator(FixedLocator(t))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
@@ -159,8 +174,18 @@ def model_checks() -> dict:
         cl = control.feedback(one, bb.L)
         out[f"baseline_rho_{name}"] = float(np.max(np.abs(np.linalg.eigvals(np.asarray(cl.A)))))
     out["l_order"] = int(b.L.nstates)
-    out["l_order_minimal"] = int(control.minreal(b.L, verbose=False).nstates)
+    # minimal order from the Hankel singular values (a zero HSV is an uncontrollable or unobservable
+    # state); python-control's minreal depends on its tolerance here
     out["hsv"] = ch.fac.hsv
+    out["l_order_minimal"] = int(control.minreal(b.L, tol=1e-9, verbose=False).nstates)
+    out["l_order_numerical"] = int(np.sum(ch.fac.hsv > 1e-12 * ch.fac.hsv[0]))
+    out["hsv_rel"] = ch.fac.hsv / ch.fac.hsv[0]
+    Lr, _ = balanced_truncation(b.L, out["l_order_numerical"])
+    fz = np.linspace(1.0, F_MAX, 20000)
+    out["l_numerical_rel_err"] = float(np.max(np.abs(evaluate(Lr, fz) / evaluate(b.L, fz) - 1)))
+    pc1 = np.atleast_1d(control.poles(b.C1))
+    pc2 = np.atleast_1d(control.poles(b.C2))
+    out["shared_controller_poles"] = np.array([p for p in pc2 if np.min(np.abs(pc1 - p)) < 1e-9])
     out["lhat_order"] = int(ch.fac.Lhat.nstates)
     out["bt_bound"] = float(2 * ch.fac.hsv[4:].sum())
     fine = np.linspace(1.0, F_MAX, 20000)
@@ -292,7 +317,7 @@ def fig04():
     ax.text(30, 25, "high gain:\ndisturbance rejection", fontsize=9)
     ax.text(mc["crossover_hz"] * 1.1, 10, f"crossover\n≈ {mc['crossover_hz']:.0f} Hz", fontsize=9)
     ax.text(4500, 25, "roll-off:\nrobustness", fontsize=9)
-    finish_freq_axis(ax, F_MIN, F_MAX)
+    finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-20, 55)
     ax.legend(loc="lower left")
     return fig, {"f": ch.f, "L": ch.R["L"], "crossover_hz": mc["crossover_hz"]}
@@ -318,7 +343,7 @@ def fig_lhat():
     a2.set_ylabel("Relative error [dB]")
     a2.set_ylim(-60, 10)
     a2.legend(loc="upper left")
-    finish_freq_axis(a2, F_MIN, F_MAX)
+    finish_freq_axis(a2, F_MIN, NYQUIST)
     a1.set_xscale("log")
     return fig, {"f": ch.f}
 
@@ -345,7 +370,7 @@ def fig05(show_matched: bool = True):
     plot_mag(am, f, Pm, role="nominal", label="Pm")
     plot_phase(ap, f, Pm, role="nominal")
     am.legend(loc="lower left")
-    finish_freq_axis(ap, F_MIN, F_MAX)
+    finish_freq_axis(ap, F_MIN, NYQUIST)
     return fig, {"f": f, "Pv_printed": Pv_p, "Pv_matched": Pv_m, "Pm": Pm}
 
 
@@ -364,30 +389,37 @@ def fig06():
     plot_phase(ap, f, R["P2"], color=COLORS["blue"])
     plot_phase(ap, f, R["P2hat"], color=COLORS["orange"], ls="--")
     am.legend(loc="lower left")
-    finish_freq_axis(ap, F_MIN, F_MAX)
+    finish_freq_axis(ap, F_MIN, NYQUIST)
     return fig, {"f": f, **{k: R[k] for k in ("P1", "P1hat", "P2", "P2hat")}}
 
 
-def fig07(p2_gain_error: float = 0.0):
+def fig07(p2_gain_error: float = 0.0, p1_gain_error: float = 0.0):
     """Fig. 7: decoupled sensitivities ``S1o = 1/(1+P1 Cv)``, ``S2o = 1/(1+P2 C2)``, their product
-    and the true ``S0 = 1/(1+L)``. ``p2_gain_error`` (widget) scales the MA gain by
-    ``1 + p2_gain_error`` while ``P2hat`` stays printed, to show how the decoupling degrades."""
+    and the true ``S0 = 1/(1+L)``. ``p2_gain_error`` and ``p1_gain_error`` (widget) scale the MA and
+    VCM gains by ``1 + error`` while ``P2hat`` stays printed, to show what the decoupling depends
+    on. ``data["rho"]`` is the spectral radius of the baseline closed loop with those gains."""
     ch = chapter()
     f, R = ch.f, ch.R
+    b = ch.bench
+    P1 = R["P1"] * (1 + p1_gain_error)
     P2 = R["P2"] * (1 + p2_gain_error)
-    L = R["P1"] * R["C1"] + P2 * R["C2"]
+    L = P1 * R["C1"] + P2 * R["C2"]
     S0 = 1 / (1 + L)
-    S1, S2 = R["S1o"], 1 / (1 + P2 * R["C2"])
+    S1, S2 = 1 / (1 + P1 * R["Cv"]), 1 / (1 + P2 * R["C2"])
+    Ls = yk.loop_transfer((1 + p1_gain_error) * control.ss(b.P1), (1 + p2_gain_error) * control.ss(b.P2),
+                          b.C1, b.C2)
+    one = control.ss([], [], [], [[1.0]], TS)
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(control.feedback(one, Ls).A)))))
     fig, ax = mag_axes("Fig. 7: decoupled-sensitivity design")
     plot_mag(ax, f, S1, color=COLORS["blue"], label="S1o = 1/(1 + P1 Cv)")
     plot_mag(ax, f, S2, color=COLORS["green"], label="S2o = 1/(1 + P2 C2)")
     plot_mag(ax, f, S1 * S2, role="baseline", label="S1o S2o")
     plot_mag(ax, f, S0, role="nominal", lw=1.0, label="S0 = 1/(1 + L)")
-    finish_freq_axis(ax, F_MIN, F_MAX)
+    finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-80, 20)
     ax.legend(loc="lower right")
     gap = float(np.max(np.abs(db(S0) - db(S1 * S2))))
-    return fig, {"f": f, "S1o": S1, "S2o": S2, "S0": S0, "max_gap_db": gap}
+    return fig, {"f": f, "S1o": S1, "S2o": S2, "S0": S0, "max_gap_db": gap, "rho": rho}
 
 
 # ============================================================================ band designs
@@ -415,18 +447,19 @@ def _with_points(ch, extra):
     return R, f[order]
 
 
-def band_curves(centres, alpha, grid: str = "log", lhat: str = "bt") -> dict:
-    """Widget helper (milliseconds): for the band ``Q`` of Eq. 21, the true sensitivity
-    ``S`` (exact formula, any mismatch), the Eq. 14 approximation ``S0 (1 - z^-1 Q)``, ``Q`` and the
-    open loop ``L C~``, on the cached log (``grid="log"``) or linear grid. ``lhat="printed"``
-    uses the printed ``Lhat`` for ``D``."""
+def band_curves(centres, alpha, grid: str = "log", lhat: str = "bt", gain: float = 1.0) -> dict:
+    """Widget helper (milliseconds): for the band ``Q`` of Eq. 21 (times ``gain``), the true
+    sensitivity ``S`` (exact formula, any mismatch), the Eq. 14 approximation ``S0 (1 - z^-1 Q)``,
+    ``Q`` and the open loop ``L C~``, on the cached log (``grid="log"``) or linear grid.
+    ``lhat="printed"`` uses the printed ``Lhat`` for ``D``. ``gain = k < 1`` limits the depth at
+    the band centres to ``1 - k`` (``1 - z^-1 k Q = 1 - k`` there)."""
     ch = chapter()
     R = ch.R if grid == "log" else ch.RL
     f = ch.f if grid == "log" else ch.fl
     BQ, AQ = yk.band_q_coefficients(centres, alpha, TS)
     if grid == "log":  # put the band centres on the grid so that the notches show their depth
         R, f = _with_points(ch, np.asarray(centres, dtype=float))
-    Qf = np.polyval(BQ[::-1], R["zinv"]) / np.polyval(AQ[::-1], R["zinv"])
+    Qf = gain * np.polyval(BQ[::-1], R["zinv"]) / np.polyval(AQ[::-1], R["zinv"])
     D = R["D"] if lhat == "bt" else R["Dp"]
     N = R["zinv"]
     S = yk.sensitivity_exact(R["L"], N, D, Qf)
@@ -435,26 +468,35 @@ def band_curves(centres, alpha, grid: str = "log", lhat: str = "bt") -> dict:
     return {"f": f, "Q": Qf, "S": S, "S_eq14": S14, "S0": R["S0"], "L": R["L"], "LC": R["L"] * Ct, "BQ": BQ, "AQ": AQ}
 
 
-def _sens_plot(title, c, centres, extra=None):
-    fig, ax = mag_axes(title)
-    plot_mag(ax, c["f"], c["S0"], role="baseline", label="S0 (baseline)")
-    plot_mag(ax, c["f"], c["S"], role="design", label="S with add-on (true L)")
-    plot_mag(ax, c["f"], c["S_eq14"], role="paper", lw=1.0, label="S0 (1 − z⁻¹Q), Eq. 14")
-    for x in centres:
-        ax.axvline(x, color=COLORS["grey"], lw=0.6, ls=":")
-    finish_freq_axis(ax, 100, F_MAX)
-    _no_minor_labels(ax)
-    ax.set_ylim(-80, 20)
-    ax.legend(loc="lower right")
-    return fig, ax
+def _sens_plot(title, c, centres, zoom):
+    """Two panels: the whole band (1 Hz to Nyquist) on top, the band region ``zoom`` below."""
+    import matplotlib.pyplot as plt
+
+    use_style()
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 6.4))
+    for ax, (lo, hi) in zip(axes, ((F_MIN, NYQUIST), zoom)):
+        plot_mag(ax, c["f"], c["S0"], role="baseline", label="S0 (baseline)")
+        plot_mag(ax, c["f"], c["S"], role="design", label="S with add-on (true L)")
+        plot_mag(ax, c["f"], c["S_eq14"], role="paper", lw=1.0, label="S0 (1 − z⁻¹Q), Eq. 14")
+        for x in centres:
+            ax.axvline(x, color=COLORS["grey"], lw=0.6, ls=":")
+        finish_freq_axis(ax, lo, hi)
+        ax.set_ylabel("Magnitude [dB]")
+        ax.set_ylim(-80, 20)
+    _hz_ticks(axes[1], *zoom)
+    axes[0].set_title(title)
+    axes[0].text(0.01, 0.04, "whole band, 1 Hz to Nyquist", transform=axes[0].transAxes, fontsize=8)
+    axes[1].legend(loc="lower right")
+    fig.tight_layout()
+    return fig, axes
 
 
 def fig08(centres=FIG8_CENTRES, alpha=FIG8_ALPHA, check_stability: bool = True):
-    """Fig. 8: sensitivity with ``n = 3`` narrow bands (Eq. 21)."""
+    """Fig. 8: sensitivity with ``n = 3`` narrow bands (Eq. 21): whole band and a zoom."""
     c = band_curves(centres, alpha)
     rho = addon_stable(yk.band_q(centres, alpha, TS)) if check_stability else float("nan")
-    fig, ax = _sens_plot(f"Fig. 8: n = {len(centres)} narrow bands, α = {alpha:g}", c, centres)
-    ax.set_xlim(300, 5000)
+    lo, hi = 0.5 * min(centres), 2.0 * max(centres)
+    fig, ax = _sens_plot(f"Fig. 8: {len(centres)} narrow bands, α = {alpha:g}", c, centres, (lo, hi))
     amp = float(np.max(db(c["S"]) - db(c["S0"])))
     return fig, {**c, "rho": rho, "max_amplification_db": amp}
 
@@ -480,7 +522,7 @@ def fig09(centres=FIG9_CENTRES, alpha=FIG9_ALPHA, check_stability: bool = True):
     plot_mag(a2, c["f"], c["LC"], role="design", label="L C~ (with add-on)")
     a2.set_ylim(-40, 80)
     a2.legend(loc="lower left")
-    finish_freq_axis(a2, F_MIN, F_MAX)
+    finish_freq_axis(a2, F_MIN, NYQUIST)
     a1.set_xscale("log")
     amp = float(np.max(db(c["S"]) - db(c["S0"])))
     return fig, {**c, "rho": rho, "max_amplification_db": amp}
@@ -553,7 +595,7 @@ def fig10(centres=FIG9_CENTRES, alpha=FIG9_ALPHA):
             label=f"with add-on, 3σ = {sim['three_sigma_addon']:.3g} nm")
     ax.plot(an["f"], 10 * np.log10(an["psd_base"]), color="black", lw=0.6, ls=":", label="|S0|² Φ (analytic)")
     ax.plot(an["f"], 10 * np.log10(an["psd_addon"]), color=COLORS["red"], lw=0.6, ls=":", label="|S|² Φ (analytic)")
-    finish_freq_axis(ax, 100, F_MAX)
+    finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-90, -10)
     ax.legend(loc="lower left")
     return fig, {"welch_f": f0, "welch_base": p0, "welch_addon": p1, **{k: v for k, v in sim.items() if not k.startswith("pes")},
@@ -621,73 +663,87 @@ def peak_curves(centres=FIG11_CENTRES, depth_db: float = -6.0, width_hz: float =
     return {"f": ch.f, "S": S, "rho": float(np.max(np.abs(np.linalg.eigvals(A))))}
 
 
-def widget(draw, controls: dict, dpi: int = 72):
-    """An ipywidgets panel: ``controls`` (name -> widget) above an output area where
-    ``draw(**values)`` (returning a matplotlib figure) is redrawn on every change. Widgets should be
-    created with ``continuous_update=False``. The figure is shown at ``dpi`` and without minor ticks to
-    keep redraws fast (about 0.1-0.2 s for the two-axis figures on this machine)."""
-    import ipywidgets as w
-    import matplotlib.pyplot as plt
-    from IPython.display import display
-
-    out = w.Output()
-
-    def update(_=None):
-        vals = {k: c.value for k, c in controls.items()}
-        with out:
-            out.clear_output(wait=True)
-            fig = draw(**vals)
-            fig.set_dpi(dpi)
-            for ax in fig.axes:  # minor log ticks cost a third of the redraw; the static figure keeps them
-                ax.minorticks_off()
-            display(fig)
-            plt.close(fig)
-
-    for c in controls.values():
-        c.observe(update, names="value")
-    update()
-    return w.VBox([w.HBox(list(controls.values())[:3]), w.HBox(list(controls.values())[3:]), out])
-
-
 def _band_stats(f, S, S0, lo, hi):
     m = (f >= lo) & (f <= hi)
     d = db(S[m]) - db(S0[m])
     return float(np.mean(d)), float(np.max(d))
 
 
+def matched_gain(depth_db: float) -> float:
+    """The factor ``k`` that gives the band ``Q`` of Eq. 21 the depth ``depth_db`` at its centres:
+    ``1 - z^-1 k Q = 1 - k`` there, so ``k = 1 - 10^(depth_db/20)`` (``Q`` keeps its poles)."""
+    if not depth_db < 0:
+        raise ValueError(f"depth_db must be negative (an attenuation), got {depth_db!r}")
+    return float(1.0 - 10 ** (depth_db / 20))
+
+
+def _audio_reduction(S_lin, S0_lin, fl):
+    psd = _audio().psd(fl)
+    s0 = np.sqrt(np.trapezoid(np.abs(S0_lin) ** 2 * psd, fl))
+    return float(100 * (1 - np.sqrt(np.trapezoid(np.abs(S_lin) ** 2 * psd, fl)) / s0))
+
+
+def _at(f, S, S0, pts):
+    """dB(S/S0) interpolated (complex) at the points ``pts``."""
+    r = S / S0
+    return db(np.interp(pts, f, np.real(r)) + 1j * np.interp(pts, f, np.imag(r)))
+
+
 def fig11(centres=FIG11_CENTRES, alpha=FIG11_ALPHA, depth_db: float | None = None):
-    """Fig. 11: Youla add-on with six wide bands against six peak filters in the VCM path."""
+    """Fig. 11: six wide bands, Youla add-on against six peak filters in the VCM path.
+
+    Three designs: the full-depth band ``Q`` of Eq. 21 (exact zeros at the centres), the same
+    ``Q`` scaled by :func:`matched_gain` to the peak filters' depth (a comparison at matched
+    depth), and the peak filters of :func:`peak_filter_design`. Top: the whole band; bottom: the
+    band region, with the gap between the two band groups (:data:`FIG11_GAP_HZ`) shaded.
+    """
+    import matplotlib.pyplot as plt
+
     ch = chapter()
-    c = band_curves(centres, alpha)
     pf = peak_filter_design(tuple(centres), float(alpha), depth_db)
+    k = matched_gain(pf["depth_db"])
+    c = band_curves(centres, alpha)
+    cm = band_curves(centres, alpha, gain=k)
     lo, hi = min(centres) - 100, max(centres) + 100
-    # statistics on the linear grid (uniform weight in Hz, band centres not on it)
+    gl, gh = FIG11_GAP_HZ
     cl_ = band_curves(centres, alpha, grid="lin")
-    yk_mean, yk_max = _band_stats(ch.fl, cl_["S"], ch.RL["S0"], lo, hi)
-    if pf["S_lin"] is not None:
-        pf_mean, pf_max = _band_stats(ch.fl, pf["S_lin"], ch.RL["S0"], lo, hi)
-    else:
-        pf_mean, pf_max = _band_stats(ch.f, pf["S_log"], ch.R["S0"], lo, hi)
-    fig, ax = mag_axes("Fig. 11: Youla add-on vs peak filters (six bands)")
-    plot_mag(ax, c["f"], c["S0"], role="baseline", label="baseline S0")
-    plot_mag(ax, c["f"], c["S"], role="design", label=f"Youla add-on, α = {alpha:g}")
-    lab = f"peak filters, depth {pf['depth_db']:g} dB" + ("" if pf["rho"] < 1 else " (UNSTABLE)")
-    plot_mag(ax, ch.f, pf["S_log"], role="nominal", lw=1.1, label=lab)
-    for x in centres:
-        ax.axvline(x, color=COLORS["grey"], lw=0.6, ls=":")
-    finish_freq_axis(ax, 200, 8000)
-    _no_minor_labels(ax)
-    ax.set_ylim(-60, 20)
-    ax.legend(loc="lower right")
-    out = {"f": c["f"], "S0": c["S0"], "S_youla": c["S"], "f_peak": ch.f, "S_peak": pf["S_log"], "depth_db": pf["depth_db"],
-           "width_hz": pf["width_hz"], "rho_peak": pf["rho"], "youla_mean_change_db": yk_mean,
-           "youla_max_change_db": yk_max, "peak_mean_change_db": pf_mean, "peak_max_change_db": pf_max}
-    if pf["S_lin"] is not None:
-        psd = _audio().psd(ch.fl)
-        s0 = 3 * np.sqrt(np.trapezoid(np.abs(ch.RL["S0"]) ** 2 * psd, ch.fl))
-        cy = band_curves(centres, alpha, grid="lin")
-        out["youla_audio_reduction_pct"] = float(100 * (1 - 3 * np.sqrt(np.trapezoid(np.abs(cy["S"]) ** 2 * psd, ch.fl)) / s0))
-        out["peak_audio_reduction_pct"] = float(100 * (1 - 3 * np.sqrt(np.trapezoid(np.abs(pf["S_lin"]) ** 2 * psd, ch.fl)) / s0))
+    clm = band_curves(centres, alpha, grid="lin", gain=k)
+    S0l = ch.RL["S0"]
+    Spl = pf["S_lin"]
+    out = {"f": c["f"], "S0": c["S0"], "S_youla": c["S"], "S_youla_matched": cm["S"], "f_peak": ch.f,
+           "S_peak": pf["S_log"], "depth_db": pf["depth_db"], "gain_matched": k, "width_hz": pf["width_hz"],
+           "rho_peak": pf["rho"], "rho_youla": addon_stable(yk.band_q(centres, alpha, TS)),
+           "rho_youla_matched": addon_stable(k * yk.band_q(centres, alpha, TS)), "gap_hz": (gl, gh)}
+    for tag, S in (("youla", cl_["S"]), ("youla_matched", clm["S"]), ("peak", Spl)):
+        if S is None:
+            continue
+        out[f"{tag}_mean_change_db"], out[f"{tag}_max_change_db"] = _band_stats(ch.fl, S, S0l, lo, hi)
+        out[f"{tag}_gap_mean_change_db"], out[f"{tag}_gap_max_change_db"] = _band_stats(ch.fl, S, S0l, gl, gh)
+        m = (ch.fl >= gl) & (ch.fl <= gh)
+        out[f"{tag}_gap_max_abs_change_db"] = float(np.max(np.abs(db(S[m]) - db(S0l[m]))))
+        out[f"{tag}_depth_at_centres_db"] = _at(ch.fl, S, S0l, np.asarray(centres, dtype=float))
+        out[f"{tag}_audio_reduction_pct"] = _audio_reduction(S, S0l, ch.fl)
+    use_style()
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 6.4))
+    for ax, (x0, x1) in zip(axes, ((F_MIN, NYQUIST), (500.0, 4000.0))):
+        plot_mag(ax, c["f"], c["S0"], role="baseline", label="baseline S0")
+        plot_mag(ax, c["f"], c["S"], role="design", lw=1.2, label=f"Youla, full depth (α = {alpha:g})")
+        plot_mag(ax, c["f"], cm["S"], color=COLORS["green"], lw=1.4,
+                 label=f"Youla, k = {k:.3g}: depth {pf['depth_db']:g} dB")
+        lab = f"peak filters, depth {pf['depth_db']:g} dB" + ("" if pf["rho"] < 1 else " (UNSTABLE)")
+        plot_mag(ax, ch.f, pf["S_log"], role="nominal", lw=1.1, label=lab)
+        for x in centres:
+            ax.axvline(x, color=COLORS["grey"], lw=0.6, ls=":")
+        ax.axvspan(gl, gh, color=COLORS["gold"], alpha=0.12, lw=0)
+        finish_freq_axis(ax, x0, x1)
+        ax.set_ylabel("Magnitude [dB]")
+        ax.set_ylim(-60, 20)
+    _hz_ticks(axes[1], 500.0, 4000.0)
+    axes[0].set_title("Fig. 11: Youla add-on vs peak filters (six bands)")
+    axes[0].text(0.01, 0.04, "whole band, 1 Hz to Nyquist", transform=axes[0].transAxes, fontsize=8)
+    axes[1].text(gl * 1.02, 13, "gap between\nthe groups", fontsize=8)
+    axes[1].legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
     return fig, out
 
 
@@ -714,7 +770,7 @@ def _rc_grid(N: int, m: int):
     ch = chapter()
     f0 = 1.0 / (N * TS)
     f = np.arange(1, int(F_MAX / (f0 / 20))) * (f0 / 20)
-    f = f[f >= 20.0]
+    f = np.concatenate([np.geomspace(F_MIN, f[0], 12)[:-1], f])  # from 1 Hz
     R = {"L": evaluate(ch.bench.L, f), "D": evaluate(_fac_m(m).D, f), "zinv": np.exp(-2j * np.pi * f * TS)}
     R["S0"] = 1 / (1 + R["L"])
     return R, f
@@ -796,7 +852,7 @@ def fig12(n_show_rev: int = 5):
     a2.set_ylabel("FFT amplitude [nm]")
     a2.set_xscale("log")
     a2.set_xlabel("Frequency [Hz]")
-    a2.set_xlim(50, F_MAX)
+    a2.set_xlim(F_MIN, NYQUIST)
     a2.legend(loc="upper right")
     return fig, {k: v for k, v in sim.items() if not k.startswith("pes") and k not in ("t", "eval")}
 
@@ -806,7 +862,7 @@ def fig13(N: int = RC_N, m: int = RC_M, alpha_N: float = RC_ALPHA_N, q=RC_Q):
     c = rc_curves(N, m, alpha_N, q)
     fig, ax = mag_axes(f"Fig. 13: |1 − z^-{m} Q| (N = {N}, α^N = {alpha_N:g})")
     plot_mag(ax, c["f"], c["one_minus_NQ"], role="design", lw=0.8)
-    finish_freq_axis(ax, 50, F_MAX)
+    finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-60, 10)
     harm = np.arange(1, 40) / (N * TS)
     harm = harm[harm < F_MAX]
@@ -833,17 +889,25 @@ def weight(spec) -> control.TransferFunction:
     return yk.multiplicative_weight(low, high, corner, TS)
 
 
-def theorem3_curves(Q_kind: str = "fig9", scale: float = 1.0) -> dict:
+#: Names of the add-ons of :func:`theorem3_curves`, in plain words.
+THM3_KINDS = {"fig9": "two wide bands (Fig. 9)", "fig11": "six bands, full depth (Fig. 11)",
+              "fig11_matched": "six bands, matched depth (Fig. 11)", "rc": "repetitive Q (Fig. 13)"}
+
+
+def theorem3_curves(Q_kind: str = "fig9", scale: float = 1.0, gain: float | None = None) -> dict:
     """Widget helper: Eq. 18 index on the log grid for the baseline (``C~ = 1``) and with the
-    add-on (``"fig9"``, ``"fig11"`` or ``"rc"``), weights ``scale * W_i``."""
+    add-on ``Q_kind`` (a key of :data:`THM3_KINDS`), weights ``scale * W_i``. ``gain`` scales the
+    band ``Q`` (default 1; for ``"fig11_matched"`` the peak filters' matched gain)."""
     ch = chapter()
     R = ch.R
     W1 = scale * evaluate(weight(W1_SPEC), ch.f)
     W2 = scale * evaluate(weight(W2_SPEC), ch.f)
-    if Q_kind in ("fig9", "fig11"):
+    if Q_kind in ("fig9", "fig11", "fig11_matched"):
         cen, al = (FIG9_CENTRES, FIG9_ALPHA) if Q_kind == "fig9" else (FIG11_CENTRES, FIG11_ALPHA)
+        if gain is None:
+            gain = matched_gain(peak_filter_design()["depth_db"]) if Q_kind == "fig11_matched" else 1.0
         BQ, AQ = yk.band_q_coefficients(cen, al, TS)
-        Qf = np.polyval(BQ[::-1], R["zinv"]) / np.polyval(AQ[::-1], R["zinv"])
+        Qf = gain * np.polyval(BQ[::-1], R["zinv"]) / np.polyval(AQ[::-1], R["zinv"])
         Ct = (1 + R["D"] * Qf) / (1 - R["zinv"] * Qf)
     elif Q_kind == "rc":
         num, den = yk.repetitive_q_coefficients(RC_N, RC_M, RC_ALPHA_N, RC_Q)
@@ -851,25 +915,27 @@ def theorem3_curves(Q_kind: str = "fig9", scale: float = 1.0) -> dict:
         D = evaluate(_fac_m(RC_M).D, ch.f)
         Ct = (1 + D * Qf) / (1 - R["zinv"] ** RC_M * Qf)
     else:
-        raise ValueError(f"Q_kind must be 'fig9', 'fig11' or 'rc', got {Q_kind!r}")
+        raise ValueError(f"Q_kind must be one of {sorted(THM3_KINDS)}, got {Q_kind!r}")
     base = yk.theorem3_index(R["P1"], R["P2"], R["C1"], R["C2"], W1, W2)
     add = yk.theorem3_index(R["P1"], R["P2"], Ct * R["C1"], Ct * R["C2"], W1, W2)
     return {"f": ch.f, "W1": W1, "W2": W2, "base": base, "addon": add, "max_base": float(base.max()),
-            "max_addon": float(add.max()), "f_max_addon": float(ch.f[np.argmax(add)])}
+            "max_addon": float(add.max()), "f_max_addon": float(ch.f[np.argmax(add)]),
+            "robust": bool(add.max() < 1.0)}
 
 
 def fig_thm3(Q_kind: str = "fig9", scale: float = 1.0):
     """Robust stability (Theorem 3, Eq. 18) of the baseline and add-on loops with weights W1, W2."""
     c = theorem3_curves(Q_kind, scale)
-    fig, ax = mag_axes(f"Theorem 3: Eq. 18 index, add-on '{Q_kind}', weights × {scale:g}")
-    plot_mag(ax, c["f"], c["base"], role="baseline", label=f"baseline, max {c['max_base']:.3g}")
-    plot_mag(ax, c["f"], c["addon"], role="design", label=f"with add-on, max {c['max_addon']:.3g}")
+    fig, ax = mag_axes(f"Theorem 3: {THM3_KINDS[Q_kind]}, weights × {scale:g}")
+    plot_mag(ax, c["f"], c["base"], role="baseline", label=f"index, baseline: max {c['max_base']:.3g}")
+    plot_mag(ax, c["f"], c["addon"], role="design", label=f"index, with add-on: max {c['max_addon']:.3g}")
     plot_mag(ax, c["f"], c["W1"], role="weight", label="|W1| (VCM)")
     plot_mag(ax, c["f"], c["W2"], role="weight", color=COLORS["purple"], label="|W2| (MA)")
     ax.axhline(0, color="black", lw=0.8)
-    finish_freq_axis(ax, F_MIN, F_MAX)
+    ax.text(1.5, 2, "robustly stable below 0 dB (index < 1)", fontsize=8)
+    finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-60, 20)
-    ax.legend(loc="lower right")
+    ax.legend(loc="lower right", fontsize=8)
     return fig, c
 
 
@@ -949,10 +1015,26 @@ def reproduce(out_dir: Path):
     if "peak_audio_reduction_pct" in d11:
         M["youla_six_band_audio_reduction_pct"] = Metric(d11["youla_audio_reduction_pct"], None, "%", "")
         M["peak_six_band_audio_reduction_pct"] = Metric(d11["peak_audio_reduction_pct"], None, "%", "")
+        M["youla_matched_six_band_audio_reduction_pct"] = Metric(
+            d11["youla_matched_audio_reduction_pct"], None, "%", "Youla Q scaled to the peak filters' depth")
+        M["peak_gap_max_change_db"] = Metric(d11["peak_gap_max_change_db"], None, "dB",
+                                             "max dB(S/S0), 1.3-1.9 kHz, between the band groups")
+    M["youla_matched_gain"] = Metric(d11["gain_matched"], None, "", "k = 1 - 10^(depth/20)")
+    M["youla_matched_six_band_mean_change_db"] = Metric(d11["youla_matched_mean_change_db"], None, "dB",
+                                                       "mean dB(S/S0) over the bands' span, matched depth")
+    M["youla_gap_max_abs_change_db"] = Metric(d11["youla_gap_max_abs_change_db"], None, "dB",
+                                              "max |dB(S/S0)|, 1.3-1.9 kHz, full-depth Youla (S ~ S0)")
+    M["youla_matched_gap_max_abs_change_db"] = Metric(d11["youla_matched_gap_max_abs_change_db"], None, "dB",
+                                                      "same, matched depth")
     M["rro_normalized_3sigma"] = Metric(sim["normalized"], 44.99, "", "RRO + assumed NRRO + sensor noise, last 17 revolutions")
     M["rro_only_normalized_3sigma"] = Metric(sim["rro_only_normalized"], None, "", "RRO alone")
     M["rc_closed_loop_spectral_radius"] = Metric(sim["rho"], None, "", "")
     M["rc_max_at_harmonics_below_1khz_db"] = Metric(float(np.max(d13["at_harmonics_db"][d13["harmonics_hz"] < 1000])), None, "dB", "|1 - z^-m Q|")
     M["thm3_index_max_baseline"] = Metric(dt["max_base"], None, "", "Eq. 18, < 1 means robustly stable")
     M["thm3_index_max_addon_fig9"] = Metric(dt["max_addon"], None, "", "")
+    for kind in ("fig11", "fig11_matched", "rc"):
+        M[f"thm3_index_max_addon_{kind}"] = Metric(theorem3_curves(kind)["max_addon"], None, "",
+                                                  f"Eq. 18, {THM3_KINDS[kind]}")
+    M["l_order_minimal"] = Metric(mc["l_order_minimal"], None, "", "minimal realisation of L (tol 1e-9)")
+    M["l_order_numerical"] = Metric(mc["l_order_numerical"], None, "", "Hankel singular values > 1e-12 of the largest")
     return PartResult(figures=figs, metrics=M)
