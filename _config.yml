@@ -74,6 +74,28 @@ sphinx:
       # No second search bar across the top of every page (pydata-sphinx-theme default).
       navbar_persistent: []
     bibtex_reference_style: author_year
+    # API reference (book/api/): numpy-style docstrings through napoleon. Parameter and return
+    # types are shown as text (napoleon_use_param/rtype false), not as cross-references, because
+    # they are prose ("ndarray, shape (n_freq,)", "float, optional") rather than class names.
+    autodoc_member_order: bysource
+    autodoc_typehints: none
+    napoleon_numpy_docstring: true
+    napoleon_google_docstring: false
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    nitpick_ignore_regex:
+      # third-party types named in docstrings (no intersphinx: the build is offline)
+      - [py:class, "(numpy|np|scipy|control|ct|cvxpy|cp|matplotlib|mpl|clarabel|ipywidgets|PIL)(\\..*)?"]
+      - [py:class, "(ndarray|array_like|LTI|StateSpace|TransferFunction|FrequencyResponseData|Figure|Axes|Generator)"]
+      - [py:(exc|class), "(pyo3_runtime|cvxpy)\\..*"]
+      # prose that napoleon reads as a type ("float, shape (n,)", "nm 1σ", "0 = rigid body"):
+      # not a name at all (spaces or symbols), a lowercase word, or a private name
+      - [py:class, ".*[^\\w.].*"]
+      - [py:class, "[a-z][a-z0-9_]*\\.?|\\.+|_\\w+|(dB|Hz|kHz|nm|V)\\.?"]
+      # module constants without a doc comment (autodoc documents none of them)
+      - [py:data, "(hddlib\\.[\\w.]+\\.)?[A-Z][A-Z0-9_]*"]
+      # a Raises entry whose first line is prose, not an exception name
+      - [py:exc, "(?!.*(Error|Exception|Warning)$).*"]
     bibtex_default_style: plain
     html_show_copyright: false
     numfig: true

@@ -19,6 +19,24 @@ parts:
       - file: book/chen/youla
       - file: book/chen/youla_bands
       - file: book/chen/youla_repetitive
+  - caption: "Your own drive"
+    chapters:
+      - file: book/own_drive/own_drive
+  # Further chapters go here, in this order: book/own_drive/... after the papers, then
+  # book/capstone/...; the appendices, the API reference and the references stay last.
+  - caption: Appendix
+    chapters:
+      - file: book/appendix/numerical_notes
+  - caption: API reference
+    chapters:
+      - file: book/api/index
+        sections:
+          - file: book/api/frequency
+          - file: book/api/hardware
+          - file: book/api/overbound
+          - file: book/api/datadriven
+          - file: book/api/youla
+          - file: book/api/reduction
   - caption: References
     chapters:
       - file: book/bibliography

@@ -112,6 +112,47 @@ def test_no_machine_paths_in_outputs(path: Path):
             assert not m, f"{path.name}: an output shows a path of this machine: {m.group(0)!r}"
 
 
+GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`([^`]+)`")
+GLUE_DIRECTIVE = re.compile(r"^[`:]{3,}\{glue(?::\w+)?\}\s+(\S+)", re.M)
+GLUE_CALL = re.compile(r"""\bglue\(\s*["']([^"'{}]+)["']""")
+
+
+def glue_keys_used(nb: dict) -> set[str]:
+    """Keys named by {glue:...} roles and directives in the markdown cells (same-page keys only)."""
+    used: set[str] = set()
+    for c in nb["cells"]:
+        if c["cell_type"] != "markdown":
+            continue
+        text = "".join(c["source"])
+        for m in list(GLUE_ROLE.finditer(text)) + list(GLUE_DIRECTIVE.finditer(text)):
+            key = m.group(1).strip()
+            if "::" in key:  # path::key glues from another page
+                continue
+            used.add(key.split(":", 1)[0].strip())  # name:.3g -> name
+    return used
+
+
+def glue_keys_defined(nb: dict) -> set[str]:
+    """Keys glued by the code cells: recorded in the executed outputs, or named literally in a call."""
+    keys: set[str] = set()
+    for c in code_cells(nb):
+        keys.update(GLUE_CALL.findall("".join(c["source"])))
+        for o in c.get("outputs", []):
+            name = o.get("metadata", {}).get("scrapbook", {}).get("name")
+            if name:
+                keys.add(name)
+    return keys
+
+
+@pytest.mark.parametrize("path", NB, ids=IDS)
+def test_glue_keys_are_glued(path: Path):
+    """Every {glue:...} in the text names a key that a code cell of the same notebook glues; otherwise
+    the book build shows nothing there (or fails under -W)."""
+    nb = json.loads(path.read_text())
+    missing = sorted(glue_keys_used(nb) - glue_keys_defined(nb))
+    assert not missing, f"{path.name}: the text uses glue keys no code cell glues: {missing[:10]}"
+
+
 def test_checker_detects_problems(tmp_path: Path):
     """The checks above must be able to fail: feed them a bad notebook."""
     bad = {
@@ -138,3 +179,19 @@ def test_checker_detects_problems(tmp_path: Path):
         test_widgets_have_state_and_tag(p)
     with pytest.raises(AssertionError, match="path of this machine"):
         test_no_machine_paths_in_outputs(p)
+    glued = {
+        "cells": [
+            {"cell_type": "markdown", "metadata": {}, "source": [
+                "Peak {glue:text}`kin_peak:.3g` dB, gain {glue}`kin_gain`, other {glue:text}`a.ipynb::x`\n",
+                "```{glue:figure} kin_fig\n```\n"]},
+            {"cell_type": "code", "metadata": {}, "execution_count": 1, "source": ["glue('kin_peak', 1.0)"],
+             "outputs": [{"output_type": "display_data", "metadata": {"scrapbook": {"name": "kin_gain"}},
+                          "data": {"text/plain": ["2"]}}]},
+        ],
+        "metadata": {}, "nbformat": 4, "nbformat_minor": 5,
+    }
+    assert glue_keys_used(glued) == {"kin_peak", "kin_gain", "kin_fig"}
+    assert glue_keys_defined(glued) == {"kin_peak", "kin_gain"}
+    p.write_text(json.dumps(glued))
+    with pytest.raises(AssertionError, match=r"kin_fig"):
+        test_glue_keys_are_glued(p)

@@ -7,6 +7,11 @@
 * ``static/book.css`` lets long inline code names break across lines, so that
   a narrow screen does not scroll sideways; ``static/hdd-widgets-offline.js``
   lets the widget manager run from the build with MathJax 3.
+* In the API reference, a docstring may name another hddlib object by its
+  short name (``:func:`run_mixed``` from a sibling module, or a name the
+  package re-exports). When Sphinx cannot resolve such a reference, it is
+  resolved to the one documented ``hddlib`` object of that name, if there is
+  exactly one; otherwise it stays unresolved (a warning under ``-W -n``).
 """
 
 from __future__ import annotations
@@ -37,6 +42,58 @@ def _dedupe_scripts(
     scripts[:] = kept
 
 
+def _resolve_hddlib(app: Sphinx, env, node, contnode):
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "").lstrip("~.")
+    if not target or target.startswith("hddlib.") and "." not in target[7:]:
+        return None
+    dom = env.get_domain("py")
+    objtypes = dom.objtypes_for_role(node.get("reftype", "")) or []
+    entries = dict(dom.objects)
+    entries.update({k: v for k, v in dom.modules.items() if k not in entries})
+    suffix = "." + target.split("hddlib.", 1)[-1]
+
+    parts = target.split(".")
+
+    def matches(name: str) -> bool:
+        if not name.startswith("hddlib."):
+            return False
+        if name.endswith(suffix):
+            return True  # e.g. spectral.solve_with_fallback
+        if parts[0] != "hddlib":
+            return False
+        # re-exported by a package: hddlib.datadriven.run_mixed is
+        # hddlib.datadriven.iterations.run_mixed
+        for k in range(len(parts) - 1, 1, -1):
+            pre, rest = ".".join(parts[:k]), ".".join(parts[k:])
+            if name.startswith(pre + ".") and name.endswith("." + rest):
+                return True
+        return False
+
+    def find(restrict: bool):
+        out = []
+        for name, entry in entries.items():
+            if not matches(name) or getattr(entry, "aliased", False):
+                continue
+            objtype = getattr(entry, "objtype", "module")
+            if restrict and objtypes and objtype not in objtypes:
+                continue
+            out.append((name, entry))
+        return out
+
+    hits = find(True) or find(False)  # a property named with :meth:, say
+    if len(hits) != 1:
+        return None
+    from sphinx.util.nodes import make_refnode
+
+    name, entry = hits[0]
+    node_id = getattr(entry, "node_id", None) or f"module-{name}"
+    return make_refnode(
+        app.builder, node["refdoc"], entry.docname, node_id, contnode, name
+    )
+
+
 def _add_static(app: Sphinx) -> None:
     app.config.html_static_path.append(str(Path(__file__).with_name("static")))
 
@@ -45,4 +102,5 @@ def setup(app: Sphinx) -> dict:
     app.connect("builder-inited", _add_static)
     app.add_css_file("book.css")
     app.connect("html-page-context", _dedupe_scripts, priority=900)
+    app.connect("missing-reference", _resolve_hddlib)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -326,9 +326,13 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
 
     Raises
     ------
-    TypeError / ValueError naming the argument for bad input; DataSupportError (a ValueError) with
-    ``support="raise"``; :class:`DesignError` with the solver status when a step is infeasible or
-    fails (e.g. bounds no controller of this order meets on the data).
+    TypeError, ValueError
+        Bad input, naming the argument.
+    DataSupportError
+        (a ValueError) With ``support="raise"``, when the lines cannot support a stability claim.
+    DesignError
+        With the solver status when a step is infeasible or fails (e.g. bounds no controller of
+        this order meets on the data).
     """
     if support not in ("warn", "raise"):
         raise ValueError(f"support must be 'warn' or 'raise' (the check is never skipped), got {support!r}")

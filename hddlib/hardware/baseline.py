@@ -1,27 +1,38 @@
 """A baseline track-following controller for the IEEJ dual-stage model, and loop margins.
 
-Not a paper's controller: a reasonable classical design of our own, in the spirit of the IEEJ
-benchmark's example controllers (Atsumi 2022: PZT loop crossing over near 2.5-3 kHz, the
-VCM handing over to the PZT well below that), so that the book has a PES to show and the later
-chapters have a reference to beat. It uses the sensitivity-decoupling structure (Bagherieh &
-Horowitz Fig. 3, Eq. 42) with ``Ĝ_m = z^-1`` (their Eq. 60); the PZT's DC gain is 1, so the
-one-sample delay is a fair low-frequency model of the discrete PZT.
+Not a paper's controller: a classical design of our own with the structure of the IEEJ benchmark's
+example controllers (Atsumi 2022): a **x2 multirate hold** on both control inputs and
+**fan-mode peak filters** in the PZT loop. It uses the sensitivity-decoupling structure
+(Bagherieh & Horowitz Fig. 3, Eq. 42) with ``Ĝ_m = z^-1`` (their Eq. 60).
 
-Design (continuous prototypes, each section discretised separately by Tustin, prewarped at its
-own frequency for notches and low-passes, so every section stays a well-conditioned 1st/2nd-order
-state-space block):
+Multirate hold (:func:`multirate_plant`)
+----------------------------------------
+The controller runs at ``Ts``; each output is passed, at ``Ts/2``, through an interpolation
+filter ``F_m`` and held for ``Ts/2`` (the benchmark's ``Sys_Fm_vcm``, ``Sys_Fm_pzt`` structure).
+Holding one value for two half-periods is the ordinary ZOH at ``Ts``; what the faster rate buys
+is that ``F_m`` can notch actuator modes between the Nyquist frequency ``1/(2 Ts)`` = 25.2 kHz and
+``1/Ts`` = 50.4 kHz, which a single-rate controller only sees folded (the PZT's 40.2 and 42.05 kHz
+modes appear at 10.2 and 8.35 kHz). Seen from the controller, ``F_m`` + hold + actuator + sampler
+is one linear system at ``Ts``: the lifted ``(A^2, (A + I) B, C)`` of the fast chain.
 
-* VCM ``K_v``: PI (zero at ``f_v/8``), lead (zero ``f_v/4``, pole ``4 f_v``), notch at 5.3 kHz (the
-  first VCM resonance, "butterfly" mode of ``plant.py``), 2nd-order low-pass at 12 kHz; gain for
-  ``|P_v K_v| = 1`` at ``f_v`` (default 700 Hz) on the nominal plant;
-* PZT ``K_m``: leaky integrator ``1/(s + 2π 100)``, notches at the two aliased PZT resonances seen
-  by the 50.4 kHz ZOH model (8.22 kHz and 10.18 kHz, images of the 42.05 and 40.2 kHz modes; the
-  benchmark avoids them with its ×2 multirate hold, not modelled here), 2nd-order low-pass at
-  14 kHz; gain for ``|P_m K_m| = 1`` at ``f_m`` (default 2.5 kHz).
+Design (continuous prototypes, each section discretised by Tustin, prewarped at its own frequency
+for notches, peaks and low-passes):
 
-With the defaults on the nominal plant (case 2): VCM loop 700 Hz / PM ≈ 46° / GM ≈ 12 dB; PZT loop
-2.5 kHz / PM ≈ 55° / GM ≈ 8 dB; dual-stage open loop crossover ≈ 2.4 kHz, PM ≈ 43°,
-GM ≈ 7 dB, peak |S| ≈ 7.6 dB (computed by :func:`loop_margins`, shown in the book).
+* ``F_m`` (at ``Ts/2``): PZT notches at 40.2, 42.05 and 45.5 kHz; VCM notches at 21, 26.3 and
+  29 kHz (the largest residues above 20 kHz). Unit DC gain.
+* VCM ``K_v`` (:func:`vcm_compensator`): PI (zero at ``f_v/8``), lead (zero ``f_v/4``, pole
+  ``4 f_v``), notch at 5.3 kHz (the first VCM resonance), 2nd-order low-pass at 12 kHz; gain for
+  ``|P_v K_v| = 1`` at ``f_v`` on the nominal plant.
+* PZT ``K_m``: leaky integrator ``1/(s + 2π f_i)``, 2nd-order low-pass at 14 kHz, times
+  ``1 + Σ_i k_i H_i`` with one **phase-compensated peak filter** per fan mode,
+  ``H_i(s) = 2ζ_i ω_i (s cos φ_i - ω_i sin φ_i) / (s² + 2ζ_i ω_i s + ω_i²)``: ``H_i(jω_i) = e^{jφ_i}``,
+  and ``φ_i`` is minus the phase of the loop's PZT path at ``ω_i``, so each peak adds loop gain
+  ``k_i`` in phase with the loop and pushes ``|S|`` down at the fan mode rather than towards -1.
+  Gain for ``|P_m K_m| = 1`` at ``f_m`` before the peaks are added.
+
+The parameters (:data:`BASELINE_DESIGN`) were chosen by a search over the nine benchmark plant
+cases for the smallest nominal PES 3σ under the IEEJ disturbances with GM ≥ 4.5 dB, PM ≥ 32° and
+peak |S| ≤ 9 dB on every case; :func:`loop_margins` and the book's chapter report the values.
 """
 
 from __future__ import annotations
@@ -37,6 +48,9 @@ from .models import DualStagePlant, ieej_dual_stage
 from .servo import ServoLoop, ServoResult, frequency_response
 
 __all__ = [
+    "BASELINE_DESIGN",
+    "multirate_plant",
+    "vcm_compensator",
     "Margins",
     "loop_margins",
     "BaselineController",
@@ -136,64 +150,65 @@ def _lowpass2(f0: float, zeta: float, Ts: float) -> control.StateSpace:
     return _tustin(w**2 / (s**2 + 2 * zeta * w * s + w**2), Ts, f0)
 
 
-@dataclass(frozen=True)
-class BaselineController:
-    """The baseline sensitivity-decoupling controller (discrete state space at ``Ts``).
+#: Design parameters of :func:`baseline_controller` (module docstring). ``peaks``: (fan-mode
+#: frequency Hz, gain k, damping ζ) of the phase-compensated peak filters.
+BASELINE_DESIGN: dict = {
+    "vcm_crossover_hz": 790.0,
+    "pzt_crossover_hz": 2485.0,
+    "pzt_integrator_hz": 71.0,
+    "peaks": ((3300.0, 0.1, 0.39), (6200.0, 0.5, 0.125), (5850.0, 0.81, 0.0238), (6660.0, 4.71, 0.0134),
+              (5370.0, 1.35, 0.011), (4380.0, 0.47, 0.0245)),
+    "fm_vcm_notches_hz": (21000.0, 26300.0, 29000.0),
+    "fm_pzt_notches_hz": (40200.0, 42050.0, 45500.0),
+}
 
-    ``Kv`` (PES in nm -> VCM input units), ``Km`` (PES in nm -> PZT input, nm of stroke),
-    ``pzt_model`` = ``Ĝ_m = z^-1``; ``design`` records the design parameters.
+
+def _fast_notches(freqs: tuple, Ts_fast: float, pzt: bool) -> control.StateSpace:
+    zz = 0.0 if pzt else 0.02
+    blocks = [_notch(f0, zz if f0 < 45000 else 0.05, 0.3, Ts_fast) for f0 in freqs]
+    return _series(*blocks)
+
+
+def multirate_plant(model: control.StateSpace, Ts: float, fast_filter: Any = None,
+                    factor: int = 2) -> control.StateSpace:
+    """The actuator as the controller sees it through a ``factor``-times multirate hold (at ``Ts``).
+
+    The controller output ``u[k]`` (rate ``Ts``) is repeated ``factor`` times at ``Ts/factor``,
+    filtered by ``fast_filter`` (discrete, ``dt = Ts/factor``; ``None`` = no filter) and held by a
+    ZOH at ``Ts/factor``; the continuous ``model`` (a ``StateSpace``) is sampled at ``Ts``. The
+    result is the lifted system ``(A^m, (I + A + ... + A^(m-1)) B, C, D)`` of the fast chain
+    ``A, B, C, D`` (IEEJ benchmark ``dts_resampling``). Without a filter it equals the plain ZOH
+    at ``Ts``. Raises ``TypeError``/``ValueError`` for a discrete ``model``, a bad ``factor`` or a
+    filter at another rate.
     """
+    from .models import c2d_zoh
 
-    Kv: control.StateSpace
-    Km: control.StateSpace
-    pzt_model: control.TransferFunction
-    Ts: float
-    design: dict = field(default_factory=dict)
-
-    def loop(self, plant: DualStagePlant, structure: str = "decoupled", addon: Any = None) -> ServoLoop:
-        """The dual-stage loop on ``plant`` (``"decoupled"``), or the single-stage VCM loop
-        (``structure="siso"``, the PZT switched off as in a milli-actuator failure)."""
-        if structure == "siso":
-            return ServoLoop(plant.vcm_d, self.Kv, Ts=self.Ts, addon=addon)
-        if structure != "decoupled":
-            raise ValueError("structure must be 'decoupled' or 'siso'")
-        return ServoLoop(plant.vcm_d, self.Kv, plant.pzt_d, self.Km, structure="decoupled",
-                         pzt_model=self.pzt_model, addon=addon, Ts=self.Ts)
-
-    def margins(self, plant: DualStagePlant, freq_hz: Any = None) -> dict[str, Margins]:
-        """Margins of the VCM loop ``P_v K_v``, the PZT loop ``P_m K_m`` and the dual-stage open
-        loop ``L = 1/S - 1`` (S the dual-stage sensitivity, Bagherieh & Horowitz Table III's "open
-        loop from r to y"), on a dense log grid (default 8000 points, 10 Hz to 0.999 Nyquist)."""
-        f = np.geomspace(10.0, 0.999 * 0.5 / self.Ts, 8000) if freq_hz is None else np.asarray(freq_hz)
-        Pv, Pm = frequency_response(plant.vcm_d, f), frequency_response(plant.pzt_d, f)
-        Kv, Km = frequency_response(self.Kv, f), frequency_response(self.Km, f)
-        Gm = np.exp(-2j * np.pi * f * self.Ts)  # z^-1
-        # decoupled structure: u_m = K_m e, u_v = K_v (e + Gm u_m)  =>  S = 1/(1 + Pv Kv (1 + Gm Km) + Pm Km)
-        S = 1.0 / (1.0 + Pv * Kv * (1.0 + Gm * Km) + Pm * Km)
-        return {
-            "vcm": loop_margins(Pv * Kv, f),
-            "pzt": loop_margins(Pm * Km, f),
-            "dual": loop_margins(1.0 / S - 1.0, f),
-        }
+    if isinstance(factor, bool) or not isinstance(factor, (int, np.integer)) or factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor!r}")
+    Tf = float(Ts) / int(factor)
+    P = c2d_zoh(model, Tf)
+    if fast_filter is not None:
+        if not (isinstance(fast_filter, control.StateSpace) and control.isdtime(fast_filter, strict=True)):
+            raise TypeError("fast_filter must be a discrete control.StateSpace at Ts/factor")
+        if abs(fast_filter.dt - Tf) > 1e-9 * Tf:
+            raise ValueError(f"fast_filter has dt={fast_filter.dt!r}, expected Ts/factor = {Tf!r}")
+        P = control.series(fast_filter, P)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (P.A, P.B, P.C, P.D))
+    Am = np.eye(A.shape[0])
+    Bm = np.zeros_like(B)
+    for _ in range(int(factor)):
+        Bm = Bm + Am @ B
+        Am = A @ Am
+    return control.ss(Am, Bm, C, D, float(Ts))
 
 
-def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: float = 700.0,
-                        pzt_crossover_hz: float = 2500.0) -> BaselineController:
-    """Design the baseline controller (module docstring) on ``plant`` (default: IEEJ nominal, case 2).
-
-    Raises ``ValueError`` for crossovers outside (50 Hz, 6 kHz) or a VCM crossover not below the
-    PZT crossover, and :class:`~hddlib.hardware.servo.UnstableLoopError` if the resulting
-    dual-stage loop is unstable on ``plant``.
-    """
-    p = ieej_dual_stage() if plant is None else plant
-    if not isinstance(p, DualStagePlant):
-        raise TypeError("plant must be a DualStagePlant (e.g. ieej_dual_stage())")
-    fv, fm = float(vcm_crossover_hz), float(pzt_crossover_hz)
-    if not (50 < fv < 6000 and 50 < fm < 6000):
-        raise ValueError("vcm_crossover_hz and pzt_crossover_hz must lie in (50, 6000) Hz")
-    if fv >= fm:
-        raise ValueError("vcm_crossover_hz must be below pzt_crossover_hz (the PZT takes the high band)")
-    Ts = p.Ts
+def vcm_compensator(plant: DualStagePlant, crossover_hz: float, vcm_model: Any = None) -> control.StateSpace:
+    """The baseline VCM compensator ``K_v`` (PI + lead + 5.3 kHz notch + 12 kHz low-pass) with
+    ``|P_v K_v| = 1`` at ``crossover_hz`` on ``vcm_model`` (default the plant's ZOH VCM)."""
+    fv = float(crossover_hz)
+    if not 50 < fv < 6000:
+        raise ValueError(f"crossover_hz must lie in (50, 6000) Hz, got {crossover_hz!r}")
+    Ts = plant.Ts
     s = control.tf("s")
     Kv = _series(
         _tustin((s + 2 * np.pi * fv / 8) / s, Ts),
@@ -201,8 +216,166 @@ def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: f
         _notch(5300.0, 0.05, 0.3, Ts),
         _lowpass2(12000.0, 0.5, Ts),
     )
-    Kv = Kv * (1.0 / abs(evaluate(p.vcm_d, [fv])[0] * evaluate(Kv, [fv])[0]))
-    Km = _series(
+    P = plant.vcm_d if vcm_model is None else vcm_model
+    return Kv * (1.0 / abs(evaluate(P, [fv])[0] * evaluate(Kv, [fv])[0]))
+
+
+def _peak_filter(f0: float, zeta: float, phi: float, Ts: float) -> control.StateSpace:
+    s = control.tf("s")
+    w = 2 * np.pi * f0
+    return _tustin(2 * zeta * w * (s * np.cos(phi) - w * np.sin(phi)) / (s**2 + 2 * zeta * w * s + w**2), Ts, f0)
+
+
+_EFFECTIVE: dict = {}
+
+
+@dataclass(frozen=True)
+class BaselineController:
+    """The baseline sensitivity-decoupling controller (discrete state space at ``Ts``).
+
+    ``Kv`` (PES in nm -> VCM input units), ``Km`` (PES in nm -> PZT input, nm of stroke),
+    ``pzt_model`` = ``Ĝ_m = z^-1``; ``fm_vcm``, ``fm_pzt``: the multirate interpolation filters
+    at ``Ts/multirate`` (``None`` for a single-rate controller); ``design`` records the design.
+    """
+
+    Kv: control.StateSpace
+    Km: control.StateSpace
+    pzt_model: control.TransferFunction
+    Ts: float
+    design: dict = field(default_factory=dict)
+    fm_vcm: Any = None
+    fm_pzt: Any = None
+    multirate: int = 2
+
+    def effective_plant(self, plant: DualStagePlant) -> tuple[control.StateSpace, control.StateSpace]:
+        """``(vcm, pzt)`` as the controller sees them at ``Ts``, through the multirate hold and
+        its filters (:func:`multirate_plant`); the plain ZOH models for a single-rate controller."""
+        if not isinstance(plant, DualStagePlant):
+            raise TypeError("plant must be a DualStagePlant")
+        if self.fm_vcm is None and self.fm_pzt is None:
+            return plant.vcm_d, plant.pzt_d
+        key = (id(self), id(plant))
+        hit = _EFFECTIVE.get(key)
+        if hit is not None and hit[0] is plant and hit[1] is self:
+            return hit[2]
+        out = (multirate_plant(plant.vcm, self.Ts, self.fm_vcm, self.multirate),
+               multirate_plant(plant.pzt, self.Ts, self.fm_pzt, self.multirate))
+        if len(_EFFECTIVE) > 64:
+            _EFFECTIVE.clear()
+        _EFFECTIVE[key] = (plant, self, out)
+        return out
+
+    def loop(self, plant: DualStagePlant, structure: str = "decoupled", addon: Any = None) -> ServoLoop:
+        """The dual-stage loop on ``plant`` (``"decoupled"``), or the single-stage VCM loop
+        (``structure="siso"``, the PZT switched off as in a milli-actuator failure). The
+        ``vcm_input`` disturbance of the returned loop enters before the multirate filter (at
+        the controller output); the filter's gain is 1 to within 0.1 dB below 5 kHz, where the
+        rotational vibration lives."""
+        vcm, pzt = self.effective_plant(plant)
+        if structure == "siso":
+            return ServoLoop(vcm, self.Kv, Ts=self.Ts, addon=addon)
+        if structure != "decoupled":
+            raise ValueError(f"structure must be 'decoupled' or 'siso', got {structure!r}")
+        return ServoLoop(vcm, self.Kv, pzt, self.Km, structure="decoupled",
+                         pzt_model=self.pzt_model, addon=addon, Ts=self.Ts)
+
+    def responses(self, plant: DualStagePlant, freq_hz: Any) -> dict:
+        """Frequency responses on ``freq_hz``: ``Pv``, ``Pm`` (effective), ``Kv``, ``Km``, ``S``
+        (dual stage), ``L = 1/S - 1``, ``Sv``, ``Sm``, ``T = 1 - S``."""
+        f = np.asarray(freq_hz, dtype=float)
+        vcm, pzt = self.effective_plant(plant)
+        Pv, Pm = frequency_response(vcm, f), frequency_response(pzt, f)
+        Kv, Km = frequency_response(self.Kv, f), frequency_response(self.Km, f)
+        Gm = np.exp(-2j * np.pi * f * self.Ts)  # z^-1
+        # decoupled structure: u_m = K_m e, u_v = K_v (e + Gm u_m)  =>  S = 1/(1 + Pv Kv (1 + Gm Km) + Pm Km)
+        L = Pv * Kv * (1.0 + Gm * Km) + Pm * Km
+        S = 1.0 / (1.0 + L)
+        return {"f": f, "Pv": Pv, "Pm": Pm, "Kv": Kv, "Km": Km, "L": L, "S": S, "T": 1.0 - S,
+                "Sv": 1 / (1 + Pv * Kv), "Sm": 1 / (1 + Pm * Km)}
+
+    def margins(self, plant: DualStagePlant, freq_hz: Any = None) -> dict[str, Margins]:
+        """Margins of the VCM loop ``P_v K_v``, the PZT loop ``P_m K_m`` and the dual-stage open
+        loop ``L = 1/S - 1`` (S the dual-stage sensitivity, Bagherieh & Horowitz Table III's "open
+        loop from r to y"), on a dense log grid (default 8000 points, 1 Hz to 0.9995 Nyquist)."""
+        f = np.geomspace(1.0, 0.9995 * 0.5 / self.Ts, 8000) if freq_hz is None else np.asarray(freq_hz)
+        r = self.responses(plant, f)
+        return {
+            "vcm": loop_margins(r["Pv"] * r["Kv"], f),
+            "pzt": loop_margins(r["Pm"] * r["Km"], f),
+            "dual": loop_margins(r["L"], f),
+        }
+
+
+def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: float | None = None,
+                        pzt_crossover_hz: float | None = None, peaks: Any = None,
+                        multirate: bool = True) -> BaselineController:
+    """Design the baseline controller (module docstring) on ``plant`` (default: IEEJ nominal, case 2).
+
+    Defaults from :data:`BASELINE_DESIGN`; ``peaks=()`` removes the fan-mode peak filters and
+    ``multirate=False`` gives a single-rate controller on the plain ZOH models (the PZT notches
+    then sit at the folded images, 8.22 and 10.18 kHz). Raises ``ValueError`` for crossovers
+    outside (50 Hz, 6 kHz), a VCM crossover not below the PZT crossover or bad peak triples, and
+    :class:`~hddlib.hardware.servo.UnstableLoopError` if the dual-stage loop is unstable on ``plant``.
+    """
+    p = ieej_dual_stage() if plant is None else plant
+    if not isinstance(p, DualStagePlant):
+        raise TypeError("plant must be a DualStagePlant (e.g. ieej_dual_stage())")
+    D = BASELINE_DESIGN
+    fv = float(D["vcm_crossover_hz"] if vcm_crossover_hz is None else vcm_crossover_hz)
+    fm = float(D["pzt_crossover_hz"] if pzt_crossover_hz is None else pzt_crossover_hz)
+    if not (50 < fv < 6000 and 50 < fm < 6000):
+        raise ValueError("vcm_crossover_hz and pzt_crossover_hz must lie in (50, 6000) Hz")
+    if fv >= fm:
+        raise ValueError("vcm_crossover_hz must be below pzt_crossover_hz (the PZT takes the high band)")
+    pk = tuple(D["peaks"] if peaks is None else peaks)
+    for t in pk:
+        if len(t) != 3 or not all(np.isfinite(v) and v > 0 for v in t) or t[0] >= 0.5 / p.Ts:
+            raise ValueError(f"peaks must be (frequency Hz < Nyquist, gain > 0, damping > 0) triples, got {t!r}")
+    Ts = p.Ts
+    s = control.tf("s")
+    if multirate:
+        fmv = _fast_notches(D["fm_vcm_notches_hz"], Ts / 2, pzt=False)
+        fmp = _fast_notches(D["fm_pzt_notches_hz"], Ts / 2, pzt=True)
+        vcm_e, pzt_e = multirate_plant(p.vcm, Ts, fmv), multirate_plant(p.pzt, Ts, fmp)
+    else:
+        fmv = fmp = None
+        vcm_e, pzt_e = p.vcm_d, p.pzt_d
+    Kv = vcm_compensator(p, fv, vcm_e)
+    sections = [_tustin(1 / (s + 2 * np.pi * float(D["pzt_integrator_hz"])), Ts)]
+    if not multirate:
+        sections += [_notch(10184.0, 0.02, 0.3, Ts), _notch(8220.0, 0.03, 0.2, Ts)]
+    sections.append(_lowpass2(14000.0, 0.5, Ts))
+    Km = _series(*sections)
+    Km = Km * (1.0 / abs(evaluate(pzt_e, [fm])[0] * evaluate(Km, [fm])[0]))
+    phis = []
+    if pk:
+        f0 = np.array([t[0] for t in pk])
+        path = (evaluate(pzt_e, f0) + evaluate(vcm_e, f0) * evaluate(Kv, f0) * np.exp(-2j * np.pi * f0 * Ts)) \
+            * evaluate(Km, f0)
+        phis = list(-np.angle(path))
+        one = control.ss([], [], [], [[1.0]], dt=Ts)
+        bank = one
+        for (fk, kk, zk), ph in zip(pk, phis):
+            bank = control.parallel(bank, float(kk) * _peak_filter(fk, zk, ph, Ts))
+        Km = control.series(Km, bank)
+    gm = control.tf([1.0], [1.0, 0.0], Ts)
+    design = {
+        "vcm_crossover_hz": fv,
+        "pzt_crossover_hz": fm,
+        "designed_on": p.name,
+        "structure": "sensitivity decoupling, Gm_hat = z^-1",
+        "multirate": 2 if multirate else 1,
+        "peaks": pk,
+        "peak_phases_rad": tuple(float(x) for x in phis),
+        "vcm_sections": "PI(f_v/8) lead(f_v/4, 4 f_v) notch 5.3 kHz LP 12 kHz",
+        "pzt_sections": "leaky integrator, LP 14 kHz, phase-compensated fan-mode peaks",
+    }
+    ctrl = BaselineController(Kv, Km, gm, Ts, design, fmv, fmp, 2 if multirate else 1)
+    ctrl.loop(p)  # raises UnstableLoopError if the design does not stabilise the plant
+    return ctrl
+
+
+ies(
         _tustin(1 / (s + 2 * np.pi * 100.0), Ts),
         _notch(10184.0, 0.02, 0.3, Ts),
         _notch(8220.0, 0.03, 0.2, Ts),

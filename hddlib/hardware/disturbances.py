@@ -23,7 +23,7 @@ segment rather than a periodic one. The series is band-limited to the Nyquist fr
 anti-aliased signal): its PSD is ``psd`` on ``[0, 1/(2Ts))`` with no folding of higher frequencies.
 
 Levels (1 sigma, open loop, at the IEEJ rate ``Ts = 1/50400`` s; ``three_sigma`` gives 3x)
---------------------------------------------------------------------------------------
+------------------------------------------------------------------------------------------
 =====================================  ===========  ==========================================
 disturbance                            1 sigma      origin
 =====================================  ===========  ==========================================

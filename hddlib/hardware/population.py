@@ -47,8 +47,8 @@ __all__ = [
 class Spread:
     """Standard deviations of the unit-to-unit variations (all draws truncated at ``±clip`` sigma).
 
-    Attributes (defaults and where they come from)
-    ----------------------------------------------
+    Attributes
+    ----------
     freq_rel : 0.03 — 1 sigma of ``ln`` (frequency factor), per mode: ±9 % at 3 sigma, inside the
         NSS benchmark's ±5-15 % range of mode-frequency spread (Hirata & Hara 2007).
     damping_log : 0.231 — 1 sigma of ``ln`` (damping factor) = ln(2)/3: ×0.5 ... ×2 at 3 sigma,
