@@ -378,19 +378,25 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
 
 
 def _fast_response(sys: control.StateSpace, f: np.ndarray) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` on the unit circle by eigen-decomposition (modal models), with a
-    fallback to :func:`hddlib.frequency.evaluate` when ``A`` is badly conditioned for it."""
-    from ..frequency import evaluate
+    """``C (zI - A)^-1 B + D`` on the unit circle at ``f`` (Hz) for a SISO discrete system.
+
+    One complex Schur form ``A = Q T Q^H`` (exact for defective ``A`` too, e.g. a rigid-body double
+    pole at ``z = 1``), then back-substitution in ``(zI - T) x = Q^H B`` vectorised over all lines:
+    ``O(n^2 F)`` instead of one dense solve per line."""
+    import scipy.linalg as sla
 
     A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
-    z = np.exp(2j * np.pi * f * float(sys.dt))
-    if A.shape[0] == 0:
-        return np.full(f.size, D[0, 0], complex)
-    lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > 1e8:
-        return evaluate(sys, f)
-    cb = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]
-    return (cb[None, :] / (z[:, None] - lam[None, :])).sum(axis=1) + D[0, 0]
+    z = np.exp(2j * np.pi * np.asarray(f, float) * float(sys.dt))
+    n = A.shape[0]
+    if n == 0:
+        return np.full(z.size, D[0, 0], complex)
+    T, Q = sla.schur(A.astype(complex), output="complex")
+    b = (Q.conj().T @ B[:, 0]).astype(complex)
+    x = np.empty((n, z.size), complex)
+    for i in range(n - 1, -1, -1):
+        acc = b[i] + (T[i, i + 1:] @ x[i + 1:] if i + 1 < n else 0.0)
+        x[i] = acc / (z - T[i, i])
+    return (C[0] @ Q) @ x + D[0, 0]
 
 
 def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int = 20000,
@@ -410,8 +416,8 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     ``u = -K y`` has its poles inside the unit circle; data: ``None``, the data cannot show it),
     ``max_pole_radius`` (per plant, models), ``margins`` (per plant and ``"worst"``:
     :func:`margins_from_frf` on the dense grid or on every line), ``peaks_db`` (worst ``|S|``,
-    ``|T|``, ``|KS|``, ``|GS|``), ``hinf_worst`` (per bound), ``freq_hz``, and for data
-    ``support`` (:class:`DataSupport`).
+    ``|T|``, ``|KS|``, ``|GS|``), ``hinf_worst`` (per bound), ``freq_hz``, ``plant_response``
+    (``(l, F)`` on ``freq_hz``), and for data ``support`` (:class:`DataSupport`).
 
     With data only it warns (:class:`DataSupportWarning`) with the frequency ranges where the lines
     cannot show stability, and when a plant has no gain crossover on the lines. Raises
@@ -466,5 +472,6 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
         hw[k] = float(np.max(np.abs(cl[k]) * _weight_fn(k, b)(f)[None]))
     out["hinf_worst"] = hw
     out["freq_hz"] = f
+    out["plant_response"] = G
     return out
 
