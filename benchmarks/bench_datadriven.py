@@ -1,6 +1,7 @@
 """Speed of the data-driven design (Bagherieh & Horowitz chapter): ours vs the direct LMI transcription.
 
     .venv/bin/python benchmarks/bench_datadriven.py [--plants 5] [--step 4] [--full] [--design-only]
+                                                    [--repeat N] [--profile]
 
 1. The stage-2 SIMO problem (H-infinity condition I for both loops + H2 objective, n = 25), on the
    rig-measured data of the chapter subsampled to ``--plants`` plants and every ``--step``-th line,
@@ -8,14 +9,38 @@
    Clarabel; (b) by hddlib: (rotated) second-order cones over lifted factor values, sparse conic
    data built directly for Clarabel. ``--full`` uses every plant and line (the LMI side then takes
    many minutes).
-2. One full SIMO design (10 iterations, every plant and line) with hddlib, per-iteration timings
-   (``--design-only`` runs just this part, ``--repeat N`` N times).
+2. One full SIMO design (SIMO1: 10 iterations, every plant and line) with hddlib: per iteration the
+   solves, Clarabel's setup and IPM time, IPM iterations, KKT size (``--design-only`` runs just this
+   part, ``--repeat N`` N times and reports the minimum; ``--profile`` adds a cProfile summary).
+3. The reference "limit" on the stage-2 program of that design: IPM iterations x one LDL
+   factorisation of its KKT matrix (QDLDL, the factorisation Clarabel uses), and SCS on the same
+   cone program.
+4. The goals of issue 16 (SIMO1 <= 5 s, one stage-2 solve <= 0.3 s, >= 100x the LMI transcription),
+   met or not, with the CPU model beside each figure.
+
+Times are wall-clock on a machine shared with other jobs: the minimum over ``--repeat`` runs is the
+figure to compare; IPM iteration counts and KKT sizes do not depend on the load.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+
+def _cpu() -> str:
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{model}, {os.cpu_count()} cores, load {load:.1f}"
 
 
 def main() -> None:
@@ -25,26 +50,132 @@ def main() -> None:
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--design-only", action="store_true")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--profile", action="store_true")
     a = ap.parse_args()
-    from hddlib.datadriven import design_simo
     from hddlib.datadriven.benchmark import subsample
     from hddlib.figures.bagherieh import chapter_data
 
+    print(f"machine: {_cpu()}")
     data = chapter_data()["data"]
+    goals = {}
     if not a.design_only:
-        _compare(data if a.full else subsample(data, a.plants, a.step))
+        goals["speedup"] = _compare(data if a.full else subsample(data, a.plants, a.step))
+    wall, stage2, progs = _design(data, a.repeat, a.profile)
+    goals["design"] = wall
+    goals["stage2"] = stage2
+    _limit(progs)
+    print(f"goals (issue 16), {_cpu()}:")
+    print(f"  SIMO1 design <= 5 s:           {goals['design']:.2f} s  "
+          f"{'met' if goals['design'] <= 5 else 'NOT met'}")
+    print(f"  one stage-2 solve <= 0.3 s:    {goals['stage2']:.3f} s  "
+          f"{'met' if goals['stage2'] <= 0.3 else 'NOT met'}")
+    if "speedup" in goals:
+        print(f"  speed-up vs LMI >= 100x:       {goals['speedup']:.0f}x  "
+              f"{'met' if goals['speedup'] >= 100 else 'NOT met'}")
+
+
+def _design(data, repeat: int, profile: bool):
+    """SIMO1 design ``repeat`` times; per-iteration breakdown of the fastest run."""
+    import cProfile
+    import pstats
+
+    from hddlib.datadriven import conic, design_simo
+
+    runs = []
+    for r in range(max(1, repeat)):
+        progs = []
+        orig = conic._clarabel_solve
+
+        def hook(q, A, b, spec, tol, max_iter, _orig=orig, _progs=progs):
+            out = _orig(q, A, b, spec, tol, max_iter)
+            _progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "iters": out[2],
+                           "solve": out[4] - out[5], "setup": out[5]})
+            return out
+
+        conic._clarabel_solve = hook
+        pr = cProfile.Profile() if (profile and r == 0) else None
+        try:
+            t0 = time.perf_counter()
+            if pr is not None:
+                pr.enable()
+            def mark(rec, _progs=progs):  # the programs solved since the last record are its
+                for pr_ in _progs:
+                    pr_.setdefault("k", rec.k)
+
+            d = design_simo(data, callback=mark)
+            wall = time.perf_counter() - t0
+        finally:
+            if pr is not None:
+                pr.disable()
+            conic._clarabel_solve = orig
+        runs.append((wall, d, progs))
+        if pr is not None:
+            print("cProfile of the first design (cumulative, top 12):")
+            pstats.Stats(pr).sort_stats("cumtime").print_stats(12)
+    wall, d, progs = min(runs, key=lambda t: t[0])
     print("full SIMO design (SIMO1, 10 iterations, all plants and lines):")
-    walls = []
-    for _ in range(max(1, a.repeat)):
-        t0 = time.perf_counter()
-        d = design_simo(data)
-        walls.append(time.perf_counter() - t0)
-    for rec in d.results[0].records:
-        print(f"  iteration {rec.k:2d} (stage {rec.stage}): {rec.info.seconds:.2f} s, {rec.info.note}")
-    print("  total " + ", ".join(f"{w:.1f}" for w in walls) + " s")
+    print("   k st  solves  build s  setup s  IPM s  IPM it   KKT dim   nnz(A)  cones")
+    recs = d.results[0].records
+    for rec in recs:
+        ps = [p for p in progs if p.get("k") == rec.k]
+        kkt = rec.info.n_vars + rec.info.n_rows
+        print(f"  {rec.k:2d} {rec.stage:2d}  {len(ps):6d}  {rec.info.build_seconds:7.3f}  "
+              f"{sum(p['setup'] for p in ps):7.2f}  {sum(p['solve'] for p in ps):5.2f}  "
+              f"{sum(p['iters'] for p in ps):6d}  {kkt:8d}  {rec.info.nnz:7d}  {rec.info.n_cones:5d}")
+    tot_setup = sum(p["setup"] for p in progs)
+    tot_ipm = sum(p["solve"] for p in progs)
+    tot_it = sum(p["iters"] for p in progs)
+    print(f"  total {', '.join(f'{w:.1f}' for w, _, _ in runs)} s (min {wall:.2f} s): {len(progs)} solves, "
+          f"{tot_it} IPM iterations; Clarabel setup {tot_setup:.2f} s + IPM {tot_ipm:.2f} s "
+          f"({(tot_setup + tot_ipm) / wall:.0%} of the wall time), {tot_ipm / max(tot_it, 1) * 1e3:.0f} ms per IPM "
+          "iteration; the rest is assembly (numpy/scipy) and the re-checks")
+    s2 = [p for p in progs if p.get("k") == 2]
+    stage2 = sum(p["setup"] + p["solve"] for p in s2) / max(len(s2), 1)
+    print(f"  one stage-2 solve (iteration 2, mean of {len(s2)}): {stage2:.3f} s")
+    return wall, stage2, s2
 
 
-def _compare(small) -> None:
+def _limit(progs) -> None:
+    """IPM iterations x one KKT factorisation, and SCS, on the last stage-2 program."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    if not progs:
+        return
+    p = progs[-1]
+    A = p["A"]
+    m, n = A.shape
+    print(f"reference on the stage-2 program ({n} variables, {m} rows, nnz(A) = {A.nnz}, "
+          f"{p['iters']} Clarabel iterations, Clarabel {p['setup'] + p['solve']:.3f} s):")
+    try:
+        import qdldl
+    except ImportError:
+        print("  (qdldl not installed: no factorisation reference)")
+    else:
+        K = sp.bmat([[sp.eye(n) * 1e-8, A.T], [A, -sp.eye(m)]]).tocsc()
+        F = qdldl.Solver(K)
+        ts = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            F.update(K)
+            ts.append(time.perf_counter() - t0)
+        nnz_l = F.factors()[0].nnz
+        lim = p["iters"] * min(ts)
+        print(f"  KKT {K.shape[0]} x {K.shape[0]}, nnz {K.nnz}, nnz(L) {nnz_l}: one QDLDL factorisation "
+              f"{min(ts) * 1e3:.1f} ms; limit = {p['iters']} x {min(ts) * 1e3:.1f} ms = {lim:.3f} s; "
+              f"ours = {(p['setup'] + p['solve']) / lim:.1f}x the limit")
+    from hddlib.datadriven.conic import _scs_solve
+
+    t0 = time.perf_counter()
+    x, status, it, obj, _ = _scs_solve(p["q"], A, p["b"], p["spec"], p["tol"])
+    t_scs = time.perf_counter() - t0
+    print(f"  SCS 3 on the same cone program (eps {max(p['tol'], 1e-6):g}): {t_scs:.2f} s, {it} iterations, "
+          f"status {status}; ours = {(p['setup'] + p['solve']) / t_scs:.2f}x SCS's time")
+    if x is not None and np.all(np.isfinite(x)):
+        print(f"  SCS objective {obj:.6g} (Clarabel's is the design's; the two programs are the same)")
+
+
+def _compare(small) -> float:
     from hddlib.datadriven.benchmark import compare_stage2
 
     print(f"stage-2 SIMO problem: {small.n_plants} plants, {small.freq_hz.size} design + "
@@ -61,7 +192,8 @@ def _compare(small) -> None:
         print(f"  hddlib cones, every cone kept: {ua['seconds']:.3f} s, {ua['n_cones']} cones, objective {ua['objective']:.6g}")
     else:
         print(f"  hddlib cones, every cone kept: Clarabel status {ua['status']}")
-    print(f"  speed-up: {r['speedup']:.1f}x")
+    print(f"  speed-up: {r['speedup']:.1f}x ({_cpu()})")
+    return float(r["speedup"])
 
 
 if __name__ == "__main__":

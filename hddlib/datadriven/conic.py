@@ -56,6 +56,9 @@ class SolveInfo:
     nnz: int
     objective: float
     note: str = ""
+    #: Clarabel's setup (presolve, equilibration, symbolic and first numeric factorisation), s;
+    #: included in ``seconds``. 0 when unknown (SCS, an injected solve function).
+    setup_seconds: float = 0.0
 
 
 @dataclass
@@ -160,7 +163,9 @@ class ConicProgram:
         n_cones = sum(s[2] if s[0] == "q" else 1 for s in spec)
         note = ""
         try:
-            x, status, iters, obj, t_solve = (_solve_fn or _clarabel_solve)(q, A, b, spec, tol, max_iter)
+            res = (_solve_fn or _clarabel_solve)(q, A, b, spec, tol, max_iter)
+            x, status, iters, obj, t_solve = res[:5]
+            t_setup = float(res[5]) if len(res) > 5 else 0.0
             solver = "clarabel"
         except BaseException as exc:  # noqa: BLE001 - only a Rust panic is handled, the rest re-raised
             if not is_solver_panic(exc):
@@ -169,8 +174,9 @@ class ConicProgram:
                 raise DesignError("Clarabel panicked and no fall-back solver was allowed", "ClarabelPanic") from None
             note = f"Clarabel panicked ({str(exc)[:60]}); solved again with SCS"
             x, status, iters, obj, t_solve = _scs_solve(q, A, b, spec, tol)
+            t_setup = 0.0
             solver = "scs"
-        info = SolveInfo(status, solver, t_solve, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note)
+        info = SolveInfo(status, solver, t_solve, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note, t_setup)
         ok = status in ("Solved", "AlmostSolved", "solved", "solved_inaccurate")
         if not ok or x is None or not np.all(np.isfinite(x)):
             raise DesignError(f"{solver} did not solve the design problem", status)
@@ -198,11 +204,12 @@ def _clarabel_solve(q, A, b, spec, tol, max_iter):
     P = sp.csc_matrix((A.shape[1], A.shape[1]))
     t0 = time.perf_counter()
     solver = clarabel.DefaultSolver(P, q, A, b, cones, st)
+    t_setup = time.perf_counter() - t0
     sol = solver.solve()
     dt = time.perf_counter() - t0
     status = str(sol.status).split(".")[-1]
     x = np.asarray(sol.x, float) if sol.x is not None else None
-    return x, status, int(sol.iterations), float(sol.obj_val), dt
+    return x, status, int(sol.iterations), float(sol.obj_val), dt, t_setup
 
 
 def _scs_solve(q, A, b, spec, tol):

@@ -35,7 +35,7 @@ from .conic import ConicProgram, DesignError, SolveInfo
 from .factorizations import normalize_factors
 
 __all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult", "run_mixed",
-           "trapezoid_weights"]
+           "trapezoid_weights", "certify_iterate", "certify_result"]
 
 
 def trapezoid_weights(freq_hz: np.ndarray) -> np.ndarray:
@@ -236,8 +236,11 @@ def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_s
         # The program asks Re(qp* q)/|qp|^2 >= delta; between its points an active row dips a little
         # (seen: 1 % of delta). What the winding argument needs is Re(qp* q) > 0: a point counts as
         # violated when it keeps less than half of delta (or, at k = 1, when Re q < 0).
-        m = np.real(np.conj(qp) * q) / aq - 0.5 * delta * aq
-        bad = np.flatnonzero(m < -1e-9 * np.maximum(1.0, aq))
+        # dimensionless: relative to |qp|^2 (k > 1) or to the largest |q| (k = 1, qp = 1), so the
+        # test does not depend on the units of the coefficients
+        ref = aq * aq if rho_prev is not None else np.full(aq.shape, max(float(np.max(np.abs(q))), 1e-300))
+        m = (np.real(np.conj(qp) * q) - 0.5 * delta * aq * aq) / ref
+        bad = np.flatnonzero(m < -1e-9)
         if bad.size == 0:
             continue
         idx = np.unique(np.clip((bad[:, None] + np.arange(-2, 3)[None, :]).ravel(), 0, Bd.shape[0] - 1))
@@ -297,6 +300,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                 CP = denominator_coefs(lp)
                 s_v = np.maximum(s_v, np.sqrt(np.mean(np.abs(CP) ** 2, axis=1)).max(axis=0))
             s_v = np.where(s_v > 0, 1.0 / np.where(s_v > 0, s_v, 1.0), 1.0)
+            s_rho = s_v[problem.coef_channel]
             # --- lifting equalities Z_v(k) = BZ[v, k] rho ----------------------------------------
             B = problem.BZ  # (V, F, n_coef)
             rows_c = np.concatenate([zr.reshape(-1, 1), np.broadcast_to(o_rho + np.arange(n_coef), (V * F, n_coef))], 1)
@@ -304,7 +308,14 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             vals_im = np.concatenate([np.ones((V * F, 1)), -B.imag.reshape(V * F, n_coef)], 1)
             rows_ci = rows_c.copy()
             rows_ci[:, 0] += 1
-            prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re, vals_im]), np.zeros(2 * V * F))
+            # With the column scaling below, channel v's rows have size s_v. A channel of size 1e12
+            # (s_v = 1e-12) left them below what Clarabel's equilibration (factors 1e-4..1e4) can
+            # restore, the lifting held only to 1e-5 / 1e-12, and a x1e12 copy of a problem gave
+            # another design. Rows are brought into [1e-3, 1e3]; inside that range they are left
+            # as they are (all rows O(1) measured 30 % more IPM iterations on the SIMO design).
+            r_s = np.repeat(np.clip(s_v, 1e-3, 1e3) / s_v, F)[:, None]
+            prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re * r_s, vals_im * r_s]),
+                          np.zeros(2 * V * F))
             # --- H-infinity constraints ----------------------------------------------------------
             cond = problem.condition
             bo = 1.0 + problem.backoff
@@ -405,7 +416,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                     Bq = np.vstack([Bq, extra_stab[j_s]])
                 qp = np.ones(Bq.shape[0]) if Z_prev is None else Bq @ rho_prev
                 aq = np.maximum(np.abs(qp), 1e-300)
-                cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho), well scaled
+                cq = (np.conj(qp) / aq)[:, None] * Bq  # Re(conj(qp) q)/|qp| = Re(cq rho)
                 delta = 0.0 if Z_prev is None else problem.stab_delta
                 nzc = np.flatnonzero(np.any(Bq != 0, axis=0))
                 prog.add_nonneg(np.broadcast_to(o_rho + nzc, (cq.shape[0], nzc.size)), cq.real[:, nzc], -delta * aq)
@@ -432,7 +443,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                     prog.add_zero(np.concatenate(rows_c)[None, :], np.concatenate(rows_v)[None, :] / cnt, -np.ones(1))
             # --- scaling and solve ----------------------------------------------------------------
             scale = np.ones(prog.n)
-            scale[o_rho:o_rho + n_coef] = s_v[problem.coef_channel]
+            scale[o_rho:o_rho + n_coef] = s_rho
             scale[o_z:o_z + 2 * V * F] = np.repeat(s_v, 2 * F)
             try:
                 x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn)
@@ -522,9 +533,113 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         rec = IterationRecord(k, stage, rho, h2, h2b, hw, info, margin, stage1_tries + 1 if stage == 1 else 1,
                               {n_: v for n_, v in etas.items() if any(t.name == n_ for t in problem.constraints)},
                               {n_: float(x[o_]) for n_, o_ in slack_cols.items()})
+        failed = certify_iterate(problem, rec, loops, rho_prev if Z_prev is not None else None)
+        if failed:
+            name, what = failed[0]
+            raise DesignError(f"iteration {k} (stage {stage}): the solver's answer fails its own conditions on "
+                              f"re-evaluation: {what}", f"{info.status}; failed check: {name}", k, stage)
         records.append(rec)
         if callback is not None:
             callback(rec)
         Z_prev = Z
         rho_prev = rho
     return MixedResult(problem, records, time.perf_counter() - t_start)
+
+
+#: Re-evaluation tolerances of :func:`certify_iterate` (relative). The solver stops at a gap and
+#: feasibility of ``problem.tol`` (1e-5 in the designs) and the weights carry a back-off of 1e-3, so
+#: a sound answer meets each condition with room to spare.
+CERTIFY_RTOL: float = 1e-6
+#: The loop sensitivity ``|M Y| / |P|`` below this at every line means the controller's factor ``Y``
+#: is vanishing: ``K = X / Y`` heads for unbounded gain. With a strictly proper plant, Bode's
+#: sensitivity integral (``int_0^pi log|S| dw >= 0`` for a stable loop) then needs ``|S|`` far above 1
+#: somewhere between the lines or beyond the last one: the data cannot certify such a loop. (Seen:
+#: a problem whose only bound on the control signal was vacuous drove ``max |S|`` over its lines
+#: 0.58 -> 1.8e-5 in one iteration, the true closed loop then having a pole at radius 5.8e4.)
+DEGENERATE_S: float = 1e-3
+
+
+def _winding_half(q: np.ndarray) -> float:
+    """Phase change (rad) of ``q`` along points from 0 to pi on a circle (real coefficients)."""
+    ph = np.unwrap(np.angle(q))
+    return float(ph[-1] - ph[0])
+
+
+def certify_iterate(problem: MixedProblem, rec: IterationRecord, loops: dict | None = None,
+                    rho_prev: np.ndarray | None = None) -> list:
+    """Re-check one iterate against the conditions of its own program; return the failures.
+
+    The checks (each a ``(name, description)`` in the returned list; empty = certified):
+
+    * ``"finite"``: coefficients, H2 values and H-infinity ratios are finite;
+    * ``"hinf"``: every ``||W H_i|| < 1`` at every line (``rec.hinf_worst``, Eq. 30);
+    * ``"eq38"``: ``Re(P_k / P_{k-1}) > 0`` at every line of every constrained loop (Theorem IV.3,
+      Eq. 38; ``loops`` are the loops normalised by the previous controller, as in the program);
+    * ``"degenerate"``: the sensitivity ``|M Y|/|P|`` of some loop is below :data:`DEGENERATE_S` at
+      every line (the factor ``Y`` vanished: unbounded controller gain);
+    * ``"h2_bound"``: the solver's H2 bound (Theorem IV.2) is not below the true value;
+    * ``"ctrl:<name>"``: each controller-only condition on its dense points
+      (``problem.ctrl_stab_dense``): a condition on many points keeps the winding number of ``q``
+      at zero (no root of ``q`` outside the stated circle; the invariant that ``Re q >= 0`` at
+      iteration 1 and ``Re(q_prev* q) > 0`` after it maintain), a one- or two-point condition keeps
+      ``Re q > 0``; and the ratio floors of ``problem.ctrl_ratio_min``.
+    """
+    out = []
+    rho = np.asarray(rec.rho, float)
+    vals = [*rec.h2.values(), *rec.hinf_worst.values()]
+    if not (np.all(np.isfinite(rho)) and np.all(np.isfinite(vals))):
+        return [("finite", "non-finite coefficients, H2 values or H-infinity ratios")]
+    tol = CERTIFY_RTOL
+    for label, v in rec.hinf_worst.items():
+        if v > 1.0 + tol:
+            out.append(("hinf", f"||W H|| = {v:.6g} > 1 at a line for {label!r}"))
+    Z = problem.BZ @ rho
+    dm = quad_weights(problem) > 0
+    constrained = {s.loop for s in problem.hinf}
+    h2_loops = {t.loop for t in [problem.objective, *problem.constraints]}
+    for name, lp in (loops or problem.loops).items():
+        P = np.einsum("lfv,vf->lf", denominator_coefs(lp), Z)
+        sens = np.abs(np.einsum("lf,vf,vf->lf", lp.fac.M, lp.AY, Z)) / np.maximum(np.abs(P), 1e-300)
+        if np.max(sens) < DEGENERATE_S:
+            out.append(("degenerate", f"loop {name!r}: |S| < {DEGENERATE_S:g} at every line (largest "
+                        f"{np.max(sens):.3g}): the controller factor Y is vanishing (K = X/Y heading for unbounded gain)"))
+        if loops is not None and (name in constrained or name in h2_loops):
+            pts = slice(None) if name in constrained else dm
+            rp = np.real(P[:, pts])
+            if np.min(rp) <= 0:
+                out.append(("eq38", f"loop {name!r}: Re(P_k/P_(k-1)) = {np.min(rp):.3g} <= 0 at a line"))
+    for name, v in rec.h2.items():
+        b = rec.h2_bound.get(name)
+        if b is not None and b < v * (1 - 1e3 * tol) - 1e-300:
+            out.append(("h2_bound", f"{name}: solver bound {b:.6g} below the true value {v:.6g}"))
+    tol = max(tol, 10 * problem.tol)  # controller-only rows: met to the solver's feasibility tolerance
+    for name, Bd in problem.ctrl_stab_dense:
+        q = Bd @ rho
+        if Bd.shape[0] >= 3:
+            wnd = _winding_half(q)
+            if abs(wnd) > np.pi / 2:
+                out.append((f"ctrl:{name}", f"{name}: q winds by {wnd / np.pi:+.2f} pi on the stated circle "
+                            "(roots outside it)"))
+        elif np.min(np.real(q)) <= -tol * max(float(np.max(np.abs(q))), 1e-300):
+            out.append((f"ctrl:{name}", f"{name}: Re q = {np.min(np.real(q)):.3g} <= 0"))
+    for name, a_r, b_r, r_min in problem.ctrl_ratio_min:
+        den = float(np.asarray(b_r, float) @ rho)
+        ratio = float(np.asarray(a_r, float) @ rho) / den if den != 0 else np.inf
+        # the program writes the floor as one linear row of unit size whose value, a . rho ~ r_min
+        # b . rho, can be close to the solver's absolute feasibility tolerance: it is met to about
+        # 0.1 % (seen on SIMO1: 1.4e-3 short); the check allows 1 %
+        if not ratio >= r_min - max(1e-2, tol) * abs(r_min):
+            out.append((f"ctrl:{name}", f"{name}: ratio {ratio:.6g} below its floor {r_min:.6g}"))
+    return out
+
+
+def certify_result(result: MixedResult) -> None:
+    """Re-check every iterate of a finished :func:`run_mixed` result (:func:`certify_iterate`, the
+    controller-only conditions and H-infinity/H2 checks; Eq. 38 needs the normalised loops and is
+    checked while iterating). Raises :class:`DesignError` naming the iteration and the failed check."""
+    for rec in result.records:
+        failed = certify_iterate(result.problem, rec)
+        if failed:
+            name, what = failed[0]
+            raise DesignError(f"iteration {rec.k}: {what}", f"{rec.info.status}; failed check: {name}", rec.k,
+                              rec.stage)
