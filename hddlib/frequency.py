@@ -78,19 +78,23 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  pts: np.ndarray) -> np.ndarray:
     """``C (p I - A)^-1 B + D`` at every point ``p``, accurate for badly scaled ``A``.
 
-    ``A`` is first balanced (``scipy.linalg.matrix_balance``: a permutation and a diagonal
-    similarity by powers of 2, exact in floating point) so that its rows and columns have
-    comparable norms, then reduced to Hessenberg form (each solve O(n^2)); every solve gets one
+    The system matrix ``[[A, B], [C, 0]]`` is first balanced (``scipy.linalg.matrix_balance``
+    without permutation: a diagonal similarity of the state by powers of 2, exact in floating
+    point, as MATLAB's ``ssbal``) so that ``A``, ``B`` and ``C`` have comparable row and column
+    norms, then ``A`` is reduced to Hessenberg form (each solve O(n^2)); every solve gets one
     step of iterative refinement against the balanced matrix.
     """
     import scipy.linalg as sla
 
     n = A.shape[0]
-    Ab, (sc, perm) = sla.matrix_balance(A, permute=True, scale=True, separate=True)
-    # Ab = T^-1 A T with T = P diag(sc): x = T xb, so B -> T^-1 B, C -> C T
-    Pm = np.eye(n)[:, perm]
-    Bb = (Pm.T @ B) / sc[:, None]
-    Cb = (C @ Pm) * sc[None, :]
+    p_out, m_in = C.shape[0], B.shape[1]
+    k = n + max(p_out, m_in)  # pad to a square system matrix [[A, B], [C, 0]]
+    M0 = np.zeros((k, k))
+    M0[:n, :n], M0[:n, n:n + m_in], M0[n:n + p_out, :n] = A, B, C
+    _, (scale, _) = sla.matrix_balance(M0, permute=False, separate=True)
+    t = scale[:n]
+    # x = diag(t) xb: A -> A t / t', B -> B / t, C -> C t (powers of two: exact)
+    Ab, Bb, Cb = A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
     H, Qh = sla.hessenberg(Ab, calc_q=True)
     Bh, Ch = Qh.T @ Bb, Cb @ Qh
     eye = np.eye(n)

@@ -32,6 +32,11 @@ import numpy as np
 from .frequency import check_grid, evaluate
 from .frequency import check_Ts as _check_Ts
 from .reduction import balanced_truncation, ssbal
+from .validation import check_choice, check_complex_array, check_int, check_real, check_real_array
+
+#: Poles or zeros with ``|z| >= 1 - UNIT_CIRCLE_TOL`` count as on (or outside) the unit circle: a
+#: pole at ``|z| = 1 - 2e-16`` is numerically on it, and a filter built on it is not stable.
+UNIT_CIRCLE_TOL = 1e-9
 
 __all__ = [
     "tf_zinv",
@@ -61,8 +66,8 @@ __all__ = [
 # --------------------------------------------------------------------------- helpers
 def tf_zinv(num_zinv, den_zinv, Ts: float) -> control.TransferFunction:
     """``TransferFunction`` from polynomials in ``z^-1`` (ascending powers), ``dt = Ts``."""
-    b = np.atleast_1d(np.asarray(num_zinv, dtype=float))
-    a = np.atleast_1d(np.asarray(den_zinv, dtype=float))
+    b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
+    a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
     if a.size == 0 or a[0] == 0:
         raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
     n = max(b.size, a.size)
@@ -75,8 +80,8 @@ def ss_zinv(num_zinv, den_zinv, Ts: float) -> control.StateSpace:
     """Controllable canonical state-space realisation of ``B(z^-1)/A(z^-1)`` (ascending powers of
     ``z^-1``), built without any root finding: safe for long filters such as the repetitive ``Q``
     (order ``N = 310``), whose ``TransferFunction`` poles python-control computes inaccurately."""
-    b = np.atleast_1d(np.asarray(num_zinv, dtype=float))
-    a = np.atleast_1d(np.asarray(den_zinv, dtype=float))
+    b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
+    a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
     if a.size == 0 or a[0] == 0:
         raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
     b, a = b / a[0], a / a[0]
@@ -100,24 +105,31 @@ def zinv_response(num_zinv, den_zinv, freq_hz, Ts: float) -> np.ndarray:
     Rejects frequencies at or above Nyquist (``ValueError``)."""
     f = check_grid(freq_hz, Ts=Ts)
     zi = np.exp(-2j * np.pi * f * Ts)
-    b = np.asarray(num_zinv, dtype=float)
-    a = np.asarray(den_zinv, dtype=float)
+    b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
+    a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
+    if a[0] == 0:
+        raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
     return np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
 
 
 def check_stable(sys, name: str = "sys", margin: float = 0.0) -> None:
     """Raise ``ValueError`` naming ``name`` unless the discrete system has all poles with
-    ``|p| < 1 - margin``; ``TypeError`` if it is not a discrete python-control LTI object."""
+    ``|p| < 1 - max(margin, UNIT_CIRCLE_TOL)`` (a pole at ``|z| = 1 - 2e-16`` is numerically on
+    the unit circle); ``TypeError`` if it is not a discrete python-control LTI object."""
     if not isinstance(sys, control.LTI):
         raise TypeError(f"{name} must be a python-control LTI system, got {type(sys).__name__}")
     if not control.isdtime(sys, strict=True):
         raise TypeError(f"{name} must be discrete time (dt = Ts > 0)")
+    margin = check_real(margin, "margin", lo=0.0, hi=1.0, hi_open=True)
     p = np.atleast_1d(control.poles(sys))
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{name} has non-finite poles; its model is not usable")
     rho = float(np.max(np.abs(p))) if p.size else 0.0
-    if rho >= 1.0 - margin:
+    if rho >= 1.0 - max(margin, UNIT_CIRCLE_TOL):
         raise ValueError(
             f"{name} must be stable (all poles inside the unit circle); its spectral radius is "
-            f"{rho:.6g}. Choose a stable {name} (e.g. alpha in (0, 1) for the band filters)"
+            f"{rho:.6g} (1 - {1.0 - rho:.2g}). Choose a stable {name} (e.g. alpha in (0, 1) for the "
+            "band filters)"
         )
 
 
@@ -220,10 +232,17 @@ def inverse_factorization(L=None, order: int = 4, m: int | None = None, Lhat=Non
     if Lhat is None:
         if L is None:
             raise ValueError("give L (to reduce by balanced truncation) or Lhat (a nominal loop)")
+        order = check_int(order, "order", min_value=1)
+        _as_ss(L, "L")  # type and sampling checks only: balanced_truncation realises L itself
         Lhat, hsv = balanced_truncation(L, order)
+    elif not isinstance(Lhat, control.LTI):
+        raise TypeError(f"Lhat must be a discrete python-control LTI system, got {type(Lhat).__name__}")
     Lhat = control.ss(Lhat)
     if not control.isdtime(Lhat, strict=True):
         raise TypeError("Lhat must be discrete time")
+    if Lhat.ninputs != 1 or Lhat.noutputs != 1:
+        raise ValueError(f"Lhat must be SISO, got {Lhat.noutputs} outputs x {Lhat.ninputs} inputs")
+    m = check_int(m, "m", min_value=0, none_ok=True)
     check_stable(Lhat, "Lhat")
     r = relative_degree(Lhat)
     if m is None:
@@ -236,10 +255,14 @@ def inverse_factorization(L=None, order: int = 4, m: int | None = None, Lhat=Non
         Lr = _shift_left(Lr)  # z^r Lhat: biproper
     Dr = _inverse(Lr)  # z^-r Lhat^-1
     zeros = np.atleast_1d(control.poles(Dr))
-    if zeros.size and np.max(np.abs(zeros)) >= 1.0:
+    if not np.all(np.isfinite(zeros)):
+        raise ValueError("Lhat's zeros are not finite; D = z^-m Lhat^-1 cannot be formed")
+    if zeros.size and np.max(np.abs(zeros)) >= 1.0 - UNIT_CIRCLE_TOL:
+        rz = float(np.max(np.abs(zeros)))
         raise ValueError(
-            f"Lhat is not minimum phase (a zero at |z| = {np.max(np.abs(zeros)):.6g}); D = z^-m Lhat^-1 "
-            "would be unstable. Use another nominal model (other order) for the inverse factorisation"
+            f"Lhat is not minimum phase (a zero at |z| = {rz:.16g}, 1 - {1.0 - rz:.2g}: on or outside "
+            "the unit circle to machine precision); D = z^-m Lhat^-1 would have a pole there and "
+            "not be stable. Use another nominal model (other order) for the inverse factorisation"
         )
     Ts = Lhat.dt
     D = control.series(Dr, _delay(m - r, Ts)) if m > r else Dr
@@ -304,25 +327,51 @@ def theorem2_poles(L, N, D, Q) -> dict[str, np.ndarray]:
     }
 
 
+def _responses(names, values, complex_names=()):
+    """Complex responses on one grid: finite, same shape; those in ``complex_names`` must be
+    complex (magnitudes lose the phase every one of these formulas needs)."""
+    out = [check_complex_array(v, nm, require_complex=nm in complex_names) for nm, v in zip(names, values)]
+    shp = np.broadcast_shapes(*(o.shape for o in out if o.ndim)) if any(o.ndim for o in out) else ()
+    for nm, o in zip(names, out):
+        if o.ndim and o.shape != shp:
+            raise ValueError(f"{nm} has shape {o.shape}, others {shp}: give every response on the same grid")
+    return out
+
+
 def sensitivity_eq9(S0_f, N_f, Q_f) -> np.ndarray:
     """Eq. 9 on a grid: ``S = S0 (1 - N Q)`` (exact when ``L = N/D``; Eq. 14 approximation else).
 
-    Arguments are complex frequency responses on the same grid."""
-    return np.asarray(S0_f) * (1 - np.asarray(N_f) * np.asarray(Q_f))
+    Parameters
+    ----------
+    S0_f, N_f, Q_f : array_like
+        Complex frequency responses on the same grid (baseline sensitivity, ``N``, ``Q``).
+
+    Raises
+    ------
+    TypeError
+        Real (magnitude-only) ``S0_f`` or ``Q_f``.
+    ValueError
+        Non-finite values or responses on different grids.
+    """
+    S0_f, N_f, Q_f = _responses(("S0_f", "N_f", "Q_f"), (S0_f, N_f, Q_f), ("S0_f", "Q_f"))
+    return S0_f * (1 - N_f * Q_f)
 
 
 def sensitivity_exact(L_f, N_f, D_f, Q_f) -> np.ndarray:
     """Sensitivity of the Fig. 3 loop on a grid for any ``L`` (``L`` need not equal ``N/D``):
 
     ``S = (1 - N Q) / (1 + L + Q (L D - N))`` = ``S0 (1 - N Q) / (1 + S0 Q N (L/Lhat - 1))``.
-    Reduces to Eq. 9 when ``L D = N``. Complex arrays on the same grid."""
-    L_f, N_f, D_f, Q_f = (np.asarray(x) for x in (L_f, N_f, D_f, Q_f))
+    Reduces to Eq. 9 when ``L D = N``. Complex arrays on the same grid; raises ``TypeError`` for
+    real (magnitude-only) ``L_f``, ``D_f`` or ``Q_f`` and ``ValueError`` for non-finite values or
+    different grids."""
+    L_f, N_f, D_f, Q_f = _responses(("L_f", "N_f", "D_f", "Q_f"), (L_f, N_f, D_f, Q_f),
+                                    ("L_f", "D_f", "Q_f"))
     return (1 - N_f * Q_f) / (1 + L_f + Q_f * (L_f * D_f - N_f))
 
 
 # --------------------------------------------------------------------------- Eqs. 20-21
 def _check_alpha(alpha, closed: bool = False):
-    a = float(alpha)
+    a = check_real(alpha, "alpha", finite=False)
     ok = (0.0 <= a <= 1.0) if closed else (0.0 < a < 1.0)
     if not np.isfinite(a) or not ok:
         rng = "[0, 1]" if closed else "(0, 1)"
@@ -387,14 +436,10 @@ def repetitive_q_coefficients(N: int, m: int, alpha_N: float, q=(0.25, 0.5, 0.25
     Raises ``ValueError`` for ``N`` not a positive integer, ``m < 0``, ``N - m - nq < 0``,
     ``alpha_N`` outside ``[0, 1)``, or a ``q`` of even length / not symmetric.
     """
-    if isinstance(N, bool) or int(N) != N or N < 1:
-        raise ValueError(f"N must be a positive integer period in samples, got {N!r}")
-    if isinstance(m, bool) or int(m) != m or m < 0:
-        raise ValueError(f"m must be a non-negative integer delay, got {m!r}")
-    aN = float(alpha_N)
-    if not (np.isfinite(aN) and 0.0 <= aN < 1.0):
-        raise ValueError(f"alpha_N (= alpha^N) must lie in [0, 1), got {alpha_N!r}")
-    q = np.asarray(q, dtype=float)
+    N = check_int(N, "N (period in samples)", min_value=1)
+    m = check_int(m, "m (delay in samples)", min_value=0)
+    aN = check_real(alpha_N, "alpha_N (= alpha^N)", lo=0.0, hi=1.0, hi_open=True)
+    q = check_real_array(q, "q")
     if q.ndim != 1 or q.size % 2 == 0 or not np.allclose(q, q[::-1]):
         raise ValueError("q must be symmetric FIR coefficients [q_-nq .. q_0 .. q_nq] of odd length (zero phase)")
     nq = (q.size - 1) // 2
@@ -434,12 +479,11 @@ def peak_filter(centre_hz: float, gain: float, zeta: float, phase_deg: float, Ts
     Raises ``ValueError`` for a centre outside ``(0, Nyquist)``, ``gain < 0``, ``zeta <= 0`` or an
     unknown ``form``."""
     Ts = _check_Ts(Ts)
-    if not (0 < centre_hz < 0.5 / Ts):
-        raise ValueError(f"centre_hz must lie strictly between 0 and Nyquist {0.5 / Ts:.6g} Hz, got {centre_hz!r}")
-    if not (gain >= 0 and np.isfinite(gain)):
-        raise ValueError(f"gain must be a finite number >= 0, got {gain!r}")
-    if not (zeta > 0 and np.isfinite(zeta)):
-        raise ValueError(f"zeta must be positive (it sets the filter width), got {zeta!r}")
+    centre_hz = check_real(centre_hz, "centre_hz", lo=0.0, hi=0.5 / Ts, lo_open=True, hi_open=True, unit="Hz")
+    gain = check_real(gain, "gain", lo=0.0)
+    zeta = check_real(zeta, "zeta (it sets the filter width)", lo=0.0, lo_open=True)
+    phase_deg = check_real(phase_deg, "phase_deg", unit="deg")
+    check_choice(form, "form", ("zero_dc", "atsumi"))
     w = 2 * np.pi * centre_hz
     th = np.deg2rad(phase_deg)
     if form == "atsumi":
@@ -469,10 +513,17 @@ def design_peak_filters(S0_f, P1C1_f, freq_hz, centres_hz, depth_db: float, widt
     Raises ``ValueError`` for ``depth_db >= 0`` or a centre outside the grid.
     """
     f = check_grid(freq_hz, Ts=Ts)
-    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
-    w = np.broadcast_to(np.asarray(widths_hz, dtype=float), c.shape)
+    c = np.atleast_1d(check_real_array(centres_hz, "centres_hz", ndim=(0, 1), positive=True))
+    wd = check_real_array(widths_hz, "widths_hz", ndim=(0, 1), positive=True)
+    if wd.ndim and wd.shape != c.shape:
+        raise ValueError(f"widths_hz must be one width or one per centre ({c.size}), got {wd.size}")
+    w = np.broadcast_to(wd, c.shape)
+    depth_db = check_real(depth_db, "depth_db", unit="dB")
     if not depth_db < 0:
         raise ValueError(f"depth_db must be negative (an attenuation), got {depth_db!r}")
+    S0_f, P1C1_f = _responses(("S0_f", "P1C1_f"), (S0_f, P1C1_f), ("S0_f", "P1C1_f"))
+    if S0_f.shape != f.shape:
+        raise ValueError(f"S0_f and P1C1_f must be on freq_hz (shape {f.shape}), got {S0_f.shape}")
     if np.any(c < f[0]) or np.any(c > f[-1]):
         raise ValueError("every centre must lie inside the frequency grid freq_hz")
     S = np.asarray(S0_f, dtype=complex).copy()
@@ -499,6 +550,8 @@ def multiplicative_weight(low: float, high: float, corner_hz: float, Ts: float) 
 
     Raises ``ValueError`` unless ``0 <= low <= high`` and ``0 < corner_hz < Nyquist``."""
     Ts = _check_Ts(Ts)
+    low, high = check_real(low, "low", lo=0.0), check_real(high, "high", lo=0.0)
+    corner_hz = check_real(corner_hz, "corner_hz", unit="Hz")
     if not (0 <= low <= high):
         raise ValueError(f"need 0 <= low <= high, got low={low!r}, high={high!r}")
     if not (0 < corner_hz < 0.5 / Ts):
@@ -513,8 +566,26 @@ def theorem3_index(P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f) -> np.ndarray:
 
     Theorem 3: the loop is robustly stable for all ``|Delta_i| <= 1`` iff it is nominally stable
     and this index is ``< 1`` at every frequency. ``C_ibar = C~ C_i`` (Eq. 16); for the baseline
-    take ``C~ = 1``."""
-    P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f = (np.asarray(x) for x in (P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f))
+    take ``C~ = 1``.
+
+    Parameters
+    ----------
+    P1_f, P2_f, C1bar_f, C2bar_f : array_like
+        Complex frequency responses on one grid (the phase matters in the denominator).
+    W1_f, W2_f : array_like
+        Uncertainty weights on the same grid (complex or magnitudes).
+
+    Raises
+    ------
+    TypeError
+        Real (magnitude-only) plant or controller responses.
+    ValueError
+        Non-finite values (a NaN would make the index NaN, read as "not < 1" nowhere) or
+        responses on different grids.
+    """
+    P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f = _responses(
+        ("P1_f", "P2_f", "C1bar_f", "C2bar_f", "W1_f", "W2_f"),
+        (P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f), ("P1_f", "P2_f", "C1bar_f", "C2bar_f"))
     return (np.abs(P1_f * W1_f * C1bar_f) + np.abs(P2_f * W2_f * C2bar_f)) / np.abs(1 + P1_f * C1bar_f + P2_f * C2bar_f)
 
 

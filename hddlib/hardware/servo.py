@@ -46,6 +46,7 @@ import scipy.linalg as sla
 import scipy.signal
 
 from ..frequency import check_Ts
+from ..validation import as_generator, check_int, check_real_array, is_time_series
 
 __all__ = [
     "UnstableLoopError",
@@ -219,7 +220,10 @@ def simulate_ss(sys: Any, w: Any, x0: Any = None, return_state: bool = False):
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (p, m):
         raise ValueError(f"inconsistent state-space shapes A{A.shape} B{B.shape} C{C.shape} D{D.shape}")
-    w = np.asarray(w, dtype=float)
+    for nm, M in zip("ABCD", (A, B, C, D)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"sys.{nm} contains non-finite values; the model is not usable")
+    w = check_real_array(w, "w", ndim=(1, 2), nonempty=False)
     if w.ndim == 1:
         w = w[:, None]
     if w.ndim != 2 or w.shape[1] != m:
@@ -227,7 +231,7 @@ def simulate_ss(sys: Any, w: Any, x0: Any = None, return_state: bool = False):
     if not np.all(np.isfinite(w)):
         raise ValueError("w contains non-finite values")
     if x0 is not None:
-        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        x0 = check_real_array(x0, "x0", nonempty=False).reshape(-1)
         if x0.size != n:
             raise ValueError(f"x0 must have {n} entries, got {x0.size}")
     if w.shape[0] == 0:
@@ -286,6 +290,13 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
     n = A.shape[0]
     if n == 0:
         return np.full(f.size, D[0, 0], dtype=complex)
+    if not all(np.all(np.isfinite(M)) for M in (A, B, C, D)):
+        raise ValueError("sys has non-finite state-space matrices")
+    # balance [[A, B], [C, 0]] (a diagonal similarity by powers of 2, exact) as in evaluate()
+    Mb = np.zeros((n + 1, n + 1))
+    Mb[:n, :n], Mb[:n, n:], Mb[n:, :n] = A, B, C
+    t = sla.matrix_balance(Mb, permute=False, separate=True)[1][0][:n]
+    A, B, C = A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
     out = np.empty(f.size, dtype=complex)
     eye = np.eye(n)
     b = B[:, 0].astype(complex)
@@ -411,6 +422,9 @@ def resolve_signal(spec: Any, n: int, Ts: float, rng: np.random.Generator, name:
     """
     if spec is None:
         return None
+    if is_time_series(spec) and not isinstance(spec, np.ndarray):
+        # a list/tuple of plain numbers is a time series, never a list of noise levels
+        spec = np.asarray(spec, dtype=float)
     if isinstance(spec, (list, tuple)):
         if len(spec) == 0:
             return None
@@ -428,6 +442,10 @@ def resolve_signal(spec: Any, n: int, Ts: float, rng: np.random.Generator, name:
         if x.size != n:
             raise ValueError(f"{name}.sample(n, Ts, rng) returned {x.size} samples, expected {n}")
     elif isinstance(spec, np.ndarray):
+        if spec.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be a real time series, got an array of dtype {spec.dtype}")
+        if spec.ndim > 1 and sum(d > 1 for d in spec.shape) > 1:
+            raise ValueError(f"{name} must be one time series of n={n} samples, got shape {spec.shape}")
         x = np.asarray(spec, dtype=float).reshape(-1)
         if x.size != n:
             raise ValueError(f"{name} has {x.size} samples but the simulation has n={n}")
@@ -541,6 +559,12 @@ def youla_addon(Q: Any, N: Any, D: Any, Ts: float) -> control.StateSpace:
     for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
         if s.ninputs != 1 or s.noutputs != 1:
             raise ValueError(f"{nm} must be SISO")
+    from ..youla import check_stable
+
+    for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
+        # Theorem 2 of Chen & Tomizuka: the add-on loop keeps the poles of Q, N and D, so an
+        # unstable one makes the loop unstable whatever the controllers are
+        check_stable(s, nm)
     if abs(float(np.asarray(Nd.D).ravel()[0])) > 0:
         raise ValueError("N must be strictly proper (N = z^-m with m >= 1) to avoid an algebraic loop")
     DN = control.append(Dd, Nd)  # 2 in, 2 out
@@ -672,6 +696,14 @@ class ServoLoop:
         poles = np.linalg.eigvals(np.asarray(self.closed_loop.A)) if self.order else np.zeros(0)
         self.max_pole_modulus = float(np.max(np.abs(poles))) if poles.size else 0.0
         if self.max_pole_modulus >= 1.0:
+            if addon is not None:
+                Aa = np.asarray(Ad.A, dtype=float)
+                ra = float(np.max(np.abs(np.linalg.eigvals(Aa)))) if Aa.size else 0.0
+                if ra >= 1.0:
+                    raise UnstableLoopError(
+                        f"the closed loop is unstable because the add-on block is: its largest pole "
+                        f"modulus is {ra:.6g} >= 1 (an unstable Q, N or D stays a closed-loop pole, "
+                        "Theorem 2 of Chen & Tomizuka); use a stable Q", ra)
             raise UnstableLoopError(
                 f"the closed loop is unstable: largest pole modulus {self.max_pole_modulus:.6g} >= 1; "
                 "check the controller signs, gains and the structure",
@@ -698,23 +730,40 @@ class ServoLoop:
 
     # ---- time domain --------------------------------------------------------------------
     def simulate(self, n: int, runout: Any = None, noise: Any = None, vcm_input: Any = None,
-                 pzt_input: Any = None, seed: int | None = 0) -> ServoResult:
+                 pzt_input: Any = None, seed: Any = 0) -> ServoResult:
         """Simulate ``n`` samples from rest.
 
-        Each disturbance is ``None``, a white-noise level, an array of ``n`` samples, an object
-        with ``.sample(n, Ts, rng)``, or a list of these (see :func:`resolve_signal`): ``runout``
-        in nm at the output (e = r - y), ``noise`` in nm on the measured PES, ``vcm_input`` and
-        ``pzt_input`` in actuator input units at the actuator inputs. Random parts draw from
-        ``numpy.random.default_rng(seed)``: one child generator per channel in the order
-        runout, noise, vcm_input, pzt_input, so a channel's samples do not depend on which other
-        channels are active.
+        Parameters
+        ----------
+        n : int
+            Number of samples (``>= 2``) at the loop's ``Ts``.
+        runout, noise, vcm_input, pzt_input : optional
+            Each ``None``, a white-noise level (one real number, the standard deviation), a time
+            series of ``n`` samples (an ndarray, or a list/tuple of plain numbers: never read as
+            several levels), an object with ``.sample(n, Ts, rng)``, or a list of such levels,
+            series and objects (summed; see :func:`resolve_signal`). ``runout`` in nm at the
+            output (``e = r - y``), ``noise`` in nm on the measured PES, ``vcm_input`` and
+            ``pzt_input`` in actuator input units at the actuator inputs.
+        seed : int, SeedSequence or Generator
+            Random parts draw from ``numpy.random.default_rng(seed)``: one child generator per
+            channel in the order runout, noise, vcm_input, pzt_input, so a channel's samples do
+            not depend on which other channels are active. ``None`` is rejected (it would not be
+            reproducible).
+
+        Returns
+        -------
+        ServoResult
+
+        Raises
+        ------
+        TypeError, ValueError
+            A bad ``n``, seed or disturbance (wrong length, non-finite, negative level), or
+            ``pzt_input`` on a single-stage loop.
         """
-        if isinstance(n, bool) or int(n) != n or n < 2:
-            raise ValueError(f"n must be an integer number of samples >= 2, got {n!r}")
-        n = int(n)
+        n = check_int(n, "n", min_value=2)
         if not self.dual and pzt_input is not None:
             raise ValueError("pzt_input given but the loop is single-stage")
-        rngs = np.random.default_rng(seed).spawn(4)
+        rngs = as_generator(seed, "seed").spawn(4)
         specs = (runout, noise, vcm_input, pzt_input)
         sig = [resolve_signal(s, n, self.Ts, g, nm) for s, g, nm in zip(specs, rngs, LOOP_INPUTS)]
         active = [j for j, s in enumerate(sig) if s is not None]
