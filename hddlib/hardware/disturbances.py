@@ -55,6 +55,7 @@ import numpy as np
 from hddlib.frequency import check_grid
 from hddlib.frequency import check_Ts as _check_Ts
 
+from ..validation import as_generator
 from .models import IEEJ_TRACK_PITCH_NM, TS_IEEJ
 
 __all__ = [
@@ -108,14 +109,7 @@ def _check_n(n: Any) -> int:
 
 
 def _rng(rng: Any) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise TypeError(
-        "rng must be a numpy.random.Generator (numpy.random.default_rng(seed)) or an int seed, "
-        f"got {type(rng).__name__}"
-    )
+    return as_generator(rng, "rng")
 
 
 def _freq(freq_hz: Any, Ts: float | None) -> np.ndarray:
@@ -509,7 +503,7 @@ def ieej_rro(seed: int = 0, rms_nm: float = 0.5, fundamental_hz: float = 120.0,
     if isinstance(n_harmonics, bool) or not isinstance(n_harmonics, (int, np.integer)) or n_harmonics < 1:
         raise ValueError(f"n_harmonics must be a positive integer, got {n_harmonics!r}")
     r = _positive(rms_nm, "rms_nm")
-    ph = np.random.default_rng(seed).uniform(0, 2 * np.pi, int(n_harmonics))
+    ph = as_generator(seed).uniform(0, 2 * np.pi, int(n_harmonics))
     amp = np.full(int(n_harmonics), r * np.sqrt(2.0 / n_harmonics))
     return RepeatableRunout(fundamental_hz, amp, ph, name="RRO (IEEJ-like)",
                             source="level and shape after the IEEJ benchmark RRO record (Atsumi 2022)")
@@ -546,7 +540,7 @@ def chen_rro(N: int = 310, Ts: float = 40e-6, n_harmonics: int = 30, a1_nm: floa
         raise ValueError(f"n_harmonics must be below N/2 = {N / 2} (Nyquist)")
     k = np.arange(1, int(n_harmonics) + 1)
     amp = _positive(a1_nm, "a1_nm") / k ** float(decay)
-    ph = np.random.default_rng(seed).uniform(0, 2 * np.pi, k.size)
+    ph = as_generator(seed).uniform(0, 2 * np.pi, k.size)
     return RepeatableRunout(1.0 / (N * T), amp, ph, name="RRO (Chen-Tomizuka repetitive example)",
                             source="assumed levels; fundamental 1/(N Ts) of Chen & Tomizuka Sec. V-B")
 

@@ -30,6 +30,7 @@ from typing import Any
 import control
 import numpy as np
 
+from ..validation import as_generator
 from .models import TS_IEEJ, DualStagePlant, ModalModel, ieej_modal, pzt_suspension
 
 __all__ = [
@@ -114,11 +115,7 @@ def _count(n: Any, name: str) -> int:
 
 
 def _seed_rng(seed: Any) -> np.random.Generator:
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        return np.random.default_rng(int(seed))
-    raise TypeError(f"seed must be an int (or a numpy Generator), got {type(seed).__name__}")
+    return as_generator(seed, "seed")
 
 
 def _tn(rng: np.random.Generator, shape, clip: float) -> np.ndarray:

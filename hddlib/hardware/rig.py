@@ -45,6 +45,7 @@ import control
 import numpy as np
 
 from ..frequency import FRFData, check_grid, check_Ts, evaluate
+from ..validation import as_seed_sequence, check_positive
 from .servo import _describe, _Net, as_discrete, resolve_signal, simulate_ss
 
 __all__ = ["excited_lines", "rig_controller", "measure_frf", "measure_population", "double_integrator_weights"]
@@ -215,9 +216,9 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
         ``None``: open loop if the discretised plant is asymptotically stable, otherwise the
         low-bandwidth :func:`rig_controller` at ``bandwidth_hz``. ``"open"`` forces open loop.
         An LTI controller (discrete at ``Ts``, negative feedback ``u = r - C y``) is used as given.
-    seed : int or SeedSequence
+    seed : int >= 0, SeedSequence or Generator
         Seed of ``numpy.random.default_rng``; children generators for the excitation phases,
-        the noise and the input disturbance.
+        the noise and the input disturbance. ``None`` is rejected (not reproducible).
     amplitude : float, optional
         RMS of the excitation, actuator input units. Default ``None``: the operator's knob turned
         until the noise-free measured output has an RMS of ``target_rms_nm`` (computed from the
@@ -264,12 +265,9 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
         raise ValueError(f"excitation must be 'multisine' or 'sweep', got {excitation!r}")
     if estimator not in ("indirect", "h1"):
         raise ValueError(f"estimator must be 'indirect' or 'h1', got {estimator!r}")
-    if amplitude is not None and not (isinstance(amplitude, (int, float, np.floating)) and np.isfinite(amplitude)
-                                      and amplitude > 0):
-        raise ValueError(f"amplitude must be a positive RMS value in actuator input units, got {amplitude!r}")
-    if not (isinstance(target_rms_nm, (int, float, np.floating)) and np.isfinite(target_rms_nm)
-            and target_rms_nm > 0):
-        raise ValueError(f"target_rms_nm must be a positive RMS in nm, got {target_rms_nm!r}")
+    amplitude = check_positive(amplitude, "amplitude", "(RMS in actuator input units)", none_ok=True)
+    target_rms_nm = check_positive(target_rms_nm, "target_rms_nm", "nm")
+    bandwidth_hz = check_positive(bandwidth_hz, "bandwidth_hz", "Hz")
     freq_req = check_grid(freq_hz, Ts=Ts, name="freq_hz")
     lines, k, N = excited_lines(freq_req, Ts, period)
     weights = None
@@ -318,8 +316,11 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
         n_transient = max(1, int(np.ceil(10.0 * tau / N)))
     n_transient = int(n_transient)
 
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    g_exc, g_noise, g_in = (np.random.default_rng(c) for c in ss.spawn(3))
+    if isinstance(seed, np.random.Generator):
+        g_exc, g_noise, g_in = seed.spawn(3)
+    else:
+        ss = as_seed_sequence(seed, "seed")
+        g_exc, g_noise, g_in = (np.random.default_rng(c) for c in ss.spawn(3))
     r1 = _excitation(excitation, k, N, Ts, g_exc, weights)
     if amplitude is None:
         # noise-free output RMS per unit excitation, from the loop's r -> y_meas response on all lines
@@ -369,7 +370,8 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
         "n_avg": int(n_avg),
         "n_transient": n_transient,
         "samples": n_samples,
-        "seed": seed if not isinstance(seed, np.random.SeedSequence) else seed.entropy,
+        "seed": (seed.entropy if isinstance(seed, np.random.SeedSequence)
+                 else "generator" if isinstance(seed, np.random.Generator) else seed),
         "amplitude_rms": float(amplitude),
         "line_weights": None if weights is None else "user",
         "loop": loop,
@@ -409,7 +411,8 @@ def measure_population(plants: Any, freq_hz: Any, Ts: float, seed: int = 0, cont
         desc = None if isinstance(controller, str) else f"automatic lead controller at {bandwidth_hz:g} Hz (unit 0)"
     else:
         desc = None
-    children = np.random.SeedSequence(seed).spawn(len(plants))
+    children = (seed.spawn(len(plants)) if isinstance(seed, np.random.Generator)
+                else as_seed_sequence(seed, "seed").spawn(len(plants)))
     res = [measure_frf(p, f, Ts, seed=c, controller=controller, period=N, **kwargs)
            for p, c in zip(plants, children)]
     meta = dict(res[0].meta)
