@@ -96,7 +96,8 @@ sphinx:
       - [py:data, "(hddlib\\.[\\w.]+\\.)?[A-Z][A-Z0-9_]*"]
       # a Raises entry whose first line is prose, not an exception name
       - [py:exc, "(?!.*(Error|Exception|Warning)$).*"]
-    bibtex_default_style: plain
+    # the list labelled like the text cites (book/_ext/book_html.py)
+    bibtex_default_style: authoryear
     html_show_copyright: false
     numfig: true
     nb_merge_streams: true

@@ -12,6 +12,9 @@
   package re-exports). When Sphinx cannot resolve such a reference, it is
   resolved to the one documented ``hddlib`` object of that name, if there is
   exactly one; otherwise it stays unresolved (a warning under ``-W -n``).
+* The bibliography style ``authoryear``: the list is labelled and sorted
+  "Kinney et al., 2007", the same form the text cites with
+  ``bibtex_reference_style: author_year``, instead of numbers.
 """
 
 from __future__ import annotations
@@ -94,11 +97,56 @@ def _resolve_hddlib(app: Sphinx, env, node, contnode):
     )
 
 
+def _register_bib_style() -> None:
+    from pybtex.plugin import register_plugin
+    from pybtex.style.formatting.unsrt import Style as UnsrtStyle
+    from pybtex.style.labels import BaseLabelStyle
+
+    class AuthorYearLabels(BaseLabelStyle):
+        def format_labels(self, sorted_entries):
+            seen: dict[str, int] = {}
+            labels = [self._label(e) for e in sorted_entries]
+            for lab in labels:
+                seen[lab] = seen.get(lab, 0) + 1
+            count: dict[str, int] = {}
+            for lab in labels:
+                if seen[lab] > 1:  # Smith, 2007a / Smith, 2007b
+                    count[lab] = count.get(lab, 0) + 1
+                    yield lab + "abcdefghij"[count[lab] - 1]
+                else:
+                    yield lab
+
+        @staticmethod
+        def _label(entry) -> str:
+            people = entry.persons.get("author") or entry.persons.get("editor")
+            names = [
+                " ".join(p.prelast_names + p.last_names).replace("{", "")
+                for p in people or []
+            ]
+            names = [n.replace("}", "") for n in names]
+            if not names:
+                who = entry.fields.get("title", entry.key).strip("{}")
+            elif len(names) == 1:
+                who = names[0]
+            elif len(names) == 2:
+                who = f"{names[0]} and {names[1]}"
+            else:
+                who = f"{names[0]} et al."
+            return f"{who}, {entry.fields.get('year', 'n.d.')}"
+
+    class AuthorYearStyle(UnsrtStyle):
+        default_label_style = AuthorYearLabels
+        default_sorting_style = "author_year_title"
+
+    register_plugin("pybtex.style.formatting", "authoryear", AuthorYearStyle)
+
+
 def _add_static(app: Sphinx) -> None:
     app.config.html_static_path.append(str(Path(__file__).with_name("static")))
 
 
 def setup(app: Sphinx) -> dict:
+    _register_bib_style()
     app.connect("builder-inited", _add_static)
     app.add_css_file("book.css")
     app.connect("html-page-context", _dedupe_scripts, priority=900)
