@@ -225,7 +225,7 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="inside the unit circle"):
         ControllerParam(n=2, poles=(0.5, 1.2))
     with pytest.raises(ValueError, match="0 Hz"):
-        factorize_marginal(np.linspace(0, 100, 5), np.ones(5), TS)
+        factorize_marginal(np.linspace(0, 100, 5), np.ones(5, complex), TS)
     with pytest.raises(ValueError, match="K0"):
         factorize_with_controller(f, G, TS, np.ones(5))
     from hddlib.datadriven.strategies import DualStageData

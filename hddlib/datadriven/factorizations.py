@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frequency import check_grid
+from ..validation import check_frf, check_Ts
 
 __all__ = [
     "PlantFactors",
@@ -27,30 +27,13 @@ __all__ = [
 def check_population(freq_hz, G, Ts: float, name: str = "G", sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Validate a population of MISO FRFs and return ``(freq_hz, G)`` with ``G`` as ``(l, n_in, F)``.
 
-    Accepts ``(F,)`` (one SISO plant), ``(l, F)`` (``l`` SISO plants) or ``(l, n_in, F)``.
-    Raises ``ValueError`` for a bad grid (see :func:`hddlib.frequency.check_grid`), a length
-    mismatch, or non-finite / zero-length data.
+    Accepts ``(F,)`` (one SISO plant), ``(l, F)`` (``l`` SISO plants) or ``(l, n_in, F)``: the
+    shared FRF check :func:`hddlib.validation.check_frf` with ``layout="miso"``.
+    ``sorted_grid=False`` accepts an unsorted grid of unique frequencies (a design grid may append
+    stability-only points after the band). Raises ``TypeError`` for real (magnitude-only) data
+    and ``ValueError`` for a bad grid, a length mismatch, or non-finite data.
     """
-    if sorted_grid:
-        f = check_grid(freq_hz, Ts=Ts, name="freq_hz")
-    else:  # a design grid may append stability-only points after the band: check values, not order
-        f = np.asarray(freq_hz, float)
-        check_grid(np.unique(f), Ts=Ts, name="freq_hz")
-        if np.unique(f).size != f.size:
-            raise ValueError("freq_hz has repeated frequencies")
-    G = np.asarray(G, dtype=complex)
-    if G.ndim == 1:
-        G = G[None, None, :]
-    elif G.ndim == 2:
-        G = G[:, None, :]
-    if G.ndim != 3 or G.shape[-1] != f.size:
-        raise ValueError(
-            f"{name} must have shape (n_freq,), (l, n_freq) or (l, n_in, n_freq) with n_freq={f.size}, "
-            f"got {np.shape(G)}"
-        )
-    if not np.all(np.isfinite(G)):
-        raise ValueError(f"{name} contains non-finite values (NaN/inf); drop or re-measure those frequency points")
-    return f, G
+    return check_frf(freq_hz, G, check_Ts(Ts), name, layout="miso", sorted_grid=sorted_grid)
 
 
 def same_grid(*grids, names=None) -> np.ndarray:

@@ -27,6 +27,7 @@ import control
 import numpy as np
 
 from ..frequency import evaluate
+from ..validation import check_frf, check_int, check_positive, check_real, check_real_array, check_Ts
 from .conditions import Loop
 from .factorizations import check_population, factorize_with_controller, same_grid
 from .iterations import H2Term, HinfSpec, MixedProblem, quad_weights, run_mixed
@@ -100,6 +101,7 @@ class DualStageData:
     stab_Gm: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        self.Ts = check_Ts(self.Ts)
         if self.stab_freq_hz is not None:
             fs, sv = check_population(self.stab_freq_hz, self.stab_Gv, self.Ts, name="stab_Gv")
             _, sm = check_population(fs, self.stab_Gm, self.Ts, name="stab_Gm")
@@ -111,8 +113,8 @@ class DualStageData:
         if Gv.shape[1] != 1 or Gm.shape[1] != 1 or Gv.shape != Gm.shape:
             raise ValueError(f"Gv and Gm must both be (l, n_freq) with the same l, got {np.shape(self.Gv)}, {np.shape(self.Gm)}")
         for nm in ("R", "N"):
-            s = np.asarray(getattr(self, nm), float)
-            if s.shape != f.shape or not np.all(np.isfinite(s)) or np.any(s < 0):
+            s = check_real_array(getattr(self, nm), nm, unit="nm^2/Hz")
+            if s.shape != f.shape or np.any(s < 0):
                 raise ValueError(f"{nm} must be a finite non-negative PSD (nm^2/Hz) on the grid, shape {f.shape}")
             setattr(self, nm, s)
         self.freq_hz, self.Gv, self.Gm = f, Gv[:, 0], Gm[:, 0]
@@ -353,6 +355,36 @@ def _h2_terms(R, N):
     return e_d, uv_d, ym, uv_s, e_s
 
 
+def _check_design_args(data, orders: dict, etas: dict, weights, n_iter, alpha=None, tol=None):
+    """Entry-point checks shared by :func:`simo_problem` and :func:`design_sequential`."""
+    if not isinstance(data, DualStageData):
+        raise TypeError(f"data must be a DualStageData, got {type(data).__name__}")
+    n_f = int(data.freq_hz.size)
+    for nm, n in orders.items():
+        n = check_int(n, nm, min_value=1)
+        if n + 1 > n_f:
+            raise ValueError(f"{nm}={n} needs at least {n + 1} design frequencies, the data have {n_f}: "
+                             "the fixed-order design would be degenerate; lower the order or measure more lines")
+    for nm, v in etas.items():
+        check_positive(v, nm, "(variance bound)")
+    check_int(n_iter, "n_iter", min_value=1)
+    if alpha is not None:
+        check_real(alpha, "alpha", lo=0.0, hi=1.0, hi_open=True)
+    if tol is not None:
+        check_positive(tol, "tol")
+    if weights is not None:
+        if isinstance(weights, (str, bytes)) or not hasattr(weights, "__iter__"):
+            raise TypeError(f"weights must be a list of HinfSpec, got {type(weights).__name__}")
+        f_all = data.design_grid()[0]
+        for i, w in enumerate(weights):
+            if not isinstance(w, HinfSpec):
+                raise TypeError(f"weights[{i}] must be a HinfSpec, got {type(w).__name__}")
+            vals = np.asarray(w.weight_on(f_all))
+            if vals.dtype.kind not in "biufc" or not np.all(np.isfinite(vals)):
+                raise ValueError(f"weights[{i}] ({w.label or w.tf}) is not finite on the design grid "
+                                 "(NaN/inf weight values); fix the weight function")
+
+
 def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
                  eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
                  n_iter: int = 10, K0=None, tol: float = 1e-5) -> tuple[MixedProblem, ControllerParam]:
@@ -361,7 +393,12 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
 
     ``tol``: Clarabel's gap and feasibility tolerance. 1e-5 against 1e-6 changed SIMO1's final error
     by 0.03 % with 6 % fewer solver iterations; the 1e-3 back-off of the weights keeps every data-grid
-    ratio below 1 either way."""
+    ratio below 1 either way.
+
+    Raises ``TypeError``/``ValueError`` for bad arguments (an order needing more design
+    frequencies than the data have, non-positive variance bounds, a NaN weight, ...)."""
+    _check_design_args(data, {"n": n}, {"eta_uv": eta_uv, "eta_uv_s": eta_uv_s, "eta_ym": eta_ym},
+                       weights, n_iter, alpha, tol)
     Ts = data.Ts
     f, Gv, Gm, R, N, mask = data.design_grid()
     par = ControllerParam(n=n, m=2, kind="integrator", alpha=alpha)
@@ -566,7 +603,10 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       tol: float = 1e-5, stop_rtol: float | None = None) -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``.
 
-    ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective."""
+    ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective.
+    Raises ``TypeError``/``ValueError`` for bad arguments, as :func:`simo_problem`."""
+    _check_design_args(data, {"n_v": n_v, "n_m": n_m},
+                       {"eta_ym": eta_ym, "eta_uv": eta_uv, "eta_uv_s": eta_uv_s}, weights, n_iter, alpha, tol)
     t0 = time.perf_counter()
     Ts = data.Ts
     f, Gv, Gm, R, N, mask = data.design_grid()
@@ -755,9 +795,14 @@ def margins_from_frf(f, L) -> dict:
     crossover (the first one, the bandwidth); gain margin = smallest ``-20 log|L|`` over the phase
     crossovers (phase = -180 mod 360) with ``|L| < 1``, ``w_GM`` its frequency. Worst case over
     plants as Eqs. 61-65. Returns per-plant arrays and the worst values.
+
+    Raises ``TypeError`` for real (magnitude-only) ``L`` and ``ValueError`` for a bad grid (at
+    least 2 increasing frequencies), an ``L`` whose last axis is not ``len(f)``, or non-finite
+    values (a NaN would drop crossings silently).
     """
-    f = np.asarray(f, float)
-    L = np.atleast_2d(L)
+    f, L = check_frf(f, L, None, "L", layout="population")
+    if f.size < 2:
+        raise ValueError("f must hold at least 2 frequencies to locate crossovers")
     out = {"peak_db": [], "gm_db": [], "pm_deg": [], "f_gm": [], "f_pm": []}
     for Li in L:
         out["peak_db"].append(float(np.max(20 * np.log10(np.abs(1 / (1 + Li))))))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frequency import check_grid
+from ..validation import check_complex_array, check_frf, check_int, check_real, check_Ts, check_weights
 from .spectral import solve_with_fallback
 
 __all__ = [
@@ -60,24 +60,12 @@ class OverboundError(RuntimeError):
 def check_population(freq_hz, frf, Ts=None, name: str = "frf") -> tuple[np.ndarray, np.ndarray]:
     """Validate a population of FRFs ``(n_units, n_freq)`` on ``freq_hz`` (Hz).
 
-    Raises ``ValueError`` for unequal grids (last axis not ``len(freq_hz)``), non-finite or zero
-    data, or a bad grid (see :func:`hddlib.frequency.check_grid`).
+    The shared FRF check :func:`hddlib.validation.check_frf` with ``layout="population"``: a
+    ``(n_freq,)`` input is one unit. Raises ``TypeError`` for real (magnitude-only) data and
+    ``ValueError`` for unequal grids (last axis not ``len(freq_hz)``), non-finite or zero data,
+    or a bad grid (see :func:`hddlib.validation.check_grid`).
     """
-    f = check_grid(freq_hz, Ts=Ts)
-    F = np.asarray(frf)
-    if not np.iscomplexobj(F):
-        F = F.astype(complex)
-    F = np.atleast_2d(F)
-    if F.ndim != 2 or F.shape[-1] != f.size:
-        raise ValueError(
-            f"{name} must have shape (n_units, n_freq) with n_freq = len(freq_hz) = {f.size}, got "
-            f"{np.shape(frf)}; measure every unit on the same grid"
-        )
-    if not np.all(np.isfinite(F)):
-        raise ValueError(f"{name} contains non-finite values; drop those frequencies or re-measure")
-    if np.any(F == 0):
-        raise ValueError(f"{name} contains exact zeros; the relative error is undefined there")
-    return f, F
+    return check_frf(freq_hz, frf, Ts, name, layout="population", nonzero=True)
 
 
 def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = False,
@@ -142,10 +130,18 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = Fals
     return (F_nom, df, bad) if return_mask else (F_nom, df)
 
 
-def worst_relative_error(frf, reference) -> np.ndarray:
-    """``max_l |F_l / reference - 1|`` per frequency (Eqs. 9 and 10)."""
-    F = np.atleast_2d(np.asarray(frf))
-    return np.max(np.abs(F / np.asarray(reference)[None, :] - 1.0), axis=0)
+def worst_relative_error(frf, reference, name: str = "reference") -> np.ndarray:
+    """``max_l |F_l / reference - 1|`` per frequency (Eqs. 9 and 10).
+
+    ``frf``: complex ``(n_freq,)`` or ``(n_units, n_freq)``; ``reference``: complex ``(n_freq,)``,
+    non-zero. Raises ``TypeError`` for real (magnitude-only) data and ``ValueError`` for
+    non-finite values, a zero reference or mismatched grids.
+    """
+    F = np.atleast_2d(check_complex_array(frf, "frf", ndim=(1, 2), require_complex=True))
+    P = check_complex_array(reference, name, require_complex=True, nonzero=True)
+    if P.shape != F.shape[-1:]:
+        raise ValueError(f"{name} must have shape {F.shape[-1:]} (the FRF grid), got {P.shape}")
+    return np.max(np.abs(F / P[None, :] - 1.0), axis=0)
 
 
 def _zinv_matrix(freq_hz, Ts, n):
@@ -185,7 +181,9 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     in radially to it (a resonance at the edge of the band is otherwise fitted by an undamped pole
     on the unit circle), and the numerator is re-fitted. Returns a
     ``control.TransferFunction`` with ``dt=Ts`` (coefficients in z, same degree, hence equal to the
-    z^-1 form). Raises ``ValueError`` for ``order < 1`` or bad data.
+    z^-1 form). Raises ``ValueError`` for ``order < 1``, ``relative_degree`` outside
+    ``[0, order]`` (a negative one would wrap the coefficient index), or bad data; ``TypeError``
+    for real (magnitude-only) ``F_nom``.
 
     ``dc_zeros = m`` prescribes ``m`` zeros at ``z = 1``: the numerator is
     ``(1 - z^-1)^m b~(z^-1)`` with ``b~`` of degree ``order - m``. Use it for a plant known to
@@ -195,24 +193,21 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     """
     import control
 
-    if int(order) != order or order < 1:
-        raise ValueError(f"order must be an integer >= 1, got {order!r}")
-    if not (0 < max_pole_radius < 1):
-        raise ValueError(f"max_pole_radius must be in (0, 1), got {max_pole_radius!r}")
-    order = int(order)
+    order = check_int(order, "order", min_value=1)
+    relative_degree = check_int(relative_degree, "relative_degree", min_value=0, max_value=order)
+    n_iter = check_int(n_iter, "n_iter", min_value=1)
+    max_pole_radius = check_real(max_pole_radius, "max_pole_radius", lo=0.0, hi=1.0, lo_open=True,
+                                 hi_open=True)
+    dc_zeros = check_int(dc_zeros, "dc_zeros", min_value=0)
+    Ts = check_Ts(Ts)
     if int(dc_zeros) != dc_zeros or dc_zeros < 0 or relative_degree + dc_zeros > order:
         raise ValueError(f"dc_zeros must be an integer in [0, order - relative_degree] = "
                          f"[0, {order - relative_degree}], got {dc_zeros!r}")
     dc_zeros = int(dc_zeros)
-    f = check_grid(freq_hz, Ts=Ts)
-    F = np.asarray(F_nom, dtype=complex)
-    if F.shape != f.shape:
-        raise ValueError(f"F_nom must have shape {f.shape} like freq_hz, got {F.shape}")
-    if not np.all(np.isfinite(F)) or np.any(F == 0):
-        raise ValueError("F_nom must be finite and non-zero")
+    f, F = check_frf(freq_hz, F_nom, Ts, "F_nom", layout="single", nonzero=True)
     if 2 * order + 1 - relative_degree > 2 * f.size:
         raise ValueError(f"order {order} needs more than {f.size} frequencies; use a lower order")
-    wts = np.ones(f.size) if weight is None else np.asarray(weight, dtype=float)
+    wts = np.ones(f.size) if weight is None else check_weights(weight, "weight", f.size)
     Z = _zinv_matrix(f, Ts, order)
     nb = np.arange(relative_degree, order + 1 - dc_zeros)
     fac = np.atleast_1d(np.poly(np.ones(dc_zeros)))  # (1 - z^-1)^m, in z^-1
@@ -253,11 +248,7 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
 def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
     """Eq. (10): ``delta_m(w_k) = max_l |(F_l - P_o)/P_o|`` from the population ``(p, N)`` and
     the nominal model's response ``(N,)`` on the same grid."""
-    F = np.atleast_2d(np.asarray(frf))
-    P = np.asarray(P_o_response)
-    if P.shape != F.shape[-1:]:
-        raise ValueError(f"P_o_response must have shape {F.shape[-1:]} (the FRF grid), got {P.shape}")
-    return worst_relative_error(F, P)
+    return worst_relative_error(frf, P_o_response, "P_o_response")
 
 
 def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, orders=range(4, 21, 2),
