@@ -22,6 +22,8 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
+from .validation import check_choice, check_int
+
 __all__ = ["ssbal", "gramians", "hankel_singular_values", "balanced_truncation"]
 
 
@@ -37,6 +39,9 @@ def ssbal(sys) -> control.StateSpace:
         raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
     ss = control.ss(sys)
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    for nm, m in zip("ABCD", (A, B, C, D)):
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"sys.{nm} contains non-finite values; the model is not usable")
     n = A.shape[0]
     if n == 0:
         return ss
@@ -133,13 +138,12 @@ def balanced_truncation(sys, order: int, method: str = "truncate") -> tuple[cont
     lower order), when truncation would split a repeated value ``hsv[order-1] == hsv[order]``,
     for an unknown ``method`` and for an unstable ``sys``.
     """
-    if method not in ("truncate", "matchdc"):
-        raise ValueError(f"method must be 'truncate' or 'matchdc', got {method!r}")
+    check_choice(method, "method", ("truncate", "matchdc"))
     A, B, C, D, dt = _abcd(sys)
     n = A.shape[0]
-    if isinstance(order, bool) or int(order) != order or not (1 <= order <= n):
+    order = check_int(order, "order", min_value=1)
+    if order > n:
         raise ValueError(f"order must be an integer between 1 and {n} (the number of states), got {order!r}")
-    order = int(order)
     P, Q = gramians(sys)
     R, S = _psd_factor(P), _psd_factor(Q)
     U, sig, Vt = np.linalg.svd(S.T @ R)
