@@ -598,11 +598,23 @@ def check_dense(result: OverboundResult, freq_dense, lower_dense, upper0_dense=N
                 upper1_dense=None) -> DenseCheck:
     """Evaluate ``result`` on a dense grid against the lower bound ``lower_dense`` (``W_l`` there)
     and, if ``upper0_dense``/``upper1_dense`` are given, the upper bound
-    ``W_u^2 = upper0 + g upper1`` at the result's ``g``."""
+    ``W_u^2 = upper0 + g upper1`` at the result's ``g``.
+
+    Raises ``TypeError`` for a ``result`` that is not an :class:`OverboundResult` and
+    ``ValueError`` for a bad grid, or bounds that are not finite (a NaN would make the worst
+    violation NaN and hide every band), positive (``lower_dense``, ``upper1_dense``) or
+    non-negative (``upper0_dense``), or not on ``freq_dense``."""
+    if not isinstance(result, OverboundResult):
+        raise TypeError(f"result must be an OverboundResult from overbound(), got {type(result).__name__}")
     f = check_grid(freq_dense, Ts=result.Ts, name="freq_dense")
-    Wl = np.asarray(lower_dense, dtype=float)
+    Wl = check_real_array(lower_dense, "lower_dense", positive=True)
     if Wl.shape != f.shape:
         raise ValueError(f"lower_dense must have the shape of freq_dense {f.shape}, got {Wl.shape}")
+    if (upper0_dense is None) != (upper1_dense is None):
+        raise ValueError("give both upper0_dense and upper1_dense, or neither")
+    if upper0_dense is not None:
+        upper0_dense = check_real_array(upper0_dense, "upper0_dense", shape=f.shape, nonneg=True)
+        upper1_dense = check_real_array(upper1_dense, "upper1_dense", shape=f.shape, positive=True)
     a, b = result.alpha(f), result.beta(f)
     neg = (a <= 0) | (b <= 0)
     mag = result.magnitude(f)

@@ -88,7 +88,10 @@ def trig_matrix(w, n: int) -> np.ndarray:
 
     ``trig_matrix(w, n) @ c`` evaluates the trigonometric polynomial ``c`` (Eq. 12) at ``w``.
     """
-    w = np.asarray(w, dtype=float).ravel()
+    from ..validation import check_int, check_real_array
+
+    n = check_int(n, "n", min_value=0)
+    w = check_real_array(w, "w", nonempty=False).ravel()
     k = np.arange(n + 1)
     M = 2.0 * np.cos(np.outer(w, k))
     M[:, 0] = 1.0
