@@ -192,7 +192,7 @@ def _png_quantised(fig: Figure, dpi: float, colors: int) -> bytes:
 def render_frames(
     draw: Callable[..., Figure],
     *specs: SliderSpec,
-    dpi: float = 100,
+    dpi: float = 90,
     colors: int = 64,
     max_frames: int = MAX_FRAMES,
 ) -> Frames:
@@ -206,7 +206,8 @@ def render_frames(
     *specs : SliderSpec
         One or two sliders, outermost first.
     dpi : float, optional
-        Resolution of the frames (100: a 7-inch figure is about 620 px wide after the tight crop).
+        Resolution of the frames (90: the house 7-inch figure is about 560-600 px wide after the
+        tight crop, inside the book's text column).
     colors : int, optional
         Palette size of the quantised PNGs (2 to 256); 64 keeps a Bode plot at about 10–20 KiB.
     max_frames : int, optional
@@ -337,17 +338,23 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
         links.append(widgets.link((slider, "index"), (stack, "selected_index")))
 
     if len(specs) == 1:
-        stack = widgets.Stack(children=[_image(frames.png(i), widgets) for i in range(shape[0])], selected_index=0)
+        stack = widgets.Stack(
+            children=[_image(frames.png(i), widgets) for i in range(shape[0])],
+            selected_index=0,
+            layout=widgets.Layout(max_width="100%"),
+        )
         connect(sliders[0], stack)
     else:
         inner = []
         for i in range(shape[0]):
             st = widgets.Stack(
-                children=[_image(frames.png(i, j), widgets) for j in range(shape[1])], selected_index=0
+                children=[_image(frames.png(i, j), widgets) for j in range(shape[1])],
+                selected_index=0,
+                layout=widgets.Layout(max_width="100%"),
             )
             connect(sliders[1], st)
             inner.append(st)
-        stack = widgets.Stack(children=inner, selected_index=0)
+        stack = widgets.Stack(children=inner, selected_index=0, layout=widgets.Layout(max_width="100%"))
         connect(sliders[0], stack)
     for s, i in zip(sliders, index):
         s.index = i  # the Python links carry it to the stacks

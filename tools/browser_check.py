@@ -82,21 +82,21 @@ def _mid(ref: str) -> str:
 
 
 def load_state(html_path: Path, build: Path) -> dict:
-    """The saved widget state of the notebook behind a page (falls back to the state in the page)."""
-    rel = html_path.relative_to(build).with_suffix(".ipynb")
-    nb = ROOT / rel
-    if nb.exists():
-        meta = json.loads(nb.read_text()).get("metadata", {})
-        st = meta.get("widgets", {}).get("application/vnd.jupyter.widget-state+json")
-        if st:
-            return st.get("state", {})
-        return {}
+    """The notebook's saved widget state, as the page embeds it (``metadata.widgets`` of the
+    notebook at build time; the page is what the reader sees, and a notebook re-executed since the
+    build has new model ids). Falls back to the notebook file next to the sources."""
     m = re.search(
         r'<script type="application/vnd\.jupyter\.widget-state\+json">(.*?)</script>',
         html_path.read_text(),
         re.S,
     )
-    return json.loads(m.group(1)).get("state", {}) if m else {}
+    if m:
+        return json.loads(m.group(1)).get("state", {})
+    nb = ROOT / html_path.relative_to(build).with_suffix(".ipynb")
+    if nb.exists():
+        meta = json.loads(nb.read_text()).get("metadata", {})
+        return meta.get("widgets", {}).get("application/vnd.jupyter.widget-state+json", {}).get("state", {})
+    return {}
 
 
 def _children(state: dict, mid: str) -> list[str]:
@@ -440,7 +440,7 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
     shots.mkdir(parents=True, exist_ok=True)
     name = res["page"].replace("/", "__").removesuffix(".html")
     page.evaluate("() => window.scrollTo(0, 0)")
-    page.screenshot(path=str(shots / f"{name}.png"), full_page=True)
+    page.screenshot(path=str(shots / f"{name}.png"), full_page=True, scale="css", animations="disabled")
     # --- widgets
     views = page.evaluate(JS_WIDGETS)
     res["widgets"] = []
@@ -449,7 +449,7 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
         w = {"index": vi + 1, "sliders": v["sliders"], "rendered": v["rendered"], "frames_checked": 0}
         res["widgets"].append(w)
         if info is None:
-            fails.append(f"widget {vi + 1}: model {v['id']} not in the notebook's saved widget state")
+            fails.append(f"widget {vi + 1}: model {v['id']} not in the saved widget state")
             continue
         w["expected_sliders"] = len(info["sliders"])
         w["labels"] = [s["description"] for s in info["sliders"]]
@@ -491,12 +491,59 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
     return res
 
 
+def _print_result(res: dict) -> None:
+    status = "PASS" if not res["fails"] else "FAIL"
+    extra = ""
+    if "formulas" in res:
+        nw = len(res.get("widgets", []))
+        nf = sum(w.get("frames_checked", 0) for w in res.get("widgets", []))
+        extra = (
+            f"  ({res['formulas']} formulas, {nw} widgets, {nf} frames checked, "
+            f"{res['bytes'] / 1e6:.2f} MB, {res['seconds']} s)"
+        )
+    lines = [f"{status} {res['page']}{extra}"] + [f"     - {f}" for f in res["fails"]]
+    print("\n".join(lines), flush=True)
+
+
+def run_pages(pages: list[Path], build: Path, origin: str, shots: Path, echo: bool) -> list[dict]:
+    """Check pages in one Chromium with a fresh profile (one per worker process)."""
+    from playwright.sync_api import sync_playwright
+
+    blocked: list[str] = []
+    results = []
+    with sync_playwright() as pw, tempfile.TemporaryDirectory(prefix="hdd-chromium-") as profile:
+        ctx = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=CHROME_ARGS, service_workers="block"
+        )
+
+        def route(r):
+            u = r.request.url
+            if u.startswith(origin) or u.startswith(("data:", "blob:")):
+                return r.continue_()
+            blocked.append(u)
+            return r.abort()
+
+        ctx.route("**/*", route)
+        for p in pages:
+            url = f"{origin}/{p.relative_to(build).as_posix()}"
+            try:
+                res = check_page(ctx, url, p, build, origin, shots, blocked)
+            except Exception as e:  # noqa: BLE001 - report the page, go on with the next
+                res = {"page": str(p.relative_to(build)), "fails": [f"check crashed: {type(e).__name__}: {e}"[:400]]}
+            results.append(res)
+            if echo:
+                _print_result(res)
+        ctx.close()
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--build", default=str(ROOT / "_build" / "html"))
     ap.add_argument("--pages", nargs="*", default=None, help="glob(s) of pages relative to the build, e.g. 'book/kinney/*'")
     ap.add_argument("--shots", default=None, help="screenshot folder (default: <build>/../screenshots)")
     ap.add_argument("--report", default=None)
+    ap.add_argument("--jobs", type=int, default=2, help="browsers in parallel (default 2)")
     args = ap.parse_args(argv)
     build = Path(args.build).resolve()
     shots = Path(args.shots) if args.shots else build.parent / "screenshots"
@@ -504,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
     ci = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
     try:
-        from playwright.sync_api import sync_playwright
+        import playwright.sync_api  # noqa: F401
     except ImportError:
         msg = "browser check: Python playwright is not installed (pip install -r requirements.txt)."
         print(msg + "\n" + INSTALL_HINT, file=sys.stderr)
@@ -526,39 +573,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.pages:
         pages = [p for p in pages if any(fnmatch.fnmatch(str(p.relative_to(build)), g) for g in args.pages)]
     httpd, origin = serve(build)
-    blocked: list[str] = []
-    results = []
     t0 = time.perf_counter()
-    with sync_playwright() as pw, tempfile.TemporaryDirectory(prefix="hdd-chromium-") as profile:
-        ctx = pw.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, headless=True, args=CHROME_ARGS, service_workers="block"
-        )
+    jobs = max(1, min(args.jobs, len(pages)))
+    # balance the workers by page size (long pages cost the most: typesetting, screenshots)
+    chunks: list[list[Path]] = [[] for _ in range(jobs)]
+    loads = [0] * jobs
+    for p in sorted(pages, key=lambda q: -q.stat().st_size):
+        k = loads.index(min(loads))
+        chunks[k].append(p)
+        loads[k] += p.stat().st_size
+    results: list[dict] = []
+    if jobs == 1:
+        results = run_pages(chunks[0], build, origin, shots, True)
+    else:
+        import multiprocessing as mp
 
-        def route(r):
-            u = r.request.url
-            if u.startswith(origin) or u.startswith(("data:", "blob:")):
-                return r.continue_()
-            blocked.append(u)
-            return r.abort()
-
-        ctx.route("**/*", route)
-        for p in pages:
-            url = f"{origin}/{p.relative_to(build).as_posix()}"
-            try:
-                res = check_page(ctx, url, p, build, origin, shots, blocked)
-            except Exception as e:  # noqa: BLE001 - report the page, go on with the next
-                res = {"page": str(p.relative_to(build)), "fails": [f"check crashed: {type(e).__name__}: {e}"[:400]]}
-            results.append(res)
-            status = "PASS" if not res["fails"] else "FAIL"
-            extra = ""
-            if "formulas" in res:
-                nw = len(res.get("widgets", []))
-                nf = sum(w.get("frames_checked", 0) for w in res.get("widgets", []))
-                extra = f"  ({res['formulas']} formulas, {nw} widgets, {nf} frames checked, {res['bytes'] / 1e6:.2f} MB, {res['seconds']} s)"
-            print(f"{status} {res['page']}{extra}", flush=True)
-            for f in res["fails"]:
-                print(f"     - {f}", flush=True)
-        ctx.close()
+        with mp.get_context("fork").Pool(jobs) as pool:
+            for part in pool.starmap(run_pages, [(c, build, origin, shots, True) for c in chunks]):
+                results += part
+    results.sort(key=lambda r: r["page"])
     httpd.shutdown()
     dt = time.perf_counter() - t0
     nfail = sum(1 for r in results if r["fails"])
