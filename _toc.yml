@@ -37,6 +37,8 @@ parts:
           - file: book/api/datadriven
           - file: book/api/youla
           - file: book/api/reduction
+          - file: book/api/validation
+          - file: book/api/io
   - caption: References
     chapters:
       - file: book/bibliography
