@@ -432,6 +432,13 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
 #: 0.97 every design is stable with the true models and the condition-I designs do not change.
 KV_POLE_RADIUS: float = 0.97
 
+#: Radius of the dense check of the same condition (and of its certificate: no root of the
+#: compensator's denominator outside this circle). Between the program's points on
+#: KV_POLE_RADIUS an active pole pair can drift a few 1e-4 past it (seen: 0.9702 in the sequential
+#: K_v step); the dense check on a slightly larger circle certifies what the design needs, poles
+#: well inside the unit circle, and adds its violated points to the program.
+KV_POLE_RADIUS_CHECK: float = 0.975
+
 #: K_v keeps at least this fraction of the integral gain of the initial controller K0 (whose
 #: integrator corner is at fc/8 = 100 Hz). Without a floor the designs let the integral gain decay
 #: by about 20x per iteration, to 1e-10 of K0's: a closed-loop pole at 1 - 4e-9, an integrator in
@@ -465,11 +472,13 @@ def _ki_floor(par: ControllerParam, den_blocks: dict, x1_block: int, ki0: float,
 def _set_controller_conditions(prob: MixedProblem, par: ControllerParam, Ts: float, den_blocks: dict,
                                ki0: float | None) -> None:
     """Set ``prob``'s controller-only conditions for the compensator in block 0 over ``den_blocks``:
-    poles inside :data:`KV_POLE_RADIUS` (program rows and the :data:`DENSE_STAB_POINTS` check) and,
+    poles inside :data:`KV_POLE_RADIUS` (program rows; the :data:`DENSE_STAB_POINTS` check on
+    :data:`KV_POLE_RADIUS_CHECK`) and,
     when ``ki0`` is given (a compensator with an integrator), the sign of the integral gain and its
     floor of :data:`KI_MIN_FRACTION` times ``ki0``."""
     rows = _kv_conditions(par, Ts, den_blocks, x1_block=0)
-    dense = _kv_conditions(par, Ts, den_blocks, x1_block=0, n_pts=DENSE_STAB_POINTS)
+    dense = _kv_conditions(par, Ts, den_blocks, x1_block=0, n_pts=DENSE_STAB_POINTS,
+                           radius=KV_POLE_RADIUS_CHECK)
     keep = len(rows) if ki0 is not None else 1
     prob.ctrl_stab, prob.ctrl_stab_dense = rows[:keep], dense[:keep]
     prob.ctrl_ratio_min = [] if ki0 is None else [_ki_floor(par, den_blocks, 0, ki0, KI_MIN_FRACTION)]
