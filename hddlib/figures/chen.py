@@ -842,7 +842,8 @@ def fig12(n_show_rev: int = 5):
     a1.set_xlabel(f"Time [ms] (last {n_show_rev} revolutions)")
     a1.set_ylabel("PES [nm]")
     a1.legend(loc="upper right")
-    a1.set_title("Fig. 12: repeatable-runout rejection (N = 310, m = 2, α^N = 0.99)")
+    a1.set_title(f"Fig. 12: repeatable-runout rejection ($N$ = {RC_N}, $m$ = {RC_M}, "
+                 f"$\\alpha^N$ = {RC_ALPHA_N:g})")
     n = pb.size
     fr = np.fft.rfftfreq(n, TS)[1:]
     A0 = 2 * np.abs(np.fft.rfft(pb - pb.mean()))[1:] / n
@@ -860,7 +861,7 @@ def fig12(n_show_rev: int = 5):
 def fig13(N: int = RC_N, m: int = RC_M, alpha_N: float = RC_ALPHA_N, q=RC_Q):
     """Fig. 13: magnitude of ``1 - z^-m Q`` for the repetitive ``Q``."""
     c = rc_curves(N, m, alpha_N, q)
-    fig, ax = mag_axes(f"Fig. 13: |1 − z^-{m} Q| (N = {N}, α^N = {alpha_N:g})")
+    fig, ax = mag_axes(f"Fig. 13: $|1 - z^{{-{m}}}Q|$ ($N$ = {N}, $\\alpha^N$ = {alpha_N:g})")
     plot_mag(ax, c["f"], c["one_minus_NQ"], role="design", lw=0.8)
     finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-60, 10)
