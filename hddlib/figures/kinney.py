@@ -281,7 +281,7 @@ def shade_no_data(ax, cd: ChapterData, label: bool = True):
     .. Nyquist) and the axis limits 1 Hz to Nyquist."""
     nyq = 0.5 / cd.Ts
     kw = dict(color=COLORS["grey"], alpha=0.15, lw=0)
-    ax.axvspan(1.0, cd.freq_dense[0], **kw, label="no data (extrapolated)" if label else None)
+    ax.axvspan(1.0, cd.freq_dense[0], **kw, label="no measured lines" if label else None)
     ax.axvspan(cd.freq_dense[-1], nyq, **kw)
     finish_freq_axis(ax, 1.0, nyq)
 
@@ -519,10 +519,12 @@ def reproduce(out_dir: Path):
                                           note="highest frequency with |T| >= -3 dB"),
         "true_units_max_cl_pole_radius": Metric(float(np.max(d4["true_pole_radii"])),
                                                 note="Fig. 4 controller on the 36 true ZOH units (< 1: stable)"),
-        "s_peak_db_full_range": Metric(d4["design"].peak_S_db, unit="dB",
+        "s_peak_db_full_range": Metric(float(db(np.max(np.abs(robust_controller()["S_fine"])))), unit="dB",
                                        note=f"max |S| of the nominal Fig. 4 loop, 1 Hz .. Nyquist (limit {S_MAX_DB:g} dB)"),
-        "t_peak_db_full_range": Metric(d4["design"].peak_T_db, unit="dB",
+        "t_peak_db_full_range": Metric(float(db(np.max(np.abs(robust_controller()["T_fine"])))), unit="dB",
                                        note=f"max |T| of the nominal Fig. 4 loop, 1 Hz .. Nyquist (limit {T_MAX_DB:g} dB)"),
+        "measured_units_s_peak_db": Metric(d4["design"].peak_S_db, unit="dB",
+                                           note="max |S| over P_o (1 Hz .. Nyquist) and the 36 measured loops (every line)"),
         "true_units_s_peak_db_full_range": Metric(
             float(db(np.max(np.abs(robust_controller()["true_S_fine"])))), unit="dB",
             note="max |S| over the 36 true units, 1 Hz .. Nyquist"),
