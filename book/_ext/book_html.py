@@ -12,6 +12,9 @@
   package re-exports). When Sphinx cannot resolve such a reference, it is
   resolved to the one documented ``hddlib`` object of that name, if there is
   exactly one; otherwise it stays unresolved (a warning under ``-W -n``).
+* Docstrings write magnitudes as ``|S|``; reStructuredText would read that as
+  a substitution reference (an error). Bars outside backquotes are escaped
+  before autodoc parses a docstring (table rows are left alone).
 * The bibliography style ``authoryear``: the list is labelled and sorted
   "Kinney et al., 2007", the same form the text cites with
   ``bibtex_reference_style: author_year``, instead of numbers.
@@ -19,6 +22,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from sphinx.application import Sphinx
@@ -141,6 +145,19 @@ def _register_bib_style() -> None:
     register_plugin("pybtex.style.formatting", "authoryear", AuthorYearStyle)
 
 
+_CODE = re.compile(r"(``.*?``|`[^`]*`)")
+
+
+def _escape_bars(app, what, name, obj, options, lines: list[str]) -> None:
+    for i, line in enumerate(lines):
+        if "|" not in line or line.lstrip().startswith(("|", "+")):
+            continue
+        parts = _CODE.split(line)
+        for k in range(0, len(parts), 2):  # even parts are outside backquotes
+            parts[k] = re.sub(r"(?<!\\)\|", r"\\|", parts[k])
+        lines[i] = "".join(parts)
+
+
 def _add_static(app: Sphinx) -> None:
     app.config.html_static_path.append(str(Path(__file__).with_name("static")))
 
@@ -151,4 +168,5 @@ def setup(app: Sphinx) -> dict:
     app.add_css_file("book.css")
     app.connect("html-page-context", _dedupe_scripts, priority=900)
     app.connect("missing-reference", _resolve_hddlib)
+    app.connect("autodoc-process-docstring", _escape_bars)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
