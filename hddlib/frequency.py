@@ -275,6 +275,7 @@ def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
     ValueError
         Non-finite ``H``, a length different from ``freq_hz``, a bad grid or ``Ts``.
     """
+    Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts, min_size=2)
     h = check_complex_array(H, "H", shape=f.shape)
     w = 2 * np.pi * f * Ts

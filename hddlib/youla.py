@@ -331,10 +331,10 @@ def _responses(names, values, complex_names=()):
     """Complex responses on one grid: finite, same shape; those in ``complex_names`` must be
     complex (magnitudes lose the phase every one of these formulas needs)."""
     out = [check_complex_array(v, nm, require_complex=nm in complex_names) for nm, v in zip(names, values)]
-    shp = np.broadcast_shapes(*(o.shape for o in out if o.ndim)) if any(o.ndim for o in out) else ()
+    shp = next((o.shape for o in out if o.ndim), ())
     for nm, o in zip(names, out):
         if o.ndim and o.shape != shp:
-            raise ValueError(f"{nm} has shape {o.shape}, others {shp}: give every response on the same grid")
+            raise ValueError(f"{nm} has shape {o.shape}, {names[0]} {shp}: give every response on the same grid")
     return out
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import check_frf, check_Ts
+from ..validation import check_frf, check_int, check_Ts
 
 __all__ = [
     "PlantFactors",
@@ -112,8 +112,7 @@ def factorize_marginal(freq_hz, G, Ts: float, n_int: int = 2) -> PlantFactors:
     (``G`` is infinite there) or ``n_int < 0``.
     """
     f, G = check_population(freq_hz, G, Ts)
-    if int(n_int) != n_int or n_int < 0:
-        raise ValueError(f"n_int must be a non-negative integer, got {n_int!r}")
+    n_int = check_int(n_int, "n_int", min_value=0)
     if n_int and f[0] == 0:
         raise ValueError("freq_hz contains 0 Hz, where a plant with poles at z=1 is infinite; start the grid above 0")
     M = (1 - np.exp(-2j * np.pi * f * Ts)) ** n_int
