@@ -210,3 +210,32 @@ def test_design_stops_when_the_rule_holds_and_reports_it():
     J = [r.h2["e_dual"] for r in recs]
     assert stopping_rule(J, [r.slacks for r in recs], 0.05)
     assert len(recs) == 4  # the first iteration at which the rule can hold here
+
+
+def test_run_keeps_certified_iterates_when_a_pole_condition_fails(monkeypatch):
+    """With the stopping rule, a certificate failure of a controller-only condition after three
+    certified iterations ends the iteration with those iterates (and says why); other failures,
+    or the same failure without the stopping rule, still raise."""
+    from hddlib.datadriven import DesignError
+    from hddlib.datadriven import strategies as st
+
+    prob = SimpleNamespace(objective=SimpleNamespace(name="e"), n_iter=10)
+
+    def fake(status, n_ok):
+        def run(problem, callback=None):
+            for k in range(1, n_ok + 1):
+                callback(SimpleNamespace(k=k, h2={"e": 10.0 / k}, slacks={}))
+            raise DesignError("certificate", status, n_ok + 1, 3)
+        return run
+
+    monkeypatch.setattr(st, "run_mixed", fake("Solved; failed check: ctrl:K_v poles", 4))
+    res, why = st._run(prob, 1e-3, None)
+    assert len(res.records) == 4 and "ctrl:K_v poles" in why
+    with pytest.raises(DesignError):
+        st._run(prob, None, None)
+    monkeypatch.setattr(st, "run_mixed", fake("Solved; failed check: hinf", 4))
+    with pytest.raises(DesignError):
+        st._run(prob, 1e-3, None)
+    monkeypatch.setattr(st, "run_mixed", fake("Solved; failed check: ctrl:K_v poles", 2))
+    with pytest.raises(DesignError):
+        st._run(prob, 1e-3, None)

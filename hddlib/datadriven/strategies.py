@@ -29,8 +29,9 @@ import numpy as np
 from ..frequency import evaluate
 from ..validation import check_frf, check_int, check_positive, check_real, check_real_array, check_Ts
 from .conditions import Loop
+from .conic import DesignError
 from .factorizations import check_population, factorize_with_controller, same_grid
-from .iterations import H2Term, HinfSpec, MixedProblem, quad_weights, run_mixed
+from .iterations import H2Term, HinfSpec, MixedProblem, MixedResult, quad_weights, run_mixed
 from .parameterizations import ControllerParam, poly_freq, simo_polys_to_ss
 
 __all__ = [
@@ -578,25 +579,50 @@ def _stop_callback(prob: MixedProblem, stop_rtol, callback):
     return cb
 
 
+def _run(prob: MixedProblem, stop_rtol, callback):
+    """:func:`run_mixed` with the stopping rule. With ``stop_rtol`` set, an iterate whose
+    certificate fails on a controller-only condition (a compensator pole leaving its stated
+    circle) after at least three certified iterations also ends the iteration: the certified
+    iterates are kept and the reason is returned. Returns ``(MixedResult, reason or None)``."""
+    recs = []
+    inner = _stop_callback(prob, stop_rtol, callback)
+
+    def cb(rec):
+        recs.append(rec)
+        if inner is not None:
+            inner(rec)
+
+    t0 = time.perf_counter()
+    try:
+        return run_mixed(prob, callback=cb), None
+    except DesignError as e:
+        if stop_rtol is None or e.stage != 3 or len(recs) < 3 or "ctrl:" not in str(e.status):
+            raise
+        return MixedResult(prob, recs, time.perf_counter() - t0), str(e)
+
+
 def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condition: str = "I",
                 weights=None, n_iter: int = 10, callback=None, stop_rtol: float | None = None,
                 **kw) -> DecouplingDesign:
     """Run the SIMO strategy (Eq. 59) and return the design with its iteration history.
 
     ``n_iter`` iterations (the paper's 10), or, with ``stop_rtol``, until :func:`stopping_rule`
-    holds with that tolerance, at most ``n_iter`` iterations (``params["converged"]`` says which).
+    holds with that tolerance, at most ``n_iter`` iterations (``params["converged"]`` says which),
+    or until the next iterate would put a pole of ``K_v`` outside its stated circle
+    (``params["stopped"]`` then gives the reason; the certified iterates are kept).
     """
     t0 = time.perf_counter()
     prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
                              n_iter=n_iter, **kw)
-    res = run_mixed(prob, callback=_stop_callback(prob, stop_rtol, callback))
-    conv = len(res.records) < n_iter or _converged(res, prob, stop_rtol)
+    res, why = _run(prob, stop_rtol, callback)
+    conv = why is None and (len(res.records) < n_iter or _converged(res, prob, stop_rtol))
     ctrl = _simo_ctrl(par, res.rho, data.Ts)
     Zs = [prob.BZ @ r.rho for r in res.records]
     hist, bnd = _history([(prob, res, Zs)])
     return DecouplingDesign("SIMO", ctrl, [res], hist, bnd, time.perf_counter() - t0,
                             {"n": n, "eta_ym": eta_ym, "condition": condition, "par": par,
-                             "stop_rtol": stop_rtol, "n_iter_max": n_iter, "converged": conv})
+                             "stop_rtol": stop_rtol, "n_iter_max": n_iter, "converged": conv,
+                             "stopped": why})
 
 
 def _converged(res, prob, stop_rtol) -> bool:
@@ -636,7 +662,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
     _set_controller_conditions(p1, pv, Ts, {1: 1.0}, ki0=_integral_gain(K0))
     p1.Z0 = _initial_channels(k0, "kv")
-    r1 = run_mixed(p1, callback=_stop_callback(p1, stop_rtol, callback))
+    r1, why1 = _run(p1, stop_rtol, callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
     # step 2: K_m on the dual-stage loop with K_v fixed (Eq. 58)
@@ -650,7 +676,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       design_mask=mask, tol=tol)
     _set_controller_conditions(p2, pm, Ts, {1: 1.0}, ki0=None)  # K_m stable as well (no integrator)
     p2.Z0 = _initial_channels(k0, "km")
-    r2 = run_mixed(p2, callback=_stop_callback(p2, stop_rtol, callback))
+    r2, why2 = _run(p2, stop_rtol, callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
     ctrl = DecouplingController(qxv[0], np.convolve([1.0, -1.0], qyv), xm_n[0], ym_n, Ts)
@@ -661,8 +687,9 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     return DecouplingDesign("sequential SISO", ctrl, [r1, r2], hist, bnd, time.perf_counter() - t0,
                             {"n_v": n_v, "n_m": n_m, "eta_ym": eta_ym, "condition": condition, "pv": pv, "pm": pm,
                              "stop_rtol": stop_rtol, "n_iter_max": n_iter,
-                             "converged": all(len(r.records) < n_iter or _converged(r, p, stop_rtol)
-                                              for r, p in ((r1, p1), (r2, p2)))})
+                             "converged": why1 is None and why2 is None and all(
+                                 len(r.records) < n_iter or _converged(r, p, stop_rtol) for r, p in ((r1, p1), (r2, p2))),
+                             "stopped": why1 or why2})
 
 
 def _simo_ctrl(par, rho, Ts):
