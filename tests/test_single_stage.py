@@ -89,11 +89,12 @@ def test_nyquist_lines_and_stability_lines():
 
 def test_dual_stage_data_uses_the_shared_helper():
     f = np.array([10.0, 20.0])
-    d = DualStageData(f, TS, np.ones((2, 2)), np.ones((2, 2)), np.ones(2), np.ones(2),
-                      np.array([21000.0]), np.full((2, 1), 2.0), np.full((2, 1), 3.0))
+    c = 1 + 0.5j
+    d = DualStageData(f, TS, np.full((2, 2), c), np.full((2, 2), c), np.ones(2), np.ones(2),
+                      np.array([21000.0]), np.full((2, 1), 2 * c), np.full((2, 1), 3 * c))
     fa, Gv, Gm, R, N, mask = d.design_grid()
     np.testing.assert_array_equal(fa, [10, 20, 21000])
-    assert Gv[:, -1].tolist() == [2, 2] and Gm[:, -1].tolist() == [3, 3]
+    assert Gv[:, -1].tolist() == [2 * c, 2 * c] and Gm[:, -1].tolist() == [3 * c, 3 * c]
     assert R.tolist() == [1, 1, 0] and mask.tolist() == [True, True, False]
 
 
