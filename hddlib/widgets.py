@@ -271,14 +271,14 @@ def render_frames(
     return Frames(tuple(specs), images)
 
 
-def _slider(spec: SliderSpec, widgets: Any) -> Any:
+def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
     return widgets.SelectionSlider(
         options=list(spec._labels),
         index=0,
         description=spec.label,
         continuous_update=True,
         readout=True,
-        style={"description_width": "initial"},
+        style={"description_width": label_width},
         layout=widgets.Layout(width="auto", max_width="100%", flex="0 1 auto"),
     )
 
@@ -330,7 +330,9 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
     if len(index) != len(specs) or any(not 0 <= i < m for i, m in zip(index, shape)):
         raise ValueError(f"frame_widget: index {index!r} does not fit the slider sizes {shape}")
 
-    sliders = [_slider(s, widgets) for s in specs]
+    # one label width for all sliders, so that their tracks line up (about 0.6 em per character)
+    label_width = f"{min(0.6 * max(len(s.label) for s in specs) + 0.5, 18):.1f}em"
+    sliders = [_slider(s, widgets, label_width) for s in specs]
     links: list[Any] = []
 
     def connect(slider: Any, stack: Any) -> None:
@@ -360,7 +362,7 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
         s.index = i  # the Python links carry it to the stacks
     box = _frame_box_class(widgets)(
         [*sliders, stack],
-        layout=widgets.Layout(width="100%", max_width="100%"),
+        layout=widgets.Layout(max_width="100%"),
     )
     box._hdd_links = links  # keep the links with the widget (they would be garbage-collected)
     box._hdd_repr = f"frame_widget({frames!r})"

@@ -323,14 +323,19 @@ JS_READOUTS = r"""
 """
 
 
-def set_slider(page, view_idx: int, slider_idx: int, pos: int) -> None:
+def set_slider(page, view_idx: int, slider_idx: int, pos: int, cur: int | None) -> None:
+    """Move a slider with the keyboard, as a reader would: Home, then one ArrowRight per step
+    (or the difference from the current position ``cur``)."""
     handle = page.locator('script[type="application/vnd.jupyter.widget-view+json"]').nth(view_idx).locator(
         "xpath=.."
     ).locator(".widget-slider .noUi-handle").nth(slider_idx)
     handle.focus()
-    handle.press("Home")
-    for _ in range(pos):
-        handle.press("ArrowRight")
+    if cur is None:
+        handle.press("Home")
+        cur = 0
+    key = "ArrowRight" if pos > cur else "ArrowLeft"
+    for _ in range(abs(pos - cur)):
+        handle.press(key)
 
 
 def check_frames(page, view_idx: int, info: dict, fails: list[str]) -> int:
@@ -349,7 +354,7 @@ def check_frames(page, view_idx: int, info: dict, fails: list[str]) -> int:
     for combo in itertools.product(*(range(n) for n in shape)):
         for k, pos in enumerate(combo):
             if prev is None or prev[k] != pos:
-                set_slider(page, view_idx, k, pos)
+                set_slider(page, view_idx, k, pos, None if prev is None else prev[k])
         prev = combo
         want = frames
         for pos in combo:
