@@ -167,3 +167,22 @@ def test_bad_input_raises_with_the_argument_named(easy_design):
         design_single_stage(coarse, 6, support="raise")
     with pytest.raises(ValueError, match="no initial controller"):
         initial_controller(frf, fc_hz=[800.0], min_pm_deg=89.0)
+
+
+def test_stability_only_lines_carry_the_bounds_but_no_h2_weight():
+    plants = _easy_family(n=2, seed=4)
+    f = log_grid(30.0, 21000.0, 140)
+    for _ in range(3):
+        sup = check_data_support(np.union1d(f, nyquist_lines(21000.0, TS)), _frf(plants, np.union1d(
+            f, nyquist_lines(21000.0, TS))).response, TS, action="report")
+        f = np.union1d(f, sup.suggested_freq_hz[sup.suggested_freq_hz < 21000.0])
+    main, stab = _frf(plants, f), _frf(plants, nyquist_lines(21000.0, TS))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataSupportWarning)  # the check sees both sets of lines
+        d = design_single_stage(main, 4, bounds_db={"S": 6.0}, stab_frf=stab, n_iter=2)
+    mask = d.problem.design_mask
+    assert mask.sum() == f.size and (~mask).sum() == stab.freq_hz.size
+    assert d.report.n_lines == f.size + stab.freq_hz.size
+    assert d.report.hinf_worst["S"] < 1
+    with pytest.raises(ValueError, match="units"):
+        design_single_stage(main, 4, stab_frf=_frf(plants[:1], stab.freq_hz))

@@ -343,6 +343,9 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     f_all, G_all = frf.freq_hz, np.atleast_2d(frf.response)
     if stab_frf is not None:
         _as_frf(stab_frf, "stab_frf")
+        if np.atleast_2d(stab_frf.response).shape[0] != G_all.shape[0]:
+            raise ValueError(f"stab_frf has {np.atleast_2d(stab_frf.response).shape[0]} units, frf "
+                             f"{G_all.shape[0]}: measure the same plants on both sets of lines")
         f_all = np.concatenate([f_all, stab_frf.freq_hz])
         G_all = np.concatenate([G_all, np.atleast_2d(stab_frf.response)], axis=1)
         o = np.argsort(f_all)
