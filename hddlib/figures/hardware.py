@@ -31,7 +31,7 @@ from ..plotting import COLORS, finish_freq_axis, plot_mag, plot_phase, use_style
 
 __all__ = [
     "SEED", "FRF_GRID", "N_AVG_LOW", "N_AVG_HIGH", "TARGET_RMS_NM", "rig_noise", "measured_frfs",
-    "frf_errors", "baseline", "baseline_pes", "sim_speed", "fig_actuators", "fig_chen_fig05",
+    "frf_errors", "baseline", "baseline_cases", "baseline_pes", "sim_speed", "fig_actuators", "fig_chen_fig05",
     "fig_population", "fig_disturbances", "fig_frf_measured", "fig_baseline_loop", "fig_pes", "reproduce",
 ]
 
@@ -378,37 +378,61 @@ def fig_frf_measured(n_avgs: tuple = (N_AVG_LOW, N_AVG_HIGH), sensor_sigma_nm: f
     return fig, data
 
 
+def baseline_cases(n_grid: int = 20000) -> dict:
+    """The baseline controller on the nine IEEJ plant cases (the true models), checked on a dense
+    log grid of ``n_grid`` points from 1 Hz to 0.99995 Nyquist: margins of the dual-stage loop,
+    peak |S| and |T| on the whole band, and the largest closed-loop pole modulus."""
+    hw = _hw()
+    _, c, _ = baseline()
+    f = np.geomspace(1.0, 0.99995 * 0.5 / c.Ts, int(n_grid))
+    rows = {}
+    for k in hw.IEEJ_CASES:
+        p = hw.ieej_dual_stage(k)
+        r = c.responses(p, f)
+        m = hw.loop_margins(r["L"], f)
+        rows[k] = {"margins": m, "s_peak_db": float(np.max(db(r["S"]))), "t_peak_db": float(np.max(db(r["T"]))),
+                   "pole_radius": c.loop(p).max_pole_modulus, "label": hw.IEEJ_CASES[k][0]}
+    return {"f": f, "cases": rows,
+            "worst_gm_db": min(v["margins"].gain_margin_db for v in rows.values()),
+            "worst_pm_deg": min(v["margins"].phase_margin_deg for v in rows.values()),
+            "worst_s_peak_db": max(v["s_peak_db"] for v in rows.values()),
+            "worst_t_peak_db": max(v["t_peak_db"] for v in rows.values()),
+            "max_pole_radius": max(v["pole_radius"] for v in rows.values())}
+
+
 def fig_baseline_loop():
-    """Baseline controller on the nominal IEEJ plant: dual-stage sensitivity |S| and the decoupled
-    factors |S_v| (VCM loop alone, the single-stage loop) and |S_m| (PZT loop alone), with the
-    dual-stage open loop |L| = |1/S - 1|."""
+    """Baseline controller on the nominal IEEJ plant, 1 Hz to Nyquist: dual-stage sensitivity |S|
+    and the decoupled factors |S_v| (VCM loop alone, the single-stage loop) and |S_m| (PZT loop
+    alone), the fan-mode frequencies marked; and the dual-stage open loop |L| = |1/S - 1|."""
     hw = _hw()
     p, c, margins = baseline()
-    f = np.geomspace(10.0, 0.999 * 0.5 / p.Ts, 3000)
-    fr = hw.frequency_response
-    Pv, Pm, Kv, Km = fr(p.vcm_d, f), fr(p.pzt_d, f), fr(c.Kv, f), fr(c.Km, f)
-    S = 1.0 / (1.0 + Pv * Kv * (1.0 + np.exp(-2j * np.pi * f * p.Ts) * Km) + Pm * Km)
-    data = {"f": f, "S": S, "Sv": 1 / (1 + Pv * Kv), "Sm": 1 / (1 + Pm * Km), "L": 1 / S - 1, "margins": margins}
+    f = np.geomspace(1.0, 0.9995 * 0.5 / p.Ts, 4000)
+    r = c.responses(p, f)
+    data = dict(r, margins=margins)
     use_style()
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8))
     ax = axes[0]
-    plot_mag(ax, f, data["Sv"], role="baseline", label="$S_v$ (VCM loop alone)")
-    plot_mag(ax, f, data["Sm"], role="weight", label="$S_m$ (PZT loop alone)")
-    plot_mag(ax, f, S, role="design", label="$S$ dual stage")
+    plot_mag(ax, f, r["Sv"], role="baseline", label="$S_v$ (VCM loop alone)")
+    plot_mag(ax, f, r["Sm"], role="weight", label="$S_m$ (PZT loop alone)")
+    plot_mag(ax, f, r["S"], role="design", label="$S$ dual stage")
+    for g, fk, _ in hw.IEEJ_FAN_MODES:
+        if g >= 2:
+            ax.axvline(fk, color=COLORS["grey"], ls=":", lw=0.7)
     ax.axhline(0, color=COLORS["grey"], lw=0.6)
     ax.set_ylim(-80, 15)
-    ax.set_title("sensitivity functions")
+    ax.set_title("sensitivity (dotted: strongest fan modes)")
     ax.legend(loc="lower right", fontsize=8)
     ax = axes[1]
-    plot_mag(ax, f, data["L"], role="design", label="dual-stage open loop $L = 1/S - 1$")
-    plot_mag(ax, f, Pv * Kv * (1.0 + np.exp(-2j * np.pi * f * p.Ts) * Km), role="baseline", label="VCM path")
-    plot_mag(ax, f, Pm * Km, role="weight", label="PZT path")
+    plot_mag(ax, f, r["L"], role="design", label="dual-stage open loop $L = 1/S - 1$")
+    z1 = np.exp(-2j * np.pi * f * p.Ts)
+    plot_mag(ax, f, r["Pv"] * r["Kv"] * (1.0 + z1 * r["Km"]), role="baseline", label="VCM path")
+    plot_mag(ax, f, r["Pm"] * r["Km"], role="weight", label="PZT path")
     ax.axhline(0, color=COLORS["grey"], lw=0.6)
-    ax.set_ylim(-60, 100)
-    ax.set_title("open loop: crossover %.3g kHz" % (margins["dual"].crossover_hz / 1e3))
+    ax.set_ylim(-60, 140)
+    ax.set_title("open loop, 1 Hz to Nyquist")
     ax.legend(loc="upper right", fontsize=8)
     for ax in axes:
-        finish_freq_axis(ax, 10.0, 0.5 / p.Ts)
+        finish_freq_axis(ax, 1.0, 0.5 / p.Ts)
         ax.set_ylabel("Magnitude [dB]")
     fig.tight_layout()
     return fig, data
@@ -497,6 +521,11 @@ def reproduce(out_dir: Path):
     ids.append(save_figure(fig, out_dir, "baseline_loop"))
     fig, pes = fig_pes()
     ids.append(save_figure(fig, out_dir, "pes"))
+    from ..hardware import levels as lv
+
+    cases = baseline_cases()
+    res0, cut0 = baseline_pes(sensor_sigma_nm=0.0)
+    bench_pes = _hw().three_sigma(res0.pes[cut0:])
     e1, e16 = frf["errors"][N_AVG_LOW], frf["errors"][N_AVG_HIGH]
     v16 = frf["meas"][N_AVG_HIGH][0]
     t0 = time.perf_counter()
@@ -518,13 +547,24 @@ def reproduce(out_dir: Path):
                                             note=f"both actuators, {v16.meta['samples']} samples each"),
         "sim_samples_per_second": Metric(sps, unit="samples/s",
                                          note=f"order-{order} SISO loop, 1e6 samples, best of 3 (issue: >= 1e6)"),
-        "baseline_pes_3sigma_nm": Metric(pes["three_sigma"], unit="nm",
-                                         note="dual stage, IEEJ disturbances + NSS sensor noise; the IEEJ "
-                                              "benchmark's example (multirate) controllers reach about 7 nm"),
+        "baseline_pes_3sigma_nm": Metric(bench_pes, paper=lv.IEEJ_EXAMPLE_PES_NM, unit="nm",
+                                         note="dual stage, nominal plant, the benchmark's setting (IEEJ "
+                                              "disturbances, no sensor noise); paper value: the IEEJ "
+                                              "benchmark's example controllers"),
+        "baseline_pes_3sigma_with_sensor_noise_nm": Metric(pes["three_sigma"], unit="nm",
+                                                           note="same, plus the NSS-rule sensor noise"),
+        "baseline_worst_gm_db_9_cases": Metric(cases["worst_gm_db"], unit="dB",
+                                               note="dual-stage loop, 9 IEEJ cases, 1 Hz-Nyquist, 20000 points"),
+        "baseline_worst_pm_deg_9_cases": Metric(cases["worst_pm_deg"], unit="deg", note="same grid"),
+        "baseline_worst_s_peak_db_9_cases": Metric(cases["worst_s_peak_db"], unit="dB", note="same grid"),
+        "baseline_worst_t_peak_db_9_cases": Metric(cases["worst_t_peak_db"], unit="dB", note="same grid"),
+        "baseline_max_cl_pole_radius_9_cases": Metric(cases["max_pole_radius"],
+                                                      note="closed-loop eigenvalues, 9 IEEJ cases"),
         "baseline_pes_3sigma_single_stage_nm": Metric(pes["three_sigma_single"], unit="nm",
                                                       note="same disturbances, PZT off"),
         "baseline_pzt_stroke_max_nm": Metric(pes["pzt_stroke_max"], unit="nm", note="benchmark limit 50 nm"),
-        "baseline_crossover_hz": Metric(md.crossover_hz, unit="Hz", note="IEEJ example: about 2.8-3 kHz"),
+        "baseline_crossover_hz": Metric(md.crossover_hz, unit="Hz",
+                                        note="highest gain crossover of L; IEEJ example: about 2.8-3 kHz"),
         "baseline_phase_margin_deg": Metric(md.phase_margin_deg, unit="deg"),
         "baseline_gain_margin_db": Metric(md.gain_margin_db, unit="dB"),
         "baseline_peak_sensitivity_db": Metric(md.peak_sensitivity_db, unit="dB"),

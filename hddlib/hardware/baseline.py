@@ -31,8 +31,9 @@ for notches, peaks and low-passes):
   Gain for ``|P_m K_m| = 1`` at ``f_m`` before the peaks are added.
 
 The parameters (:data:`BASELINE_DESIGN`) were chosen by a search over the nine benchmark plant
-cases for the smallest nominal PES 3σ under the IEEJ disturbances with GM ≥ 4.5 dB, PM ≥ 32° and
-peak |S| ≤ 9 dB on every case; :func:`loop_margins` and the book's chapter report the values.
+cases for the smallest nominal PES 3σ under the IEEJ disturbances (with sensor noise) with
+GM ≥ 4.5 dB, PM ≥ 32° and peak |S| ≤ 9 dB on every case: one peak per IEEJ fan mode (12 of the
+13; 9.2 kHz is the weakest) plus one broad peak at 6.2 kHz; :func:`loop_margins` and the book's chapter report the values.
 """
 
 from __future__ import annotations
@@ -153,11 +154,12 @@ def _lowpass2(f0: float, zeta: float, Ts: float) -> control.StateSpace:
 #: Design parameters of :func:`baseline_controller` (module docstring). ``peaks``: (fan-mode
 #: frequency Hz, gain k, damping ζ) of the phase-compensated peak filters.
 BASELINE_DESIGN: dict = {
-    "vcm_crossover_hz": 790.0,
-    "pzt_crossover_hz": 2485.0,
-    "pzt_integrator_hz": 71.0,
-    "peaks": ((3300.0, 0.1, 0.39), (6200.0, 0.5, 0.125), (5850.0, 0.81, 0.0238), (6660.0, 4.71, 0.0134),
-              (5370.0, 1.35, 0.011), (4380.0, 0.47, 0.0245)),
+    "vcm_crossover_hz": 799.0,
+    "pzt_crossover_hz": 2582.0,
+    "pzt_integrator_hz": 109.0,
+    "peaks": ((2200.0, 1.46, 0.0073), (2937.0, 0.12, 0.0142), (3300.0, 0.85, 0.0639), (3545.0, 0.29, 0.0067),
+              (4220.0, 0.76, 0.0076), (4380.0, 0.35, 0.0111), (5072.0, 0.07, 0.0064), (5370.0, 2.2, 0.0117),
+              (5850.0, 2.31, 0.0088), (6200.0, 0.5, 0.1417), (6660.0, 5.36, 0.0112), (7670.0, 0.33, 0.0102)),
     "fm_vcm_notches_hz": (21000.0, 26300.0, 29000.0),
     "fm_pzt_notches_hz": (40200.0, 42050.0, 45500.0),
 }
@@ -350,9 +352,13 @@ def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: f
     phis = []
     if pk:
         f0 = np.array([t[0] for t in pk])
-        path = (evaluate(pzt_e, f0) + evaluate(vcm_e, f0) * evaluate(Kv, f0) * np.exp(-2j * np.pi * f0 * Ts)) \
-            * evaluate(Km, f0)
-        phis = list(-np.angle(path))
+        order = np.argsort(f0)
+        fs = f0[order]
+        path = (evaluate(pzt_e, fs) + evaluate(vcm_e, fs) * evaluate(Kv, fs) * np.exp(-2j * np.pi * fs * Ts)) \
+            * evaluate(Km, fs)
+        ph = np.empty_like(f0)
+        ph[order] = -np.angle(path)
+        phis = list(ph)
         one = control.ss([], [], [], [[1.0]], dt=Ts)
         bank = one
         for (fk, kk, zk), ph in zip(pk, phis):
@@ -371,27 +377,6 @@ def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: f
         "pzt_sections": "leaky integrator, LP 14 kHz, phase-compensated fan-mode peaks",
     }
     ctrl = BaselineController(Kv, Km, gm, Ts, design, fmv, fmp, 2 if multirate else 1)
-    ctrl.loop(p)  # raises UnstableLoopError if the design does not stabilise the plant
-    return ctrl
-
-
-ies(
-        _tustin(1 / (s + 2 * np.pi * 100.0), Ts),
-        _notch(10184.0, 0.02, 0.3, Ts),
-        _notch(8220.0, 0.03, 0.2, Ts),
-        _lowpass2(14000.0, 0.5, Ts),
-    )
-    Km = Km * (1.0 / abs(evaluate(p.pzt_d, [fm])[0] * evaluate(Km, [fm])[0]))
-    gm = control.tf([1.0], [1.0, 0.0], Ts)
-    design = {
-        "vcm_crossover_hz": fv,
-        "pzt_crossover_hz": fm,
-        "designed_on": p.name,
-        "structure": "sensitivity decoupling, Gm_hat = z^-1",
-        "vcm_sections": "PI(f_v/8) lead(f_v/4, 4 f_v) notch 5.3 kHz LP 12 kHz",
-        "pzt_sections": "leaky integrator 100 Hz, notches 10.18 and 8.22 kHz, LP 14 kHz",
-    }
-    ctrl = BaselineController(Kv, Km, gm, Ts, design)
     ctrl.loop(p)  # raises UnstableLoopError if the design does not stabilise the plant
     return ctrl
 
