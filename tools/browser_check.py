@@ -32,6 +32,7 @@ import argparse
 import base64
 import fnmatch
 import functools
+import hashlib
 import http.server
 import json
 import os
@@ -308,9 +309,8 @@ async (idx) => {
   });
   if (imgs.length !== 1) return {n: imgs.length};
   const buf = await (await fetch(imgs[0].src)).arrayBuffer();
-  const b = new Uint8Array(buf); let bin = '';
-  for (let i = 0; i < b.length; i += 0x8000) bin += String.fromCharCode.apply(null, b.subarray(i, i + 0x8000));
-  return {n: 1, b64: btoa(bin)};
+  const h = new Uint8Array(await crypto.subtle.digest('SHA-256', buf));
+  return {n: 1, sha: Array.from(h, x => x.toString(16).padStart(2, '0')).join('')};
 }
 """
 
@@ -331,11 +331,11 @@ def set_slider(page, view_idx: int, slider_idx: int, pos: int, cur: int | None) 
     ).locator(".widget-slider .noUi-handle").nth(slider_idx)
     handle.focus()
     if cur is None:
-        handle.press("Home")
+        page.keyboard.press("Home")
         cur = 0
     key = "ArrowRight" if pos > cur else "ArrowLeft"
     for _ in range(abs(pos - cur)):
-        handle.press(key)
+        page.keyboard.press(key)
 
 
 def check_frames(page, view_idx: int, info: dict, fails: list[str]) -> int:
@@ -359,15 +359,15 @@ def check_frames(page, view_idx: int, info: dict, fails: list[str]) -> int:
         want = frames
         for pos in combo:
             want = want[pos]
-        want_b64 = base64.b64encode(want).decode()
+        want_sha = hashlib.sha256(want).hexdigest()
         got = None
         for _ in range(40):
             got = page.evaluate(JS_VISIBLE_FRAME, view_idx)
-            if got.get("b64") == want_b64:
+            if got.get("sha") == want_sha:
                 break
             page.wait_for_timeout(50)
         checked += 1
-        if got.get("b64") != want_b64:
+        if got.get("sha") != want_sha:
             labels = [s["labels"][p] if s["labels"] else str(p) for s, p in zip(sl, combo)]
             readouts = page.evaluate(JS_READOUTS, view_idx)
             why = f"{got['n']} visible images" if got.get("n") != 1 else "a different frame is shown"
