@@ -186,3 +186,16 @@ def test_stability_only_lines_carry_the_bounds_but_no_h2_weight():
     assert d.report.hinf_worst["S"] < 1
     with pytest.raises(ValueError, match="units"):
         design_single_stage(main, 4, stab_frf=_frf(plants[:1], stab.freq_hz))
+
+
+def test_stopping_rule_of_the_dual_stage_designs():
+    plants = _easy_family(n=2, seed=5)
+    f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TS))
+    for _ in range(3):
+        f = np.union1d(f, check_data_support(f, _frf(plants, f).response, TS, action="report").suggested_freq_hz)
+    frf = _frf(plants, f)
+    # a huge tolerance: the rule holds as soon as it can (k = 4, the input-variance bound met)
+    d = design_single_stage(frf, 4, bounds_db={"S": 6.0}, u_var_max=1e12, n_iter=7, stop_rtol=1e6)
+    assert len(d.report.iterations) == 4 and d.report.converged and d.report.stopped is None
+    d2 = design_single_stage(frf, 4, bounds_db={"S": 6.0}, n_iter=2)
+    assert not d2.report.converged and len(d2.report.iterations) == 2

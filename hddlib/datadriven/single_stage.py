@@ -47,9 +47,11 @@ from .parameterizations import ControllerParam
 from .strategies import (
     _closed_loop_poles,
     _integral_gain,
+    _run,
     _set_controller_conditions,
     initial_vcm_controller,
     margins_from_frf,
+    stopping_rule,
 )
 
 __all__ = ["SINGLE_LOOPS", "DEFAULT_BOUNDS_DB", "SingleStageReport", "SingleStageDesign", "initial_controller",
@@ -188,6 +190,8 @@ class SingleStageReport:
     n_plants: int
     n_lines: int
     order: int
+    converged: bool = False
+    stopped: str | None = None
 
     def summary(self) -> str:
         m = self.margins
@@ -284,7 +288,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
 def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                         n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = 1e-5,
-                        support: str = "warn", callback=None) -> SingleStageDesign:
+                        support: str = "warn", callback=None, stop_rtol: float | None = None) -> SingleStageDesign:
     """Fixed-order discrete controller for every plant of ``frf`` (Bagherieh & Horowitz, Eq. 57 form).
 
     Parameters
@@ -318,6 +322,13 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     support : ``"warn"`` or ``"raise"``
         What :func:`check_data_support` does when the lines cannot support a stability claim.
     callback : called with each :class:`hddlib.datadriven.iterations.IterationRecord`.
+    stop_rtol : float, optional
+        The stopping rule of the dual-stage designs (:func:`hddlib.datadriven.strategies.stopping_rule`):
+        stop once the H2 objective changes by less than ``stop_rtol`` over two iterations with every
+        H2 constraint met (at most ``n_iter`` iterations; ``report.converged``), or keep the
+        certified iterates when the next one would put a pole of ``K`` outside its circle
+        (``report.stopped`` gives the reason). ``None``: exactly ``n_iter`` iterations, and such
+        an iterate raises :class:`DesignError`.
 
     Returns
     -------
@@ -359,7 +370,14 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         warnings.warn(sup.message(), DataSupportWarning, stacklevel=2)
     prob, par, K0 = single_stage_problem(frf, order, bounds_db, runout_psd, noise_psd, u_var_max, K0, stab_frf,
                                          n_iter, alpha, condition, tol)
-    res = run_mixed(prob, callback=callback)
+    if stop_rtol is None:
+        res, why = run_mixed(prob, callback=callback), None
+        conv = False
+    else:
+        res, why = _run(prob, stop_rtol, callback)
+        J = [r.h2[prob.objective.name] for r in res.records]
+        conv = why is None and (len(res.records) < n_iter or stopping_rule(J, [dict(r.slacks) for r in res.records],
+                                                                            stop_rtol))
     K = controller_tf(par, res.rho, Ts)
     its = [{"k": r.k, "stage": r.stage, "status": r.info.status, "seconds": float(r.info.seconds),
             "h2": dict(r.h2), "hinf_worst": dict(r.hinf_worst), "margin": r.margin, "note": r.info.note}
@@ -376,7 +394,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     rq = np.roots(qy)
     prad = float(np.max(np.abs(rq))) if rq.size else 0.0
     rep = SingleStageReport(its, res.records[-1].info.status, marg, peaks, hw, prad, sup,
-                            time.perf_counter() - t0, G_all.shape[0], f_all.size, int(order))
+                            time.perf_counter() - t0, G_all.shape[0], f_all.size, int(order), conv, why)
     return SingleStageDesign(K, rep, res, par, prob)
 
 
