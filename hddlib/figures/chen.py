@@ -316,7 +316,7 @@ def fig04():
     ax.axvline(mc["crossover_hz"], color=COLORS["grey"], ls=":", lw=1)
     ax.text(30, 25, "high gain:\ndisturbance rejection", fontsize=9)
     ax.text(mc["crossover_hz"] * 1.1, 10, f"crossover\n≈ {mc['crossover_hz']:.0f} Hz", fontsize=9)
-    ax.text(4500, 25, "roll-off:\nrobustness", fontsize=9)
+    ax.text(3900, 30, "roll-off:\nrobustness", fontsize=9)
     finish_freq_axis(ax, F_MIN, NYQUIST)
     ax.set_ylim(-20, 55)
     ax.legend(loc="lower left")
