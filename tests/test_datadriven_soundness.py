@@ -118,3 +118,21 @@ def test_certify_rejects_a_controller_past_its_radius_and_broken_bounds():
     with pytest.raises(DesignError) as ei:
         certify_result(tampered)
     assert "ctrl:K_v poles" in ei.value.status and ei.value.iteration == rec.k
+
+
+def test_certify_finds_a_root_just_outside_between_dense_points():
+    """Issue 14.3, the leak: a root pair 1e-5 outside the stated circle at an angle between two of
+    the 20001 dense points keeps Re(q_prev* q) > 0 at every point; the root check still finds it."""
+    prob, par = _stab_problem(0.5, n_iter=1)
+    res = run_mixed(prob)
+    rec = res.records[-1]
+    qx, qy = par.split(rec.rho)
+    th = (7000.5) * np.pi / 20000  # half-way between dense points 7000 and 7001
+    zr = 0.5 * (1 + 1e-5) * np.exp(1j * th)
+    c = np.real(np.poly([zr, np.conj(zr), 0.1, 0.0][: qy.size - 1]))
+    bad = dataclasses.replace(rec, rho=np.concatenate([qx[0], c]))
+    Bd = prob.ctrl_stab_dense[0][1]
+    q = Bd @ bad.rho
+    assert np.all(np.abs(q) > 0)  # no sample is at the root
+    failed = dict(certify_iterate(prob, bad))
+    assert "ctrl:K_v poles" in failed and "outside the stated circle" in failed["ctrl:K_v poles"]

@@ -241,12 +241,64 @@ def _add_violated_stab(problem: MixedProblem, rho: np.ndarray, rho_prev, extra_s
         ref = aq * aq if rho_prev is not None else np.full(aq.shape, max(float(np.max(np.abs(q))), 1e-300))
         m = (np.real(np.conj(qp) * q) - 0.5 * delta * aq * aq) / ref
         bad = np.flatnonzero(m < -1e-9)
-        if bad.size == 0:
-            continue
-        idx = np.unique(np.clip((bad[:, None] + np.arange(-2, 3)[None, :]).ravel(), 0, Bd.shape[0] - 1))
-        extra_stab[j] = Bd[idx] if extra_stab[j] is None else np.vstack([extra_stab[j], Bd[idx]])
-        added += idx.size
+        rows = []
+        if bad.size:
+            idx = np.unique(np.clip((bad[:, None] + np.arange(-2, 3)[None, :]).ravel(), 0, Bd.shape[0] - 1))
+            rows.append(Bd[idx])
+        # (A root can still cross the circle between two dense points when the previous controller
+        # had one just inside it: both phases turn by ~pi there and Re(qp* q) stays > 0 at the
+        # points. The certificate, certify_iterate, checks the roots themselves. Adding rows at the
+        # angles of such roots was tried: with the dense circle on the program's radius it ended in
+        # a NumericalError of the solver, so it is not done.)
+        if rows:
+            new = np.vstack(rows)
+            extra_stab[j] = new if extra_stab[j] is None else np.vstack([extra_stab[j], new])
+            added += new.shape[0]
     return added
+
+
+def _stab_series(problem: MixedProblem, j: int):
+    """Power-series coefficients ``(K, n_coef)`` of the dense controller-condition rows ``j``:
+    ``Bd(theta) = sum_k C[k] e^{-j k theta}`` on the stated circle, from the samples on
+    ``theta = linspace(0, pi, n)`` (real coefficients: the lower half circle is the conjugate).
+    ``None`` when the rows are not of that form (too few points, or negative powers present).
+    Cached on the problem."""
+    cache = problem.__dict__.setdefault("_stab_series_cache", {})
+    Bd = problem.ctrl_stab_dense[j][1]
+    key = (j, id(Bd), Bd.shape)
+    if key in cache:
+        return cache[key]
+    out = None
+    n = Bd.shape[0]
+    if n >= 64:
+        full = np.concatenate([Bd, np.conj(Bd[-2:0:-1])], axis=0)  # theta_k = 2 pi k / N, N = 2n - 2
+        C = np.fft.ifft(full, axis=0)  # C[k]: coefficient of e^{-j k theta}
+        mags = np.max(np.abs(C), axis=1)
+        top = float(mags.max())
+        N = full.shape[0]
+        if top > 0 and float(mags[N // 2:].max()) <= 1e-9 * top:  # analytic: no negative powers
+            sig = np.flatnonzero(mags[:N // 2] > 1e-15 * top)
+            K = int(sig[-1]) + 1 if sig.size else 1
+            if K < min(N // 4, 1000):
+                out = C[:K]
+    cache[key] = out
+    return out
+
+
+def _outside_root_angles(ser: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Angles in [0, pi] of the roots of ``q`` outside the stated circle (``|u| < 1`` for the
+    series variable ``u = r/z``), from its series coefficients."""
+    c = ser @ rho
+    c = np.real_if_close(c, tol=1e6)
+    nz = np.flatnonzero(np.abs(c) > 1e-13 * np.max(np.abs(c)))
+    if nz.size < 2:
+        return np.zeros(0)
+    c = c[: nz[-1] + 1]
+    u = np.roots(c[::-1])
+    u = u[np.abs(u) < 1.0 - 1e-12]
+    th = np.mod(-np.angle(u), 2 * np.pi)
+    th = np.where(th > np.pi, 2 * np.pi - th, th)
+    return np.unique(np.round(th, 12))
 
 
 def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn=None) -> MixedResult:
@@ -579,9 +631,11 @@ def certify_iterate(problem: MixedProblem, rec: IterationRecord, loops: dict | N
       every line (the factor ``Y`` vanished: unbounded controller gain);
     * ``"h2_bound"``: the solver's H2 bound (Theorem IV.2) is not below the true value;
     * ``"ctrl:<name>"``: each controller-only condition on its dense points
-      (``problem.ctrl_stab_dense``): a condition on many points keeps the winding number of ``q``
-      at zero (no root of ``q`` outside the stated circle; the invariant that ``Re q >= 0`` at
-      iteration 1 and ``Re(q_prev* q) > 0`` after it maintain), a one- or two-point condition keeps
+      (``problem.ctrl_stab_dense``): a condition on many points has no root of ``q`` outside the
+      stated circle (the invariant that ``Re q >= 0`` at iteration 1 and ``Re(q_prev* q) > 0``
+      after it maintain; the roots are computed from the power series of ``q`` that the dense
+      samples determine exactly, so a root between two points is not missed; rows not of that
+      form fall back to the winding number of the samples), a one- or two-point condition keeps
       ``Re q > 0``; and the ratio floors of ``problem.ctrl_ratio_min``.
     """
     out = []
@@ -615,7 +669,14 @@ def certify_iterate(problem: MixedProblem, rec: IterationRecord, loops: dict | N
     tol = max(tol, 10 * problem.tol)  # controller-only rows: met to the solver's feasibility tolerance
     for name, Bd in problem.ctrl_stab_dense:
         q = Bd @ rho
-        if Bd.shape[0] >= 3:
+        j_s = [i for i, (n_, _b) in enumerate(problem.ctrl_stab_dense) if n_ == name and _b is Bd][0]
+        ser = _stab_series(problem, j_s) if Bd.shape[0] >= 3 else None
+        if ser is not None:
+            ang = _outside_root_angles(ser, rho)
+            if ang.size:
+                out.append((f"ctrl:{name}", f"{name}: {ang.size} root(s) of q outside the stated circle "
+                            f"(at {', '.join(f'{a / np.pi:.4f}' for a in ang[:3])} pi rad)"))
+        elif Bd.shape[0] >= 3:
             wnd = _winding_half(q)
             if abs(wnd) > np.pi / 2:
                 out.append((f"ctrl:{name}", f"{name}: q winds by {wnd / np.pi:+.2f} pi on the stated circle "
