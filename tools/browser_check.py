@@ -429,6 +429,20 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
         fails.append(f"{len(m['untypeset'])} of {m['nmath']} formulas not typeset, e.g. {m['untypeset'][:2]}")
     if m["raw"]:
         fails.append(f"raw TeX left in the text ({len(m['raw'])}), e.g. {m['raw'][:2]}")
+    # --- widget cells of the notebook that carry no widget output (a stripped or unexecuted cell
+    #     would leave the page without its sliders, and nothing above would notice)
+    nb_path = ROOT / page_path.relative_to(build).with_suffix(".ipynb")
+    if nb_path.exists():
+        cells = json.loads(nb_path.read_text()).get("cells", [])
+        bare = [
+            "".join(c.get("source", ""))[:50]
+            for c in cells
+            if c.get("cell_type") == "code"
+            and re.search(r"\b(frame_widget|interact|interactive)\(", "".join(c.get("source", "")))
+            and not any("application/vnd.jupyter.widget-view+json" in o.get("data", {}) for o in c.get("outputs", []))
+        ]
+        if bare:
+            fails.append(f"{len(bare)} widget cells without a saved widget output, e.g. {bare[:2]}")
     # --- images, links
     broken = page.evaluate(JS_IMAGES)
     if broken:
