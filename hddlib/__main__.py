@@ -33,7 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("parts", nargs="*", default=["all"],
                     help=f"parts to reproduce: {', '.join(PARTS)} or all (default: all)")
     rp.add_argument("--out", default="figures-out", help="output directory (default: figures-out)")
+    from .production import add_cli as _add_yield
+    from .production import cli_main as _yield_main
+
+    _add_yield(sub)
     args = ap.parse_args(argv)
+    if args.cmd == "yield":
+        return _yield_main(args)
     parts = list(dict.fromkeys(args.parts or ["all"]))
     bad = [p for p in parts if p != "all" and p not in PARTS]
     if bad:

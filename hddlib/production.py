@@ -1,0 +1,604 @@
+"""Production yield: a lot of drives from the population model, evaluated in parallel on Dask.
+
+A factory ships one servo controller for every drive of a production line. This module draws a
+**production lot** of ``N`` drives from the population model of :mod:`hddlib.hardware.population`
+(the IEEJ benchmark's modal models with unit-to-unit spread, :data:`~hddlib.hardware.DEFAULT_SPREAD`)
+and checks, for each drive and one given controller,
+
+* closed-loop stability (the largest closed-loop eigenvalue modulus, from the state-space loop);
+* the gain and phase margins of the dual-stage open loop ``L = 1/S - 1`` on a dense log grid from
+  1 Hz to Nyquist (as :func:`~hddlib.hardware.baseline.loop_margins`) and the peak of ``|S|``;
+* the PES 3σ under the full disturbance set of the drive (:func:`hddlib.hardware.levels.drive_disturbances`:
+  fan-induced vibration and RRO at the head, rotational vibration at the VCM input, sensor noise),
+  predicted in the frequency domain, ``3 (∫ Σ_i |H_i|^2 Φ_i df)^{1/2}`` (the expected 3σ of a long
+  record; see the hardware chapter's definition of the PES 3σ);
+
+and reports the fraction of drives that meet a stated :class:`YieldSpec` (stable, GM ≥ 4 dB,
+PM ≥ 30°, PES 3σ ≤ 20 % of the 52.7 nm track pitch).
+
+The lot is not the design data: drive ``i`` is drawn from its own generator
+``numpy.random.default_rng(SeedSequence(seed, spawn_key=(i,)))`` — child ``i`` of one
+``SeedSequence(seed)`` — so the lot is the same whatever the chunking or the number of workers
+(tested bit for bit), and no design chapter's drive (``dual_stage_sets(seed=...)``) is in it.
+
+Parallel evaluation: the lot is cut into chunks of drives; each chunk is one task that evaluates
+its drives **vectorised** with numpy (modal ZOH responses in closed form, batched eigenvalues).
+Tasks run on ``dask.distributed``: a :class:`~distributed.LocalCluster` of worker processes on this
+machine by default, or an existing cluster given by its scheduler address, so a lot of 10^5-10^6
+drives runs on as many machines as the user has; ``workers=0`` runs the chunks in this process.
+
+Controllers: any object with discrete-time ``Kv``, ``Km`` (python-control, ``dt = Ts``) in the
+sensitivity-decoupling structure (Bagherieh & Horowitz Fig. 3): ``u_m = K_m e``,
+``u_v = K_v (e + Ĝ_m u_m)``, with optional ``pzt_model`` (``Ĝ_m``, default ``z^-1``) and the
+multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
+:class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH). The default is the
+hardware chapter's baseline.
+
+Example (the capstone chapter)::
+
+    from hddlib import production
+    lot = production.run_yield(2000, workers=2)          # baseline controller
+    print(lot.summary()["pass_fraction"])
+    fig = lot.fig_histogram()
+
+Command line: ``python -m hddlib yield --drives N [--workers W | --scheduler ADDRESS] --out DIR``
+writes ``yield_hist.png`` and ``yield_summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "YieldSpec",
+    "DEFAULT_SPEC",
+    "YieldResult",
+    "ControllerData",
+    "prepare_controller",
+    "draw_lot",
+    "evaluate_chunk",
+    "evaluate_drive",
+    "run_yield",
+    "add_cli",
+    "cli_main",
+]
+
+
+@dataclass(frozen=True)
+class YieldSpec:
+    """The shipping specification of one drive.
+
+    ``gm_db``, ``pm_deg``: smallest gain and phase margins of the dual-stage open loop;
+    ``pes_fraction``: largest PES 3σ as a fraction of the track pitch (20 % of 52.7 nm =
+    10.5 nm; the IEEJ benchmark's example controllers reach 13 %). Stability is always required.
+    """
+
+    gm_db: float = 4.0
+    pm_deg: float = 30.0
+    pes_fraction: float = 0.20
+
+    def __post_init__(self) -> None:
+        for name in ("gm_db", "pm_deg", "pes_fraction"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise TypeError(f"YieldSpec.{name} must be a finite number, got {v!r}")
+        if not 0 < self.pes_fraction <= 1:
+            raise ValueError(f"YieldSpec.pes_fraction must be in (0, 1], got {self.pes_fraction!r}")
+
+    @property
+    def max_pes_nm(self) -> float:
+        from .hardware.levels import TRACK_PITCH_NM
+
+        return self.pes_fraction * TRACK_PITCH_NM
+
+
+DEFAULT_SPEC = YieldSpec()
+
+
+# ---------------------------------------------------------------------------------------------
+# the controller, reduced to arrays a worker needs
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class ControllerData:
+    """Everything a worker needs about the controller and the grids, as plain arrays (picklable).
+
+    ``kbar``: ``(A, B, C, D)`` of the composite controller ``e -> [u_v, u_m]``; ``fm``: per actuator
+    ``(A, B, C, D)`` of the multirate filter or ``None``; ``resp``: responses on the grid ``f`` of
+    ``Kv (1 + Ĝ_m Km)`` and ``Km`` and, per actuator and multirate branch, of the filter times the
+    hold; ``psd``: disturbance spectra on the PES part of the grid.
+    """
+
+    Ts: float
+    multirate: int
+    kbar: tuple
+    fm: dict
+    f: np.ndarray
+    n_margin: int
+    n_pes: int
+    resp: dict
+    psd: dict
+    rro_powers: np.ndarray
+    rro_f: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+
+def _grids(Ts: float, n_margin: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+    from .hardware.disturbances import IEEJ_FAN_MODES
+
+    fn = 0.5 / Ts
+    fm = np.geomspace(1.0, 0.99995 * fn, int(n_margin))
+    lin = np.arange(1.0, 0.99995 * fn, 4.0)
+    dense = [np.linspace(f0 * (1 - 12 * z), f0 * (1 + 12 * z), 121) for _, f0, z in IEEJ_FAN_MODES]
+    fp = np.unique(np.concatenate([lin] + dense))
+    return fm, fp
+
+
+def _ss_mats(sys) -> tuple:
+    return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
+
+
+def _ss_response(mats: tuple, z: np.ndarray) -> np.ndarray:
+    """Response of a discrete (A, B, C, D) with one input at complex points z -> (p, z.size)."""
+    A, B, C, D = mats
+    n = A.shape[0]
+    if n == 0:
+        return np.repeat(D[:, :1], z.size, axis=1).astype(complex)
+    M = z[:, None, None] * np.eye(n)[None] - A[None]
+    x = np.linalg.solve(M, np.broadcast_to(B[:, :1].astype(complex), (z.size, n, 1)))[..., 0]
+    return (x @ C.T).T + D[:, :1]
+
+
+def _composite(kv: tuple, km: tuple, gm: tuple) -> tuple:
+    """Minimal composite controller ``e -> [u_v, u_m]`` of the decoupling structure (one copy of
+    each block): ``u_m = K_m e``, ``g = Ĝ_m u_m``, ``u_v = K_v (e + g)``; states ``(x_m, x_g, x_v)``."""
+    (Av, Bv, Cv, Dv), (Am, Bm, Cm, Dm), (Ag, Bg, Cg, Dg) = kv, km, gm
+    nm, ng, nv = Am.shape[0], Ag.shape[0], Av.shape[0]
+    Bm, Bg, Bv = Bm.reshape(nm, 1), Bg.reshape(ng, 1), Bv.reshape(nv, 1)
+    Cm, Cg, Cv = Cm.reshape(1, nm), Cg.reshape(1, ng), Cv.reshape(1, nv)
+    dm, dg, dv = float(Dm.ravel()[0]), float(Dg.ravel()[0]), float(Dv.ravel()[0])
+    n = nm + ng + nv
+    A = np.zeros((n, n))
+    B = np.zeros((n, 1))
+    A[:nm, :nm], B[:nm] = Am, Bm
+    A[nm:nm + ng, :nm], A[nm:nm + ng, nm:nm + ng], B[nm:nm + ng] = Bg @ Cm, Ag, Bg * dm
+    # e_v = e + g = (1 + dg dm) e + dg Cm x_m + Cg x_g
+    Cev = np.hstack([dg * Cm, Cg, np.zeros((1, nv))])
+    dev = 1.0 + dg * dm
+    A[nm + ng:, :] += Bv @ Cev
+    A[nm + ng:, nm + ng:] += Av
+    B[nm + ng:] = Bv * dev
+    C = np.vstack([Cev * dv + np.hstack([np.zeros((1, nm + ng)), Cv]), np.hstack([Cm, np.zeros((1, ng + nv))])])
+    D = np.array([[dv * dev], [dm]])
+    return A, B, C, D
+
+
+def prepare_controller(controller: Any = None, n_margin: int = 4000) -> ControllerData:
+    """Reduce ``controller`` (module docstring; default the hardware baseline) to :class:`ControllerData`.
+
+    Raises ``TypeError`` if ``controller`` lacks discrete ``Kv``/``Km`` at a common ``Ts``.
+    """
+    import control
+
+    from .hardware import disturbances as dist
+    from .hardware import levels as lv
+
+    if controller is None:
+        from .hardware.baseline import baseline_controller
+
+        controller = baseline_controller()
+    Kv, Km = getattr(controller, "Kv", None), getattr(controller, "Km", None)
+    if not all(isinstance(k, control.LTI) and control.isdtime(k, strict=True) for k in (Kv, Km)):
+        raise TypeError("controller must have discrete python-control Kv and Km (sensitivity decoupling); "
+                        f"got {type(controller).__name__}")
+    Ts = float(Kv.dt)
+    if abs(float(Km.dt) - Ts) > 1e-9 * Ts:
+        raise TypeError(f"controller.Kv and .Km must share one sampling time, got {Kv.dt} and {Km.dt}")
+    Gm = getattr(controller, "pzt_model", None)
+    Gm = control.tf([1.0], [1.0, 0.0], Ts) if Gm is None else Gm
+    kbar = _composite(*(_ss_mats(control.ss(k)) for k in (Kv, Km, Gm)))
+    fm_v, fm_p = getattr(controller, "fm_vcm", None), getattr(controller, "fm_pzt", None)
+    m = int(getattr(controller, "multirate", 2)) if (fm_v is not None or fm_p is not None) else 1
+    fmar, fpes = _grids(Ts, n_margin)
+    fh = dist.ieej_rro().harmonics_hz
+    fh = fh[fh < 0.99995 * 0.5 / Ts]
+    f = np.concatenate([fmar, fpes, fh])
+    z = np.exp(2j * np.pi * f * Ts)
+    K = _ss_response(kbar, z)
+    resp = {"kvbar": K[0], "km": K[1]}
+    fm = {"vcm": None if fm_v is None else _ss_mats(fm_v), "pzt": None if fm_p is None else _ss_mats(fm_p)}
+    Tf = Ts / m
+    for act in ("vcm", "pzt"):
+        for b in range(m):
+            zf = np.exp(2j * np.pi * (f - b / Ts) * Tf)
+            hold = sum(zf ** (-i) for i in range(m))
+            filt = 1.0 if (m == 1 or fm[act] is None) else _ss_response(fm[act], zf)[0]
+            resp[f"{act}_branch{b}"] = filt * hold / m
+            resp[f"z_{b}"] = zf
+    d = lv.drive_disturbances()
+    psd = {"fan": d["runout"][0].psd(fpes), "rv": d["vcm_input"].psd(fpes), "noise": d["noise"].psd(fpes)}
+    rro = d["runout"][1]
+    return ControllerData(Ts, m, kbar, fm, f, fmar.size, fpes.size, resp, psd,
+                          rro.line_powers()[: fh.size], fh,
+                          {"controller": type(controller).__name__,
+                           "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}})
+
+
+# ---------------------------------------------------------------------------------------------
+# the lot
+# ---------------------------------------------------------------------------------------------
+def draw_lot(start: int, stop: int, seed: int = 2027, spread: Any = None) -> dict:
+    """Modal parameters of drives ``start .. stop-1`` of the lot drawn with ``seed``.
+
+    Drive ``i`` uses ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` and
+    :func:`~hddlib.hardware.population.draw_factors` (VCM first, then PZT), as
+    :func:`~hddlib.hardware.population.dual_stage_sets` does for its units. Returns arrays
+    ``{"vcm": {"f", "zeta", "r"}, "pzt": {...}}`` of shape ``(stop - start, n_modes)``.
+    """
+    from .hardware.models import ieej_modal
+    from .hardware.population import draw_factors, perturb_modal
+
+    v0, p0 = ieej_modal("nominal")
+    out = {"vcm": {"f": [], "zeta": [], "r": []}, "pzt": {"f": [], "zeta": [], "r": []}}
+    for i in range(int(start), int(stop)):
+        rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(i,)))
+        for key, base in (("vcm", v0), ("pzt", p0)):
+            mm = perturb_modal(base, draw_factors(base.n_modes, rng, spread))
+            out[key]["f"].append(mm.freq_hz)
+            out[key]["zeta"].append(mm.zeta)
+            out[key]["r"].append(mm.residue)
+    return {k: {q: np.array(v) for q, v in d.items()} for k, d in out.items()}
+
+
+def _poles(f: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    w = 2 * np.pi * f
+    return -zeta * w + 1j * w * np.sqrt(np.maximum(1 - zeta**2, 0.0))
+
+
+def _zoh_response(mod: dict, z: np.ndarray, T: float) -> np.ndarray:
+    """ZOH (sample time T) response of each drive's modal sum at points z: (n, z.size)."""
+    f, zeta, r = mod["f"], mod["zeta"], mod["r"]
+    rigid = f[0] == 0.0
+    out = np.zeros((f.shape[0], z.size), dtype=complex)
+    zz = z[None, None, :]
+    if np.any(rigid):
+        k = np.flatnonzero(f[0] == 0.0)
+        rr = r[:, k][..., None]
+        out += np.sum(rr * T**2 * (zz + 1) / (2 * (zz - 1) ** 2), axis=1)
+    k = np.flatnonzero(f[0] > 0.0)
+    p = _poles(f[:, k], zeta[:, k])[..., None]
+    pc = np.conj(p)
+    c = r[:, k][..., None] / (p - pc)
+    for q, cq in ((p, c), (pc, -c)):
+        e = np.exp(q * T)
+        out += np.sum(cq * (e - 1) / (q * (zz - e)), axis=1)
+    return out
+
+
+def _effective_response(mod: dict, cd: ControllerData, act: str) -> np.ndarray:
+    m = cd.multirate
+    Tf = cd.Ts / m
+    return sum(_zoh_response(mod, cd.resp[f"z_{b}"], Tf) * cd.resp[f"{act}_branch{b}"] for b in range(m))
+
+
+def _zoh_ss(mod: dict, T: float) -> tuple:
+    """Batched ZOH state space (complex modal coordinates) of each drive: A (n,s,s), B (n,s,1), C (n,1,s)."""
+    f, zeta, r = mod["f"], mod["zeta"], mod["r"]
+    n = f.shape[0]
+    kr = np.flatnonzero(f[0] == 0.0)
+    kf = np.flatnonzero(f[0] > 0.0)
+    s = 2 * kr.size + 2 * kf.size
+    A = np.zeros((n, s, s), dtype=complex)
+    B = np.zeros((n, s, 1), dtype=complex)
+    C = np.zeros((n, 1, s), dtype=complex)
+    j = 0
+    for k in kr:
+        A[:, j, j] = A[:, j + 1, j + 1] = 1.0
+        A[:, j, j + 1] = T
+        B[:, j, 0], B[:, j + 1, 0] = T**2 / 2, T
+        C[:, 0, j] = r[:, k]
+        j += 2
+    p = _poles(f[:, kf], zeta[:, kf])
+    c = r[:, kf] / (p - np.conj(p))
+    for q, cq in ((p, c), (np.conj(p), -c)):
+        idx = j + np.arange(kf.size)
+        e = np.exp(q * T)
+        A[:, idx, idx] = e
+        B[:, idx, 0] = (e - 1) / q
+        C[:, 0, idx] = cq
+        j += kf.size
+    return A, B, C
+
+
+def _effective_ss(mod: dict, cd: ControllerData, act: str) -> tuple:
+    """Batched lifted state space at Ts of filter + hold + actuator (+ sampler)."""
+    m = cd.multirate
+    A, B, C = _zoh_ss(mod, cd.Ts / m)
+    fm = cd.fm[act]
+    n = A.shape[0]
+    if m > 1 and fm is not None:
+        Af, Bf, Cf, Df = fm
+        nf, s = Af.shape[0], A.shape[1]
+        A2 = np.zeros((n, nf + s, nf + s), dtype=complex)
+        A2[:, :nf, :nf] = Af
+        A2[:, nf:, :nf] = B @ Cf[None]
+        A2[:, nf:, nf:] = A
+        B2 = np.concatenate([np.broadcast_to(Bf[None, :, :1], (n, nf, 1)), B * Df[0, 0]], axis=1)
+        C2 = np.concatenate([np.zeros((n, 1, nf)), C], axis=2)
+        A, B, C = A2, B2, C2
+    Am = np.broadcast_to(np.eye(A.shape[1]), A.shape).astype(complex)
+    Bm = np.zeros_like(B)
+    for _ in range(m):
+        Bm = Bm + Am @ B
+        Am = A @ Am
+    return Am, Bm, C
+
+
+def _margins(L: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`~hddlib.hardware.baseline.loop_margins`: (GM dB, PM deg) per row of L."""
+    lm = np.log(np.abs(L))
+    cross = np.sign(lm[:, :-1]) != np.sign(lm[:, 1:])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = lm[:, :-1] / (lm[:, :-1] - lm[:, 1:])
+    ph = np.unwrap(np.angle(L), axis=1)
+    p = ph[:, :-1] + t * (ph[:, 1:] - ph[:, :-1])
+    pm = (np.degrees(p) + 360.0) % 360.0 - 180.0
+    pm = np.where(cross, pm, np.inf)
+    pick = np.argmin(np.abs(pm), axis=1)
+    pm_out = pm[np.arange(L.shape[0]), pick]
+    pm_out = np.where(np.isfinite(pm_out), pm_out, np.nan)
+    im = np.imag(L)
+    pc = (np.sign(im[:, :-1]) != np.sign(im[:, 1:])) & (np.real(L[:, :-1]) < 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t2 = im[:, :-1] / (im[:, :-1] - im[:, 1:])
+    with np.errstate(over="ignore", invalid="ignore"):
+        mag = np.exp(lm[:, :-1] + t2 * (lm[:, 1:] - lm[:, :-1]))
+    gm = np.where(pc & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
+    return np.min(gm, axis=1), pm_out
+
+
+def evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread: Any = None) -> dict:
+    """Evaluate drives ``start .. stop-1`` of the lot, vectorised; returns arrays per drive:
+    ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``.
+
+    Runs with one BLAS thread (``threadpoolctl``, when installed): the parallelism is across
+    chunks, and one thread keeps every drive's arithmetic the same in any chunk."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        return _evaluate_chunk(start, stop, seed, cd, spread)
+    with threadpool_limits(1):
+        return _evaluate_chunk(start, stop, seed, cd, spread)
+
+
+def _evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread: Any) -> dict:
+    lot = draw_lot(start, stop, seed, spread)
+    Pv = _effective_response(lot["vcm"], cd, "vcm")
+    Pm = _effective_response(lot["pzt"], cd, "pzt")
+    L = Pv * cd.resp["kvbar"] + Pm * cd.resp["km"]
+    S = 1.0 / (1.0 + L)
+    a, b = cd.n_margin, cd.n_margin + cd.n_pes
+    fmar, fpes = cd.f[:a], cd.f[a:b]
+    gm, pm = _margins(L[:, :a], fmar)
+    s_peak = 20 * np.log10(np.max(np.abs(S[:, :a]), axis=1))
+    Sp, Pvp = S[:, a:b], Pv[:, a:b]
+    var = np.trapezoid(np.abs(Sp) ** 2 * cd.psd["fan"] + np.abs(Pvp * Sp) ** 2 * cd.psd["rv"]
+                       + np.abs(1.0 - Sp) ** 2 * cd.psd["noise"], fpes, axis=1)
+    var = var + np.abs(S[:, b:]) ** 2 @ cd.rro_powers
+    # closed-loop eigenvalues (stability)
+    Av, Bv, Cv = _effective_ss(lot["vcm"], cd, "vcm")
+    Ap, Bp, Cp = _effective_ss(lot["pzt"], cd, "pzt")
+    Ak, Bk, Ck, Dk = cd.kbar
+    n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
+    Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
+    Ax = np.zeros((n, nv + npz, nv + npz), dtype=complex)
+    Ax[:, :nv, :nv], Ax[:, nv:, nv:] = Av, Ap
+    Bx = np.zeros((n, nv + npz, 2), dtype=complex)
+    Bx[:, :nv, 0:1], Bx[:, nv:, 1:2] = Bv, Bp
+    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk), dtype=complex)
+    Acl[:, : nv + npz, : nv + npz] = Ax - Bx @ (Dk[None] @ Cy)
+    Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
+    Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
+    Acl[:, nv + npz:, nv + npz:] = Ak
+    radius = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
+    stable = radius < 1.0
+    pes = np.where(stable, 3.0 * np.sqrt(var), np.nan)
+    return {"index": np.arange(int(start), int(stop)), "pole_radius": radius, "stable": stable,
+            "gm_db": np.where(stable, gm, np.nan), "pm_deg": np.where(stable, pm, np.nan),
+            "s_peak_db": np.where(stable, s_peak, np.nan), "pes_3sigma_nm": pes}
+
+
+def evaluate_drive(i: int, seed: int = 2027, controller: Any = None, spread: Any = None) -> dict:
+    """Drive ``i`` of the lot evaluated one by one with the general tools (a
+    :class:`~hddlib.hardware.models.DualStagePlant`, ``controller.margins``, ``controller.loop`` and
+    :func:`hddlib.hardware.levels.pes_sigma`): the reference for the vectorised chunk."""
+    from .hardware import levels as lv
+    from .hardware.baseline import baseline_controller
+    from .hardware.models import DualStagePlant, ModalModel
+
+    c = baseline_controller() if controller is None else controller
+    lot = draw_lot(i, i + 1, seed, spread)
+    mods = [ModalModel(lot[k]["f"][0], lot[k]["zeta"][0], lot[k]["r"][0]) for k in ("vcm", "pzt")]
+    p = DualStagePlant.from_modal(*mods, Ts=c.Ts)
+    f = np.geomspace(1.0, 0.99995 * 0.5 / c.Ts, 4000)
+    from .hardware.servo import UnstableLoopError
+
+    try:
+        loop = c.loop(p)
+    except UnstableLoopError as err:
+        return {"index": i, "stable": False, "pole_radius": err.max_pole_modulus}
+    m = c.margins(p, f)["dual"]
+    pes = 3 * lv.pes_sigma(loop, lv.drive_disturbances())["total"]
+    return {"index": i, "stable": True, "pole_radius": loop.max_pole_modulus, "gm_db": m.gain_margin_db,
+            "pm_deg": m.phase_margin_deg, "s_peak_db": m.peak_sensitivity_db, "pes_3sigma_nm": pes}
+
+
+# ---------------------------------------------------------------------------------------------
+# the run
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class YieldResult:
+    """Per-drive results of a lot (arrays in drive order), the spec, and run facts."""
+
+    data: dict
+    spec: YieldSpec
+    seed: int
+    seconds: float
+    workers: Any
+    chunk: int
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.data["index"].size)
+
+    def passed(self) -> np.ndarray:
+        d, s = self.data, self.spec
+        with np.errstate(invalid="ignore"):
+            return (d["stable"] & (d["gm_db"] >= s.gm_db) & (d["pm_deg"] >= s.pm_deg)
+                    & (d["pes_3sigma_nm"] <= s.max_pes_nm))
+
+    def summary(self, n_worst: int = 5) -> dict:
+        """JSON-ready summary: counts per criterion, pass fraction, worst drives, throughput."""
+        d, s = self.data, self.spec
+        with np.errstate(invalid="ignore"):
+            fails = {"unstable": int(np.sum(~d["stable"])),
+                     "gm": int(np.sum(d["stable"] & (d["gm_db"] < s.gm_db))),
+                     "pm": int(np.sum(d["stable"] & (d["pm_deg"] < s.pm_deg))),
+                     "pes": int(np.sum(d["stable"] & (d["pes_3sigma_nm"] > s.max_pes_nm)))}
+        pes = np.where(np.isfinite(d["pes_3sigma_nm"]), d["pes_3sigma_nm"], np.inf)
+        worst = np.argsort(-pes)[:n_worst]
+        rows = [{k: (bool(d[k][j]) if k == "stable" else
+                     (int(d[k][j]) if k == "index" else float(d[k][j]))) for k in d} for j in worst]
+        ok = d["stable"]
+        return {"drives": self.n, "seed": self.seed, "spec": asdict(self.spec) | {"max_pes_nm": s.max_pes_nm},
+                "pass_fraction": float(np.mean(self.passed())), "failures": fails,
+                "pes_3sigma_nm": {"median": float(np.median(d["pes_3sigma_nm"][ok])) if ok.any() else None,
+                                  "p99": float(np.percentile(d["pes_3sigma_nm"][ok], 99)) if ok.any() else None},
+                "gm_db_min": float(np.nanmin(d["gm_db"])) if ok.any() else None,
+                "pm_deg_min": float(np.nanmin(d["pm_deg"])) if ok.any() else None,
+                "max_pole_radius": float(np.max(d["pole_radius"])), "worst_drives": rows,
+                "seconds": self.seconds, "drives_per_second": self.n / self.seconds if self.seconds else None,
+                "workers": self.workers, "chunk": self.chunk, "meta": self.meta}
+
+    def fig_histogram(self):
+        """Histograms of the PES 3σ and the gain margin over the lot, with the spec limits."""
+        import matplotlib.pyplot as plt
+
+        from .plotting import COLORS, use_style
+
+        use_style()
+        d, s = self.data, self.spec
+        ok = d["stable"]
+        fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4))
+        axes[0].hist(d["pes_3sigma_nm"][ok], bins=40, color=COLORS["blue"])
+        axes[0].axvline(s.max_pes_nm, color=COLORS["red"], ls="--", label=f"spec {s.max_pes_nm:.3g} nm")
+        axes[0].set_xlabel("PES 3σ [nm]")
+        axes[1].hist(d["gm_db"][ok], bins=40, color=COLORS["green"])
+        axes[1].axvline(s.gm_db, color=COLORS["red"], ls="--", label=f"spec {s.gm_db:.3g} dB")
+        axes[1].set_xlabel("gain margin [dB]")
+        for ax in axes:
+            ax.set_ylabel("drives")
+            ax.legend(loc="upper right", fontsize=8)
+        fig.suptitle(f"{self.n} drives, pass fraction {np.mean(self.passed()):.3g}", fontsize=10)
+        fig.tight_layout()
+        return fig
+
+
+def _check_count(x: Any, name: str, minimum: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {x!r}")
+    return int(x)
+
+
+def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: int = 100, workers: int = 2,
+              scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
+              progress: bool | None = None) -> YieldResult:
+    """Evaluate a lot of ``n_drives`` drives (module docstring) and return a :class:`YieldResult`.
+
+    ``workers``: worker processes of a local Dask cluster (0: run in this process);
+    ``scheduler``: address of an existing Dask scheduler (then ``workers`` is ignored); ``chunk``:
+    drives per task; ``progress``: show Dask's progress bar (default: for lots over 5000 drives).
+    The results do not depend on ``chunk``, ``workers`` or ``scheduler``. Raises ``ValueError``
+    for a non-positive ``n_drives`` or ``chunk``, a negative ``workers``, or a bad ``spec``.
+    """
+    n = _check_count(n_drives, "n_drives", 1)
+    ch = _check_count(chunk, "chunk", 1)
+    w = _check_count(workers, "workers", 0)
+    if not isinstance(spec, YieldSpec):
+        raise TypeError(f"spec must be a YieldSpec, got {type(spec).__name__}")
+    seed = _check_count(seed, "seed", 0)
+    cd = prepare_controller(controller)
+    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
+    show = (n > 5000) if progress is None else bool(progress)
+    t0 = time.perf_counter()
+    if scheduler is None and w == 0:
+        parts = [evaluate_chunk(a, b, seed, cd, spread) for a, b in bounds]
+    else:
+        from dask.distributed import Client, LocalCluster
+        from dask.distributed import progress as dask_progress
+
+        cluster = None
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(str(scheduler))
+        try:
+            cdf = client.scatter(cd, broadcast=True)
+            futs = [client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False) for a, b in bounds]
+            if show:
+                dask_progress(futs)
+            parts = client.gather(futs)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    seconds = time.perf_counter() - t0
+    data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return YieldResult(data, spec, seed, seconds, scheduler if scheduler is not None else w, ch, cd.meta)
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+# ---------------------------------------------------------------------------------------------
+def add_cli(subparsers: Any) -> None:
+    """Add the ``yield`` subcommand to an argparse subparsers object (used by ``python -m hddlib``)."""
+    y = subparsers.add_parser("yield", help="production-lot yield of the baseline controller on Dask")
+    y.add_argument("--drives", type=int, required=True, help="number of drives in the lot")
+    g = y.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=2, help="local Dask worker processes (0: no Dask)")
+    g.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    y.add_argument("--chunk", type=int, default=100, help="drives per task (default 100)")
+    y.add_argument("--seed", type=int, default=2027, help="seed of the lot (default 2027)")
+    y.add_argument("--out", default="yield-out", help="output directory (default: yield-out)")
+
+
+def cli_main(args: Any) -> int:
+    """Run the ``yield`` subcommand; returns the exit code (2 for bad arguments)."""
+    import sys
+
+    try:
+        res = run_yield(args.drives, seed=args.seed, chunk=args.chunk,
+                        workers=0 if args.scheduler else args.workers, scheduler=args.scheduler,
+                        progress=True)
+    except (ValueError, TypeError) as err:
+        print(f"yield: {err}", file=sys.stderr)
+        return 2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig = res.fig_histogram()
+    fig.savefig(out / "yield_hist.png", dpi=110)
+    summ = res.summary()
+    (out / "yield_summary.json").write_text(json.dumps(summ, indent=1))
+    print(f"{summ['drives']} drives, pass fraction {summ['pass_fraction']:.4g}, "
+          f"{summ['drives_per_second']:.3g} drives/s; written to {out}")
+    return 0

@@ -1,0 +1,61 @@
+"""Production yield on Dask (hddlib.production)."""
+
+import numpy as np
+import pytest
+
+from hddlib import production as pr
+
+
+@pytest.fixture(scope="module")
+def cd():
+    return pr.prepare_controller()
+
+
+def test_vectorised_chunk_matches_the_per_drive_evaluation(cd):
+    r = pr.evaluate_chunk(0, 3, 2027, cd)
+    for i in range(2):
+        d = pr.evaluate_drive(i, 2027)
+        assert r["stable"][i] == d["stable"]
+        assert r["pole_radius"][i] == pytest.approx(d["pole_radius"], rel=1e-6)
+        assert r["gm_db"][i] == pytest.approx(d["gm_db"], abs=1e-3)
+        assert r["pm_deg"][i] == pytest.approx(d["pm_deg"], abs=1e-2)
+        assert r["s_peak_db"][i] == pytest.approx(d["s_peak_db"], abs=1e-3)
+        assert r["pes_3sigma_nm"][i] == pytest.approx(d["pes_3sigma_nm"], rel=1e-3)
+
+
+def test_results_do_not_depend_on_chunking_or_workers(cd):
+    a = pr.run_yield(12, chunk=12, workers=0)
+    b = pr.run_yield(12, chunk=5, workers=0)
+    c = pr.run_yield(12, chunk=4, workers=1)
+    d = pr.run_yield(12, chunk=3, workers=2)
+    for other in (b, c, d):
+        for k in a.data:
+            assert np.array_equal(a.data[k], other.data[k], equal_nan=True), k
+    s = a.summary()
+    assert s["drives"] == 12 and 0.0 <= s["pass_fraction"] <= 1.0
+    assert sum(s["failures"].values()) >= round(12 * (1 - s["pass_fraction"]))
+    # another seed is another lot
+    e = pr.run_yield(3, seed=1, workers=0)
+    assert not np.array_equal(e.data["pes_3sigma_nm"], a.data["pes_3sigma_nm"][:3])
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="n_drives"):
+        pr.run_yield(0)
+    with pytest.raises(ValueError, match="chunk"):
+        pr.run_yield(5, chunk=0, workers=0)
+    with pytest.raises(ValueError, match="pes_fraction"):
+        pr.YieldSpec(pes_fraction=0.0)
+    with pytest.raises(TypeError, match="Kv and Km"):
+        pr.prepare_controller(object())
+
+
+def test_cli_writes_histogram_and_summary(tmp_path):
+    import json
+
+    from hddlib.__main__ import main
+
+    assert main(["yield", "--drives", "4", "--workers", "0", "--chunk", "2", "--out", str(tmp_path)]) == 0
+    summ = json.loads((tmp_path / "yield_summary.json").read_text())
+    assert summ["drives"] == 4 and (tmp_path / "yield_hist.png").stat().st_size > 1000
+    assert main(["yield", "--drives", "-3", "--workers", "0", "--out", str(tmp_path)]) == 2
