@@ -374,8 +374,9 @@ def fig4():
     ax.plot(ff, db(np.where(band, np.nan, np.abs(rc["WT_fine"]))), color=COLORS["red"], lw=1.0,
             ls="--", label=r"$|\hat W T|$, $\hat W$ extrapolated")
     ax.axhline(0, color=COLORS["grey"], lw=0.8, ls=":")
-    ax.axhline(S_MAX_DB, color=COLORS["orange"], lw=0.6, ls=":")
-    ax.axhline(T_MAX_DB, color=COLORS["blue"], lw=0.6, ls=":")
+    ax.axhline(S_MAX_DB, color=COLORS["orange"], lw=0.8, ls=":",
+               label=f"limits: $|S|$ {S_MAX_DB:g} dB, $|T|$ {T_MAX_DB:g} dB")
+    ax.axhline(T_MAX_DB, color=COLORS["blue"], lw=0.8, ls=":")
     ax.set_ylim(-60, 12)
     ax.set_ylabel("Magnitude [dB]")
     ax.set_title(f"Fig. 4: robust stability, order-{W_ORDER} SDP weight refined to {npts} points")
