@@ -147,7 +147,7 @@ def check_int(n: Any, name: str, *, min_value: int | None = None, max_value: int
 def check_choice(x: Any, name: str, choices) -> Any:
     """``x`` must be one of ``choices`` (compared with ``==``; strings are case-sensitive)."""
     try:
-        ok = any(x == c and type(x) is type(c) for c in choices)
+        ok = any(isinstance(x, type(c)) and not isinstance(x, (bool, np.bool_)) and x == c for c in choices)
     except Exception:  # noqa: BLE001 - an array compared with a string, etc.
         ok = False
     if not ok:

@@ -393,6 +393,14 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
 
     Raises ``ValueError`` for an empty list of centres, a centre ``<= 0`` or ``>=`` Nyquist
     ``1/(2 Ts)``, or ``alpha`` outside ``(0, 1)``.
+
+    Examples
+    --------
+    One band at a quarter of the sampling rate, where ``cos(2 pi Omega Ts) = 0``:
+
+    >>> BQ, AQ = band_q_coefficients([2500.0], 0.9, 1e-4)
+    >>> [round(float(x), 6) for x in AQ], [round(float(x), 6) for x in BQ]
+    ([1.0, 0.0, 0.81], [0.0, -0.19])
     """
     Ts = _check_Ts(Ts)
     a = _check_alpha(alpha)

@@ -476,7 +476,11 @@ def three_sigma(x: Any) -> float:
 
     The HDD industry's measure of track-following accuracy (Bagherieh & Horowitz Sec. V-B; the
     IEEJ benchmark's 3σ of the head position). Raises ``ValueError`` for an empty or non-finite
-    record."""
+    record.
+
+    >>> three_sigma([1.0, -1.0, 1.0, -1.0])
+    3.0
+    """
     a = np.asarray(x, dtype=float).reshape(-1)
     if a.size < 2:
         raise ValueError("x must have at least 2 samples")

@@ -165,7 +165,17 @@ class OverboundResult:
 
 def relative_error_bounds(delta_m, F=None):
     """``(lower, U_0, U_1)`` of the relative-error problem: ``W_l = delta_m``,
-    ``W_u^2 = delta_m^2 + gamma F`` with ``F = delta_m^2`` by default (Section VI-C)."""
+    ``W_u^2 = delta_m^2 + gamma F`` with ``F = delta_m^2`` by default (Section VI-C).
+
+    ``delta_m`` and ``F``: 1-D, finite, strictly positive (``ValueError`` otherwise, naming the
+    argument).
+
+    Examples
+    --------
+    >>> L, U0, U1 = relative_error_bounds([0.1, 0.2])
+    >>> [round(float(x), 6) for x in U0], [round(float(x), 6) for x in U1]
+    ([0.01, 0.04], [0.01, 0.04])
+    """
     d = _positive(delta_m, "delta_m")
     F = d**2 if F is None else _positive(F, "F")
     if F.shape != d.shape:
