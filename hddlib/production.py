@@ -133,7 +133,7 @@ def _grids(Ts: float, n_margin: int = 4000) -> tuple[np.ndarray, np.ndarray]:
 
     fn = 0.5 / Ts
     fm = np.geomspace(1.0, 0.99995 * fn, int(n_margin))
-    lin = np.arange(1.0, 0.99995 * fn, 4.0)
+    lin = np.arange(1.0, 0.99995 * fn, 8.0)
     dense = [np.linspace(f0 * (1 - 12 * z), f0 * (1 + 12 * z), 121) for _, f0, z in IEEJ_FAN_MODES]
     fp = np.unique(np.concatenate([lin] + dense))
     return fm, fp
@@ -272,11 +272,13 @@ def _zoh_response(mod: dict, z: np.ndarray, T: float) -> np.ndarray:
         out += np.sum(rr * T**2 * (zz + 1) / (2 * (zz - 1) ** 2), axis=1)
     k = np.flatnonzero(f[0] > 0.0)
     p = _poles(f[:, k], zeta[:, k])[..., None]
-    pc = np.conj(p)
-    c = r[:, k][..., None] / (p - pc)
-    for q, cq in ((p, c), (pc, -c)):
-        e = np.exp(q * T)
-        out += np.sum(cq * (e - 1) / (q * (zz - e)), axis=1)
+    # the conjugate pair c a/(z - e) + conj: a = (e - 1)/p, c = r/(p - conj p), as one real-
+    # coefficient second-order fraction (b1 z + b0)/(z^2 + a1 z + a0): one division per mode
+    e = np.exp(p * T)
+    a = (r[:, k][..., None] / (p - np.conj(p))) * (e - 1) / p
+    b1, b0 = 2 * a.real, -2 * (a * np.conj(e)).real
+    a1, a0 = -2 * e.real, np.abs(e) ** 2
+    out += np.sum((b1 * zz + b0) / ((zz + a1) * zz + a0), axis=1)
     return out
 
 

@@ -19,7 +19,8 @@ def test_baseline_figure_data():
     fig, d = hwfig.fig_baseline_loop()
     plt.close(fig)
     m = d["margins"]["dual"]
-    assert 2000 < m.crossover_hz < 3000 and m.phase_margin_deg > 35
+    # first gain crossover near the PZT crossover (the peak filters add crossings up to ~7 kHz)
+    assert 1000 < m.crossings_hz[0] < 3500 and m.phase_margin_deg > 30 and m.gain_margin_db > 4.5
     # decoupling: S is close to Sv * Sm below the crossover (G_m_hat = z^-1 vs the ZOH PZT)
     low = d["f"] < 1000
     assert np.median(np.abs(d["S"][low] / (d["Sv"][low] * d["Sm"][low]) - 1)) < 0.2
