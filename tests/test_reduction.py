@@ -8,6 +8,7 @@ python-control's continuous ``hsvd``/``balred`` (slycot) give an independent ref
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.linalg as sla
 
 from hddlib.frequency import evaluate
@@ -59,7 +60,14 @@ def _hinf_dense(sys, n=4000):
 def test_hsv_match_continuous_bilinear_equivalent(seed):
     sysd = _random_stable_discrete(10, seed)
     ours = hankel_singular_values(sysd)
-    ref = np.sort(control.hankel_singular_values(_bilinear_to_continuous(sysd)))[::-1]
+    # reference: the continuous Gramians of the bilinear equivalent (scipy's Lyapunov solver).
+    # python-control's hankel_singular_values takes sqrt of eig(PQ) unclipped, so round-off makes
+    # its smallest value NaN on some machines (seen for seed 1).
+    sc = _bilinear_to_continuous(sysd)
+    Ac, Bc, Cc = (np.asarray(m) for m in (sc.A, sc.B, sc.C))
+    P = scipy.linalg.solve_continuous_lyapunov(Ac, -Bc @ Bc.T)
+    Q = scipy.linalg.solve_continuous_lyapunov(Ac.T, -Cc.T @ Cc)
+    ref = np.sqrt(np.clip(np.sort(np.linalg.eigvals(P @ Q).real)[::-1], 0.0, None))
     np.testing.assert_allclose(ours, ref, rtol=1e-5, atol=1e-8 * ref[0])
 
 
