@@ -462,3 +462,16 @@ def test_seed_helpers_match_numpy_streams():
     g = np.random.default_rng(3)
     assert V.as_generator(g) is g
     assert isinstance(V.as_generator(None, allow_none=True), np.random.Generator)
+
+
+def test_trapezoid_weights_rejects_a_decreasing_or_short_grid():
+    from hddlib.datadriven import trapezoid_weights
+
+    w = trapezoid_weights(np.array([1.0, 2.0, 4.0]))
+    assert np.all(w > 0) and w.sum() == pytest.approx(3.0)
+    with pytest.raises(ValueError, match="freq_hz"):
+        trapezoid_weights(np.array([4.0, 2.0, 1.0]))  # was: negative weights, silently
+    with pytest.raises(ValueError, match="freq_hz"):
+        trapezoid_weights(np.array([1.0]))
+    with pytest.raises((ValueError, TypeError), match="freq_hz"):
+        trapezoid_weights(np.array([1.0, np.nan]))

@@ -39,10 +39,14 @@ __all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult
 
 
 def trapezoid_weights(freq_hz: np.ndarray) -> np.ndarray:
-    """Trapezoidal quadrature weights (Hz) on a grid: ``sum(w * g) ~ integral g df``."""
-    f = np.asarray(freq_hz, float)
-    if f.size < 2:
-        raise ValueError("need at least two frequencies for a quadrature")
+    """Trapezoidal quadrature weights (Hz) on a grid: ``sum(w * g) ~ integral g df``.
+
+    ``freq_hz`` must be 1-D, finite and strictly increasing with at least two lines (a decreasing
+    grid would give negative weights); raises ``ValueError``/``TypeError`` naming it otherwise.
+    """
+    from ..validation import check_grid
+
+    f = check_grid(freq_hz, name="freq_hz", min_size=2)
     w = np.zeros_like(f)
     d = np.diff(f)
     w[:-1] += d / 2
