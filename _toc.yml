@@ -22,6 +22,9 @@ parts:
   - caption: "Your own drive"
     chapters:
       - file: book/own_drive/own_drive
+  - caption: "Capstone: from a production lot to a shipped controller"
+    chapters:
+      - file: book/capstone/capstone
   # Further chapters go here, in this order: book/own_drive/... after the papers, then
   # book/capstone/...; the appendices, the API reference and the references stay last.
   - caption: Appendix

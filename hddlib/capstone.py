@@ -35,7 +35,7 @@ import control
 import numpy as np
 
 __all__ = [
-    "DESIGN_SEED", "N_DRIVES", "N_LINES", "N_ITER", "LOT_SEED", "W_ORDERS", "RRO_HARMONICS",
+    "DESIGN_SEED", "N_LOT", "N_DRIVES", "N_LINES", "N_ITER", "LOT_SEED", "W_ORDERS", "RRO_HARMONICS",
     "AUDIO_PEAKS_HZ", "Q_ALPHA", "ShippedController", "design_lot", "uncertainty", "weight_sweep",
     "data_driven_design", "nominal_w_design", "shipped", "addon", "theorem3", "lot_yield",
 ]
@@ -43,9 +43,11 @@ __all__ = [
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
 DESIGN_SEED = 2031
 #: Design drives, measured lines in the H2 band (10 Hz - 19 kHz) and SIMO iterations (at most).
-N_DRIVES, N_LINES, N_ITER = 5, 200, 8
+N_DRIVES, N_LINES, N_ITER = 6, 80, 8
 #: Extra lines from 19.1 kHz to just below Nyquist (H-infinity only, as in the Bagherieh chapter).
-N_EXTRA = 61
+N_EXTRA = 16
+#: Drives of the chapter's production lot.
+N_LOT = 400
 #: Seed of the production lot (:func:`hddlib.production.run_yield`'s default).
 LOT_SEED = 2027
 #: Candidate orders of the over-bound ``W``.
@@ -85,14 +87,18 @@ def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8
     10 Hz - 19 kHz, ``N_EXTRA`` + 1 to just below Nyquist) under the drive's fan vibration and
     sensor noise (IEEJ levels), ``n_avg`` periods. Returns ``plants`` (true, for verification
     only), ``vcm``, ``pzt`` (:class:`~hddlib.io.FRFData`), ``data``
-    (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, lumped run-out and noise of
-    :func:`hddlib.hardware.levels.lumped_disturbances`), ``Ts`` and ``seconds``. Raises
+    (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, the run-out and noise spectra R, N
+    of the Bagherieh chapter, :func:`~hddlib.hardware.disturbances.bagherieh_runout` / ``_noise``), ``Ts`` and ``seconds``. Raises
     ``ValueError`` for fewer than 2 drives.
     """
     from .datadriven import VCM_UNIT, DualStageData
-    from .hardware import levels as lv
     from .hardware import rig
-    from .hardware.disturbances import ieej_fan_vibration, ieej_sensor_noise
+    from .hardware.disturbances import (
+        bagherieh_noise,
+        bagherieh_runout,
+        ieej_fan_vibration,
+        ieej_sensor_noise,
+    )
     from .hardware.population import dual_stage_sets
 
     if isinstance(n_drives, bool) or int(n_drives) != n_drives or n_drives < 2:
@@ -107,9 +113,9 @@ def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8
     pzt = rig.measure_population([p.pzt for p in plants], fr, Ts, seed=int(seed) + 2, **kw)
     f = vcm.freq_hz
     n = int(np.sum(f <= 19000.0 + 1e-9))
-    lump = lv.lumped_disturbances(Ts=Ts)
+    runout, meas = bagherieh_runout(Ts=Ts), bagherieh_noise(Ts=Ts)
     data = DualStageData(f[:n], Ts, vcm.response[:, :n] * VCM_UNIT, pzt.response[:, :n],
-                         lump["runout"].psd(f[:n]), lump["noise"].psd(f[:n]),
+                         runout.psd(f[:n]), meas.psd(f[:n]),
                          f[n:], vcm.response[:, n:] * VCM_UNIT, pzt.response[:, n:])
     return {"plants": plants, "vcm": vcm, "pzt": pzt, "data": data, "Ts": Ts,
             "seconds": time.perf_counter() - t0}

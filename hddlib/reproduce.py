@@ -63,6 +63,7 @@ PARTS: dict[str, str] = {
     "kinney": "hddlib.figures.kinney",
     "bagherieh": "hddlib.figures.bagherieh",
     "chen": "hddlib.figures.chen",
+    "capstone": "hddlib.figures.capstone",
 }
 
 

@@ -1,0 +1,128 @@
+"""The capstone chapter's figures and metrics (issue 15): the pipeline of :mod:`hddlib.capstone`
+(cached there, shared with the chapter), saved by :func:`reproduce`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import capstone as cp
+
+__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "yields", "reproduce"]
+
+
+def fig_weights():
+    """``delta_m`` and the refined ``|W|`` of the chosen order for both actuators."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import use_style
+
+    use_style()
+    k = cp.weight_order()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), sharey=True)
+    for ax, a in zip(axes, ("vcm", "pzt")):
+        u = cp.uncertainty(a, k)
+        ax.semilogx(u.f, 20 * np.log10(u.delta_m), label="delta_m")
+        ax.semilogx(u.f, 20 * np.log10(u.W_f), label=f"|W|, order {k}")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_title(a.upper())
+    axes[0].set_ylabel("magnitude [dB]")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_theorem3():
+    """Theorem 3 index (Eq. 18, Kinney's weights) of both designs, with and without the add-on."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import use_style
+
+    use_style()
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for w, a in (("data-driven", False), ("data-driven", True), ("nominal-W", False)):
+        r = cp.theorem3(w, a)
+        ax.semilogx(r["f"], 20 * np.log10(r["value"]), label=f"{w}{' + add-on' if a else ''}")
+    ax.axhline(0, color="k", lw=0.8, ls="--")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("index [dB]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_yield(res: dict):
+    """Histograms over the lot of the PES 3σ (stable drives) and of the gain margin (finite
+    values; a drive without a phase crossover has none) for every controller of ``res``
+    (:func:`hddlib.capstone.lot_yield`), with the spec limits."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import use_style
+
+    use_style()
+    names = [k for k in res if not k.startswith("_")]
+    spec = res[names[0]].spec
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for k in names:
+        d = res[k].data
+        pes = d["pes_3sigma_nm"][d["stable"]]
+        gm = d["gm_db"][np.isfinite(d["gm_db"])]
+        n_st = int(np.sum(d["stable"]))
+        if pes.size:
+            axes[0].hist(pes, bins=30, histtype="step", label=f"{k} ({n_st} stable)")
+        if gm.size:
+            axes[1].hist(gm, bins=30, histtype="step", label=k)
+    axes[0].axvline(spec.max_pes_nm, color="k", ls="--", lw=0.8)
+    axes[1].axvline(spec.gm_db, color="k", ls="--", lw=0.8)
+    axes[0].set_xlabel("PES 3σ [nm]")
+    axes[1].set_xlabel("gain margin [dB]")
+    for ax in axes:
+        ax.set_ylabel("drives")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def yields(n_drives: int = cp.N_LOT, workers: int = 2) -> dict:
+    """Baseline, data-driven design and design + add-on on one lot (one Dask client)."""
+    return cp.lot_yield({"baseline": None, "design": cp.shipped(cp.data_driven_design()),
+                         "design + add-on": cp.addon()["controller"]}, n_drives, workers=workers)
+
+
+def reproduce(out_dir: Path):
+    """Save the figures; return the metrics of issue 15 point 3 as a ``PartResult``."""
+    from ..reproduce import Metric, PartResult, save_figure
+
+    out_dir = Path(out_dir)
+    ids = [save_figure(fig_weights(), out_dir, "weights"), save_figure(fig_theorem3(), out_dir, "theorem3")]
+    res = yields()
+    ids.append(save_figure(fig_yield(res), out_dir, "yield"))
+    dd = res["design"].summary()
+    nw = cp.nominal_w_design()
+    nw_gm = None
+    if hasattr(nw, "controller"):
+        r = cp.lot_yield({"nominal-W": cp.shipped(nw)}, cp.N_LOT, workers=2)["nominal-W"]
+        nw_gm = r.summary()["gm_db_min"]
+    n = res["baseline"].n
+
+    def pct(k):
+        return 100.0 * float(np.mean(res[k].passed()))
+
+    lot = f"{n} drives, seed {cp.LOT_SEED}, audio vibration included; spec GM>=4 dB, PM>=30 deg, PES 3s<=20% TP"
+    m = {
+        "weight_order": Metric(cp.weight_order(), note="lowest order within 1 dB of order 6 (both actuators)"),
+        "ddesign_worst_gm_db": Metric(np.nan if dd["gm_db_min"] is None else dd["gm_db_min"], unit="dB",
+                                      note=f"smallest GM over the stable drives of the lot ({lot})"),
+        "nominal_w_design_worst_gm_db": Metric(np.nan if nw_gm is None else nw_gm, unit="dB",
+                                               note="same for the nominal design with |W T| < 1"),
+        "addon_thm3_index": Metric(cp.theorem3("data-driven", True)["index"],
+                                   note="Eq. 18 with Kinney's W on the measured lines (< 1: robust)"),
+        "yield_baseline_pct": Metric(pct("baseline"), unit="%", note=lot),
+        "yield_design_pct": Metric(pct("design"), unit="%", note=lot),
+        "yield_design_addon_pct": Metric(pct("design + add-on"), unit="%", note=lot),
+        "yield_drives": Metric(n),
+        "yield_drives_per_second": Metric(3 * n / res["_seconds"], unit="1/s",
+                                          note="drive evaluations per second, 2 local workers, 3 controllers"),
+    }
+    return PartResult(ids, m)
