@@ -199,3 +199,18 @@ def test_stopping_rule_of_the_dual_stage_designs():
     assert len(d.report.iterations) == 4 and d.report.converged and d.report.stopped is None
     d2 = design_single_stage(frf, 4, bounds_db={"S": 6.0}, n_iter=2)
     assert not d2.report.converged and len(d2.report.iterations) == 2
+
+
+def test_nan_or_nonpositive_weight_rejected_at_entry():
+    """A bound callable returning NaN is named at the entry point (it used to surface as a solver
+    NumericalError)."""
+    import warnings
+
+    from hddlib.datadriven.single_stage import single_stage_problem
+
+    plants = _easy_family(2)
+    frf = _frf(plants, log_grid(50.0, 0.999 * 0.5 / TS, 120))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ValueError, match="bounds_db\\['S'\\]"):
+            single_stage_problem(frf, 6, bounds_db={"S": lambda f: np.full(f.shape, np.nan)})

@@ -271,6 +271,11 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     one, zero = np.ones(F), np.zeros(F)
     loop = Loop("single", fac, np.array([[one, zero]]), np.array([zero, one]))
     W = [HinfSpec("single", SINGLE_LOOPS[k], _weight_fn(k, b), k) for k, b in bounds.items()]
+    for spec in W:  # a NaN, infinite or non-positive weight would surface only as a solver failure
+        wv = np.asarray(spec.weight(f), float)
+        if wv.shape not in ((F,), ()) or not np.all(np.isfinite(wv)) or np.any(wv <= 0):
+            raise ValueError(f"bounds_db[{spec.label!r}] gives a weight that is not finite and positive on every "
+                             "line (a callable must return finite dB values of the frequency array)")
     obj = H2Term("e", "single", [("S", R), ("T", N)])
     cons = [] if u_var_max is None else [H2Term("u", "single", [("U_r_u0", R + N)], eta=float(u_var_max))]
     prob = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), par.n_num), {"single": loop},
