@@ -501,9 +501,11 @@ class YieldResult:
         axes[0].hist(d["pes_3sigma_nm"][ok], bins=40, color=COLORS["blue"])
         axes[0].axvline(s.max_pes_nm, color=COLORS["red"], ls="--", label=f"spec {s.max_pes_nm:.3g} nm")
         axes[0].set_xlabel("PES 3σ [nm]")
-        axes[1].hist(d["gm_db"][ok], bins=40, color=COLORS["green"])
+        gm = d["gm_db"][ok]
+        n_inf = int(np.sum(np.isinf(gm)))  # no phase crossover inside the unit circle: GM = inf
+        axes[1].hist(gm[np.isfinite(gm)], bins=40, color=COLORS["green"])
         axes[1].axvline(s.gm_db, color=COLORS["red"], ls="--", label=f"spec {s.gm_db:.3g} dB")
-        axes[1].set_xlabel("gain margin [dB]")
+        axes[1].set_xlabel("gain margin [dB]" + (f" ({n_inf} drives with GM = inf not shown)" if n_inf else ""))
         for ax in axes:
             ax.set_ylabel("drives")
             ax.legend(loc="upper right", fontsize=8)

@@ -59,3 +59,13 @@ def test_cli_writes_histogram_and_summary(tmp_path):
     summ = json.loads((tmp_path / "yield_summary.json").read_text())
     assert summ["drives"] == 4 and (tmp_path / "yield_hist.png").stat().st_size > 1000
     assert main(["yield", "--drives", "-3", "--workers", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_histogram_with_an_infinite_gain_margin():
+    """A drive without a phase crossover has GM = inf; the histogram leaves it out and says so."""
+    r = pr.run_yield(3, chunk=3, workers=0)
+    r.data["gm_db"] = r.data["gm_db"].copy()
+    r.data["gm_db"][0] = np.inf
+    r.data["stable"] = np.ones_like(r.data["stable"], dtype=bool)
+    fig = r.fig_histogram()
+    assert "GM = inf" in fig.axes[1].get_xlabel()
