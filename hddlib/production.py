@@ -368,12 +368,12 @@ def evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread:
     """Evaluate drives ``start .. stop-1`` of the lot, vectorised; returns arrays per drive:
     ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``.
 
-    Runs with one BLAS thread (``threadpoolctl``, when installed): the parallelism is across
-    chunks, and one thread keeps every drive's arithmetic the same in any chunk."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional
-        return _evaluate_chunk(start, stop, seed, cd, spread)
+    Runs with one BLAS thread (``threadpoolctl``): the parallelism is across chunks, and one
+    thread keeps every drive's arithmetic the same in this process and in a Dask worker (whose
+    BLAS is single-threaded too), so results agree bit for bit; many small products are also
+    faster on one thread than on contending ones."""
+    from threadpoolctl import threadpool_limits
+
     with threadpool_limits(1):
         return _evaluate_chunk(start, stop, seed, cd, spread)
 
