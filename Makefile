@@ -11,7 +11,10 @@ STAMP  := $(VENV)/.installed-stamp
 TIMED  := $(BIN)/python tools/timed.py
 # MPLBACKEND changes figure outputs and breaks nbval's references (facts.md): never pass it on.
 CLEAN_ENV := env -u MPLBACKEND
-NBVAL  := $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with book/sanitize.cfg -p no:cacheprovider -q
+# Two pytest-xdist workers (the machine has 2 cores); --dist loadfile keeps each notebook's cells, and each
+# test file's fixtures, on one worker (one kernel per notebook, in order).
+PAR    := -n 2 --dist loadfile
+NBVAL  := $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with book/sanitize.cfg -p no:cacheprovider -q $(PAR)
 NOTEBOOKS = $(shell git ls-files 'book/*.ipynb' 2>/dev/null || find book -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*')
 
 .PHONY: help setup assets book test lint unit doctest nbval book-strict browser lab reproduce bench clean
@@ -46,7 +49,7 @@ lint: $(STAMP)
 	@$(TIMED) "ruff check" $(BIN)/ruff check .
 
 unit: $(STAMP)
-	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q
+	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q $(PAR)
 
 # The Examples sections of the library's docstrings, run as doctests.
 doctest: $(STAMP)
@@ -67,7 +70,7 @@ browser: $(STAMP)
 
 test: $(STAMP)
 	@$(TIMED) "ruff check" $(BIN)/ruff check .
-	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q
+	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q $(PAR)
 	@$(TIMED) "doctest hddlib" $(CLEAN_ENV) $(BIN)/pytest --doctest-modules hddlib -q -p no:cacheprovider
 	@if [ -n "$(strip $(NOTEBOOKS))" ]; then $(TIMED) "nbval (strict) book/" $(CLEAN_ENV) $(NBVAL) $(NOTEBOOKS); \
 	 else echo "[stage] nbval: no notebooks under book/ yet"; fi
