@@ -15,6 +15,11 @@
 * Docstrings write magnitudes as ``|S|``; reStructuredText would read that as
   a substitution reference (an error). Bars outside backquotes are escaped
   before autodoc parses a docstring (table rows are left alone).
+* A module docstring may carry section titles (a line underlined with
+  ``---``), which reStructuredText does not allow inside an autodoc entry.
+  After napoleon has turned its own sections (Parameters, Examples, ...)
+  into fields and rubrics, any remaining underlined title becomes a
+  ``.. rubric::``.
 * The bibliography style ``authoryear``: the list is labelled and sorted
   "Kinney et al., 2007", the same form the text cites with
   ``bibtex_reference_style: author_year``, instead of numbers.
@@ -158,6 +163,19 @@ def _escape_bars(app, what, name, obj, options, lines: list[str]) -> None:
         lines[i] = "".join(parts)
 
 
+_UNDERLINE = re.compile(r"^([-=~^\"'`#*+])\1{2,}\s*$")
+
+
+def _rubric_titles(app, what, name, obj, options, lines: list[str]) -> None:
+    for i in range(len(lines) - 1):
+        title, under = lines[i], lines[i + 1]
+        if not title.strip() or title[0].isspace() or _UNDERLINE.match(title):
+            continue
+        if not _UNDERLINE.match(under) or (i and lines[i - 1].strip()):
+            continue
+        lines[i], lines[i + 1] = f".. rubric:: {title.strip()}", ""
+
+
 def _add_static(app: Sphinx) -> None:
     app.config.html_static_path.append(str(Path(__file__).with_name("static")))
 
@@ -169,4 +187,6 @@ def setup(app: Sphinx) -> dict:
     app.connect("html-page-context", _dedupe_scripts, priority=900)
     app.connect("missing-reference", _resolve_hddlib)
     app.connect("autodoc-process-docstring", _escape_bars)
+    # after napoleon, which has turned its own sections into fields
+    app.connect("autodoc-process-docstring", _rubric_titles, priority=900)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
