@@ -195,3 +195,161 @@ def test_checker_detects_problems(tmp_path: Path):
     p.write_text(json.dumps(glued))
     with pytest.raises(AssertionError, match=r"kin_fig"):
         test_glue_keys_are_glued(p)
+
+
+# --- The chapter text links every hddlib function its code calls to the API reference (issue 13) ---
+# A public function or class of a module documented in book/api/*.md, called in a code cell (as
+# `mod.func(...)` through an imported module or alias, or as `func(...)` after `from mod import
+# func`), must be named by a {py:...} role somewhere in the notebook's markdown. Roles are matched
+# by the object they resolve to, so `~hddlib.datadriven.design_simo` and
+# `hddlib.datadriven.strategies.design_simo` both count. Figure wrappers, plotting and widgets
+# have no API entry and are not checked.
+API_MODULES = ("hddlib.frequency", "hddlib.hardware", "hddlib.overbound", "hddlib.datadriven",
+               "hddlib.youla", "hddlib.reduction", "hddlib.io", "hddlib.validation")
+NOT_LINKED = ("hddlib.figures", "hddlib.plotting", "hddlib.widgets")
+PY_ROLE = re.compile(r"\{py:(?:func|class|meth|obj|data|attr|exc|mod)\}`(?:[^`<]*<)?~?\.?([\w.]+)>?`")
+LINK_CHECK_SKIP = {"book/capstone/capstone.ipynb"}  # not yet linked
+CHAPTERS = [p for p in NB if str(p.relative_to(ROOT)) not in LINK_CHECK_SKIP]
+
+
+def _in(name: str, prefixes: tuple[str, ...]) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+def _module(name: str):
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        return None
+
+
+def resolve_dotted(dotted: str):
+    """The object a dotted name refers to (longest importable module, then attributes), or None."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        obj = _module(".".join(parts[:k]))
+        if obj is None:
+            continue
+        try:
+            for p in parts[k:]:
+                obj = getattr(obj, p)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def _is_public(module, name: str) -> bool:
+    names = getattr(module, "__all__", None)
+    return name in names if names is not None else not name.startswith("_")
+
+
+def hddlib_calls(nb: dict) -> dict[str, object]:
+    """Public functions/classes of the API modules that the code cells call: {"module.name": object}."""
+    import ast
+
+    mods: dict[str, str] = {}  # local name -> hddlib module
+    objs: dict[str, tuple[str, str]] = {}  # local name -> (module, attribute)
+    trees = []
+    for c in code_cells(nb):
+        src = "\n".join(ln for ln in "".join(c["source"]).splitlines() if not ln.lstrip().startswith(("%", "!")))
+        try:
+            trees.append(ast.parse(src))
+        except SyntaxError:
+            continue
+    for tree in trees:
+        for n in ast.walk(tree):
+            if isinstance(n, ast.Import):
+                for a in n.names:
+                    if a.name.split(".")[0] == "hddlib":  # `import hddlib.x` binds `hddlib`
+                        mods[a.asname or "hddlib"] = a.name if a.asname else "hddlib"
+            elif isinstance(n, ast.ImportFrom) and n.level == 0 and (n.module or "").startswith("hddlib"):
+                for a in n.names:
+                    full = f"{n.module}.{a.name}"
+                    if _module(full) is not None:
+                        mods[a.asname or a.name] = full
+                    else:
+                        objs[a.asname or a.name] = (n.module, a.name)
+    found: dict[str, object] = {}
+    for tree in trees:
+        for n in ast.walk(tree):
+            if not isinstance(n, ast.Call):
+                continue
+            chain, f = [], n.func
+            while isinstance(f, ast.Attribute):
+                chain.insert(0, f.attr)
+                f = f.value
+            if not isinstance(f, ast.Name):
+                continue
+            if not chain and f.id in objs:
+                mod_name, attr = objs[f.id]
+            elif chain and f.id in mods:
+                mod_name, rest = mods[f.id], list(chain)
+                while len(rest) > 1 and _module(f"{mod_name}.{rest[0]}") is not None:
+                    mod_name = f"{mod_name}.{rest.pop(0)}"
+                attr = rest[0]  # a function, or the class whose method is called
+            else:
+                continue
+            if not _in(mod_name, API_MODULES) or _in(mod_name, NOT_LINKED):
+                continue
+            module = _module(mod_name)
+            obj = getattr(module, attr, None)
+            if obj is None or not callable(obj) or not _is_public(module, attr):
+                continue
+            found.setdefault(f"{mod_name}.{attr}", obj)
+    return found
+
+
+def linked_targets(nb: dict) -> list[str]:
+    """Targets of the {py:...} roles in the markdown cells."""
+    text = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
+    return PY_ROLE.findall(text)
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=[str(p.relative_to(ROOT)) for p in CHAPTERS])
+def test_text_links_called_functions(path: Path):
+    nb = json.loads(path.read_text())
+    targets = linked_targets(nb)
+    unresolved = sorted(t for t in targets if not t.startswith("hddlib") or resolve_dotted(t) is None)
+    assert not unresolved, f"{path.name}: py roles naming no hddlib object: {unresolved}"
+    linked = {id(resolve_dotted(t)) for t in targets}
+    missing = sorted(name for name, obj in hddlib_calls(nb).items() if id(obj) not in linked)
+    assert not missing, (
+        f"{path.name}: the code calls these hddlib functions but the text never links them to the API "
+        f"reference (name each where the text introduces the step, e.g. "
+        f"{{py:func}}`~hddlib.overbound.nominal_frf`): {missing}"
+    )
+
+
+def test_link_checker_detects_unlinked_calls(tmp_path: Path):
+    nb = {
+        "cells": [
+            {"cell_type": "markdown", "metadata": {}, "source": [
+                "The nominal FRF ({py:func}`ob.nominal_frf <hddlib.overbound.nominal_frf>`) and\n",
+                "the design ({py:func}`~hddlib.datadriven.design_simo`).\n"]},
+            {"cell_type": "code", "metadata": {}, "execution_count": 1, "outputs": [], "source": [
+                "%matplotlib inline\n",
+                "from hddlib import overbound as ob\n",
+                "import hddlib.figures.kinney as K\n",
+                "from hddlib.frequency import evaluate\n",
+                "from hddlib.datadriven.strategies import design_simo, _initial_channels\n",
+                "F, d = ob.nominal_frf(f, G)\n",
+                "g = evaluate(P, f)\n",
+                "W = ob.spectral.spectral_factor(B)\n",
+                "K.fig3(); design_simo(data); _initial_channels(f)\n"]},
+        ],
+        "metadata": {}, "nbformat": 4, "nbformat_minor": 5,
+    }
+    assert set(hddlib_calls(nb)) == {"hddlib.overbound.nominal_frf", "hddlib.frequency.evaluate",
+                                     "hddlib.overbound.spectral.spectral_factor",
+                                     "hddlib.datadriven.strategies.design_simo"}
+    p = tmp_path / "unlinked.ipynb"
+    p.write_text(json.dumps(nb))
+    with pytest.raises(AssertionError, match=r"evaluate.*spectral_factor"):
+        test_text_links_called_functions(p)
+    nb["cells"][0]["source"].append("A typo: {py:func}`~hddlib.frequency.evaluat`.\n")
+    p.write_text(json.dumps(nb))
+    with pytest.raises(AssertionError, match=r"hddlib.frequency.evaluat\b"):
+        test_text_links_called_functions(p)
