@@ -31,8 +31,9 @@ Controllers: any object with discrete-time ``Kv``, ``Km`` (python-control, ``dt 
 sensitivity-decoupling structure (Bagherieh & Horowitz Fig. 3): ``u_m = K_m e``,
 ``u_v = K_v (e + Ĝ_m u_m)``, with optional ``pzt_model`` (``Ĝ_m``, default ``z^-1``) and the
 multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
-:class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH). The default is the
-hardware chapter's baseline.
+:class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH); or any object
+with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs), such as
+:class:`hddlib.capstone.ShippedController`. The default is the hardware chapter's baseline.
 
 Example (the capstone chapter)::
 
@@ -63,8 +64,10 @@ __all__ = [
     "prepare_controller",
     "draw_lot",
     "evaluate_chunk",
+    "evaluate_plants",
     "evaluate_drive",
     "run_yield",
+    "run_lot",
     "add_cli",
     "cli_main",
 ]
@@ -192,16 +195,26 @@ def prepare_controller(controller: Any = None, n_margin: int = 4000) -> Controll
         from .hardware.baseline import baseline_controller
 
         controller = baseline_controller()
-    Kv, Km = getattr(controller, "Kv", None), getattr(controller, "Km", None)
-    if not all(isinstance(k, control.LTI) and control.isdtime(k, strict=True) for k in (Kv, Km)):
-        raise TypeError("controller must have discrete python-control Kv and Km (sensitivity decoupling); "
-                        f"got {type(controller).__name__}")
-    Ts = float(Kv.dt)
-    if abs(float(Km.dt) - Ts) > 1e-9 * Ts:
-        raise TypeError(f"controller.Kv and .Km must share one sampling time, got {Kv.dt} and {Km.dt}")
-    Gm = getattr(controller, "pzt_model", None)
-    Gm = control.tf([1.0], [1.0, 0.0], Ts) if Gm is None else Gm
-    kbar = _composite(*(_ss_mats(control.ss(k)) for k in (Kv, Km, Gm)))
+    Kb = getattr(controller, "kbar", None)
+    if Kb is not None:
+        # a ready composite e -> [u_v, u_m] (one realisation, no block repeated)
+        if not (isinstance(Kb, control.LTI) and control.isdtime(Kb, strict=True)
+                and Kb.ninputs == 1 and Kb.noutputs == 2):
+            raise TypeError("controller.kbar must be a discrete python-control system e -> [u_v, u_m] "
+                            f"(1 input, 2 outputs); got {Kb!r:.80}")
+        Ts = float(Kb.dt)
+        kbar = _ss_mats(control.ss(Kb))
+    else:
+        Kv, Km = getattr(controller, "Kv", None), getattr(controller, "Km", None)
+        if not all(isinstance(k, control.LTI) and control.isdtime(k, strict=True) for k in (Kv, Km)):
+            raise TypeError("controller must have discrete python-control Kv and Km (sensitivity decoupling) "
+                            f"or a composite kbar; got {type(controller).__name__}")
+        Ts = float(Kv.dt)
+        if abs(float(Km.dt) - Ts) > 1e-9 * Ts:
+            raise TypeError(f"controller.Kv and .Km must share one sampling time, got {Kv.dt} and {Km.dt}")
+        Gm = getattr(controller, "pzt_model", None)
+        Gm = control.tf([1.0], [1.0, 0.0], Ts) if Gm is None else Gm
+        kbar = _composite(*(_ss_mats(control.ss(k)) for k in (Kv, Km, Gm)))
     fm_v, fm_p = getattr(controller, "fm_vcm", None), getattr(controller, "fm_pzt", None)
     m = int(getattr(controller, "multirate", 2)) if (fm_v is not None or fm_p is not None) else 1
     fmar, fpes = _grids(Ts, n_margin)
@@ -261,24 +274,26 @@ def _poles(f: np.ndarray, zeta: np.ndarray) -> np.ndarray:
 
 
 def _zoh_response(mod: dict, z: np.ndarray, T: float) -> np.ndarray:
-    """ZOH (sample time T) response of each drive's modal sum at points z: (n, z.size)."""
+    """ZOH (sample time T) response of each drive's modal sum at points z: (n, z.size).
+
+    One mode at a time on ``(n, z.size)`` arrays (a ``(n, modes, z.size)`` temporary of a 100-drive
+    chunk on the 9000-point grid is 200 MB and slower)."""
     f, zeta, r = mod["f"], mod["zeta"], mod["r"]
-    rigid = f[0] == 0.0
     out = np.zeros((f.shape[0], z.size), dtype=complex)
-    zz = z[None, None, :]
-    if np.any(rigid):
-        k = np.flatnonzero(f[0] == 0.0)
-        rr = r[:, k][..., None]
-        out += np.sum(rr * T**2 * (zz + 1) / (2 * (zz - 1) ** 2), axis=1)
-    k = np.flatnonzero(f[0] > 0.0)
-    p = _poles(f[:, k], zeta[:, k])[..., None]
+    zr = z[None, :]
+    for k in np.flatnonzero(f[0] == 0.0):
+        out += (r[:, k:k + 1] * T**2 / 2) * ((zr + 1) / (zr - 1) ** 2)
+    kf = np.flatnonzero(f[0] > 0.0)
+    p = _poles(f[:, kf], zeta[:, kf])
     # the conjugate pair c a/(z - e) + conj: a = (e - 1)/p, c = r/(p - conj p), as one real-
     # coefficient second-order fraction (b1 z + b0)/(z^2 + a1 z + a0): one division per mode
     e = np.exp(p * T)
-    a = (r[:, k][..., None] / (p - np.conj(p))) * (e - 1) / p
+    a = (r[:, kf] / (p - np.conj(p))) * (e - 1) / p
     b1, b0 = 2 * a.real, -2 * (a * np.conj(e)).real
     a1, a0 = -2 * e.real, np.abs(e) ** 2
-    out += np.sum((b1 * zz + b0) / ((zz + a1) * zz + a0), axis=1)
+    z2 = zr * zr
+    for q in range(kf.size):
+        out += (b1[:, q:q + 1] * zr + b0[:, q:q + 1]) / (z2 + a1[:, q:q + 1] * zr + a0[:, q:q + 1])
     return out
 
 
@@ -289,15 +304,21 @@ def _effective_response(mod: dict, cd: ControllerData, act: str) -> np.ndarray:
 
 
 def _zoh_ss(mod: dict, T: float) -> tuple:
-    """Batched ZOH state space (complex modal coordinates) of each drive: A (n,s,s), B (n,s,1), C (n,1,s)."""
+    """Batched ZOH state space of each drive in real modal coordinates: A (n,s,s), B (n,s,1), C (n,1,s).
+
+    A rigid-body mode is the exact double integrator ``[[1, T], [0, 1]]``; a flexible mode with
+    continuous poles ``p, conj(p)`` and residue form ``c/(s - p) + conj(c)/(s - conj(p))`` is the
+    2x2 block ``[[Re e, -Im e], [Im e, Re e]]`` (``e = exp(pT)``) acting on ``(Re x, Im x)`` of the
+    complex modal state, ``b = (e - 1)/p``, output ``2 Re(c x)``. Real arithmetic makes the batched
+    eigenvalues of the closed loop about four times cheaper than the complex diagonal form."""
     f, zeta, r = mod["f"], mod["zeta"], mod["r"]
     n = f.shape[0]
     kr = np.flatnonzero(f[0] == 0.0)
     kf = np.flatnonzero(f[0] > 0.0)
     s = 2 * kr.size + 2 * kf.size
-    A = np.zeros((n, s, s), dtype=complex)
-    B = np.zeros((n, s, 1), dtype=complex)
-    C = np.zeros((n, 1, s), dtype=complex)
+    A = np.zeros((n, s, s))
+    B = np.zeros((n, s, 1))
+    C = np.zeros((n, 1, s))
     j = 0
     for k in kr:
         A[:, j, j] = A[:, j + 1, j + 1] = 1.0
@@ -307,13 +328,14 @@ def _zoh_ss(mod: dict, T: float) -> tuple:
         j += 2
     p = _poles(f[:, kf], zeta[:, kf])
     c = r[:, kf] / (p - np.conj(p))
-    for q, cq in ((p, c), (np.conj(p), -c)):
-        idx = j + np.arange(kf.size)
-        e = np.exp(q * T)
-        A[:, idx, idx] = e
-        B[:, idx, 0] = (e - 1) / q
-        C[:, 0, idx] = cq
-        j += kf.size
+    e = np.exp(p * T)
+    b = (e - 1) / p
+    for q in range(kf.size):
+        a0, a1 = j + 2 * q, j + 2 * q + 1
+        A[:, a0, a0] = A[:, a1, a1] = e[:, q].real
+        A[:, a0, a1], A[:, a1, a0] = -e[:, q].imag, e[:, q].imag
+        B[:, a0, 0], B[:, a1, 0] = b[:, q].real, b[:, q].imag
+        C[:, 0, a0], C[:, 0, a1] = 2 * c[:, q].real, -2 * c[:, q].imag
     return A, B, C
 
 
@@ -326,14 +348,14 @@ def _effective_ss(mod: dict, cd: ControllerData, act: str) -> tuple:
     if m > 1 and fm is not None:
         Af, Bf, Cf, Df = fm
         nf, s = Af.shape[0], A.shape[1]
-        A2 = np.zeros((n, nf + s, nf + s), dtype=complex)
+        A2 = np.zeros((n, nf + s, nf + s))
         A2[:, :nf, :nf] = Af
         A2[:, nf:, :nf] = B @ Cf[None]
         A2[:, nf:, nf:] = A
         B2 = np.concatenate([np.broadcast_to(Bf[None, :, :1], (n, nf, 1)), B * Df[0, 0]], axis=1)
         C2 = np.concatenate([np.zeros((n, 1, nf)), C], axis=2)
         A, B, C = A2, B2, C2
-    Am = np.broadcast_to(np.eye(A.shape[1]), A.shape).astype(complex)
+    Am = np.broadcast_to(np.eye(A.shape[1]), A.shape).copy()
     Bm = np.zeros_like(B)
     for _ in range(m):
         Bm = Bm + Am @ B
@@ -364,9 +386,13 @@ def _margins(L: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.min(gm, axis=1), pm_out
 
 
-def evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread: Any = None) -> dict:
+def evaluate_chunk(start: int, stop: int, seed: int, cd: Any, spread: Any = None) -> dict:
     """Evaluate drives ``start .. stop-1`` of the lot, vectorised; returns arrays per drive:
     ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``.
+
+    ``cd``: one :class:`ControllerData`, or a dict name -> :class:`ControllerData` (then a dict
+    name -> arrays): the drives are drawn once, and their responses and state-space models are
+    shared by every controller with the same sampling and multirate filters.
 
     Runs with one BLAS thread (``threadpoolctl``): the parallelism is across chunks, and one
     thread keeps every drive's arithmetic the same in this process and in a Dask worker (whose
@@ -374,14 +400,34 @@ def evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread:
     faster on one thread than on contending ones."""
     from threadpoolctl import threadpool_limits
 
+    many = isinstance(cd, dict)
+    cds = cd if many else {"_": cd}
+    for k, c in cds.items():
+        if not isinstance(c, ControllerData):
+            raise TypeError(f"cd[{k!r}] must be a ControllerData (prepare_controller), got {type(c).__name__}")
     with threadpool_limits(1):
-        return _evaluate_chunk(start, stop, seed, cd, spread)
+        lot = draw_lot(start, stop, seed, spread)
+        cache: dict = {}
+        out = {k: _evaluate_chunk(start, stop, lot, c, cache) for k, c in cds.items()}
+    return out if many else out["_"]
 
 
-def _evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread: Any) -> dict:
-    lot = draw_lot(start, stop, seed, spread)
-    Pv = _effective_response(lot["vcm"], cd, "vcm")
-    Pm = _effective_response(lot["pzt"], cd, "pzt")
+def _plant_key(cd: ControllerData) -> tuple:
+    fm = tuple(None if cd.fm[a] is None else tuple(m.tobytes() for m in cd.fm[a]) for a in ("vcm", "pzt"))
+    return (cd.Ts, cd.multirate, fm, cd.f.size, cd.f.tobytes())
+
+
+def _plant_part(lot: dict, cd: ControllerData, cache: dict) -> tuple:
+    """Responses on the grid and lifted state space of every drive's VCM and PZT (shared)."""
+    key = _plant_key(cd)
+    if key not in cache:
+        cache[key] = (_effective_response(lot["vcm"], cd, "vcm"), _effective_response(lot["pzt"], cd, "pzt"),
+                      _effective_ss(lot["vcm"], cd, "vcm"), _effective_ss(lot["pzt"], cd, "pzt"))
+    return cache[key]
+
+
+def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache: dict) -> dict:
+    Pv, Pm, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
     L = Pv * cd.resp["kvbar"] + Pm * cd.resp["km"]
     S = 1.0 / (1.0 + L)
     a, b = cd.n_margin, cd.n_margin + cd.n_pes
@@ -389,21 +435,22 @@ def _evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread
     gm, pm = _margins(L[:, :a], fmar)
     s_peak = 20 * np.log10(np.max(np.abs(S[:, :a]), axis=1))
     Sp, Pvp = S[:, a:b], Pv[:, a:b]
-    var = np.trapezoid(np.abs(Sp) ** 2 * cd.psd["fan"] + np.abs(Pvp * Sp) ** 2 * cd.psd["rv"]
-                       + np.abs(1.0 - Sp) ** 2 * cd.psd["noise"], fpes, axis=1)
-    var = var + np.abs(S[:, b:]) ** 2 @ cd.rro_powers
-    # closed-loop eigenvalues (stability)
-    Av, Bv, Cv = _effective_ss(lot["vcm"], cd, "vcm")
-    Ap, Bp, Cp = _effective_ss(lot["pzt"], cd, "pzt")
+    S2 = Sp.real**2 + Sp.imag**2
+    PS = Pvp * Sp
+    T1 = 1.0 - Sp
+    var = np.trapezoid(S2 * cd.psd["fan"] + (PS.real**2 + PS.imag**2) * cd.psd["rv"]
+                       + (T1.real**2 + T1.imag**2) * cd.psd["noise"], fpes, axis=1)
+    Sh = S[:, b:]
+    var = var + (Sh.real**2 + Sh.imag**2) @ cd.rro_powers
+    # closed-loop eigenvalues (stability), real arithmetic
     Ak, Bk, Ck, Dk = cd.kbar
     n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
     Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
-    Ax = np.zeros((n, nv + npz, nv + npz), dtype=complex)
-    Ax[:, :nv, :nv], Ax[:, nv:, nv:] = Av, Ap
-    Bx = np.zeros((n, nv + npz, 2), dtype=complex)
+    Bx = np.zeros((n, nv + npz, 2))
     Bx[:, :nv, 0:1], Bx[:, nv:, 1:2] = Bv, Bp
-    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk), dtype=complex)
-    Acl[:, : nv + npz, : nv + npz] = Ax - Bx @ (Dk[None] @ Cy)
+    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk))
+    Acl[:, :nv, :nv], Acl[:, nv:nv + npz, nv:nv + npz] = Av, Ap
+    Acl[:, : nv + npz, : nv + npz] -= Bx @ (Dk[None] @ Cy)
     Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
     Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
     Acl[:, nv + npz:, nv + npz:] = Ak
@@ -413,6 +460,27 @@ def _evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData, spread
     return {"index": np.arange(int(start), int(stop)), "pole_radius": radius, "stable": stable,
             "gm_db": np.where(stable, gm, np.nan), "pm_deg": np.where(stable, pm, np.nan),
             "s_peak_db": np.where(stable, s_peak, np.nan), "pes_3sigma_nm": pes}
+
+
+def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
+    """The vectorised evaluation of :func:`evaluate_chunk` on given drives instead of a drawn lot:
+    ``plants``, a list of :class:`~hddlib.hardware.models.DualStagePlant` built from modal models
+    (``vcm_modal``, ``pzt_modal``; e.g. the nominal drive or a design lot's true models). Returns
+    the same arrays (``index`` is the position in ``plants``). Raises ``TypeError`` for a plant
+    without modal models or a ``cd`` that is not a :class:`ControllerData`."""
+    from threadpoolctl import threadpool_limits
+
+    if not isinstance(cd, ControllerData):
+        raise TypeError(f"cd must be a ControllerData (prepare_controller), got {type(cd).__name__}")
+    plants = list(plants)
+    if not plants or any(getattr(p, "vcm_modal", None) is None or getattr(p, "pzt_modal", None) is None
+                         for p in plants):
+        raise TypeError("plants must be a non-empty list of DualStagePlant with vcm_modal and pzt_modal")
+    lot = {k: {"f": np.array([getattr(p, f"{k}_modal").freq_hz for p in plants]),
+               "zeta": np.array([getattr(p, f"{k}_modal").zeta for p in plants]),
+               "r": np.array([getattr(p, f"{k}_modal").residue for p in plants])} for k in ("vcm", "pzt")}
+    with threadpool_limits(1):
+        return _evaluate_chunk(0, len(plants), lot, cd, {})
 
 
 def evaluate_drive(i: int, seed: int = 2027, controller: Any = None, spread: Any = None) -> dict:
@@ -520,6 +588,49 @@ def _check_count(x: Any, name: str, minimum: int) -> int:
     return int(x)
 
 
+def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, workers: int, scheduler: str | None,
+                show: bool) -> tuple[dict, float]:
+    """Every chunk of the lot as one task evaluating every controller of ``cds``; returns
+    name -> concatenated arrays, and the wall-clock seconds of the run."""
+    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
+    t0 = time.perf_counter()
+    if scheduler is None and workers == 0:
+        parts = [evaluate_chunk(a, b, seed, cds, spread) for a, b in bounds]
+    else:
+        from dask.distributed import Client, LocalCluster
+        from dask.distributed import progress as dask_progress
+
+        cluster = None
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(str(scheduler))
+        try:
+            cdf = client.scatter(cds, broadcast=True)
+            futs = [client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False) for a, b in bounds]
+            if show:
+                dask_progress(futs)
+            parts = client.gather(futs)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    seconds = time.perf_counter() - t0
+    out = {k: {q: np.concatenate([p[k][q] for p in parts]) for q in parts[0][k]} for k in cds}
+    return out, seconds
+
+
+def _check_run_args(n_drives, chunk, workers, seed, spec) -> tuple:
+    n = _check_count(n_drives, "n_drives", 1)
+    ch = _check_count(chunk, "chunk", 1)
+    w = _check_count(workers, "workers", 0)
+    if not isinstance(spec, YieldSpec):
+        raise TypeError(f"spec must be a YieldSpec, got {type(spec).__name__}")
+    return n, ch, w, _check_count(seed, "seed", 0)
+
+
 def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: int = 100, workers: int = 2,
               scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
               progress: bool | None = None) -> YieldResult:
@@ -531,41 +642,32 @@ def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: in
     The results do not depend on ``chunk``, ``workers`` or ``scheduler``. Raises ``ValueError``
     for a non-positive ``n_drives`` or ``chunk``, a negative ``workers``, or a bad ``spec``.
     """
-    n = _check_count(n_drives, "n_drives", 1)
-    ch = _check_count(chunk, "chunk", 1)
-    w = _check_count(workers, "workers", 0)
-    if not isinstance(spec, YieldSpec):
-        raise TypeError(f"spec must be a YieldSpec, got {type(spec).__name__}")
-    seed = _check_count(seed, "seed", 0)
-    cd = prepare_controller(controller)
-    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
-    show = (n > 5000) if progress is None else bool(progress)
-    t0 = time.perf_counter()
-    if scheduler is None and w == 0:
-        parts = [evaluate_chunk(a, b, seed, cd, spread) for a, b in bounds]
-    else:
-        from dask.distributed import Client, LocalCluster
-        from dask.distributed import progress as dask_progress
+    return run_lot({"_": controller}, n_drives, seed, chunk, workers, scheduler, spec, spread, progress)["_"]
 
-        cluster = None
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(str(scheduler))
-        try:
-            cdf = client.scatter(cd, broadcast=True)
-            futs = [client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False) for a, b in bounds]
-            if show:
-                dask_progress(futs)
-            parts = client.gather(futs)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    seconds = time.perf_counter() - t0
-    data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    return YieldResult(data, spec, seed, seconds, scheduler if scheduler is not None else w, ch, cd.meta)
+
+def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100, workers: int = 2,
+            scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
+            progress: bool | None = None, prepared: dict | None = None) -> dict:
+    """Several controllers on the same lot in one run: name -> :class:`YieldResult`.
+
+    ``controllers``: name -> controller (``None``: the hardware baseline), or pass ``prepared``
+    (name -> :class:`ControllerData`, e.g. with a disturbance added to ``psd``) instead. Each task
+    draws its chunk of drives once and evaluates every controller on it (:func:`evaluate_chunk`),
+    so the lot is drawn once per run, not once per controller. Each result's ``seconds`` is the
+    run's wall-clock time divided by the number of controllers. Other arguments as
+    :func:`run_yield`; the results do not depend on ``chunk``, ``workers`` or ``scheduler``."""
+    n, ch, w, seed = _check_run_args(n_drives, chunk, workers, seed, spec)
+    if prepared is None:
+        if not isinstance(controllers, dict) or not controllers:
+            raise ValueError("controllers must be a non-empty dict name -> controller")
+        prepared = {k: prepare_controller(c) for k, c in controllers.items()}
+    elif not isinstance(prepared, dict) or not prepared:
+        raise ValueError("prepared must be a non-empty dict name -> ControllerData")
+    show = (n * len(prepared) > 5000) if progress is None else bool(progress)
+    data, seconds = _run_chunks(prepared, n, ch, seed, spread, w, scheduler, show)
+    wk = scheduler if scheduler is not None else w
+    return {k: YieldResult(data[k], spec, seed, seconds / len(prepared), wk, ch, prepared[k].meta)
+            for k in prepared}
 
 
 # ---------------------------------------------------------------------------------------------
