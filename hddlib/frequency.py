@@ -75,14 +75,17 @@ def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
 
 
 def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 pts: np.ndarray) -> np.ndarray:
+                 pts: np.ndarray, chunk: int = 4096) -> np.ndarray:
     """``C (p I - A)^-1 B + D`` at every point ``p``, accurate for badly scaled ``A``.
 
     The system matrix ``[[A, B], [C, 0]]`` is first balanced (``scipy.linalg.matrix_balance``
     without permutation: a diagonal similarity of the state by powers of 2, exact in floating
     point, as MATLAB's ``ssbal``) so that ``A``, ``B`` and ``C`` have comparable row and column
-    norms, then ``A`` is reduced to Hessenberg form (each solve O(n^2)); every solve gets one
-    step of iterative refinement against the balanced matrix.
+    norms. Then one complex Schur form ``A = Q T Q^H`` (backward stable, and exact in structure
+    for a defective ``A`` such as a rigid-body double pole) serves every point: ``(p I - T) x =
+    Q^H B`` is a triangular solve, vectorised over the points (``O(n^2)`` per point), with two
+    steps of iterative refinement against the balanced ``A``. This is the one state-space evaluator of the package; the dense-grid
+    helpers of the hardware, data-driven and figure modules call it.
     """
     import scipy.linalg as sla
 
@@ -95,21 +98,28 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     t = scale[:n]
     # x = diag(t) xb: A -> A t / t', B -> B / t, C -> C t (powers of two: exact)
     Ab, Bb, Cb = A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
-    H, Qh = sla.hessenberg(Ab, calc_q=True)
-    Bh, Ch = Qh.T @ Bb, Cb @ Qh
-    eye = np.eye(n)
-    out = np.empty((C.shape[0], B.shape[1], pts.size), dtype=complex)
-    import warnings
+    T, Q = sla.schur(Ab.astype(complex), output="complex")
+    Bq = Q.conj().T @ Bb.astype(complex)  # (n, m)
+    dT = np.diag(T)
+    out = np.empty((p_out, m_in, pts.size), dtype=complex)
 
-    for k, p in enumerate(pts):
-        M = p * eye - H
-        with warnings.catch_warnings():
-            # an ill-conditioned (p I - H) is handled by the refinement step below
-            warnings.simplefilter("ignore", sla.LinAlgWarning)
-            lu = sla.lu_factor(M, check_finite=False)
-            X = sla.lu_solve(lu, Bh, check_finite=False)
-            X = X + sla.lu_solve(lu, Bh - M @ X, check_finite=False)
-        out[:, :, k] = Ch @ X + D
+    def tri_solve(rhs, pc):  # (p I - T) x = rhs, rhs (n, m, F)
+        x = np.empty_like(rhs)
+        for i in range(n - 1, -1, -1):
+            acc = rhs[i]
+            if i + 1 < n:
+                acc = acc + np.einsum("j,jmf->mf", T[i, i + 1:], x[i + 1:])
+            x[i] = acc / (pc - dT[i])[None, :]
+        return x
+
+    for i0 in range(0, pts.size, chunk):
+        pc = pts[i0:i0 + chunk]
+        rhs = np.broadcast_to(Bq[:, :, None], (n, m_in, pc.size))
+        x = np.einsum("ij,jmf->imf", Q, tri_solve(rhs, pc))  # state coordinates (balanced)
+        for _ in range(2):  # refinement against the balanced A itself: r = B - (p I - A) x
+            r = Bb[:, :, None] - (pc[None, None, :] * x - np.einsum("ij,jmf->imf", Ab, x))
+            x = x + np.einsum("ij,jmf->imf", Q, tri_solve(np.einsum("ji,jmf->imf", Q.conj(), r), pc))
+        out[:, :, i0:i0 + pc.size] = np.einsum("pn,nmf->pmf", Cb, x) + D[:, :, None]
     return out
 
 

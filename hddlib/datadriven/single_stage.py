@@ -404,25 +404,17 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
 
 
 def _fast_response(sys: control.StateSpace, f: np.ndarray) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` on the unit circle at ``f`` (Hz) for a SISO discrete system.
-
-    One complex Schur form ``A = Q T Q^H`` (exact for defective ``A`` too, e.g. a rigid-body double
-    pole at ``z = 1``), then back-substitution in ``(zI - T) x = Q^H B`` vectorised over all lines:
-    ``O(n^2 F)`` instead of one dense solve per line."""
-    import scipy.linalg as sla
+    """``C (zI - A)^-1 B + D`` on the unit circle at ``f`` (Hz) for a SISO discrete system: the
+    package's one state-space evaluator (:func:`hddlib.frequency.evaluate`: balanced complex Schur
+    form, exact for a defective ``A`` such as a rigid-body double pole at ``z = 1``, triangular
+    solves vectorised over all lines)."""
+    from ..frequency import _ss_response
 
     A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
     z = np.exp(2j * np.pi * np.asarray(f, float) * float(sys.dt))
-    n = A.shape[0]
-    if n == 0:
+    if A.shape[0] == 0:
         return np.full(z.size, D[0, 0], complex)
-    T, Q = sla.schur(A.astype(complex), output="complex")
-    b = (Q.conj().T @ B[:, 0]).astype(complex)
-    x = np.empty((n, z.size), complex)
-    for i in range(n - 1, -1, -1):
-        acc = b[i] + (T[i, i + 1:] @ x[i + 1:] if i + 1 < n else 0.0)
-        x[i] = acc / (z - T[i, i])
-    return (C[0] @ Q) @ x + D[0, 0]
+    return _ss_response(A, B, C, D, z)[0, 0]
 
 
 def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int = 20000,

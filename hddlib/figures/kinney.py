@@ -205,26 +205,19 @@ def check_grid_fine(Ts: float) -> np.ndarray:
 
 
 def modal_response(sys, freq_hz) -> np.ndarray:
-    """Frequency response of a SISO discrete state-space model through the eigen-decomposition
-    of its balanced ``A``, ``C V diag(1/(z - lambda)) V^-1 B + D``: ``O(n)`` per frequency, for the 36 true units on
-    a 1 Hz .. Nyquist grid. Raises ``ValueError`` if ``V`` is too ill-conditioned (the caller
-    should then use :func:`hddlib.frequency.evaluate`)."""
+    """Frequency response of a SISO discrete model on a dense grid (the 36 true units on a 1 Hz ..
+    Nyquist grid): :func:`hddlib.frequency.evaluate`'s balanced Schur evaluator, ``O(n^2)`` per
+    frequency, vectorised over the grid."""
     import control
 
-    ss = control.ss(sys)
-    from scipy.linalg import matrix_balance
+    from ..frequency import _ss_response
 
+    ss = control.ss(sys)
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
-    A, Tb = matrix_balance(A)  # A_bal = Tb^-1 A Tb, Tb diagonal
-    d = np.diag(Tb)
-    B, C = B / d[:, None], C * d[None, :]
-    lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > 1e8:
-        raise ValueError("eigenvector matrix too ill-conditioned for a modal evaluation")
-    cv = (C @ V).ravel()
-    vb = np.linalg.solve(V, B).ravel()
     z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * float(ss.dt))
-    return (cv * vb) @ (1.0 / (z[None, :] - lam[:, None])) + D[0, 0]
+    if A.shape[0] == 0:
+        return np.full(z.size, D[0, 0], complex)
+    return _ss_response(A, B, C, D, z)[0, 0]
 
 
 def _data_band_grid(cd: ChapterData) -> np.ndarray:

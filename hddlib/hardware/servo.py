@@ -273,12 +273,12 @@ def simulate_ss_direct(sys: Any, w: Any, x0: Any = None) -> np.ndarray:
 def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
     """SISO frequency response of a discrete ``control.StateSpace`` on many frequencies, fast.
 
-    Same values as :func:`hddlib.frequency.evaluate` (``z = exp(j 2 pi f Ts)``), computed by
-    batched linear solves ``(zI - A) x = B`` over chunks of ``chunk`` frequencies; for dense grids
-    (thousands of points) on models of a few tens of states. Raises ``ValueError`` for a
+    The evaluator of :func:`hddlib.frequency.evaluate` (balanced complex Schur form, triangular
+    solves vectorised over ``chunk`` frequencies at a time, ``z = exp(j 2 pi f Ts)``), for dense
+    grids (thousands of points) on models of a few tens of states. Raises ``ValueError`` for a
     non-SISO or continuous system or a frequency at or above Nyquist.
     """
-    from ..frequency import check_grid
+    from ..frequency import _ss_response, check_grid
 
     if not (isinstance(sys, control.StateSpace) and control.isdtime(sys, strict=True)):
         raise ValueError("sys must be a discrete control.StateSpace")
@@ -286,26 +286,13 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
         raise ValueError("sys must be SISO")
     f = check_grid(freq_hz, Ts=sys.dt)
     A, B, C, D = _mats(sys)
-    z = np.exp(2j * np.pi * f * sys.dt)
     n = A.shape[0]
     if n == 0:
         return np.full(f.size, D[0, 0], dtype=complex)
     if not all(np.all(np.isfinite(M)) for M in (A, B, C, D)):
         raise ValueError("sys has non-finite state-space matrices")
-    # balance [[A, B], [C, 0]] (a diagonal similarity by powers of 2, exact) as in evaluate()
-    Mb = np.zeros((n + 1, n + 1))
-    Mb[:n, :n], Mb[:n, n:], Mb[n:, :n] = A, B, C
-    t = sla.matrix_balance(Mb, permute=False, separate=True)[1][0][:n]
-    A, B, C = A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
-    out = np.empty(f.size, dtype=complex)
-    eye = np.eye(n)
-    b = B[:, 0].astype(complex)
-    for i in range(0, f.size, chunk):
-        zz = z[i:i + chunk]
-        M = zz[:, None, None] * eye[None] - A[None]
-        x = np.linalg.solve(M, np.broadcast_to(b, (zz.size, n))[..., None])[..., 0]
-        out[i:i + chunk] = x @ C[0] + D[0, 0]
-    return out
+    z = np.exp(2j * np.pi * f * sys.dt)
+    return _ss_response(A, B, C, D, z, chunk=max(1, int(chunk)))[0, 0]
 
 
 # --------------------------------------------------------------------------------------------
