@@ -2,9 +2,10 @@
 
 Prints drives/s for the vectorised chunk in this process, for a local Dask cluster of 1 and of 2
 worker processes, and for the per-drive loop (one DualStagePlant, ServoLoop and margin evaluation
-per drive). Timings are noisy on a shared machine: they are wall-clock seconds.
+per drive), and one run of several controllers on the same lot (each chunk draws its drives once).
+Timings are noisy on a shared machine: they are wall-clock seconds.
 
-Usage: ``python benchmarks/bench_yield.py [--drives N] [--loop-drives M]``
+Usage: ``python benchmarks/bench_yield.py [--drives N] [--loop-drives M] [--controllers K]``
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--drives", type=int, default=400, help="lot size for the chunked runs")
     ap.add_argument("--loop-drives", type=int, default=3, help="drives for the per-drive loop")
-    ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--chunk", type=int, default=100)
+    ap.add_argument("--controllers", type=int, default=4, help="controllers in the shared run")
     a = ap.parse_args()
     cd = pr.prepare_controller()
     pr.evaluate_chunk(0, 2, 2027, cd)  # warm-up
@@ -37,6 +39,11 @@ def main() -> None:
         res = pr.run_yield(a.drives, chunk=a.chunk, workers=w)
         print(f"Dask LocalCluster, {w} worker(s), {a.drives} drives: {a.drives / res.seconds:.3g} drives/s"
               f" ({res.seconds:.3g} s incl. cluster start-up)")
+    cds = {f"c{i}": cd for i in range(a.controllers)}
+    out = pr.run_lot(None, a.drives, chunk=a.chunk, workers=2, prepared=cds)
+    sec = sum(r.seconds for r in out.values())
+    print(f"Dask LocalCluster, 2 workers, {a.drives} drives x {a.controllers} controllers in one run: "
+          f"{a.drives / sec:.3g} drives/s, {a.drives * a.controllers / sec:.3g} drive evaluations/s")
 
 
 if __name__ == "__main__":

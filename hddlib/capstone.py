@@ -36,18 +36,23 @@ import numpy as np
 
 __all__ = [
     "DESIGN_SEED", "N_LOT", "N_DRIVES", "N_LINES", "N_ITER", "LOT_SEED", "W_ORDERS", "RRO_HARMONICS",
-    "AUDIO_PEAKS_HZ", "Q_ALPHA", "ShippedController", "design_lot", "uncertainty", "weight_sweep",
+    "AUDIO_PEAKS_HZ", "AUDIO_WIDTHS_HZ", "RRO_WIDTH_HZ", "S_BOUND_DB", "ShippedController", "design_lot", "uncertainty", "weight_sweep",
     "data_driven_design", "nominal_w_design", "shipped", "addon", "theorem3", "lot_yield",
+    "design_spectra", "design_limits", "design_weights", "band_q_widths", "addon_bands", "weight_order",
+    "CONTROLLERS", "chapter_yields", "yield_rows", "addon_widths", "nominal_check", "WIDTH_SCALES",
 ]
 
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
 DESIGN_SEED = 2031
-#: Design drives, measured lines in the H2 band (10 Hz - 19 kHz) and SIMO iterations (at most).
-N_DRIVES, N_LINES, N_ITER = 6, 80, 8
-#: Extra lines from 19.1 kHz to just below Nyquist (H-infinity only, as in the Bagherieh chapter).
-N_EXTRA = 16
+#: Design drives, linear lines in the H2 band (10 Hz - 19 kHz) and SIMO iterations (at most).
+N_DRIVES, N_LINES, N_ITER = 24, 80, 8
+#: Lines per resonance band (each nominal mode frequency +-10 %, the population's 3 sigma spread).
+N_MODE_LINES = 10
+#: Stability-only lines from 19 kHz to :data:`NYQUIST_TOP` of the Nyquist frequency.
+N_EXTRA = 30
+NYQUIST_TOP = 0.9995
 #: Drives of the chapter's production lot.
-N_LOT = 400
+N_LOT = 2000
 #: Seed of the production lot (:func:`hddlib.production.run_yield`'s default).
 LOT_SEED = 2027
 #: Candidate orders of the over-bound ``W``.
@@ -57,7 +62,14 @@ W_ORDER_TOL_DB = 1.0
 #: Add-on bands: the audio peaks (Chen & Tomizuka Sec. V) and the first RRO harmonics (120 Hz spin).
 AUDIO_PEAKS_HZ = (1000.0, 2300.0)
 RRO_HARMONICS = (120.0, 240.0, 360.0)
-Q_ALPHA = 0.9
+#: Notch width (Hz, -3 dB) of ``1 - z^-1 Q`` per band: the audio peaks' half-power widths
+#: ``2 zeta f`` (zeta = 0.08 in :func:`~hddlib.hardware.disturbances.audio_vibration`), and a
+#: narrow 10 Hz at the run-out harmonics (lines). The pole radius is ``alpha = 1 - pi w Ts``.
+AUDIO_WIDTHS_HZ = (160.0, 368.0)
+RRO_WIDTH_HZ = 10.0
+#: Dual-stage sensitivity bound of the design, dB: ``|S| <= 5 dB`` gives PM >= 2 asin(10^(-5/20)/2)
+#: = 32.6 deg and GM >= 7.2 dB on every design line, the shipping spec (30 deg, 4 dB) with room.
+S_BOUND_DB = 5.0
 #: Pole contraction of the loop before its balanced truncation (see :func:`addon`).
 LEAK = 0.9995
 
@@ -69,11 +81,65 @@ def _ts() -> float:
 
 
 def _lines(Ts: float) -> np.ndarray:
+    """The rig's lines: :data:`N_LINES` linear lines 10 Hz - 19 kHz; five lines across each fan-
+    vibration peak (the H2 spectrum is sharp there); :data:`N_MODE_LINES` across +-10 % of every
+    nominal VCM and PZT mode below Nyquist (each drive's resonance lies in that band, and a pole pair
+    between lines is invisible to the design); :data:`N_EXTRA` lines from 19 kHz to
+    :data:`NYQUIST_TOP` of Nyquist (a real pole near ``z = -1`` shows only there)."""
+    from .datadriven import dense_lines, nyquist_lines
     from .frequency import linear_grid
+    from .hardware.disturbances import IEEJ_FAN_MODES
+    from .hardware.models import IEEJ_PZT_FREQ_HZ, IEEJ_VCM_FREQ_HZ
 
     fn = 0.5 / Ts
-    return np.concatenate([linear_grid(10.0, 19000.0, N_LINES),
-                           np.linspace(19100.0, fn - 100.0, N_EXTRA), [fn - 10.0]])
+    fan = np.concatenate([f0 * (1 + np.arange(-2, 3) * max(z, 0.004)) for _, f0, z in IEEJ_FAN_MODES])
+    modes = [f for f in np.r_[IEEJ_VCM_FREQ_HZ[1:], IEEJ_PZT_FREQ_HZ] if f < 0.97 * fn]
+    res = dense_lines([(0.9 * f, min(1.1 * f, 0.999 * fn)) for f in modes], n=N_MODE_LINES)
+    ny = nyquist_lines(19000.0, Ts, top=NYQUIST_TOP, n=N_EXTRA)
+    fr = np.unique(np.round(np.concatenate([linear_grid(10.0, 19000.0, N_LINES), fan, res, ny]), 1))
+    return fr[np.r_[True, np.diff(fr) > 2.0]]
+
+
+def design_spectra(f, Gv_nm_per_unit) -> tuple[np.ndarray, np.ndarray]:
+    """The H2 spectra of the design on the lines ``f``, at the drive's levels
+    (:func:`hddlib.hardware.levels.drive_disturbances`, the hardware chapter's set).
+
+    ``R`` (at the head, nm^2/Hz): fan-induced vibration + RRO (its lines spread over the grid,
+    :meth:`~hddlib.hardware.disturbances.RROSpectrum.psd`) + the rotational vibration seen at the
+    head through the lot's mean ``|G_v|^2`` (``Gv_nm_per_unit``: ``(l, F)`` VCM FRFs in nm per
+    benchmark unit; the design's run-out channel is at the output, Bagherieh & Horowitz's
+    ``W_v = 0``); ``N``: the sensor noise. The audio vibration is left to the add-on."""
+    from .hardware import levels as lv
+
+    d = lv.drive_disturbances()
+    fan, rro = d["runout"]
+    gv2 = np.mean(np.abs(np.atleast_2d(Gv_nm_per_unit)) ** 2, axis=0)
+    R = fan.psd(f) + rro.psd(f) + gv2 * d["vcm_input"].psd(f)
+    return R, d["noise"].psd(f)
+
+
+def design_limits() -> dict:
+    """The H2 limits of the design (Bagherieh & Horowitz Eqs. 53-55) at this drive's levels:
+    ``eta_ym``: PZT stroke 1σ at most a third of the IEEJ stroke limit
+    (:data:`~hddlib.hardware.levels.PZT_STROKE_NM`, so 3σ within it); ``eta_uv``, ``eta_uv_s``:
+    the paper's 2 V (1σ) of VCM drive in the design's VCM unit
+    (:data:`~hddlib.hardware.levels.VCM_VOLT` benchmark units per volt)."""
+    from .datadriven import VCM_UNIT
+    from .hardware import levels as lv
+
+    uv = (lv.BAGHERIEH_ETA_UV_V * lv.VCM_VOLT / VCM_UNIT) ** 2
+    return {"eta_ym": (lv.PZT_STROKE_NM / 3.0) ** 2, "eta_uv": uv, "eta_uv_s": uv}
+
+
+def design_weights(extra=()) -> list:
+    """:func:`hddlib.datadriven.default_weights` with the dual-stage ``|S|`` bound at
+    :data:`S_BOUND_DB` (from the shipping spec), plus ``extra`` constraints."""
+    from .datadriven import HinfSpec, default_weights
+
+    lvl = 10 ** (-S_BOUND_DB / 20)
+    W = [HinfSpec(w.loop, w.tf, (lambda f, v=lvl: np.full(np.shape(f), v)), f"d: E r→e ({S_BOUND_DB:g} dB)")
+         if (w.loop, w.tf) == ("dual", "S") else w for w in default_weights()]
+    return W + list(extra)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -83,22 +149,16 @@ def _lines(Ts: float) -> np.ndarray:
 def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8) -> dict:
     """Measure ``n_drives`` drives of :func:`hddlib.hardware.population.dual_stage_sets` with the rig.
 
-    The rig excites each actuator with a multisine on the lines of :func:`_lines` (``N_LINES`` in
-    10 Hz - 19 kHz, ``N_EXTRA`` + 1 to just below Nyquist) under the drive's fan vibration and
-    sensor noise (IEEJ levels), ``n_avg`` periods. Returns ``plants`` (true, for verification
-    only), ``vcm``, ``pzt`` (:class:`~hddlib.io.FRFData`), ``data``
-    (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, the run-out and noise spectra R, N
-    of the Bagherieh chapter, :func:`~hddlib.hardware.disturbances.bagherieh_runout` / ``_noise``), ``Ts`` and ``seconds``. Raises
-    ``ValueError`` for fewer than 2 drives.
+    The rig excites each actuator with a multisine on the lines of :func:`_lines` under the drive's
+    fan vibration and sensor noise (IEEJ levels), ``n_avg`` periods. Returns ``plants`` (true, for
+    verification only), ``vcm``, ``pzt`` (:class:`~hddlib.io.FRFData`), ``data``
+    (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, the H2 spectra of
+    :func:`design_spectra` at the drive's levels), ``Ts`` and ``seconds``. Raises ``ValueError``
+    for fewer than 2 drives.
     """
     from .datadriven import VCM_UNIT, DualStageData
     from .hardware import rig
-    from .hardware.disturbances import (
-        bagherieh_noise,
-        bagherieh_runout,
-        ieej_fan_vibration,
-        ieej_sensor_noise,
-    )
+    from .hardware.disturbances import ieej_fan_vibration, ieej_sensor_noise
     from .hardware.population import dual_stage_sets
 
     if isinstance(n_drives, bool) or int(n_drives) != n_drives or n_drives < 2:
@@ -113,9 +173,8 @@ def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8
     pzt = rig.measure_population([p.pzt for p in plants], fr, Ts, seed=int(seed) + 2, **kw)
     f = vcm.freq_hz
     n = int(np.sum(f <= 19000.0 + 1e-9))
-    runout, meas = bagherieh_runout(Ts=Ts), bagherieh_noise(Ts=Ts)
-    data = DualStageData(f[:n], Ts, vcm.response[:, :n] * VCM_UNIT, pzt.response[:, :n],
-                         runout.psd(f[:n]), meas.psd(f[:n]),
+    R, N = design_spectra(f[:n], vcm.response[:, :n])
+    data = DualStageData(f[:n], Ts, vcm.response[:, :n] * VCM_UNIT, pzt.response[:, :n], R, N,
                          f[n:], vcm.response[:, n:] * VCM_UNIT, pzt.response[:, n:])
     return {"plants": plants, "vcm": vcm, "pzt": pzt, "data": data, "Ts": Ts,
             "seconds": time.perf_counter() - t0}
@@ -192,13 +251,13 @@ def weight_order() -> int:
 # ---------------------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=4)
 def data_driven_design(n_iter: int = N_ITER):
-    """Bagherieh & Horowitz's SIMO design (Eq. 59) on every measured drive, default weights,
-    ``sqrt(eta_ym) = 44``, at most ``n_iter`` iterations with the chapter's stopping rule."""
-    from .datadriven import default_weights
+    """Bagherieh & Horowitz's SIMO design (Eq. 59) on every measured drive of :func:`design_lot`,
+    weights :func:`design_weights`, limits :func:`design_limits`, at most ``n_iter`` iterations
+    with the Bagherieh chapter's stopping rule."""
     from .datadriven.strategies import STOP_RTOL, design_simo
 
-    return design_simo(design_lot()["data"], weights=default_weights(), eta_ym=44.0**2,
-                       n_iter=int(n_iter), stop_rtol=STOP_RTOL)
+    return design_simo(design_lot()["data"], weights=design_weights(), n_iter=int(n_iter),
+                       stop_rtol=STOP_RTOL, **design_limits())
 
 
 def _wt_weight(order: int):
@@ -215,10 +274,10 @@ def _wt_weight(order: int):
 @functools.lru_cache(maxsize=4)
 def nominal_w_design(n_iter: int = N_ITER, order: int | None = None):
     """The same SIMO design on the nominal FRFs alone (one "drive"), with ``|W T| < 1`` added to the
-    default H-infinity constraints, ``W = max(|W_vcm|, |W_pzt|)`` (a sufficient robustness test only
+    H-infinity constraints of :func:`design_weights`, ``W = max(|W_vcm|, |W_pzt|)`` (a sufficient robustness test only
     for a common multiplicative error of both actuators). Returns the design or the
     :class:`~hddlib.datadriven.DesignError` it raised (an infeasible problem is a result here)."""
-    from .datadriven import DesignError, DualStageData, HinfSpec, default_weights
+    from .datadriven import DesignError, DualStageData, HinfSpec
     from .datadriven.strategies import STOP_RTOL, design_simo
 
     order = weight_order() if order is None else int(order)
@@ -229,9 +288,9 @@ def nominal_w_design(n_iter: int = N_ITER, order: int | None = None):
     n = d.freq_hz.size
     nom = DualStageData(d.freq_hz, d.Ts, uv.F_nom[None, :n] * VCM_UNIT, up.F_nom[None, :n], d.R, d.N,
                         d.stab_freq_hz, uv.F_nom[None, n:] * VCM_UNIT, up.F_nom[None, n:])
-    W = default_weights() + [HinfSpec("dual", "T", _wt_weight(order), "d: W T")]
+    W = design_weights([HinfSpec("dual", "T", _wt_weight(order), "d: W T")])
     try:
-        return design_simo(nom, weights=W, eta_ym=44.0**2, n_iter=int(n_iter), stop_rtol=STOP_RTOL)
+        return design_simo(nom, weights=W, n_iter=int(n_iter), stop_rtol=STOP_RTOL, **design_limits())
     except DesignError as e:
         return e
 
@@ -243,12 +302,15 @@ def nominal_w_design(n_iter: int = N_ITER, order: int | None = None):
 class ShippedController:
     """A controller in the form :mod:`hddlib.production` reads: ``u_v = Kv e``, ``u_m = Km e``
     (``pzt_model = 0``: the sensitivity-decoupling path is inside ``Kv``), benchmark input units,
-    single-rate ZOH."""
+    single-rate ZOH; ``kbar``: the same controller as one realisation ``e -> [u_v, u_m]`` (the
+    implementation of Bagherieh & Horowitz Fig. 3, preceded by the add-on if there is one), which
+    the yield engine uses when it is given."""
 
     Kv: Any
     Km: Any
     pzt_model: Any
     design: dict = field(default_factory=dict)
+    kbar: Any = None
 
 
 def _composite(ctrl) -> tuple:
@@ -269,10 +331,14 @@ def shipped(design, addon_block: Any = None, name: str = "") -> ShippedControlle
         raise TypeError(f"design must be a finished DecouplingDesign, got {type(design).__name__}")
     C1, C2 = _composite(design.controller)
     Ts = design.controller.Ts
+    Kb = design.controller.kbar_ss()
+    scale = np.diag([VCM_UNIT, 1.0])
+    Kb = control.ss(Kb.A, Kb.B, scale @ np.asarray(Kb.C), scale @ np.asarray(Kb.D), Ts)
     if addon_block is not None:
         C1, C2 = control.series(addon_block, C1), control.series(addon_block, C2)
+        Kb = control.series(control.ss(addon_block), Kb)
     zero = control.ss([], [], [], [[0.0]], dt=Ts)
-    return ShippedController(VCM_UNIT * C1, C2, zero, {"name": name})
+    return ShippedController(VCM_UNIT * C1, C2, zero, {"name": name}, Kb)
 
 
 def _nominal_plant():
@@ -281,20 +347,134 @@ def _nominal_plant():
     return ieej_dual_stage("nominal")
 
 
+def band_q_widths(centres_hz, widths_hz, Ts: float):
+    """The band filter ``Q`` of Chen & Tomizuka Eq. 21 with one pole radius per band.
+
+    ``1 - z^-1 Q = prod_i A_i(z^-1) / prod_i A_i(alpha_i z^-1)``, ``A_i = 1 - 2 cos(2 pi Omega_i Ts)
+    z^-1 + z^-2``: zeros of the sensitivity on the unit circle at every centre, as in Eq. 21, and
+    poles at ``alpha_i = 1 - pi w_i Ts`` so that the notch of band ``i`` is about ``w_i`` Hz wide
+    at -3 dB (Eq. 21 uses one ``alpha`` for every band; here a wide audio peak and a run-out line
+    each get their own width). Returns ``(Q, alphas)``, ``Q`` a StateSpace; raises
+    ``ValueError`` for a centre outside ``(0, Nyquist)`` or a width that is not positive or
+    gives ``alpha <= 0``."""
+    from . import youla as yk
+
+    c = np.atleast_1d(np.asarray(centres_hz, float))
+    w = np.atleast_1d(np.asarray(widths_hz, float))
+    if c.shape != w.shape or c.ndim != 1 or c.size == 0:
+        raise ValueError("centres_hz and widths_hz must be non-empty 1-D lists of the same length")
+    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= 0.5 / Ts):
+        raise ValueError(f"every centre must lie in (0, {0.5 / Ts:.6g}) Hz, got {c.tolist()}")
+    al = 1.0 - np.pi * w * Ts
+    if np.any(~np.isfinite(w)) or np.any(w <= 0) or np.any(al <= 0):
+        raise ValueError(f"widths_hz must be positive and below 1/(pi Ts) = {1 / (np.pi * Ts):.6g} Hz, got {w.tolist()}")
+    # z^-1 Q = 1 - prod_i H_i with the notch sections H_i = A_i(z^-1)/A_i(alpha_i z^-1), realised
+    # as a cascade of second-order sections: the expanded polynomials of five bands with poles
+    # within 1e-3 of z = 1 lose the poles' radius to rounding (a computed radius above 1)
+    H = control.ss([], [], [], [[1.0]], dt=Ts)
+    for fc, a in zip(c, al):
+        cth = np.cos(2 * np.pi * fc * Ts)
+        sec = control.ss(yk.ss_zinv([1.0, -2.0 * cth, 1.0], [1.0, -2.0 * a * cth, a * a], Ts))
+        H = control.series(H, sec)
+    G = control.ss(H.A, -np.asarray(H.B), np.asarray(H.C), 1.0 - np.asarray(H.D), Ts)  # 1 - prod H_i
+    if abs(float(np.asarray(G.D).ravel()[0])) > 1e-12:
+        raise ValueError("internal: 1 - prod H_i must be strictly proper")
+    A, B, C = (np.asarray(m, float) for m in (G.A, G.B, G.C))
+    return control.ss(A, B, C @ A, C @ B, Ts), al  # Q = z (1 - prod H_i)
+
+
+#: Factors tried on the audio bands' widths by :func:`addon_widths`, widest first.
+WIDTH_SCALES = (1.0, 0.5, 0.25, 0.125, 0.0625)
+
+
+def nominal_check(controller) -> dict:
+    """``controller`` on the benchmark's nominal drive (the model the add-on is designed on), with
+    the yield engine's grids: ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``
+    (operating set) and ``pes_audio_3sigma_nm`` (with the audio vibration)."""
+    from . import production as pr
+
+    cd = pr.prepare_controller(controller)
+    cd.psd["audio"] = _audio_psd(cd)
+    r = pr.evaluate_plants([_nominal_plant()], cd)
+    return {k: (bool(v[0]) if k == "stable" else float(v[0])) for k, v in r.items() if k != "index"}
+
+
 @functools.lru_cache(maxsize=4)
-def addon(which: str = "data-driven", alpha: float = Q_ALPHA) -> dict:
+def addon_widths(which: str = "data-driven") -> tuple:
+    """The add-on's band widths: the audio bands as wide as the audio peaks' half-power widths,
+    narrowed by the first factor of :data:`WIDTH_SCALES` with which the nominal loop with the add-on
+    is stable and keeps ``|S| <= S_BOUND_DB`` (the design's bound, which carries the shipping
+    margins), or the design's own nominal peak if that is higher; the run-out notches stay
+    :data:`RRO_WIDTH_HZ` wide. If no factor qualifies, the narrowest is returned."""
+    c, w = addon_bands()
+    n = len(RRO_HARMONICS)
+    d = data_driven_design() if which == "data-driven" else nominal_w_design()
+    limit = max(S_BOUND_DB, nominal_check(shipped(d))["s_peak_db"])
+    for k in WIDTH_SCALES:
+        wk = tuple(w[:n]) + tuple(float(x) * k for x in w[n:])
+        r = nominal_check(addon(which, wk)["controller"])
+        if r["stable"] and r["s_peak_db"] <= limit:
+            return wk
+    return wk
+
+
+def addon_bands() -> tuple[tuple, tuple]:
+    """Centres and widths (Hz) of the add-on's bands: run-out harmonics, then the audio peaks."""
+    return (RRO_HARMONICS + AUDIO_PEAKS_HZ,
+            (RRO_WIDTH_HZ,) * len(RRO_HARMONICS) + AUDIO_WIDTHS_HZ)
+
+
+#: Orders tried for the reduced loop ``L̂`` of the factorisation (Chen & Tomizuka use 4).
+LHAT_ORDERS = (4, 5, 6, 7, 8)
+
+
+def _factorization(L, Lr, centres, widths) -> tuple:
+    """The inverse-based factorisation whose reduction fits ``L`` best where ``Q`` acts.
+
+    With a mismatch between ``L`` and ``L̂ = N/D`` the add-on loop's sensitivity is
+    ``S0 (1 - N Q) / (1 - Q (N - L D) S0)`` and, in a band, ``z^-1 Q`` is close to 1: the loop
+    factor ``|S0 (1 - L/L̂)|`` there must stay well below 1. Of the orders :data:`LHAT_ORDERS`
+    whose ``L̂`` is stable and minimum phase, the one with the smallest largest factor over each
+    band (centre +- width) is taken. Returns ``(fac, order, factor)``."""
+    from . import youla as yk
+    from .frequency import evaluate
+
+    fb = np.unique(np.concatenate([np.linspace(max(c - w, 1.0), c + w, 9) for c, w in zip(centres, widths)]))
+    Lf = np.asarray(evaluate(L, fb)).ravel()
+    best = None
+    for k in LHAT_ORDERS:
+        try:
+            fac = yk.inverse_factorization(Lr, k)
+        except ValueError:
+            continue  # L̂ not minimum phase at this order
+        Lh = np.asarray(evaluate(fac.Lhat, fb)).ravel()
+        v = float(np.max(np.abs((1 - Lf / Lh) / (1 + Lf))))
+        if best is None or v < best[2]:
+            best = (fac, k, v)
+    if best is None:
+        raise ValueError(f"no order in {LHAT_ORDERS} gives a stable, minimum-phase reduced loop")
+    return best
+
+
+@functools.lru_cache(maxsize=8)
+def addon(which: str = "data-driven", widths: tuple | None = None) -> dict:
     """Chen & Tomizuka's add-on on design ``which`` (``"data-driven"`` or ``"nominal-W"``).
 
-    ``L = P1 C1 + P2 C2`` (Eq. 6) with the benchmark's nominal models, ``L̂`` its order-4 balanced
-    truncation and the inverse-based factorisation (Eqs. 12-13); ``Q``: the band filter of Eq. 21 at
-    :data:`AUDIO_PEAKS_HZ` and :data:`RRO_HARMONICS`, pole radius ``alpha``. Returns ``fac``, ``Q``,
-    ``Ctilde`` (:func:`hddlib.youla.youla_controller`) and ``controller`` (for the yield engine)."""
+    ``L = P1 C1 + P2 C2`` (Eq. 6) with the benchmark's nominal models, ``L̂`` a balanced
+    truncation of it (order chosen by :func:`_factorization`) and the inverse-based factorisation
+    (Eqs. 12-13); ``Q``: :func:`band_q_widths` at the bands of :func:`addon_bands` (``widths``
+    replaces the widths of :func:`addon_widths`). Returns ``fac``, ``order``, ``band_loop_factor`` (see
+    :func:`_factorization`), ``Q``, ``alphas``, ``Ctilde`` (:func:`hddlib.youla.youla_controller`),
+    ``controller`` (for the yield engine) and ``theorem2_radius``: the largest pole modulus of the
+    nominal closed loop of Fig. 3 (Theorem 2)."""
     from . import youla as yk
     from .datadriven import VCM_UNIT
 
     d = data_driven_design() if which == "data-driven" else nominal_w_design()
     if not hasattr(d, "controller"):
         raise ValueError(f"design {which!r} failed ({d}); no add-on")
+    centres, w0 = addon_bands()
+    widths = addon_widths(which) if widths is None else tuple(float(x) for x in widths)
     p = _nominal_plant()
     C1, C2 = _composite(d.controller)
     L = yk.loop_transfer(VCM_UNIT * control.ss(p.vcm_d), control.ss(p.pzt_d), C1, C2)
@@ -302,17 +482,23 @@ def addon(which: str = "data-driven", alpha: float = Q_ALPHA) -> dict:
     # a stable system, so reduce L_r(z) = C (z - r A)^-1 B + D, every pole pulled in by r = LEAK
     # (a change below about (1 - r)/(2 pi Ts) = 4 Hz only, far below the bands of Q)
     Lr = control.ss(LEAK * np.asarray(L.A), L.B, L.C, L.D, L.dt)
-    fac = yk.inverse_factorization(Lr, 4)
-    Q = yk.band_q(sorted(RRO_HARMONICS + AUDIO_PEAKS_HZ), float(alpha), d.controller.Ts)
+    Q, al = band_q_widths(centres, widths, d.controller.Ts)
+    fac, order, loop_factor = _factorization(L, Lr, centres, widths)
     Ct = yk.youla_controller(fac.N, fac.D, Q)
-    return {"fac": fac, "Q": Q, "Ctilde": Ct, "controller": shipped(d, Ct, f"{which} + add-on")}
+    cl = yk.addon_closed_loop(L, fac.N, fac.D, Q)
+    rad = float(np.max(np.abs(control.poles(cl))))
+    return {"fac": fac, "order": order, "band_loop_factor": loop_factor, "Q": Q, "alphas": al,
+            "Ctilde": Ct, "theorem2_radius": rad,
+            "controller": shipped(d, Ct, f"{which} + add-on")}
 
 
-def theorem3(which: str = "data-driven", with_addon: bool = True, order: int | None = None) -> dict:
+def theorem3(which: str = "data-driven", with_addon: bool = True, order: int | None = None,
+             widths: tuple | None = None) -> dict:
     """Index of Chen & Tomizuka's Theorem 3 (Eq. 18) on the measured lines with the measured
     nominal FRFs as ``P1, P2`` and Kinney's over-bounds as ``W1, W2``: ``index`` (the largest
     value; < 1 with nominal stability means robust stability for every drive in the weight's set),
-    ``f_index`` (where), and the arrays ``f`` and ``value``."""
+    ``f_index`` (where), and the arrays ``f`` and ``value``; ``widths``: the add-on's band widths
+    (:func:`addon`)."""
     from . import youla as yk
     from .datadriven import VCM_UNIT
     from .frequency import evaluate
@@ -325,7 +511,8 @@ def theorem3(which: str = "data-driven", with_addon: bool = True, order: int | N
     f = uv.f
     C1, C2 = _composite(d.controller)
     c1, c2 = (np.asarray(evaluate(c, f)).ravel() for c in (C1, C2))
-    ct = np.asarray(evaluate(addon(which)["Ctilde"], f)).ravel() if with_addon else np.ones(f.size)
+    ct = (np.asarray(evaluate(addon(which, widths)["Ctilde"], f)).ravel() if with_addon
+          else np.ones(f.size))
     v = yk.theorem3_index(uv.F_nom * VCM_UNIT, up.F_nom, ct * c1, ct * c2, uv.W_f, up.W_f)
     k = int(np.argmax(v))
     return {"index": float(v[k]), "f_index": float(f[k]), "f": f, "value": v}
@@ -342,48 +529,73 @@ def _audio_psd(cd) -> np.ndarray:
     return audio_vibration(lv.AUDIO_PEAKS_HZ, lv.AUDIO_SIGMAS_NM).psd(cd.f[a:b])
 
 
-def lot_yield(controllers: dict, n_drives: int = 2000, seed: int = LOT_SEED, workers: int = 2,
-              chunk: int = 100, audio: bool = True, spec: Any = None) -> dict:
+def lot_yield(controllers: dict, n_drives: int = N_LOT, seed: int = LOT_SEED, workers: int = 2,
+              chunk: int = 100, audio: bool = True, spec: Any = None, scheduler: str | None = None,
+              progress: bool = False) -> dict:
     """Evaluate every controller of ``controllers`` (name -> controller, ``None`` for the hardware
-    baseline) on the same lot with :func:`hddlib.production.evaluate_chunk`, on one local Dask
-    cluster of ``workers`` processes (``0``: in this process). ``audio``: add the audio vibration
-    of :data:`hddlib.hardware.levels.AUDIO_SIGMAS_NM` to the disturbance set. Returns name ->
-    :class:`~hddlib.production.YieldResult` (``seconds``: that controller's share of the run) and
-    ``"_seconds"``: the whole run. Results do not depend on ``workers`` or ``chunk``."""
+    baseline) on the same lot with :func:`hddlib.production.run_lot`: each Dask task draws a chunk
+    of drives once and evaluates every controller on it, on a local cluster of ``workers``
+    processes (``0``: in this process) or the cluster at ``scheduler``. ``audio``: also evaluate
+    the audio condition, the operating set plus the audio vibration of
+    :data:`hddlib.hardware.levels.AUDIO_SIGMAS_NM` (``pes_audio_3sigma_nm`` per drive). Returns
+    name -> :class:`~hddlib.production.YieldResult` and ``"_seconds"``: the whole run. Results do
+    not depend on ``workers``, ``chunk`` or ``scheduler``; ``progress``: Dask's progress bar."""
     from . import production as pr
 
     if not isinstance(controllers, dict) or not controllers:
         raise ValueError("controllers must be a non-empty dict name -> controller")
-    n = pr._check_count(n_drives, "n_drives", 1)
-    ch = pr._check_count(chunk, "chunk", 1)
-    w = pr._check_count(workers, "workers", 0)
     spec = pr.DEFAULT_SPEC if spec is None else spec
     cds = {}
     for k, c in controllers.items():
         cd = pr.prepare_controller(c)
         if audio:
-            cd.psd["fan"] = cd.psd["fan"] + _audio_psd(cd)
+            cd.psd["audio"] = _audio_psd(cd)
             cd.meta["audio"] = True
         cds[k] = cd
-    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
-    t0 = time.perf_counter()
-    if w == 0:
-        parts = {k: [pr.evaluate_chunk(a, b, seed, cd) for a, b in bounds] for k, cd in cds.items()}
-    else:
-        from dask.distributed import Client, LocalCluster
-
-        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
-                Client(cl) as client:
-            futs = {}
-            for k, cd in cds.items():
-                cdf = client.scatter(cd, broadcast=True)
-                futs[k] = [client.submit(pr.evaluate_chunk, a, b, seed, cdf, None, pure=False)
-                           for a, b in bounds]
-            parts = {k: client.gather(v) for k, v in futs.items()}
-    sec = time.perf_counter() - t0
-    out = {}
-    for k, ps in parts.items():
-        data = {q: np.concatenate([p[q] for p in ps]) for q in ps[0]}
-        out[k] = pr.YieldResult(data, spec, int(seed), sec / len(cds), w, ch, cds[k].meta)
-    out["_seconds"] = sec
+    out = pr.run_lot(controllers, n_drives, seed, chunk, workers, scheduler, spec, progress=progress,
+                     prepared=cds)
+    out["_seconds"] = sum(r.seconds for r in out.values())
     return out
+
+
+#: The chapter's controllers, in the order of its table.
+CONTROLLERS = ("baseline", "data-driven", "data-driven + add-on", "nominal + |WT|<1")
+
+
+@functools.lru_cache(maxsize=2)
+def chapter_yields(n_drives: int = N_LOT, workers: int = 2) -> dict:
+    """The chapter's yield run: the hardware baseline, the data-driven design, the design with the
+    add-on and (if it exists) the nominal design with ``|W T| < 1`` on one lot of ``n_drives``
+    (:data:`LOT_SEED`, audio vibration included), :func:`lot_yield` on ``workers`` local Dask
+    workers. Cached: the chapter and :func:`hddlib.figures.capstone.reproduce` read one run."""
+    dd, nw = data_driven_design(), nominal_w_design()
+    ctrls = {"baseline": None, "data-driven": shipped(dd, name="data-driven"),
+             "data-driven + add-on": addon()["controller"]}
+    if hasattr(nw, "controller"):
+        ctrls["nominal + |WT|<1"] = shipped(nw, name="nominal + |WT|<1")
+    return lot_yield(ctrls, int(n_drives), workers=int(workers))
+
+
+def yield_rows(res: dict) -> list[dict]:
+    """One row per controller of a :func:`lot_yield` result: ``name``, ``yield_pct``, failure
+    counts (``unstable``, ``gm``, ``pm``, ``pes``; a drive can fail several), ``gm_min``,
+    ``pm_min`` (dB, deg; over the stable drives), ``pes_median``, ``pes_p99`` (nm) and ``worst``:
+    the drive of the lot farthest from the spec (largest pole radius if any drive is unstable, else
+    the largest PES 3σ) as ``(index, pole_radius, pes_3sigma_nm)``."""
+    rows = []
+    for k, r in res.items():
+        if k.startswith("_"):
+            continue
+        s, d = r.summary(), r.data
+        if np.any(~d["stable"]):
+            j = int(np.argmax(d["pole_radius"]))
+        else:
+            j = int(np.nanargmax(d["pes_3sigma_nm"]))
+        nan = float("nan")
+        rows.append({"name": k, "yield_pct": 100.0 * s["pass_fraction"], **s["failures"],
+                     "gm_min": nan if s["gm_db_min"] is None else s["gm_db_min"],
+                     "pm_min": nan if s["pm_deg_min"] is None else s["pm_deg_min"],
+                     "pes_median": nan if s["pes_3sigma_nm"]["median"] is None else s["pes_3sigma_nm"]["median"],
+                     "pes_p99": nan if s["pes_3sigma_nm"]["p99"] is None else s["pes_3sigma_nm"]["p99"],
+                     "worst": (int(d["index"][j]), float(d["pole_radius"][j]), float(d["pes_3sigma_nm"][j]))})
+    return rows

@@ -114,7 +114,9 @@ class ControllerData:
     ``kbar``: ``(A, B, C, D)`` of the composite controller ``e -> [u_v, u_m]``; ``fm``: per actuator
     ``(A, B, C, D)`` of the multirate filter or ``None``; ``resp``: responses on the grid ``f`` of
     ``Kv (1 + Ĝ_m Km)`` and ``Km`` and, per actuator and multirate branch, of the filter times the
-    hold; ``psd``: disturbance spectra on the PES part of the grid.
+    hold; ``psd``: disturbance spectra on the PES part of the grid (``fan``, ``rv``, ``noise``; an
+    optional ``audio`` entry makes :func:`evaluate_chunk` also return ``pes_audio_3sigma_nm``, the
+    PES 3σ with that spectrum added at the head).
     """
 
     Ts: float
@@ -442,6 +444,9 @@ def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache:
                        + (T1.real**2 + T1.imag**2) * cd.psd["noise"], fpes, axis=1)
     Sh = S[:, b:]
     var = var + (Sh.real**2 + Sh.imag**2) @ cd.rro_powers
+    extra = {}
+    if "audio" in cd.psd:  # an extra condition: the operating set plus the audio vibration at the head
+        extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + np.trapezoid(S2 * cd.psd["audio"], fpes, axis=1))
     # closed-loop eigenvalues (stability), real arithmetic
     Ak, Bk, Ck, Dk = cd.kbar
     n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
@@ -457,9 +462,11 @@ def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache:
     radius = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
     stable = radius < 1.0
     pes = np.where(stable, 3.0 * np.sqrt(var), np.nan)
-    return {"index": np.arange(int(start), int(stop)), "pole_radius": radius, "stable": stable,
-            "gm_db": np.where(stable, gm, np.nan), "pm_deg": np.where(stable, pm, np.nan),
-            "s_peak_db": np.where(stable, s_peak, np.nan), "pes_3sigma_nm": pes}
+    out = {"index": np.arange(int(start), int(stop)), "pole_radius": radius, "stable": stable,
+           "gm_db": np.where(stable, gm, np.nan), "pm_deg": np.where(stable, pm, np.nan),
+           "s_peak_db": np.where(stable, s_peak, np.nan), "pes_3sigma_nm": pes}
+    out.update({k: np.where(stable, v, np.nan) for k, v in extra.items()})
+    return out
 
 
 def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
@@ -533,6 +540,25 @@ class YieldResult:
             return (d["stable"] & (d["gm_db"] >= s.gm_db) & (d["pm_deg"] >= s.pm_deg)
                     & (d["pes_3sigma_nm"] <= s.max_pes_nm))
 
+    def passed_audio(self) -> np.ndarray | None:
+        """Drives that pass the spec with the audio vibration added (``None`` if not evaluated)."""
+        d, s = self.data, self.spec
+        if "pes_audio_3sigma_nm" not in d:
+            return None
+        with np.errstate(invalid="ignore"):
+            return self.passed() & (d["pes_audio_3sigma_nm"] <= s.max_pes_nm)
+
+    def audio_summary(self) -> dict | None:
+        """Pass fraction and PES 3σ median / 99th percentile under the audio condition, or ``None``."""
+        p = self.passed_audio()
+        if p is None:
+            return None
+        d = self.data
+        v = d["pes_audio_3sigma_nm"][d["stable"]]
+        return {"pass_fraction": float(np.mean(p)),
+                "pes_3sigma_nm": {"median": float(np.median(v)) if v.size else None,
+                                  "p99": float(np.percentile(v, 99)) if v.size else None}}
+
     def summary(self, n_worst: int = 5) -> dict:
         """JSON-ready summary: counts per criterion, pass fraction, worst drives, throughput."""
         d, s = self.data, self.spec
@@ -553,6 +579,7 @@ class YieldResult:
                 "gm_db_min": float(np.nanmin(d["gm_db"])) if ok.any() else None,
                 "pm_deg_min": float(np.nanmin(d["pm_deg"])) if ok.any() else None,
                 "max_pole_radius": float(np.max(d["pole_radius"])), "worst_drives": rows,
+                "audio_condition": self.audio_summary(),
                 "seconds": self.seconds, "drives_per_second": self.n / self.seconds if self.seconds else None,
                 "workers": self.workers, "chunk": self.chunk, "meta": self.meta}
 

@@ -61,7 +61,10 @@ def test_lot_yield_same_on_one_client_and_in_process():
     for k in c:
         for q in r0[k].data:
             np.testing.assert_array_equal(r0[k].data[q], r2[k].data[q])
-    # audio vibration is in the set: it raises the PES of every stable drive
+    # the operating set is the plain run's; the audio condition raises the PES of every stable drive
     plain = pr.run_yield(24, workers=0, chunk=24)
     ok = plain.data["stable"]
-    assert np.all(r0["baseline"].data["pes_3sigma_nm"][ok] > plain.data["pes_3sigma_nm"][ok])
+    np.testing.assert_array_equal(r0["baseline"].data["pes_3sigma_nm"], plain.data["pes_3sigma_nm"])
+    assert np.all(r0["baseline"].data["pes_audio_3sigma_nm"][ok] > plain.data["pes_3sigma_nm"][ok])
+    a = r0["baseline"].audio_summary()
+    assert 0 <= a["pass_fraction"] <= np.mean(r0["baseline"].passed())

@@ -69,10 +69,11 @@ def fig_yield(res: dict):
         pes = d["pes_3sigma_nm"][d["stable"]]
         gm = d["gm_db"][np.isfinite(d["gm_db"])]
         n_st = int(np.sum(d["stable"]))
+        y = 100 * float(np.mean(res[k].passed()))
         if pes.size:
-            axes[0].hist(pes, bins=30, histtype="step", label=f"{k} ({n_st} stable)")
+            axes[0].hist(pes, bins=40, histtype="step", lw=1.2, label=f"{k}: {y:.3g} % pass, {n_st} stable")
         if gm.size:
-            axes[1].hist(gm, bins=30, histtype="step", label=k)
+            axes[1].hist(gm, bins=40, histtype="step", lw=1.2, label=k)
     axes[0].axvline(spec.max_pes_nm, color="k", ls="--", lw=0.8)
     axes[1].axvline(spec.gm_db, color="k", ls="--", lw=0.8)
     axes[0].set_xlabel("PES 3σ [nm]")
@@ -85,44 +86,41 @@ def fig_yield(res: dict):
 
 
 def yields(n_drives: int = cp.N_LOT, workers: int = 2) -> dict:
-    """Baseline, data-driven design and design + add-on on one lot (one Dask client)."""
-    return cp.lot_yield({"baseline": None, "design": cp.shipped(cp.data_driven_design()),
-                         "design + add-on": cp.addon()["controller"]}, n_drives, workers=workers)
+    """The chapter's yield run (:func:`hddlib.capstone.chapter_yields`, cached)."""
+    return cp.chapter_yields(n_drives, workers)
 
 
 def reproduce(out_dir: Path):
-    """Save the figures; return the metrics of issue 15 point 3 as a ``PartResult``."""
+    """Save the figures; return the metrics of issue 15 point 3 as a ``PartResult`` (the numbers
+    of the chapter: the same cached designs and the same lot)."""
     from ..reproduce import Metric, PartResult, save_figure
 
     out_dir = Path(out_dir)
     ids = [save_figure(fig_weights(), out_dir, "weights"), save_figure(fig_theorem3(), out_dir, "theorem3")]
     res = yields()
     ids.append(save_figure(fig_yield(res), out_dir, "yield"))
-    dd = res["design"].summary()
-    nw = cp.nominal_w_design()
-    nw_gm = None
-    if hasattr(nw, "controller"):
-        r = cp.lot_yield({"nominal-W": cp.shipped(nw)}, cp.N_LOT, workers=2)["nominal-W"]
-        nw_gm = r.summary()["gm_db_min"]
+    rows = {r["name"]: r for r in cp.yield_rows(res)}
+    names = [k for k in res if not k.startswith("_")]
     n = res["baseline"].n
-
-    def pct(k):
-        return 100.0 * float(np.mean(res[k].passed()))
-
-    lot = f"{n} drives, seed {cp.LOT_SEED}, audio vibration included; spec GM>=4 dB, PM>=30 deg, PES 3s<=20% TP"
+    sec = res["_seconds"]
+    spec = res["baseline"].spec
+    lot = (f"{n} drives, seed {cp.LOT_SEED}, audio vibration included; spec stable, GM>={spec.gm_db:g} dB, "
+           f"PM>={spec.pm_deg:g} deg, PES 3s<={100 * spec.pes_fraction:g}% of the track pitch")
+    nw = rows.get("nominal + |WT|<1")
     m = {
         "weight_order": Metric(cp.weight_order(), note="lowest order within 1 dB of order 6 (both actuators)"),
-        "ddesign_worst_gm_db": Metric(np.nan if dd["gm_db_min"] is None else dd["gm_db_min"], unit="dB",
+        "ddesign_worst_gm_db": Metric(rows["data-driven"]["gm_min"], unit="dB",
                                       note=f"smallest GM over the stable drives of the lot ({lot})"),
-        "nominal_w_design_worst_gm_db": Metric(np.nan if nw_gm is None else nw_gm, unit="dB",
-                                               note="same for the nominal design with |W T| < 1"),
+        "nominal_w_design_worst_gm_db": Metric(np.nan if nw is None else nw["gm_min"], unit="dB",
+                                               note="same for the nominal design with |W T| < 1 (nan: no design)"),
         "addon_thm3_index": Metric(cp.theorem3("data-driven", True)["index"],
                                    note="Eq. 18 with Kinney's W on the measured lines (< 1: robust)"),
-        "yield_baseline_pct": Metric(pct("baseline"), unit="%", note=lot),
-        "yield_design_pct": Metric(pct("design"), unit="%", note=lot),
-        "yield_design_addon_pct": Metric(pct("design + add-on"), unit="%", note=lot),
+        "yield_baseline_pct": Metric(rows["baseline"]["yield_pct"], unit="%", note=lot),
+        "yield_design_pct": Metric(rows["data-driven"]["yield_pct"], unit="%", note=lot),
+        "yield_design_addon_pct": Metric(rows["data-driven + add-on"]["yield_pct"], unit="%", note=lot),
         "yield_drives": Metric(n),
-        "yield_drives_per_second": Metric(3 * n / res["_seconds"], unit="1/s",
-                                          note="drive evaluations per second, 2 local workers, 3 controllers"),
+        "yield_drives_per_second": Metric(n / sec, unit="1/s",
+                                          note=f"drives of the lot per second, each with {len(names)} controllers, "
+                                               "2 local Dask workers, cluster start-up included"),
     }
     return PartResult(ids, m)
