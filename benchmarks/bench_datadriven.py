@@ -51,6 +51,8 @@ def main() -> None:
     ap.add_argument("--design-only", action="store_true")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--settings", action="store_true",
+                    help="re-solve the design's programs under Clarabel setting variants")
     a = ap.parse_args()
     from hddlib.datadriven.benchmark import subsample
     from hddlib.figures.bagherieh import chapter_data
@@ -60,10 +62,12 @@ def main() -> None:
     goals = {}
     if not a.design_only:
         goals["speedup"] = _compare(data if a.full else subsample(data, a.plants, a.step))
-    wall, stage2, progs = _design(data, a.repeat, a.profile)
+    wall, stage2, progs, all_progs = _design(data, a.repeat, a.profile)
     goals["design"] = wall
     goals["stage2"] = stage2
     _limit(progs)
+    if a.settings:
+        _settings(all_progs)
     print(f"goals (issue 16), {_cpu()}:")
     print(f"  SIMO1 design <= 5 s:           {goals['design']:.2f} s  "
           f"{'met' if goals['design'] <= 5 else 'NOT met'}")
@@ -132,7 +136,60 @@ def _design(data, repeat: int, profile: bool):
     s2 = [p for p in progs if p.get("k") == 2]
     stage2 = sum(p["setup"] + p["solve"] for p in s2) / max(len(s2), 1)
     print(f"  one stage-2 solve (iteration 2, mean of {len(s2)}): {stage2:.3f} s")
-    return wall, stage2, s2
+    return wall, stage2, s2, progs
+
+
+#: Clarabel setting variants tried on the design's programs (``--settings``)
+SETTING_VARIANTS = (
+    {},
+    {"iterative_refinement_reltol": 1e-10, "iterative_refinement_max_iter": 3},
+    {"equilibrate_enable": False},
+    {"presolve_enable": False},
+    {"direct_solve_method": "faer"},
+    {"static_regularization_constant": 1e-7},
+)
+
+
+def _settings(progs) -> None:
+    """Every program of the SIMO1 design solved again under each variant: total time, IPM
+    iterations, and the largest change of an optimal value (relative to max(1, |value|)) against
+    the default settings. A change above the solver tolerance moves the design's printed digits."""
+    import clarabel
+    import numpy as np
+    import scipy.sparse as sp
+
+    def solve(p, kw):
+        cones = []
+        for s_ in p["spec"]:
+            if s_[0] == "z":
+                cones.append(clarabel.ZeroConeT(s_[1]))
+            elif s_[0] == "l":
+                cones.append(clarabel.NonnegativeConeT(s_[1]))
+            else:
+                cones.extend([clarabel.SecondOrderConeT(s_[1])] * s_[2])
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = p["tol"]
+        st.max_iter = 200
+        st.max_threads = 1
+        for k, v in kw.items():
+            setattr(st, k, v)
+        A = p["A"]
+        t0 = time.perf_counter()
+        sol = clarabel.DefaultSolver(sp.csc_matrix((A.shape[1], A.shape[1])), p["q"], A, p["b"], cones, st).solve()
+        return time.perf_counter() - t0, int(sol.iterations), str(sol.status).split(".")[-1], float(sol.obj_val)
+
+    print(f"Clarabel settings on the {len(progs)} programs of the SIMO1 design ({_cpu()}):")
+    base = None
+    for kw in SETTING_VARIANTS:
+        rows = [solve(p, kw) for p in progs]
+        objs = np.array([r[3] for r in rows])
+        if base is None:
+            base = objs
+        d = np.max(np.abs(objs - base) / np.maximum(1.0, np.abs(base)))
+        ok = all(r[2] == "Solved" for r in rows)
+        print(f"  {str(kw or 'defaults'):72s} {sum(r[0] for r in rows):6.2f} s  {sum(r[1] for r in rows):4d} it  "
+              f"max change {d:.1e}  {'all solved' if ok else 'NOT all solved'}")
 
 
 def _limit(progs) -> None:
