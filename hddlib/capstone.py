@@ -4,8 +4,10 @@ One drive family (the IEEJ benchmark's dual-stage drive with unit-to-unit spread
 chapter's levels) goes through the three papers on the public API, and the result is checked the
 way a factory would, on a fresh lot of drives (:mod:`hddlib.production`):
 
-1. :func:`design_lot` — a few design drives measured by the simulated rig
-   (:func:`hddlib.hardware.rig.measure_population`), VCM and milli-actuator (PZT) FRFs;
+1. :func:`design_lot` — :data:`N_DRIVES` design drives measured by the simulated rig
+   (:func:`hddlib.hardware.rig.measure_population`), VCM and milli-actuator (PZT) FRFs on lines
+   dense at every resonance and up to Nyquist, with the H2 spectra of :func:`design_spectra` at the
+   drive's levels (:mod:`hddlib.hardware.levels`);
 2. :func:`uncertainty` — Kinney et al.: the nominal FRF (Eq. 9), ``delta_m`` (Eq. 10) and a refined
    low-order over-bound ``W`` per actuator (:func:`hddlib.overbound.refine_overbound`), the order
    picked by a sweep (:func:`weight_sweep`);
@@ -13,9 +15,11 @@ way a factory would, on a fresh lot of drives (:mod:`hddlib.production`):
    :func:`nominal_w_design` — the same design on the nominal FRF alone with ``|W T| < 1`` as an extra
    H-infinity constraint (``W`` the larger of the two actuators' weights);
 4. :func:`addon` — Chen & Tomizuka's Youla add-on (band ``Q`` at the audio peaks and the first RRO
-   harmonics) on a design, with the index of their Theorem 3 computed with Kinney's weights;
-5. :func:`lot_yield` — a lot of drives drawn from the population model (not the design drives) and
-   several controllers evaluated on one Dask client.
+   harmonics, one width per band, :func:`band_q_widths`, :func:`addon_widths`) on a design, with
+   the index of their Theorem 3 computed with Kinney's weights (:func:`theorem3`);
+5. :func:`lot_yield` — a lot of drives drawn from the population model (not the design drives),
+   several controllers evaluated on the same drives in one Dask run
+   (:func:`hddlib.production.run_lot`); :func:`chapter_yields` is the chapter's run.
 
 Every heavy step is cached with :func:`functools.lru_cache`, keyed on its arguments, so the chapter
 and :mod:`hddlib.figures.capstone` share the results.
@@ -105,7 +109,7 @@ def design_spectra(f, Gv_nm_per_unit) -> tuple[np.ndarray, np.ndarray]:
     (:func:`hddlib.hardware.levels.drive_disturbances`, the hardware chapter's set).
 
     ``R`` (at the head, nm^2/Hz): fan-induced vibration + RRO (its lines spread over the grid,
-    :meth:`~hddlib.hardware.disturbances.RROSpectrum.psd`) + the rotational vibration seen at the
+    :meth:`~hddlib.hardware.disturbances.RepeatableRunout.psd`) + the rotational vibration seen at the
     head through the lot's mean ``|G_v|^2`` (``Gv_nm_per_unit``: ``(l, F)`` VCM FRFs in nm per
     benchmark unit; the design's run-out channel is at the output, Bagherieh & Horowitz's
     ``W_v = 0``); ``N``: the sensor noise. The audio vibration is left to the add-on."""
@@ -149,7 +153,7 @@ def design_weights(extra=()) -> list:
 def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8) -> dict:
     """Measure ``n_drives`` drives of :func:`hddlib.hardware.population.dual_stage_sets` with the rig.
 
-    The rig excites each actuator with a multisine on the lines of :func:`_lines` under the drive's
+    The rig excites each actuator with a multisine on the lines of ``_lines`` (below) under the drive's
     fan vibration and sensor noise (IEEJ levels), ``n_avg`` periods. Returns ``plants`` (true, for
     verification only), ``vcm``, ``pzt`` (:class:`~hddlib.io.FRFData`), ``data``
     (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, the H2 spectra of
