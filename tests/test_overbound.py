@@ -340,3 +340,22 @@ def test_spectral_factor_property_random_spectra():
             assert np.all(np.abs(np.roots(yf)) < 1) if n else True
 
     check()
+
+
+def test_polished_certificate_allows_only_the_evaluation_rounding():
+    """The polished lower bound is checked to 1e-6 plus the rounding bound of evaluating the
+    trigonometric sums: a badly scaled spectrum (cancellation in C @ B) may miss by its own
+    evaluation error, a well-scaled one by the same amount may not."""
+    from hddlib.overbound.bounds import _Problem
+
+    w = np.array([0.0, 0.5, 1.0])
+    ones = np.ones(3)
+    A = np.array([1.0, 0.0, 0.0])
+    for B, ok in ((np.array([1e12 + 14.0, -5e11, 0.0]), True), (np.array([20.0, -3.0, 0.0]), False)):
+        p0 = _Problem(w, ones, ones, ones, 2, "lp", 1e-6, 0.0, 1.0)
+        b = p0.C @ B
+        L = b * (1.0 + 3e-6)          # the computed ratio misses 1 by 3e-6 at every point
+        L[1:] = b[1:] / 2.0            # (only at w = 0)
+        p = _Problem(w, L, ones, ones, 2, "lp", 1e-6, 0.0, 1.0)
+        bad = p.certify(1.0, None, A, B, polished=True)
+        assert (bad is None) == ok, (B, bad, p.eval_error(A, B))

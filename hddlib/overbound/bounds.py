@@ -338,7 +338,8 @@ class _Problem:
         if polished:  # the polished answer: lower bound exact, positivity at the design points
             if np.any(a <= 0) or np.any(b <= 0):
                 return "spectrum not positive at the design points"
-            if np.min(b / a / self.L0) < 1.0 - tol:
+            # no more accuracy is asked than the evaluation of b / a has (eval_error)
+            if np.min(b / a / self.L0 - 1.0 + tol + self.eval_error(A, B)) < 0.0:
                 return "lower bound (Eq. 7) violated at a design point after polishing"
         else:
             if t is None or not np.isfinite(t):
@@ -361,6 +362,14 @@ class _Problem:
                 return (f"beta not positive on the circle (min {np.min(bd):.3g} on a dense grid, "
                         f"eps {self.eps:.3g})")
         return None
+
+    def eval_error(self, A, B) -> np.ndarray:
+        """Bound on the relative rounding error of ``(C @ B) / (C @ A)`` at each design point:
+        ``4 (n + 1) eps`` times the condition numbers ``sum |C||x| / |C x|`` of both sums."""
+        absC = np.abs(self.C)
+        a, b = self.C @ A, self.C @ B
+        cond = (absC @ np.abs(B)) / np.maximum(np.abs(b), 1e-300) + (absC @ np.abs(A)) / np.maximum(np.abs(a), 1e-300)
+        return 4.0 * self.C.shape[1] * np.finfo(float).eps * cond
 
     def row_t(self, g, A, B):
         """The smallest ``t`` the answer ``(A, B)`` achieves in the relaxed upper-bound rows
@@ -531,7 +540,10 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
     a, b = prob.C @ A, prob.C @ B
     if np.all(a > 0) and np.all(b > 0):
         phi = b / a
-        B = B * max(1.0, float(np.max(Ls / phi)))
+        # The scaled B also absorbs the rounding of the trigonometric sums: a high-order LP
+        # spectrum can span ten decades over the grid, and C @ B then carries a relative error
+        # of order eps * sum|C||B| / |C B| (seen: 1.6e-6 at a design point, order 8, 30 lines).
+        B = B * max(1.0, float(np.max(Ls / phi))) * (1.0 + float(np.max(prob.eval_error(A, B))))
         phi = (prob.C @ B) / a
         g_ach = float(np.max((phi - U0s) / U1s))
     else:  # cannot happen for feasible solutions (alpha, beta >= eps at the grid points)
