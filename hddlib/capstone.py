@@ -49,9 +49,13 @@ __all__ = [
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
 DESIGN_SEED = 2031
 #: Design drives, linear lines in the H2 band (10 Hz - 19 kHz) and SIMO iterations (at most).
-N_DRIVES, N_LINES, N_ITER = 24, 80, 8
+N_DRIVES, N_LINES, N_ITER = 24, 60, 8
 #: Lines per resonance band (each nominal mode frequency +-10 %, the population's 3 sigma spread).
-N_MODE_LINES = 10
+N_MODE_LINES = 8
+#: Lines per folded band of a mode above Nyquist (up to ALIAS_TOP of the sampling rate; the PZT's
+#: 100 kHz quasi-static mode is not resonant in the band).
+N_ALIAS_LINES = 12
+ALIAS_TOP = 0.95
 #: Stability-only lines from 19 kHz to :data:`NYQUIST_TOP` of the Nyquist frequency.
 N_EXTRA = 30
 NYQUIST_TOP = 0.9995
@@ -88,7 +92,9 @@ def _lines(Ts: float) -> np.ndarray:
     """The rig's lines: :data:`N_LINES` linear lines 10 Hz - 19 kHz; five lines across each fan-
     vibration peak (the H2 spectrum is sharp there); :data:`N_MODE_LINES` across +-10 % of every
     nominal VCM and PZT mode below Nyquist (each drive's resonance lies in that band, and a pole pair
-    between lines is invisible to the design); :data:`N_EXTRA` lines from 19 kHz to
+    between lines is invisible to the design); :data:`N_ALIAS_LINES` across the folded band of
+    every mode between Nyquist and :data:`ALIAS_TOP` of the sampling rate (with them, the lot's
+    unstable drives of the data-driven design went from 67 to 39 of 2000); :data:`N_EXTRA` lines from 19 kHz to
     :data:`NYQUIST_TOP` of Nyquist (a real pole near ``z = -1`` shows only there)."""
     from .datadriven import dense_lines, nyquist_lines
     from .frequency import linear_grid
@@ -97,8 +103,14 @@ def _lines(Ts: float) -> np.ndarray:
 
     fn = 0.5 / Ts
     fan = np.concatenate([f0 * (1 + np.arange(-2, 3) * max(z, 0.004)) for _, f0, z in IEEJ_FAN_MODES])
-    modes = [f for f in np.r_[IEEJ_VCM_FREQ_HZ[1:], IEEJ_PZT_FREQ_HZ] if f < 0.97 * fn]
-    res = dense_lines([(0.9 * f, min(1.1 * f, 0.999 * fn)) for f in modes], n=N_MODE_LINES)
+    modes = np.r_[IEEJ_VCM_FREQ_HZ[1:], IEEJ_PZT_FREQ_HZ]
+    bands = [(0.9 * f, min(1.1 * f, 0.999 * fn)) for f in modes if f < 0.97 * fn]
+    res = dense_lines(bands, n=N_MODE_LINES)
+    # a mode between Nyquist and the sampling rate shows, sampled, as a resonance at fs - f: its
+    # +-10 % band folds onto (fs - 1.1 f, fs - 0.9 f), as wide in Hz as the mode's own spread
+    fs = 1.0 / Ts
+    alias = [(max(fs - 1.1 * f, 10.0), min(fs - 0.9 * f, 0.999 * fn)) for f in modes if fn < f < ALIAS_TOP * fs]
+    res = np.concatenate([res, dense_lines(alias, n=N_ALIAS_LINES)])
     ny = nyquist_lines(19000.0, Ts, top=NYQUIST_TOP, n=N_EXTRA)
     fr = np.unique(np.round(np.concatenate([linear_grid(10.0, 19000.0, N_LINES), fan, res, ny]), 1))
     return fr[np.r_[True, np.diff(fr) > 2.0]]
