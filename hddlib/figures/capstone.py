@@ -53,9 +53,9 @@ def fig_theorem3():
 
 
 def fig_yield(res: dict):
-    """Histograms over the lot of the PES 3σ (stable drives) and of the gain margin (finite
-    values; a drive without a phase crossover has none) for every controller of ``res``
-    (:func:`hddlib.capstone.lot_yield`), with the spec limits."""
+    """Histograms over the lot of the PES 3σ (stable drives, operating set) and of the gain and
+    phase margins (finite values; a drive without a phase crossover has no gain margin) for every
+    controller of ``res`` (:func:`hddlib.capstone.lot_yield`), with the spec limits."""
     import matplotlib.pyplot as plt
 
     from ..plotting import use_style
@@ -63,24 +63,29 @@ def fig_yield(res: dict):
     use_style()
     names = [k for k in res if not k.startswith("_")]
     spec = res[names[0]].spec
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     for k in names:
         d = res[k].data
         pes = d["pes_3sigma_nm"][d["stable"]]
         gm = d["gm_db"][np.isfinite(d["gm_db"])]
+        pm = d["pm_deg"][np.isfinite(d["pm_deg"])]
         n_st = int(np.sum(d["stable"]))
         y = 100 * float(np.mean(res[k].passed()))
         if pes.size:
             axes[0].hist(pes, bins=40, histtype="step", lw=1.2, label=f"{k}: {y:.3g} % pass, {n_st} stable")
         if gm.size:
             axes[1].hist(gm, bins=40, histtype="step", lw=1.2, label=k)
+        if pm.size:
+            axes[2].hist(pm, bins=40, histtype="step", lw=1.2, label=k)
     axes[0].axvline(spec.max_pes_nm, color="k", ls="--", lw=0.8)
     axes[1].axvline(spec.gm_db, color="k", ls="--", lw=0.8)
-    axes[0].set_xlabel("PES 3σ [nm]")
+    axes[2].axvline(spec.pm_deg, color="k", ls="--", lw=0.8)
+    axes[0].set_xlabel("PES 3σ, operating set [nm]")
     axes[1].set_xlabel("gain margin [dB]")
+    axes[2].set_xlabel("phase margin [deg]")
     for ax in axes:
         ax.set_ylabel("drives")
-        ax.legend(fontsize=7)
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     return fig
 
