@@ -392,7 +392,8 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
     ``N = z^-1`` (``m = 1``).
 
     Raises ``ValueError`` for an empty list of centres, a centre ``<= 0`` or ``>=`` Nyquist
-    ``1/(2 Ts)``, or ``alpha`` outside ``(0, 1)``.
+    ``1/(2 Ts)``, ``alpha`` outside ``(0, 1)``, or a filter whose poles the multiplied-out
+    polynomial does not keep near radius ``alpha`` (many bands clustered near ``z = 1``).
 
     Examples
     --------
@@ -419,6 +420,17 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
     k = np.arange(A.size)
     AQ = A * a**k
     BQ = ((a ** k[1:]) - 1.0) * A[1:]
+    # Every pole of Q lies at radius alpha in exact arithmetic; multiplied out into one polynomial
+    # of degree 2n, bands close together near z = 1 move them (roots of clustered polynomials are
+    # ill-conditioned). Seen: five audio/RRO bands with poles within 1e-3 of z = 1 realised at
+    # radius 1.0055, an unstable Q. Such a Q is refused rather than returned.
+    r = float(np.max(np.abs(np.roots(AQ)))) if AQ.size > 1 else 0.0
+    if not r < a + 0.5 * (1.0 - a):
+        raise ValueError(
+            f"the band filter of {c.size} bands with alpha={a:.6g} is not realisable as one polynomial in floating "
+            f"point: its largest pole radius comes out at {r:.6g} (exact: {a:.6g}); use fewer bands, a smaller "
+            "alpha, or realise Q as a cascade of second-order sections (one band each)"
+        )
     return BQ, AQ
 
 

@@ -235,3 +235,16 @@ def test_bad_inputs(bench):
         y.inverse_factorization(Lhat=nmp)
     with pytest.raises(ValueError, match="depth_db"):
         y.design_peak_filters(np.ones(3), np.ones(3), [100.0, 200.0, 300.0], [200.0], 3.0, 20.0, TS)
+
+
+def test_band_q_refuses_a_polynomial_that_moves_its_poles():
+    """Seven bands near z = 1 at alpha = 0.9994: multiplied out, the poles of Q leave radius alpha
+    (radius 1.1 here, an unstable Q); the filter is refused with the reason, not returned."""
+    import pytest
+
+    from hddlib.youla import band_q_coefficients
+
+    with pytest.raises(ValueError, match="cascade of second-order sections"):
+        band_q_coefficients([120, 240, 360, 480, 600, 1000, 2300], 0.9994, 1 / 50400)
+    BQ, AQ = band_q_coefficients([1000, 2300, 120, 240, 360], 0.999, 1 / 50400)
+    assert np.max(np.abs(np.roots(AQ))) < 0.9995
