@@ -42,6 +42,7 @@ parts:
           - file: book/api/reduction
           - file: book/api/validation
           - file: book/api/io
+          - file: book/api/capstone
   - caption: References
     chapters:
       - file: book/bibliography

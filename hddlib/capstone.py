@@ -21,8 +21,8 @@ way a factory would, on a fresh lot of drives (:mod:`hddlib.production`):
    several controllers evaluated on the same drives in one Dask run
    (:func:`hddlib.production.run_lot`); :func:`chapter_yields` is the chapter's run.
 
-Every heavy step is cached with :func:`functools.lru_cache`, keyed on its arguments, so the chapter
-and :mod:`hddlib.figures.capstone` share the results.
+Every heavy step is cached with ``functools.lru_cache``, keyed on its arguments, so the chapter
+and ``hddlib.figures.capstone`` share the results.
 
 Units: positions in nm; the design's VCM input in :data:`hddlib.datadriven.VCM_UNIT` benchmark
 units (the controllers handed to the yield engine are rescaled to benchmark units).
@@ -167,7 +167,7 @@ def design_lot(n_drives: int = N_DRIVES, seed: int = DESIGN_SEED, n_avg: int = 8
 
     The rig excites each actuator with a multisine on the lines of ``_lines`` (below) under the drive's
     fan vibration and sensor noise (IEEJ levels), ``n_avg`` periods. Returns ``plants`` (true, for
-    verification only), ``vcm``, ``pzt`` (:class:`~hddlib.io.FRFData`), ``data``
+    verification only), ``vcm``, ``pzt`` (:class:`~hddlib.frequency.FRFData`), ``data``
     (:class:`~hddlib.datadriven.DualStageData`, VCM in ``VCM_UNIT``, the H2 spectra of
     :func:`design_spectra` at the drive's levels), ``Ts`` and ``seconds``. Raises ``ValueError``
     for fewer than 2 drives.
@@ -477,10 +477,10 @@ def addon(which: str = "data-driven", widths: tuple | None = None) -> dict:
     """Chen & Tomizuka's add-on on design ``which`` (``"data-driven"`` or ``"nominal-W"``).
 
     ``L = P1 C1 + P2 C2`` (Eq. 6) with the benchmark's nominal models, ``L̂`` a balanced
-    truncation of it (order chosen by :func:`_factorization`) and the inverse-based factorisation
+    truncation of it (order chosen by ``_factorization``) and the inverse-based factorisation
     (Eqs. 12-13); ``Q``: :func:`band_q_widths` at the bands of :func:`addon_bands` (``widths``
     replaces the widths of :func:`addon_widths`). Returns ``fac``, ``order``, ``band_loop_factor`` (see
-    :func:`_factorization`), ``Q``, ``alphas``, ``Ctilde`` (:func:`hddlib.youla.youla_controller`),
+    ``_factorization``), ``Q``, ``alphas``, ``Ctilde`` (:func:`hddlib.youla.youla_controller`),
     ``controller`` (for the yield engine) and ``theorem2_radius``: the largest pole modulus of the
     nominal closed loop of Fig. 3 (Theorem 2)."""
     from . import youla as yk
@@ -583,7 +583,7 @@ def chapter_yields(n_drives: int = N_LOT, workers: int = 2) -> dict:
     """The chapter's yield run: the hardware baseline, the data-driven design, the design with the
     add-on and (if it exists) the nominal design with ``|W T| < 1`` on one lot of ``n_drives``
     (:data:`LOT_SEED`, audio vibration included), :func:`lot_yield` on ``workers`` local Dask
-    workers. Cached: the chapter and :func:`hddlib.figures.capstone.reproduce` read one run."""
+    workers. Cached: the chapter and ``hddlib.figures.capstone.reproduce`` read one run."""
     dd, nw = data_driven_design(), nominal_w_design()
     ctrls = {"baseline": None, "data-driven": shipped(dd, name="data-driven"),
              "data-driven + add-on": addon()["controller"]}

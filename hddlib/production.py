@@ -23,7 +23,7 @@ The lot is not the design data: drive ``i`` is drawn from its own generator
 
 Parallel evaluation: the lot is cut into chunks of drives; each chunk is one task that evaluates
 its drives **vectorised** with numpy (modal ZOH responses in closed form, batched eigenvalues).
-Tasks run on ``dask.distributed``: a :class:`~distributed.LocalCluster` of worker processes on this
+Tasks run on ``dask.distributed``: a ``distributed.LocalCluster`` of worker processes on this
 machine by default, or an existing cluster given by its scheduler address, so a lot of 10^5-10^6
 drives runs on as many machines as the user has; ``workers=0`` runs the chunks in this process.
 

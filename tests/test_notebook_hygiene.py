@@ -205,10 +205,11 @@ def test_checker_detects_problems(tmp_path: Path):
 # `hddlib.datadriven.strategies.design_simo` both count. Figure wrappers, plotting and widgets
 # have no API entry and are not checked.
 API_MODULES = ("hddlib.frequency", "hddlib.hardware", "hddlib.overbound", "hddlib.datadriven",
-               "hddlib.youla", "hddlib.reduction", "hddlib.io", "hddlib.validation")
+               "hddlib.youla", "hddlib.reduction", "hddlib.io", "hddlib.validation", "hddlib.capstone",
+               "hddlib.production")
 NOT_LINKED = ("hddlib.figures", "hddlib.plotting", "hddlib.widgets")
 PY_ROLE = re.compile(r"\{py:(?:func|class|meth|obj|data|attr|exc|mod)\}`(?:[^`<]*<)?~?\.?([\w.]+)>?`")
-LINK_CHECK_SKIP = {"book/capstone/capstone.ipynb"}  # not yet linked
+LINK_CHECK_SKIP: set = set()  # every chapter is checked
 CHAPTERS = [p for p in NB if str(p.relative_to(ROOT)) not in LINK_CHECK_SKIP]
 
 
