@@ -63,7 +63,7 @@ def fig_yield(res: dict):
     use_style()
     names = [k for k in res if not k.startswith("_")]
     spec = res[names[0]].spec
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.9))
     for k in names:
         d = res[k].data
         pes = d["pes_3sigma_nm"][d["stable"]]
@@ -85,8 +85,10 @@ def fig_yield(res: dict):
     axes[2].set_xlabel("phase margin [deg]")
     for ax in axes:
         ax.set_ylabel("drives")
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
+    # one legend under the three panels: inside the PES panel it covered the tallest bars
+    h, lab = axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     return fig
 
 
