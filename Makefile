@@ -10,7 +10,10 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 TIMED  := $(BIN)/python tools/timed.py
 # MPLBACKEND changes figure outputs and breaks nbval's references (facts.md): never pass it on.
-CLEAN_ENV := env -u MPLBACKEND
+# One BLAS thread in the tests and notebook kernels: a multi-threaded BLAS sums in an order that depends
+# on the thread count, and the iterative designs carry that rounding to printed digits (nbval's references
+# are made the same way, by tools/run_notebook.py).
+CLEAN_ENV := env -u MPLBACKEND OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 # Two pytest-xdist workers (the machine has 2 cores); --dist loadfile keeps each notebook's cells, and each
 # test file's fixtures, on one worker (one kernel per notebook, in order).
 PAR    := -n 2 --dist loadfile

@@ -4,7 +4,8 @@ Usage: ``python tools/run_notebook.py book/part/chapter.ipynb [...]``
 
 Each notebook runs with nbclient in its own folder (as Jupyter Book and nbval run it), with
 ``store_widget_state=True`` so that the rendered page can show the widgets, and with
-``MPLBACKEND`` removed from the environment (it changes figure outputs; see facts.md).
+``MPLBACKEND`` removed from the environment (it changes figure outputs; see facts.md) and one
+BLAS thread (:data:`SINGLE_THREAD`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,12 @@ from pathlib import Path
 
 import nbformat
 from nbclient import NotebookClient
+
+#: One BLAS thread in every kernel, as in `make test`: a multi-threaded BLAS sums in an order that
+#: depends on the thread count, and the iterative designs carry that rounding to printed digits
+#: (seen: the Kinney chapter's SDP gamma 0.6129 with one thread, 0.6131 with two).
+SINGLE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+os.environ.update(SINGLE_THREAD)
 
 
 def _cell_timeout(cell) -> int:
