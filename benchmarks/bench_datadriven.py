@@ -154,30 +154,14 @@ def _settings(progs) -> None:
     """Every program of the SIMO1 design solved again under each variant: total time, IPM
     iterations, and the largest change of an optimal value (relative to max(1, |value|)) against
     the default settings. A change above the solver tolerance moves the design's printed digits."""
-    import clarabel
     import numpy as np
-    import scipy.sparse as sp
 
-    def solve(p, kw):
-        cones = []
-        for s_ in p["spec"]:
-            if s_[0] == "z":
-                cones.append(clarabel.ZeroConeT(s_[1]))
-            elif s_[0] == "l":
-                cones.append(clarabel.NonnegativeConeT(s_[1]))
-            else:
-                cones.extend([clarabel.SecondOrderConeT(s_[1])] * s_[2])
-        st = clarabel.DefaultSettings()
-        st.verbose = False
-        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = p["tol"]
-        st.max_iter = 200
-        st.max_threads = 1
-        for k, v in kw.items():
-            setattr(st, k, v)
-        A = p["A"]
-        t0 = time.perf_counter()
-        sol = clarabel.DefaultSolver(sp.csc_matrix((A.shape[1], A.shape[1])), p["q"], A, p["b"], cones, st).solve()
-        return time.perf_counter() - t0, int(sol.iterations), str(sol.status).split(".")[-1], float(sol.obj_val)
+    from hddlib.datadriven.conic import _clarabel_solve
+
+    def solve(p, kw):  # (seconds, IPM iterations, status, objective)
+        _x, status, iters, obj, seconds, _setup = _clarabel_solve(p["q"], p["A"], p["b"], p["spec"], p["tol"],
+                                                                  200, settings=kw)
+        return seconds, iters, status, obj
 
     print(f"Clarabel settings on the {len(progs)} programs of the SIMO1 design ({_cpu()}):")
     base = None

@@ -183,7 +183,9 @@ class ConicProgram:
         return x * scale, info
 
 
-def _clarabel_solve(q, A, b, spec, tol, max_iter):
+def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None):
+    """Clarabel on the assembled program; ``settings`` overrides ``DefaultSettings`` fields
+    (the benchmark's setting variants)."""
     import clarabel
 
     cones = []
@@ -201,6 +203,8 @@ def _clarabel_solve(q, A, b, spec, tol, max_iter):
     st.tol_feas = tol
     st.max_iter = max_iter
     st.max_threads = 1
+    for k, v in (settings or {}).items():
+        setattr(st, k, v)
     P = sp.csc_matrix((A.shape[1], A.shape[1]))
     t0 = time.perf_counter()
     solver = clarabel.DefaultSolver(P, q, A, b, cones, st)
