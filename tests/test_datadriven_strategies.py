@@ -243,3 +243,50 @@ def test_run_keeps_certified_iterates_when_a_pole_condition_fails(monkeypatch):
     monkeypatch.setattr(st, "run_mixed", fake("Solved; failed check: ctrl:K_v poles", 2))
     with pytest.raises(DesignError):
         st._run(prob, 1e-3, None)
+
+
+def test_speedup_subsample_supports_the_design_order():
+    """reproduce()'s LMI comparison subsamples the chapter's 200 design lines; the subsample must pass
+    the order-25 design's entry check (every 8th line, 25 of them, did not: reproduce all failed)."""
+    import inspect
+
+    from hddlib.datadriven.benchmark import speedup_vs_lmi, subsample
+    from hddlib.datadriven.strategies import simo_problem
+
+    data, _, _ = _data(n_plants=2, n_f=200, n_s=63)
+    sig = inspect.signature(speedup_vs_lmi).parameters
+    small = subsample(data, sig["n_plants"].default, sig["step"].default)
+    assert small.freq_hz.size >= 26
+    simo_problem(small, n=25)
+    with pytest.raises(ValueError, match="needs at least 26 design frequencies"):
+        simo_problem(subsample(data, 2, 8), n=25)
+
+
+def test_design_error_survives_pickling():
+    """Designs (or the DesignError a scenario ends with) come back from worker processes."""
+    import pickle
+
+    from hddlib.datadriven import DesignError
+
+    e = DesignError("iteration 3 (stage 3) failed", "NumericalError", 3, 3)
+    f = pickle.loads(pickle.dumps(e))
+    assert (type(f), str(f), f.status, f.iteration, f.stage) == (DesignError, str(e), "NumericalError", 3, 3)
+
+
+def test_precompute_designs_checks_keys_and_fills_the_cache(monkeypatch):
+    import hddlib.figures.bagherieh as B
+
+    with pytest.raises(ValueError, match="unknown scenario"):
+        B.precompute_designs([("SIMO9", "I", "default")])
+    with pytest.raises(ValueError, match="condition"):
+        B.precompute_designs([("SIMO1", "III", "default")])
+    with pytest.raises(ValueError, match="weight_set"):
+        B.precompute_designs([("SIMO1", "I", "tight")])
+    with pytest.raises(ValueError, match="workers"):
+        B.precompute_designs([("SIMO1", "I", "default")], workers=0)
+    monkeypatch.setattr(B, "_design", lambda *key: ("design", key))
+    monkeypatch.setattr(B, "_GIVEN", {})
+    out = B.precompute_designs([("SIMO2", "II", "default"), ("SIMO2", "II", "default")], workers=1)
+    assert list(out) == [("SIMO2", "II", "default")]
+    assert B.design("SIMO2", "II") == ("design", ("SIMO2", "II", "default", B.SEED))
+    assert B.precompute_designs([("SIMO2", "II", "default")], workers=2) == {}  # already known: skipped

@@ -154,8 +154,11 @@ def compare_stage2(data, n: int = 25) -> dict:
             "lmi_total": lmi_total}
 
 
-def speedup_vs_lmi(data, n_plants: int = 2, step: int = 8) -> dict:
-    """:func:`compare_stage2` on a subsample small enough for the LMI transcription (reproduce())."""
+def speedup_vs_lmi(data, n_plants: int = 2, step: int = 7) -> dict:
+    """:func:`compare_stage2` on a subsample small enough for the LMI transcription (reproduce()).
+
+    ``step = 7`` keeps 29 of the chapter's 200 design lines: an order-25 design needs at least 26
+    (every 8th line, 25 of them, is refused by the design's entry check)."""
     small = subsample(data, n_plants, step)
     r = compare_stage2(small)
     note = (f"stage-2 SIMO solve, {n_plants} plants x {small.freq_hz.size}+{small.stab_freq_hz.size} lines, "

@@ -32,6 +32,10 @@ class DesignError(RuntimeError):
         self.status = status
         self.iteration = iteration
         self.stage = stage
+        self._message = message
+
+    def __reduce__(self):  # picklable (designs come back from worker processes)
+        return (type(self), (self._message, self.status, self.iteration, self.stage))
 
 
 def is_solver_panic(exc: BaseException) -> bool:

@@ -16,6 +16,8 @@ Units: positions in nm (the paper plots in units of 10 nm), the VCM input in "V"
 from __future__ import annotations
 
 import functools
+import os
+import pickle
 import time
 from pathlib import Path
 
@@ -45,6 +47,7 @@ __all__ = [
     "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig_weights", "table1", "table2", "table3",
     "closed_loop_view", "reproduce", "use_design", "iterations", "design_kwargs", "margins",
     "reduced_check", "reduced_controller", "h2_values", "true_frf", "N_ITER_MAX", "subsampled_data",
+    "REPRODUCE_DESIGNS", "DESIGN_SECONDS", "precompute_designs",
 ]
 
 SEED = 2018
@@ -186,6 +189,78 @@ def _design(name: str, condition: str, weight_set: str, seed: int):
         return design_sequential(data, weights=W, **kw)
     except DesignError as e:
         return e
+
+
+#: Every design :func:`reproduce` draws from, as :func:`design` keys ``(name, condition,
+#: weight_set)``, the longest first (condition II needs 20-21 iterations, condition I 13-14).
+REPRODUCE_DESIGNS = (("SIMO1", "II", "default"), ("SIMO2", "II", "default"), ("SIMO3", "II", "default"),
+                     ("SIMO4", "II", "default"), ("SIMO1", "I", "default"), ("SIMO2", "I", "default"),
+                     ("SIMO3", "I", "default"), ("SIMO4", "I", "default"), ("SIMO1", "I", "fig13"),
+                     ("SISO1", "I", "default"), ("SISO1", "I", "fig13"))
+#: Seconds each design took where :func:`precompute_designs` computed it, keyed like :func:`design`.
+DESIGN_SECONDS: dict = {}
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _timed_design(key: tuple, serialise: bool = False):
+    t0 = time.perf_counter()
+    d = _design(*key)
+    sec = time.perf_counter() - t0
+    if serialise:  # the design's weights and problem hold closures: cloudpickle (a dask dependency)
+        import cloudpickle
+
+        d = cloudpickle.dumps(d)
+    return key, d, sec
+
+
+def precompute_designs(keys=REPRODUCE_DESIGNS, workers: int | None = None, seed: int = SEED) -> dict:
+    """Compute the designs ``keys`` (``(name, condition, weight_set)``) in ``workers`` processes
+    and let :func:`design` return them; return ``{key: seconds}``.
+
+    The designs are independent, so on a machine with two cores two run at a time (the order of
+    ``keys`` is the order they start: longest first keeps both cores busy to the end). ``workers``
+    defaults to the number of cores (at most the number of designs); 1 computes them here, one
+    after the other. Worker processes use one BLAS thread, as the book's notebooks and tests do,
+    so a design is the same to the last digit wherever it was computed. Keys already known to
+    :func:`design` are skipped.
+    """
+    keys = [(str(n), str(c), str(w)) for n, c, w in keys]
+    for n, c, w in keys:
+        if n not in SCENARIOS:
+            raise ValueError(f"unknown scenario {n!r} in keys; choose from {', '.join(SCENARIOS)}")
+        if c not in ("I", "II"):
+            raise ValueError(f"condition must be 'I' or 'II' in keys, got {c!r}")
+        _weights(w)
+    todo = [k for k in dict.fromkeys(keys) if (*k, int(seed)) not in _GIVEN]
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if int(workers) < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
+    workers = min(int(workers), len(todo))
+    out = {}
+    if workers <= 1:
+        for k in todo:
+            _, d, sec = _timed_design((*k, int(seed)))
+            _GIVEN[(*k, int(seed))] = d
+            out[k] = DESIGN_SECONDS[k] = sec
+        return out
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    saved = {v: os.environ.get(v) for v in _BLAS_ENV}
+    os.environ.update({v: "1" for v in _BLAS_ENV})  # read by each worker when it starts
+    try:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            for key, d, sec in ex.map(_timed_design, [(*k, int(seed)) for k in todo], [True] * len(todo)):
+                _GIVEN[key] = pickle.loads(d)
+                out[key[:3]] = DESIGN_SECONDS[key[:3]] = sec
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+    return out
 
 
 def _weights(weight_set: str) -> list:
@@ -871,9 +946,10 @@ def reproduce(out_dir: Path) -> PartResult:
                     (diagrams.bagherieh_fig03, "fig03"), (diagrams.bagherieh_fig15, "fig15"),
                     (fig04, "fig04"), (fig05, "fig05")):
         figs.append(save_figure(fn()[0], out_dir, fid))
-    t_simo = time.perf_counter()
-    design("SIMO1")
-    simo_seconds = time.perf_counter() - t_simo
+    t_designs = time.perf_counter()
+    precompute_designs()
+    designs_seconds = time.perf_counter() - t_designs
+    simo_seconds = DESIGN_SECONDS.get(("SIMO1", "I", "default"))
     for fn, fid in ((fig06, "fig06"), (fig07, "fig07"), (fig08, "fig08"), (fig09, "fig09"), (fig10, "fig10"),
                     (fig11, "fig11"), (fig12, "fig12"), (fig14, "fig14")):
         figs.append(save_figure(fn()[0], out_dir, fid))
@@ -933,7 +1009,12 @@ def reproduce(out_dir: Path) -> PartResult:
     metrics["fig13.sequential_feasible"] = Metric(float(d13["seq_ok"]), 0.0, "", f"SISO1, same set: {d13['seq_status']}")
     metrics["fig13.sequential_max_mu"] = Metric(float(d13["pointwise"]["SISO1"]["mu"].max()), None, "",
                                                 "pointwise check with SISO1's K_v; > 1: no K_m meets the bounds")
-    metrics["simo_design_seconds"] = Metric(simo_seconds, None, "s", "SIMO1, 10 iterations, this machine")
+    metrics["simo_design_seconds"] = Metric(simo_seconds, None, "s",
+                                            f"SIMO1 to its stopping rule ({iterations('SIMO1')} iterations), "
+                                            "this machine, beside another design on the second core")
+    metrics["designs_seconds"] = Metric(designs_seconds, None, "s",
+                                        f"the {len(REPRODUCE_DESIGNS)} designs of the part, wall time, "
+                                        f"{min(os.cpu_count() or 1, len(REPRODUCE_DESIGNS))} processes")
     from ..datadriven.benchmark import speedup_vs_lmi
 
     sp = speedup_vs_lmi(chapter_data()["data"])
