@@ -139,10 +139,11 @@ def _design(data, repeat: int, profile: bool):
     return wall, stage2, s2, progs
 
 
-#: Clarabel setting variants tried on the design's programs (``--settings``)
+#: Clarabel setting variants tried on the design's programs (``--settings``); ``{}`` is hddlib's
+#: :data:`hddlib.datadriven.conic.CLARABEL_SETTINGS`, the second Clarabel's own refinement defaults
 SETTING_VARIANTS = (
     {},
-    {"iterative_refinement_reltol": 1e-10, "iterative_refinement_max_iter": 3},
+    {"iterative_refinement_reltol": 1e-13, "iterative_refinement_max_iter": 10},
     {"equilibrate_enable": False},
     {"presolve_enable": False},
     {"direct_solve_method": "faer"},
@@ -172,7 +173,7 @@ def _settings(progs) -> None:
             base = objs
         d = np.max(np.abs(objs - base) / np.maximum(1.0, np.abs(base)))
         ok = all(r[2] == "Solved" for r in rows)
-        print(f"  {str(kw or 'defaults'):72s} {sum(r[0] for r in rows):6.2f} s  {sum(r[1] for r in rows):4d} it  "
+        print(f"  {str(kw or 'hddlib CLARABEL_SETTINGS'):72s} {sum(r[0] for r in rows):6.2f} s  {sum(r[1] for r in rows):4d} it  "
               f"max change {d:.1e}  {'all solved' if ok else 'NOT all solved'}")
 
 

@@ -103,23 +103,39 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     dT = np.diag(T)
     out = np.empty((p_out, m_in, pts.size), dtype=complex)
 
-    def tri_solve(rhs, pc):  # (p I - T) x = rhs, rhs (n, m, F)
-        x = np.empty_like(rhs)
-        for i in range(n - 1, -1, -1):
-            acc = rhs[i]
-            if i + 1 < n:
-                acc = acc + np.einsum("j,jmf->mf", T[i, i + 1:], x[i + 1:])
-            x[i] = acc / (pc - dT[i])[None, :]
-        return x
+    bs = 16  # block size of the back substitution
 
+    def tri_solve(rhs, pc):  # (p I - T) x = rhs, rhs (n, m, F)
+        # x_i = (rhs_i + sum_{j>i} T_ij x_j) / (p - T_ii), by blocks of rows from the bottom: the
+        # coupling to the rows below a block is one matrix product over every point (BLAS); only
+        # the rows inside a block are solved one after the other. (Row by row, the products were
+        # einsum calls over the grid: 17,500 of them, 16 s, for a 96-state loop on 20,001 lines.)
+        mF = rhs.shape[1] * rhs.shape[2]
+        X = np.empty((n, mF), dtype=complex)
+        R = rhs.reshape(n, mF)
+        den = np.broadcast_to((pc[None, :] - dT[:, None])[:, None, :], (n, rhs.shape[1], pc.size)).reshape(n, mF)
+        for hi in range(n, 0, -bs):
+            lo = max(0, hi - bs)
+            acc = R[lo:hi] + T[lo:hi, hi:] @ X[hi:] if hi < n else R[lo:hi].copy()
+            for i in range(hi - 1, lo - 1, -1):
+                a = acc[i - lo]
+                if i + 1 < hi:
+                    a = a + T[i, i + 1:hi] @ X[i + 1:hi]
+                X[i] = a / den[i]
+        return X.reshape(rhs.shape)
+
+    def mul(M, v):  # M (a, b) times v (b, m, F)
+        return (M @ v.reshape(v.shape[0], -1)).reshape(M.shape[0], *v.shape[1:])
+
+    Qh = Q.conj().T
     for i0 in range(0, pts.size, chunk):
         pc = pts[i0:i0 + chunk]
         rhs = np.broadcast_to(Bq[:, :, None], (n, m_in, pc.size))
-        x = np.einsum("ij,jmf->imf", Q, tri_solve(rhs, pc))  # state coordinates (balanced)
+        x = mul(Q, tri_solve(rhs, pc))  # state coordinates (balanced)
         for _ in range(2):  # refinement against the balanced A itself: r = B - (p I - A) x
-            r = Bb[:, :, None] - (pc[None, None, :] * x - np.einsum("ij,jmf->imf", Ab, x))
-            x = x + np.einsum("ij,jmf->imf", Q, tri_solve(np.einsum("ji,jmf->imf", Q.conj(), r), pc))
-        out[:, :, i0:i0 + pc.size] = np.einsum("pn,nmf->pmf", Cb, x) + D[:, :, None]
+            r = Bb[:, :, None] - (pc[None, None, :] * x - mul(Ab.astype(complex), x))
+            x = x + mul(Q, tri_solve(mul(Qh, r), pc))
+        out[:, :, i0:i0 + pc.size] = mul(Cb.astype(complex), x) + D[:, :, None]
     return out
 
 

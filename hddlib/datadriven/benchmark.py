@@ -139,7 +139,7 @@ def compare_stage2(data, n: int = 25) -> dict:
     for key, pb in (("active_set", prob.prune_below), ("all_cones", 0.0)):
         t0 = time.perf_counter()
         try:
-            r2 = run_mixed(replace(prob, prune_below=pb))
+            r2 = run_mixed(replace(prob, prune_below=pb, prune_below_early=pb if pb <= 0 else prob.prune_below_early))
         except DesignError as e:
             out[key] = {"status": e.status}
             continue

@@ -187,9 +187,17 @@ class ConicProgram:
         return x * scale, info
 
 
+#: Clarabel settings of every solve besides the tolerances (``_clarabel_solve``'s ``settings``
+#: override them). Iterative refinement: Clarabel's default asks a relative error of 1e-13 in up to
+#: 10 steps per linear solve; 1e-10 in up to 3 took the SIMO1 design (10 iterations, 337 IPM
+#: iterations) from 17.5-18.9 s to 15.6-15.8 s, the IPM iteration count unchanged (338 -> 337) and
+#: the final error variance moved by 3e-6 relative (the solver's gap tolerance is 1e-5).
+CLARABEL_SETTINGS: dict = {"iterative_refinement_reltol": 1e-10, "iterative_refinement_max_iter": 3}
+
+
 def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None):
-    """Clarabel on the assembled program; ``settings`` overrides ``DefaultSettings`` fields
-    (the benchmark's setting variants)."""
+    """Clarabel on the assembled program with :data:`CLARABEL_SETTINGS`; ``settings`` overrides
+    ``DefaultSettings`` fields (the benchmark's setting variants)."""
     import clarabel
 
     cones = []
@@ -207,7 +215,7 @@ def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None):
     st.tol_feas = tol
     st.max_iter = max_iter
     st.max_threads = 1
-    for k, v in (settings or {}).items():
+    for k, v in {**CLARABEL_SETTINGS, **(settings or {})}.items():
         setattr(st, k, v)
     P = sp.csc_matrix((A.shape[1], A.shape[1]))
     t0 = time.perf_counter()

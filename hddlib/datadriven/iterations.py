@@ -124,6 +124,10 @@ class MixedProblem:
     # prune_below (violated cones are added back and the step solved again). Measured on SIMO1:
     # 0.5 -> 22 solves, 20-22 s; 0.3 -> 16 solves, 13-14 s; 0.1 -> larger programs, 18 s.
     prune_below: float = 0.3
+    # The same threshold at stages 1 and 2 (k = 1, 2), where the reference (the initial controller, then
+    # the stage-1 point) is far from the solution: with 0.3 the active set moved and stage 1 took
+    # 4-6 solves, stage 2 two; with 0.1 one each (SIMO1, 10 iterations: 20.0-21.7 s -> 16.3-18.8 s).
+    prune_below_early: float = 0.1
     # Channel values (V, F) of the initial controller: the reference for the active set at k = 1
     # (they need not lie in the parameterisation; only the closed loops they give are used).
     Z0: np.ndarray | None = None
@@ -514,14 +518,15 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             C = numerator_coefs(lp, spec.tf, spec.weight_on(f)) * (1.0 + problem.backoff)
             hinf_data.append((C, denominator_coefs(lp)))
         Z_ref = Z_prev if Z_prev is not None else problem.Z0
-        if Z_ref is None or problem.prune_below <= 0:
+        prune = problem.prune_below_early if k <= 2 else problem.prune_below
+        if Z_ref is None or prune <= 0:
             keeps = [np.ones(C.shape[:2], bool) for C, _ in hinf_data]
         else:  # after Eq. 41, P = 1 at Z_prev (and at Z0, the initial controller), so ||a|| is the ratio
             keeps = []
             for C, CP in hinf_data:
                 an = np.linalg.norm(np.einsum("lfqv,vf->lfq", C, Z_ref), axis=2)
                 pn = np.abs(np.einsum("lfv,vf->lf", CP, Z_ref))
-                keeps.append(an >= problem.prune_below * pn)
+                keeps.append(an >= prune * pn)
         n_cones_total = sum(kp.size for kp in keeps)
         solves_here = 0
         info_total = 0.0
@@ -551,7 +556,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
                 new_ = viol & ~keeps[j]
                 added += int(new_.sum())
                 if new_.any():  # re-centre the active set on the new point as well
-                    near = an >= problem.prune_below * np.abs(np.einsum("lfv,vf->lf", CP, Zs))
+                    near = an >= prune * np.abs(np.einsum("lfv,vf->lf", CP, Zs))
                     keeps[j] = keeps[j] | new_ | near
             added += _add_violated_stab(problem, x[o_rho:o_rho + n_coef], rho_prev if Z_prev is not None else None,
                                         extra_stab)
