@@ -370,7 +370,8 @@ def band_q_widths(centres_hz, widths_hz, Ts: float):
     z^-1 + z^-2``: zeros of the sensitivity on the unit circle at every centre, as in Eq. 21, and
     poles at ``alpha_i = 1 - pi w_i Ts`` so that the notch of band ``i`` is about ``w_i`` Hz wide
     at -3 dB (Eq. 21 uses one ``alpha`` for every band; here a wide audio peak and a run-out line
-    each get their own width). Returns ``(Q, alphas)``, ``Q`` a StateSpace; raises
+    each get their own width). ``Q`` is :func:`hddlib.youla.band_q_sections` (a cascade of
+    second-order sections). Returns ``(Q, alphas)``, ``Q`` a StateSpace; raises
     ``ValueError`` for a centre outside ``(0, Nyquist)`` or a width that is not positive or
     gives ``alpha <= 0``."""
     from . import youla as yk
@@ -384,19 +385,7 @@ def band_q_widths(centres_hz, widths_hz, Ts: float):
     al = 1.0 - np.pi * w * Ts
     if np.any(~np.isfinite(w)) or np.any(w <= 0) or np.any(al <= 0):
         raise ValueError(f"widths_hz must be positive and below 1/(pi Ts) = {1 / (np.pi * Ts):.6g} Hz, got {w.tolist()}")
-    # z^-1 Q = 1 - prod_i H_i with the notch sections H_i = A_i(z^-1)/A_i(alpha_i z^-1), realised
-    # as a cascade of second-order sections: the expanded polynomials of five bands with poles
-    # within 1e-3 of z = 1 lose the poles' radius to rounding (a computed radius above 1)
-    H = control.ss([], [], [], [[1.0]], dt=Ts)
-    for fc, a in zip(c, al):
-        cth = np.cos(2 * np.pi * fc * Ts)
-        sec = control.ss(yk.ss_zinv([1.0, -2.0 * cth, 1.0], [1.0, -2.0 * a * cth, a * a], Ts))
-        H = control.series(H, sec)
-    G = control.ss(H.A, -np.asarray(H.B), np.asarray(H.C), 1.0 - np.asarray(H.D), Ts)  # 1 - prod H_i
-    if abs(float(np.asarray(G.D).ravel()[0])) > 1e-12:
-        raise ValueError("internal: 1 - prod H_i must be strictly proper")
-    A, B, C = (np.asarray(m, float) for m in (G.A, G.B, G.C))
-    return control.ss(A, B, C @ A, C @ B, Ts), al  # Q = z (1 - prod H_i)
+    return yk.band_q_sections(c, al, Ts), al
 
 
 #: Factors tried on the audio bands' widths by :func:`addon_widths`, widest first.

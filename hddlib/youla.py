@@ -11,7 +11,8 @@ Implements Chen & Tomizuka (``chen2016youla``), Sections III-VI:
 * :func:`sensitivity_eq9` (``S = S0 (1 - N Q)``, exact when ``L = N/D``) and
   :func:`sensitivity_exact` (any mismatch between ``L`` and ``Lhat``);
 * :func:`band_q` — the band-pass ``Q`` of Eq. 20 (one band) and Eq. 21 (``n`` bands) with the
-  band-centre relation of footnote 4;
+  band-centre relation of footnote 4; :func:`band_q_sections` — the same filter as a cascade of
+  second-order sections (one pole radius per band allowed), for bands crowded near ``z = 1``;
 * :func:`repetitive_q` — the repetitive ``Q`` of Section VI;
 * :func:`peak_filter`, :func:`design_peak_filters` — resonant (peak) filters in the VCM path
   for the comparison of Fig. 11;
@@ -54,6 +55,7 @@ __all__ = [
     "sensitivity_exact",
     "band_q_coefficients",
     "band_q",
+    "band_q_sections",
     "repetitive_q_coefficients",
     "repetitive_q",
     "peak_filter",
@@ -393,7 +395,8 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
 
     Raises ``ValueError`` for an empty list of centres, a centre ``<= 0`` or ``>=`` Nyquist
     ``1/(2 Ts)``, ``alpha`` outside ``(0, 1)``, or a filter whose poles the multiplied-out
-    polynomial does not keep near radius ``alpha`` (many bands clustered near ``z = 1``).
+    polynomial does not keep near radius ``alpha`` (many bands clustered near ``z = 1``;
+    :func:`band_q_sections` realises those).
 
     Examples
     --------
@@ -428,8 +431,8 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
     if not r < a + 0.5 * (1.0 - a):
         raise ValueError(
             f"the band filter of {c.size} bands with alpha={a:.6g} is not realisable as one polynomial in floating "
-            f"point: its largest pole radius comes out at {r:.6g} (exact: {a:.6g}); use fewer bands, a smaller "
-            "alpha, or realise Q as a cascade of second-order sections (one band each)"
+            f"point: its largest pole radius comes out at {r:.6g} (exact: {a:.6g}); realise it as a cascade of "
+            "second-order sections with band_q_sections (the same filter), or use fewer bands or a smaller alpha"
         )
     return BQ, AQ
 
@@ -443,6 +446,53 @@ def band_q(centres_hz, alpha: float, Ts: float) -> control.TransferFunction:
 
 
 # --------------------------------------------------------------------------- Section VI (RC)
+def band_q_sections(centres_hz, alpha, Ts: float) -> control.StateSpace:
+    """The band filter of Eq. 21 realised as a cascade of second-order sections, one per band.
+
+    ``1 - z^-1 Q = prod_i A_i(z^-1) / A_i(alpha_i z^-1)`` with ``A_i = 1 - 2 cos(2 pi Omega_i Ts)
+    z^-1 + z^-2``: the filter of :func:`band_q_coefficients` when every ``alpha_i`` is the same,
+    but never multiplied out into one polynomial, so its poles stay at radius ``alpha_i`` however
+    many bands crowd near ``z = 1`` (there the expanded polynomial loses them to rounding).
+    ``alpha`` is one radius for every band or one per band (a narrow run-out line beside a wide
+    audio peak). Returns ``Q`` as a ``StateSpace`` (``dt = Ts``), for ``N = z^-1`` (``m = 1``).
+
+    Raises ``ValueError`` for an empty list of centres, a centre outside ``(0, Nyquist)``, an
+    ``alpha`` outside ``(0, 1)`` or a list of them of another length than the centres.
+
+    Examples
+    --------
+    Seven bands within 200 Hz of DC at alpha = 0.9994 (:func:`band_q_coefficients` refuses them):
+
+    >>> import numpy as np
+    >>> Q = band_q_sections([20, 40, 60, 80, 100, 150, 200], 0.9994, 1e-4)
+    >>> round(float(np.max(np.abs(np.linalg.eigvals(Q.A)))), 6)
+    0.9994
+    """
+    Ts = _check_Ts(Ts)
+    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
+    if c.ndim != 1 or c.size == 0:
+        raise ValueError("centres_hz must be a non-empty list of band centres in Hz")
+    nyq = 0.5 / Ts
+    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= nyq):
+        raise ValueError(f"every band centre must lie strictly between 0 and the Nyquist frequency {nyq:.6g} Hz, "
+                         f"got {c.tolist()}")
+    al = np.atleast_1d(np.asarray(alpha, dtype=float))
+    if al.ndim != 1 or al.size not in (1, c.size):
+        raise ValueError(f"alpha must be one radius or one per band ({c.size}), got {np.shape(alpha)}")
+    al = np.array([_check_alpha(a) for a in np.broadcast_to(al, c.shape)])
+    # z^-1 Q = 1 - prod_i H_i, H_i = A_i(z^-1)/A_i(alpha_i z^-1) (notch sections in cascade)
+    H = control.ss([], [], [], [[1.0]], dt=Ts)
+    for fc, a in zip(c, al):
+        cth = np.cos(2 * np.pi * fc * Ts)
+        sec = control.ss(ss_zinv([1.0, -2.0 * cth, 1.0], [1.0, -2.0 * a * cth, a * a], Ts))
+        H = control.series(H, sec)
+    G = control.ss(H.A, -np.asarray(H.B), np.asarray(H.C), 1.0 - np.asarray(H.D), Ts)  # 1 - prod H_i
+    if abs(float(np.asarray(G.D).ravel()[0])) > 1e-12:  # each H_i has H_i(inf) = 1
+        raise ValueError("internal: 1 - prod H_i must be strictly proper")
+    A, B, C = (np.asarray(m, float) for m in (G.A, G.B, G.C))
+    return control.ss(A, B, C @ A, C @ B, Ts)  # Q = z (1 - prod H_i)
+
+
 def repetitive_q_coefficients(N: int, m: int, alpha_N: float, q=(0.25, 0.5, 0.25)) -> tuple[np.ndarray, np.ndarray]:
     """Coefficients (ascending powers of ``z^-1``) of the repetitive ``Q`` of Section VI:
 

@@ -248,3 +248,36 @@ def test_band_q_refuses_a_polynomial_that_moves_its_poles():
         band_q_coefficients([120, 240, 360, 480, 600, 1000, 2300], 0.9994, 1 / 50400)
     BQ, AQ = band_q_coefficients([1000, 2300, 120, 240, 360], 0.999, 1 / 50400)
     assert np.max(np.abs(np.roots(AQ))) < 0.9995
+
+
+def test_band_q_sections_is_the_eq21_filter_and_keeps_crowded_poles():
+    """Where the multiplied-out polynomial is sound the cascade is the same filter; with seven bands
+    near z = 1 the polynomial form is refused and the cascade keeps every pole at radius alpha."""
+    f = np.geomspace(50.0, 11000.0, 400)
+    centres = [900.0, 2300.0, 4100.0]
+    ref = evaluate(y.band_q(centres, 0.97, TS), f)
+    sec = evaluate(y.band_q_sections(centres, 0.97, TS), f)
+    assert np.max(np.abs(sec - ref)) <= 1e-9 * np.max(np.abs(ref))
+    crowded = [20.0, 40.0, 60.0, 80.0, 100.0, 150.0, 200.0]
+    with pytest.raises(ValueError, match="band_q_sections"):
+        y.band_q_coefficients(crowded, 0.9994, 1e-4)
+    Q = y.band_q_sections(crowded, 0.9994, 1e-4)
+    r = np.abs(np.linalg.eigvals(Q.A))
+    assert np.allclose(r, 0.9994, rtol=0, atol=1e-9)
+    # 1 - z^-1 Q vanishes at every centre (the sensitivity zeros of Eq. 21)
+    z = np.exp(2j * np.pi * np.array(crowded) * 1e-4)
+    assert np.max(np.abs(1 - evaluate(Q, crowded) / z)) < 1e-8
+    # one radius per band
+    Q2 = y.band_q_sections([1000.0, 3000.0], [0.99, 0.9], TS)
+    assert np.allclose(np.sort(np.abs(np.linalg.eigvals(Q2.A))), [0.9, 0.9, 0.99, 0.99])
+
+
+def test_band_q_sections_rejects_bad_input():
+    with pytest.raises(ValueError, match="non-empty"):
+        y.band_q_sections([], 0.9, TS)
+    with pytest.raises(ValueError, match="Nyquist"):
+        y.band_q_sections([13000.0], 0.9, TS)
+    with pytest.raises(ValueError, match="alpha"):
+        y.band_q_sections([1000.0], 1.0, TS)
+    with pytest.raises(ValueError, match="one per band"):
+        y.band_q_sections([1000.0, 2000.0, 3000.0], [0.9, 0.9], TS)
