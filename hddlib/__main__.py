@@ -8,6 +8,7 @@ before any part runs.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -33,6 +34,9 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("parts", nargs="*", default=["all"],
                     help=f"parts to reproduce: {', '.join(PARTS)} or all (default: all)")
     rp.add_argument("--out", default="figures-out", help="output directory (default: figures-out)")
+    rp.add_argument("--workers", type=int, default=None,
+                    help="parts run at a time, each in its own process (default: the number of cores, "
+                         "at most 2); 1 runs them one after the other, for timing metrics on quiet cores")
     from .production import add_cli as _add_yield
     from .production import cli_main as _yield_main
 
@@ -58,10 +62,13 @@ def main(argv: list[str] | None = None) -> int:
         read_metrics(out / "metrics.json")
     except ValueError as exc:
         return _fail(str(exc))
+    workers = args.workers if args.workers is not None else max(1, min(2, os.cpu_count() or 1))
+    if workers < 1:
+        return _fail(f"--workers must be >= 1, got {workers}")
     import matplotlib
 
     matplotlib.use("Agg")
-    results = run(parts, out)
+    results = run(parts, out, workers=workers)
     print(format_metrics(results))
     print(f"\nfigures and metrics.json written to {args.out}")
     return 0

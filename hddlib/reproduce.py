@@ -14,6 +14,7 @@ import importlib
 import importlib.util
 import json
 import math
+import os
 import tempfile
 import time
 from collections.abc import Sequence
@@ -235,31 +236,75 @@ def check_out_dir(out: Path) -> Path:
     return out
 
 
-def run(parts: Sequence[str], out: Path) -> dict[str, dict[str, Any]]:
+#: Rough wall time of each part on one core of a 2-core machine (s): the order parts are started in
+#: when they run in parallel (longest first, so both lanes end together).
+_PART_COST = {"bagherieh": 300, "capstone": 180, "kinney": 40, "hardware": 20, "chen": 15}
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _run_part(p: str, module: str, out: Path) -> tuple[str, PartResult, float]:
+    """Part ``p`` (figure module ``module``), in this process: ``(part, result, seconds)``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    mod = importlib.import_module(module)
+    t0 = time.perf_counter()
+    res: PartResult = mod.reproduce(out / p)
+    return p, res, time.perf_counter() - t0
+
+
+def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str, Any]]:
     """Reproduce ``parts`` (or every available part for ``["all"]``) into ``out``.
 
     Writes ``out/PART/<id>.png`` (and ``.csv`` for tables) and ``out/metrics.json`` (non-finite
     values as the strings ``"inf"``, ``"-inf"``, ``"nan"``; read it back with
     :func:`read_metrics`); returns the metrics dictionary (numbers decoded).
 
+    ``workers > 1`` runs that many parts at a time, each in its own process (longest first; the
+    data-driven part also computes its designs in two processes), with one BLAS thread each as in
+    the notebooks, so every number is the one a serial run gives; only the timing metrics see the
+    shared cores. ``workers=1`` runs the parts here, one after the other.
+
     Raises
     ------
     ValueError
         Before any part runs: an unknown or unavailable part, an ``out`` that is not a writable
-        directory, or an existing ``out/metrics.json`` that is malformed.
+        directory, an existing ``out/metrics.json`` that is malformed, or ``workers < 1``.
     """
     parts = check_parts(parts)
     out = check_out_dir(Path(out))
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     mpath = out / "metrics.json"
     results = read_metrics(mpath)  # keep the parts not regenerated this time
     out.mkdir(parents=True, exist_ok=True)
+    done: dict[str, tuple[PartResult, float]] = {}
+    if workers == 1 or len(parts) == 1:
+        for p in parts:
+            _, res, sec = _run_part(p, PARTS[p], out)
+            done[p] = (res, sec)
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        order = sorted(parts, key=lambda p: -_PART_COST.get(p, 60))
+        saved = {v: os.environ.get(v) for v in _BLAS_ENV}
+        os.environ.update({v: "1" for v in _BLAS_ENV})  # read by each worker when it starts
+        try:
+            with ProcessPoolExecutor(min(workers, len(parts)), mp_context=mp.get_context("spawn")) as ex:
+                for p, res, sec in ex.map(_run_part, order, [PARTS[p] for p in order], [out] * len(order)):
+                    done[p] = (res, sec)
+        finally:
+            for v, val in saved.items():
+                if val is None:
+                    os.environ.pop(v, None)
+                else:
+                    os.environ[v] = val
     for p in parts:
-        mod = importlib.import_module(PARTS[p])
-        t0 = time.perf_counter()
-        res: PartResult = mod.reproduce(out / p)
+        res, sec = done[p]
         results[p] = {
             "figures": list(res.figures),
-            "seconds": round(time.perf_counter() - t0, 2),
+            "seconds": round(sec, 2),
             "metrics": {k: {"value": None if m.value is None else float(m.value),
                             "paper": None if m.paper is None else float(m.paper),
                             "unit": m.unit, "note": m.note} for k, m in res.metrics.items()},

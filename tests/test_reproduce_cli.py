@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import types
@@ -75,3 +76,33 @@ def test_every_available_part_has_reproduce():
     for part in rp.available_parts():
         mod = importlib.import_module(rp.PARTS[part])
         assert callable(getattr(mod, "reproduce", None)), f"{rp.PARTS[part]} has no reproduce(out_dir)"
+
+
+def test_parts_in_parallel_processes_give_the_serial_results(monkeypatch, tmp_path):
+    """workers=2: each part runs in its own (spawned) process with one BLAS thread; metrics.json is
+    what the serial run writes, in the order the parts were asked for."""
+    mods = tmp_path / "mods"
+    mods.mkdir()
+    for name, val in (("a", 1.5), ("b", 2.5)):
+        (mods / f"hddlib_fake_{name}.py").write_text(
+            "import os\n"
+            "from hddlib import reproduce as rp\n"
+            "def reproduce(out_dir):\n"
+            "    out_dir.mkdir(parents=True, exist_ok=True)\n"
+            f"    (out_dir / 'done.txt').write_text('{name}')\n"
+            f"    return rp.PartResult([], {{'v': rp.Metric({val}), 'pid': rp.Metric(float(os.getpid())),\n"
+            "        'blas1': rp.Metric(float(os.environ.get('OPENBLAS_NUM_THREADS') == '1'))})\n")
+    monkeypatch.syspath_prepend(str(mods))
+    monkeypatch.setattr(rp, "PARTS", {"a": "hddlib_fake_a", "b": "hddlib_fake_b"})
+    monkeypatch.setattr(rp, "available_parts", lambda: ["a", "b"])
+    par = rp.run(["b", "a"], tmp_path / "par", workers=2)
+    ser = rp.run(["b", "a"], tmp_path / "ser", workers=1)
+    assert list(par) == ["b", "a"]
+    for p in ("a", "b"):
+        assert par[p]["metrics"]["v"] == ser[p]["metrics"]["v"]
+        assert par[p]["metrics"]["blas1"]["value"] == 1.0
+        assert (tmp_path / "par" / p / "done.txt").read_text() == p
+    pids = {par[p]["metrics"]["pid"]["value"] for p in ("a", "b")}
+    assert len(pids) == 2 and os.getpid() not in pids
+    with pytest.raises(ValueError, match="workers"):
+        rp.run(["a"], tmp_path / "x", workers=0)
