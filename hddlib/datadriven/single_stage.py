@@ -278,8 +278,14 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
                              "line (a callable must return finite dB values of the frequency array)")
     obj = H2Term("e", "single", [("S", R), ("T", N)])
     cons = [] if u_var_max is None else [H2Term("u", "single", [("U_r_u0", R + N)], eta=float(u_var_max))]
+    # Active set from stage 3 on: cones below 0.6 of their bound at the previous iterate are left out
+    # (violated ones come back, see run_mixed). Most cost here is in the H2 cones of every plant and
+    # line, not the H-infinity ones, but 30 plants x 600 lines kept 21,000 of 36,000 H-infinity
+    # cones at the dual-stage designs' 0.3 and 5,000 at 0.6, still one solve per iteration:
+    # benchmarks/bench_single_stage.py 45.8 s -> 32.6 s, the same controller to the printed digits.
     prob = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), par.n_num), {"single": loop},
-                        W, obj, cons, init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
+                        W, obj, cons, init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol,
+                        prune_below=0.6)
     try:
         ki0 = _integral_gain(K0) if abs(np.polyval(np.asarray(K0.den[0][0], float), 1.0)) < 1e-9 * np.max(
             np.abs(K0.den[0][0])) else None
