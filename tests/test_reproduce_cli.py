@@ -106,3 +106,20 @@ def test_parts_in_parallel_processes_give_the_serial_results(monkeypatch, tmp_pa
     assert len(pids) == 2 and os.getpid() not in pids
     with pytest.raises(ValueError, match="workers"):
         rp.run(["a"], tmp_path / "x", workers=0)
+
+
+def test_reproduce_a_real_part_end_to_end(tmp_path):
+    """The CLI on a real part (the quickest, Chen & Tomizuka): figures and metrics.json written,
+    metrics readable (the slow parts are run by `make reproduce`, not here)."""
+    r = subprocess.run([sys.executable, "-m", "hddlib", "reproduce", "chen", "--out", str(tmp_path), "--workers", "1"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = rp.read_metrics(tmp_path / "metrics.json")
+    assert res["chen"]["figures"] and all((tmp_path / "chen" / f"{f}.png").exists() for f in res["chen"]["figures"])
+    assert res["chen"]["metrics"]["l_order_minimal"]["value"] >= 1
+
+
+def test_cli_rejects_zero_workers(tmp_path, capsys):
+    assert main(["reproduce", "chen", "--out", str(tmp_path), "--workers", "0"]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "metrics.json").exists()
