@@ -380,12 +380,10 @@ def band_q_widths(centres_hz, widths_hz, Ts: float):
     w = np.atleast_1d(np.asarray(widths_hz, float))
     if c.shape != w.shape or c.ndim != 1 or c.size == 0:
         raise ValueError("centres_hz and widths_hz must be non-empty 1-D lists of the same length")
-    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= 0.5 / Ts):
-        raise ValueError(f"every centre must lie in (0, {0.5 / Ts:.6g}) Hz, got {c.tolist()}")
     al = 1.0 - np.pi * w * Ts
     if np.any(~np.isfinite(w)) or np.any(w <= 0) or np.any(al <= 0):
         raise ValueError(f"widths_hz must be positive and below 1/(pi Ts) = {1 / (np.pi * Ts):.6g} Hz, got {w.tolist()}")
-    return yk.band_q_sections(c, al, Ts), al
+    return yk.band_q_sections(c, al, Ts), al  # checks the centres
 
 
 #: Factors tried on the audio bands' widths by :func:`addon_widths`, widest first.

@@ -128,14 +128,15 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         return (M @ v.reshape(v.shape[0], -1)).reshape(M.shape[0], *v.shape[1:])
 
     Qh = Q.conj().T
+    Abc, Cbc = Ab.astype(complex), Cb.astype(complex)
     for i0 in range(0, pts.size, chunk):
         pc = pts[i0:i0 + chunk]
         rhs = np.broadcast_to(Bq[:, :, None], (n, m_in, pc.size))
         x = mul(Q, tri_solve(rhs, pc))  # state coordinates (balanced)
         for _ in range(2):  # refinement against the balanced A itself: r = B - (p I - A) x
-            r = Bb[:, :, None] - (pc[None, None, :] * x - mul(Ab.astype(complex), x))
+            r = Bb[:, :, None] - (pc[None, None, :] * x - mul(Abc, x))
             x = x + mul(Q, tri_solve(mul(Qh, r), pc))
-        out[:, :, i0:i0 + pc.size] = mul(Cb.astype(complex), x) + D[:, :, None]
+        out[:, :, i0:i0 + pc.size] = mul(Cbc, x) + D[:, :, None]
     return out
 
 

@@ -18,12 +18,13 @@ import os
 import tempfile
 import time
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 __all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics",
-           "encode_number", "decode_number", "read_metrics", "check_parts", "check_out_dir"]
+           "encode_number", "decode_number", "read_metrics", "check_parts", "check_out_dir", "one_blas_thread_env"]
 
 #: How non-finite numbers are written in ``metrics.json`` (JSON has no inf/NaN): explicit strings.
 _NONFINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
@@ -242,6 +243,22 @@ _PART_COST = {"bagherieh": 300, "capstone": 180, "kinney": 40, "hardware": 20, "
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+@contextmanager
+def one_blas_thread_env():
+    """Set the BLAS thread variables to 1 while the block runs (worker processes spawned inside it
+    read them when they start, as the notebooks and tests run), then restore them."""
+    saved = {v: os.environ.get(v) for v in _BLAS_ENV}
+    os.environ.update({v: "1" for v in _BLAS_ENV})
+    try:
+        yield
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
 def _run_part(p: str, module: str, out: Path) -> tuple[str, PartResult, float]:
     """Part ``p`` (figure module ``module``), in this process: ``(part, result, seconds)``."""
     import matplotlib
@@ -288,18 +305,10 @@ def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str
         from concurrent.futures import ProcessPoolExecutor
 
         order = sorted(parts, key=lambda p: -_PART_COST.get(p, 60))
-        saved = {v: os.environ.get(v) for v in _BLAS_ENV}
-        os.environ.update({v: "1" for v in _BLAS_ENV})  # read by each worker when it starts
-        try:
-            with ProcessPoolExecutor(min(workers, len(parts)), mp_context=mp.get_context("spawn")) as ex:
-                for p, res, sec in ex.map(_run_part, order, [PARTS[p] for p in order], [out] * len(order)):
-                    done[p] = (res, sec)
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-                else:
-                    os.environ[v] = val
+        with one_blas_thread_env(), ProcessPoolExecutor(min(workers, len(parts)),
+                                                         mp_context=mp.get_context("spawn")) as ex:
+            for p, res, sec in ex.map(_run_part, order, [PARTS[p] for p in order], [out] * len(order)):
+                done[p] = (res, sec)
     for p in parts:
         res, sec = done[p]
         results[p] = {

@@ -383,6 +383,20 @@ def _check_alpha(alpha, closed: bool = False):
 
 
 
+def _check_centres(centres_hz, Ts: float) -> np.ndarray:
+    """Band centres as a non-empty 1-D array strictly inside ``(0, Nyquist)``; ``ValueError`` otherwise."""
+    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
+    if c.ndim != 1 or c.size == 0:
+        raise ValueError("centres_hz must be a non-empty list of band centres in Hz")
+    nyq = 0.5 / Ts
+    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= nyq):
+        raise ValueError(
+            f"every band centre must lie strictly between 0 and the Nyquist frequency {nyq:.6g} Hz, "
+            f"got {c.tolist()}"
+        )
+    return c
+
+
 def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Coefficients ``(B_Q, A_Q)`` (ascending powers of ``z^-1``) of the band filter of Eq. 21.
 
@@ -408,15 +422,7 @@ def band_q_coefficients(centres_hz, alpha: float, Ts: float) -> tuple[np.ndarray
     """
     Ts = _check_Ts(Ts)
     a = _check_alpha(alpha)
-    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
-    if c.ndim != 1 or c.size == 0:
-        raise ValueError("centres_hz must be a non-empty list of band centres in Hz")
-    nyq = 0.5 / Ts
-    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= nyq):
-        raise ValueError(
-            f"every band centre must lie strictly between 0 and the Nyquist frequency {nyq:.6g} Hz, "
-            f"got {c.tolist()}"
-        )
+    c = _check_centres(centres_hz, Ts)
     A = np.array([1.0])
     for fc in c:
         A = np.convolve(A, [1.0, -2.0 * np.cos(2 * np.pi * fc * Ts), 1.0])
@@ -469,13 +475,7 @@ def band_q_sections(centres_hz, alpha, Ts: float) -> control.StateSpace:
     0.9994
     """
     Ts = _check_Ts(Ts)
-    c = np.atleast_1d(np.asarray(centres_hz, dtype=float))
-    if c.ndim != 1 or c.size == 0:
-        raise ValueError("centres_hz must be a non-empty list of band centres in Hz")
-    nyq = 0.5 / Ts
-    if np.any(~np.isfinite(c)) or np.any(c <= 0) or np.any(c >= nyq):
-        raise ValueError(f"every band centre must lie strictly between 0 and the Nyquist frequency {nyq:.6g} Hz, "
-                         f"got {c.tolist()}")
+    c = _check_centres(centres_hz, Ts)
     al = np.atleast_1d(np.asarray(alpha, dtype=float))
     if al.ndim != 1 or al.size not in (1, c.size):
         raise ValueError(f"alpha must be one radius or one per band ({c.size}), got {np.shape(alpha)}")

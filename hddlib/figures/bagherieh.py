@@ -40,7 +40,7 @@ from ..datadriven.strategies import (
 )
 from ..frequency import db, evaluate, linear_grid
 from ..plotting import COLORS, ROLE, finish_freq_axis, mag_axes, plot_mag, use_style
-from ..reproduce import Metric, PartResult, save_figure, save_table
+from ..reproduce import Metric, PartResult, one_blas_thread_env, save_figure, save_table
 
 __all__ = [
     "SEED", "SCENARIOS", "chapter_data", "design", "verification", "fig04", "fig05", "fig06", "fig07", "fig08",
@@ -199,7 +199,6 @@ REPRODUCE_DESIGNS = (("SIMO1", "II", "default"), ("SIMO2", "II", "default"), ("S
                      ("SISO1", "I", "default"), ("SISO1", "I", "fig13"))
 #: Seconds each design took where :func:`precompute_designs` computed it, keyed like :func:`design`.
 DESIGN_SECONDS: dict = {}
-_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _timed_design(key: tuple, serialise: bool = False):
@@ -247,19 +246,10 @@ def precompute_designs(keys=REPRODUCE_DESIGNS, workers: int | None = None, seed:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    saved = {v: os.environ.get(v) for v in _BLAS_ENV}
-    os.environ.update({v: "1" for v in _BLAS_ENV})  # read by each worker when it starts
-    try:
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            for key, d, sec in ex.map(_timed_design, [(*k, int(seed)) for k in todo], [True] * len(todo)):
-                _GIVEN[key] = pickle.loads(d)
-                out[key[:3]] = DESIGN_SECONDS[key[:3]] = sec
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
+    with one_blas_thread_env(), ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+        for key, d, sec in ex.map(_timed_design, [(*k, int(seed)) for k in todo], [True] * len(todo)):
+            _GIVEN[key] = pickle.loads(d)
+            out[key[:3]] = DESIGN_SECONDS[key[:3]] = sec
     return out
 
 
