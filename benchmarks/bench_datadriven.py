@@ -51,6 +51,8 @@ def main() -> None:
     ap.add_argument("--design-only", action="store_true")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--solver", choices=("auto", "clarabel"), default="auto",
+                    help="auto: the lifted interior-point method (Clarabel where it hands back); clarabel: Clarabel only")
     ap.add_argument("--settings", action="store_true",
                     help="re-solve the design's programs under Clarabel setting variants")
     a = ap.parse_args()
@@ -62,7 +64,7 @@ def main() -> None:
     goals = {}
     if not a.design_only:
         goals["speedup"] = _compare(data if a.full else subsample(data, a.plants, a.step))
-    wall, stage2, progs, all_progs = _design(data, a.repeat, a.profile)
+    wall, stage2, progs, all_progs = _design(data, a.repeat, a.profile, a.solver)
     goals["design"] = wall
     goals["stage2"] = stage2
     _limit(progs)
@@ -78,8 +80,8 @@ def main() -> None:
               f"{'met' if goals['speedup'] >= 100 else 'NOT met'}")
 
 
-def _design(data, repeat: int, profile: bool):
-    """SIMO1 design ``repeat`` times; per-iteration breakdown of the fastest run."""
+def _design(data, repeat: int, profile: bool, solver: str = "auto"):
+    """SIMO1 design ``repeat`` times with ``solver``; per-iteration breakdown of the fastest run."""
     import cProfile
     import pstats
 
@@ -88,20 +90,25 @@ def _design(data, repeat: int, profile: bool):
     runs = []
     for r in range(max(1, repeat)):
         progs = []
-        orig = conic._clarabel_solve
+        orig = conic.ConicProgram.solve
 
-        def hook(q, A, b, spec, tol, max_iter, _orig=orig, _progs=progs):
-            out = _orig(q, A, b, spec, tol, max_iter)
-            _progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "iters": out[2],
-                           "solve": out[4] - out[5], "setup": out[5]})
-            return out
+        def hook(self, col_scale=None, tol=1e-7, max_iter=200, fallback="scs", _solve_fn=None, solver_=None,
+                 _orig=orig, _progs=progs, **kw):
+            x, info = _orig(self, col_scale=col_scale, tol=tol, max_iter=max_iter, fallback=fallback,
+                            _solve_fn=_solve_fn, solver=solver)
+            q, A, b, spec, scale = self.assemble(col_scale)
+            _progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "scale": scale, "lift": self.lifting, "x": x,
+                           "iters": info.iterations, "solver": info.solver, "solve": info.seconds - info.setup_seconds,
+                           "setup": info.setup_seconds, "note": info.note})
+            return x, info
 
-        conic._clarabel_solve = hook
+        conic.ConicProgram.solve = hook
         pr = cProfile.Profile() if (profile and r == 0) else None
         try:
             t0 = time.perf_counter()
             if pr is not None:
                 pr.enable()
+
             def mark(rec, _progs=progs):  # the programs solved since the last record are its
                 for pr_ in _progs:
                     pr_.setdefault("k", rec.k)
@@ -111,27 +118,31 @@ def _design(data, repeat: int, profile: bool):
         finally:
             if pr is not None:
                 pr.disable()
-            conic._clarabel_solve = orig
+            conic.ConicProgram.solve = orig
         runs.append((wall, d, progs))
         if pr is not None:
-            print("cProfile of the first design (cumulative, top 12):")
-            pstats.Stats(pr).sort_stats("cumtime").print_stats(12)
+            print("cProfile of the first design (cumulative, top 16):")
+            pstats.Stats(pr).sort_stats("cumtime").print_stats(16)
     wall, d, progs = min(runs, key=lambda t: t[0])
-    print("full SIMO design (SIMO1, 10 iterations, all plants and lines):")
-    print("   k st  solves  build s  setup s  IPM s  IPM it   KKT dim   nnz(A)  cones")
+    used = sorted({p["solver"] for p in progs})
+    print(f"full SIMO design (SIMO1, 10 iterations, all plants and lines), solver={solver!r} "
+          f"(programs solved by: {', '.join(used)}):")
+    print("   k st  solves  build s  setup s  IPM s  IPM it  variables    rows  cones")
     recs = d.results[0].records
     for rec in recs:
         ps = [p for p in progs if p.get("k") == rec.k]
-        kkt = rec.info.n_vars + rec.info.n_rows
         print(f"  {rec.k:2d} {rec.stage:2d}  {len(ps):6d}  {rec.info.build_seconds:7.3f}  "
               f"{sum(p['setup'] for p in ps):7.2f}  {sum(p['solve'] for p in ps):5.2f}  "
-              f"{sum(p['iters'] for p in ps):6d}  {kkt:8d}  {rec.info.nnz:7d}  {rec.info.n_cones:5d}")
+              f"{sum(p['iters'] for p in ps):6d}  {rec.info.n_vars:9d}  {rec.info.n_rows:6d}  {rec.info.n_cones:5d}")
+    for p in progs:
+        if p["note"] and "handed back" in p["note"]:
+            print(f"  iteration {p.get('k')}: {p['note']}")
     tot_setup = sum(p["setup"] for p in progs)
     tot_ipm = sum(p["solve"] for p in progs)
     tot_it = sum(p["iters"] for p in progs)
     print(f"  total {', '.join(f'{w:.1f}' for w, _, _ in runs)} s (min {wall:.2f} s): {len(progs)} solves, "
-          f"{tot_it} IPM iterations; Clarabel setup {tot_setup:.2f} s + IPM {tot_ipm:.2f} s "
-          f"({(tot_setup + tot_ipm) / wall:.0%} of the wall time), {tot_ipm / max(tot_it, 1) * 1e3:.0f} ms per IPM "
+          f"{tot_it} IPM iterations; setup {tot_setup:.2f} s + IPM {tot_ipm:.2f} s "
+          f"({(tot_setup + tot_ipm) / wall:.0%} of the wall time), {tot_ipm / max(tot_it, 1) * 1e3:.1f} ms per IPM "
           "iteration; the rest is assembly (numpy/scipy) and the re-checks")
     s2 = [p for p in progs if p.get("k") == 2]
     stage2 = sum(p["setup"] + p["solve"] for p in s2) / max(len(s2), 1)
@@ -184,11 +195,35 @@ def _limit(progs) -> None:
 
     if not progs:
         return
+    from hddlib.datadriven import lifted_ipm
+    from hddlib.datadriven.conic import _clarabel_solve
+
     p = progs[-1]
     A = p["A"]
     m, n = A.shape
-    print(f"reference on the stage-2 program ({n} variables, {m} rows, nnz(A) = {A.nnz}, "
-          f"{p['iters']} Clarabel iterations, Clarabel {p['setup'] + p['solve']:.3f} s):")
+    ours = p["setup"] + p["solve"]
+    print(f"reference on the stage-2 program ({n} variables, {m} rows, nnz(A) = {A.nnz}; solved in the "
+          f"design by {p['solver']}: {p['iters']} IPM iterations, {ours:.3f} s):")
+    # the lifted method's own floor: its IPM iterations x (forming + factorising the reduced system)
+    if p.get("lift") is not None:
+        R = lifted_ipm._Reduced(p["q"], A, p["b"], p["spec"], p["lift"], p["scale"])
+        e = np.zeros((R.D, R.L))
+        e[0] = 1.0
+        ts = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            kkt = lifted_ipm._KKT(R, np.ones(R.L), e, np.ones(R.hpl.size), np.ones(R.hcp.size))
+            ts.append(time.perf_counter() - t0)
+        n_k = kkt.lu[0].shape[0]
+        it_l = p["iters"] if p["solver"] == "lifted-ipm" else None
+        if it_l:
+            print(f"  lifted IPM: reduced system {n_k} x {n_k} from {R.L} cones on {R.F} lines; forming + "
+                  f"factorising it {min(ts) * 1e3:.1f} ms; {it_l} x that = {it_l * min(ts):.3f} s; "
+                  f"ours = {ours / (it_l * min(ts)):.1f}x (the rest: two Newton solves per iteration, "
+                  "residuals, step lengths)")
+    x_c, st_c, it_c, obj_c, t_c, _ = _clarabel_solve(p["q"], A, p["b"], p["spec"], p["tol"], 200)
+    print(f"  Clarabel on the same program: {t_c:.3f} s, {it_c} iterations, status {st_c}, objective "
+          f"{obj_c:.8g}; ours = {ours / t_c:.2f}x Clarabel's time")
     try:
         import qdldl
     except ImportError:
@@ -202,19 +237,19 @@ def _limit(progs) -> None:
             F.update(K)
             ts.append(time.perf_counter() - t0)
         nnz_l = F.factors()[0].nnz
-        lim = p["iters"] * min(ts)
-        print(f"  KKT {K.shape[0]} x {K.shape[0]}, nnz {K.nnz}, nnz(L) {nnz_l}: one QDLDL factorisation "
-              f"{min(ts) * 1e3:.1f} ms; limit = {p['iters']} x {min(ts) * 1e3:.1f} ms = {lim:.3f} s; "
-              f"ours = {(p['setup'] + p['solve']) / lim:.1f}x the limit")
+        lim = it_c * min(ts)
+        print(f"  Clarabel's KKT {K.shape[0]} x {K.shape[0]}, nnz {K.nnz}, nnz(L) {nnz_l}: one QDLDL factorisation "
+              f"{min(ts) * 1e3:.1f} ms; sparse-KKT limit = {it_c} x {min(ts) * 1e3:.1f} ms = {lim:.3f} s; "
+              f"ours = {ours / lim:.2f}x that limit")
     from hddlib.datadriven.conic import _scs_solve
 
     t0 = time.perf_counter()
     x, status, it, obj, _ = _scs_solve(p["q"], A, p["b"], p["spec"], p["tol"])
     t_scs = time.perf_counter() - t0
     print(f"  SCS 3 on the same cone program (eps {max(p['tol'], 1e-6):g}): {t_scs:.2f} s, {it} iterations, "
-          f"status {status}; ours = {(p['setup'] + p['solve']) / t_scs:.2f}x SCS's time")
+          f"status {status}; ours = {ours / t_scs:.2f}x SCS's time")
     if x is not None and np.all(np.isfinite(x)):
-        print(f"  SCS objective {obj:.6g} (Clarabel's is the design's; the two programs are the same)")
+        print(f"  SCS objective {obj:.8g}, ours {float(p['q'] @ (p['x'] / p['scale'])) if 'x' in p else float('nan'):.8g}")
 
 
 def _compare(small) -> float:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic"]
+__all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic", "feasibility_violation"]
 
 
 class DesignError(RuntimeError):
@@ -74,6 +74,9 @@ class ConicProgram:
     _nonneg: list = field(default_factory=list)
     _soc: list = field(default_factory=list)  # (dim, cols, vals, const)
     c: dict = field(default_factory=dict)
+    #: optional :class:`~hddlib.datadriven.lifted_ipm.Lifting`: lets :meth:`solve` use the lifted
+    #: interior-point method of :mod:`~hddlib.datadriven.lifted_ipm`
+    lifting: object = None
 
     def add_vars(self, k: int) -> int:
         """Allocate ``k`` variables; return the index of the first."""
@@ -154,37 +157,98 @@ class ConicProgram:
         return q * scale, A, b, spec, scale
 
     def solve(self, col_scale: np.ndarray | None = None, tol: float = 1e-7, max_iter: int = 200,
-              fallback: str | None = "scs", _solve_fn=None) -> tuple[np.ndarray, SolveInfo]:
-        """Solve with Clarabel; on a Clarabel panic retry once with SCS (``fallback="scs"``).
+              fallback: str | None = "scs", _solve_fn=None, solver: str = "auto") -> tuple[np.ndarray, SolveInfo]:
+        """Solve the program; raise :class:`DesignError` carrying the status when it fails.
 
-        Returns ``(x, info)``; raises :class:`DesignError` carrying the status when the problem is
-        infeasible, unbounded, or no solver reaches an acceptable status. ``_solve_fn`` replaces the
-        Clarabel call (tests use it to inject a panic).
+        ``solver="auto"``: a program with a declared :attr:`lifting` is solved by the lifted
+        interior-point method (:func:`~hddlib.datadriven.lifted_ipm.solve_lifted`); its answer is
+        re-checked against every row of the assembled program (:func:`feasibility_violation`).
+        When that method hands the program back (it has no infeasibility detection) or its answer
+        fails the re-check, and for a program without lifting, Clarabel solves it.
+        ``solver="clarabel"``: Clarabel only. On a Clarabel panic the program is solved again with
+        SCS (``fallback="scs"``). ``_solve_fn`` replaces the Clarabel call (tests inject a panic).
         """
+        if solver not in ("auto", "clarabel"):
+            raise ValueError(f"solver must be 'auto' or 'clarabel', got {solver!r}")
         t0 = time.perf_counter()
         q, A, b, spec, scale = self.assemble(col_scale)
         tb = time.perf_counter() - t0
         n_cones = sum(s[2] if s[0] == "q" else 1 for s in spec)
         note = ""
+        t_lifted = 0.0
+        if solver == "auto" and self.lifting is not None and _solve_fn is None:
+            from .lifted_ipm import StructureError, solve_lifted
+
+            try:
+                x, status, iters, obj, t_solve, t_setup = solve_lifted(q, A, b, spec, self.lifting, scale, tol=tol)
+            except StructureError as e:
+                note = f"lifted IPM not applicable ({e}); "
+            except Exception as e:  # noqa: BLE001 - an unforeseen failure there: Clarabel still answers
+                note = f"lifted IPM failed ({type(e).__name__}: {str(e)[:80]}); solved with Clarabel. "
+            else:
+                viol = feasibility_violation(A, b, spec, x) if status == "Solved" else np.inf
+                if viol <= LIFTED_RECHECK * max(tol, 1e-9):
+                    info = SolveInfo(status, "lifted-ipm", t_solve, tb, iters, self.n, A.shape[0], n_cones,
+                                     A.nnz, obj, "", t_setup)
+                    return x * scale, info
+                t_lifted = t_solve
+                why = status if status != "Solved" else f"re-check: a row violated by {viol:.1e}"
+                note = f"lifted IPM handed back ({why}, {iters} iterations, {t_solve:.2f} s); solved with Clarabel. "
         try:
             res = (_solve_fn or _clarabel_solve)(q, A, b, spec, tol, max_iter)
             x, status, iters, obj, t_solve = res[:5]
             t_setup = float(res[5]) if len(res) > 5 else 0.0
-            solver = "clarabel"
+            used = "clarabel"
         except BaseException as exc:  # noqa: BLE001 - only a Rust panic is handled, the rest re-raised
             if not is_solver_panic(exc):
                 raise
             if fallback != "scs":
                 raise DesignError("Clarabel panicked and no fall-back solver was allowed", "ClarabelPanic") from None
-            note = f"Clarabel panicked ({str(exc)[:60]}); solved again with SCS"
+            note += f"Clarabel panicked ({str(exc)[:60]}); solved again with SCS"
             x, status, iters, obj, t_solve = _scs_solve(q, A, b, spec, tol)
             t_setup = 0.0
-            solver = "scs"
-        info = SolveInfo(status, solver, t_solve, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note, t_setup)
+            used = "scs"
+        info = SolveInfo(status, used, t_solve + t_lifted, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note,
+                         t_setup)
         ok = status in ("Solved", "AlmostSolved", "solved", "solved_inaccurate")
         if not ok or x is None or not np.all(np.isfinite(x)):
-            raise DesignError(f"{solver} did not solve the design problem", status)
+            raise DesignError(f"{used} did not solve the design problem", status)
         return x * scale, info
+
+
+#: The lifted IPM's answer is accepted when no row of the assembled program is violated by more
+#: than this many times the solver tolerance, relative to the row's size (see
+#: :func:`feasibility_violation`).
+LIFTED_RECHECK: float = 10.0
+
+
+def feasibility_violation(A, b, spec, x) -> float:
+    """Largest violation of ``b - A x in K`` over the rows, each relative to ``max(1, |b_i| +
+    |A_i| |x|)`` (zero rows: ``|s|``; orthant: ``-s``; cones: ``||s[1:]|| - s[0]``); ``inf`` for a
+    non-finite ``x``."""
+    if x is None or not np.all(np.isfinite(x)):
+        return np.inf
+    s = b - A @ x
+    size = 1.0 + np.abs(b) + abs(A) @ np.abs(x)
+    worst = 0.0
+    off = 0
+    for s_ in spec:
+        if s_[0] == "z":
+            seg = slice(off, off + s_[1])
+            worst = max(worst, float(np.max(np.abs(s[seg]) / size[seg], initial=0.0)))
+            off += s_[1]
+        elif s_[0] == "l":
+            seg = slice(off, off + s_[1])
+            worst = max(worst, float(np.max(-s[seg] / size[seg], initial=0.0)))
+            off += s_[1]
+        else:
+            D, L = s_[1], s_[2]
+            if L:
+                v = s[off:off + D * L].reshape(L, D)
+                sz = size[off:off + D * L].reshape(L, D).max(axis=1)
+                worst = max(worst, float(np.max((np.linalg.norm(v[:, 1:], axis=1) - v[:, 0]) / sz)))
+            off += D * L
+    return worst
 
 
 #: Clarabel settings of every solve besides the tolerances (``_clarabel_solve``'s ``settings``

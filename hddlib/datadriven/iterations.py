@@ -33,6 +33,7 @@ import numpy as np
 from .conditions import Loop, denominator_coefs, numerator_coefs
 from .conic import ConicProgram, DesignError, SolveInfo
 from .factorizations import normalize_factors
+from .lifted_ipm import Lifting
 
 __all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult", "run_mixed",
            "trapezoid_weights", "certify_iterate", "certify_result"]
@@ -117,7 +118,11 @@ class MixedProblem:
     # b . rho at the previous controller.
     ctrl_ratio_min: list = field(default_factory=list)
     design_mask: np.ndarray | None = None
-    stage1_retries: int = 3
+    # Stage 1 is solved again, normalised by its own solution, while the margin is not positive,
+    # at most stage1_retries times. The margin of that fixed-point iteration is not monotone and
+    # can creep up slowly (seen, on a small synthetic drive: -1.6, -2.0, -1.5, -0.33, -0.19, -0.12,
+    # then positive at the seventh solve).
+    stage1_retries: int = 8
     soft_h2: bool = True
     penalty: float = 100.0
     # Active set: a cone is left out when its ratio ||W H|| at the reference controller is below
@@ -133,8 +138,13 @@ class MixedProblem:
     Z0: np.ndarray | None = None
     stab_delta: float = 0.05
     monitors: list = field(default_factory=list)
+    # "auto": each program by the lifted interior-point method (lifted_ipm), Clarabel for a
+    # program it hands back or whose answer fails the re-check; "clarabel": Clarabel only
+    solver: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.solver not in ("auto", "clarabel"):
+            raise ValueError(f"solver must be 'auto' or 'clarabel', got {self.solver!r}")
         if self.condition not in ("I", "II"):
             raise ValueError(f"condition must be 'I' (Theorem IV.1) or 'II' (Karimi & Kammer), got {self.condition!r}")
         if int(self.n_iter) != self.n_iter or self.n_iter < 1:
@@ -376,6 +386,10 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             r_s = np.repeat(np.clip(s_v, 1e-3, 1e3) / s_v, F)[:, None]
             prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re * r_s, vals_im * r_s]),
                           np.zeros(2 * V * F))
+            if problem.solver == "auto":  # the structure the lifted interior-point method exploits
+                Bre = np.stack([B.real, B.imag], axis=2).transpose(1, 0, 2, 3).reshape(F, 2 * V, n_coef)
+                prog.lifting = Lifting(zcols=zc, rcols=o_rho + np.arange(n_coef), B=Bre,
+                                       zero_rows=np.arange(2 * V * F))
             # --- H-infinity constraints ----------------------------------------------------------
             cond = problem.condition
             bo = 1.0 + problem.backoff
@@ -506,7 +520,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             scale[o_rho:o_rho + n_coef] = s_rho
             scale[o_z:o_z + 2 * V * F] = np.repeat(s_v, 2 * F)
             try:
-                x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn)
+                x, info = prog.solve(col_scale=scale, tol=problem.tol, _solve_fn=_solve_fn, solver=problem.solver)
             except DesignError as e:
                 raise DesignError(f"iteration {k} (stage {stage}) failed", e.status, k, stage) from None
             return x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas
