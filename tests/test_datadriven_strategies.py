@@ -79,8 +79,11 @@ def test_simo_design_stages_stability_and_bounds(simo):
 def test_sequential_design_runs_meets_grid_constraints_and_kv_loop_is_stable():
     """Sequential SISO (Eqs. 57-58). On this small synthetic drive the K_v step is stable with the
     true model; the dual loop meets its constraints on the data grid (its true-model check is left
-    to verify_design, which the chapter reports for every design)."""
-    data, plants, f = _data(2, 200, 60)
+    to verify_design, which the chapter reports for every design). Three drives: with two, the
+    K_m step of this drive is marginal (its stage-1 margin turns positive only after four to nine
+    renormalisations, depending on the last digits of the solver, and on one such path the stage-2
+    program then fails numerically in Clarabel as well)."""
+    data, plants, f = _data(3, 200, 60)
     d = design_sequential(data, n_v=8, n_m=8, n_iter=3, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
     assert len(d.results) == 2 and all(len(r.records) == 3 for r in d.results)
     assert all(max(r.hinf_worst.values()) <= 1 + 1e-5 for res in d.results for r in res.records)
