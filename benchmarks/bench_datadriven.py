@@ -1,25 +1,27 @@
 """Speed of the data-driven design (Bagherieh & Horowitz chapter): ours vs the direct LMI transcription.
 
     .venv/bin/python benchmarks/bench_datadriven.py [--plants 5] [--step 4] [--full] [--design-only]
-                                                    [--repeat N] [--profile]
+                                                    [--repeat N] [--profile] [--solver auto|clarabel]
 
 1. The stage-2 SIMO problem (H-infinity condition I for both loops + H2 objective, n = 25), on the
    rig-measured data of the chapter subsampled to ``--plants`` plants and every ``--step``-th line,
    solved (a) as written straight from the paper: Hermitian LMIs in the coefficients, cvxpy +
-   Clarabel; (b) by hddlib: (rotated) second-order cones over lifted factor values, sparse conic
-   data built directly for Clarabel. ``--full`` uses every plant and line (the LMI side then takes
-   many minutes).
-2. One full SIMO design (SIMO1: 10 iterations, every plant and line) with hddlib: per iteration the
-   solves, Clarabel's setup and IPM time, IPM iterations, KKT size (``--design-only`` runs just this
-   part, ``--repeat N`` N times and reports the minimum; ``--profile`` adds a cProfile summary).
-3. The reference "limit" on the stage-2 program of that design: IPM iterations x one LDL
-   factorisation of its KKT matrix (QDLDL, the factorisation Clarabel uses), and SCS on the same
-   cone program.
+   Clarabel; (b) by hddlib: (rotated) second-order cones over lifted factor values, solved by the
+   lifted interior-point method (:mod:`hddlib.datadriven.lifted_ipm`). ``--full`` uses every plant
+   and line (the LMI side then takes many minutes).
+2. One full SIMO design (SIMO1: 10 iterations, every plant and line): per iteration the solves,
+   the solver's setup and IPM time, IPM iterations, program size (``--design-only`` runs just this
+   part, ``--repeat N`` N times and reports the minimum; ``--profile`` adds a cProfile summary;
+   ``--solver clarabel`` solves every program with Clarabel instead, the state before issue 16).
+3. References on the stage-2 program of that design: the lifted method's own floor (its IPM
+   iterations x forming and factorising its reduced system once), Clarabel on the same program,
+   Clarabel's sparse-KKT floor (its IPM iterations x one QDLDL factorisation of its KKT matrix),
+   and SCS.
 4. The goals of issue 16 (SIMO1 <= 5 s, one stage-2 solve <= 0.3 s, >= 100x the LMI transcription),
    met or not, with the CPU model beside each figure.
 
 Times are wall-clock on a machine shared with other jobs: the minimum over ``--repeat`` runs is the
-figure to compare; IPM iteration counts and KKT sizes do not depend on the load.
+figure to compare; IPM iteration counts and program sizes do not depend on the load.
 """
 
 from __future__ import annotations

@@ -5,11 +5,13 @@ The *direct LMI transcription* is what one writes in a modelling layer straight 
 controller coefficients, ``[[Re(P) I, a], [a*, Re(P)]] >= 0`` for condition I (Eq. 31) and
 ``[[Gamma, a], [a*, 2 Re(P) - 1]] >= 0`` with a Hermitian ``Gamma`` for the H2 bound (Eqs. 35-36),
 the minimised quantity ``sum w Tr(Gamma)``. Ours (:func:`run_mixed`) writes the same conditions as
-(rotated) second-order cones over lifted factor values, directly for Clarabel, and leaves out the
-cones that are far from active (re-adding any that the solution violates).
+(rotated) second-order cones over lifted factor values, leaves out the cones that are far from
+active (re-adding any that the solution violates), and solves the program with the lifted
+interior-point method of :mod:`hddlib.datadriven.lifted_ipm` (Clarabel where it hands back).
 
 :func:`compare_stage2` builds both for the stage-2 problem of a design (H-infinity constraints +
-H2 objective, normalised by the stage-1 controller) on the same data and solves both with Clarabel.
+H2 objective, normalised by the stage-1 controller) on the same data; the LMI transcription is
+solved by Clarabel through cvxpy.
 """
 
 from __future__ import annotations
@@ -126,8 +128,8 @@ def compare_stage2(data, n: int = 25) -> dict:
     Returns ``{"ours": {...}, "ours_all_cones": {...}, "lmi": {...}, "speedup": lmi_total / ours}``:
     modelling + solver time for the LMI version; program assembly + solver time of the stage-2 step
     for ours as the designs run it (active set, re-solved until no left-out cone is violated, so the
-    optimum is that of the full problem), and with every cone kept for reference (Clarabel may stop
-    with a numerical error on that larger program; its status is reported).
+    optimum is that of the full problem), and with every cone kept for reference (the solver may
+    stop with a numerical error on that larger program; its status is reported).
     """
     from .strategies import simo_problem
 
