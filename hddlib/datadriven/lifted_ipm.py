@@ -46,6 +46,13 @@ EQUIL_PASSES: int = 2
 #: complementarity is below this fraction of its starting value; the predictor direction, which
 #: only sets the centring, is not refined (the same iterates and 12 % less time on those programs).
 REFINE_GAP: float = 1e-3
+#: Starting point: "mehrotra" (the least-squares points of CVXOPT shifted by Mehrotra's LP rule,
+#: with the smallest eigenvalue lambda_min = s_0 - ||s_1|| of each cone) or "cvxopt" (shifted only
+#: when outside the cones). Fraction of the longest step taken. Measured on the 13 programs of the
+#: SIMO1 design: CVXOPT's start with 0.99, 411 IPM iterations; Mehrotra's with 0.99, 386; with
+#: 0.95, 363 (and a program of the sequential test that needed more than 80 iterations took 64).
+INIT: str = "mehrotra"
+STEP_FRAC: float = 0.95
 
 
 class StructureError(ValueError):
@@ -385,9 +392,9 @@ class _Reduced:
             # row norms: cone rows in the coefficients through B (per line: max over lifting)
             bmax = np.abs(self.B).max(axis=2)                               # (F, nz)
             Gz = np.abs(self.Gy[:, :, :nz])
-            rn = (Gz * bmax[self.f][:, None, :]).max(axis=(1, 2))
+            rn = (Gz * bmax[self.f][:, None, :]).reshape(self.L, -1).max(axis=1)
             if nxl:
-                rn = np.maximum(rn, np.abs(self.Gy[:, :, nz:]).max(axis=(1, 2)))
+                rn = np.maximum(rn, np.abs(self.Gy[:, :, nz:]).reshape(self.L, -1).max(axis=1))
             rn = np.maximum(rn, np.abs(self.E).max(axis=1))
             rs = 1.0 / np.sqrt(np.where(rn > 0, rn, 1.0))
             blocks = {}
@@ -400,7 +407,8 @@ class _Reduced:
             cmax = np.zeros(self.ng)
             wz = (Gz * rs[:, None, None]).max(axis=1)                       # (L, nz)
             wf = np.zeros((self.F, nz))
-            np.maximum.at(wf, self.f, wz)
+            if self.L:  # cones are sorted by line
+                wf[self.lines] = np.maximum.reduceat(wz, self.starts, axis=0)
             cmax[:nr] = (np.abs(self.B) * wf[:, :, None]).max(axis=(0, 1))
             if nxl:
                 cmax[nr:nr + nxl] = (np.abs(self.Gy[:, :, nz:]) * rs[:, None, None]).max(axis=(0, 1))
@@ -761,7 +769,7 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
     it = 0
     status = "MaxIterations"
     try:
-        # --- starting point (CVXOPT's): least-squares primal and dual points shifted into the cones
+        # --- starting point: CVXOPT's least-squares primal and dual points, moved into the cones
         k0 = _KKT(R, np.ones(L), e.copy(), np.ones(hpl.size), np.ones(hcp.size))
         p = _solve_refined(k0, (np.zeros(R.ng), np.zeros(R.nt), be, (h, hpl, hcp)), 1)
         xg, t = p[0], p[1]
@@ -783,8 +791,24 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
                 u = [u[0] + a * e, u[1] + a, u[2] + a]
             return u
 
-        s = shift(s)
-        z = shift(z)
+        if INIT == "mehrotra":  # Mehrotra's LP heuristic with lambda_min of each cone
+            def lmin(u):
+                vals = [u[0][0] - np.sqrt(_dot(u[0][1:], u[0][1:]))] if u[0].size else []
+                return float(np.min(np.concatenate(vals + [u[1], u[2]])))
+
+            def e_dot(u):
+                return float(np.sum(u[0][0]) + np.sum(u[1]) + np.sum(u[2]))
+
+            ds_, dz_ = max(-1.5 * lmin(s), 0.0), max(-1.5 * lmin(z), 0.0)
+            s = [s[0] + ds_ * e, s[1] + ds_, s[2] + ds_]
+            z = [z[0] + dz_ * e, z[1] + dz_, z[2] + dz_]
+            sz = float(np.sum(s[0] * z[0]) + s[1] @ z[1] + s[2] @ z[2])
+            a_s, a_z = 0.5 * sz / max(e_dot(z), 1e-300), 0.5 * sz / max(e_dot(s), 1e-300)
+            s = [s[0] + a_s * e, s[1] + a_s, s[2] + a_s]
+            z = [z[0] + a_z * e, z[1] + a_z, z[2] + a_z]
+        else:
+            s = shift(s)
+            z = shift(z)
         gap0 = None
         for it in range(1, max_iter + 1):
             Gs, Gpl, Gcp = R.G(xg, t)
@@ -826,7 +850,7 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
             rc = (-lsq - cor + sig * mu * e, -lpl2 - dsa[1] * dza[1] + sig * mu,
                   -lcp2 - dsa[2] * dza[2] + sig * mu)
             dxg, dt, dy, dz, ds = _newton_step(kkt, scal, rp, rd, rc, refine)
-            a = min(1.0, 0.99 * min(_max_step(s, ds), _max_step(z, dz)))
+            a = min(1.0, STEP_FRAC * min(_max_step(s, ds), _max_step(z, dz)))
             for _ in range(40):  # rounding can put a point of the boundary outside: step back
                 s_n = [s[0] + a * ds[0], s[1] + a * ds[1], s[2] + a * ds[2]]
                 z_n = [z[0] + a * dz[0], z[1] + a * dz[1], z[2] + a * dz[2]]
