@@ -214,3 +214,22 @@ def test_nan_or_nonpositive_weight_rejected_at_entry():
         warnings.simplefilter("ignore")
         with pytest.raises(ValueError, match="bounds_db\\['S'\\]"):
             single_stage_problem(frf, 6, bounds_db={"S": lambda f: np.full(f.shape, np.nan)})
+
+
+def test_solver_choice_cross_checks_the_design(easy_design):
+    """``solver="clarabel"`` solves every program with Clarabel (the default uses the lifted
+    interior-point method). Each program is solved to 1e-5, but stage 1 (the largest margin) has
+    many optimal points and each solver returns another, so after four iterations the two error
+    variances differ by a few tenths of a percent."""
+    plants, frf, d = easy_design
+    kw = dict(bounds_db={"S": 6.0, "T": 6.0, "KS": 60.0}, runout_psd=lambda f: 1e3 / np.maximum(f, 1.0) ** 2,
+              noise_psd=1e-4, n_iter=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DataSupportWarning)
+        ref = design_single_stage(frf, 6, solver="clarabel", **kw)
+        with pytest.raises(ValueError, match="solver must be 'auto' or 'clarabel'"):
+            design_single_stage(frf, 6, solver="mosek", **kw)
+    assert {r.info.solver for r in d.result.records} == {"lifted-ipm"}
+    assert {r.info.solver for r in ref.result.records} == {"clarabel"}
+    e, e_ref = (rep.iterations[-1]["h2"]["e"] for rep in (d.report, ref.report))
+    assert e == pytest.approx(e_ref, rel=1e-2)

@@ -9,17 +9,19 @@ the slack of a soft H2 bound). A general sparse solver (Clarabel) factorises a K
 of thousands of rows at every iteration. Here, with the Nesterov-Todd scalings of the cones, the
 Newton system is reduced to a dense one in the few global unknowns:
 
-1. per cone, the scaled rows ``M_c = W_c^{-1} [G_c, e_c]`` and their Gram matrix in ``(Z_f, t_c)``;
-2. the private ``t_c`` eliminated cone by cone (a scalar pivot each);
-3. the Gram matrices summed per line, ``S_f``, and mapped onto the coefficients,
-   ``H = sum_f B_f' S_f B_f`` (one matrix product over all lines);
+1. per cone, the scaled rows ``M_c = W_c^{-1} [G_c, e_c]``;
+2. the private ``t_c`` eliminated cone by cone, by projecting the rows orthogonally to its column;
+3. the Gram matrices of the projected rows summed per line, ``S_f``, and mapped onto the
+   coefficients, ``H = sum_f B_f' S_f B_f`` (one matrix product over all lines);
 4. the few rows that couple many private variables (``sum_k t_k <= eta``) and the remaining
-   equalities kept as unknowns of that dense system (its size: coefficients + a handful).
+   equalities kept as unknowns of that dense system, and so are the heaviest rows near the
+   optimum (augmented form: a normal matrix that sums rows of weight ``1/mu`` and ``mu`` loses the
+   directions only the light ones determine). Its size: the coefficients and a few dozen more.
 
 The iteration is Mehrotra's predictor-corrector method with Nesterov-Todd scaling in the form of
 CVXOPT's ``coneqp`` (L. Vandenberghe, "The CVXOPT linear and quadratic cone program solvers",
-2010, Secs. 5-7) with the stopping rules of Clarabel (residuals relative to the size of the
-iterates). There is no homogeneous embedding, hence no infeasibility certificate: a program that
+2010, Secs. 5-7), with Mehrotra's starting-point rule and the stopping rules of Clarabel
+(residuals relative to the size of the iterates). There is no homogeneous embedding, hence no infeasibility certificate: a program that
 does not converge is reported back (status other than ``"Solved"``) and the caller solves it with
 Clarabel, which detects infeasibility. Every iterate is strictly inside the cones; the answer is
 re-checked against the assembled program by the caller

@@ -228,7 +228,7 @@ def closed_loops(K, f, G, Ts) -> dict:
 def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                          u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                          n_iter: int = 8, alpha: float = 0.5, condition: str = "I",
-                         tol: float = 1e-5) -> tuple[MixedProblem, ControllerParam, control.LTI]:
+                         tol: float = 1e-5, solver: str = "auto") -> tuple[MixedProblem, ControllerParam, control.LTI]:
     """The convex iteration of :func:`design_single_stage`, not yet run: ``(problem, param, K0)``.
 
     Exposed so that the problem can be inspected or run with :func:`run_mixed` directly; see
@@ -285,7 +285,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     # benchmarks/bench_single_stage.py 45.8 s -> 32.6 s, the same controller to the printed digits.
     prob = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), par.n_num), {"single": loop},
                         W, obj, cons, init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol,
-                        prune_below=0.6)
+                        prune_below=0.6, solver=solver)
     try:
         ki0 = _integral_gain(K0) if abs(np.polyval(np.asarray(K0.den[0][0], float), 1.0)) < 1e-9 * np.max(
             np.abs(K0.den[0][0])) else None
@@ -299,7 +299,8 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
 def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                         n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = 1e-5,
-                        support: str = "warn", callback=None, stop_rtol: float | None = None) -> SingleStageDesign:
+                        support: str = "warn", callback=None, stop_rtol: float | None = None,
+                        solver: str = "auto") -> SingleStageDesign:
     """Fixed-order discrete controller for every plant of ``frf`` (Bagherieh & Horowitz, Eq. 57 form).
 
     Parameters
@@ -329,7 +330,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         (e.g. lines close to Nyquist), :func:`hddlib.datadriven.grids.append_stability_lines`.
     n_iter, alpha, condition, tol
         Iterations of Fig. 2 (stage 1, 2, then 3), the factor pole of Eqs. 21-22, ``"I"``
-        (Theorem IV.1) or ``"II"`` (Karimi & Kammer), Clarabel's tolerance.
+        (Theorem IV.1) or ``"II"`` (Karimi & Kammer), the solver's tolerance.
     support : ``"warn"`` or ``"raise"``
         What :func:`check_data_support` does when the lines cannot support a stability claim.
     callback : called with each :class:`hddlib.datadriven.iterations.IterationRecord`.
@@ -340,6 +341,9 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         certified iterates when the next one would put a pole of ``K`` outside its circle
         (``report.stopped`` gives the reason). ``None``: exactly ``n_iter`` iterations, and such
         an iterate raises :class:`DesignError`.
+    solver : ``"auto"`` or ``"clarabel"``
+        ``"auto"``: the lifted interior-point method (:mod:`hddlib.datadriven.lifted_ipm`), Clarabel
+        for a program it hands back; ``"clarabel"``: Clarabel only (to cross-check a design).
 
     Returns
     -------
@@ -380,7 +384,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
             raise DataSupportError(sup.message(), sup)
         warnings.warn(sup.message(), DataSupportWarning, stacklevel=2)
     prob, par, K0 = single_stage_problem(frf, order, bounds_db, runout_psd, noise_psd, u_var_max, K0, stab_frf,
-                                         n_iter, alpha, condition, tol)
+                                         n_iter, alpha, condition, tol, solver)
     if stop_rtol is None:
         res, why = run_mixed(prob, callback=callback), None
         conv = False

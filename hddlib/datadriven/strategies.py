@@ -388,13 +388,15 @@ def _check_design_args(data, orders: dict, etas: dict, weights, n_iter, alpha=No
 
 def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
                  eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
-                 n_iter: int = 10, K0=None, tol: float = 1e-5) -> tuple[MixedProblem, ControllerParam]:
+                 n_iter: int = 10, K0=None, tol: float = 1e-5,
+                 solver: str = "auto") -> tuple[MixedProblem, ControllerParam]:
     """The SIMO problem of Eq. 59 (minimise the dual-stage error variance, Eq. 50, subject to
     Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation.
 
-    ``tol``: Clarabel's gap and feasibility tolerance. 1e-5 against 1e-6 changed SIMO1's final error
+    ``tol``: the solver's gap and feasibility tolerance. 1e-5 against 1e-6 changed SIMO1's final error
     by 0.03 % with 6 % fewer solver iterations; the 1e-3 back-off of the weights keeps every data-grid
-    ratio below 1 either way.
+    ratio below 1 either way. ``solver``: ``"auto"`` (the lifted interior-point method of
+    :mod:`hddlib.datadriven.lifted_ipm`, Clarabel for a program it hands back) or ``"clarabel"``.
 
     Raises ``TypeError``/``ValueError`` for bad arguments (an order needing more design
     frequencies than the data have, non-positive variance bounds, a NaN weight, ...)."""
@@ -418,7 +420,7 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     cons = [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym), H2Term(*uv_s, eta=eta_uv_s)]
     prob = MixedProblem(f, Ts, BZ, chan, {"dual": dual, "single": single},
                         list(weights if weights is not None else default_weights()), e_d, cons,
-                        init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
+                        init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol, solver=solver)
     prob.monitors = [e_s]
     prob.Z0 = _initial_channels(k0, "simo")
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep real
@@ -635,10 +637,11 @@ def _converged(res, prob, stop_rtol) -> bool:
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
-                      tol: float = 1e-5, stop_rtol: float | None = None) -> DecouplingDesign:
+                      tol: float = 1e-5, stop_rtol: float | None = None, solver: str = "auto") -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``.
 
-    ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective.
+    ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective; ``solver``
+    as in :func:`simo_problem`.
     Raises ``TypeError``/``ValueError`` for bad arguments, as :func:`simo_problem`."""
     _check_design_args(data, {"n_v": n_v, "n_m": n_m},
                        {"eta_ym": eta_ym, "eta_uv": eta_uv, "eta_uv_s": eta_uv_s}, weights, n_iter, alpha, tol)
@@ -659,7 +662,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     single = Loop("single", fac_s, np.array([[one, zero]]), np.array([zero, one]))
     p1 = MixedProblem(f, Ts, np.stack([BX[0], BY]), np.repeat(np.arange(2), pv.n_num), {"single": single},
                       [s for s in W if s.loop == "single"], e_s, [H2Term(*uv_s, eta=eta_uv_s)],
-                      init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol)
+                      init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol, solver=solver)
     _set_controller_conditions(p1, pv, Ts, {1: 1.0}, ki0=_integral_gain(K0))
     p1.Z0 = _initial_channels(k0, "kv")
     r1, why1 = _run(p1, stop_rtol, callback)
@@ -673,7 +676,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     p2 = MixedProblem(f, Ts, np.stack([BXm[0], BYm]), np.repeat(np.arange(2), pm.n_num), {"dual": dual},
                       [s for s in W if s.loop == "dual"], e_d, [H2Term(*uv_d, eta=eta_uv), H2Term(*ym, eta=eta_ym)],
                       init={"dual": (np.stack([Xv, zero]), Yv)}, condition=condition, n_iter=n_iter,
-                      design_mask=mask, tol=tol)
+                      design_mask=mask, tol=tol, solver=solver)
     _set_controller_conditions(p2, pm, Ts, {1: 1.0}, ki0=None)  # K_m stable as well (no integrator)
     p2.Z0 = _initial_channels(k0, "km")
     r2, why2 = _run(p2, stop_rtol, callback)
