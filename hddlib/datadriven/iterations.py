@@ -337,6 +337,7 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
     rho_prev = None
     k = 0
     stage1_tries = 0
+    stage1_last = None  # (best margin, its solver status) of the stage-1 solves retried so far
     while k < problem.n_iter:
         k += 1
         stage = 1 if k == 1 else (2 if k == 2 else 3)
@@ -549,15 +550,26 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
         n_stab_added = 0
         while True:
             try:
-                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
+                try:
+                    x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
+                except DesignError as e:
+                    # A pruned program can be numerically harder than the whole one (seen: Clarabel
+                    # NumericalError where the program with every cone solves). Retry once with every cone.
+                    if e.status in ("PrimalInfeasible", "DualInfeasible") or all(kp.all() for kp in keeps):
+                        raise
+                    keeps = [np.ones_like(kp) for kp in keeps]
+                    fallback_note = f"a pruned solve failed ({e.status}); solved with every cone. "
+                    x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
             except DesignError as e:
-                # A pruned program can be numerically harder than the whole one (seen: Clarabel
-                # NumericalError where the program with every cone solves). Retry once with every cone.
-                if e.status in ("PrimalInfeasible", "DualInfeasible") or all(kp.all() for kp in keeps):
+                if stage != 1 or stage1_last is None:
                     raise
-                keeps = [np.ones_like(kp) for kp in keeps]
-                fallback_note = f"a pruned solve failed ({e.status}); solved with every cone. "
-                x, info, o_rho, o_tau, terms, h2_cols, slack_cols, etas = _solve_round(keeps, extra_stab)
+                # a renormalised stage-1 solve failed numerically: the conclusion of the solves
+                # before it stands (no positive margin found), with the best margin they reached
+                m_best, st_best = stage1_last
+                raise DesignError(
+                    "the H-infinity constraints cannot be met by this controller parameterisation "
+                    f"(best condition-{problem.condition} margin {m_best:.3g} <= 0; the next renormalised "
+                    f"stage-1 solve failed: {e.status})", f"{st_best}, margin {m_best:.3g} <= 0", k, stage) from None
             solves_here += 1
             info_total += info.seconds + info.build_seconds
             Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
@@ -594,6 +606,8 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             # Stage 1 again, normalised by this solution (Eq. 41): the rotation F of Lemma VI.0.1
             # is refined, which usually turns a slightly negative margin positive.
             stage1_tries += 1
+            if stage1_last is None or margin > stage1_last[0]:
+                stage1_last = (margin, info.status)
             rho_prev = x[o_rho:o_rho + n_coef]
             Z_prev = problem.BZ @ rho_prev
             k -= 1
