@@ -169,6 +169,28 @@ def test_infeasible_hinf_raises_with_status():
     assert "margin" in ei.value.status and ei.value.stage == 1
 
 
+def test_failed_stage1_retry_keeps_the_margin_conclusion():
+    """A renormalised stage-1 retry that fails numerically does not hide what the solves before
+    it showed: the error still reports their best (non-positive) margin."""
+    from hddlib.datadriven import conic
+
+    f = _grid()
+    W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 100.0), "S"),
+         HinfSpec("l", "T", lambda x: np.full(np.shape(x), 100.0), "T")]
+    prob, _ = _siso_problem(f, W, n_iter=1)
+    calls = []
+
+    def second_fails(q, A, b, spec, tol, max_iter):
+        calls.append(1)
+        if len(calls) >= 3:  # stage 1 and one renormalised retry solve; the next one fails
+            return None, "InsufficientProgress", 0, float("nan"), 0.0
+        return conic._clarabel_solve(q, A, b, spec, tol, max_iter)
+
+    with pytest.raises(DesignError) as ei:
+        run_mixed(prob, _solve_fn=second_fails)
+    assert "margin" in ei.value.status and "InsufficientProgress" in str(ei.value) and ei.value.stage == 1
+
+
 def test_infeasible_hard_h2_constraint_raises_solver_status():
     f = _grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S")]
