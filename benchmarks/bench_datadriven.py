@@ -94,10 +94,10 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
         progs = []
         orig = conic.ConicProgram.solve
 
-        def hook(self, col_scale=None, tol=1e-7, max_iter=200, fallback="scs", _solve_fn=None, solver_=None,
-                 _orig=orig, _progs=progs, **kw):
-            x, info = _orig(self, col_scale=col_scale, tol=tol, max_iter=max_iter, fallback=fallback,
-                            _solve_fn=_solve_fn, solver=solver)
+        def hook(self, *args, _orig=orig, _progs=progs, **kw):  # records every program and its solve
+            x, info = _orig(self, *args, **kw)
+            col_scale = kw.get("col_scale", args[0] if args else None)
+            tol = kw.get("tol", args[1] if len(args) > 1 else 1e-7)
             q, A, b, spec, scale = self.assemble(col_scale)
             _progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "scale": scale, "lift": self.lifting, "x": x,
                            "iters": info.iterations, "solver": info.solver, "solve": info.seconds - info.setup_seconds,
@@ -115,7 +115,7 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
                 for pr_ in _progs:
                     pr_.setdefault("k", rec.k)
 
-            d = design_simo(data, callback=mark)
+            d = design_simo(data, callback=mark, solver=solver)
             wall = time.perf_counter() - t0
         finally:
             if pr is not None:

@@ -48,12 +48,11 @@ EQUIL_PASSES: int = 2
 #: complementarity is below this fraction of its starting value; the predictor direction, which
 #: only sets the centring, is not refined (the same iterates and 12 % less time on those programs).
 REFINE_GAP: float = 1e-3
-#: Starting point: "mehrotra" (the least-squares points of CVXOPT shifted by Mehrotra's LP rule,
-#: with the smallest eigenvalue lambda_min = s_0 - ||s_1|| of each cone) or "cvxopt" (shifted only
-#: when outside the cones). Fraction of the longest step taken. Measured on the 13 programs of the
-#: SIMO1 design: CVXOPT's start with 0.99, 411 IPM iterations; Mehrotra's with 0.99, 386; with
-#: 0.95, 363 (and a program of the sequential test that needed more than 80 iterations took 64).
-INIT: str = "mehrotra"
+#: Fraction of the longest step taken; the starting point is CVXOPT's least-squares pair moved
+#: into the cones by Mehrotra's LP rule (with lambda_min of each cone). Measured on the 13 programs
+#: of the SIMO1 design: CVXOPT's own shift (only when outside the cones) with 0.99, 411 IPM
+#: iterations; Mehrotra's with 0.99, 386; with 0.95, 363 (and a program of the sequential test
+#: that needed more than 80 iterations took 64).
 STEP_FRAC: float = 0.95
 
 
@@ -184,6 +183,15 @@ def _soc_max_step(u, du):
     return float(min(np.min(r, initial=np.inf), np.min(r0, initial=np.inf)))
 
 
+def _group_span(n_groups: int, groups, values):
+    """Smallest and largest of ``values`` in each group (``-1`` as the largest of an empty group)."""
+    lo = np.full(n_groups, np.iinfo(np.int64).max)
+    hi = np.full(n_groups, -1)
+    np.minimum.at(lo, groups, values)
+    np.maximum.at(hi, groups, values)
+    return lo, hi
+
+
 def _soc_interior(v) -> bool:
     return bool(np.all(v[0] > 0) and np.all(v[0] ** 2 - _dot(v[1:], v[1:]) > 0))
 
@@ -262,11 +270,7 @@ class _Reduced:
             raise StructureError("a cone row uses the coefficients directly")
         # "other" columns: private when used by exactly one cone and by no equality
         oth_soc = in_soc & (ctype[c_] == 2)
-        big = np.iinfo(np.int64).max
-        cmin = np.full(n, big)
-        cmax = np.full(n, -1)
-        np.minimum.at(cmin, c_[oth_soc], cone_r[oth_soc])
-        np.maximum.at(cmax, c_[oth_soc], cone_r[oth_soc])
+        cmin, cmax = _group_span(n, c_[oth_soc], cone_r[oth_soc])
         in_eq = np.zeros(n, bool)
         in_eq[c_[kind == 1]] = True
         priv = (ctype == 2) & (cmax >= 0) & (cmin == cmax) & ~in_eq
@@ -288,18 +292,12 @@ class _Reduced:
         ypos[self.xloc_cols] = nz + np.arange(nxl)
         # --- line of every cone, private variable of every cone -----------------------------
         sz = in_soc & (ctype[c_] == 0)
-        fmin = np.full(L, big)
-        fmax = np.full(L, -1)
-        np.minimum.at(fmin, cone_r[sz], zf[c_[sz]])
-        np.maximum.at(fmax, cone_r[sz], zf[c_[sz]])
+        fmin, fmax = _group_span(L, cone_r[sz], zf[c_[sz]])
         if np.any((fmax >= 0) & (fmin != fmax)):
             raise StructureError("a cone couples two lines")
         fk = np.where(fmax >= 0, fmax, 0)
         spv = in_soc & priv[c_]
-        pmin = np.full(L, big)
-        pmax = np.full(L, -1)
-        np.minimum.at(pmin, cone_r[spv], tpos[c_[spv]])
-        np.maximum.at(pmax, cone_r[spv], tpos[c_[spv]])
+        pmin, pmax = _group_span(L, cone_r[spv], tpos[c_[spv]])
         if np.any((pmax >= 0) & (pmin != pmax)):
             raise StructureError("a cone has two private variables")
         pk = pmax
@@ -722,6 +720,16 @@ def _max_step(u, du) -> float:
     return a
 
 
+def _inner(u, v) -> float:
+    """``u'v`` of two (cones, plain, coupling) triples."""
+    return float(np.sum(u[0] * v[0]) + u[1] @ v[1] + u[2] @ v[2])
+
+
+def _plus_e(u, a, e):
+    """``u + a e`` for a triple (``e``: the identity of the cones, ones on the orthant)."""
+    return [u[0] + a * e, u[1] + a, u[2] + a]
+
+
 def _interior(u) -> bool:
     return _soc_interior(u[0]) and bool(np.all(u[1] > 0)) and bool(np.all(u[2] > 0))
 
@@ -781,43 +789,25 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
         y = d[2]
         z = [d[3][0], d[3][1], d[3][2]]
 
-        def shift(u):
-            a = -np.inf
-            if u[0].size:
-                a = float(np.max(np.sqrt(_dot(u[0][1:], u[0][1:])) - u[0][0]))
-            for v in (u[1], u[2]):
-                if v.size:
-                    a = max(a, float(np.max(-v)))
-            if a >= -1e-8 * max(1.0, max(amax(v) for v in u)):
-                a = 1.0 + max(a, 0.0)
-                u = [u[0] + a * e, u[1] + a, u[2] + a]
-            return u
+        # Mehrotra's LP rule with the smallest eigenvalue lambda_min = u_0 - ||u_1|| of each cone
+        def lmin(u):
+            vals = [u[0][0] - np.sqrt(_dot(u[0][1:], u[0][1:]))] if u[0].size else []
+            return float(np.min(np.concatenate(vals + [u[1], u[2]])))
 
-        if INIT == "mehrotra":  # Mehrotra's LP heuristic with lambda_min of each cone
-            def lmin(u):
-                vals = [u[0][0] - np.sqrt(_dot(u[0][1:], u[0][1:]))] if u[0].size else []
-                return float(np.min(np.concatenate(vals + [u[1], u[2]])))
+        def e_dot(u):
+            return float(np.sum(u[0][0]) + np.sum(u[1]) + np.sum(u[2]))
 
-            def e_dot(u):
-                return float(np.sum(u[0][0]) + np.sum(u[1]) + np.sum(u[2]))
-
-            ds_, dz_ = max(-1.5 * lmin(s), 0.0), max(-1.5 * lmin(z), 0.0)
-            s = [s[0] + ds_ * e, s[1] + ds_, s[2] + ds_]
-            z = [z[0] + dz_ * e, z[1] + dz_, z[2] + dz_]
-            sz = float(np.sum(s[0] * z[0]) + s[1] @ z[1] + s[2] @ z[2])
-            a_s, a_z = 0.5 * sz / max(e_dot(z), 1e-300), 0.5 * sz / max(e_dot(s), 1e-300)
-            s = [s[0] + a_s * e, s[1] + a_s, s[2] + a_s]
-            z = [z[0] + a_z * e, z[1] + a_z, z[2] + a_z]
-        else:
-            s = shift(s)
-            z = shift(z)
+        s = _plus_e(s, max(-1.5 * lmin(s), 0.0), e)
+        z = _plus_e(z, max(-1.5 * lmin(z), 0.0), e)
+        sz = _inner(s, z)
+        s, z = _plus_e(s, 0.5 * sz / max(e_dot(z), 1e-300), e), _plus_e(z, 0.5 * sz / max(e_dot(s), 1e-300), e)
         gap0 = None
         for it in range(1, max_iter + 1):
             Gs, Gpl, Gcp = R.G(xg, t)
             rp = (Gs + s[0] - h, Gpl + s[1] - hpl, Gcp + s[2] - hcp)
             gx, gt = R.GT(*z)
             rd = (cg + R.Ae.T @ y + gx, ct + gt, R.Ae @ xg - be)
-            gap = float(np.sum(s[0] * z[0]) + s[1] @ z[1] + s[2] @ z[2])
+            gap = _inner(s, z)
             gap0 = gap if gap0 is None else gap0
             pobj = float(cg @ xg + ct @ t)
             dobj = float(-np.sum(h * z[0]) - hpl @ z[1] - hcp @ z[2] - be @ y)
