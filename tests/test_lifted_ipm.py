@@ -10,6 +10,7 @@ import pytest
 from test_datadriven_core import _grid, _siso_problem
 
 from hddlib.datadriven import HinfSpec, run_mixed
+from hddlib.datadriven import _cone_kernels as ck
 from hddlib.datadriven import lifted_ipm as L
 from hddlib.datadriven.conic import ConicProgram, feasibility_violation
 from hddlib.datadriven.lifted_ipm import Lifting, StructureError, solve_lifted
@@ -134,25 +135,111 @@ def test_feasibility_violation_measures_each_cone_kind():
     assert feasibility_violation(A, b, spec, np.array([np.nan, 0, 0, 0])) == np.inf
 
 
-def test_nesterov_todd_scaling_identities():
-    rng = np.random.default_rng(0)
-    D, n = 5, 40
-
-    def interior():
-        v = rng.standard_normal((D, n))
-        v[0] = np.linalg.norm(v[1:], axis=0) + rng.random(n) + 0.1
-        return v
-
-    s, z = interior(), interior()
-    beta, w, lam = L._soc_nt(s, z)
-    np.testing.assert_allclose(L._soc_apply(beta, w, z), lam, atol=1e-12)           # W z = lam
-    np.testing.assert_allclose(L._soc_apply(beta, w, s, inverse=True), lam, atol=1e-12)  # W^-1 s = lam
+def _padded_cones(rng, D=6, n=40, interior=True):
+    """Cones of dimensions 2..D stored padded to D (zeros past each cone's dimension)."""
+    dim = rng.integers(2, D + 1, n)
     v = rng.standard_normal((D, n))
-    for inv in (False, True):
-        twice = L._soc_apply(beta, w, L._soc_apply(beta, w, v, inverse=inv), inverse=inv)
-        np.testing.assert_allclose(L._soc_apply2(beta, w, v, inverse=inv), twice, rtol=1e-12, atol=1e-12)
-    x = L._soc_div(lam, v)
-    np.testing.assert_allclose(L._soc_prod(lam, x), v, atol=1e-12)
-    a = L._soc_max_step(s, v)
+    v[np.arange(D)[:, None] >= dim[None, :]] = 0.0
+    if interior:
+        v[0] = np.linalg.norm(v[1:], axis=0) + rng.random(n) + 0.1
+    return dim, v
+
+
+def _w_dense(beta, w, c, n):
+    """The scaling matrix of cone c as a dense n x n matrix (CVXOPT's representation)."""
+    w0, w1 = w[0, c], w[1:n, c]
+    W = np.empty((n, n))
+    W[0, 0], W[0, 1:], W[1:, 0] = w0, w1, w1
+    W[1:, 1:] = np.eye(n - 1) + np.outer(w1, w1) / (1 + w0)
+    return beta[c] * W
+
+
+def test_nesterov_todd_scaling_identities_on_padded_cones():
+    rng = np.random.default_rng(0)
+    dim, s = _padded_cones(rng)
+    _, z = _padded_cones(rng)
+    dim_z = dim.copy()
+    z[np.arange(6)[:, None] >= dim_z[None, :]] = 0.0
+    z[0] = np.linalg.norm(z[1:], axis=0) + 0.5
+    beta, w, lam, inside = ck.nt_scaling(s, z, dim)
+    assert inside
+    v = rng.standard_normal(s.shape)
+    v[np.arange(6)[:, None] >= dim[None, :]] = 0.0
+    for c in range(dim.size):  # against dense matrices, cone by cone
+        n = dim[c]
+        W = _w_dense(beta, w, c, n)
+        J = np.diag([1.0] + [-1.0] * (n - 1))
+        assert w[:n, c] @ J @ w[:n, c] == pytest.approx(1.0)
+        np.testing.assert_allclose(W @ z[:n, c], lam[:n, c], atol=1e-12)
+        np.testing.assert_allclose(np.linalg.solve(W, s[:n, c]), lam[:n, c], atol=1e-12)
+        for inv, M in ((False, W), (True, np.linalg.inv(W))):
+            np.testing.assert_allclose(ck.apply_w(beta, w, v, dim, inv)[:n, c], M @ v[:n, c], atol=1e-11)
+            np.testing.assert_allclose(ck.apply_w2(beta, w, v, dim, inv)[:n, c], M @ M @ v[:n, c], atol=1e-10)
+    for out in (w, lam, ck.apply_w(beta, w, v, dim, True), ck.apply_w2(beta, w, v, dim, False),
+                ck.jordan_prod(lam, v, dim), ck.jordan_div(lam, v, dim)):
+        assert not np.any(out[np.arange(6)[:, None] >= dim[None, :]])   # padding stays zero
+    x = ck.jordan_div(lam, v, dim)
+    np.testing.assert_allclose(ck.jordan_prod(lam, x, dim), v, atol=1e-12)
+    a = ck.max_step(s, v, dim)
     edge = s + a * v
     assert np.min(edge[0] - np.linalg.norm(edge[1:], axis=0)) == pytest.approx(0.0, abs=1e-9)
+    assert ck.interior(s + 0.999 * a * v, dim) and not ck.interior(s + 1.001 * a * v, dim)
+    assert ck.lambda_min(s, dim) == pytest.approx(np.min(s[0] - np.linalg.norm(s[1:], axis=0)))
+    s_out = s.copy()
+    s_out[0, 3] = -1.0
+    assert not ck.nt_scaling(s_out, z, dim)[3]
+
+
+def test_cone_row_kernels_against_dense_rows():
+    rng = np.random.default_rng(1)
+    D, n_c, ny, F, nt = 5, 30, 4, 6, 7
+    dim, _ = _padded_cones(rng, D, n_c)
+    f = rng.integers(0, F, n_c)
+    tidx = np.full(n_c, -1)
+    tidx[rng.choice(n_c, nt, replace=False)] = np.arange(nt)
+    GE = rng.standard_normal((n_c, D, ny + 1))
+    GE[np.arange(D)[None, :] >= dim[:, None]] = 0.0
+    GE[tidx < 0, :, ny] = 0.0
+    y, t = rng.standard_normal((F, ny)), rng.standard_normal(nt)
+    _, s = _padded_cones(rng, D, n_c)
+    _, z = _padded_cones(rng, D, n_c)
+    for arr in (s, z):
+        arr[np.arange(D)[:, None] >= dim[None, :]] = 0.0
+        arr[0] = np.linalg.norm(arr[1:], axis=0) + 0.3
+    beta, w, _, _ = ck.nt_scaling(s, z, dim)
+    has_t = tidx >= 0
+    skip = rng.random(n_c) < 0.2
+    out = ck.cone_rows_apply(GE, dim, f, y, tidx, t)
+    zs = rng.standard_normal((D, n_c))
+    zs[np.arange(D)[:, None] >= dim[None, :]] = 0.0
+    gy, gt = ck.cone_rows_transpose(GE, dim, f, zs, tidx, F, nt)
+    S, qtt, qyt = ck.line_gram(beta, w, GE, dim, has_t, f, skip, F)
+    wc = ck.cone_weights(beta, w, GE, dim, has_t)
+    S_ref, gy_ref, gt_ref = np.zeros((F, ny, ny)), np.zeros((F, ny)), np.zeros(nt)
+    for c in range(n_c):
+        n = dim[c]
+        Gc, ec = GE[c, :n, :ny], GE[c, :n, ny]
+        tv = t[tidx[c]] if has_t[c] else 0.0
+        np.testing.assert_allclose(out[:n, c], Gc @ y[f[c]] + ec * tv, atol=1e-12)
+        gy_ref[f[c]] += Gc.T @ zs[:n, c]
+        if has_t[c]:
+            gt_ref[tidx[c]] += ec @ zs[:n, c]
+        Wi = np.linalg.inv(_w_dense(beta, w, c, n))
+        M, me = Wi @ Gc, Wi @ ec
+        if has_t[c]:
+            assert qtt[c] == pytest.approx(me @ me) and wc[c] == 0
+            np.testing.assert_allclose(qyt[:, c], M.T @ me, atol=1e-10)
+            M = M - np.outer(me, M.T @ me) / (me @ me)       # projected orthogonally to the t column
+        else:
+            assert wc[c] == pytest.approx(np.sum(M * M))
+        if not skip[c]:
+            S_ref[f[c]] += M.T @ M
+    np.testing.assert_allclose(gy, gy_ref, atol=1e-12)
+    np.testing.assert_allclose(gt, gt_ref, atol=1e-12)
+    np.testing.assert_allclose(S, S_ref, atol=1e-9)
+    qx = rng.standard_normal(nt)
+    cones_t = np.flatnonzero(has_t)[np.argsort(tidx[has_t])]
+    ref = np.zeros((F, ny))
+    np.add.at(ref, f[cones_t], (qyt[:, cones_t] * qx).T)
+    np.testing.assert_allclose(ck.private_to_lines(np.ascontiguousarray(qyt[:, cones_t]), qx, f[cones_t], F),
+                               ref, atol=1e-12)

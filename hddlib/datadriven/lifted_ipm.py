@@ -35,7 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.linalg.blas as blas
 import scipy.sparse as sp
+
+from . import _cone_kernels as ck
 
 __all__ = ["Lifting", "StructureError", "solve_lifted"]
 
@@ -76,113 +79,9 @@ class Lifting:
 
 
 # ----------------------------------------------------------------------------------------------
-# second-order cone algebra on arrays (D, L): L cones of dimension D, component-major (each
-# component a contiguous row: the vectorised operations run 3-7x faster than on (L, D))
-def _dot(u, v):
-    return np.einsum("dl,dl->l", u, v)
-
-
-def _soc_nt(s, z):
-    """Nesterov-Todd scaling of cone pairs: ``beta (L,)``, ``w (D, L)`` (``w' J w = 1``) and
-    ``lam = W z = W^{-1} s`` (CVXOPT's ``compute_scaling``, cancellation-free)."""
-    ns = np.sqrt(_dot(s[1:], s[1:]))
-    nz = np.sqrt(_dot(z[1:], z[1:]))
-    sJs = (s[0] - ns) * (s[0] + ns)
-    zJz = (z[0] - nz) * (z[0] + nz)
-    if not (np.all(sJs > 0) and np.all(zJz > 0) and np.all(s[0] > 0) and np.all(z[0] > 0)):
-        raise FloatingPointError("an iterate left the cone")
-    rs, rz = np.sqrt(sJs), np.sqrt(zJz)
-    sb = s / rs
-    zb = z / rz
-    gam = np.sqrt((1.0 + _dot(sb, zb)) / 2.0)
-    w = np.empty_like(s)
-    w[0] = (sb[0] + zb[0]) / (2 * gam)
-    w[1:] = (sb[1:] - zb[1:]) / (2 * gam)
-    beta = np.sqrt(rs / rz)
-    lam = np.empty_like(s)
-    lam[0] = gam
-    lam[1:] = ((gam + zb[0]) * sb[1:] + (gam + sb[0]) * zb[1:]) / (sb[0] + zb[0] + 2 * gam)
-    lam *= np.sqrt(rs * rz)
-    return beta, w, lam
-
-
-def _soc_apply(beta, w, v, inverse=False):
-    """``W v`` (or ``W^{-1} v``) for ``v (D, L)`` or ``(D, K, L)``; ``W = beta [[w0, w1'], [w1,
-    I + w1 w1'/(1 + w0)]]`` (CVXOPT's representation)."""
-    sgn = -1.0 if inverse else 1.0
-    f = (1.0 / beta) if inverse else beta
-    out = np.empty_like(v)
-    if v.ndim == 2:
-        wv = _dot(w[1:], v[1:])
-        out[0] = w[0] * v[0] + sgn * wv
-        out[1:] = v[1:] + w[1:] * (wv / (1.0 + w[0]) + sgn * v[0])
-        out *= f
-        return out
-    wv = np.einsum("dl,dkl->kl", w[1:], v[1:])
-    out[0] = w[0] * v[0] + sgn * wv
-    out[1:] = v[1:] + w[1:, None, :] * (wv / (1.0 + w[0]) + sgn * v[0])[None]
-    out *= f
-    return out
-
-
-def _soc_apply2(beta, w, v, inverse=False):
-    """``W^2 v`` (or ``W^{-2} v``) for ``v (D, L)`` in closed form. ``W / beta = 2 n n' - J``
-    with ``n = sqrt((1 + w_0)/2) (1, w_1/(1 + w_0))`` (``n' J n = 1``) and ``W^{-1} beta = 2 u u' - J``,
-    ``u = J n``; so ``(W/beta)^2 v = v + 4 (n'n)(n'v) n - 2 (u'v) n - 2 (n'v) u`` and
-    ``(W^{-1} beta)^2 v = v + 4 (n'n)(u'v) u - 2 (n'v) u - 2 (u'v) n``."""
-    c = np.sqrt((1.0 + w[0]) / 2.0)
-    n0 = c
-    n1 = w[1:] * (c / (1.0 + w[0]))
-    nn = n0 * n0 + _dot(n1, n1)
-    n1v = _dot(n1, v[1:])
-    nv = n0 * v[0] + n1v
-    uv = n0 * v[0] - n1v
-    if inverse:
-        a, b, f = 4 * nn * uv - 2 * nv, -2 * uv, 1.0 / beta ** 2   # coefficients of u and n
-    else:
-        a, b, f = -2 * nv, 4 * nn * nv - 2 * uv, beta ** 2
-    out = np.empty_like(v)
-    out[0] = (v[0] + (a + b) * n0) * f
-    out[1:] = (v[1:] + (b - a) * n1) * f
-    return out
-
-
-def _soc_prod(u, v):
-    """Jordan product ``u o v``."""
-    out = np.empty_like(u)
-    out[0] = _dot(u, v)
-    out[1:] = u[0] * v[1:] + v[0] * u[1:]
-    return out
-
-
-def _soc_div(lam, r):
-    """The ``x`` with ``lam o x = r`` (``lam`` interior)."""
-    det = lam[0] ** 2 - _dot(lam[1:], lam[1:])
-    x = np.empty_like(r)
-    x[0] = (lam[0] * r[0] - _dot(lam[1:], r[1:])) / det
-    x[1:] = (r[1:] - x[0] * lam[1:]) / lam[0]
-    return x
-
-
-def _soc_max_step(u, du):
-    """Largest ``a`` with ``u + a du`` in the cones (``u`` interior); ``inf`` when unbounded: the
-    smallest positive root of ``(u + a du)' J (u + a du) = a^2 A + 2 a B + C`` (``C > 0``), and
-    ``u_0 + a du_0 >= 0``."""
-    A_ = du[0] * du[0] - _dot(du[1:], du[1:])
-    B_ = u[0] * du[0] - _dot(u[1:], du[1:])
-    C_ = u[0] * u[0] - _dot(u[1:], u[1:])
-    disc = B_ * B_ - A_ * C_
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        qq = -(B_ + np.copysign(sq, B_))                  # roots qq / A and C / qq
-        r1 = qq / A_
-        r2 = C_ / qq
-        r = np.minimum(np.where(r1 > 0, r1, np.inf), np.where(r2 > 0, r2, np.inf))
-        r = np.where((A_ < 0) | ((B_ < 0) & (disc >= 0)), r, np.inf)
-        r0 = np.where(du[0] < 0, -u[0] / du[0], np.inf)  # the other half of the double cone
-    return float(min(np.min(r, initial=np.inf), np.min(r0, initial=np.inf)))
-
-
+# second-order cone algebra on arrays (D, L): L cones of dimension D, component-major, cone c of
+# true dimension dim[c] (zero padding past it); one compiled pass over the cones each
+# (hddlib.datadriven._cone_kernels)
 def _group_span(n_groups: int, groups, values):
     """Smallest and largest of ``values`` in each group (``-1`` as the largest of an empty group)."""
     lo = np.full(n_groups, np.iinfo(np.int64).max)
@@ -190,10 +89,6 @@ def _group_span(n_groups: int, groups, values):
     np.minimum.at(lo, groups, values)
     np.maximum.at(hi, groups, values)
     return lo, hi
-
-
-def _soc_interior(v) -> bool:
-    return bool(np.all(v[0] > 0) and np.all(v[0] ** 2 - _dot(v[1:], v[1:]) > 0))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -312,14 +207,18 @@ class _Reduced:
         np.add.at(E, pr[spv], v_[spv])
         h = np.zeros(L * D)
         h[row_pad[soc_rows]] = hvec[soc_rows]
-        # cones sorted by line: the sums over the cones of a line are then segment sums
-        order = np.argsort(fk, kind="stable")
+        # cones sorted by dimension, then line (runs of one dimension in the compiled loops; measured:
+        # the same speed as sorted by line alone)
+        dims = np.concatenate([np.full(L_, D_, np.int64) for D_, o, L_ in soc]) if soc else np.zeros(0, np.int64)
+        order = np.lexsort((fk, dims))
+        self.dim = np.ascontiguousarray(dims[order])
         self.Gy = Gy.reshape(L, D, ny)[order]
         self.E = E.reshape(L, D)[order]
         self.h = h.reshape(L, D)[order]
         fk, pk = fk[order], pk[order]
         self.f = fk
         self.has_t = pk >= 0
+        self.tidx = np.ascontiguousarray(pk, dtype=np.int64)   # private variable of each cone, -1 none
         self.cone_of_t = np.empty(nt, np.int64)
         self.cone_of_t[pk[self.has_t]] = np.flatnonzero(self.has_t)
         if nt and np.any(np.bincount(pk[self.has_t], minlength=nt) != 1):
@@ -378,7 +277,6 @@ class _Reduced:
         self.n, self.m, self.F, self.L, self.D = n, m, Fz, L, D
         self.nr, self.nz, self.nxl, self.nxg, self.nt, self.ng, self.ny = nr, nz, nxl, nxg, nt, ng, ny
         self.rcols, self.zcols = rcols, zcols
-        self.lines, self.starts = np.unique(fk, return_index=True)
         self.n_deg = L + self.Gpl.shape[0] + self.Gcg.shape[0]
         self._equilibrate()
 
@@ -407,8 +305,7 @@ class _Reduced:
             cmax = np.zeros(self.ng)
             wz = (Gz * rs[:, None, None]).max(axis=1)                       # (L, nz)
             wf = np.zeros((self.F, nz))
-            if self.L:  # cones are sorted by line
-                wf[self.lines] = np.maximum.reduceat(wz, self.starts, axis=0)
+            np.maximum.at(wf, self.f, wz)
             cmax[:nr] = (np.abs(self.B) * wf[:, :, None]).max(axis=(0, 1))
             if nxl:
                 cmax[nr:nr + nxl] = (np.abs(self.Gy[:, :, nz:]) * rs[:, None, None]).max(axis=(0, 1))
@@ -447,27 +344,12 @@ class _Reduced:
             colt *= cst
         self.colg, self.colt = colg, colt
         self.Bflat = self.B.reshape(self.F * nz, nr)
-        # the cone rows as one sparse map from the local vectors of all lines, (D L) x (F ny) (row
-        # d L + c: component d of cone c), and the component-major copies the iteration uses
-        L, D, ny = self.L, self.D, self.ny
-        cols = np.broadcast_to(self.f[:, None, None] * ny + np.arange(ny)[None, None, :], (L, D, ny))
-        rows = np.broadcast_to((np.arange(D)[None, :] * L + np.arange(L)[:, None])[:, :, None], (L, D, ny))
-        nzm = self.Gy != 0
-        self.Gsp = sp.csr_matrix((self.Gy[nzm], (rows[nzm], cols[nzm])), shape=(L * D, self.F * ny))
-        self.GspT = self.Gsp.T.tocsr()
+        # the cone rows per cone with the private column last, (L, D, ny + 1), and the right-hand
+        # side component-major (D, L): the layouts of the compiled loops
         self.hT = np.ascontiguousarray(self.h.T)
-        self.GE = np.ascontiguousarray(np.concatenate([self.Gy, self.E[:, :, None]], axis=2).transpose(1, 2, 0))
-        self.EtT = np.ascontiguousarray(self.E[self.cone_of_t].T)
-        self.f_t = self.f[self.cone_of_t]
-        # line of every private variable, as a sparse (nt x F) map
-        self.Pt = sp.csr_matrix((np.ones(self.nt), (np.arange(self.nt), self.f_t)), shape=(self.nt, self.F))
-
-    def agg(self, X):
-        """Sums over the cones of each line: ``X (..., L)`` -> ``(..., F)``."""
-        out = np.zeros((*X.shape[:-1], self.F))
-        if self.L:
-            out[..., self.lines] = np.add.reduceat(X, self.starts, axis=-1)
-        return out
+        self.GE = np.ascontiguousarray(np.concatenate([self.Gy, self.E[:, :, None]], axis=2))
+        del self.Gy, self.E, self.h
+        self.f_t = np.ascontiguousarray(self.f[self.cone_of_t])                # line of every private variable
 
     # --- maps between x = (xg, t) and the rows -------------------------------------------------
     def local(self, xg):
@@ -479,18 +361,17 @@ class _Reduced:
 
     def G(self, xg, t):
         """Row values ``G x``: ``(soc (D, L), plain, coupling)``."""
-        soc = (self.Gsp @ self.local(xg)).reshape(self.D, self.L)
-        if self.nt:
-            soc[:, self.cone_of_t] += self.EtT * t
+        y = self.local(xg).reshape(self.F, self.ny)
+        soc = ck.cone_rows_apply(self.GE, self.dim, self.f, y, self.tidx, np.asarray(t, float))
         return soc, self.Gpl @ xg, self.Gcg @ xg + self.Gct @ t
 
     def GT(self, zs, zpl, zcp):
         """``G' z`` as ``(gx, gt)``."""
-        gy = (self.GspT @ zs.ravel()).reshape(self.F, self.ny)
+        gy, gt = ck.cone_rows_transpose(self.GE, self.dim, self.f, zs, self.tidx, self.F, self.nt)
         gx = self.Gpl.T @ zpl + self.Gcg.T @ zcp
         gx[:self.nr] += self.Bflat.T @ gy[:, :self.nz].ravel()
         gx[self.nr:self.nr + self.nxl] += gy[:, self.nz:].sum(axis=0)
-        gt = _dot(self.EtT, zs[:, self.cone_of_t]) + self.Gct.T @ zcp
+        gt += self.Gct.T @ zcp
         return gx, gt
 
 
@@ -517,27 +398,9 @@ class _KKT:
 
     def __init__(self, R: _Reduced, beta, w, dpl, dcp):
         self.R, self.beta, self.w, self.dpl, self.dcp = R, beta, w, dpl, dcp
-        ny, nz, nr, nxl, D = R.ny, R.nz, R.nr, R.nxl, R.D
-        M = _soc_apply(beta, w, R.GE, inverse=True)                        # (D, ny+1, L)
-        ti = R.cone_of_t
-        My = M[:, :ny, :]
-        if ti.size:
-            # eliminating t_c: the Gram of the rows projected orthogonally to the t column (the
-            # Schur complement Q_yy - q_yt q_yt'/q_tt formed that way loses its accuracy once a
-            # cone is active: both terms grow like 1/mu and their difference stays O(1)). Over all
-            # cones at once (the t column of a cone without t is zero).
-            me = M[:, ny, :]                                                # (D, L)
-            qtt = _dot(me, me)
-            qyt = np.einsum("dyl,dl->yl", My, me)                           # (ny, L)
-            My -= me[:, None, :] * (qyt / np.where(R.has_t, qtt, 1.0))[None]
-            self.qtt, self.qyt = qtt[ti], qyt[:, ti]
-        else:
-            self.qtt = np.zeros(0)
-            self.qyt = np.zeros((ny, 0))
-        Q = np.einsum("dil,djl->ijl", My, My)                               # (ny, ny, L)
+        nz, nr, nxl, D = R.nz, R.nr, R.nxl, R.D
         # --- the heaviest rows, kept in augmented form ------------------------------------------
-        wc = np.einsum("iil->l", Q).copy()
-        wc[ti] = 0.0
+        wc = ck.cone_weights(beta, w, R.GE, R.dim, R.has_t)
         wp = np.einsum("ij,ij->i", R.Gpl, R.Gpl) / dpl ** 2
         allw = np.concatenate([wc[wc > 0], wp])
         ref = float(np.median(allw)) if allw.size else 0.0
@@ -548,20 +411,26 @@ class _KKT:
         if ap.size > AUG_MAX_ROWS:
             ap = ap[np.argsort(-wp[ap])[:AUG_MAX_ROWS]]
         self.ac, self.ap = np.sort(ac), np.sort(ap)
-        Q[:, :, self.ac] = 0.0
+        skip = np.zeros(R.L, np.bool_)
+        skip[self.ac] = True
         wpl = 1.0 / dpl ** 2
         wpl[self.ap] = 0.0
         self.wpl = wpl
-        Sf = R.agg(Q.reshape(ny * ny, R.L)).reshape(ny, ny, R.F).transpose(2, 0, 1)   # (F, ny, ny)
+        # the scaled rows W_c^{-1} [G_c, e_c], t_c eliminated, summed per line
+        Sf, qtt, qyt = ck.line_gram(beta, w, R.GE, R.dim, R.has_t, R.f, skip, R.F)   # (F, ny, ny)
+        ti = R.cone_of_t
+        self.qtt, self.qyt = qtt[ti], np.ascontiguousarray(qyt[:, ti])
         H = np.zeros((R.ng, R.ng))
         SB = np.matmul(Sf[:, :nz, :nz], R.B).reshape(R.F * nz, nr)
         H[:nr, :nr] = R.Bflat.T @ SB
         if nxl:
-            cross = np.einsum("fia,fix->ax", R.B, Sf[:, :nz, nz:])
+            cross = R.Bflat.T @ Sf[:, :nz, nz:].reshape(R.F * nz, nxl)
             H[:nr, nr:nr + nxl] = cross
             H[nr:nr + nxl, :nr] = cross.T
             H[nr:nr + nxl, nr:nr + nxl] = Sf[:, nz:, nz:].sum(axis=0)
-        H += R.Gpl.T @ (R.Gpl * wpl[:, None])
+        if R.Gpl.shape[0]:  # Gpl' diag(wpl) Gpl (upper triangle by BLAS syrk, then mirrored)
+            Hp = blas.dsyrk(1.0, R.Gpl * np.sqrt(wpl)[:, None], trans=1)
+            H += np.triu(Hp) + np.triu(Hp, 1).T
         nc, ne = R.Gcg.shape[0], R.Ae.shape[0]
         na_c, na_p = self.ac.size * D, self.ap.size
         o_e, o_c = R.ng, R.ng + ne
@@ -586,7 +455,9 @@ class _KKT:
             for k in range(D):  # the D x D blocks W_c^2, column by column
                 ek = np.zeros((D, self.ac.size))
                 ek[k] = 1.0
-                col = _soc_apply2(ba, wa, ek)                               # (D, n_ac)
+                col = ck.apply_w2(ba, wa, ek, R.dim[self.ac], False)        # (D, n_ac)
+                pad = R.dim[self.ac] <= k    # a padding row: W^2 acts on it as beta^2 (w is 0 there)
+                col[k, pad] = ba[pad] ** 2
                 rows_ = o_a + np.arange(self.ac.size)[:, None] * D + np.arange(D)[None, :]
                 K[rows_, (o_a + np.arange(self.ac.size) * D + k)[:, None]] = -col.T
         if na_p:
@@ -603,26 +474,20 @@ class _KKT:
         """The rows ``G`` of the given cones in ``x_g``: ``(len(cones) * D, ng)`` (cone-major)."""
         R = self.R
         G_ = np.zeros((cones.size, R.D, R.ng))
-        G_[:, :, :R.nr] = np.matmul(R.Gy[cones, :, :R.nz], R.B[R.f[cones]])
-        G_[:, :, R.nr:R.nr + R.nxl] = R.Gy[cones, :, R.nz:]
+        G_[:, :, :R.nr] = np.matmul(R.GE[cones, :, :R.nz], R.B[R.f[cones]])
+        G_[:, :, R.nr:R.nr + R.nxl] = R.GE[cones, :, R.nz:R.ny]
         return G_.reshape(cones.size * R.D, R.ng)
 
     def _t_to_xg(self, X):
         """``sum_t qyt_t X_t`` per line mapped onto ``x_g``, for ``X (nt,)`` or ``(nt, k)``."""
         R = self.R
         if X.ndim == 1:
-            gy = (R.Pt.T @ (self.qyt * X).T).T                              # (ny, F)
+            gy = ck.private_to_lines(self.qyt, X, R.f_t, R.F)               # (F, ny)
             out = np.zeros(R.ng)
-            out[:R.nr] = R.Bflat.T @ gy[:R.nz].T.ravel()
-            out[R.nr:R.nr + R.nxl] = gy[R.nz:].sum(axis=-1)
+            out[:R.nr] = R.Bflat.T @ gy[:, :R.nz].ravel()
+            out[R.nr:R.nr + R.nxl] = gy[:, R.nz:].sum(axis=0)
             return out
-        k = X.shape[1]
-        loc = (self.qyt.T[:, :, None] * X[:, None, :]).reshape(R.nt, R.ny * k)   # (nt, ny k)
-        gy = (R.Pt.T @ loc).reshape(R.F, R.ny, k)
-        out = np.zeros((R.ng, k))
-        out[:R.nr] = np.einsum("fia,fik->ak", R.B, gy[:, :R.nz])
-        out[R.nr:R.nr + R.nxl] = gy[:, R.nz:].sum(axis=0)
-        return out
+        return np.stack([self._t_to_xg(X[:, j]) for j in range(X.shape[1])], axis=1).reshape(R.ng, -1)
 
     def _Hgt_Dinv(self, V):
         """``H_gt D_t^{-1} V`` for ``V (nt, k)``: ``(ng, k)``."""
@@ -631,7 +496,7 @@ class _KKT:
     def solve(self, bxg, bxt, by, bz):
         """Solve ``[0 A' G'; A 0 0; G 0 -W'W] [dx; dy; dz] = [bx; by; bz]`` (``bz = (soc, pl, cp)``)."""
         R, beta, w = self.R, self.beta, self.w
-        w2bz = _soc_apply2(beta, w, bz[0], inverse=True)
+        w2bz = ck.apply_w2(beta, w, bz[0], R.dim, True)
         w2bz[:, self.ac] = 0.0
         gx, gt = R.GT(w2bz, bz[1] * self.wpl, np.zeros(self.nc))
         rg = bxg + gx
@@ -660,7 +525,7 @@ class _KKT:
         else:
             dt = np.zeros(0)
         Gs, Gpl, Gcp = R.G(dxg, dt)
-        dzs = _soc_apply2(beta, w, Gs - bz[0], inverse=True)
+        dzs = ck.apply_w2(beta, w, Gs - bz[0], R.dim, True)
         dzs[:, self.ac] = sol[o_a:o_p].reshape(self.ac.size, R.D).T
         dzp = (Gpl - bz[1]) / self.dpl ** 2
         dzp[self.ap] = sol[o_p:]
@@ -674,7 +539,7 @@ class _KKT:
         gx, gt = R.GT(*dz)
         Gs, Gpl, Gcp = R.G(dxg, dt)
         return (bxg - R.Ae.T @ dy - gx, bxt - gt, by - R.Ae @ dxg,
-                (bz[0] - Gs + _soc_apply2(self.beta, self.w, dz[0]), bz[1] - Gpl + self.dpl ** 2 * dz[1],
+                (bz[0] - Gs + ck.apply_w2(self.beta, self.w, dz[0], R.dim, False), bz[1] - Gpl + self.dpl ** 2 * dz[1],
                  bz[2] - Gcp + self.dcp ** 2 * dz[2]))
 
 
@@ -711,8 +576,8 @@ def _solve_refined(kkt: _KKT, rhs, steps: int = 3, rtol: float = 1e-12):
     return sol
 
 
-def _max_step(u, du) -> float:
-    a = _soc_max_step(u[0], du[0]) if u[0].size else np.inf
+def _max_step(u, du, dim) -> float:
+    a = float(ck.max_step(u[0], du[0], dim))
     for v, dv in ((u[1], du[1]), (u[2], du[2])):
         neg = dv < 0
         if np.any(neg):
@@ -730,18 +595,20 @@ def _plus_e(u, a, e):
     return [u[0] + a * e, u[1] + a, u[2] + a]
 
 
-def _interior(u) -> bool:
-    return _soc_interior(u[0]) and bool(np.all(u[1] > 0)) and bool(np.all(u[2] > 0))
+def _interior(u, dim) -> bool:
+    return bool(ck.interior(u[0], dim)) and bool(np.all(u[1] > 0)) and bool(np.all(u[2] > 0))
 
 
 def _newton_step(kkt: _KKT, scal, rp, rd, rc, refine: int):
     """One Newton direction for the complementarity target ``rc`` (CVXOPT ``coneqp``, Eqs. 5-7):
     ``bz = -r_p - W (lam \\ rc)``, then ``ds = W (lam \\ rc - W dz)``."""
     beta, w, lam, dpl, dcp, lpl, lcp = scal
-    ld = (_soc_div(lam, rc[0]), rc[1] / lpl, rc[2] / lcp)
-    bz = (-rp[0] - _soc_apply(beta, w, ld[0]), -rp[1] - dpl * ld[1], -rp[2] - dcp * ld[2])
+    dim = kkt.R.dim
+    ld = (ck.jordan_div(lam, rc[0], dim), rc[1] / lpl, rc[2] / lcp)
+    bz = (-rp[0] - ck.apply_w(beta, w, ld[0], dim, False), -rp[1] - dpl * ld[1], -rp[2] - dcp * ld[2])
     dxg, dt, dy, dz = _solve_refined(kkt, (-rd[0], -rd[1], -rd[2], bz), refine)
-    ds = (_soc_apply(beta, w, ld[0] - _soc_apply(beta, w, dz[0])), dpl * (ld[1] - dpl * dz[1]),
+    ds = (ck.apply_w(beta, w, ld[0] - ck.apply_w(beta, w, dz[0], dim, False), dim, False),
+          dpl * (ld[1] - dpl * dz[1]),
           dcp * (ld[2] - dcp * dz[2]))
     return dxg, dt, dy, dz, ds
 
@@ -791,8 +658,8 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
 
         # Mehrotra's LP rule with the smallest eigenvalue lambda_min = u_0 - ||u_1|| of each cone
         def lmin(u):
-            vals = [u[0][0] - np.sqrt(_dot(u[0][1:], u[0][1:]))] if u[0].size else []
-            return float(np.min(np.concatenate(vals + [u[1], u[2]])))
+            return float(min(ck.lambda_min(u[0], R.dim), np.min(u[1], initial=np.inf),
+                             np.min(u[2], initial=np.inf)))
 
         def e_dot(u):
             return float(np.sum(u[0][0]) + np.sum(u[1]) + np.sum(u[2]))
@@ -824,7 +691,9 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
             if pres <= ptol and dres <= dtol and abs(pobj - dobj) <= gtol and gap <= gtol:
                 status = "Solved"
                 break
-            beta, w, lam = _soc_nt(s[0], z[0])
+            beta, w, lam, inside = ck.nt_scaling(s[0], z[0], R.dim)
+            if not inside:
+                raise FloatingPointError("an iterate left the cone")
             dpl, dcp = np.sqrt(s[1] / z[1]), np.sqrt(s[2] / z[2])
             scal = (beta, w, lam, dpl, dcp, np.sqrt(s[1] * z[1]), np.sqrt(s[2] * z[2]))
             kkt = _KKT(R, beta, w, dpl, dcp)
@@ -832,21 +701,22 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
             # refinement once the iterates approach the boundary (before, the reduced solve is
             # accurate to far better than the step needs)
             refine = 3 if gap < REFINE_GAP * gap0 else 0
-            lsq = _soc_prod(lam, lam)
+            lsq = ck.jordan_prod(lam, lam, R.dim)
             lpl2, lcp2 = scal[5] ** 2, scal[6] ** 2
             dxa, dta, dya, dza, dsa = _newton_step(kkt, scal, rp, rd, (-lsq, -lpl2, -lcp2), 0)
-            a_aff = min(1.0, _max_step(s, dsa), _max_step(z, dza))
+            a_aff = min(1.0, _max_step(s, dsa, R.dim), _max_step(z, dza, R.dim))
             sig = (1.0 - a_aff) ** 3
             # combined step: -lam o lam - (W^-1 ds_a) o (W dz_a) + sigma mu e
-            cor = _soc_prod(_soc_apply(beta, w, dsa[0], inverse=True), _soc_apply(beta, w, dza[0]))
+            cor = ck.jordan_prod(ck.apply_w(beta, w, dsa[0], R.dim, True), ck.apply_w(beta, w, dza[0], R.dim, False),
+                                 R.dim)
             rc = (-lsq - cor + sig * mu * e, -lpl2 - dsa[1] * dza[1] + sig * mu,
                   -lcp2 - dsa[2] * dza[2] + sig * mu)
             dxg, dt, dy, dz, ds = _newton_step(kkt, scal, rp, rd, rc, refine)
-            a = min(1.0, STEP_FRAC * min(_max_step(s, ds), _max_step(z, dz)))
+            a = min(1.0, STEP_FRAC * min(_max_step(s, ds, R.dim), _max_step(z, dz, R.dim)))
             for _ in range(40):  # rounding can put a point of the boundary outside: step back
                 s_n = [s[0] + a * ds[0], s[1] + a * ds[1], s[2] + a * ds[2]]
                 z_n = [z[0] + a * dz[0], z[1] + a * dz[1], z[2] + a * dz[2]]
-                if _interior(s_n) and _interior(z_n):
+                if _interior(s_n, R.dim) and _interior(z_n, R.dim):
                     break
                 a *= 0.8
             else:
