@@ -9,10 +9,12 @@
    Clarabel; (b) by hddlib: (rotated) second-order cones over lifted factor values, solved by the
    lifted interior-point method (:mod:`hddlib.datadriven.lifted_ipm`). ``--full`` uses every plant
    and line (the LMI side then takes many minutes).
-2. One full SIMO design (SIMO1: 10 iterations, every plant and line): per iteration the solves,
-   the solver's setup and IPM time, IPM iterations, program size (``--design-only`` runs just this
-   part, ``--repeat N`` N times and reports the minimum; ``--profile`` adds a cProfile summary;
-   ``--solver clarabel`` solves every program with Clarabel instead, the state before issue 16).
+2. One full SIMO design (SIMO1: 10 iterations, every plant and line), run ``--repeat N`` times as
+   a user calls it (the minimum is the figure of the goal), then once more with every program
+   recorded: per iteration the solves, the solver's setup and IPM time, IPM iterations, program
+   size (``--design-only`` runs just this part; ``--profile`` adds a cProfile summary of the
+   recorded run; ``--solver clarabel`` solves every program with Clarabel instead, the state
+   before issue 16).
 3. References on the stage-2 program of that design: the lifted method's own floor (its IPM
    iterations x forming and factorising its reduced system once), Clarabel on the same program,
    Clarabel's sparse-KKT floor (its IPM iterations x one QDLDL factorisation of its KKT matrix),
@@ -83,14 +85,20 @@ def main() -> None:
 
 
 def _design(data, repeat: int, profile: bool, solver: str = "auto"):
-    """SIMO1 design ``repeat`` times with ``solver``; per-iteration breakdown of the fastest run."""
+    """SIMO1 design ``repeat`` times with ``solver`` as a user runs it (the wall time of the goal),
+    then once more with every program recorded, for the per-iteration breakdown."""
     import cProfile
     import pstats
 
     from hddlib.datadriven import conic, design_simo
 
+    plain = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        design_simo(data, solver=solver)
+        plain.append(time.perf_counter() - t0)
     runs = []
-    for r in range(max(1, repeat)):
+    for r in range(1):
         progs = []
         orig = conic.ConicProgram.solve
 
@@ -142,13 +150,27 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
     tot_setup = sum(p["setup"] for p in progs)
     tot_ipm = sum(p["solve"] for p in progs)
     tot_it = sum(p["iters"] for p in progs)
-    print(f"  total {', '.join(f'{w:.1f}' for w, _, _ in runs)} s (min {wall:.2f} s): {len(progs)} solves, "
+    print(f"  recorded run {wall:.2f} s (each program assembled once more for the record): {len(progs)} solves, "
           f"{tot_it} IPM iterations; setup {tot_setup:.2f} s + IPM {tot_ipm:.2f} s "
-          f"({(tot_setup + tot_ipm) / wall:.0%} of the wall time), {tot_ipm / max(tot_it, 1) * 1e3:.1f} ms per IPM "
+          f"({(tot_setup + tot_ipm) / wall:.0%} of its wall time), {tot_ipm / max(tot_it, 1) * 1e3:.1f} ms per IPM "
           "iteration; the rest is assembly (numpy/scipy) and the re-checks")
+    print(f"  the design as called (no recording): {', '.join(f'{w:.2f}' for w in plain)} s, "
+          f"min {min(plain):.2f} s (the first run of a process includes loading the compiled cone loops)")
+    wall = min(plain)
     s2 = [p for p in progs if p.get("k") == 2]
     stage2 = sum(p["setup"] + p["solve"] for p in s2) / max(len(s2), 1)
-    print(f"  one stage-2 solve (iteration 2, mean of {len(s2)}): {stage2:.3f} s")
+    print(f"  one stage-2 solve (iteration 2, mean of {len(s2)} in the recorded run): {stage2:.3f} s")
+    if s2 and all(p["lift"] is not None and p["solver"] == "lifted-ipm" for p in s2):
+        from hddlib.datadriven.lifted_ipm import solve_lifted
+
+        best = []  # each recorded stage-2 program solved 3 more times: a single sample is noisy
+        for p in s2:
+            ts = [solve_lifted(p["q"], p["A"], p["b"], p["spec"], p["lift"], p["scale"], tol=p["tol"])[4]
+                  for _ in range(3)]
+            best.append(min(ts))
+        stage2 = sum(best) / len(best)
+        print(f"  one stage-2 solve (the same program{'s' if len(s2) > 1 else ''} solved again, min of 3"
+              f"{', mean over programs' if len(s2) > 1 else ''}): {stage2:.3f} s")
     return wall, stage2, s2, progs
 
 

@@ -49,22 +49,26 @@ def nt_scaling(s, z, dim):
             return beta, w, lam, False
         rs = math.sqrt(sjs)
         rz = math.sqrt(zjz)
-        sb0 = s0 / rs
-        zb0 = z0 / rz
-        sbzb = sb0 * zb0
+        irs = 1.0 / rs
+        irz = 1.0 / rz
+        sb0 = s0 * irs
+        zb0 = z0 * irz
+        sbzb = 0.0
         for i in range(1, n):
-            sbzb += (s[i, c] / rs) * (z[i, c] / rz)
+            sbzb += s[i, c] * z[i, c]
+        sbzb = sb0 * zb0 + sbzb * (irs * irz)
         gam = math.sqrt((1.0 + sbzb) / 2.0)
-        w[0, c] = (sb0 + zb0) / (2.0 * gam)
+        i2g = 0.5 / gam
+        w[0, c] = (sb0 + zb0) * i2g
         f = math.sqrt(rs * rz)
-        den = sb0 + zb0 + 2.0 * gam
+        fd = f / (sb0 + zb0 + 2.0 * gam)
         lam[0, c] = gam * f
         for i in range(1, n):
-            sbi = s[i, c] / rs
-            zbi = z[i, c] / rz
-            w[i, c] = (sbi - zbi) / (2.0 * gam)
-            lam[i, c] = ((gam + zb0) * sbi + (gam + sb0) * zbi) / den * f
-        beta[c] = math.sqrt(rs / rz)
+            sbi = s[i, c] * irs
+            zbi = z[i, c] * irz
+            w[i, c] = (sbi - zbi) * i2g
+            lam[i, c] = ((gam + zb0) * sbi + (gam + sb0) * zbi) * fd
+        beta[c] = math.sqrt(rs * irz)
     return beta, w, lam, True
 
 
@@ -80,6 +84,14 @@ def apply_w(beta, w, v, dim, inverse):
         b = 1.0 / beta[c] if inverse else beta[c]
         w0 = w[0, c]
         v0 = v[0, c]
+        if n == 3:  # the common case, unrolled
+            w1, w2, v1, v2 = w[1, c], w[2, c], v[1, c], v[2, c]
+            wv = w1 * v1 + w2 * v2
+            k = wv / (1.0 + w0) + sgn * v0
+            out[0, c] = (w0 * v0 + sgn * wv) * b
+            out[1, c] = (v1 + w1 * k) * b
+            out[2, c] = (v2 + w2 * k) * b
+            continue
         wv = 0.0
         for i in range(1, n):
             wv += w[i, c] * v[i, c]
@@ -230,6 +242,16 @@ def _scaled_rows(beta, w, GE, n, c, kk, m):
     b = 1.0 / beta[c]
     w0 = w[0, c]
     r = 1.0 / (1.0 + w0)
+    if n == 3:  # the common case, unrolled
+        w1, w2 = w[1, c], w[2, c]
+        for k in range(kk):
+            g0, g1, g2 = GE[c, 0, k], GE[c, 1, k], GE[c, 2, k]
+            wv = w1 * g1 + w2 * g2
+            g = wv * r - g0
+            m[0, k] = (w0 * g0 - wv) * b
+            m[1, k] = (g1 + w1 * g) * b
+            m[2, k] = (g2 + w2 * g) * b
+        return
     for k in range(kk):
         wv = 0.0
         for i in range(1, n):
@@ -302,6 +324,12 @@ def line_gram(beta, w, GE, dim, has_t, f, skip, F):
             if skip[c]:
                 continue
         fc = f[c]
+        if n == 3:  # the common case: the three rows unrolled
+            for i in range(ny):
+                m0, m1, m2 = m[0, i], m[1, i], m[2, i]
+                for j in range(i, ny):
+                    S[fc, i, j] += m0 * m[0, j] + m1 * m[1, j] + m2 * m[2, j]
+            continue
         for d in range(n):
             for i in range(ny):
                 mi = m[d, i]
@@ -326,6 +354,19 @@ def cone_rows_apply(GE, dim, f, y, tidx, t):
         fc = f[c]
         tc = tidx[c]
         tv = t[tc] if tc >= 0 else 0.0
+        if dim[c] == 3 and tc < 0:  # the common case: three rows at once
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            for j in range(ny):
+                yj = y[fc, j]
+                a0 += GE[c, 0, j] * yj
+                a1 += GE[c, 1, j] * yj
+                a2 += GE[c, 2, j] * yj
+            out[0, c] = a0
+            out[1, c] = a1
+            out[2, c] = a2
+            continue
         for d in range(dim[c]):
             acc = 0.0
             for j in range(ny):
@@ -346,6 +387,11 @@ def cone_rows_transpose(GE, dim, f, zs, tidx, F, nt):
     for c in range(L):
         fc = f[c]
         tc = tidx[c]
+        if dim[c] == 3 and tc < 0:  # the common case: three rows at once
+            z0, z1, z2 = zs[0, c], zs[1, c], zs[2, c]
+            for j in range(ny):
+                gy[fc, j] += GE[c, 0, j] * z0 + GE[c, 1, j] * z1 + GE[c, 2, j] * z2
+            continue
         for d in range(dim[c]):
             zv = zs[d, c]
             for j in range(ny):
