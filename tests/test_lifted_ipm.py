@@ -243,3 +243,30 @@ def test_cone_row_kernels_against_dense_rows():
     np.add.at(ref, f[cones_t], (qyt[:, cones_t] * qx).T)
     np.testing.assert_allclose(ck.private_to_lines(np.ascontiguousarray(qyt[:, cones_t]), qx, f[cones_t], F),
                                ref, atol=1e-12)
+
+
+def test_designs_run_with_one_blas_thread_and_restore_it():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from hddlib.datadriven._blas import one_blas_thread
+
+    def blas_threads():
+        return {d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"}
+
+    @one_blas_thread
+    def inner():
+        return blas_threads()
+
+    @one_blas_thread
+    def outer():
+        return blas_threads(), inner()
+
+    with threadpool_limits(2, user_api="blas"):
+        before = blas_threads()
+        assert before == {2}
+        assert outer() == ({1}, {1})
+        assert blas_threads() == before
+        with pytest.raises(ZeroDivisionError):  # the limit is lifted when the design raises
+            one_blas_thread(lambda: 1 / 0)()
+        assert blas_threads() == before
+        assert outer() == ({1}, {1})

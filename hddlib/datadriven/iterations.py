@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ._blas import one_blas_thread
 from .conditions import Loop, denominator_coefs, numerator_coefs
 from .conic import ConicProgram, DesignError, SolveInfo
 from .factorizations import normalize_factors
@@ -319,12 +320,20 @@ def _outside_root_angles(ser: np.ndarray, rho: np.ndarray) -> np.ndarray:
     return np.unique(np.round(th, 12))
 
 
+@one_blas_thread
 def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn=None) -> MixedResult:
     """Run the iteration of Fig. 2 for ``problem.n_iter`` iterations; return every iterate.
 
     Raises :class:`DesignError` (with the solver status, the iteration and the stage) when a step is
     infeasible or fails, including stage 1 ending with a non-positive condition margin.
+
+    Runs with one BLAS thread (``hddlib.datadriven._blas``: faster at this size, and the same
+    iterates whatever the thread setting).
     """
+    return _run_mixed(problem, callback, _solve_fn)
+
+
+def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> MixedResult:
     t_start = time.perf_counter()
     f = problem.freq_hz
     V = problem.BZ.shape[0]
@@ -613,9 +622,11 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
             k -= 1
             continue
         if stage == 1 and not margin > 0:
+            m_best, st_best = (margin, info.status) if stage1_last is None or margin > stage1_last[0] else stage1_last
             raise DesignError(
                 "the H-infinity constraints cannot be met by this controller parameterisation "
-                f"(best condition-{problem.condition} margin {margin:.3g} <= 0)", f"{info.status}, margin {margin:.3g} <= 0", k, stage)
+                f"(best condition-{problem.condition} margin {m_best:.3g} <= 0 in {stage1_tries + 1} stage-1 solves)",
+                f"{st_best}, margin {m_best:.3g} <= 0", k, stage)
         h2, hw = evaluate_terms(problem, Z)
         h2b = {name: float(J_ref / Fd * np.sum(x[o:o + cnt]) / problem.loops[t.loop].fac.n_plants)
                for t in terms for name, (o, cnt, J_ref) in [(t.name, h2_cols[t.name])]}

@@ -39,6 +39,7 @@ import scipy.linalg.blas as blas
 import scipy.sparse as sp
 
 from . import _cone_kernels as ck
+from ._blas import one_blas_thread
 
 __all__ = ["Lifting", "StructureError", "solve_lifted"]
 
@@ -429,7 +430,7 @@ class _KKT:
             H[nr:nr + nxl, :nr] = cross.T
             H[nr:nr + nxl, nr:nr + nxl] = Sf[:, nz:, nz:].sum(axis=0)
         if R.Gpl.shape[0]:  # Gpl' diag(wpl) Gpl (upper triangle by BLAS syrk, then mirrored)
-            Hp = blas.dsyrk(1.0, R.Gpl * np.sqrt(wpl)[:, None], trans=1)
+            Hp = blas.dsyrk(1.0, (R.Gpl * np.sqrt(wpl)[:, None]).T, trans=0)   # (F-ordered view: no copy)
             H += np.triu(Hp) + np.triu(Hp, 1).T
         nc, ne = R.Gcg.shape[0], R.Ae.shape[0]
         na_c, na_p = self.ac.size * D, self.ap.size
@@ -614,6 +615,7 @@ def _newton_step(kkt: _KKT, scal, rp, rd, rc, refine: int):
 
 
 # ----------------------------------------------------------------------------------------------
+@one_blas_thread
 def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_iter: int = 80):
     """Solve ``min q'x s.t. b - A x in K`` (the program assembled by
     :class:`~hddlib.datadriven.conic.ConicProgram`, in its
@@ -628,7 +630,14 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
     ``<= tol max(1, |h| + |x| + |s|)``, dual residual ``<= tol max(1, |c| + |x| + |z|)``, and the
     duality gap ``|pobj - dobj|`` and the complementarity ``s'z`` each ``<= tol`` or ``<= tol
     min(|pobj|, |dobj|)``.
+
+    Runs with one BLAS thread (``hddlib.datadriven._blas``: faster at this size, and the same
+    iterates whatever the thread setting).
     """
+    return _solve_lifted(q, A, b, spec, lift, scale, tol, max_iter)
+
+
+def _solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float, max_iter: int):
     t0 = time.perf_counter()
     R = _Reduced(q, A, b, spec, lift, np.asarray(scale, float))
     t_setup = time.perf_counter() - t0

@@ -39,6 +39,7 @@ import control
 import numpy as np
 
 from ..frequency import FRFData, check_Ts, db, log_grid
+from ._blas import one_blas_thread
 from .conditions import Loop
 from .factorizations import factorize_with_controller
 from .grids import DataSupport, DataSupportWarning, append_stability_lines, check_data_support
@@ -296,6 +297,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     return prob, par, K0
 
 
+@one_blas_thread
 def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                         n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = 1e-5,

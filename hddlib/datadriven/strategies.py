@@ -28,6 +28,7 @@ import numpy as np
 
 from ..frequency import evaluate
 from ..validation import check_frf, check_int, check_positive, check_real, check_real_array, check_Ts
+from ._blas import one_blas_thread
 from .conditions import Loop
 from .conic import DesignError
 from .factorizations import check_population, factorize_with_controller, same_grid
@@ -603,6 +604,7 @@ def _run(prob: MixedProblem, stop_rtol, callback):
         return MixedResult(prob, recs, time.perf_counter() - t0), str(e)
 
 
+@one_blas_thread
 def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condition: str = "I",
                 weights=None, n_iter: int = 10, callback=None, stop_rtol: float | None = None,
                 **kw) -> DecouplingDesign:
@@ -634,6 +636,7 @@ def _converged(res, prob, stop_rtol) -> bool:
     return stopping_rule(J, [dict(r.slacks) for r in res.records], stop_rtol)
 
 
+@one_blas_thread
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
@@ -733,6 +736,7 @@ def _closed_loop_poles(P: control.StateSpace, K: control.StateSpace) -> np.ndarr
     return np.linalg.eigvals(A)
 
 
+@one_blas_thread
 def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, density: int = 10) -> dict:
     """Check a design with the true models (never used in the design).
 
