@@ -250,20 +250,20 @@ def test_designs_run_with_one_blas_thread_and_restore_it():
 
     from hddlib.datadriven._blas import one_blas_thread
 
-    def blas_threads():
-        return {d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"}
+    def blas_threads():  # per loaded BLAS library (some builds are single-threaded whatever is asked)
+        return {d["filepath"]: d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"}
 
     @one_blas_thread
     def inner():
-        return blas_threads()
+        return set(blas_threads().values())
 
     @one_blas_thread
     def outer():
-        return blas_threads(), inner()
+        return set(blas_threads().values()), inner()
 
     with threadpool_limits(2, user_api="blas"):
         before = blas_threads()
-        assert before == {2}
+        assert 2 in before.values()  # else the test would not see the limit
         assert outer() == ({1}, {1})
         assert blas_threads() == before
         with pytest.raises(ZeroDivisionError):  # the limit is lifted when the design raises
