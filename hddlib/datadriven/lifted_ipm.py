@@ -30,6 +30,7 @@ re-checked against the assembled program by the caller
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -376,6 +377,23 @@ class _Reduced:
         return gx, gt
 
 
+_WORKER = (None, None)   # (process id, executor)
+
+
+def _worker():
+    """One background thread for work that overlaps a compiled loop, created on first use in
+    each process (a process forked from one that had it inherits the executor but not its thread:
+    it makes its own)."""
+    global _WORKER
+    pid, ex = _WORKER
+    if ex is None or pid != os.getpid():
+        from concurrent.futures import ThreadPoolExecutor
+
+        ex = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hddlib-lifted-ipm")
+        _WORKER = (os.getpid(), ex)
+    return ex
+
+
 #: Rows whose weight in the normal matrix exceeds this multiple of the median weight are kept in
 #: augmented form (see :class:`_KKT`); at most :data:`AUG_MAX_CONES` cones and
 #: :data:`AUG_MAX_ROWS` orthant rows, the heaviest first.
@@ -417,6 +435,16 @@ class _KKT:
         wpl = 1.0 / dpl ** 2
         wpl[self.ap] = 0.0
         self.wpl = wpl
+        nc, ne = R.Gcg.shape[0], R.Ae.shape[0]
+        na_c, na_p = self.ac.size * D, self.ap.size
+        o_e, o_c = R.ng, R.ng + ne
+        o_a = o_c + nc
+        o_p = o_a + na_c
+        self.ne, self.nc, self.o = ne, nc, (o_e, o_c, o_a, o_p)
+        # Two independent pieces at once: the worker thread forms Gpl' diag(wpl) Gpl and the blocks
+        # of K that do not depend on the cone rows' normal matrix, while this thread forms that
+        # matrix (a compiled loop that releases the GIL). The arithmetic is the same as in sequence.
+        fut = _worker().submit(self._outer_blocks, o_p + na_p)
         # the scaled rows W_c^{-1} [G_c, e_c], t_c eliminated, summed per line
         Sf, qtt, qyt = ck.line_gram(beta, w, R.GE, R.dim, R.has_t, R.f, skip, R.F)   # (F, ny, ny)
         ti = R.cone_of_t
@@ -429,26 +457,38 @@ class _KKT:
             H[:nr, nr:nr + nxl] = cross
             H[nr:nr + nxl, :nr] = cross.T
             H[nr:nr + nxl, nr:nr + nxl] = Sf[:, nz:, nz:].sum(axis=0)
-        if R.Gpl.shape[0]:  # Gpl' diag(wpl) Gpl (upper triangle by BLAS syrk, then mirrored)
-            Hp = blas.dsyrk(1.0, (R.Gpl * np.sqrt(wpl)[:, None]).T, trans=0)   # (F-ordered view: no copy)
-            H += np.triu(Hp) + np.triu(Hp, 1).T
-        nc, ne = R.Gcg.shape[0], R.Ae.shape[0]
-        na_c, na_p = self.ac.size * D, self.ap.size
-        o_e, o_c = R.ng, R.ng + ne
-        o_a = o_c + nc
-        o_p = o_a + na_c
-        N = o_p + na_p
-        K = np.zeros((N, N))
-        K[:R.ng, :R.ng] = H
-        if ne:
-            K[:R.ng, o_e:o_c] = R.Ae.T
-            K[o_e:o_c, :R.ng] = R.Ae
         if nc:
             C12 = R.Gcg.T - self._Hgt_Dinv(R.Gct.T)
+            C22 = -np.diag(dcp ** 2) - (R.Gct / self.qtt[None, :]) @ R.Gct.T
+        K, Hp = fut.result()
+        if Hp is not None:
+            H += Hp
+        K[:R.ng, :R.ng] = H
+        if nc:
             K[:R.ng, o_c:o_a] = C12
             K[o_c:o_a, :R.ng] = C12.T
-            K[o_c:o_a, o_c:o_a] = -np.diag(dcp ** 2) - (R.Gct / self.qtt[None, :]) @ R.Gct.T
-        if na_c:
+            K[o_c:o_a, o_c:o_a] = C22
+        # a tiny static regularisation keeps the factorisation defined when a direction is not
+        # determined (as in Clarabel); iterative refinement removes its effect on the solution
+        K[np.arange(R.ng), np.arange(R.ng)] += 1e-13 * max(1.0, float(np.max(np.abs(np.diag(H)))))
+        self.lu = sla.lu_factor(K, check_finite=False)
+
+    def _outer_blocks(self, N):
+        """``K (N, N)`` with the blocks that do not involve the cone rows' normal matrix (the
+        equalities, the augmented cones with their ``-W_c^2`` blocks, the augmented orthant rows),
+        and ``Gpl' diag(wpl) Gpl`` (the upper triangle by BLAS syrk, mirrored; ``None`` without
+        plain rows)."""
+        R, beta, w, D = self.R, self.beta, self.w, self.R.D
+        o_e, o_c, o_a, o_p = self.o
+        Hp = None
+        if R.Gpl.shape[0]:
+            Hp = blas.dsyrk(1.0, (R.Gpl * np.sqrt(self.wpl)[:, None]).T, trans=0)   # (F-ordered view: no copy)
+            Hp = np.triu(Hp) + np.triu(Hp, 1).T
+        K = np.zeros((N, N))
+        if self.ne:
+            K[:R.ng, o_e:o_c] = R.Ae.T
+            K[o_e:o_c, :R.ng] = R.Ae
+        if self.ac.size:
             Ga = self._cone_rows(self.ac)                                   # (na_c, ng)
             K[:R.ng, o_a:o_p] = Ga.T
             K[o_a:o_p, :R.ng] = Ga
@@ -461,15 +501,11 @@ class _KKT:
                 col[k, pad] = ba[pad] ** 2
                 rows_ = o_a + np.arange(self.ac.size)[:, None] * D + np.arange(D)[None, :]
                 K[rows_, (o_a + np.arange(self.ac.size) * D + k)[:, None]] = -col.T
-        if na_p:
+        if self.ap.size:
             K[:R.ng, o_p:] = R.Gpl[self.ap].T
             K[o_p:, :R.ng] = R.Gpl[self.ap]
-            K[o_p + np.arange(na_p), o_p + np.arange(na_p)] = -dpl[self.ap] ** 2
-        # a tiny static regularisation keeps the factorisation defined when a direction is not
-        # determined (as in Clarabel); iterative refinement removes its effect on the solution
-        K[np.arange(R.ng), np.arange(R.ng)] += 1e-13 * max(1.0, float(np.max(np.abs(np.diag(H)))))
-        self.ne, self.nc, self.o = ne, nc, (o_e, o_c, o_a, o_p)
-        self.lu = sla.lu_factor(K, check_finite=False)
+            K[o_p + np.arange(self.ap.size), o_p + np.arange(self.ap.size)] = -self.dpl[self.ap] ** 2
+        return K, Hp
 
     def _cone_rows(self, cones):
         """The rows ``G`` of the given cones in ``x_g``: ``(len(cones) * D, ng)`` (cone-major)."""
@@ -537,8 +573,9 @@ class _KKT:
         R = self.R
         dxg, dt, dy, dz = sol
         bxg, bxt, by, bz = rhs
-        gx, gt = R.GT(*dz)
+        fut = _worker().submit(R.GT, *dz)   # G' dz beside G dx (independent compiled loops)
         Gs, Gpl, Gcp = R.G(dxg, dt)
+        gx, gt = fut.result()
         return (bxg - R.Ae.T @ dy - gx, bxt - gt, by - R.Ae @ dxg,
                 (bz[0] - Gs + ck.apply_w2(self.beta, self.w, dz[0], R.dim, False), bz[1] - Gpl + self.dpl ** 2 * dz[1],
                  bz[2] - Gcp + self.dcp ** 2 * dz[2]))
@@ -679,9 +716,10 @@ def _solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float, max_iter: int
         s, z = _plus_e(s, 0.5 * sz / max(e_dot(z), 1e-300), e), _plus_e(z, 0.5 * sz / max(e_dot(s), 1e-300), e)
         gap0 = None
         for it in range(1, max_iter + 1):
+            fut = _worker().submit(R.GT, *z)   # G' z beside G x (independent compiled loops)
             Gs, Gpl, Gcp = R.G(xg, t)
             rp = (Gs + s[0] - h, Gpl + s[1] - hpl, Gcp + s[2] - hcp)
-            gx, gt = R.GT(*z)
+            gx, gt = fut.result()
             rd = (cg + R.Ae.T @ y + gx, ct + gt, R.Ae @ xg - be)
             gap = _inner(s, z)
             gap0 = gap if gap0 is None else gap0
