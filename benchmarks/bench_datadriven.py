@@ -233,11 +233,14 @@ def _limit(progs) -> None:
         R = lifted_ipm._Reduced(p["q"], A, p["b"], p["spec"], p["lift"], p["scale"])
         e = np.zeros((R.D, R.L))
         e[0] = 1.0
+        from threadpoolctl import threadpool_limits
+
         ts = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            kkt = lifted_ipm._KKT(R, np.ones(R.L), e, np.ones(R.hpl.size), np.ones(R.hcp.size))
-            ts.append(time.perf_counter() - t0)
+        with threadpool_limits(1):  # as in the solves (hddlib.datadriven._blas)
+            for _ in range(5):
+                t0 = time.perf_counter()
+                kkt = lifted_ipm._KKT(R, np.ones(R.L), e, np.ones(R.hpl.size), np.ones(R.hcp.size))
+                ts.append(time.perf_counter() - t0)
         n_k = kkt.lu[0].shape[0]
         it_l = p["iters"] if p["solver"] == "lifted-ipm" else None
         if it_l:
