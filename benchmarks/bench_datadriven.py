@@ -22,8 +22,12 @@
 4. The goals of issue 16 (SIMO1 <= 5 s, one stage-2 solve <= 0.3 s, >= 100x the LMI transcription),
    met or not, with the CPU model beside each figure.
 
-Times are wall-clock on a machine shared with other jobs: the minimum over ``--repeat`` runs is the
-figure to compare; IPM iteration counts and program sizes do not depend on the load.
+Times are wall-clock on a machine shared with other jobs: the minimum over ``--repeat`` runs
+(default 3) is the figure to compare; IPM iteration counts and program sizes do not depend on the
+load. The reference block's "forming + factorising" time is a fixed piece of dense algebra: compared
+between runs it shows whether the machine itself was slower (on the 2-core AMD EPYC of issue 16's
+last sessions: 2.0 ms when quiet, 3.2-3.6 ms in the slow phases of the shared host, when the design
+took 4.6-5.3 s instead of 4.25 s).
 """
 
 from __future__ import annotations
@@ -53,7 +57,8 @@ def main() -> None:
     ap.add_argument("--step", type=int, default=4)
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--design-only", action="store_true")
-    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs of the SIMO1 design as a user calls it; the goal figure is the fastest")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--solver", choices=("auto", "clarabel"), default="auto",
                     help="auto: the lifted interior-point method (Clarabel where it hands back); clarabel: Clarabel only")
