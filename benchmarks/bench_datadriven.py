@@ -102,43 +102,38 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
         t0 = time.perf_counter()
         design_simo(data, solver=solver)
         plain.append(time.perf_counter() - t0)
-    runs = []
-    for r in range(1):
-        progs = []
-        orig = conic.ConicProgram.solve
+    progs = []  # then once more, every program and its solve recorded
+    orig = conic.ConicProgram.solve
 
-        def hook(self, *args, _orig=orig, _progs=progs, **kw):  # records every program and its solve
-            x, info = _orig(self, *args, **kw)
-            col_scale = kw.get("col_scale", args[0] if args else None)
-            tol = kw.get("tol", args[1] if len(args) > 1 else 1e-7)
-            q, A, b, spec, scale = self.assemble(col_scale)
-            _progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "scale": scale, "lift": self.lifting, "x": x,
-                           "iters": info.iterations, "solver": info.solver, "solve": info.seconds - info.setup_seconds,
-                           "setup": info.setup_seconds, "note": info.note})
-            return x, info
+    def hook(self, *args, _orig=orig, **kw):
+        x, info = _orig(self, *args, **kw)
+        col_scale = kw.get("col_scale", args[0] if args else None)
+        tol = kw.get("tol", args[1] if len(args) > 1 else 1e-7)
+        q, A, b, spec, scale = self.assemble(col_scale)
+        progs.append({"q": q, "A": A, "b": b, "spec": spec, "tol": tol, "scale": scale, "lift": self.lifting, "x": x,
+                      "iters": info.iterations, "solver": info.solver, "solve": info.seconds - info.setup_seconds,
+                      "setup": info.setup_seconds, "note": info.note})
+        return x, info
 
-        conic.ConicProgram.solve = hook
-        pr = cProfile.Profile() if (profile and r == 0) else None
-        try:
-            t0 = time.perf_counter()
-            if pr is not None:
-                pr.enable()
+    def mark(rec):  # the programs solved since the last record are its
+        for p in progs:
+            p.setdefault("k", rec.k)
 
-            def mark(rec, _progs=progs):  # the programs solved since the last record are its
-                for pr_ in _progs:
-                    pr_.setdefault("k", rec.k)
-
-            d = design_simo(data, callback=mark, solver=solver)
-            wall = time.perf_counter() - t0
-        finally:
-            if pr is not None:
-                pr.disable()
-            conic.ConicProgram.solve = orig
-        runs.append((wall, d, progs))
+    conic.ConicProgram.solve = hook
+    pr = cProfile.Profile() if profile else None
+    try:
+        t0 = time.perf_counter()
         if pr is not None:
-            print("cProfile of the first design (cumulative, top 16):")
-            pstats.Stats(pr).sort_stats("cumtime").print_stats(16)
-    wall, d, progs = min(runs, key=lambda t: t[0])
+            pr.enable()
+        d = design_simo(data, callback=mark, solver=solver)
+        wall = time.perf_counter() - t0
+    finally:
+        if pr is not None:
+            pr.disable()
+        conic.ConicProgram.solve = orig
+    if pr is not None:
+        print("cProfile of the recorded design (cumulative, top 16):")
+        pstats.Stats(pr).sort_stats("cumtime").print_stats(16)
     used = sorted({p["solver"] for p in progs})
     print(f"full SIMO design (SIMO1, 10 iterations, all plants and lines), solver={solver!r} "
           f"(programs solved by: {', '.join(used)}):")
@@ -238,14 +233,16 @@ def _limit(progs) -> None:
         R = lifted_ipm._Reduced(p["q"], A, p["b"], p["spec"], p["lift"], p["scale"])
         e = np.zeros((R.D, R.L))
         e[0] = 1.0
-        from threadpoolctl import threadpool_limits
+        from hddlib.datadriven._blas import one_blas_thread
 
-        ts = []
-        with threadpool_limits(1):  # as in the solves (hddlib.datadriven._blas)
-            for _ in range(5):
-                t0 = time.perf_counter()
-                kkt = lifted_ipm._KKT(R, np.ones(R.L), e, np.ones(R.hpl.size), np.ones(R.hcp.size))
-                ts.append(time.perf_counter() - t0)
+        @one_blas_thread  # as the solves run
+        def form_and_factorise():
+            t0 = time.perf_counter()
+            kkt = lifted_ipm._KKT(R, np.ones(R.L), e, np.ones(R.hpl.size), np.ones(R.hcp.size))
+            return kkt, time.perf_counter() - t0
+
+        runs = [form_and_factorise() for _ in range(5)]
+        kkt, ts = runs[-1][0], [t for _, t in runs]
         n_k = kkt.lu[0].shape[0]
         it_l = p["iters"] if p["solver"] == "lifted-ipm" else None
         if it_l:

@@ -611,18 +611,18 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
         rho = x[o_rho:o_rho + n_coef]
         Z = problem.BZ @ rho
         margin = float(x[o_tau]) if o_tau is not None else None
-        if stage == 1 and not margin > 0 and stage1_tries < problem.stage1_retries:
-            # Stage 1 again, normalised by this solution (Eq. 41): the rotation F of Lemma VI.0.1
-            # is refined, which usually turns a slightly negative margin positive.
-            stage1_tries += 1
+        if stage == 1 and not margin > 0:
             if stage1_last is None or margin > stage1_last[0]:
                 stage1_last = (margin, info.status)
-            rho_prev = x[o_rho:o_rho + n_coef]
-            Z_prev = problem.BZ @ rho_prev
-            k -= 1
-            continue
-        if stage == 1 and not margin > 0:
-            m_best, st_best = (margin, info.status) if stage1_last is None or margin > stage1_last[0] else stage1_last
+            if stage1_tries < problem.stage1_retries:
+                # Stage 1 again, normalised by this solution (Eq. 41): the rotation F of Lemma
+                # VI.0.1 is refined, which usually turns a slightly negative margin positive.
+                stage1_tries += 1
+                rho_prev = x[o_rho:o_rho + n_coef]
+                Z_prev = problem.BZ @ rho_prev
+                k -= 1
+                continue
+            m_best, st_best = stage1_last
             raise DesignError(
                 "the H-infinity constraints cannot be met by this controller parameterisation "
                 f"(best condition-{problem.condition} margin {m_best:.3g} <= 0 in {stage1_tries + 1} stage-1 solves)",
