@@ -3,6 +3,12 @@
 Bad arguments (an unknown part, ``--out`` naming a file or an unwritable place, an existing
 malformed ``DIR/metrics.json``) end the program with exit status 2 and one line on stderr,
 before any part runs.
+
+A part that fails is reported in one line (``part 'NAME' failed: reason``) after the others have
+been written; ``DIR/metrics.json`` lists it under ``"failed"`` (with the traceback) and the exit
+status is 1. Ctrl-C ends the program with status 130 and one line naming the parts written and
+those left as the previous run wrote them. ``python -m hddlib yield`` is described in
+:mod:`hddlib.production`.
 """
 
 from __future__ import annotations
@@ -12,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from .reproduce import PARTS, available_parts, check_out_dir, format_metrics, read_metrics, run
+from .reproduce import PARTS, PartsFailed, available_parts, check_out_dir, format_metrics, read_metrics, run
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,7 +74,24 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    results = run(parts, out, workers=workers)
+    try:
+        results = run(parts, out, workers=workers)
+    except ValueError as exc:
+        return _fail(str(exc))
+    except PartsFailed as exc:
+        if exc.results:
+            print(format_metrics(exc.results))
+        for p, reason in exc.failed.items():
+            print(f"python -m hddlib: error: part {p!r} failed: {reason}", file=sys.stderr)
+        print(f"\n{len(exc.results)} part(s) written to {args.out} ({', '.join(exc.results) or 'none'}); "
+              f"failed: {', '.join(exc.failed)} (reasons and tracebacks under \"failed\" in metrics.json)")
+        return 1
+    except KeyboardInterrupt as exc:
+        done, pending = getattr(exc, "completed", []), getattr(exc, "pending", [])
+        print(f"python -m hddlib: interrupted; written to {args.out}: {', '.join(map(repr, done)) or 'no part'}; "
+              f"not written (previous figures and metrics.json entries kept): "
+              f"{', '.join(map(repr, pending)) or 'none'}", file=sys.stderr)
+        return 130
     print(format_metrics(results))
     print(f"\nfigures and metrics.json written to {args.out}")
     return 0

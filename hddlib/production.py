@@ -35,21 +35,39 @@ multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
 with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs), such as
 :class:`hddlib.capstone.ShippedController`. The default is the hardware chapter's baseline.
 
-Example (the capstone chapter)::
+Example (the capstone chapter), as a script: the local Dask workers are processes started by
+re-importing the script, so the work must be under the ``__main__`` guard (without it, each worker
+would start the lot again; :func:`run_yield` then stops with :class:`BootstrapError`)::
 
     from hddlib import production
-    lot = production.run_yield(2000, workers=2)          # baseline controller
-    print(lot.summary()["pass_fraction"])
-    fig = lot.fig_histogram()
+
+    if __name__ == "__main__":
+        lot = production.run_yield(2000, workers=2)          # baseline controller
+        print(lot.summary()["pass_fraction"])
+        fig = lot.fig_histogram()
 
 Command line: ``python -m hddlib yield --drives N [--workers W | --scheduler ADDRESS] --out DIR``
-writes ``yield_hist.png`` and ``yield_summary.json``.
+writes ``yield_hist.png`` and ``yield_summary.json`` (strict JSON: non-finite numbers such as
+the margins of an unstable drive are the strings ``"nan"``, ``"inf"``, ``"-inf"``, as in the
+book's ``metrics.json``; :func:`hddlib.reproduce.decode_number` reads them). Its arguments and
+``--out`` are checked before any drive is evaluated; both files are written into a temporary
+directory and moved into place together. With ``--scheduler``, ``--connect-timeout`` (default
+10 s) bounds the wait for the scheduler; ``--workers`` cannot be given with it.
+
+Limits: a lot has at most :data:`MAX_DRIVES` drives and a run at most :data:`MAX_TASKS` Dask
+tasks (``ceil(N / chunk)``), because every task is submitted at once and every drive's results
+are gathered into this process (about 100 bytes per drive and controller, once more while they
+are joined); at about 30 ms per drive and core, :data:`MAX_DRIVES` drives are already some 80
+core-hours. Larger studies: several lots (seeds), or :func:`evaluate_chunk` over ranges of drives.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,7 +88,29 @@ __all__ = [
     "run_lot",
     "add_cli",
     "cli_main",
+    "MAX_DRIVES",
+    "MAX_TASKS",
+    "ClusterError",
+    "BootstrapError",
 ]
+
+#: Largest lot :func:`run_lot` accepts (module docstring, "Limits").
+MAX_DRIVES = 10_000_000
+#: Largest number of Dask tasks (chunks) of one run.
+MAX_TASKS = 100_000
+#: Seconds :func:`run_yield` waits for the Dask scheduler given by address (``connect_timeout``).
+CONNECT_TIMEOUT = 10.0
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster could not be started or reached, or lost its workers during the run."""
+
+
+class BootstrapError(SystemExit):
+    """:func:`run_yield` was called while a spawned process was importing the main script (a script
+    without the ``if __name__ == "__main__":`` guard, re-imported by every local Dask worker). A
+    ``SystemExit``: the worker process stops with this one-line message instead of starting the lot
+    again (and printing a traceback); the parent then fails with a :class:`ClusterError`."""
 
 
 @dataclass(frozen=True)
@@ -615,66 +655,166 @@ def _check_count(x: Any, name: str, minimum: int) -> int:
     return int(x)
 
 
-def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, workers: int, scheduler: str | None,
-                show: bool) -> tuple[dict, float]:
-    """Every chunk of the lot as one task evaluating every controller of ``cds``; returns
-    name -> concatenated arrays, and the wall-clock seconds of the run."""
-    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
-    t0 = time.perf_counter()
-    if scheduler is None and workers == 0:
-        parts = [evaluate_chunk(a, b, seed, cds, spread) for a, b in bounds]
-    else:
-        from dask.distributed import Client, LocalCluster
-        from dask.distributed import progress as dask_progress
+def _check_not_bootstrapping(who: str = "run_yield") -> None:
+    """:class:`BootstrapError` when called while this process, a spawned child, is still importing
+    its parent's main script (``multiprocessing``'s bootstrapping phase, when the script's top-level
+    code runs again as ``__mp_main__``). Not in a child that has started (e.g. a part of
+    ``python -m hddlib reproduce --workers 2``, which may start a local cluster itself)."""
+    import multiprocessing
 
-        cluster = None
-        if scheduler is None:
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise BootstrapError(
+            f"hddlib.production.{who}() was called while a new worker process was importing the main "
+            "script: local Dask workers are started by re-importing that script, so the script must "
+            'run its work under the guard `if __name__ == "__main__":` (see help(hddlib.production)); '
+            "or use workers=0 or a running scheduler (scheduler=...)")
+
+
+def _check_timeout(t: Any) -> float:
+    if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not (
+            math.isfinite(t) and t > 0):
+        raise ValueError(f"connect_timeout must be a positive finite number of seconds, got {t!r}")
+    return float(t)
+
+
+def _check_scheduler(scheduler: Any) -> str | None:
+    if scheduler is None:
+        return None
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise ValueError(f"scheduler must be an address such as tcp://HOST:8786, got {scheduler!r}")
+    return scheduler.strip()
+
+
+_HOW_TO_START = ("start one with `dask scheduler` (it prints its address, tcp://HOST:8786) and its workers "
+                 "with `dask worker tcp://HOST:8786`, or run without a scheduler address for a local cluster")
+
+
+@contextmanager
+def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[Any]:
+    """A Dask client on a new local cluster of ``workers`` processes or on the scheduler at
+    ``scheduler``; ``None`` for ``workers == 0`` without a scheduler (run in this process).
+    :class:`ClusterError` in one line if the cluster cannot be started or reached."""
+    if scheduler is None and workers == 0:
+        yield None
+        return
+    from dask.distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler is None:
+        try:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(str(scheduler))
+        except BootstrapError:
+            raise
+        except Exception as exc:
+            raise ClusterError(
+                f"could not start a local Dask cluster of {workers} worker process(es) ({_short(exc)}); "
+                'if this runs from a script, is the work under `if __name__ == "__main__":`? '
+                "(the workers re-import the script); workers=0 runs without Dask") from None
+        try:
+            client = Client(cluster, timeout=timeout)
+        except BaseException:
+            cluster.close()
+            raise
+    else:
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except ValueError as exc:
+            raise ValueError(f"scheduler address {scheduler!r} is not valid ({_short(exc)}); "
+                             "give it as tcp://HOST:PORT") from None
+        except OSError as exc:  # also TimeoutError
+            raise ClusterError(f"no Dask scheduler answered at {scheduler} within {timeout:g} s "
+                               f"({_short(exc)}); {_HOW_TO_START}") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _short(exc: BaseException, limit: int = 300) -> str:
+    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any, show: bool) -> tuple[dict, float]:
+    """Every chunk of the lot as one task evaluating every controller of ``cds`` on ``client``
+    (``None``: in this process); returns name -> concatenated arrays, and the wall-clock seconds."""
+    bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
+    t0 = time.perf_counter()
+    if client is None:
+        parts = [evaluate_chunk(a, b, seed, cds, spread) for a, b in bounds]
+    else:
+        from concurrent.futures import CancelledError
+
+        from dask.distributed import KilledWorker
+        from dask.distributed import progress as dask_progress
+
         try:
             cdf = client.scatter(cds, broadcast=True)
             futs = [client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False) for a, b in bounds]
             if show:
                 dask_progress(futs)
             parts = client.gather(futs)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        except (CancelledError, KilledWorker, OSError) as exc:  # OSError: the scheduler went away
+            raise ClusterError(
+                f"the Dask workers were lost before the lot of {n} drives was done ({_short(exc)}): the "
+                "workers died or were stopped; on a local cluster this is usually memory (try a smaller "
+                "chunk or fewer workers), with a scheduler check that its `dask worker` processes run") from None
     seconds = time.perf_counter() - t0
     out = {k: {q: np.concatenate([p[k][q] for p in parts]) for q in parts[0][k]} for k in cds}
     return out, seconds
 
 
-def _check_run_args(n_drives, chunk, workers, seed, spec) -> tuple:
+def _check_run_args(n_drives, chunk, workers, seed, spec, dask: bool = True) -> tuple:
     n = _check_count(n_drives, "n_drives", 1)
     ch = _check_count(chunk, "chunk", 1)
     w = _check_count(workers, "workers", 0)
     if not isinstance(spec, YieldSpec):
         raise TypeError(f"spec must be a YieldSpec, got {type(spec).__name__}")
+    if n > MAX_DRIVES:
+        raise ValueError(f"n_drives must be at most {MAX_DRIVES:_} (got {n:_}): every drive's results are "
+                         "gathered into this process and every task submitted at once (see 'Limits' in "
+                         "help(hddlib.production)); evaluate a larger study as several lots")
+    tasks = -(-n // ch)
+    if dask and tasks > MAX_TASKS:
+        raise ValueError(f"chunk={ch} makes {tasks:_} Dask tasks for {n:_} drives, more than the {MAX_TASKS:_} "
+                         f"submitted at once; use chunk >= {-(-n // MAX_TASKS)}")
     return n, ch, w, _check_count(seed, "seed", 0)
 
 
 def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: int = 100, workers: int = 2,
               scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
-              progress: bool | None = None) -> YieldResult:
+              progress: bool | None = None, connect_timeout: float = CONNECT_TIMEOUT) -> YieldResult:
     """Evaluate a lot of ``n_drives`` drives (module docstring) and return a :class:`YieldResult`.
 
     ``workers``: worker processes of a local Dask cluster (0: run in this process);
-    ``scheduler``: address of an existing Dask scheduler (then ``workers`` is ignored); ``chunk``:
-    drives per task; ``progress``: show Dask's progress bar (default: for lots over 5000 drives).
-    The results do not depend on ``chunk``, ``workers`` or ``scheduler``. Raises ``ValueError``
-    for a non-positive ``n_drives`` or ``chunk``, a negative ``workers``, or a bad ``spec``.
+    ``scheduler``: address of an existing Dask scheduler (then ``workers`` is ignored);
+    ``connect_timeout``: seconds to wait for that scheduler; ``chunk``: drives per task;
+    ``progress``: show Dask's progress bar (default: for lots over 5000 drives).
+    The results do not depend on ``chunk``, ``workers`` or ``scheduler``.
+
+    From a script, with local workers, keep the call under the ``__main__`` guard (the workers
+    re-import the script)::
+
+        if __name__ == "__main__":
+            lot = run_yield(2000, workers=2)
+
+    Raises ``ValueError`` for a non-positive ``n_drives`` or ``chunk``, a negative ``workers``, a
+    lot over :data:`MAX_DRIVES` drives or :data:`MAX_TASKS` tasks, or a bad ``spec``,
+    ``scheduler`` or ``connect_timeout``; :class:`ClusterError` when the cluster cannot be started
+    or reached, or loses its workers; :class:`BootstrapError` when called while a local worker
+    process imports an unguarded script.
     """
-    return run_lot({"_": controller}, n_drives, seed, chunk, workers, scheduler, spec, spread, progress)["_"]
+    return run_lot({"_": controller}, n_drives, seed, chunk, workers, scheduler, spec, spread, progress,
+                   connect_timeout=connect_timeout)["_"]
 
 
 def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100, workers: int = 2,
             scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
-            progress: bool | None = None, prepared: dict | None = None) -> dict:
+            progress: bool | None = None, prepared: dict | None = None,
+            connect_timeout: float = CONNECT_TIMEOUT) -> dict:
     """Several controllers on the same lot in one run: name -> :class:`YieldResult`.
 
     ``controllers``: name -> controller (``None``: the hardware baseline), or pass ``prepared``
@@ -683,15 +823,22 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
     so the lot is drawn once per run, not once per controller. Each result's ``seconds`` is the
     run's wall-clock time divided by the number of controllers. Other arguments as
     :func:`run_yield`; the results do not depend on ``chunk``, ``workers`` or ``scheduler``."""
-    n, ch, w, seed = _check_run_args(n_drives, chunk, workers, seed, spec)
+    scheduler = _check_scheduler(scheduler)
+    timeout = _check_timeout(connect_timeout)
+    n, ch, w, seed = _check_run_args(n_drives, chunk, workers, seed, spec,
+                                     dask=scheduler is not None or workers != 0)
     if prepared is None:
         if not isinstance(controllers, dict) or not controllers:
             raise ValueError("controllers must be a non-empty dict name -> controller")
-        prepared = {k: prepare_controller(c) for k, c in controllers.items()}
     elif not isinstance(prepared, dict) or not prepared:
         raise ValueError("prepared must be a non-empty dict name -> ControllerData")
-    show = (n * len(prepared) > 5000) if progress is None else bool(progress)
-    data, seconds = _run_chunks(prepared, n, ch, seed, spread, w, scheduler, show)
+    if scheduler is None and w > 0:
+        _check_not_bootstrapping()
+    with _cluster(0 if scheduler is not None else w, scheduler, timeout) as client:  # before the slow part
+        if prepared is None:
+            prepared = {k: prepare_controller(c) for k, c in controllers.items()}
+        show = (n * len(prepared) > 5000) if progress is None else bool(progress)
+        data, seconds = _run_chunks(prepared, n, ch, seed, spread, client, show)
     wk = scheduler if scheduler is not None else w
     return {k: YieldResult(data[k], spec, seed, seconds / len(prepared), wk, ch, prepared[k].meta)
             for k in prepared}
@@ -703,35 +850,79 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
 def add_cli(subparsers: Any) -> None:
     """Add the ``yield`` subcommand to an argparse subparsers object (used by ``python -m hddlib``)."""
     y = subparsers.add_parser("yield", help="production-lot yield of the baseline controller on Dask")
-    y.add_argument("--drives", type=int, required=True, help="number of drives in the lot")
+    y.add_argument("--drives", type=int, required=True,
+                   help=f"number of drives in the lot (1 to {MAX_DRIVES:_}: the results are held in memory)")
     g = y.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, default=2, help="local Dask worker processes (0: no Dask)")
-    g.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    # default None, not 2: an explicit --workers (even 2) with --scheduler is refused by the group
+    g.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default 2; 0: no Dask)")
+    g.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    y.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT,
+                   help=f"seconds to wait for --scheduler (default {CONNECT_TIMEOUT:g})")
     y.add_argument("--chunk", type=int, default=100, help="drives per task (default 100)")
     y.add_argument("--seed", type=int, default=2027, help="seed of the lot (default 2027)")
     y.add_argument("--out", default="yield-out", help="output directory (default: yield-out)")
 
 
+#: The files ``python -m hddlib yield`` writes into ``--out``.
+YIELD_FILES = ("yield_hist.png", "yield_summary.json")
+
+
 def cli_main(args: Any) -> int:
-    """Run the ``yield`` subcommand; returns the exit code (2 for bad arguments)."""
+    """Run the ``yield`` subcommand; returns the exit code: 2 for bad arguments (checked, with
+    ``--out``, before any work), 1 when the cluster cannot be reached or fails or the outputs
+    cannot be written, 130 on Ctrl-C; one line on stderr for each."""
     import sys
 
+    from . import _atomic
+    from .reproduce import encode_tree
+
+    def fail(msg: Any, code: int = 2) -> int:
+        print(f"python -m hddlib yield: error: {msg}", file=sys.stderr)
+        return code
+
+    workers, scheduler = getattr(args, "workers", None), getattr(args, "scheduler", None)
+    if workers is not None and scheduler is not None:
+        return fail("--workers and --scheduler exclude each other: the workers are the scheduler's")
     try:
-        res = run_yield(args.drives, seed=args.seed, chunk=args.chunk,
-                        workers=0 if args.scheduler else args.workers, scheduler=args.scheduler,
-                        progress=True)
+        scheduler = _check_scheduler(scheduler)
+        timeout = _check_timeout(getattr(args, "connect_timeout", CONNECT_TIMEOUT))
+        w = 0 if scheduler is not None else (2 if workers is None else workers)
+        n, ch, w, seed = _check_run_args(args.drives, args.chunk, w, args.seed, DEFAULT_SPEC,
+                                         dask=scheduler is not None or w != 0)
+        if not args.out:
+            raise ValueError("--out must name a directory, got an empty string")
+        out = _atomic.check_out_dir(Path(args.out), YIELD_FILES)
     except (ValueError, TypeError) as err:
-        print(f"yield: {err}", file=sys.stderr)
-        return 2
+        return fail(err)
+    try:
+        res = run_yield(n, seed=seed, chunk=ch, workers=w, scheduler=scheduler, progress=True,
+                        connect_timeout=timeout)
+    except (ValueError, TypeError) as err:
+        return fail(err)
+    except ClusterError as err:
+        return fail(err, 1)
+    except KeyboardInterrupt:
+        print(f"python -m hddlib yield: interrupted; nothing written to {out}", file=sys.stderr)
+        return 130
     import matplotlib
 
     matplotlib.use("Agg")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    fig = res.fig_histogram()
-    fig.savefig(out / "yield_hist.png", dpi=110)
     summ = res.summary()
-    (out / "yield_summary.json").write_text(json.dumps(summ, indent=1))
+    text = json.dumps(encode_tree(summ), indent=1, allow_nan=False)
+    fig = res.fig_histogram()
+    try:
+        _atomic.write_together(out, {"yield_hist.png": lambda p: fig.savefig(p, dpi=110, format="png"),
+                                     "yield_summary.json": lambda p: p.write_text(text)})
+    except OSError as err:
+        return fail(f"could not write {' and '.join(YIELD_FILES)} to {out} ({err}); the previous files, "
+                    "if any, are unchanged", 1)
+    finally:
+        from matplotlib.figure import Figure
+
+        if isinstance(fig, Figure):
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
     print(f"{summ['drives']} drives, pass fraction {summ['pass_fraction']:.4g}, "
           f"{summ['drives_per_second']:.3g} drives/s; written to {out}")
     return 0

@@ -5,6 +5,13 @@ figure module (``hddlib.figures.<part>``). That function draws every figure of t
 same code the book uses, saves it with :func:`save_figure` / :func:`save_table`, and returns a
 :class:`PartResult`. This module writes ``DIR/metrics.json`` and prints the metrics, the paper's
 value beside ours.
+
+Faults (issue 25): each part draws into a hidden temporary directory of ``DIR`` and replaces
+``DIR/PART`` only once it is complete, and ``metrics.json`` is updated for that part right then,
+merged under a lock (``DIR/.metrics.json.lock``) with whatever another run wrote meanwhile. So two
+runs into one ``DIR`` keep both runs' parts; a failing part is recorded under ``"failed"`` while the
+others are written; and an interrupted run (Ctrl-C) leaves every part either complete and new or
+as the previous run left it, with ``metrics.json`` describing what is on disk.
 """
 
 from __future__ import annotations
@@ -15,16 +22,21 @@ import importlib.util
 import json
 import math
 import os
+import shutil
 import tempfile
 import time
+import traceback
 from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import _atomic
+
 __all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics",
-           "encode_number", "decode_number", "read_metrics", "check_parts", "check_out_dir", "one_blas_thread_env"]
+           "encode_number", "decode_number", "encode_tree", "read_metrics", "read_failed", "check_parts",
+           "check_out_dir", "one_blas_thread_env", "PartsFailed", "RunInterrupted"]
 
 #: How non-finite numbers are written in ``metrics.json`` (JSON has no inf/NaN): explicit strings.
 _NONFINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
@@ -58,6 +70,31 @@ def decode_number(v: Any, where: str = "value") -> float | None:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"{where} must be a number, null, 'inf', '-inf' or 'nan', got {v!r}")
     return float(v)
+
+
+def encode_tree(obj: Any) -> Any:
+    """``obj`` (nested dicts, lists, tuples, numbers, strings, numpy scalars) with every float
+    through :func:`encode_number`, ready for ``json.dumps(..., allow_nan=False)``: strict JSON with
+    the non-finite numbers as ``"inf"``, ``"-inf"``, ``"nan"``, as in ``metrics.json``.
+
+    >>> encode_tree({"a": [1.0, float("nan")], "b": (True, 2, None, float("-inf"))})
+    {'a': [1.0, 'nan'], 'b': [True, 2, None, '-inf']}
+    """
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {k: encode_tree(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [encode_tree(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return encode_number(obj)
+    if isinstance(obj, np.ndarray):
+        return encode_tree(obj.tolist())
+    return obj
 
 #: The book's parts, in book order, and the module that reproduces each.
 PARTS: dict[str, str] = {
@@ -148,16 +185,32 @@ def format_metrics(results: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+#: The key of ``metrics.json`` that lists the parts whose last run failed (not a part name).
+FAILED_KEY = "failed"
+
+
 def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
     """Read a ``metrics.json`` written by :func:`run`, with non-finite values decoded.
 
     Returns ``{}`` if the file does not exist. Raises ``ValueError`` naming the file and the
     problem when it is not valid JSON or not ``{part: {"figures": [...], "seconds": s,
-    "metrics": {name: {"value", "paper", "unit", "note"}}}}``.
+    "metrics": {name: {"value", "paper", "unit", "note"}}}}`` (plus, optionally,
+    ``"failed": {part: {"reason": str, ...}}``, which :func:`read_failed` returns; it is not part of
+    this function's result).
     """
-    path = Path(path)
+    return _read_metrics_file(Path(path))[0]
+
+
+def read_failed(path: Path) -> dict[str, dict[str, Any]]:
+    """The ``"failed"`` entry of a ``metrics.json``: part -> ``{"reason": one line, "traceback":
+    text or None}`` for each part whose last run failed (its previous results, if any, are still in
+    the file and on disk). ``{}`` if there is none or no file; ``ValueError`` as :func:`read_metrics`."""
+    return _read_metrics_file(Path(path))[1]
+
+
+def _read_metrics_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
     if not path.exists():
-        return {}
+        return {}, {}
     bad = f"existing {path} is malformed"
     try:
         data = json.loads(path.read_text())
@@ -168,8 +221,15 @@ def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
     if not isinstance(data, dict):
         raise ValueError(f"{bad}: top level must be an object of parts, got {type(data).__name__}")
     out: dict[str, dict[str, Any]] = {}
+    failed: dict[str, dict[str, Any]] = {}
     try:
         for part, res in data.items():
+            if part == FAILED_KEY:
+                if not isinstance(res, dict) or not all(isinstance(v, dict) and isinstance(v.get("reason"), str)
+                                                        for v in res.values()):
+                    raise ValueError(f"{FAILED_KEY!r} must be an object part -> {{'reason': text}}")
+                failed = {p: {"reason": v["reason"], "traceback": v.get("traceback")} for p, v in res.items()}
+                continue
             if not isinstance(res, dict) or not {"figures", "seconds", "metrics"} <= set(res):
                 raise ValueError(f"part {part!r} must have 'figures', 'seconds' and 'metrics'")
             if not isinstance(res["figures"], list) or not all(isinstance(x, str) for x in res["figures"]):
@@ -188,7 +248,7 @@ def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
                          "metrics": mets}
     except ValueError as exc:
         raise ValueError(f"{bad}: {exc}; delete or fix it, or choose another --out") from None
-    return out
+    return out, failed
 
 
 def _encode_results(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -220,21 +280,114 @@ def check_parts(parts: Sequence[str] | None) -> list[str]:
 
 def check_out_dir(out: Path) -> Path:
     """Make sure ``out`` is, or can be created as, a writable directory (it is created, and a
-    probe file written and removed); ``ValueError`` naming the path otherwise."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a directory; give a directory path")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".hddlib-write-test-"):
-            pass
-    except OSError as exc:
-        raise ValueError(f"--out {out} is not a writable directory ({exc.strerror or exc}); "
-                         "choose a writable directory") from None
-    mpath = out / "metrics.json"
-    if mpath.exists() and not mpath.is_file():
-        raise ValueError(f"--out {out}: {mpath} exists and is not a file")
-    return out
+    probe file written and removed) whose ``metrics.json`` is absent or a file; ``ValueError``
+    naming the path otherwise."""
+    return _atomic.check_out_dir(Path(out), ["metrics.json"])
+
+
+class PartsFailed(RuntimeError):
+    """Raised by :func:`run` after every part has run, when some failed: ``results`` holds the
+    parts that succeeded (written, and in ``metrics.json``), ``failed`` part -> one-line reason
+    (recorded under ``"failed"`` in ``metrics.json``)."""
+
+    def __init__(self, results: dict[str, dict[str, Any]], failed: dict[str, str]):
+        self.results, self.failed = results, failed
+        super().__init__("part(s) failed: " + "; ".join(f"{p}: {r}" for p, r in failed.items()))
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """The ``KeyboardInterrupt`` :func:`run` raises when interrupted: ``completed``, the parts
+    written (new figures, ``metrics.json`` updated), ``pending``, the parts not written (their
+    previous figures and ``metrics.json`` entries, if any, kept as they were)."""
+
+    def __init__(self, completed: list[str], pending: list[str]):
+        self.completed, self.pending = completed, pending
+        super().__init__(f"interrupted; completed: {completed}, not written: {pending}")
+
+
+def _one_line(text: str, limit: int = 600) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _reason(exc: BaseException) -> str:
+    return _one_line(f"{type(exc).__name__}: {exc}")
+
+
+def _target_problem(target: Path) -> str | None:
+    """Why ``target`` cannot become a part's directory, or ``None``."""
+    if target.is_symlink():
+        return f"{target} is a symbolic link; the part's directory is replaced as a whole, remove the link"
+    if target.exists() and not target.is_dir():
+        return f"{target} exists and is not a directory; move it away (the part's figures go there)"
+    return None
+
+
+class _Writer:
+    """Commits each finished (or failed) part of one :func:`run` to ``out``: the part's directory
+    swapped in and ``metrics.json`` re-read, updated and replaced, all under the lock."""
+
+    def __init__(self, out: Path):
+        self.out, self.mpath = out, out / "metrics.json"
+        self.lock = out / ".metrics.json.lock"
+        self.done: dict[str, dict[str, Any]] = {}
+        self.failed: dict[str, str] = {}
+
+    def _update(self, change) -> None:
+        results, failed = _read_metrics_file(self.mpath)
+        change(results, failed)
+        payload = _encode_results(results)
+        if failed:
+            payload[FAILED_KEY] = {p: {k: v for k, v in f.items() if v is not None} for p, f in failed.items()}
+        _atomic.atomic_write_text(self.mpath, json.dumps(payload, indent=2, allow_nan=False) + "\n")
+
+    def finish(self, p: str, stage: Path, get) -> None:
+        """``get()`` -> ``(part, result, seconds)`` of part ``p`` drawn into ``stage``: committed, or
+        the exception it raises (any but ``KeyboardInterrupt``) recorded as the part's failure."""
+        try:
+            _, res, sec = get()
+            self.success(p, stage, res, sec)
+        except Exception as exc:
+            self.failure(p, _reason(exc), exc)
+
+    def success(self, p: str, stage: Path, res: PartResult, sec: float) -> None:
+        entry = {
+            "figures": list(res.figures),
+            "seconds": round(sec, 2),
+            "metrics": {k: {"value": None if m.value is None else float(m.value),
+                            "paper": None if m.paper is None else float(m.paper),
+                            "unit": m.unit, "note": m.note} for k, m in res.metrics.items()},
+        }
+        _encode_results({p: entry})  # a bad metric fails here, before anything is moved
+        with _atomic.defer_sigint(), _atomic.locked(self.lock):
+            problem = _target_problem(self.out / p)
+            if problem is None:
+                _atomic.replace_dir(stage, self.out / p)
+
+                def change(results, failed):
+                    results[p] = entry
+                    failed.pop(p, None)
+
+                self._update(change)
+                self.done[p] = entry
+                return
+        self.failure(p, problem)
+
+    def failure(self, p: str, reason: str, exc: BaseException | None = None) -> None:
+        tb = None if exc is None else "".join(traceback.format_exception(exc))
+        with _atomic.defer_sigint(), _atomic.locked(self.lock):
+            self._update(lambda results, failed: failed.__setitem__(p, {"reason": reason, "traceback": tb}))
+        self.failed[p] = reason
+
+
+def _stop_pool(ex) -> None:
+    """Terminate the worker processes of a ProcessPoolExecutor (on Ctrl-C: do not wait for them)."""
+    stop = getattr(ex, "terminate_workers", None)  # Python >= 3.14
+    if stop is not None:
+        stop()
+        return
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        proc.terminate()
 
 
 #: Rough wall time of each part on one core of a 2-core machine (s): the order parts are started in
@@ -259,14 +412,15 @@ def one_blas_thread_env():
                 os.environ[v] = val
 
 
-def _run_part(p: str, module: str, out: Path) -> tuple[str, PartResult, float]:
-    """Part ``p`` (figure module ``module``), in this process: ``(part, result, seconds)``."""
+def _run_part(p: str, module: str, target: Path) -> tuple[str, PartResult, float]:
+    """Part ``p`` (figure module ``module``) drawn into ``target``, in this process:
+    ``(part, result, seconds)``."""
     import matplotlib
 
     matplotlib.use("Agg")
     mod = importlib.import_module(module)
     t0 = time.perf_counter()
-    res: PartResult = mod.reproduce(out / p)
+    res: PartResult = mod.reproduce(Path(target))
     return p, res, time.perf_counter() - t0
 
 
@@ -276,6 +430,10 @@ def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str
     Writes ``out/PART/<id>.png`` (and ``.csv`` for tables) and ``out/metrics.json`` (non-finite
     values as the strings ``"inf"``, ``"-inf"``, ``"nan"``; read it back with
     :func:`read_metrics`); returns the metrics dictionary (numbers decoded).
+
+    Each part draws into a hidden temporary directory of ``out`` that replaces ``out/PART`` when
+    the part has finished; ``metrics.json`` is then updated for that part, under a lock, keeping
+    what other runs wrote there. The parts of other runs, and those not asked for, are kept.
 
     ``workers > 1`` runs that many parts at a time, each in its own process (longest first; the
     data-driven part also computes its designs in two processes), with one BLAS thread each as in
@@ -287,36 +445,54 @@ def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str
     ValueError
         Before any part runs: an unknown or unavailable part, an ``out`` that is not a writable
         directory, an existing ``out/metrics.json`` that is malformed, or ``workers < 1``.
+    PartsFailed
+        After all parts have run, if some failed (an exception, or ``out/PART`` is a file): the
+        others are written and in ``metrics.json``, the failed ones under its ``"failed"`` key
+        with the reason and traceback; a failed part's previous directory and entry are kept.
+    RunInterrupted
+        (a ``KeyboardInterrupt``) on Ctrl-C: the parts finished so far are written, the others
+        are as the previous run left them, and ``metrics.json`` says so.
     """
     parts = check_parts(parts)
     out = check_out_dir(Path(out))
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    mpath = out / "metrics.json"
-    results = read_metrics(mpath)  # keep the parts not regenerated this time
-    out.mkdir(parents=True, exist_ok=True)
-    done: dict[str, tuple[PartResult, float]] = {}
-    if workers == 1 or len(parts) == 1:
+    read_metrics(out / "metrics.json")  # malformed: refused before any part runs
+    w = _Writer(out)
+    stages: dict[str, Path] = {}
+    try:
         for p in parts:
-            _, res, sec = _run_part(p, PARTS[p], out)
-            done[p] = (res, sec)
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+            problem = _target_problem(out / p)
+            if problem is not None:
+                w.failure(p, problem)
+            else:
+                stages[p] = Path(tempfile.mkdtemp(prefix=f".{p}.partial-", dir=out))
+        todo = [p for p in parts if p in stages]
+        if workers == 1 or len(todo) <= 1:
+            for p in todo:
+                w.finish(p, stages[p], lambda p=p: _run_part(p, PARTS[p], stages[p]))
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        order = sorted(parts, key=lambda p: -_PART_COST.get(p, 60))
-        with one_blas_thread_env(), ProcessPoolExecutor(min(workers, len(parts)),
-                                                         mp_context=mp.get_context("spawn")) as ex:
-            for p, res, sec in ex.map(_run_part, order, [PARTS[p] for p in order], [out] * len(order)):
-                done[p] = (res, sec)
-    for p in parts:
-        res, sec = done[p]
-        results[p] = {
-            "figures": list(res.figures),
-            "seconds": round(sec, 2),
-            "metrics": {k: {"value": None if m.value is None else float(m.value),
-                            "paper": None if m.paper is None else float(m.paper),
-                            "unit": m.unit, "note": m.note} for k, m in res.metrics.items()},
-        }
-    mpath.write_text(json.dumps(_encode_results(results), indent=2, allow_nan=False) + "\n")
-    return {p: results[p] for p in parts}
+            order = sorted(todo, key=lambda p: -_PART_COST.get(p, 60))
+            with one_blas_thread_env():
+                ex = ProcessPoolExecutor(min(workers, len(order)), mp_context=mp.get_context("spawn"))
+                try:
+                    futs = {ex.submit(_run_part, p, PARTS[p], stages[p]): p for p in order}
+                    for f in as_completed(futs):
+                        w.finish(futs[f], stages[futs[f]], f.result)
+                except BaseException:
+                    _stop_pool(ex)
+                    raise
+                finally:
+                    ex.shutdown(wait=True, cancel_futures=True)
+    except KeyboardInterrupt:
+        raise RunInterrupted([p for p in parts if p in w.done],
+                             [p for p in parts if p not in w.done and p not in w.failed]) from None
+    finally:
+        for d in stages.values():
+            shutil.rmtree(d, ignore_errors=True)
+    if w.failed:
+        raise PartsFailed({p: w.done[p] for p in parts if p in w.done}, dict(w.failed))
+    return {p: w.done[p] for p in parts}
