@@ -7,12 +7,14 @@ computed), and the Dask tests use fakes or an unused local port with a short tim
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import json
 import math
 import multiprocessing
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -496,6 +498,7 @@ class _Reached(Exception):
 
 
 _TMP = Path(tempfile.mkdtemp(prefix="hddlib-argv-"))
+atexit.register(shutil.rmtree, _TMP, True)
 (_TMP / "afile").write_text("x")
 (_TMP / "jsondir" / "yield_summary.json").mkdir(parents=True, exist_ok=True)
 _OUTS = [str(_TMP / "ok"), str(_TMP / "afile"), str(_TMP / "afile" / "sub"), str(_TMP / "jsondir"), ""]
