@@ -74,9 +74,41 @@ def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
     return np.geomspace(lo, hi, check_int(n, "n", min_value=1))
 
 
+#: A grid point ``p`` is taken as a pole of ``A`` when ``|p - lambda| <= POLE_RTOL max(|p|, |lambda|)
+#: + 16 eps ||A||`` (balanced ``A``) for a computed eigenvalue ``lambda``, or for the mean of a cluster
+#: of eigenvalues within ``1e-6`` relative of each other (a defective pole such as a rigid-body double
+#: pole at ``z = 1`` is computed as a pair split by ``~sqrt(eps)``; its mean is accurate). A damping
+#: ratio below about 1e-12 is an undamped pole to this test; a lightly damped mode beside the grid is
+#: not caught.
+POLE_RTOL: float = 1e-12
+
+
+def _poles_on_grid(lam: np.ndarray, pts: np.ndarray, norm_A: float, chunk: int = 4096) -> np.ndarray:
+    """Boolean mask of the points that are a pole (an eigenvalue in ``lam``) to working accuracy."""
+    lam = np.asarray(lam, complex).ravel()
+    hit = np.zeros(pts.size, bool)
+    if lam.size == 0:
+        return hit
+    absl = np.abs(lam)
+    dl = np.abs(lam[:, None] - lam[None, :])
+    near = dl <= 1e-6 * np.maximum(absl[:, None], absl[None, :]) + 1e3 * np.finfo(float).eps * norm_A
+    cand = np.concatenate([lam, (near @ lam) / near.sum(axis=1)])  # eigenvalues and cluster means
+    absc = np.abs(cand)
+    atol = 16 * np.finfo(float).eps * norm_A
+    for i0 in range(0, pts.size, chunk):
+        pc = pts[i0:i0 + chunk]
+        d = np.abs(pc[:, None] - cand[None, :])
+        hit[i0:i0 + pc.size] = np.any(d <= POLE_RTOL * np.maximum(np.abs(pc)[:, None], absc[None, :]) + atol, axis=1)
+    return hit
+
+
 def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 pts: np.ndarray, chunk: int = 4096) -> np.ndarray:
+                 pts: np.ndarray, chunk: int = 4096, pole_hits: bool = False):
     """``C (p I - A)^-1 B + D`` at every point ``p``, accurate for badly scaled ``A``.
+
+    With ``pole_hits=True`` returns ``(response, hit)``: ``hit`` (bool, one per point) marks the
+    points that are poles to working accuracy (see :data:`POLE_RTOL`) or where the response is
+    not finite. The response itself is the same either way.
 
     The system matrix ``[[A, B], [C, 0]]`` is first balanced (``scipy.linalg.matrix_balance``
     without permutation: a diagonal similarity of the state by powers of 2, exact in floating
@@ -129,6 +161,8 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
 
     Qh = Q.conj().T
     Abc, Cbc = Ab.astype(complex), Cb.astype(complex)
+    if pole_hits:
+        hit = _poles_on_grid(dT, pts, float(np.linalg.norm(Ab)), chunk)
     for i0 in range(0, pts.size, chunk):
         pc = pts[i0:i0 + chunk]
         rhs = np.broadcast_to(Bq[:, :, None], (n, m_in, pc.size))
@@ -137,7 +171,25 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
             r = Bb[:, :, None] - (pc[None, None, :] * x - mul(Abc, x))
             x = x + mul(Q, tri_solve(mul(Qh, r), pc))
         out[:, :, i0:i0 + pc.size] = mul(Cbc, x) + D[:, :, None]
-    return out
+        if pole_hits:
+            hit[i0:i0 + pc.size] |= ~np.all(np.isfinite(out[:, :, i0:i0 + pc.size]), axis=(0, 1))
+    return (out, hit) if pole_hits else out
+
+
+def _raise_pole_on_grid(hit: np.ndarray, freq_hz: np.ndarray, pts: np.ndarray, discrete: bool,
+                        name: str = "sys") -> None:
+    """``ValueError`` naming the first grid frequency flagged in ``hit`` (a pole on the grid)."""
+    if not np.any(hit):
+        return
+    idx = np.flatnonzero(hit)
+    k = int(idx[0])
+    var = "z" if discrete else "s"
+    more = f" (and {idx.size - 1} more frequencies)" if idx.size > 1 else ""
+    raise ValueError(
+        f"{name} has a pole on the grid: freq_hz[{k}] = {freq_hz[k]:.6g} Hz ({var} = {complex(pts[k]):.6g}) "
+        f"is a pole of {name} to working accuracy{more}, where its response is infinite (or undefined, for a "
+        "pole cancelled by a zero); drop that frequency from freq_hz or move the grid off the pole"
+    )
 
 
 def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
@@ -164,8 +216,10 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     TypeError
         ``sys`` is not a python-control LTI object.
     ValueError
-        A bad grid, a frequency at or above Nyquist, ``dt=True``, or non-finite system
-        matrices.
+        A bad grid, a frequency at or above Nyquist, ``dt=True``, non-finite system
+        matrices, or a grid frequency that is a pole of ``sys`` (to working accuracy for a
+        state-space model, see :data:`POLE_RTOL`; an infinite or undefined response otherwise):
+        the message names the frequency.
 
     Notes
     -----
@@ -199,11 +253,13 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
             out = np.empty((C.shape[0], B.shape[1], f.size), dtype=complex)
             out[:] = D[:, :, None]
         else:
-            out = _ss_response(A, B, C, D, pts)
+            out, hit = _ss_response(A, B, C, D, pts, pole_hits=True)
+            _raise_pole_on_grid(hit, f, pts, bool(Ts))
     else:
         out = np.asarray(sys(pts), dtype=complex)
         if out.ndim == 1:
             out = out[None, None, :]
+        _raise_pole_on_grid(~np.all(np.isfinite(out), axis=(0, 1)), f, pts, bool(Ts))
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 
@@ -236,7 +292,10 @@ class FRFData:
                 f"got {r.shape}"
             )
         if not np.all(np.isfinite(r)):
-            raise ValueError("response contains non-finite values; drop or re-measure those points")
+            at = np.argwhere(~np.isfinite(r))[0]
+            where = (f"unit {at[0]}, index {at[1]}" if r.ndim == 2 else f"index {at[0]}") + f" ({f[at[-1]]:.6g} Hz)"
+            raise ValueError(f"response contains non-finite values (NaN/inf), the first at {where}; drop or "
+                             "re-measure those points")
         if self.coherence is not None:
             from .validation import check_coherence
 

@@ -14,23 +14,35 @@ CSV layout (the only one read or written)
     # Ts = 2.27272727273e-05 s
     # units = nm/V
     # format = reim
+    # meta = {"excitation": "stepped sine", "averages": 8}
+    # a free comment
     frequency_hz,drive0_re,drive0_im,drive1_re,drive1_im
     10.0,-1.2e3,3.4e-1,-1.1e3,2.9e-1
     ...
 
-* comment lines start with ``#``; ``Ts`` (seconds) and ``units`` (the response unit, e.g.
-  ``nm/V``) are stated there, ``format`` is ``reim`` or ``magphase``;
+* lines starting with ``#`` above the column header form the **header**. A header line of the
+  form ``# <key> = <value>`` with ``<key>`` one of ``Ts``, ``units``, ``format``, ``meta``
+  (any case) states that key: ``Ts`` the sampling time in seconds, ``units`` the response unit
+  (e.g. ``nm/V``), ``format`` ``reim`` or ``magphase``, ``meta`` a JSON object of further
+  metadata. Each key is stated at most once (a repeated key is an error: which line is right
+  cannot be told), and only above the column header (a key line among the data is an error).
+  Every other ``#`` line is a free comment and never sets a key; :func:`write_csv` writes a
+  comment that would read as a key line as ``# note: <comment>``;
 * the first column is the frequency in **Hz**; then two columns per unit: ``<name>_re``,
   ``<name>_im`` (real and imaginary parts) or ``<name>_mag_db``, ``<name>_phase_deg``
-  (``20 log10 |G|`` and the phase in degrees);
-* unit names must not contain commas.
+  (``20 log10 |G|`` and the phase in degrees), each pair optionally followed by
+  ``<name>_coh``, the magnitude-squared coherence (for every unit or for none);
+* unit names must not contain commas; the file is UTF-8 text (a leading byte-order mark, as
+  spreadsheet programs write, is accepted).
 """
 
 from __future__ import annotations
 
 import csv
-import io as _io
+import json
 import os
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -38,10 +50,27 @@ import control
 import numpy as np
 
 from .frequency import FRFData, check_Ts
+from .validation import check_coherence, describe
 
 __all__ = ["write_csv", "read_csv", "write_mat", "read_mat", "to_frd", "from_frd", "validate_frf"]
 
 _MAGIC = "hddlib FRF v1"
+#: Header keys of the CSV layout (lower case) and how messages spell them.
+_KEYS = {"ts": "Ts", "units": "units", "format": "format", "meta": "meta"}
+_KEY_RE = re.compile(r"^\s*#+\s*(ts|units|format|meta)\s*=(.*)$", re.IGNORECASE | re.DOTALL)
+#: meta entries that the file layout carries itself (not written to the ``meta`` line).
+_OWN_META = ("units", "unit_names", "source")
+
+
+def _key_line(line: str) -> tuple[str, str] | None:
+    """``(key, value)`` if ``line`` is a header key line of the CSV layout, else ``None``."""
+    m = _KEY_RE.match(line)
+    return (m.group(1).lower(), m.group(2).strip()) if m else None
+
+
+def _one_line(s: str) -> bool:
+    """``True`` unless ``s`` holds a line break (any that ``str.splitlines`` splits on)."""
+    return not s or s.splitlines() == [s]
 
 
 def _names(frf: FRFData, unit_names) -> list[str]:
@@ -53,8 +82,10 @@ def _names(frf: FRFData, unit_names) -> list[str]:
     if len(names) != n:
         raise ValueError(f"unit_names must give one name per unit ({n}), got {len(names)}")
     for s in names:
-        if not s or "," in s or "\n" in s:
+        if not s or "," in s or not _one_line(s):
             raise ValueError(f"unit name {s!r} is empty or contains a comma/newline; rename the unit")
+        if s != s.strip():
+            raise ValueError(f"unit name {s!r} starts or ends with a space (the reader strips it); rename the unit")
     if len(set(names)) != n:
         raise ValueError("unit_names must be unique")
     return names
@@ -69,19 +100,68 @@ def _check_frf(frf: Any, name: str = "frf") -> FRFData:
     return frf
 
 
+def _json_default(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"{type(v).__name__} is not JSON serialisable")
+
+
+def _extra_meta(meta: dict, stacklevel: int = 3) -> dict:
+    """The metadata a file keeps beside units and unit names, as JSON values.
+
+    Values JSON can hold are kept (numpy arrays and scalars as lists and numbers); any other
+    value (and a non-string key) is left out with a ``UserWarning`` naming it.
+    """
+    keep, dropped = {}, []
+    for k, v in meta.items():
+        if k in _OWN_META:
+            continue
+        if not isinstance(k, str):
+            dropped.append(k)
+            continue
+        try:
+            keep[k] = json.loads(json.dumps(v, default=_json_default))
+        except (TypeError, ValueError):
+            dropped.append(k)
+    if dropped:
+        warnings.warn(f"meta entries {dropped!r} are not written to the file: a file keeps only values JSON can "
+                      "hold (numbers, strings, booleans, None, lists, dicts with string keys, numpy arrays); "
+                      "convert them (e.g. str(value)) to keep them", UserWarning, stacklevel=stacklevel)
+    return keep
+
+
+def _freq_vector(freq_hz: Any, source: str, name: str = "frequencies") -> np.ndarray:
+    """The frequencies as a 1-D float array; a matrix (more than one axis longer than 1) is an error."""
+    f = np.asarray(freq_hz)
+    try:
+        if f.dtype.kind in "bcmM":
+            raise TypeError
+        f = f.astype(float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{source}: {name} must be real numbers (Hz), got dtype {f.dtype}") from None
+    if sum(d > 1 for d in f.shape) > 1:
+        raise ValueError(f"{source}: {name} must be a 1-D vector (one frequency per line), got an array of "
+                         f"shape {f.shape}; pass the frequency vector")
+    return f.ravel()
+
+
 def validate_frf(freq_hz, response, Ts, source: str = "data", unit_names=None, units: str = "",
-                 meta: dict | None = None) -> FRFData:
+                 meta: dict | None = None, coherence=None) -> FRFData:
     """Check measured lines and return them as :class:`FRFData` (``(n_units, F)``).
 
     Checks, each raising ``ValueError`` with ``source`` and the fix: a stated, positive ``Ts``;
-    finite frequencies; no repeated frequency; frequencies in increasing order (the offending row
-    is named: sort the file); every line ``>= 0`` and below Nyquist ``1/(2 Ts)``; finite responses
-    of shape ``(n_units, F)``.
+    a 1-D vector of finite frequencies; no repeated frequency; frequencies in increasing order
+    (the offending row is named: sort the file); every line ``>= 0`` and below Nyquist
+    ``1/(2 Ts)``; finite responses of shape ``(n_units, F)`` (the first non-finite value is
+    named by unit, line and frequency); ``coherence`` (optional) of the same shape, in
+    ``[0, 1]``.
     """
     if Ts is None:
         raise ValueError(f"{source}: no sampling time stated; give Ts (s) in the file header or as Ts=")
     Ts = check_Ts(Ts)
-    f = np.asarray(freq_hz, float).ravel()
+    f = _freq_vector(freq_hz, source)
     if f.size == 0:
         raise ValueError(f"{source}: no frequency lines")
     if not np.all(np.isfinite(f)):
@@ -109,14 +189,23 @@ def validate_frf(freq_hz, response, Ts, source: str = "data", unit_names=None, u
         raise ValueError(f"{source}: response must be (n_units, {f.size}), got {np.shape(response)}")
     if not np.all(np.isfinite(r)):
         ui, fi = np.argwhere(~np.isfinite(r))[0]
-        raise ValueError(f"{source}: non-finite response (unit {ui}, {f[fi]:.6g} Hz); re-measure or drop that line")
+        raise ValueError(f"{source}: non-finite response {r[ui, fi]} in response[{ui}] (unit {ui}) at line {fi} "
+                         f"({f[fi]:.6g} Hz); re-measure or drop that line")
+    coh = None
+    if coherence is not None:
+        c = np.asarray(coherence, float)
+        c = c[None] if c.ndim == 1 else c
+        try:
+            coh = check_coherence(c, r.shape)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{source}: {e}") from None
     md = dict(meta or {})
     md.update(units=str(units), source=str(source))
     if unit_names is not None:
         md["unit_names"] = [str(s) for s in unit_names]
         if len(md["unit_names"]) != r.shape[0]:
             raise ValueError(f"{source}: {len(md['unit_names'])} unit names for {r.shape[0]} units")
-    return FRFData(f, r, Ts=Ts, meta=md)
+    return FRFData(f, r, Ts=Ts, coherence=coh, meta=md)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -128,20 +217,29 @@ def write_csv(path, frf: FRFData, fmt: str = "reim", units: str | None = None, u
 
     ``units`` (default ``frf.meta["units"]``) is the response unit written in the header; values are
     written with 17 significant digits (a lossless round trip for ``reim``; ``magphase`` loses
-    nothing beyond rounding of the log and the angle). Raises ``ValueError`` for an unknown
-    ``fmt``, a missing ``Ts``, or bad unit names.
+    nothing beyond rounding of the log and the angle). ``frf.coherence`` is written as a
+    ``<name>_coh`` column per unit, the other entries of ``frf.meta`` (not ``units``,
+    ``unit_names``, ``source``) as the JSON ``meta`` line (a value JSON cannot hold is left out
+    with a ``UserWarning``). ``comment`` is one line of free text, written as ``# <comment>``,
+    or as ``# note: <comment>`` if it would otherwise read as a header key line (e.g.
+    ``"Ts = 2e-05 s on the old rig"``). Raises ``ValueError`` for an unknown ``fmt``, a missing
+    ``Ts``, a comment or units of more than one line, or bad unit names.
     """
     frf = _check_frf(frf)
     if fmt not in ("reim", "magphase"):
         raise ValueError(f"fmt must be 'reim' or 'magphase', got {fmt!r}")
     units = str(frf.meta.get("units", "") if units is None else units)
-    if "\n" in units or "\n" in comment:
-        raise ValueError("units and comment must be single lines")
+    if not isinstance(comment, str):
+        raise TypeError(f"comment must be a str (one line of text), got {describe(comment)}")
+    if not (_one_line(units) and _one_line(comment)):
+        raise ValueError("units and comment must be single lines (no line breaks)")
     names = _names(frf, unit_names)
+    extra = _extra_meta(frf.meta)
     R = np.atleast_2d(frf.response)
+    C = None if frf.coherence is None else np.atleast_2d(frf.coherence)
     cols = ["frequency_hz"]
     data = [frf.freq_hz]
-    for nm, r in zip(names, R):
+    for i, (nm, r) in enumerate(zip(names, R)):
         if fmt == "reim":
             cols += [f"{nm}_re", f"{nm}_im"]
             data += [r.real, r.imag]
@@ -150,11 +248,17 @@ def write_csv(path, frf: FRFData, fmt: str = "reim", units: str | None = None, u
                 raise ValueError(f"unit {nm!r} has a zero response: no magnitude in dB; use fmt='reim'")
             cols += [f"{nm}_mag_db", f"{nm}_phase_deg"]
             data += [20 * np.log10(np.abs(r)), np.degrees(np.angle(r))]
+        if C is not None:
+            cols.append(f"{nm}_coh")
+            data.append(C[i])
     path = Path(path)
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
         fh.write(f"# {_MAGIC}\n# Ts = {frf.Ts:.17g} s\n# units = {units}\n# format = {fmt}\n")
+        if extra:
+            fh.write(f"# meta = {json.dumps(extra)}\n")
         if comment:
-            fh.write(f"# {comment}\n")
+            line = f"# {comment}"
+            fh.write((f"# note: {comment}" if _key_line(line) else line) + "\n")
         w = csv.writer(fh)
         w.writerow(cols)
         for row in np.column_stack(data):
@@ -162,83 +266,186 @@ def write_csv(path, frf: FRFData, fmt: str = "reim", units: str | None = None, u
     return path
 
 
-def _header(lines: list[str], source: str) -> dict:
-    out = {}
-    for ln in lines:
-        body = ln.lstrip("#").strip()
-        if "=" in body:
-            k, v = body.split("=", 1)
-            out[k.strip().lower()] = v.strip()
-    if "ts" in out:
-        v = out["ts"].split()
-        try:
-            out["ts"] = float(v[0])
-        except (ValueError, IndexError):
-            raise ValueError(f"{source}: cannot read the header 'Ts = {out['ts']}'; write e.g. 'Ts = 2.5e-05 s'") from None
-        if len(v) > 1 and v[1] not in ("s", "sec", "seconds"):
-            raise ValueError(f"{source}: Ts must be stated in seconds, got unit {v[1]!r}")
-    return out
+def _header_Ts(value: str, line_no: int, source: str) -> float:
+    v = value.split()
+    try:
+        T = float(v[0])
+    except (ValueError, IndexError):
+        raise ValueError(f"{source}: cannot read the header line {line_no} 'Ts = {value}'; write e.g. "
+                         "'Ts = 2.5e-05 s'") from None
+    if len(v) > 1 and v[1] not in ("s", "sec", "seconds"):
+        raise ValueError(f"{source}: Ts must be stated in seconds, got unit {v[1]!r}")
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"{source}: the header line {line_no} states Ts = {value!r}: the sampling time must be "
+                         "a positive, finite number of seconds")
+    return T
+
+
+def _csv_cells(line: str, line_no: int, source: str) -> list[str]:
+    try:
+        return next(csv.reader([line]))
+    except (csv.Error, StopIteration) as e:
+        raise ValueError(f"{source}: line {line_no} is not a CSV row ({e}); check its quotes") from None
+
+
+def _columns(cols: list[str], source: str) -> tuple[list[str], list[str], list[int], list[int | None]]:
+    """Unit names, kinds, first-column index and coherence-column index (or None) per unit."""
+    if cols[0].lower() != "frequency_hz":
+        raise ValueError(f"{source}: the first column must be 'frequency_hz' (Hz), got {cols[0]!r}")
+    rest = cols[1:]
+    if len(rest) < 2:
+        raise ValueError(f"{source}: after frequency_hz expect two columns per unit, got {len(rest)}")
+    names, kinds, first, coh = [], [], [], []
+    i = 0
+    while i < len(rest):
+        a = rest[i]
+        b = rest[i + 1] if i + 1 < len(rest) else None
+        if a.endswith("_re") and b == a[:-3] + "_im":
+            nm, kind = a[:-3], "reim"
+        elif a.endswith("_mag_db") and b == a[:-7] + "_phase_deg":
+            nm, kind = a[:-7], "magphase"
+        else:
+            raise ValueError(f"{source}: columns {a!r}, {b!r} do not pair as <name>_re,<name>_im or "
+                             "<name>_mag_db,<name>_phase_deg (each pair optionally followed by <name>_coh)")
+        if not nm:
+            raise ValueError(f"{source}: column {a!r} has no unit name before the suffix; name the unit")
+        names.append(nm)
+        kinds.append(kind)
+        first.append(1 + i)
+        i += 2
+        if i < len(rest) and rest[i] == nm + "_coh":
+            coh.append(1 + i)
+            i += 1
+        else:
+            coh.append(None)
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{source}: unit names {dup} appear in more than one column pair; name each unit once")
+    has = [c is not None for c in coh]
+    if any(has) and not all(has):
+        raise ValueError(f"{source}: coherence columns (<name>_coh) for units "
+                         f"{[n for n, h in zip(names, has) if h]} only; give one for every unit or none")
+    return names, kinds, first, coh
 
 
 def read_csv(path, Ts: float | None = None) -> FRFData:
     """Read a CSV file in the layout of this module and validate it (see :func:`validate_frf`).
 
     ``Ts`` (s) is needed when the header does not state it; when both are given they must agree
-    to 1e-9 relative. Raises ``ValueError`` naming the file for a missing ``Ts``, disagreeing
-    ``Ts``, a first column that is not ``frequency_hz``, columns that do not pair up as
-    ``<name>_re/<name>_im`` or ``<name>_mag_db/<name>_phase_deg``, unreadable numbers, and
-    every check of :func:`validate_frf`.
+    to 1e-9 relative. The header keys (``Ts``, ``units``, ``format``, ``meta``) are read from
+    the ``# <key> = <value>`` lines above the column header only, each once; other comment
+    lines are free text. Raises ``ValueError`` naming the file (and the line) for text that is
+    not UTF-8, a key stated twice or below the column header, a missing or disagreeing ``Ts``,
+    a first column that is not ``frequency_hz``, columns that do not pair up as
+    ``<name>_re/<name>_im`` or ``<name>_mag_db/<name>_phase_deg`` (each optionally followed by
+    ``<name>_coh``), no data rows, a row with the wrong number of cells, unreadable or
+    non-finite numbers, and every check of :func:`validate_frf`.
     """
     path = Path(path)
     src = os.fspath(path)
-    text = path.read_text()
-    lines = text.splitlines()
-    head = [ln for ln in lines if ln.lstrip().startswith("#")]
-    body = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-    hd = _header(head, src)
-    Ts_file = hd.get("ts")
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")  # a leading byte-order mark is dropped
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{src}: not UTF-8 text (undecodable byte at offset {e.start}); save the file as "
+                         "UTF-8 (e.g. 'CSV UTF-8' in a spreadsheet program)") from None
+    keys: dict[str, tuple[str, int]] = {}
+    col_no, cols, rows = None, None, []
+    for no, ln in enumerate(text.splitlines(), 1):
+        s = ln.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            kv = _key_line(ln)
+            if kv is None:
+                continue  # a free comment
+            k, v = kv
+            if col_no is not None:
+                raise ValueError(f"{src}: line {no} states the header key {_KEYS[k]} after the column header "
+                                 f"(line {col_no}); header keys belong above the column header: move the line "
+                                 "up, or start a remark with '# note:'")
+            if k in keys:
+                raise ValueError(f"{src}: the header states {_KEYS[k]} twice (lines {keys[k][1]} and {no}); which "
+                                 f"one is right cannot be told: keep one line (a remark such as a comment written "
+                                 "by an older write_csv starts with '# note:')")
+            keys[k] = (v, no)
+            continue
+        cells = _csv_cells(ln, no, src)
+        if col_no is None:
+            col_no, cols = no, [c.strip() for c in cells]
+        else:
+            rows.append((no, cells))
+    Ts_file = _header_Ts(*keys["ts"], src) if "ts" in keys else None
     if Ts is not None and Ts_file is not None:
         if not np.isclose(check_Ts(Ts), Ts_file, rtol=1e-9, atol=0):
             raise ValueError(f"{src}: Ts={Ts!r} s given, but the file states Ts = {Ts_file!r} s; pass the right one")
     Ts_use = Ts if Ts is not None else Ts_file
-    if not body:
+    if cols is None:
         raise ValueError(f"{src}: no column header and no data")
-    rows = list(csv.reader(_io.StringIO("\n".join(body))))
-    cols = [c.strip() for c in rows[0]]
-    if cols[0].lower() != "frequency_hz":
-        raise ValueError(f"{src}: the first column must be 'frequency_hz' (Hz), got {cols[0]!r}")
-    rest = cols[1:]
-    if len(rest) == 0 or len(rest) % 2:
-        raise ValueError(f"{src}: after frequency_hz expect two columns per unit, got {len(rest)}")
-    names, kinds = [], []
-    for a, b in zip(rest[0::2], rest[1::2]):
-        if a.endswith("_re") and b == a[:-3] + "_im":
-            names.append(a[:-3])
-            kinds.append("reim")
-        elif a.endswith("_mag_db") and b == a[:-7] + "_phase_deg":
-            names.append(a[:-7])
-            kinds.append("magphase")
-        else:
-            raise ValueError(f"{src}: columns {a!r}, {b!r} do not pair as <name>_re,<name>_im or "
-                             "<name>_mag_db,<name>_phase_deg")
-    fmt = hd.get("format")
+    names, kinds, first, coh_cols = _columns(cols, src)
+    fmt = keys["format"][0] if "format" in keys else None
     if fmt is not None and fmt not in ("reim", "magphase"):
         raise ValueError(f"{src}: header format must be reim or magphase, got {fmt!r}")
     if fmt is not None and any(k != fmt for k in kinds):
         raise ValueError(f"{src}: header says format = {fmt} but the columns are {sorted(set(kinds))}")
-    try:
-        D = np.array([[float(v) for v in r] for r in rows[1:]], float)
-    except ValueError as e:
-        raise ValueError(f"{src}: unreadable number ({e}); every cell must be a number") from None
-    if D.ndim != 2 or D.shape[1] != len(cols):
-        bad = next(i for i, r in enumerate(rows[1:], 1) if len(r) != len(cols))
-        raise ValueError(f"{src}: data row {bad} has {len(rows[bad])} cells, the header {len(cols)}")
+    meta = {}
+    if "meta" in keys:
+        v, no = keys["meta"]
+        try:
+            meta = json.loads(v)
+        except ValueError as e:
+            raise ValueError(f"{src}: the header line {no} 'meta = ...' is not valid JSON ({e})") from None
+        if not isinstance(meta, dict):
+            raise ValueError(f"{src}: the header line {no} 'meta = ...' must be a JSON object {{...}}, got "
+                             f"{type(meta).__name__}")
+    if not rows:
+        raise ValueError(f"{src}: no data rows after the column header (line {col_no}); add one line per "
+                         "frequency")
+    n_col = len(cols)
+    vals = []
+    for no, cells in rows:
+        if len(cells) != n_col:
+            raise ValueError(f"{src}: line {no} has {len(cells)} cells, the column header (line {col_no}) "
+                             f"{n_col}; every data line needs one number per column")
+        try:
+            vals.append([float(c) for c in cells])
+        except ValueError:
+            j = next(j for j, c in enumerate(cells) if not _is_float(c))
+            raise ValueError(f"{src}: line {no}, column {cols[j]!r}: cannot read {cells[j]!r} as a number; every "
+                             "cell must be a number") from None
+    D = np.array(vals, float)
+    bad = np.argwhere(~np.isfinite(D))
+    if bad.size:
+        i, j = bad[0]
+        no = rows[i][0]
+        if j == 0:
+            raise ValueError(f"{src}: line {no}: non-finite frequency {rows[i][1][0].strip()!r}; remove that line")
+        raise ValueError(f"{src}: non-finite response at line {no}, column {cols[j]!r} ({D[i, 0]:.6g} Hz): "
+                         f"{rows[i][1][j].strip()!r}; re-measure or drop that line")
     f = D[:, 0]
     R = np.empty((len(names), f.size), complex)
-    for i, kind in enumerate(kinds):
-        a, b = D[:, 1 + 2 * i], D[:, 2 + 2 * i]
-        R[i] = a + 1j * b if kind == "reim" else 10 ** (a / 20) * np.exp(1j * np.radians(b))
-    return validate_frf(f, R, Ts_use, src, names, hd.get("units", ""))
+    for i, (kind, j) in enumerate(zip(kinds, first)):
+        a, b = D[:, j], D[:, j + 1]
+        if kind == "reim":
+            R[i] = a + 1j * b
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):
+                R[i] = 10 ** (a / 20) * np.exp(1j * np.radians(b))
+            if not np.all(np.isfinite(R[i])):
+                k = int(np.flatnonzero(~np.isfinite(R[i]))[0])
+                raise ValueError(f"{src}: line {rows[k][0]}, unit {names[i]!r}: {a[k]:.6g} dB, {b[k]:.6g} deg is no "
+                                 "finite response; check the numbers")
+    coh = None if coh_cols[0] is None else D[:, coh_cols].T
+    return validate_frf(f, R, Ts_use, src, names, keys["units"][0] if "units" in keys else "", meta=meta,
+                        coherence=coh)
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,28 +455,42 @@ def write_mat(path, frf: FRFData, units: str | None = None, unit_names=None) -> 
     """Write ``frf`` to a MATLAB ``.mat`` file (``scipy.io.savemat``).
 
     Variables: ``freq_hz`` (1 x F, Hz), ``response`` (n_units x F, complex), ``Ts`` (s),
-    ``units`` (string), ``unit_names`` (cell array of strings).
+    ``units`` (string), ``unit_names`` (cell array of strings), and when present ``coherence``
+    (n_units x F) and ``meta_json`` (the other entries of ``frf.meta`` as a JSON string; a
+    value JSON cannot hold is left out with a ``UserWarning``).
     """
     import scipy.io
 
     frf = _check_frf(frf)
     names = _names(frf, unit_names)
     units = str(frf.meta.get("units", "") if units is None else units)
-    scipy.io.savemat(path, {"freq_hz": frf.freq_hz[None, :], "response": np.atleast_2d(frf.response),
-                            "Ts": float(frf.Ts), "units": units,
-                            "unit_names": np.array(names, dtype=object)}, do_compression=True)
+    extra = _extra_meta(frf.meta)
+    var = {"freq_hz": frf.freq_hz[None, :], "response": np.atleast_2d(frf.response),
+           "Ts": float(frf.Ts), "units": units, "unit_names": np.array(names, dtype=object)}
+    if frf.coherence is not None:
+        var["coherence"] = np.atleast_2d(frf.coherence)
+    if extra:
+        var["meta_json"] = json.dumps(extra)
+    scipy.io.savemat(path, var, do_compression=True)
     return Path(path)
 
 
 def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_key: str = "response",
-             Ts_key: str = "Ts") -> FRFData:
+             Ts_key: str = "Ts", real_ok: bool = False) -> FRFData:
     """Read FRFs from a ``.mat`` file (``scipy.io.loadmat``; MATLAB v7.3/HDF5 files are not read).
 
     ``freq_key`` names the frequency vector (Hz), ``response_key`` the complex responses, as
     ``(n_units, F)`` or ``(F, n_units)`` (the axis of length F is taken as frequency; a square
-    array is read as ``(n_units, F)``), ``Ts_key`` the sampling time (s), used unless ``Ts`` is
-    given (they must agree if both are there). Optional ``units`` and ``unit_names`` variables
-    are read. Raises ``ValueError`` for missing variables and every check of :func:`validate_frf`.
+    array is read as ``(n_units, F)``), ``Ts_key`` the sampling time (s, a scalar or a
+    one-element array), used unless ``Ts`` is given (they must agree if both are there).
+    Optional ``units``, ``unit_names``, ``coherence`` and ``meta_json`` variables are read.
+
+    A real ``response`` (no imaginary part) is refused: read as complex, every phase would be
+    zero. Pass ``real_ok=True`` only if the response really is real.
+
+    Raises ``ValueError`` for a file that is not a ``.mat`` file, missing variables, a ``Ts``
+    of several values, a real response without ``real_ok``, a frequency matrix, and every
+    check of :func:`validate_frf`.
     """
     import scipy.io
 
@@ -278,26 +499,64 @@ def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_
         m = scipy.io.loadmat(path, squeeze_me=True)
     except NotImplementedError:
         raise ValueError(f"{src}: MATLAB v7.3 (HDF5) file; save it with save(..., '-v7') and read again") from None
+    except OSError:
+        raise
+    except Exception as e:  # noqa: BLE001 - scipy raises several kinds for a file that is not .mat
+        raise ValueError(f"{src}: not a MATLAB .mat file ({type(e).__name__}: {e}); save the data with MATLAB "
+                         "save(..., '-v7') or scipy.io.savemat (for a CSV file use read_csv)") from None
     for k in (freq_key, response_key):
         if k not in m:
             keys = sorted(k_ for k_ in m if not k_.startswith("__"))
             raise ValueError(f"{src}: no variable {k!r}; variables are {keys}; pass freq_key=/response_key=")
-    f = np.atleast_1d(np.asarray(m[freq_key], float)).ravel()
+    f = np.atleast_1d(_freq_vector(m[freq_key], src, repr(freq_key)))
     r = np.atleast_1d(np.asarray(m[response_key]))
+    if r.dtype.kind not in "iufc":
+        raise ValueError(f"{src}: {response_key!r} must be numeric (complex FRF values), got dtype {r.dtype}")
+    if r.dtype.kind != "c" and not real_ok:
+        raise ValueError(f"{src}: {response_key!r} is real (no imaginary part): an FRF has magnitude and phase, "
+                         "and read as complex every phase would be 0. Store the complex response (MATLAB: "
+                         "complex(re, im)); if the response really is real, pass real_ok=True")
     if r.ndim == 1:
         r = r[None]
     if r.ndim != 2:
         raise ValueError(f"{src}: {response_key!r} must be 2-D (n_units x F), got shape {r.shape}")
     if r.shape[1] != f.size and r.shape[0] == f.size:
         r = r.T
-    Ts_file = float(m[Ts_key]) if Ts_key in m else None
+    Ts_file = None
+    if Ts_key in m:
+        v = np.asarray(m[Ts_key])
+        if v.size != 1:
+            raise ValueError(f"{src}: {Ts_key!r} has {v.size} values (shape {v.shape}); store one sampling time "
+                             "in seconds")
+        try:
+            Ts_file = float(v.reshape(()))
+        except (TypeError, ValueError):
+            raise ValueError(f"{src}: {Ts_key!r} is not a number ({describe(v.reshape(()).item())}); store "
+                             "the sampling time in seconds") from None
     if Ts is not None and Ts_file is not None and not np.isclose(check_Ts(Ts), Ts_file, rtol=1e-9, atol=0):
         raise ValueError(f"{src}: Ts={Ts!r} s given, but the file states {Ts_key} = {Ts_file!r} s")
     names = m.get("unit_names")
     if names is not None:
         names = [str(s) for s in np.atleast_1d(names)]
     units = str(m["units"]) if "units" in m and np.size(m["units"]) else ""
-    return validate_frf(f, r, Ts if Ts is not None else Ts_file, src, names, units)
+    coh = None
+    if "coherence" in m:
+        coh = np.atleast_1d(np.asarray(m["coherence"]))
+        if coh.dtype.kind not in "iuf":
+            raise ValueError(f"{src}: 'coherence' must be real numbers in [0, 1], got dtype {coh.dtype}")
+        coh = coh.astype(float)
+        coh = coh[None] if coh.ndim == 1 else coh
+        if coh.shape != r.shape and coh.T.shape == r.shape:
+            coh = coh.T
+    meta = {}
+    if "meta_json" in m:
+        try:
+            meta = json.loads(str(m["meta_json"]))
+        except ValueError as e:
+            raise ValueError(f"{src}: 'meta_json' is not valid JSON ({e})") from None
+        if not isinstance(meta, dict):
+            raise ValueError(f"{src}: 'meta_json' must hold a JSON object {{...}}, got {type(meta).__name__}")
+    return validate_frf(f, r, Ts if Ts is not None else Ts_file, src, names, units, meta=meta, coherence=coh)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -316,15 +575,19 @@ def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:
     """A population from ``control.FrequencyResponseData``: one SISO FRD per unit (a list) or one
     FRD with ``n_units`` outputs and one input. All units must share one frequency grid.
 
-    ``Ts`` defaults to the FRD's ``dt`` (which must then be a positive number: an FRD with
-    ``dt = 0`` or ``None`` carries no sampling time). Raises ``TypeError`` for other objects and
-    ``ValueError`` for differing grids or sampling times, a MIMO FRD, and every check of
-    :func:`validate_frf`.
+    ``Ts`` defaults to the FRD's ``dt`` (which must then be a positive number). An FRD with
+    ``dt = None`` or ``dt = True`` states no sampling time: pass ``Ts``. An FRD with ``dt = 0``
+    (continuous time, python-control's default when no ``dt`` is given) is refused, alone, with
+    ``Ts`` or beside sampled FRDs: build the FRD of a measurement with its sampling time,
+    ``control.FrequencyResponseData(response, omega, dt=Ts)``. Raises ``TypeError`` for other
+    objects and ``ValueError`` for differing grids or sampling times, a continuous FRD, a MIMO
+    FRD, and every check of :func:`validate_frf`.
     """
     items = list(frd) if isinstance(frd, (list, tuple)) else [frd]
     if not items:
         raise ValueError("frd is empty")
-    R, names, w0, dts = [], [], None, set()
+    R, names, w0, dts, cont = [], [], None, {}, []
+    label = (lambda j: f"frd[{j}]") if isinstance(frd, (list, tuple)) else (lambda j: "frd")
     for j, d in enumerate(items):
         if not isinstance(d, control.FrequencyResponseData):
             raise TypeError(f"frd[{j}] must be control.FrequencyResponseData, got {type(d).__name__}")
@@ -340,11 +603,24 @@ def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:
         for o in range(H.shape[0]):
             R.append(H[o, 0])
             names.append(d.name if H.shape[0] == 1 else f"{d.name}_{o}")
-        if d.dt not in (None, 0, True, False):
-            dts.add(float(d.dt))
+        if d.dt is None or d.dt is True:
+            continue  # no sampling time stated
+        if d.dt is False or d.dt == 0:
+            cont.append(j)
+        else:
+            dts.setdefault(float(d.dt), j)
+    fix = "build the FRD of a measurement with its sampling time: control.FrequencyResponseData(response, omega, dt=Ts)"
+    if cont and dts:
+        T, j = next(iter(dts.items()))
+        raise ValueError(f"{label(cont[0])} is continuous-time (dt=0) but {label(j)} is sampled (dt={T!r} s): "
+                         f"continuous and sampled FRDs do not mix; {fix}")
+    if cont:
+        given = f"; Ts={Ts!r} s does not make a continuous FRD sampled" if Ts is not None else ""
+        raise ValueError(f"{label(cont[0])} is continuous-time (dt=0, python-control's default when no dt is "
+                         f"given), not a sampled measurement{given}; {fix}")
     if len(dts) > 1:
         raise ValueError(f"the FRDs have different sampling times {sorted(dts)}")
-    Ts_frd = dts.pop() if dts else None
+    Ts_frd = next(iter(dts)) if dts else None
     if Ts is not None and Ts_frd is not None and not np.isclose(check_Ts(Ts), Ts_frd, rtol=1e-9, atol=0):
         raise ValueError(f"Ts={Ts!r} s given, but the FRD has dt={Ts_frd!r} s")
     if len(set(names)) != len(names):

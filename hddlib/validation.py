@@ -172,6 +172,12 @@ def _as_array(x: Any, name: str, kind: str) -> np.ndarray:
     return a
 
 
+def _first_bad(a: np.ndarray) -> str:
+    """``"index i"`` (1-D) or ``"index (i, j, ...)"`` of the first non-finite entry of ``a``."""
+    at = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+    return f"index {at[0]}" if len(at) == 1 else f"index {at}" if at else "the scalar"
+
+
 def _check_shape(a: np.ndarray, name: str, ndim=None, shape=None) -> None:
     if ndim is not None:
         nds = (ndim,) if isinstance(ndim, int) else tuple(ndim)
@@ -203,7 +209,8 @@ def check_real_array(x: Any, name: str, *, ndim=None, shape=None, finite: bool =
     u = f" ({unit})" if unit else ""
     if finite and not np.all(np.isfinite(a)):
         bad = int(np.sum(~np.isfinite(a)))
-        raise ValueError(f"{name}{u} contains {bad} non-finite value(s) (NaN/inf); clean or drop them")
+        raise ValueError(f"{name}{u} contains {bad} non-finite value(s) (NaN/inf), the first at "
+                         f"{_first_bad(a)}; clean or drop them")
     if positive and np.any(a <= 0):
         raise ValueError(f"{name}{u} must be strictly positive, got min {np.nanmin(a):.3g}")
     if nonneg and np.any(a < 0):
@@ -234,7 +241,8 @@ def check_complex_array(x: Any, name: str, *, ndim=None, shape=None, finite: boo
         raise ValueError(f"{name} must not be empty")
     if finite and not np.all(np.isfinite(a)):
         bad = int(np.sum(~np.isfinite(a)))
-        raise ValueError(f"{name} contains {bad} non-finite value(s) (NaN/inf); drop or re-measure those points")
+        raise ValueError(f"{name} contains {bad} non-finite value(s) (NaN/inf), the first at {_first_bad(a)}; "
+                         "drop or re-measure those points")
     if nonzero and np.any(a == 0):
         raise ValueError(f"{name} contains exact zeros; the relative error is undefined there")
     return a
@@ -326,8 +334,9 @@ def check_frf(freq_hz: Any, G: Any, Ts: float | None = None, name: str = "frf", 
         A = A[None, None, :] if A.ndim == 1 else (A[:, None, :] if A.ndim == 2 else A)
     if not np.all(np.isfinite(A)):
         bad = int(np.sum(~np.isfinite(A)))
-        raise ValueError(f"{name} contains {bad} non-finite value(s) (NaN/inf); drop those "
-                         "frequencies or re-measure")
+        k = int(np.argwhere(~np.isfinite(A))[0][-1])
+        raise ValueError(f"{name} contains {bad} non-finite value(s) (NaN/inf), the first at "
+                         f"{_first_bad(A)} ({f[k]:.6g} Hz); drop those frequencies or re-measure")
     if nonzero and np.any(A == 0):
         raise ValueError(f"{name} contains exact zeros; the relative error is undefined there")
     return f, A

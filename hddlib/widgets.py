@@ -42,6 +42,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from .validation import check_int, check_real
+
 __all__ = ["SliderSpec", "Frames", "render_frames", "frame_widget", "MAX_FRAMES", "MAX_SLIDERS"]
 
 #: Most frames one widget may hold (every combination of the slider values): each frame is a PNG
@@ -49,6 +51,8 @@ __all__ = ["SliderSpec", "Frames", "render_frames", "frame_widget", "MAX_FRAMES"
 MAX_FRAMES = 40
 #: Most sliders one widget may have.
 MAX_SLIDERS = 2
+#: The first eight bytes of every PNG file.
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _format_value(v: Any) -> str:
@@ -80,7 +84,8 @@ class SliderSpec:
     Raises
     ------
     TypeError
-        If ``name`` or ``label`` is not a string, or ``values`` is a string or not a sequence.
+        If ``name`` or ``label`` is not a string, or ``values`` is a string or not a sequence
+        (a list, tuple, range or 1-D array: a set or a dict has no slider order of its own).
     ValueError
         If ``name`` is not an identifier, ``label`` is empty, ``values`` is empty, or ``labels``
         has the wrong length or repeats a string (the slider could not tell the values apart).
@@ -104,9 +109,17 @@ class SliderSpec:
         if not self.label.strip():
             raise ValueError(f"SliderSpec {self.name!r}: label is empty; say in plain words what the slider sets")
         vals = self.values
-        if isinstance(vals, str | bytes) or not hasattr(vals, "__len__") or not hasattr(vals, "__iter__"):
+        if isinstance(vals, np.ndarray):
+            if vals.ndim != 1:
+                raise ValueError(
+                    f"SliderSpec {self.name!r}: values must be a 1-D list/tuple/array, got an array of shape {vals.shape}"
+                )
+        elif isinstance(vals, str | bytes) or not isinstance(vals, Sequence):
+            # a set (or dict, generator) has no order of its own: the slider order would be arbitrary
             raise TypeError(
-                f"SliderSpec {self.name!r}: values must be a list/tuple/array of values, got {type(vals).__name__}"
+                f"SliderSpec {self.name!r}: values must be a list/tuple/array of values in slider order, got "
+                f"{type(vals).__name__}" + (" (a set has no order: pass sorted(values) or a list)"
+                                            if isinstance(vals, set | frozenset) else "")
             )
         vals = tuple(np.asarray(vals).tolist()) if isinstance(vals, np.ndarray) else tuple(vals)
         if len(vals) == 0:
@@ -149,6 +162,23 @@ class Frames:
 
     specs: tuple[SliderSpec, ...]
     images: dict[tuple[int, ...], bytes]
+
+    def __post_init__(self) -> None:
+        specs = tuple(self.specs) if isinstance(self.specs, list | tuple) else None
+        if specs is None or not all(isinstance(s, SliderSpec) for s in specs):
+            raise TypeError(f"Frames: specs must be a tuple of SliderSpec, got {self.specs!r}")
+        object.__setattr__(self, "specs", specs)
+        if not isinstance(self.images, dict):
+            raise TypeError(f"Frames: images must be a dict of PNG bytes keyed by index tuples, got "
+                            f"{type(self.images).__name__}")
+        for key, png in self.images.items():
+            if not isinstance(png, bytes | bytearray):
+                raise TypeError(f"Frames: the frame at {key!r} must be PNG bytes, got {type(png).__name__}")
+            if not png.startswith(_PNG_SIGNATURE):
+                raise ValueError(
+                    f"Frames: the frame at {key!r} is not a PNG image (it starts {bytes(png[:8])!r}, a PNG "
+                    f"starts {_PNG_SIGNATURE!r}); make the frames with render_frames"
+                )
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -221,8 +251,8 @@ def render_frames(
     Raises
     ------
     TypeError
-        If ``draw`` is not callable, a spec is not a :class:`SliderSpec`, or ``draw`` does not return a
-        Figure.
+        If ``draw`` is not callable, a spec is not a :class:`SliderSpec`, ``draw`` does not return a
+        Figure, ``dpi`` is not a number or ``max_frames`` not an int.
     ValueError
         If no spec or more than two are given, two specs share a name, the combinations exceed
         ``max_frames``, or ``dpi``/``colors`` are out of range.
@@ -242,14 +272,15 @@ def render_frames(
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise ValueError(f"render_frames: two sliders set the same parameter {names!r}")
+    # TypeError for a string or None, ValueError out of range (the values themselves are used as given)
+    check_int(max_frames, "render_frames: max_frames (the most frames allowed)", min_value=1)
+    check_real(dpi, "render_frames: dpi", lo=10.0, hi=300.0, unit="dots per inch")
     n = math.prod(len(s) for s in specs)
     if n > max_frames:
         raise ValueError(
             f"render_frames: {' x '.join(str(len(s)) for s in specs)} = {n} frames exceed max_frames={max_frames}; "
             "offer fewer values (10-30 frames per widget keep the page small)"
         )
-    if not (np.isfinite(dpi) and 10 <= dpi <= 300):
-        raise ValueError(f"render_frames: dpi must be within [10, 300], got {dpi!r}")
     if not (isinstance(colors, int | np.integer) and 2 <= colors <= 256):
         raise ValueError(f"render_frames: colors must be an int within [2, 256], got {colors!r}")
 

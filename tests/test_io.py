@@ -114,10 +114,15 @@ def test_frd_round_trip_and_checks():
     # one FRD with several outputs
     multi = control.FrequencyResponseData(frf.response[:, None, :], 2 * np.pi * frf.freq_hz, dt=TS)
     assert hio.from_frd(multi).n_units == 3
-    nodt = control.FrequencyResponseData(frf.response[0], 2 * np.pi * frf.freq_hz)
+    nodt = control.FrequencyResponseData(frf.response[0], 2 * np.pi * frf.freq_hz, dt=None)
     with pytest.raises(ValueError, match="no sampling time"):
         hio.from_frd(nodt)
     assert hio.from_frd(nodt, Ts=TS).n_units == 1
+    # python-control's default dt = 0 is continuous time: not a sampled measurement, even with Ts=
+    cont = control.FrequencyResponseData(frf.response[0], 2 * np.pi * frf.freq_hz)
+    for kw in ({}, {"Ts": TS}):
+        with pytest.raises(ValueError, match=r"continuous-time \(dt=0"):
+            hio.from_frd(cont, **kw)
     other = control.FrequencyResponseData(frf.response[0][:-1], 2 * np.pi * frf.freq_hz[:-1], dt=TS)
     with pytest.raises(ValueError, match="grid"):
         hio.from_frd([frds[0], other])

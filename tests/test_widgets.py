@@ -153,4 +153,8 @@ def test_bad_render_calls():
     with pytest.raises(TypeError, match="render_frames"):
         frame_widget({"alpha": b""})
     with pytest.raises(ValueError, match="does not fit"):
-        frame_widget(Frames((SliderSpec("alpha", [0.1], "ζ"),), {(0,): b""}), index=[2])
+        frame_widget(Frames((SliderSpec("alpha", [0.1], "ζ"),), {(0,): b"\x89PNG\r\n\x1a\n"}), index=[2])
+    with pytest.raises(ValueError, match="not a PNG"):
+        Frames((SliderSpec("alpha", [0.1], "ζ"),), {(0,): b""})
+    with pytest.raises(TypeError, match="list/tuple/array"):
+        SliderSpec("alpha", {0.1, 0.2}, "ζ")

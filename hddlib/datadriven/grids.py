@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..frequency import check_grid, check_Ts
+from ..validation import check_complex_array, check_real
 
 __all__ = ["DataSupportWarning", "DataSupportError", "DataSupport", "check_data_support", "nyquist_lines",
            "dense_lines", "append_stability_lines"]
@@ -160,20 +161,26 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
     DataSupport with the ranges to measure more densely and suggested lines (per flagged range
     enough lines to bring the phase step below the limit, and :func:`nyquist_lines` for a gap).
 
-    Raises ``ValueError`` for a bad grid, shape or ``action``.
+    Raises ``ValueError`` for a bad grid, shape or ``action``, non-finite ``G``, and a
+    ``nyquist_fraction`` outside ``(0, 1)``, a ``max_phase_step_deg`` outside ``(0, 180]`` or a
+    ``max_peak_ratio_db <= 0`` (NaN and infinities included); ``TypeError`` for a tolerance
+    that is not a real number.
     """
     if action not in ("warn", "raise", "report"):
         raise ValueError(f"action must be 'warn', 'raise' or 'report', got {action!r}")
     Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts, name="freq_hz")
-    H = np.asarray(G, complex)
-    if H.shape[-1] != f.size:
+    nyquist_fraction = check_real(nyquist_fraction, "nyquist_fraction (of the Nyquist frequency)", lo=0.0,
+                                  hi=1.0, lo_open=True, hi_open=True)
+    max_phase_step_deg = check_real(max_phase_step_deg, "max_phase_step_deg", lo=0.0, lo_open=True, hi=180.0,
+                                    unit="deg")
+    max_peak_ratio_db = check_real(max_peak_ratio_db, "max_peak_ratio_db", lo=0.0, lo_open=True, unit="dB")
+    H = check_complex_array(G, "G", nonempty=False)
+    if H.ndim == 0 or H.shape[-1] != f.size:
         raise ValueError(f"G must have frequency as its last axis of length {f.size}, got shape {H.shape}")
     H = H.reshape(-1, f.size) if H.ndim > 1 else H[None]
     n_plant_axis = np.asarray(G).shape[0] if np.ndim(G) > 1 else 1
     per = H.shape[0] // n_plant_axis
-    if not 0 < nyquist_fraction < 1:
-        raise ValueError(f"nyquist_fraction must be in (0, 1), got {nyquist_fraction!r}")
     nyq = 0.5 / Ts
     sup = DataSupport(f, Ts)
     if f[-1] < nyquist_fraction * nyq:

@@ -55,7 +55,7 @@ import numpy as np
 from hddlib.frequency import check_grid
 from hddlib.frequency import check_Ts as _check_Ts
 
-from ..validation import as_generator
+from ..validation import as_generator, check_positive
 from .models import IEEJ_TRACK_PITCH_NM, TS_IEEJ
 
 __all__ = [
@@ -140,12 +140,18 @@ def spectral_sample(psd, n: int, Ts: float, rng: Any, min_df_hz: float | None = 
     ``psd`` is a callable mapping frequencies (Hz, array) to a one-sided PSD (units²/Hz). The
     synthesis grid has ``L`` = the next power of two >= ``max(n, 1/(min_df_hz Ts))`` bins (so that
     its spacing is at most ``min_df_hz``); see the module docstring. Zero mean (no DC component).
-    Raises ``ValueError``/``TypeError`` for bad ``n``, ``Ts`` or ``rng``, and ``ValueError`` if
-    ``psd`` returns negative or non-finite values.
+    Raises ``ValueError``/``TypeError`` for bad ``n``, ``Ts`` or ``rng``, a ``psd`` that is not
+    callable, a ``min_df_hz`` that is not ``None`` or a positive, finite number of Hz (NaN would
+    silently drop the resolution requirement), and ``ValueError`` if ``psd`` returns negative or
+    non-finite values.
     """
+    if not callable(psd):
+        raise TypeError(f"psd must be a callable mapping frequencies (Hz) to a one-sided PSD, got "
+                        f"{type(psd).__name__}")
     n = _check_n(n)
     T = _check_Ts(Ts)
     g = _rng(rng)
+    min_df_hz = check_positive(min_df_hz, "min_df_hz (largest synthesis-grid spacing)", unit="Hz", none_ok=True)
     L = 16
     if min_df_hz is not None and min_df_hz > 0:
         L = min(max(L, int(np.ceil(1.0 / (min_df_hz * T)))), 2**24)  # resolution, capped

@@ -276,9 +276,11 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
     The evaluator of :func:`hddlib.frequency.evaluate` (balanced complex Schur form, triangular
     solves vectorised over ``chunk`` frequencies at a time, ``z = exp(j 2 pi f Ts)``), for dense
     grids (thousands of points) on models of a few tens of states. Raises ``ValueError`` for a
-    non-SISO or continuous system or a frequency at or above Nyquist.
+    non-SISO or continuous system, a frequency at or above Nyquist, or a frequency that is a
+    pole of ``sys`` to working accuracy (e.g. 0 Hz for a rigid-body pole at ``z = 1``; the
+    message names it).
     """
-    from ..frequency import _ss_response, check_grid
+    from ..frequency import _raise_pole_on_grid, _ss_response, check_grid
 
     if not (isinstance(sys, control.StateSpace) and control.isdtime(sys, strict=True)):
         raise ValueError("sys must be a discrete control.StateSpace")
@@ -292,7 +294,9 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
     if not all(np.all(np.isfinite(M)) for M in (A, B, C, D)):
         raise ValueError("sys has non-finite state-space matrices")
     z = np.exp(2j * np.pi * f * sys.dt)
-    return _ss_response(A, B, C, D, z, chunk=max(1, int(chunk)))[0, 0]
+    out, hit = _ss_response(A, B, C, D, z, chunk=max(1, int(chunk)), pole_hits=True)
+    _raise_pole_on_grid(hit, f, z, True)
+    return out[0, 0]
 
 
 # --------------------------------------------------------------------------------------------
