@@ -483,7 +483,10 @@ def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache:
     var = np.trapezoid(S2 * cd.psd["fan"] + (PS.real**2 + PS.imag**2) * cd.psd["rv"]
                        + (T1.real**2 + T1.imag**2) * cd.psd["noise"], fpes, axis=1)
     Sh = S[:, b:]
-    var = var + (Sh.real**2 + Sh.imag**2) @ cd.rro_powers
+    # A row-wise sum, not a matrix-vector product: BLAS gemv kernels (OpenBLAS SkylakeX) sum a row
+    # differently by its position in a block of rows, so a drive's PES depended on the chunk size.
+    # numpy's pairwise sum along a row is the same for a row whatever the other rows are.
+    var = var + np.sum((Sh.real**2 + Sh.imag**2) * cd.rro_powers[None, :], axis=1)
     extra = {}
     if "audio" in cd.psd:  # an extra condition: the operating set plus the audio vibration at the head
         extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + np.trapezoid(S2 * cd.psd["audio"], fpes, axis=1))
@@ -599,6 +602,20 @@ class YieldResult:
                 "pes_3sigma_nm": {"median": float(np.median(v)) if v.size else None,
                                   "p99": float(np.percentile(v, 99)) if v.size else None}}
 
+    def knife_edge(self, tol: float = None) -> dict:
+        """Drives whose verdict a rounding error could flip: criterion -> indices of the drives
+        within ``tol`` (default :data:`KNIFE_EDGE`, relative) of its limit: closed-loop pole radius
+        within ``tol`` of 1, GM, PM or PES 3σ within ``tol`` of the spec. Their counts go with
+        every yield printed, so that a count that differs on another machine is named."""
+        tol = KNIFE_EDGE if tol is None else float(tol)
+        d, s = self.data, self.spec
+        with np.errstate(invalid="ignore"):
+            near = {"radius": np.abs(d["pole_radius"] - 1.0) <= tol,
+                    "gm": np.abs(d["gm_db"] - s.gm_db) <= tol * max(1.0, abs(s.gm_db)),
+                    "pm": np.abs(d["pm_deg"] - s.pm_deg) <= tol * max(1.0, abs(s.pm_deg)),
+                    "pes": np.abs(d["pes_3sigma_nm"] - s.max_pes_nm) <= tol * s.max_pes_nm}
+        return {k: np.flatnonzero(v) for k, v in near.items()}
+
     def summary(self, n_worst: int = 5) -> dict:
         """JSON-ready summary: counts per criterion, pass fraction, worst drives, throughput."""
         d, s = self.data, self.spec
@@ -609,11 +626,13 @@ class YieldResult:
                      "pes": int(np.sum(d["stable"] & (d["pes_3sigma_nm"] > s.max_pes_nm)))}
         pes = np.where(np.isfinite(d["pes_3sigma_nm"]), d["pes_3sigma_nm"], np.inf)
         worst = np.argsort(-pes)[:n_worst]
+        edge = self.knife_edge()
         rows = [{k: (bool(d[k][j]) if k == "stable" else
                      (int(d[k][j]) if k == "index" else float(d[k][j]))) for k in d} for j in worst]
         ok = d["stable"]
         return {"drives": self.n, "seed": self.seed, "spec": asdict(self.spec) | {"max_pes_nm": s.max_pes_nm},
                 "pass_fraction": float(np.mean(self.passed())), "failures": fails,
+                "knife_edge": {k: int(v.size) for k, v in edge.items()},
                 "pes_3sigma_nm": {"median": float(np.median(d["pes_3sigma_nm"][ok])) if ok.any() else None,
                                   "p99": float(np.percentile(d["pes_3sigma_nm"][ok], 99)) if ok.any() else None},
                 "gm_db_min": float(np.nanmin(d["gm_db"])) if ok.any() else None,
@@ -765,6 +784,11 @@ def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any,
     seconds = time.perf_counter() - t0
     out = {k: {q: np.concatenate([p[k][q] for p in parts]) for q in parts[0][k]} for k in cds}
     return out, seconds
+
+
+#: Relative distance to a limit below which a drive's verdict is a knife edge (closed-loop radius
+#: 1 ± 1e-6, a margin at its spec ± 1e-6): rounding on another machine or BLAS kernel could flip it.
+KNIFE_EDGE = 1e-6
 
 
 def _check_run_args(n_drives, chunk, workers, seed, spec, dask: bool = True) -> tuple:

@@ -32,6 +32,7 @@ from hddlib.overbound import (
     trig_min_sdp,
 )
 from hddlib.overbound import bounds as bounds_mod
+from hddlib.overbound.bounds import TIE_BREAK_DIGITS, _round_up_gamma
 
 TS = 1e-5
 
@@ -155,7 +156,10 @@ def test_sdp_gamma_not_below_lp_gamma_and_bisection_tolerance(solved):
     assert sdp.g >= lp.g * (1 - 2e-4)
     for r in solved:
         assert r.g_bisect - r.g_lo <= 1e-4 * r.g_bisect
-        assert r.g <= r.g_bisect * 1.001
+        # the returned weight is the tie-break at gamma rounded up to TIE_BREAK_DIGITS digits
+        g_up = _round_up_gamma(r.g_bisect, r.kind, TIE_BREAK_DIGITS)
+        assert g_up <= r.g_bisect * (1 + 10.0 ** (1 - TIE_BREAK_DIGITS))
+        assert r.g <= g_up * (1 + 1e-6)  # the polish absorbs the rounding of the sums (eval_error)
         assert r.g_lo < r.g
 
 

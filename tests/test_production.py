@@ -24,13 +24,28 @@ def test_vectorised_chunk_matches_the_per_drive_evaluation(cd):
 
 
 def test_results_do_not_depend_on_chunking_or_workers(cd):
+    """Same chunks in this process or in Dask workers: the same function on the same inputs with one
+    BLAS thread, so bit for bit. Other chunk sizes: every per-drive operation is per drive by design
+    (batched LAPACK per matrix, row-wise numpy sums; no BLAS product whose rows span drives), so
+    they agree bit for bit too on this machine; across chunk sizes the test allows the rounding of
+    the longest sum (the PES integral over ~6,500 lines: a pairwise sum, relative error below
+    log2(6500) eps ~ 13 eps; 64 eps allowed) in case a vector unit treats a chunk's last rows apart."""
     a = pr.run_yield(12, chunk=12, workers=0)
+    a2 = pr.run_yield(12, chunk=12, workers=2)
     b = pr.run_yield(12, chunk=5, workers=0)
     c = pr.run_yield(12, chunk=4, workers=1)
-    d = pr.run_yield(12, chunk=3, workers=2)
-    for other in (b, c, d):
+    d = pr.run_yield(12, chunk=4, workers=2)
+    e4 = pr.run_yield(12, chunk=4, workers=0)
+    for x, y in ((a, a2), (c, d), (c, e4)):
         for k in a.data:
-            assert np.array_equal(a.data[k], other.data[k], equal_nan=True), k
+            assert np.array_equal(x.data[k], y.data[k], equal_nan=True), k
+    eps = np.finfo(float).eps
+    for other in (b, c):
+        for k in a.data:
+            if a.data[k].dtype.kind == "f":
+                np.testing.assert_allclose(other.data[k], a.data[k], rtol=64 * eps, atol=0, err_msg=k)
+            else:
+                assert np.array_equal(a.data[k], other.data[k]), k
     s = a.summary()
     assert s["drives"] == 12 and 0.0 <= s["pass_fraction"] <= 1.0
     assert sum(s["failures"].values()) >= round(12 * (1 - s["pass_fraction"]))

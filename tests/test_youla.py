@@ -195,16 +195,43 @@ def test_theorem3_worst_case_perturbation_reaches_minus_one(bench):
     np.testing.assert_allclose(pert, 0, atol=1e-9)
 
 
+def _rounding_bound(sys, f):
+    """First-order bound on the relative rounding error of a state-space response ``H(z)`` at ``f``
+    (a backward-stable realisation and solve: every matrix perturbed by ``n eps`` of its norm):
+    ``n eps (|C R| |A| |R B| + |C| |R B| + |C R| |B| + |D|) / |H|`` with ``R = (zI - A)^-1``. The
+    factorisation tests compare products of such responses, so their tolerance is the sum of these
+    bounds (it is ~1e-7 at 20 Hz, where ``D = z^-m Lhat^-1`` is large, and 1e-13 elsewhere; the
+    observed differences were 0.03-0.08 of it on the OpenBLAS Haswell and Sandybridge kernels)."""
+    s = control.ss(sys)
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (s.A, s.B, s.C, s.D))
+    n = A.shape[0]
+    H = evaluate(s, f)
+    nA, nB, nC = np.linalg.norm(A, 2), np.linalg.norm(B), np.linalg.norm(C)
+    out = np.empty(f.size)
+    for i, z in enumerate(np.exp(2j * np.pi * f * s.dt)):
+        R = np.linalg.inv(z * np.eye(n) - A)
+        CR, RB = np.linalg.norm(C @ R), np.linalg.norm(R @ B)
+        out[i] = max(n, 1) * np.finfo(float).eps * (CR * nA * RB + nC * RB + CR * nB + abs(D[0, 0])) / abs(H[i])
+    return out
+
+
+def _assert_ratio_is(N, D, L, f):
+    """``N/D = L`` on ``f`` to the rounding bound of the three evaluations (:func:`_rounding_bound`)."""
+    err = np.abs(evaluate(N, f) / evaluate(D, f) / evaluate(L, f) - 1.0)
+    bound = _rounding_bound(N, f) + _rounding_bound(D, f) + _rounding_bound(L, f)
+    assert np.all(err <= bound), (err / bound).max()
+
+
 def test_inverse_factorization_properties(bench):
     b, fac = bench
     assert fac.m == 1 and fac.Lhat.nstates == 4
     f = np.geomspace(20, 12000, 100)
     # N / D = Lhat
-    np.testing.assert_allclose(evaluate(fac.N, f) / evaluate(fac.D, f), evaluate(fac.Lhat, f), rtol=1e-8)
+    _assert_ratio_is(fac.N, fac.D, fac.Lhat, f)
     fp = y.inverse_factorization(Lhat=b.Lhat)  # printed Lhat = z^-1 Lm
     np.testing.assert_allclose(evaluate(fp.Lm, f), evaluate(b.Lm, f), rtol=1e-6)
     f2 = y.inverse_factorization(Lhat=b.Lhat, m=2)
-    np.testing.assert_allclose(evaluate(f2.N, f) / evaluate(f2.D, f), evaluate(b.Lhat, f), rtol=1e-8)
+    _assert_ratio_is(f2.N, f2.D, b.Lhat, f)
 
 
 def test_bad_inputs(bench):

@@ -56,6 +56,15 @@ def trapezoid_weights(freq_hz: np.ndarray) -> np.ndarray:
     return w
 
 
+
+#: Gap and feasibility tolerance of every convex solve of the designs. The iterates carry each
+#: solve's error to the next, so it sets how many digits of a design are the same on every machine:
+#: with 1e-5, SIMO1's final RMS errors differed by 1e-6 to 3e-4 (relative) between OpenBLAS's
+#: Haswell and Sandybridge kernels, the fourth printed digit; with 1e-8 by 1e-8, in the same number
+#: of iterations and about the same time (the interior-point method converges fast at the end).
+DESIGN_TOL: float = 1e-8
+
+
 @dataclass
 class HinfSpec:
     """``||W H_i||_inf < 1`` for every plant of ``loop``; ``weight(f_hz)`` -> magnitude, or a matrix."""
@@ -108,7 +117,7 @@ class MixedProblem:
     condition: str = "I"
     n_iter: int = 10
     backoff: float = 1e-3
-    tol: float = 1e-7
+    tol: float = 1e-8  # DESIGN_TOL
     ctrl_stab: list = field(default_factory=list)
     # The same controller-only conditions, (name, rows), on many more points (same order as ctrl_stab). Every
     # solve is checked on them and violated points join the program: on the program's points alone

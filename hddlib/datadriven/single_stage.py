@@ -43,7 +43,7 @@ from ._blas import one_blas_thread
 from .conditions import Loop
 from .factorizations import factorize_with_controller
 from .grids import DataSupport, DataSupportWarning, append_stability_lines, check_data_support
-from .iterations import H2Term, HinfSpec, MixedProblem, MixedResult, run_mixed
+from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult, run_mixed
 from .parameterizations import ControllerParam
 from .strategies import (
     _closed_loop_poles,
@@ -229,7 +229,7 @@ def closed_loops(K, f, G, Ts) -> dict:
 def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                          u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                          n_iter: int = 8, alpha: float = 0.5, condition: str = "I",
-                         tol: float = 1e-5, solver: str = "auto") -> tuple[MixedProblem, ControllerParam, control.LTI]:
+                         tol: float = DESIGN_TOL, solver: str = "auto") -> tuple[MixedProblem, ControllerParam, control.LTI]:
     """The convex iteration of :func:`design_single_stage`, not yet run: ``(problem, param, K0)``.
 
     Exposed so that the problem can be inspected or run with :func:`run_mixed` directly; see
@@ -300,7 +300,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
 @one_blas_thread
 def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
-                        n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = 1e-5,
+                        n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = DESIGN_TOL,
                         support: str = "warn", callback=None, stop_rtol: float | None = None,
                         solver: str = "auto") -> SingleStageDesign:
     """Fixed-order discrete controller for every plant of ``frf`` (Bagherieh & Horowitz, Eq. 57 form).

@@ -32,7 +32,7 @@ from ._blas import one_blas_thread
 from .conditions import Loop
 from .conic import DesignError
 from .factorizations import check_population, factorize_with_controller, same_grid
-from .iterations import H2Term, HinfSpec, MixedProblem, MixedResult, quad_weights, run_mixed
+from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult, quad_weights, run_mixed
 from .parameterizations import ControllerParam, poly_freq, simo_polys_to_ss
 
 __all__ = [
@@ -389,14 +389,14 @@ def _check_design_args(data, orders: dict, etas: dict, weights, n_iter, alpha=No
 
 def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: float = 2.0**2,
                  eta_uv_s: float = 2.0**2, eta_ym: float = 44.0**2, weights=None, condition: str = "I",
-                 n_iter: int = 10, K0=None, tol: float = 1e-5,
+                 n_iter: int = 10, K0=None, tol: float = DESIGN_TOL,
                  solver: str = "auto") -> tuple[MixedProblem, ControllerParam]:
     """The SIMO problem of Eq. 59 (minimise the dual-stage error variance, Eq. 50, subject to
     Eqs. 45, 46, 48, 49 and 52, 53, 55). Returns the problem and the parameterisation.
 
-    ``tol``: the solver's gap and feasibility tolerance. 1e-5 against 1e-6 changed SIMO1's final error
-    by 0.03 % with 6 % fewer solver iterations; the 1e-3 back-off of the weights keeps every data-grid
-    ratio below 1 either way. ``solver``: ``"auto"`` (the lifted interior-point method of
+    ``tol``: the solver's gap and feasibility tolerance (default
+    :data:`~hddlib.datadriven.iterations.DESIGN_TOL`, 1e-8: the design's digits are then the same on
+    every BLAS kernel; 1e-5 left the fourth digit to the kernel's rounding). ``solver``: ``"auto"`` (the lifted interior-point method of
     :mod:`hddlib.datadriven.lifted_ipm`, Clarabel for a program it hands back) or ``"clarabel"``.
 
     Raises ``TypeError``/``ValueError`` for bad arguments (an order needing more design
@@ -640,7 +640,7 @@ def _converged(res, prob, stop_rtol) -> bool:
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
-                      tol: float = 1e-5, stop_rtol: float | None = None, solver: str = "auto") -> DecouplingDesign:
+                      tol: float = DESIGN_TOL, stop_rtol: float | None = None, solver: str = "auto") -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``.
 
     ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective; ``solver``

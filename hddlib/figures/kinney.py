@@ -441,11 +441,16 @@ def fig_po_order(n_design: int = N_DESIGN):
     import matplotlib.pyplot as plt
 
     cd = chapter_data(n_design)
-    rows = np.array(cd.po_sweep)
+    rows = np.array([r[:5] for r in cd.po_sweep], float)
+    ok = np.array([r[5] for r in cd.po_sweep], bool)
     use_style()
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    ax.semilogy(rows[:, 0], rows[:, 2], "o-", color=COLORS["blue"], label=r"median $\delta_m$")
-    ax.semilogy(rows[:, 0], rows[:, 3], "s--", color=COLORS["red"], label=r"max $\delta_m$")
+    ax.semilogy(rows[ok, 0], rows[ok, 2], "o-", color=COLORS["blue"], label=r"median $\delta_m$")
+    ax.semilogy(rows[ok, 0], rows[ok, 3], "s--", color=COLORS["red"], label=r"max $\delta_m$")
+    if not ok.all():  # fits that did not converge are not determined by the data: no values drawn
+        for n in rows[~ok, 0]:
+            ax.axvspan(n - 0.4, n + 0.4, color=COLORS["grey"], alpha=0.25, lw=0)
+        ax.plot([], [], "s", color=COLORS["grey"], alpha=0.4, label="fit did not converge")
     ax.axhline(float(np.median(cd.delta_f)), color=COLORS["grey"], ls=":",
                label=r"median $\delta_f$ of $F_{nom}$ (Eq. 9, design grid)")
     ax.axvline(cd.po_order, color=COLORS["green"], lw=0.8)

@@ -322,13 +322,67 @@ class _Problem:
         x = res.x
         return float(x[-1]), x[:n1].copy(), x[n1: 2 * n1].copy(), "optimal", "HIGHS"
 
-    def certify(self, g, t, A, B, polished: bool = False):
+    # ---- the tie-break (a unique weight among the optimal ones) --------------------------------
+    def tie_break(self, g, t_cap):
+        """Among the weights that meet the bounds at ``g`` with ``t <= t_cap``, the one with the
+        smallest mean excess ``mean_k (beta_k / W_l^2 - alpha_k)`` over the design points: the
+        tightest over-bound in that (linear) sense. The bisection's own answer is only *a*
+        minimiser of ``t``, and the set of weights with the optimal ``g`` is wide (a polytope for
+        the LP), so which one a solver returns is a tie-break of its pivoting or rounding: it
+        changed with the BLAS kernel.
+
+        Solved as a linear program by HiGHS, whose answer is a vertex determined by the data (an
+        interior-point SDP solver returned it only to ``optimal_inaccurate`` here, different on
+        each kernel). For ``method="sdp"`` positivity (``alpha, beta >= eps``) is imposed on
+        :data:`_CERT_GRID` points of the circle instead of the Theorem 1 LMIs, and the answer is
+        then certified on the *whole* circle: both spectra minus ``eps/2`` must have no root on the
+        unit circle (:func:`~hddlib.overbound.spectral.spectral_factor_roots`). Returns
+        ``(A, B, status)`` or ``(None, None, status)``."""
+        from scipy.optimize import linprog
+
+        N = self.C.shape[0]
+        C, n1 = self.C, self.order + 1
+        P = C if self.method == "lp" else self._dense()
+        NP = P.shape[0]
+        Wu2 = self.U0 + g * self.U1
+        Z = np.zeros((N, 1))
+        A_ub = np.vstack([
+            np.hstack([C, -C / self.L[:, None], Z]),
+            np.hstack([-Wu2[:, None] * C, C / self.D[:, None], -np.ones((N, 1))]),
+            np.hstack([-P, np.zeros((NP, n1)), np.zeros((NP, 1))]),
+            np.hstack([np.zeros((NP, n1)), -P, np.zeros((NP, 1))]),
+        ])
+        b_ub = np.concatenate([np.zeros(2 * N), -self.eps * np.ones(2 * NP)])
+        A_eq = np.zeros((1, 2 * n1 + 1))
+        A_eq[0, 0] = 1.0
+        cost = np.concatenate([-C.sum(axis=0), (C / self.L0[:, None]).sum(axis=0), [0.0]]) / N
+        bounds = [(None, None)] * (2 * n1) + [(-1.0, float(t_cap))]
+        tight = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs",
+                      options=tight)
+        if res.status != 0:
+            return None, None, f"highs_{res.status}"
+        A, B = res.x[:n1].copy(), res.x[n1:2 * n1].copy()
+        if self.method == "sdp":
+            from .spectral import SpectralFactorError, spectral_factor_roots
+
+            e0 = np.zeros(n1)
+            e0[0] = self.eps / 2
+            try:
+                spectral_factor_roots(A - e0)
+                spectral_factor_roots(B - e0)
+            except SpectralFactorError as exc:
+                return None, None, f"not positive on the whole circle ({str(exc)[:60]})"
+        return A, B, "optimal"
+
+    def certify(self, g, t, A, B, polished: bool = False, eps: float | None = None):
         """Re-check an answer against the problem's own constraints; ``None`` if it passes, else
         a description of the first violated check. On the scaled problem: ``A_0 = 1``; the
         auxiliary ``t >= -1``; the lower-bound rows at the design points (the relaxed
         upper-bound rows define ``t``: :meth:`row_t` recomputes it from the answer); ``alpha, beta >= eps`` at the design points (LP) or on a dense grid of
         the circle (SDP, Theorem 1 positivity)."""
         tol = _CERT_TOL
+        eps = self.eps if eps is None else eps
         if A is None or B is None or not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
             return "no finite solution"
         if abs(A[0] - 1.0) > tol:
@@ -349,18 +403,18 @@ class _Problem:
             low = np.min(b / self.L - a)
             if low < -tol * bscale:
                 return f"lower bound (Eq. 7) violated at a design point by {-low:.3g}"
-            if self.method == "lp" and (np.min(a) < self.eps - tol or np.min(b) < self.eps - tol * bscale):
+            if self.method == "lp" and (np.min(a) < eps - tol or np.min(b) < eps - tol * bscale):
                 return (f"positivity at the design points violated (min alpha {np.min(a):.3g}, "
-                        f"min beta {np.min(b):.3g}, eps {self.eps:.3g})")
+                        f"min beta {np.min(b):.3g}, eps {eps:.3g})")
         if self.method == "sdp":  # Theorem 1 positivity, checked on a dense grid of the circle
             Cd = self._dense()
             ad, bd = Cd @ A, Cd @ B
-            if np.min(ad) <= 0 or np.min(ad) < self.eps - tol:
+            if np.min(ad) <= 0 or np.min(ad) < eps - tol:
                 return (f"alpha not positive on the circle (min {np.min(ad):.3g} on a dense grid, "
-                        f"eps {self.eps:.3g})")
-            if np.min(bd) <= 0 or (not polished and np.min(bd) < self.eps - tol * bscale):
+                        f"eps {eps:.3g})")
+            if np.min(bd) <= 0 or (not polished and np.min(bd) < eps - tol * bscale):
                 return (f"beta not positive on the circle (min {np.min(bd):.3g} on a dense grid, "
-                        f"eps {self.eps:.3g})")
+                        f"eps {eps:.3g})")
         return None
 
     def eval_error(self, A, B) -> np.ndarray:
@@ -400,10 +454,24 @@ class _Problem:
         return (A is not None and t <= tol), t, A, B, status
 
 
+#: The returned weight is the tie-break weight at gamma rounded up to this many significant digits.
+TIE_BREAK_DIGITS = 3
+
+
+def _round_up_gamma(g: float, kind: str, digits: int) -> float:
+    """``g`` whose ``gamma`` (``g``, or ``sqrt(g)`` for ``kind="control"``) is rounded up to
+    ``digits`` significant digits (never below ``g``)."""
+    gam = float(np.sqrt(g)) if kind == "control" else float(g)
+    q = 10.0 ** (np.floor(np.log10(gam)) - (digits - 1))
+    up = float(np.ceil(gam / q * (1 - 1e-12)) * q)
+    g_up = up * up if kind == "control" else up
+    return max(g_up, float(g))
+
+
 def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str = "sdp",
               kind: str = "relative", rtol: float = 1e-4, eps: float = 1e-4,
               lower_margin: float = 1e-6, g_lo: float | None = None, g_hi: float | None = None,
-              max_solves: int = 200) -> OverboundResult:
+              max_solves: int = 200, tie_break: bool = True) -> OverboundResult:
     """Smallest ``g`` for which an order-``order`` weight satisfies Eqs. (7)-(8) on the grid.
 
     Parameters
@@ -435,6 +503,15 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
         SDP, whose feasible set is smaller).
     max_solves : int
         Largest number of convex solves of the bisection.
+    tie_break : bool
+        The weights that achieve the optimal ``g`` form a wide set; the bisection's last solve
+        returns one of them, chosen by the solver's pivoting and rounding (it changed with the BLAS
+        kernel). With ``True`` (default) one more solve, at that ``gamma`` rounded up to
+        :data:`TIE_BREAK_DIGITS` significant digits (the bisection's end is only determined to
+        ``rtol``; the rounded value is the same on every machine), picks the unique weight of a
+        stated rule: the smallest mean excess ``mean_k(|W|^2/W_l^2 - 1) alpha_k`` over the design
+        points, i.e. ``mean_k(beta_k/W_l^2 - alpha_k)``, the tightest over-bound in that sense
+        (:meth:`_Problem.tie_break`); ``False`` returns the bisection's own answer.
 
     Returns
     -------
@@ -531,8 +608,25 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
             hi, best = mid, (mid, t, A, B)
         else:
             lo = mid
-    seconds = time.perf_counter() - t1
     g_bis, t, A, B = best
+    cert_eps = eps
+    if tie_break:
+        # The unique weight of the stated rule (_Problem.tie_break), at gamma rounded up to
+        # TIE_BREAK_DIGITS significant digits: the bisection's end g_bis is itself only determined to
+        # its rtol (its verdicts near the optimum are the solver's rounding: 0.612959 and 0.612925 on
+        # two BLAS kernels), while the rounded value is the same on both, and the bound is met there
+        # with room (at g_bis itself t* ~ 0 and the set of weights is a sliver). Positivity is certified
+        # with half the margin eps: the rule drives alpha down to its floor, which the LMI holds
+        # only to the solver's tolerance.
+        g_tb = _round_up_gamma(g_bis, kind, TIE_BREAK_DIGITS) if g_bis > 0 else g_bis
+        At, Bt, st = prob.tie_break(g_tb, 0.0)
+        bad = None if At is None else prob.certify(g_tb, prob.row_t(g_tb, At, Bt), At, Bt, eps=eps / 2)
+        if At is not None and bad is None and prob.row_t(g_tb, At, Bt) <= _CERT_TOL:
+            A, B, cert_eps = At, Bt, eps / 2
+        else:
+            prob._event(f"g={g_tb:.6g}: tie-break solve not used ({st if At is None else bad}); "
+                        "the bisection's answer is returned")
+    seconds = time.perf_counter() - t1
     A, B = np.asarray(A, float), np.asarray(B, float)
     # Polish: solver tolerances act on alpha-weighted rows, so where alpha is small the ratio
     # beta/alpha can miss a bound by more than the tolerance. Scale B up so that the lower bound
@@ -549,7 +643,7 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
     else:  # cannot happen for feasible solutions (alpha, beta >= eps at the grid points)
         raise OverboundError(f"solution not positive at the design points (last solver status {status})",
                              "not_positive")
-    bad = prob.certify(g_ach, None, A, B, polished=True)
+    bad = prob.certify(g_ach, None, A, B, polished=True, eps=cert_eps)
     if bad is not None:  # the returned answer is re-checked whatever the solver said
         raise OverboundError(f"the over-bound at g={g_ach:.6g} fails its certificate check: {bad}",
                              f"{status}; certificate failed")

@@ -168,9 +168,16 @@ def _stabilise(den, max_radius):
     return np.real(np.poly(r)) * den[0], int(np.sum(bad | slow))
 
 
+#: A Sanathanan-Koerner fit counts as converged when the last iteration changed the denominator's
+#: response on the grid by at most this (relative). Measured on the Kinney chapter's population:
+#: orders 4-14 settle at 1e-10 to 2e-8 (the rounding floor of the least-squares solves, different
+#: on each BLAS kernel), orders 16-20 cycle with changes of 1e-3 to 1 and never settle.
+SK_CONVERGED = 1e-6
+
+
 def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
                       relative_degree: int = 0, weight=None, max_pole_radius: float = 0.999,
-                      dc_zeros: int = 0):
+                      dc_zeros: int = 0, return_info: bool = False):
     """Frequency-domain least-squares fit of a stable discrete-time nominal model ``P_o``.
 
     ``P_o(z) = (b_d z^-d + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)`` (polynomials in
@@ -190,6 +197,13 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     have no DC gain, such as the PZT path measured with the VCM held by a PD loop (``m = 2``):
     the data then say nothing below the first line, the physics does. Requires
     ``relative_degree + dc_zeros <= order``.
+
+    With ``return_info=True`` returns ``(P_o, info)``, ``info`` a dict with ``iterations`` and
+    ``converged``: whether the iteration reached its fixed point, i.e. the coefficients stopped
+    changing (relative 1e-10), or the denominator's response on the grid changed by at most
+    :data:`SK_CONVERGED` (relative) in the last of the ``n_iter`` Sanathanan-Koerner iterations. A fit that did not converge is the last iterate of a cycle, not
+    a solution the data determine: its coefficients (and every figure drawn from it) depend on the
+    rounding of the least-squares solves, so they differ between machines and BLAS kernels.
     """
     import control
 
@@ -213,7 +227,8 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     fac = np.atleast_1d(np.poly(np.ones(dc_zeros)))  # (1 - z^-1)^m, in z^-1
     Zb = (Z[:, : fac.size] @ fac)[:, None] * Z[:, nb]
     den = np.concatenate([[1.0], np.zeros(order)])
-    for _ in range(n_iter):
+    converged, it = False, 0
+    for it in range(1, n_iter + 1):  # noqa: B007 - the count is reported
         aprev = Z @ den
         s = np.sqrt(wts) / np.abs(aprev) / np.abs(F)
         # residual b(z) - F a(z) with a_0 = 1:  [Z_b, -F Z_a1] x = F
@@ -226,9 +241,12 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
         x, *_ = np.linalg.lstsq(Mr / cn, rr, rcond=None)
         x = x / cn
         new_den = np.concatenate([[1.0], x[nb.size:]])
+        a_new = Z @ new_den
+        change = float(np.max(np.abs(a_new - aprev) / np.abs(a_new)))
         if np.allclose(new_den, den, rtol=1e-10, atol=1e-12):
-            den = new_den
+            den, converged = new_den, True
             break
+        converged = change <= SK_CONVERGED
         den = new_den
     den, _ = _stabilise(den, max_pole_radius)
     # numerator for the (stable) denominator: linear least squares on the relative error
@@ -242,7 +260,8 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     bt = np.zeros(order + 1 - dc_zeros)
     bt[nb] = xb
     num = np.convolve(fac, bt)
-    return control.TransferFunction(num, den, Ts)
+    P = control.TransferFunction(num, den, Ts)
+    return (P, {"iterations": it, "converged": converged}) if return_info else P
 
 
 def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
@@ -263,9 +282,13 @@ def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, order
     median: the **smallest** order whose median ``delta_m`` is within ``tol_median`` (relative) of
     the best median over ``orders``.
 
+    Only orders whose Sanathanan-Koerner iteration converged compete (``fit_nominal_model(...,
+    return_info=True)``): a fit that cycles is not determined by the data, and its figures change
+    with the rounding of the machine. When no order converged, every order competes.
+
     Returns ``(order, P_o, rows)`` with one row per order: ``(order, max |P_o/F_nom - 1|,
-    median delta_m, max delta_m, max pole radius of P_o)``. Raises ``ValueError`` for an empty
-    ``orders``, a negative ``tol_median`` or mismatched shapes.
+    median delta_m, max delta_m, max pole radius of P_o, converged)``. Raises ``ValueError`` for
+    an empty ``orders``, a negative ``tol_median`` or mismatched shapes.
     """
     from ..frequency import evaluate
 
@@ -278,12 +301,13 @@ def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, order
     Fn = np.asarray(F_nom, dtype=complex)
     rows, models = [], {}
     for n in orders:
-        P = fit_nominal_model(freq_hz, Fn, Ts, n, **fit_kw)
+        P, info = fit_nominal_model(freq_hz, Fn, Ts, n, return_info=True, **fit_kw)
         dm = multiplicative_uncertainty(Fck, evaluate(P, fck))
         rows.append((n, float(np.max(np.abs(evaluate(P, freq_hz) / Fn - 1))),
                      float(np.median(dm)), float(np.max(dm)),
-                     float(np.max(np.abs(P.poles())))))
+                     float(np.max(np.abs(P.poles()))), bool(info["converged"])))
         models[n] = P
-    best = min(r[2] for r in rows)
-    n_sel = next(r[0] for r in rows if r[2] <= best * (1 + tol_median))
+    pool = [r for r in rows if r[5]] or rows
+    best = min(r[2] for r in pool)
+    n_sel = next(r[0] for r in pool if r[2] <= best * (1 + tol_median))
     return n_sel, models[n_sel], rows
