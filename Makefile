@@ -20,7 +20,7 @@ PAR    := -n 2 --dist loadfile
 NBVAL  := $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with book/sanitize.cfg -p no:cacheprovider -q $(PAR)
 NOTEBOOKS = $(shell git ls-files 'book/*.ipynb' 2>/dev/null || find book -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*')
 
-.PHONY: help setup assets book test lint unit doctest nbval book-strict browser lab reproduce bench clean
+.PHONY: help setup assets book test lint unit doctest nbval book-strict browser lab reproduce bench clean portability
 
 help:
 	@echo "make book       build the HTML book into _build/html (sets up .venv first)"
@@ -28,6 +28,7 @@ help:
 	@echo "make lab        JupyterLab on the book's notebooks"
 	@echo "make reproduce  regenerate every figure and metrics.json into figures-out/"
 	@echo "make bench      the benchmark scripts (speed budgets of the issues)"
+	@echo "make portability KERNEL=Sandybridge   unit tests + strict nbval on another OpenBLAS kernel (by hand)"
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -90,6 +91,18 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
+
+# By hand only (never called by `make test` or .ci/run, which keep the machine's own settings): the unit
+# tests and the strict notebook comparison with OpenBLAS forced onto another kernel family, and numba
+# compiled for a baseline CPU, to check that every printed digit is the same on other machines.
+# KERNEL: an OpenBLAS family this CPU can run (Sandybridge, Haswell, Nehalem, Prescott; SkylakeX needs
+# AVX-512; OPENBLAS_VERBOSE=2 prints the one in use). About 8 minutes on 2 cores.
+KERNEL ?= Sandybridge
+PORT_ENV := $(CLEAN_ENV) OPENBLAS_CORETYPE=$(KERNEL) NUMBA_CPU_NAME=generic
+portability: $(STAMP)
+	@OPENBLAS_CORETYPE=$(KERNEL) OPENBLAS_VERBOSE=2 $(BIN)/python -c "import numpy" 2>&1 | grep -i core || true
+	@$(TIMED) "pytest tests/ ($(KERNEL))" $(PORT_ENV) $(BIN)/pytest tests -q $(PAR) --deselect tests/test_browser_check.py
+	@$(TIMED) "nbval (strict, $(KERNEL))" $(PORT_ENV) $(NBVAL) $(NOTEBOOKS)
 
 clean:
 	rm -rf _build figures-out book_assets

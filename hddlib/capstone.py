@@ -233,8 +233,11 @@ def uncertainty(actuator: str, order: int, n_drives: int = N_DRIVES, seed: int =
     F_nom, _ = nominal_frf(f, G)
     dm = multiplicative_uncertainty(G, F_nom)
     idx = np.arange(0, f.size, 2)
+    # The capstone keeps the bisection's own weight (tie_break=False): its designs and spec were set
+    # up with it. The tie-break weight of hddlib.overbound (the tightest in mean excess) makes the
+    # nominal |W T| < 1 design iterate 8 times and end unstable on every drive of the lot.
     ref = refine_overbound(f, lot["Ts"], *relative_error_bounds(dm), idx, int(order), method="sdp",
-                           kind="relative", max_rounds=8)
+                           kind="relative", max_rounds=8, tie_break=False)
     W = ref.result.weight()
     from .frequency import evaluate
 

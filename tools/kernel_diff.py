@@ -52,7 +52,9 @@ def _text(cell) -> str:
                 parts.append(d["text/plain"] if isinstance(d["text/plain"], str) else "".join(d["text/plain"]))
         elif o.get("output_type") == "error":
             parts.append(f"ERROR {o.get('ename')}: {o.get('evalue')}")
-    s = "\n".join(parts)
+    # consecutive stream chunks are one text (their split is the kernel's timing); empty glue
+    # outputs carry nothing
+    s = "".join(p if p.endswith("\n") else p + "\n" for p in parts if p)
     for rx, rep in SAN:
         s = rx.sub(rep, s)
     return s

@@ -25,17 +25,22 @@ class DesignError(RuntimeError):
 
     ``status`` carries the solver's status string (``"PrimalInfeasible"``, ``"MaxIterations"``, ...,
     or a description such as ``"Solved, margin -0.2 <= 0"``); ``stage`` and ``iteration`` say where.
+    ``margin``: for a stage 1 that found no positive margin, the best margin it reached (a value
+    within a few times the solver tolerance of 0 means "zero to the solver's tolerance": its sign
+    and digits are rounding, see :data:`~hddlib.datadriven.iterations.DESIGN_TOL`), else ``None``.
     """
 
-    def __init__(self, message: str, status: str, iteration: int | None = None, stage: int | None = None):
+    def __init__(self, message: str, status: str, iteration: int | None = None, stage: int | None = None,
+                 margin: float | None = None):
         super().__init__(f"{message} (solver status: {status})")
         self.status = status
         self.iteration = iteration
         self.stage = stage
+        self.margin = margin
         self._message = message
 
     def __reduce__(self):  # picklable (designs come back from worker processes)
-        return (type(self), (self._message, self.status, self.iteration, self.stage))
+        return (type(self), (self._message, self.status, self.iteration, self.stage, self.margin))
 
 
 def is_solver_panic(exc: BaseException) -> bool:

@@ -587,7 +587,8 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
                 raise DesignError(
                     "the H-infinity constraints cannot be met by this controller parameterisation "
                     f"(best condition-{problem.condition} margin {m_best:.3g} <= 0; the next renormalised "
-                    f"stage-1 solve failed: {e.status})", f"{st_best}, margin {m_best:.3g} <= 0", k, stage) from None
+                    f"stage-1 solve failed: {e.status})", f"{st_best}, margin {m_best:.3g} <= 0", k, stage,
+                    margin=m_best) from None
             solves_here += 1
             info_total += info.seconds + info.build_seconds
             Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
@@ -635,7 +636,7 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
             raise DesignError(
                 "the H-infinity constraints cannot be met by this controller parameterisation "
                 f"(best condition-{problem.condition} margin {m_best:.3g} <= 0 in {stage1_tries + 1} stage-1 solves)",
-                f"{st_best}, margin {m_best:.3g} <= 0", k, stage)
+                f"{st_best}, margin {m_best:.3g} <= 0", k, stage, margin=m_best)
         h2, hw = evaluate_terms(problem, Z)
         h2b = {name: float(J_ref / Fd * np.sum(x[o:o + cnt]) / problem.loops[t.loop].fac.n_plants)
                for t in terms for name, (o, cnt, J_ref) in [(t.name, h2_cols[t.name])]}
