@@ -49,7 +49,7 @@ would start the lot again; :func:`run_yield` then stops with :class:`BootstrapEr
 Command line: ``python -m hddlib yield --drives N [--workers W | --scheduler ADDRESS] --out DIR``
 writes ``yield_hist.png`` and ``yield_summary.json`` (strict JSON: non-finite numbers such as
 the margins of an unstable drive are the strings ``"nan"``, ``"inf"``, ``"-inf"``, as in the
-book's ``metrics.json``; :func:`hddlib.reproduce.decode_number` reads them). Its arguments and
+book's ``metrics.json``; ``hddlib.reproduce.decode_number`` reads them). Its arguments and
 ``--out`` are checked before any drive is evaluated; both files are written into a temporary
 directory and moved into place together. With ``--scheduler``, ``--connect-timeout`` (default
 10 s) bounds the wait for the scheduler; ``--workers`` cannot be given with it.

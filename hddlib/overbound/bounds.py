@@ -511,7 +511,7 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
         ``rtol``; the rounded value is the same on every machine), picks the unique weight of a
         stated rule: the smallest mean excess ``mean_k(|W|^2/W_l^2 - 1) alpha_k`` over the design
         points, i.e. ``mean_k(beta_k/W_l^2 - alpha_k)``, the tightest over-bound in that sense
-        (:meth:`_Problem.tie_break`); ``False`` returns the bisection's own answer.
+        (``_Problem.tie_break``); ``False`` returns the bisection's own answer.
 
     Returns
     -------
