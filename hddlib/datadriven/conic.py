@@ -11,13 +11,17 @@ and ``const (L, D)``: row ``d`` of cone ``l`` is ``s = const[l, d] + sum_j vals[
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic", "feasibility_violation"]
+__all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic", "feasibility_violation",
+           "kkt_residuals", "check_answer"]
+
+logger = logging.getLogger(__name__)
 
 
 class DesignError(RuntimeError):
@@ -68,6 +72,12 @@ class SolveInfo:
     #: Clarabel's setup (presolve, equilibration, symbolic and first numeric factorisation), s;
     #: included in ``seconds``. 0 when unknown (SCS, an injected solve function).
     setup_seconds: float = 0.0
+    #: 1 when the lifted interior-point method was tried and Clarabel answered (it handed the
+    #: program back, its answer failed :func:`check_answer`, it failed numerically or the program
+    #: had no lifted structure); the designs sum it over their solves
+    fallbacks: int = 0
+    #: the relative residuals of the accepted answer (:func:`kkt_residuals`)
+    residuals: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -166,43 +176,79 @@ class ConicProgram:
         """Solve the program; raise :class:`DesignError` carrying the status when it fails.
 
         ``solver="auto"``: a program with a declared :attr:`lifting` is solved by the lifted
-        interior-point method (:func:`~hddlib.datadriven.lifted_ipm.solve_lifted`); its answer is
-        re-checked against every row of the assembled program (:func:`feasibility_violation`).
-        When that method hands the program back (it has no infeasibility detection) or its answer
-        fails the re-check, and for a program without lifting, Clarabel solves it.
-        ``solver="clarabel"``: Clarabel only. On a Clarabel panic the program is solved again with
-        SCS (``fallback="scs"``). ``_solve_fn`` replaces the Clarabel call (tests inject a panic).
+        interior-point method (:func:`~hddlib.datadriven.lifted_ipm.solve_lifted`). When that method
+        hands the program back (it has no infeasibility detection), fails numerically
+        (``LinAlgError``, ``FloatingPointError``, :class:`~hddlib.datadriven.lifted_ipm.LiftedIPMFailure`),
+        finds no lifted structure (:class:`~hddlib.datadriven.lifted_ipm.StructureError`) or its
+        answer fails :func:`check_answer`, Clarabel solves it: counted in ``info.fallbacks`` and
+        logged at INFO. Any other exception of the lifted method (a programming error) propagates.
+        ``solver="lifted"``: the lifted method only; each of those cases raises :class:`DesignError`
+        with its status. ``solver="clarabel"``: Clarabel only. On a Clarabel panic the program is
+        solved again with SCS (``fallback="scs"``). ``_solve_fn`` replaces the Clarabel call (tests
+        inject a panic).
+
+        Every answer accepted -- the lifted method's, Clarabel's, SCS's -- has passed
+        :func:`check_answer` on the assembled program (primal rows, dual residual and dual cone, duality
+        gap, each within :data:`LIFTED_RECHECK` times the solve tolerance); a Clarabel or SCS
+        answer that fails it raises :class:`DesignError` naming the status and the residual.
         """
-        if solver not in ("auto", "clarabel"):
-            raise ValueError(f"solver must be 'auto' or 'clarabel', got {solver!r}")
+        if solver not in ("auto", "clarabel", "lifted"):
+            raise ValueError(f"solver must be 'auto', 'clarabel' or 'lifted', got {solver!r}")
         t0 = time.perf_counter()
         q, A, b, spec, scale = self.assemble(col_scale)
         tb = time.perf_counter() - t0
         n_cones = sum(s[2] if s[0] == "q" else 1 for s in spec)
         note = ""
         t_lifted = 0.0
-        if solver == "auto" and self.lifting is not None and _solve_fn is None:
-            from .lifted_ipm import StructureError, solve_lifted
+        n_fb = 0
+        if solver == "lifted" and self.lifting is None:
+            raise DesignError("solver='lifted' on a program without a declared lifting", "NoLiftedStructure")
+        if solver in ("auto", "lifted") and self.lifting is not None and _solve_fn is None:
+            from .lifted_ipm import LiftedIPMFailure, StructureError, solve_lifted
 
+            strict = solver == "lifted"
+            why = None
             try:
-                x, status, iters, obj, t_solve, t_setup = solve_lifted(q, A, b, spec, self.lifting, scale, tol=tol)
+                res = solve_lifted(q, A, b, spec, self.lifting, scale, tol=tol, return_dual=True)
+                x, status, iters, obj, t_solve, t_setup = res[:6]
+                z = res[6] if len(res) > 6 else None   # (a replaced solve_lifted may give no dual)
             except StructureError as e:
+                if strict:
+                    raise DesignError(f"the program has no lifted structure ({e})", "StructureError") from None
                 note = f"lifted IPM not applicable ({e}); "
-            except Exception as e:  # noqa: BLE001 - an unforeseen failure there: Clarabel still answers
-                note = f"lifted IPM failed ({type(e).__name__}: {str(e)[:80]}); solved with Clarabel. "
+                why = "no lifted structure"
+            except (np.linalg.LinAlgError, FloatingPointError, LiftedIPMFailure) as e:
+                st = getattr(e, "status", None) or f"NumericalError ({type(e).__name__}: {str(e)[:80]})"
+                if strict:
+                    raise DesignError("the lifted IPM failed", st) from None
+                note = f"lifted IPM failed ({st}); solved with Clarabel. "
+                why = st
             else:
-                viol = feasibility_violation(A, b, spec, x) if status == "Solved" else np.inf
-                if viol <= LIFTED_RECHECK * max(tol, 1e-9):
+                if status == "Solved":
+                    bad, res = check_answer(A, b, spec, q, x, z, tol)
+                else:
+                    bad, res = status, {}
+                if bad is None:
                     info = SolveInfo(status, "lifted-ipm", t_solve, tb, iters, self.n, A.shape[0], n_cones,
-                                     A.nnz, obj, "", t_setup)
+                                     A.nnz, obj, "", t_setup, 0, res)
                     return x * scale, info
+                if strict:
+                    raise DesignError(f"the lifted IPM's answer was not accepted ({iters} iterations)",
+                                      status if status != "Solved" else f"Solved, re-check: {bad}")
                 t_lifted = t_solve
-                why = status if status != "Solved" else f"re-check: a row violated by {viol:.1e}"
+                why = status if status != "Solved" else f"re-check: {bad}"
                 note = f"lifted IPM handed back ({why}, {iters} iterations, {t_solve:.2f} s); solved with Clarabel. "
+            n_fb = 1
+            logger.info("lifted IPM fell back to Clarabel (%s): %d variables, %d rows", why, self.n, A.shape[0])
+        z = None
         try:
-            res = (_solve_fn or _clarabel_solve)(q, A, b, spec, tol, max_iter)
+            if _solve_fn is None:
+                res = _clarabel_solve(q, A, b, spec, tol, max_iter, return_dual=True)
+            else:  # an injected solve function: no dual, only the primal rows are re-checked
+                res = _solve_fn(q, A, b, spec, tol, max_iter)
             x, status, iters, obj, t_solve = res[:5]
             t_setup = float(res[5]) if len(res) > 5 else 0.0
+            z = res[6] if len(res) > 6 else None
             used = "clarabel"
         except BaseException as exc:  # noqa: BLE001 - only a Rust panic is handled, the rest re-raised
             if not is_solver_panic(exc):
@@ -210,21 +256,87 @@ class ConicProgram:
             if fallback != "scs":
                 raise DesignError("Clarabel panicked and no fall-back solver was allowed", "ClarabelPanic") from None
             note += f"Clarabel panicked ({str(exc)[:60]}); solved again with SCS"
-            x, status, iters, obj, t_solve = _scs_solve(q, A, b, spec, tol)
+            x, status, iters, obj, t_solve, z = _scs_solve(q, A, b, spec, tol, return_dual=True)
             t_setup = 0.0
             used = "scs"
-        info = SolveInfo(status, used, t_solve + t_lifted, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note,
-                         t_setup)
         ok = status in ("Solved", "AlmostSolved", "solved", "solved_inaccurate")
         if not ok or x is None or not np.all(np.isfinite(x)):
             raise DesignError(f"{used} did not solve the design problem", status)
+        # the tolerance the solver was asked for, or the reduced one its "almost" status stands for
+        ctol = {"AlmostSolved": max(tol, ALMOST_TOL), "solved_inaccurate": max(tol, ALMOST_TOL),
+                "solved": max(tol, 1e-6)}.get(status, tol)
+        bad, resid = check_answer(A, b, spec, q, x, z, ctol)
+        if bad is not None:
+            raise DesignError(f"{used}'s answer fails the re-check on the assembled program", f"{status}, {bad}")
+        info = SolveInfo(status, used, t_solve + t_lifted, tb, iters, self.n, A.shape[0], n_cones, A.nnz, obj, note,
+                         t_setup, n_fb, resid)
         return x * scale, info
 
 
-#: The lifted IPM's answer is accepted when no row of the assembled program is violated by more
-#: than this many times the solver tolerance, relative to the row's size (see
+#: An answer is accepted when each residual of :func:`kkt_residuals` is at most this many times
+#: the solve tolerance (the primal rows relative to each row's size, see
 #: :func:`feasibility_violation`).
 LIFTED_RECHECK: float = 10.0
+#: The tolerance an ``AlmostSolved`` (Clarabel) / ``solved_inaccurate`` (SCS) answer is re-checked
+#: at: Clarabel's reduced feasibility tolerance (``reduced_tol_feas``, 1e-4).
+ALMOST_TOL: float = 1e-4
+
+
+def kkt_residuals(q, A, b, spec, x, z=None) -> dict:
+    """The relative residuals of a primal-dual answer of ``min q'x s.t. b - A x in K``.
+
+    ``primal``: :func:`feasibility_violation` (each row relative to its size); ``dual``:
+    ``||q + A'z||_inf / max(1, ||q||_inf + ||x||_inf + ||z||_inf, max_j (|A|'|z|)_j)`` (the dual
+    residual relative to the size of the data and of the iterates, as in the stopping rules of
+    Clarabel and of the lifted IPM); ``dual_cone``: the largest violation of ``z in K*`` (orthant
+    ``-z``, cones ``||z[1:]|| - z[0]``) relative to ``max(1, ||z||_inf)``; ``gap``: ``|q'x + b'z| /
+    max(1, min(|q'x|, |b'z|))``. Without ``z`` only ``primal`` is given.
+    """
+    out = {"primal": feasibility_violation(A, b, spec, x)}
+    if z is None or x is None or not np.all(np.isfinite(x)):
+        return out
+    z = np.asarray(z, float)
+    if z.shape != (A.shape[0],) or not np.all(np.isfinite(z)):
+        return {**out, "dual": np.inf, "dual_cone": np.inf, "gap": np.inf}
+    q = np.asarray(q, float)
+    rd = q + A.T @ z
+    amax = float(np.max(np.abs(abs(A).T @ np.abs(z)), initial=0.0))
+    nz = float(np.max(np.abs(z), initial=0.0))
+    out["dual"] = float(np.max(np.abs(rd), initial=0.0)) / max(
+        1.0, float(np.max(np.abs(q), initial=0.0)) + float(np.max(np.abs(x), initial=0.0)) + nz, amax)
+    worst = 0.0
+    off = 0
+    for s_ in spec:
+        if s_[0] == "z":
+            off += s_[1]
+        elif s_[0] == "l":
+            worst = max(worst, float(np.max(-z[off:off + s_[1]], initial=0.0)))
+            off += s_[1]
+        else:
+            D, L = s_[1], s_[2]
+            if L:
+                v = z[off:off + D * L].reshape(L, D)
+                worst = max(worst, float(np.max(np.linalg.norm(v[:, 1:], axis=1) - v[:, 0])))
+            off += D * L
+    out["dual_cone"] = max(worst, 0.0) / max(1.0, nz)
+    pobj, dobj = float(q @ x), float(-np.asarray(b, float) @ z)
+    out["gap"] = abs(pobj - dobj) / max(1.0, min(abs(pobj), abs(dobj)))
+    return out
+
+
+def check_answer(A, b, spec, q, x, z, tol: float) -> tuple[str | None, dict]:
+    """``(None, residuals)`` when every residual of :func:`kkt_residuals` is within
+    :data:`LIFTED_RECHECK` ``* max(tol, 1e-9)``, else ``(description of the worst one, residuals)``.
+    Without a dual ``z`` (an injected solve function) only the primal rows are checked."""
+    res = kkt_residuals(q, A, b, spec, x, z)
+    lim = LIFTED_RECHECK * max(tol, 1e-9)
+    names = {"primal": "primal residual (a row violated by", "dual": "dual residual (",
+             "dual_cone": "dual cone violated (by", "gap": "duality gap ("}
+    for k in ("primal", "dual", "dual_cone", "gap"):
+        v = res.get(k)
+        if v is not None and not v <= lim:
+            return f"{names[k]} {v:.1e} relative > {lim:.1e})", res
+    return None, res
 
 
 def feasibility_violation(A, b, spec, x) -> float:
@@ -264,9 +376,10 @@ def feasibility_violation(A, b, spec, x) -> float:
 CLARABEL_SETTINGS: dict = {"iterative_refinement_reltol": 1e-10, "iterative_refinement_max_iter": 3}
 
 
-def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None):
+def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None, return_dual: bool = False):
     """Clarabel on the assembled program with :data:`CLARABEL_SETTINGS`; ``settings`` overrides
-    ``DefaultSettings`` fields (the benchmark's setting variants)."""
+    ``DefaultSettings`` fields (the benchmark's setting variants). ``(x, status, iterations,
+    objective, seconds, setup_seconds)``, with the dual ``z`` appended when ``return_dual``."""
     import clarabel
 
     cones = []
@@ -294,10 +407,13 @@ def _clarabel_solve(q, A, b, spec, tol, max_iter, settings: dict | None = None):
     dt = time.perf_counter() - t0
     status = str(sol.status).split(".")[-1]
     x = np.asarray(sol.x, float) if sol.x is not None else None
-    return x, status, int(sol.iterations), float(sol.obj_val), dt, t_setup
+    if not return_dual:
+        return x, status, int(sol.iterations), float(sol.obj_val), dt, t_setup
+    z = np.asarray(sol.z, float) if sol.z is not None else None
+    return x, status, int(sol.iterations), float(sol.obj_val), dt, t_setup, z
 
 
-def _scs_solve(q, A, b, spec, tol):
+def _scs_solve(q, A, b, spec, tol, return_dual: bool = False):
     import scs
 
     dims = {"z": 0, "l": 0, "q": []}
@@ -314,4 +430,8 @@ def _scs_solve(q, A, b, spec, tol):
     sol = solver.solve()
     dt = time.perf_counter() - t0
     status = sol["info"]["status"]
-    return np.asarray(sol["x"]), status, int(sol["info"]["iter"]), float(sol["info"]["pobj"]), dt
+    out = (np.asarray(sol["x"]), status, int(sol["info"]["iter"]), float(sol["info"]["pobj"]), dt)
+    if not return_dual:
+        return out
+    y = np.asarray(sol["y"], float) if sol.get("y") is not None else None   # SCS: c + A'y = 0, y in K*
+    return (*out, y)

@@ -194,6 +194,12 @@ class MixedResult:
     def rho(self) -> np.ndarray:
         return self.records[-1].rho
 
+    @property
+    def fallbacks(self) -> int:
+        """Solves of the design that the lifted interior-point method handed to Clarabel
+        (:attr:`~hddlib.datadriven.conic.SolveInfo.fallbacks`, summed over the iterations)."""
+        return sum(r.info.fallbacks for r in self.records)
+
 
 # ---------------------------------------------------------------------------------------------
 def _complex_rows(C: np.ndarray, zc: np.ndarray):
@@ -563,6 +569,7 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
         n_cones_total = sum(kp.size for kp in keeps)
         solves_here = 0
         info_total = 0.0
+        n_fallbacks = 0  # solves of this iteration the lifted IPM handed to Clarabel
         fallback_note = ""
         extra_stab = _near_zero_stab(problem, rho_prev if Z_prev is not None else None)
         n_stab_added = 0
@@ -591,6 +598,7 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
                     margin=m_best) from None
             solves_here += 1
             info_total += info.seconds + info.build_seconds
+            n_fallbacks += info.fallbacks
             Zs = problem.BZ @ x[o_rho:o_rho + n_coef]
             added = 0
             for j, (C, CP) in enumerate(hinf_data):
@@ -618,6 +626,7 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
             f"{solves_here} solve(s), {info_total:.2f} s"
             + (f", {n_stab_added} controller-condition points added" if n_stab_added else ""))
         info.seconds = info_total
+        info.fallbacks = n_fallbacks
         rho = x[o_rho:o_rho + n_coef]
         Z = problem.BZ @ rho
         margin = float(x[o_tau]) if o_tau is not None else None

@@ -42,7 +42,7 @@ import scipy.sparse as sp
 from . import _cone_kernels as ck
 from ._blas import one_blas_thread
 
-__all__ = ["Lifting", "StructureError", "solve_lifted"]
+__all__ = ["Lifting", "LiftedIPMFailure", "StructureError", "solve_lifted"]
 
 #: print the iterations (for maintainers)
 _TRACE = False
@@ -63,6 +63,22 @@ STEP_FRAC: float = 0.95
 
 class StructureError(ValueError):
     """The program does not have the lifted structure this solver exploits."""
+
+
+class LiftedIPMFailure(RuntimeError):
+    """The lifted interior-point method did not reach its stopping rule.
+
+    ``status`` is the reason (``"MaxIterations"``, ``"InsufficientProgress"``, ``"NumericalError
+    (...)"``). :func:`solve_lifted` reports these as its status string (like Clarabel); the caller
+    (:meth:`hddlib.datadriven.conic.ConicProgram.solve`) may raise this class to treat them as one
+    of the failures it expects, beside :class:`StructureError`, ``np.linalg.LinAlgError`` and
+    ``FloatingPointError``.
+    """
+
+    def __init__(self, status: str, iterations: int = 0):
+        super().__init__(f"lifted IPM: {status} after {iterations} iterations")
+        self.status = status
+        self.iterations = iterations
 
 
 @dataclass
@@ -213,6 +229,10 @@ class _Reduced:
         # the same speed as sorted by line alone)
         dims = np.concatenate([np.full(L_, D_, np.int64) for D_, o, L_ in soc]) if soc else np.zeros(0, np.int64)
         order = np.lexsort((fk, dims))
+        # the assembled row of every padded cone row (-1: padding), for mapping the dual back
+        rowmap = np.full(L * D, -1, np.int64)
+        rowmap[pad_pos] = soc_rows
+        self.soc_row = rowmap.reshape(L, D)[order]
         self.dim = np.ascontiguousarray(dims[order])
         self.Gy = Gy.reshape(L, D, ny)[order]
         self.E = E.reshape(L, D)[order]
@@ -248,12 +268,14 @@ class _Reduced:
         if np.count_nonzero(coup) > 64:
             raise StructureError("too many rows coupling private variables")
         self.Gpl, self.hpl = Gg[~coup], hvec[nonneg_rows[~coup]]
+        self.pl_rows, self.cp_rows = nonneg_rows[~coup], nonneg_rows[coup]
         self.Gcg, self.Gct, self.hcp = Gg[coup], Gt[coup], hvec[nonneg_rows[coup]]
         eq = zero_rows[row_kind[zero_rows] == 1]
         Ae, At = dense_rows(eq)
         if np.any(At != 0):
             raise StructureError("an equality uses a private variable")
         self.Ae, self.be = Ae, hvec[eq]
+        self.eq_rows, self.lift_rows = eq, zero_rows[lz]
         # --- objective --------------------------------------------------------------------------
         qv = np.asarray(q, float)
         cg = np.zeros(ng)
@@ -288,6 +310,9 @@ class _Reduced:
         nr, nz, nxl = self.nr, self.nz, self.nxl
         colg = np.ones(self.ng)
         colt = np.ones(self.nt)
+        # cumulative row scales (a scaled row r G, r h has the dual z / r)
+        rowc = np.ones(self.L)
+        rowb = {"pl": np.ones(self.Gpl.shape[0]), "cp": np.ones(self.Gcg.shape[0]), "eq": np.ones(self.Ae.shape[0])}
         for _ in range(passes):
             # row norms: cone rows in the coefficients through B (per line: max over lifting)
             bmax = np.abs(self.B).max(axis=2)                               # (F, nz)
@@ -344,7 +369,11 @@ class _Reduced:
             self.ct *= cst
             colg *= cs
             colt *= cst
+            rowc *= rs
+            for key in rowb:
+                rowb[key] *= blocks[key]
         self.colg, self.colt = colg, colt
+        self.rowc, self.rowb = rowc, rowb
         self.Bflat = self.B.reshape(self.F * nz, nr)
         # the cone rows per cone with the private column last, (L, D, ny + 1), and the right-hand
         # side component-major (D, L): the layouts of the compiled loops
@@ -653,7 +682,8 @@ def _newton_step(kkt: _KKT, scal, rp, rd, rc, refine: int):
 
 # ----------------------------------------------------------------------------------------------
 @one_blas_thread
-def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_iter: int = 80):
+def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_iter: int = 80,
+                 return_dual: bool = False):
     """Solve ``min q'x s.t. b - A x in K`` (the program assembled by
     :class:`~hddlib.datadriven.conic.ConicProgram`, in its
     scaled variables) for a program with the lifted structure of ``lift``.
@@ -670,8 +700,40 @@ def solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float = 1e-7, max_ite
 
     Runs with one BLAS thread (``hddlib.datadriven._blas``: faster at this size, and the same
     iterates whatever the thread setting).
+
+    ``return_dual=True`` appends the dual ``z`` of the assembled program (one entry per row of
+    ``A``, Clarabel's convention: ``q + A' z = 0``, ``z`` in the dual cone) to the returned tuple:
+    the last iterate's duals mapped back through the equilibration, the padding and the ordering
+    of the cones; the duals of the dropped lifting rows are recovered from the dual residual on
+    the lifted columns (a sparse solve). ``None`` when the method failed numerically.
     """
-    return _solve_lifted(q, A, b, spec, lift, scale, tol, max_iter)
+    res = _solve_lifted(q, A, b, spec, lift, scale, tol, max_iter)
+    return res if return_dual else res[:6]
+
+
+def _dual_back(R: _Reduced, q, A, z, y):
+    """The dual of the assembled program from the reduced program's ``(z, y)`` (see
+    :func:`solve_lifted`)."""
+    import scipy.sparse.linalg as spla
+
+    zf = np.zeros(R.m)
+    zs = z[0].T * R.rowc[:, None]                 # (L, D): the dual of a scaled row r g is r z
+    m_ = R.soc_row >= 0
+    zf[R.soc_row[m_]] = zs[m_]
+    zf[R.pl_rows] = z[1] * R.rowb["pl"]
+    zf[R.cp_rows] = z[2] * R.rowb["cp"]
+    zf[R.eq_rows] = y * R.rowb["eq"]
+    if R.lift_rows.size:
+        A = sp.csc_matrix(A)
+        zc = R.zcols.ravel()
+        r0 = np.asarray(q, float) + A.T @ zf
+        Al = sp.csc_matrix(A[R.lift_rows][:, zc])
+        if Al.shape[0] == Al.shape[1]:
+            yl = spla.spsolve(Al.T.tocsc(), -r0[zc])
+        else:
+            yl = spla.lsqr(Al.T, -r0[zc], atol=1e-14, btol=1e-14)[0]
+        zf[R.lift_rows] = np.where(np.isfinite(yl), yl, 0.0)
+    return zf
 
 
 def _solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float, max_iter: int):
@@ -782,7 +844,7 @@ def _solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float, max_iter: int
     except (FloatingPointError, np.linalg.LinAlgError, ValueError) as exc:
         if isinstance(exc, StructureError):
             raise
-        return None, f"NumericalError ({exc})", it, np.nan, time.perf_counter() - t0, t_setup
+        return None, f"NumericalError ({exc})", it, np.nan, time.perf_counter() - t0, t_setup, None
     # back to the variables of the assembled program
     x = np.zeros(R.n)
     xg_u = xg * R.colg
@@ -791,4 +853,6 @@ def _solve_lifted(q, A, b, spec, lift: Lifting, scale, tol: float, max_iter: int
     x[R.xglob_cols] = xg_u[R.nr + R.nxl:]
     x[R.priv_cols] = t * R.colt
     x[R.zcols] = R.Bo @ xg_u[:R.nr]
-    return x, status, it, float(np.asarray(q, float) @ x), time.perf_counter() - t0, t_setup
+    t_end = time.perf_counter()
+    zf = _dual_back(R, q, A, z, y)
+    return x, status, it, float(np.asarray(q, float) @ x), t_end - t0, t_setup, zf
