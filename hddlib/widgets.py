@@ -256,6 +256,9 @@ def render_frames(
     ValueError
         If no spec or more than two are given, two specs share a name, the combinations exceed
         ``max_frames``, or ``dpi``/``colors`` are out of range.
+    RuntimeError
+        If rendering a frame fails inside ``savefig`` (e.g. bad mathtext); it names the slider
+        values of that frame and chains the original error.
     """
     if not callable(draw):
         raise TypeError(f"render_frames: draw must be a callable returning a Figure, got {type(draw).__name__}")
@@ -297,6 +300,12 @@ def render_frames(
             )
         try:
             images[idx] = _png_quantised(fig, dpi, int(colors))
+        except Exception as e:
+            raise RuntimeError(
+                f"render_frames: drawing or saving the frame "
+                f"{', '.join(f'{k}={v!r}' for k, v in kwargs.items())} failed ({type(e).__name__}: {e}); "
+                "call draw with these values on their own to find the cause"
+            ) from e
         finally:
             plt.close(fig)
     return Frames(tuple(specs), images)

@@ -72,7 +72,78 @@ def _as_frf(frf: Any, name: str) -> FRFData:
                         f"{type(frf).__name__}")
     if frf.Ts is None:
         raise ValueError(f"{name}.Ts is None: state the sampling time of the measurement (s)")
+    # FRFData checks its response when built; an array changed in place afterwards is checked here
+    r, f = np.asarray(frf.response), np.asarray(frf.freq_hz, float)
+    if r.ndim not in (1, 2) or r.shape[-1] != f.size:
+        raise ValueError(f"{name}.response must have shape (n_freq,) or (n_plants, n_freq) with n_freq={f.size} "
+                         f"(one SISO response per plant), got {r.shape}")
+    r2 = np.atleast_2d(r)
+    bad = ~np.isfinite(r2)
+    if np.any(bad):
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(f"{name}.response has a non-finite value (NaN/inf) at plant {i}, line {j} ({f[j]:.6g} Hz)"
+                         f"{'' if bad.sum() == 1 else f' and {int(bad.sum()) - 1} more'}: drop or re-measure "
+                         "those lines")
+    zero = np.flatnonzero(np.all(r2 == 0, axis=1))
+    if zero.size:
+        raise ValueError(f"{name}.response: plant {zero[0]} is zero on every line"
+                         f"{'' if zero.size == 1 else f' (plants {zero.tolist()})'}: no controller acts on it; "
+                         "check the measurement (input connected, units) or drop that plant")
     return frf
+
+
+def _check_order(order, n_lines: int, n_plants: int) -> int:
+    """``order`` an integer >= 2 whose ``2 order`` coefficients the ``2 n_lines n_plants`` real
+    equations of the lines can determine (the largest admissible order is ``n_lines n_plants``)."""
+    if isinstance(order, bool) or not isinstance(order, int | np.integer | float) or int(order) != order or order < 2:
+        raise ValueError(f"order must be an integer >= 2 (K has an integrator and order-1 more poles), got {order!r}")
+    order = int(order)
+    top = int(n_lines) * int(n_plants)
+    if order > top:
+        raise ValueError(f"order={order} has {2 * order} controller coefficients but the {n_lines} lines of "
+                         f"{n_plants} plant(s) give only {2 * top} real equations: the largest admissible order is "
+                         f"{top}; lower order or measure more lines")
+    return order
+
+
+def _check_K0_poles(K0) -> None:
+    """``K0`` stable: every pole inside the unit circle, poles at ``z = 1`` (integrators, as in
+    :func:`initial_controller`) allowed."""
+    p = np.asarray(control.ss(K0).poles(), complex)
+    p = p[np.abs(p - 1) > 1e-6]  # integrators (a repeated root at z = 1 splits by ~sqrt(eps))
+    if p.size and np.max(np.abs(p)) >= 1 - 1e-9:
+        r = float(np.max(np.abs(p)))
+        raise ValueError(f"K0 has a pole of radius {r:.6g} (at z = {p[np.argmax(np.abs(p))]:.6g}) on or outside the "
+                         "unit circle: the factorisation (Eqs. 7-8) needs a stable initial controller (poles "
+                         "|p| < 1; integrators at z = 1 are allowed); pass a stable K0 or K0=None")
+
+
+def _nyquist_winding(f, G, K0, Ts) -> int:
+    """Winding number about the origin of ``1 + G K0`` over the unit circle, from the lines ``f``.
+
+    The loop ``u = -K0 y`` is closed-loop stable iff this is 0, under the assumption the data
+    cannot check: no open-loop pole outside the unit circle (``K0`` is checked for that, the plant
+    is assumed to have none; poles at ``z = 1`` of both are integrators). The contour goes round
+    ``z = 1`` outside the circle, which adds ``-k pi`` for ``k`` poles at ``z = 1`` (``k`` from
+    ``K0`` and from the slope of ``|G|`` on the two lowest lines); below the lowest line the phase
+    of ``1 + G K0`` is assumed to start at that of ``c / (z - 1)^k`` (``c`` real, the sign nearest
+    the data) and above the highest line to end at the nearest multiple of pi (real at Nyquist).
+    """
+    f = np.asarray(f, float)
+    G = np.asarray(G, complex).ravel()
+    o = np.argsort(f)
+    f, G = f[o], G[o]
+    pk = np.asarray(control.ss(K0).poles(), complex)
+    k = int(np.sum(np.abs(pk - 1) <= 1e-6))
+    if f.size >= 2 and f[1] > f[0] and abs(G[0]) > 0 and abs(G[1]) > 0:
+        slope = np.log(abs(G[1]) / abs(G[0])) / np.log(f[1] / f[0])
+        k += int(np.clip(np.round(-slope), 0, 2))
+    ph = np.unwrap(np.angle(1 + G * _k_values(K0, f, Ts)))
+    cands = np.array([-k * np.pi / 2, np.pi - k * np.pi / 2])
+    d = np.angle(np.exp(1j * (ph[0] - cands)))  # phase change below the lowest line, each sign of c
+    phi0 = ph[0] - d[np.argmin(np.abs(d))]
+    phi_end = np.pi * np.round(ph[-1] / np.pi)
+    return int(np.round((2 * (phi_end - phi0) - k * np.pi) / (2 * np.pi)))
 
 
 def _weight_fn(name: str, b) -> Callable:
@@ -237,9 +308,6 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     """
     frf = _as_frf(frf, "frf")
     Ts = check_Ts(frf.Ts)
-    if isinstance(order, bool) or int(order) != order or order < 2:
-        raise ValueError(f"order must be an integer >= 2 (K has an integrator and order-1 more poles), got {order!r}")
-    order = int(order)
     f_d = frf.freq_hz
     G_d = np.atleast_2d(frf.response)
     if stab_frf is not None:
@@ -249,6 +317,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
         Gs = np.atleast_2d(stab_frf.response)
         if Gs.shape[0] != G_d.shape[0]:
             raise ValueError(f"stab_frf has {Gs.shape[0]} units, frf {G_d.shape[0]}: measure the same plants")
+    order = _check_order(order, f_d.size + (0 if stab_frf is None else stab_frf.freq_hz.size), G_d.shape[0])
     R_d, N_d = _psd("runout_psd", 1.0 if runout_psd is None else runout_psd, f_d), _psd("noise_psd", noise_psd, f_d)
     f, (G, R, N), mask = append_stability_lines(
         f_d, [G_d, R_d, N_d], None if stab_frf is None else stab_frf.freq_hz,
@@ -259,12 +328,23 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
             raise ValueError(f"unknown bound {key!r} in bounds_db; use {sorted(SINGLE_LOOPS)}")
     if not bounds:
         raise ValueError("bounds_db is empty: give at least one H-infinity bound, e.g. {'S': 6.0}")
+    user_K0 = K0 is not None
     if K0 is None:
         K0 = initial_controller(frf)
     _check_controller(K0, Ts, "K0")
+    if user_K0:
+        _check_K0_poles(K0)
     k0 = _k_values(K0, f, Ts)
     if not np.all(np.isfinite(k0)):
         raise ValueError("K0 has a pole on a measured line (non-finite response)")
+    if user_K0:
+        for i in range(G.shape[0]):
+            w = _nyquist_winding(f, G[i], K0, Ts)
+            if w != 0:
+                raise ValueError(f"K0 does not stabilise plant {i} on the measured lines (Nyquist: winding number "
+                                 f"{w}, needed 0): 1 + G K0 must not encircle the origin (u = -K0 y, a plant "
+                                 "without poles outside the unit circle assumed); lower the gain of K0, check its "
+                                 "sign, or pass K0=None for the initial controller of the data")
     fac = factorize_with_controller(f, G, Ts, k0[None], check_grid=False)
     par = ControllerParam(n=order, m=1, kind="integrator", alpha=alpha)
     BX, BY = par.basis(f, Ts)
@@ -312,6 +392,8 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         nm/V), with ``Ts``. Every line carries the H-infinity bounds and the H2 quadrature.
     order : int
         Controller order ``n`` (>= 2): ``K = q_x/((1 - z^-1) q_y)`` with ``deg q = n - 1`` (Eqs. 21-22).
+        Its ``2 n`` coefficients must not exceed the ``2 F l`` real equations of ``F`` lines
+        (including ``stab_frf``) and ``l`` plants: ``n <= F l``, else ``ValueError`` up front.
     bounds_db : dict
         H-infinity bounds ``|H| <= bound`` on every plant and line, keys ``"S"`` (r -> e), ``"T"``
         (n -> e), ``"KS"`` (r -> u), ``"GS"`` (input disturbance -> e); values a number (dB), a
@@ -326,7 +408,12 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         input units^2.
     K0 : discrete LTI, optional
         Stabilising initial controller for the factorisation (Eqs. 7-8); default
-        :func:`initial_controller` of the data. Must stabilise every plant.
+        :func:`initial_controller` of the data. Must stabilise every plant. A given ``K0`` is
+        checked before any solve: its poles inside the unit circle (integrators at ``z = 1``
+        allowed), and on the lines the Nyquist winding number of ``1 + G_i K0`` about the origin
+        must be 0 for every plant (:func:`_nyquist_winding`; it assumes the plant has no pole
+        outside the unit circle, which FRF data cannot show, and counts poles at ``z = 1`` as
+        integrators).
     stab_frf : FRFData, optional
         Extra lines of the same plants that carry only the H-infinity and stability conditions
         (e.g. lines close to Nyquist), :func:`hddlib.datadriven.grids.append_stability_lines`.
@@ -367,6 +454,10 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     t0 = time.perf_counter()
     frf = _as_frf(frf, "frf")
     Ts = frf.Ts
+    if stab_frf is not None:
+        _as_frf(stab_frf, "stab_frf")
+    _check_order(order, frf.freq_hz.size + (0 if stab_frf is None else stab_frf.freq_hz.size),
+                 np.atleast_2d(frf.response).shape[0])
     # the check sees every line the design sees
     f_all, G_all = frf.freq_hz, np.atleast_2d(frf.response)
     if stab_frf is not None:
@@ -476,6 +567,9 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
             Ts = float(p.dt) if Ts is None else Ts
             if not np.isclose(float(p.dt), Ts, rtol=1e-9, atol=0):
                 raise ValueError(f"plants_or_frf[{j}].dt = {p.dt!r} differs from the first plant's {Ts!r}")
+            if p.ninputs != 1 or p.noutputs != 1:
+                raise ValueError(f"plants_or_frf[{j}] must be SISO (one input, one output), got "
+                                 f"{p.noutputs}x{p.ninputs}: pass each input-output pair as its own plant")
         _check_controller(controller, Ts)
         Kss = control.ss(controller)
         f = log_grid(1.0 if f_min_hz is None else f_min_hz, 0.99999 * 0.5 / Ts, int(n_dense))
