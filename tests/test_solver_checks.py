@@ -173,3 +173,24 @@ def test_fallbacks_are_summed_into_the_design(problem, monkeypatch):
     res2 = run_mixed(problem)
     assert res2.fallbacks == sum(r.solves for r in res2.records) >= len(res2.records)
     assert all(r.info.fallbacks == r.solves for r in res2.records)
+
+
+def test_clarabel_solved_with_violated_rows_is_refused():
+    # issue 25: with the objective scaled up, Clarabel reports Solved for points that violate rows
+    # by ~1e-4 relative (measured on the stage-3 programs of this 4-iteration design); such an
+    # answer raises DesignError naming the status and the residual
+    prob, _ = _siso_problem(_grid(), _weights(), eta=0.5, n_iter=4)
+    seen = 0
+    for q, A, b, spec, scale, lift, tol, _ in _programs(prob):
+        q3 = q * 1e3
+        x, st, *_, z = conic._clarabel_solve(q3, A, b, spec, tol, 200, return_dual=True)
+        why = check_answer(A, b, spec, q3, x, z, tol)[0]
+        if st != "Solved" or why is None:
+            continue
+        seen += 1
+        with pytest.raises(DesignError, match="Solved, primal residual"):
+            _rebuild(q3, A, b, spec, scale, None).solve(tol=tol, solver="clarabel")
+        # the lifted IPM solves the same program to the tolerance
+        x, info = _rebuild(q3, A, b, spec, scale, lift).solve(tol=tol, solver="lifted")
+        assert max(info.residuals.values()) <= conic.LIFTED_RECHECK * tol
+    assert seen >= 1
