@@ -411,7 +411,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         :func:`initial_controller` of the data. Must stabilise every plant. A given ``K0`` is
         checked before any solve: its poles inside the unit circle (integrators at ``z = 1``
         allowed), and on the lines the Nyquist winding number of ``1 + G_i K0`` about the origin
-        must be 0 for every plant (:func:`_nyquist_winding`; it assumes the plant has no pole
+        must be 0 for every plant (``_nyquist_winding``; it assumes the plant has no pole
         outside the unit circle, which FRF data cannot show, and counts poles at ``z = 1`` as
         integrators).
     stab_frf : FRFData, optional
