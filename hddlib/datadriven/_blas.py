@@ -9,26 +9,7 @@ depend on the machine's thread setting.
 
 from __future__ import annotations
 
-import functools
-import threading
+# One mechanism for the whole package: hddlib.lti's decorator (core layer; nested calls limit once).
+from ..lti import _one_blas_thread as one_blas_thread
 
-_state = threading.local()
-
-
-def one_blas_thread(fn):
-    """Run ``fn`` with BLAS limited to one thread (``threadpoolctl``); nested calls limit once."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        if getattr(_state, "depth", 0):
-            return fn(*args, **kwargs)
-        from threadpoolctl import threadpool_limits
-
-        _state.depth = 1
-        try:
-            with threadpool_limits(1):
-                return fn(*args, **kwargs)
-        finally:
-            _state.depth = 0
-
-    return wrapper
+__all__ = ["one_blas_thread"]
