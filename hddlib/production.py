@@ -78,6 +78,10 @@ __all__ = [
     "YieldSpec",
     "DEFAULT_SPEC",
     "YieldResult",
+    "LotTally",
+    "CRITERIA",
+    "wilson_interval",
+    "paired_comparison",
     "ControllerData",
     "prepare_controller",
     "draw_lot",
@@ -117,25 +121,52 @@ class BootstrapError(SystemExit):
 class YieldSpec:
     """The shipping specification of one drive.
 
-    ``gm_db``, ``pm_deg``: smallest gain and phase margins of the dual-stage open loop;
-    ``pes_fraction``: largest PES 3σ as a fraction of the track pitch (20 % of 52.7 nm =
-    10.5 nm; the IEEJ benchmark's example controllers reach 13 %). Stability is always required.
+    Parameters
+    ----------
+    gm_db, pm_deg : float
+        Smallest gain (dB) and phase (deg) margins of the dual-stage open loop ``L = 1/S - 1``.
+    pes_fraction : float
+        Largest PES 3σ as a fraction of the track pitch (20 % of 52.7 nm = 10.5 nm; the IEEJ
+        benchmark's example controllers reach 13 %).
+    max_s_db : float
+        Largest peak of the dual-stage sensitivity ``|S|`` (dB), default 6 dB: the common HDD and
+        servo robustness rule ``||S||_inf <= 2`` (modulus margin ``min |1 + L| >= 0.5``). It
+        keeps the Nyquist curve of the loop out of the disc of radius 0.5 about ``-1``, which
+        bounds the distance to ``-1`` in every direction at once (GM and PM do it only along two
+        rays): it implies GM >= 20 log10(2) = 6.02 dB and PM >= 2 asin(1/4) = 28.96 deg, and it
+        caps the amplification of disturbances between crossover and the resonances (the
+        waterbed), which the GM/PM pair does not.
+
+    Stability is always required.
+
+    Raises
+    ------
+    TypeError
+        A field that is not a finite number.
+    ValueError
+        ``pes_fraction`` outside ``(0, 1]`` or ``max_s_db <= 0`` (``|S| <= 1`` everywhere is
+        impossible for a loop with a roll-off: Bode's integral).
     """
 
     gm_db: float = 4.0
     pm_deg: float = 30.0
     pes_fraction: float = 0.20
+    max_s_db: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in ("gm_db", "pm_deg", "pes_fraction"):
+        for name in ("gm_db", "pm_deg", "pes_fraction", "max_s_db"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
                 raise TypeError(f"YieldSpec.{name} must be a finite number, got {v!r}")
         if not 0 < self.pes_fraction <= 1:
             raise ValueError(f"YieldSpec.pes_fraction must be in (0, 1], got {self.pes_fraction!r}")
+        if not self.max_s_db > 0:
+            raise ValueError(f"YieldSpec.max_s_db must be > 0 dB (Bode's integral: a loop with a roll-off has "
+                             f"|S| > 1 somewhere), got {self.max_s_db!r}; the usual rule is 6 dB")
 
     @property
     def max_pes_nm(self) -> float:
+        """The PES 3σ limit in nm (``pes_fraction`` of the track pitch)."""
         from .hardware.levels import TRACK_PITCH_NM
 
         return self.pes_fraction * TRACK_PITCH_NM
@@ -561,86 +592,371 @@ def evaluate_drive(i: int, seed: int = 2027, controller: Any = None, spread: Any
 # ---------------------------------------------------------------------------------------------
 # the run
 # ---------------------------------------------------------------------------------------------
+# ---------------------------------------------------------------------------------------------
+# statistics of a lot
+# ---------------------------------------------------------------------------------------------
+def wilson_interval(k: int, n: int, conf: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n``.
+
+    Parameters
+    ----------
+    k : int
+        Successes (e.g. drives that pass), ``0 <= k <= n``.
+    n : int
+        Trials (drives), ``n >= 1``.
+    conf : float, default 0.95
+        Confidence level in ``(0, 1)``.
+
+    Returns
+    -------
+    (float, float)
+        ``(lo, hi)``, the set of proportions ``p`` not rejected by the two-sided score test at
+        level ``1 - conf``: ``(p_hat - p)^2 <= z^2 p (1 - p) / n`` with ``z`` the standard normal
+        quantile of ``1 - (1 - conf)/2``. Closed form: centre ``(k + z^2/2)/(n + z^2)``,
+        half-width ``z/(n + z^2) sqrt(k (n - k)/n + z^2/4)``. Unlike the Wald interval it stays
+        inside ``[0, 1]`` and has a width at ``k = 0`` or ``k = n`` (a lot with no failure still
+        has an upper bound of its failure rate, about ``3.8/n`` at 95 %).
+
+    Raises
+    ------
+    ValueError
+        ``n < 1``, ``k`` outside ``[0, n]`` or not an integer, ``conf`` outside ``(0, 1)``.
+
+    Examples
+    --------
+    >>> lo, hi = wilson_interval(81, 263)
+    >>> round(lo, 4), round(hi, 4)
+    (0.2553, 0.3662)
+    """
+    from scipy.stats import norm
+
+    n = _check_count(n, "n", 1)
+    k = _check_count(k, "k", 0)
+    if k > n:
+        raise ValueError(f"k must be at most n (successes out of n trials), got k={k}, n={n}")
+    if isinstance(conf, bool) or not isinstance(conf, (int, float, np.floating)) or not 0 < conf < 1:
+        raise ValueError(f"conf must be a confidence level in (0, 1) such as 0.95, got {conf!r}")
+    z = float(norm.ppf(0.5 + 0.5 * float(conf)))
+    z2 = z * z
+    centre = (k + z2 / 2) / (n + z2)
+    half = z / (n + z2) * math.sqrt(k * (n - k) / n + z2 / 4)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = False) -> dict:
+    """McNemar's exact test of two yields on the **same** drives (two controllers, or two specs).
+
+    Parameters
+    ----------
+    res_a, res_b : YieldResult
+        Results with per-drive data (not streamed) of the same lot: same ``seed`` and the same
+        ``index`` array (drive by drive), e.g. two entries of one :func:`run_lot` run.
+    audio : bool, default False
+        Compare the pass/fail verdicts with the audio vibration (:meth:`YieldResult.passed_audio`)
+        instead of the operating set's.
+
+    Returns
+    -------
+    dict
+        ``n_drives``; ``a_only`` (drives that pass with ``a`` and fail with ``b``), ``b_only``,
+        ``both``, ``neither``; ``p_value``: McNemar's exact two-sided p, the binomial test of
+        ``a_only`` among the ``a_only + b_only`` discordant drives against 1/2
+        (``scipy.stats.binomtest``; 1.0 without a discordant drive); ``yield_a_pct``,
+        ``yield_b_pct`` and ``difference_pct`` (``a - b``). Only the discordant drives carry
+        information about which controller is better on this population: two yields with
+        overlapping intervals can differ significantly, and vice versa.
+
+    Raises
+    ------
+    TypeError
+        An argument that is not a :class:`YieldResult`.
+    ValueError
+        Different drives (seed or index array), a streamed result without per-drive data, or
+        ``audio=True`` for a result without the audio condition.
+    """
+    from scipy.stats import binomtest
+
+    for name, r in (("res_a", res_a), ("res_b", res_b)):
+        if not isinstance(r, YieldResult):
+            raise TypeError(f"{name} must be a YieldResult, got {type(r).__name__}")
+        if r.data is None:
+            raise ValueError(f"{name} was streamed (no per-drive data); run the lot with run_lot/run_yield "
+                             "to pair it drive by drive")
+    if res_a.seed != res_b.seed or not np.array_equal(res_a.data["index"], res_b.data["index"]):
+        raise ValueError(f"res_a and res_b are not the same drives (seeds {res_a.seed} and {res_b.seed}, "
+                         f"{res_a.n} and {res_b.n} drives): a paired comparison needs both controllers "
+                         "evaluated on one lot (same seed and drive indices), e.g. one run_lot call")
+    if audio:
+        pa, pb = res_a.passed_audio(), res_b.passed_audio()
+        if pa is None or pb is None:
+            raise ValueError("audio=True needs results evaluated with the audio condition "
+                             "(ControllerData.psd['audio'], e.g. hddlib.capstone.lot_yield(audio=True))")
+    else:
+        pa, pb = res_a.passed(), res_b.passed()
+    a_only, b_only = int(np.sum(pa & ~pb)), int(np.sum(~pa & pb))
+    m = a_only + b_only
+    p = 1.0 if m == 0 else float(binomtest(a_only, m, 0.5, alternative="two-sided").pvalue)
+    n = int(pa.size)
+    return {"n_drives": n, "a_only": a_only, "b_only": b_only, "both": int(np.sum(pa & pb)),
+            "neither": int(np.sum(~pa & ~pb)), "p_value": p,
+            "yield_a_pct": 100.0 * float(np.mean(pa)), "yield_b_pct": 100.0 * float(np.mean(pb)),
+            "difference_pct": 100.0 * (a_only - b_only) / n}
+
+
+#: The criteria of :class:`YieldSpec`, in the order a drive's failures are listed.
+CRITERIA = ("unstable", "gm", "pm", "s_max", "pes")
+
+
+def _failing(d: dict, s: YieldSpec) -> dict:
+    """Per criterion, the drives that fail it (boolean arrays; the margin, |S| and PES criteria
+    only for stable drives, so an unstable drive fails ``unstable`` alone)."""
+    st = np.asarray(d["stable"], bool)
+    with np.errstate(invalid="ignore"):
+        return {"unstable": ~st,
+                "gm": st & ~(d["gm_db"] >= s.gm_db),
+                "pm": st & ~(d["pm_deg"] >= s.pm_deg),
+                "s_max": st & ~(d["s_peak_db"] <= s.max_s_db),
+                "pes": st & ~(d["pes_3sigma_nm"] <= s.max_pes_nm)}
+
+
+def _pct(ci: tuple) -> list:
+    return [100.0 * ci[0], 100.0 * ci[1]]
+
+
+#: Bins of the streamed histograms (PES 3σ nm, gain margin dB) of :class:`LotTally`.
+PES_BINS = np.linspace(0.0, 60.0, 601)
+GM_BINS = np.linspace(-10.0, 30.0, 401)
+
+
+class LotTally:
+    """What a lot's summary needs, accumulated chunk by chunk in memory independent of its size.
+
+    Counts (drives, passes, passes with audio, failures per criterion, knife edges), extremes
+    (smallest GM and PM, largest pole radius), the ``n_worst`` drives of largest PES 3σ, and
+    fixed-bin histograms of the PES 3σ (:data:`PES_BINS`, 0.1 nm) and of the gain margin
+    (:data:`GM_BINS`, 0.1 dB), from which the streamed summary's PES median and 99th percentile
+    are read (to the bin width) and :meth:`YieldResult.fig_histogram` draws.
+
+    Parameters
+    ----------
+    spec : YieldSpec
+        The spec the verdicts are taken against.
+    n_worst : int, default 5
+        Drives of largest PES 3σ to keep.
+    """
+
+    def __init__(self, spec: YieldSpec, n_worst: int = 5) -> None:
+        self.spec, self.n_worst = spec, int(n_worst)
+        self.n = 0
+        self.n_pass = 0
+        self.n_pass_audio: int | None = None
+        self.fails = dict.fromkeys(CRITERIA, 0)
+        self.edge = dict.fromkeys(("radius", "gm", "pm", "s_max", "pes"), 0)
+        self.gm_min = self.pm_min = math.inf
+        self.max_radius = -math.inf
+        self.pes_hist = np.zeros(PES_BINS.size + 1, np.int64)  # last bin: beyond the range
+        self.gm_hist = np.zeros(GM_BINS.size + 1, np.int64)
+        self.n_gm_inf = 0
+        self.worst: list[dict] = []
+
+    def add(self, d: dict) -> None:
+        """Add one chunk's per-drive arrays (as :func:`evaluate_chunk` returns them)."""
+        s = self.spec
+        n = int(d["index"].size)
+        if n == 0:
+            return
+        fl = _failing(d, s)
+        ok = ~np.any(np.stack([fl[k] for k in CRITERIA]), axis=0)
+        self.n += n
+        self.n_pass += int(np.sum(ok))
+        if "pes_audio_3sigma_nm" in d:
+            with np.errstate(invalid="ignore"):
+                pa = ok & (d["pes_audio_3sigma_nm"] <= s.max_pes_nm)
+            self.n_pass_audio = (self.n_pass_audio or 0) + int(np.sum(pa))
+        for k in CRITERIA:
+            self.fails[k] += int(np.sum(fl[k]))
+        for k, v in _knife(d, s, KNIFE_EDGE).items():
+            self.edge[k] += int(v.size)
+        st = np.asarray(d["stable"], bool)
+        self.max_radius = max(self.max_radius, float(np.max(d["pole_radius"])))
+        if st.any():
+            self.gm_min = min(self.gm_min, float(np.nanmin(d["gm_db"][st])))
+            self.pm_min = min(self.pm_min, float(np.nanmin(d["pm_deg"][st])))
+            pes = d["pes_3sigma_nm"][st]
+            self.pes_hist += np.bincount(np.searchsorted(PES_BINS, pes, side="right"),
+                                         minlength=PES_BINS.size + 1)[: PES_BINS.size + 1]
+            gm = d["gm_db"][st]
+            self.n_gm_inf += int(np.sum(np.isinf(gm)))
+            gm = gm[np.isfinite(gm)]
+            self.gm_hist += np.bincount(np.searchsorted(GM_BINS, gm, side="right"),
+                                        minlength=GM_BINS.size + 1)[: GM_BINS.size + 1]
+        pes_all = np.where(np.isfinite(d["pes_3sigma_nm"]), d["pes_3sigma_nm"], np.inf)
+        for j in np.argsort(-pes_all, kind="stable")[: self.n_worst]:
+            self.worst.append(_row(d, int(j)))
+        self.worst.sort(key=lambda r: (-_inf_if_nan(r["pes_3sigma_nm"]), r["index"]))
+        del self.worst[self.n_worst:]
+
+    def percentile_pes(self, q: float) -> float | None:
+        """The ``q``-th percentile of the stable drives' PES 3σ, to the bin width (upper bin edge)."""
+        tot = int(self.pes_hist.sum())
+        if tot == 0:
+            return None
+        c = np.cumsum(self.pes_hist)
+        j = int(np.searchsorted(c, q / 100.0 * tot))
+        return float(PES_BINS[min(j, PES_BINS.size - 1)]) if j < PES_BINS.size else math.inf
+
+
+def _inf_if_nan(x: float) -> float:
+    return math.inf if not math.isfinite(x) else x
+
+
+def _row(d: dict, j: int) -> dict:
+    return {k: (bool(d[k][j]) if k == "stable" else (int(d[k][j]) if k == "index" else float(d[k][j])))
+            for k in d}
+
+
+def _knife(d: dict, s: YieldSpec, tol: float) -> dict:
+    with np.errstate(invalid="ignore"):
+        near = {"radius": np.abs(d["pole_radius"] - 1.0) <= tol,
+                "gm": np.abs(d["gm_db"] - s.gm_db) <= tol * max(1.0, abs(s.gm_db)),
+                "pm": np.abs(d["pm_deg"] - s.pm_deg) <= tol * max(1.0, abs(s.pm_deg)),
+                "s_max": np.abs(d["s_peak_db"] - s.max_s_db) <= tol * max(1.0, abs(s.max_s_db)),
+                "pes": np.abs(d["pes_3sigma_nm"] - s.max_pes_nm) <= tol * s.max_pes_nm}
+    return {k: np.flatnonzero(v) for k, v in near.items()}
+
+
+def _yield_block(n: int, n_pass: int, fails: dict, n_pass_audio: int | None) -> dict:
+    """The statistics part of a summary: yields with their Wilson 95 % intervals."""
+    ci = wilson_interval(n_pass, n)
+    out = {"n_drives": n, "yield_pct": 100.0 * n_pass / n, "ci95_pct": _pct(ci),
+           "pass_fraction": n_pass / n, "pass_fraction_ci95": list(ci),
+           "failures": dict(fails),
+           "failure_pct": {k: 100.0 * v / n for k, v in fails.items()},
+           "failure_ci95_pct": {k: _pct(wilson_interval(v, n)) for k, v in fails.items()}}
+    if n_pass_audio is not None:
+        out["audio_yield_pct"] = 100.0 * n_pass_audio / n
+        out["audio_ci95_pct"] = _pct(wilson_interval(n_pass_audio, n))
+    return out
+
+
 @dataclass
 class YieldResult:
-    """Per-drive results of a lot (arrays in drive order), the spec, and run facts."""
+    """Per-drive results of a lot (arrays in drive order), the spec, and run facts.
 
-    data: dict
+    ``data`` is ``None`` for a streamed run (``python -m hddlib yield``, :func:`run_yield` with
+    ``sink``): then ``tally`` (a :class:`LotTally`) carries the counts, and :meth:`summary` and
+    :meth:`fig_histogram` are computed from it (PES percentiles to 0.1 nm).
+    """
+
+    data: dict | None
     spec: YieldSpec
     seed: int
     seconds: float
     workers: Any
     chunk: int
     meta: dict = field(default_factory=dict)
+    tally: LotTally | None = None
 
     @property
     def n(self) -> int:
-        return int(self.data["index"].size)
+        """Drives in the lot."""
+        return int(self.data["index"].size) if self.data is not None else self.tally.n
+
+    def _need_data(self, what: str) -> dict:
+        if self.data is None:
+            raise ValueError(f"YieldResult.{what}() needs per-drive data, and this result was streamed "
+                             "(python -m hddlib yield, run_yield(sink=...)); its per-drive table is drives.csv")
+        return self.data
+
+    def failing(self) -> dict:
+        """Criterion (:data:`CRITERIA`) -> boolean array of the drives that fail it."""
+        return _failing(self._need_data("failing"), self.spec)
 
     def passed(self) -> np.ndarray:
-        d, s = self.data, self.spec
-        with np.errstate(invalid="ignore"):
-            return (d["stable"] & (d["gm_db"] >= s.gm_db) & (d["pm_deg"] >= s.pm_deg)
-                    & (d["pes_3sigma_nm"] <= s.max_pes_nm))
+        """Drives that meet the spec: stable, GM, PM, ``|S|`` peak and PES 3σ within their limits."""
+        fl = self.failing()
+        return ~np.any(np.stack([fl[k] for k in CRITERIA]), axis=0)
 
     def passed_audio(self) -> np.ndarray | None:
         """Drives that pass the spec with the audio vibration added (``None`` if not evaluated)."""
-        d, s = self.data, self.spec
+        d, s = self._need_data("passed_audio"), self.spec
         if "pes_audio_3sigma_nm" not in d:
             return None
         with np.errstate(invalid="ignore"):
             return self.passed() & (d["pes_audio_3sigma_nm"] <= s.max_pes_nm)
 
+    def ci95(self) -> dict:
+        """Wilson 95 % intervals (fractions): ``pass_fraction``, ``audio_pass_fraction`` (if the
+        audio condition was evaluated) and, per criterion, the failure rate."""
+        t = self._as_tally()
+        out = {"pass_fraction": wilson_interval(t.n_pass, t.n)}
+        if t.n_pass_audio is not None:
+            out["audio_pass_fraction"] = wilson_interval(t.n_pass_audio, t.n)
+        out["failures"] = {k: wilson_interval(v, t.n) for k, v in t.fails.items()}
+        return out
+
     def audio_summary(self) -> dict | None:
-        """Pass fraction and PES 3σ median / 99th percentile under the audio condition, or ``None``."""
+        """Pass fraction (with its Wilson 95 % interval) and PES 3σ median / 99th percentile under
+        the audio condition, or ``None`` if it was not evaluated (or the result was streamed)."""
+        if self.data is None:
+            return None
         p = self.passed_audio()
         if p is None:
             return None
         d = self.data
         v = d["pes_audio_3sigma_nm"][d["stable"]]
-        return {"pass_fraction": float(np.mean(p)),
+        k = int(np.sum(p))
+        return {"pass_fraction": float(np.mean(p)), "yield_pct": 100.0 * k / p.size,
+                "ci95_pct": _pct(wilson_interval(k, p.size)),
                 "pes_3sigma_nm": {"median": float(np.median(v)) if v.size else None,
                                   "p99": float(np.percentile(v, 99)) if v.size else None}}
 
     def knife_edge(self, tol: float = None) -> dict:
         """Drives whose verdict a rounding error could flip: criterion -> indices of the drives
         within ``tol`` (default :data:`KNIFE_EDGE`, relative) of its limit: closed-loop pole radius
-        within ``tol`` of 1, GM, PM or PES 3σ within ``tol`` of the spec. Their counts go with
-        every yield printed, so that a count that differs on another machine is named."""
+        within ``tol`` of 1, GM, PM, ``|S|`` peak or PES 3σ within ``tol`` of the spec. Their
+        counts go with every yield printed, so that a count that differs on another machine is
+        named."""
         tol = KNIFE_EDGE if tol is None else float(tol)
-        d, s = self.data, self.spec
-        with np.errstate(invalid="ignore"):
-            near = {"radius": np.abs(d["pole_radius"] - 1.0) <= tol,
-                    "gm": np.abs(d["gm_db"] - s.gm_db) <= tol * max(1.0, abs(s.gm_db)),
-                    "pm": np.abs(d["pm_deg"] - s.pm_deg) <= tol * max(1.0, abs(s.pm_deg)),
-                    "pes": np.abs(d["pes_3sigma_nm"] - s.max_pes_nm) <= tol * s.max_pes_nm}
-        return {k: np.flatnonzero(v) for k, v in near.items()}
+        return _knife(self._need_data("knife_edge"), self.spec, tol)
+
+    def _as_tally(self) -> LotTally:
+        if self.data is None:
+            return self.tally
+        t = LotTally(self.spec)
+        t.add(self.data)
+        return t
 
     def summary(self, n_worst: int = 5) -> dict:
-        """JSON-ready summary: counts per criterion, pass fraction, worst drives, throughput."""
+        """JSON-ready summary (``json.dumps(hddlib.reproduce.encode_tree(s), allow_nan=False)``).
+
+        Keys: ``n_drives`` (also ``drives``), ``yield_pct`` and ``ci95_pct`` (Wilson 95 %, in %),
+        ``pass_fraction`` and ``pass_fraction_ci95``, ``failures`` (count per criterion of
+        :data:`CRITERIA`; a stable drive can fail several), ``failure_pct`` and
+        ``failure_ci95_pct``, ``audio_yield_pct`` / ``audio_ci95_pct`` when the audio condition
+        was evaluated, ``knife_edge`` counts, PES 3σ median and 99th percentile, smallest GM and
+        PM, largest pole radius, the ``n_worst`` drives of largest PES, ``seconds``,
+        ``drives_per_second``, ``workers``, ``chunk``, ``spec`` and ``meta``."""
         d, s = self.data, self.spec
-        with np.errstate(invalid="ignore"):
-            fails = {"unstable": int(np.sum(~d["stable"])),
-                     "gm": int(np.sum(d["stable"] & (d["gm_db"] < s.gm_db))),
-                     "pm": int(np.sum(d["stable"] & (d["pm_deg"] < s.pm_deg))),
-                     "pes": int(np.sum(d["stable"] & (d["pes_3sigma_nm"] > s.max_pes_nm)))}
-        pes = np.where(np.isfinite(d["pes_3sigma_nm"]), d["pes_3sigma_nm"], np.inf)
-        worst = np.argsort(-pes)[:n_worst]
-        edge = self.knife_edge()
-        rows = [{k: (bool(d[k][j]) if k == "stable" else
-                     (int(d[k][j]) if k == "index" else float(d[k][j]))) for k in d} for j in worst]
-        ok = d["stable"]
-        return {"drives": self.n, "seed": self.seed, "spec": asdict(self.spec) | {"max_pes_nm": s.max_pes_nm},
-                "pass_fraction": float(np.mean(self.passed())), "failures": fails,
-                "knife_edge": {k: int(v.size) for k, v in edge.items()},
-                "pes_3sigma_nm": {"median": float(np.median(d["pes_3sigma_nm"][ok])) if ok.any() else None,
-                                  "p99": float(np.percentile(d["pes_3sigma_nm"][ok], 99)) if ok.any() else None},
-                "gm_db_min": float(np.nanmin(d["gm_db"])) if ok.any() else None,
-                "pm_deg_min": float(np.nanmin(d["pm_deg"])) if ok.any() else None,
-                "max_pole_radius": float(np.max(d["pole_radius"])), "worst_drives": rows,
-                "audio_condition": self.audio_summary(),
-                "seconds": self.seconds, "drives_per_second": self.n / self.seconds if self.seconds else None,
-                "workers": self.workers, "chunk": self.chunk, "meta": self.meta}
+        if d is None:
+            t = self.tally
+            pes = {"median": t.percentile_pes(50), "p99": t.percentile_pes(99), "resolution_nm": 0.1}
+        else:
+            t = LotTally(s, n_worst)
+            t.add(d)
+            ok = d["stable"]
+            pes = {"median": float(np.median(d["pes_3sigma_nm"][ok])) if ok.any() else None,
+                   "p99": float(np.percentile(d["pes_3sigma_nm"][ok], 99)) if ok.any() else None}
+        some = t.n - t.fails["unstable"] > 0
+        out = {"drives": t.n, **_yield_block(t.n, t.n_pass, t.fails, t.n_pass_audio),
+               "seed": self.seed, "spec": asdict(s) | {"max_pes_nm": s.max_pes_nm},
+               "knife_edge": dict(t.edge), "pes_3sigma_nm": pes,
+               "gm_db_min": t.gm_min if some else None, "pm_deg_min": t.pm_min if some else None,
+               "max_pole_radius": t.max_radius, "worst_drives": t.worst[:n_worst],
+               "audio_condition": self.audio_summary(),
+               "seconds": self.seconds, "drives_per_second": t.n / self.seconds if self.seconds else None,
+               "workers": self.workers, "chunk": self.chunk, "meta": self.meta}
+        return out
 
     def fig_histogram(self):
         """Histograms of the PES 3σ and the gain margin over the lot, with the spec limits."""
@@ -649,21 +965,31 @@ class YieldResult:
         from .plotting import COLORS, use_style
 
         use_style()
-        d, s = self.data, self.spec
-        ok = d["stable"]
+        s = self.spec
+        t = self._as_tally()
         fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4))
-        axes[0].hist(d["pes_3sigma_nm"][ok], bins=40, color=COLORS["blue"])
+        w = np.diff(PES_BINS)
+        axes[0].bar(PES_BINS[:-1], t.pes_hist[1:PES_BINS.size], width=w, align="edge", color=COLORS["blue"])
         axes[0].axvline(s.max_pes_nm, color=COLORS["red"], ls="--", label=f"spec {s.max_pes_nm:.3g} nm")
         axes[0].set_xlabel("PES 3σ [nm]")
-        gm = d["gm_db"][ok]
-        n_inf = int(np.sum(np.isinf(gm)))  # no phase crossover inside the unit circle: GM = inf
-        axes[1].hist(gm[np.isfinite(gm)], bins=40, color=COLORS["green"])
+        nz = np.flatnonzero(t.pes_hist[1:PES_BINS.size])
+        if nz.size:
+            axes[0].set_xlim(PES_BINS[max(nz[0] - 5, 0)], max(PES_BINS[min(nz[-1] + 6, PES_BINS.size - 1)],
+                                                               1.05 * s.max_pes_nm))
+        g = t.gm_hist[1:GM_BINS.size]
+        axes[1].bar(GM_BINS[:-1], g, width=np.diff(GM_BINS), align="edge", color=COLORS["green"])
+        nz = np.flatnonzero(g)
+        if nz.size:
+            axes[1].set_xlim(min(GM_BINS[max(nz[0] - 5, 0)], s.gm_db - 1), GM_BINS[min(nz[-1] + 6, GM_BINS.size - 1)])
         axes[1].axvline(s.gm_db, color=COLORS["red"], ls="--", label=f"spec {s.gm_db:.3g} dB")
-        axes[1].set_xlabel("gain margin [dB]" + (f" ({n_inf} drives with GM = inf not shown)" if n_inf else ""))
+        axes[1].set_xlabel("gain margin [dB]" + (f" ({t.n_gm_inf} drives with GM = inf not shown)"
+                                                  if t.n_gm_inf else ""))
         for ax in axes:
             ax.set_ylabel("drives")
             ax.legend(loc="upper right", fontsize=8)
-        fig.suptitle(f"{self.n} drives, pass fraction {np.mean(self.passed()):.3g}", fontsize=10)
+        lo, hi = wilson_interval(t.n_pass, t.n)
+        fig.suptitle(f"{t.n} drives, yield {100 * t.n_pass / t.n:.3g} % (95 % CI {100 * lo:.3g}–{100 * hi:.3g})",
+                     fontsize=10)
         fig.tight_layout()
         return fig
 
