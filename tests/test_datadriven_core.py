@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import control
 import numpy as np
 import pytest
 
 from hddlib.datadriven import (
     ControllerParam,
     DesignError,
-    H2Term,
     HinfSpec,
     Loop,
-    MixedProblem,
     condition_I_holds,
     condition_II_holds,
     factorize_marginal,
@@ -29,21 +26,7 @@ from hddlib.datadriven.conic import ConicProgram
 from hddlib.datadriven.factorizations import check_population, same_grid
 from hddlib.datadriven.parameterizations import simo_polys_to_ss
 
-TS = 1e-4
-
-
-def _grid(n=60):
-    return np.linspace(10.0, 4500.0, n)
-
-
-def _plant_frf(f, gain=0.1, pole=0.9, seed=None):
-    """A stable first-order plant 0.1 z^-1 / (1 - 0.9 z^-1), optionally perturbed."""
-    if seed is not None:
-        rng = np.random.default_rng(seed)
-        gain *= 1 + 0.1 * rng.standard_normal()
-        pole = min(0.95, pole * (1 + 0.02 * rng.standard_normal()))
-    G = control.tf([0, gain], [1, -pole], TS)
-    return np.asarray(G(np.exp(2j * np.pi * f * TS))).ravel()
+TS = 1e-4  # the sample time of conftest's siso_toy
 
 
 def _random_factors(rng, l=3, n_in=2, F=40):
@@ -89,11 +72,11 @@ def test_condition_I_is_exact_after_normalisation_random_data():
     assert agree == 200
 
 
-def test_closed_loop_matches_eq23_directly():
+def test_closed_loop_matches_eq23_directly(siso_toy):
     """sigma_max(W U_{w->u}) from the factorisation equals the textbook K G (1 + G K)^-1."""
     rng = np.random.default_rng(1)
-    f = _grid(30)
-    G = np.stack([_plant_frf(f), 0.5 * _plant_frf(f, pole=0.5)])[None]  # (1, 2, F)
+    f = siso_toy.grid(30)
+    G = np.stack([siso_toy.plant_frf(f), 0.5 * siso_toy.plant_frf(f, pole=0.5)])[None]  # (1, 2, F)
     fac = factorize_stable(f, G, TS)
     loop = _simo_loop(fac)
     Z = rng.standard_normal((3, 30)) + 1j * rng.standard_normal((3, 30)) + np.array([[0], [0], [3]])
@@ -125,29 +108,11 @@ def test_h2_bound_never_below_true_and_tight_at_previous_point():
 
 
 # ---------------------------------------------------------------------------------------------
-def _siso_problem(f, weights, eta=None, n=4, n_iter=3, soft=True):
-    """A small SISO FIR design on 3 perturbed first-order plants."""
-    G = np.array([_plant_frf(f, seed=s) for s in range(3)])
-    fac = factorize_stable(f, G, TS)
-    par = ControllerParam(n=n, m=1, kind="fir")
-    BX, BY = par.basis(f, TS)
-    F = f.size
-    one, zero = np.ones(F), np.zeros(F)
-    loop = Loop("l", fac, np.array([[one, zero]]), np.array([zero, one]))
-    psd = np.full(F, 1.0)
-    obj = H2Term("e", "l", [("S", psd)])
-    cons = [] if eta is None else [H2Term("e_bound", "l", [("S", psd)], eta=eta)]
-    k0 = 2.0 * np.ones(F)  # K0 = 2 stabilises 0.1 z^-1/(1 - 0.9 z^-1)
-    prob = MixedProblem(f, TS, np.stack([BX[0], BY]), np.repeat(np.arange(2), par.n_num), {"l": loop},
-                        weights, obj, cons, init={"l": (k0[None], one)}, n_iter=n_iter, soft_h2=soft)
-    return prob, par
-
-
-def test_small_design_meets_constraints_and_bound_dominates():
-    f = _grid()
+def test_small_design_meets_constraints_and_bound_dominates(siso_toy):
+    f = siso_toy.grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S"),
          HinfSpec("l", "U_r_u0", lambda x: np.full(np.shape(x), 10 ** (-20 / 20)), "U")]
-    prob, par = _siso_problem(f, W, eta=None, n_iter=4)
+    prob, par = siso_toy.problem(f, W, eta=None, n_iter=4)
     res = run_mixed(prob)
     for rec in res.records:
         assert max(rec.hinf_worst.values()) <= 1.0 + 1e-6
@@ -159,25 +124,25 @@ def test_small_design_meets_constraints_and_bound_dominates():
     assert res.records[0].margin > 0
 
 
-def test_infeasible_hinf_raises_with_status():
-    f = _grid()
+def test_infeasible_hinf_raises_with_status(siso_toy):
+    f = siso_toy.grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 100.0), "S"),
          HinfSpec("l", "T", lambda x: np.full(np.shape(x), 100.0), "T")]  # |S|, |T| <= 0.01: impossible
-    prob, _ = _siso_problem(f, W, n_iter=1)
+    prob, _ = siso_toy.problem(f, W, n_iter=1)
     with pytest.raises(DesignError) as ei:
         run_mixed(prob)
     assert "margin" in ei.value.status and ei.value.stage == 1
 
 
-def test_failed_stage1_retry_keeps_the_margin_conclusion():
+def test_failed_stage1_retry_keeps_the_margin_conclusion(siso_toy):
     """A renormalised stage-1 retry that fails numerically does not hide what the solves before
     it showed: the error still reports their best (non-positive) margin."""
     from hddlib.datadriven import conic
 
-    f = _grid()
+    f = siso_toy.grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 100.0), "S"),
          HinfSpec("l", "T", lambda x: np.full(np.shape(x), 100.0), "T")]
-    prob, _ = _siso_problem(f, W, n_iter=1)
+    prob, _ = siso_toy.problem(f, W, n_iter=1)
     calls = []
 
     def second_fails(q, A, b, spec, tol, max_iter):
@@ -191,10 +156,10 @@ def test_failed_stage1_retry_keeps_the_margin_conclusion():
     assert "margin" in ei.value.status and "InsufficientProgress" in str(ei.value) and ei.value.stage == 1
 
 
-def test_infeasible_hard_h2_constraint_raises_solver_status():
-    f = _grid()
+def test_infeasible_hard_h2_constraint_raises_solver_status(siso_toy):
+    f = siso_toy.grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S")]
-    prob, _ = _siso_problem(f, W, eta=1e-9, n_iter=3, soft=False)
+    prob, _ = siso_toy.problem(f, W, eta=1e-9, n_iter=3, soft=False)
     with pytest.raises(DesignError) as ei:
         run_mixed(prob)
     assert "Infeasible" in ei.value.status and ei.value.iteration == 3
@@ -233,9 +198,9 @@ def test_clarabel_panic_falls_back_to_scs_and_other_baseexceptions_propagate():
 
 
 # ---------------------------------------------------------------------------------------------
-def test_bad_inputs_raise_clear_errors():
-    f = _grid(20)
-    G = _plant_frf(f)
+def test_bad_inputs_raise_clear_errors(siso_toy):
+    f = siso_toy.grid(20)
+    G = siso_toy.plant_frf(f)
     with pytest.raises(ValueError, match="non-finite"):
         factorize_stable(f, np.where(np.arange(20) == 3, np.nan, G), TS)
     with pytest.raises(ValueError, match="differ"):
@@ -263,8 +228,8 @@ def test_bad_inputs_raise_clear_errors():
         DualStageData.from_frf(FRF(f, G[None]), FRF(f + 1.0, G[None]), np.ones(20), np.ones(20), TS)
 
 
-def test_parameterisations_and_state_space():
-    f = _grid(50)
+def test_parameterisations_and_state_space(siso_toy):
+    f = siso_toy.grid(50)
     rng = np.random.default_rng(3)
     par = ControllerParam(n=5, m=2, kind="integrator", alpha=0.3)
     rho = rng.standard_normal(par.n_coef)
@@ -287,14 +252,14 @@ def test_parameterisations_and_state_space():
     np.testing.assert_allclose(BY[:, fir.n_num + 2], z**-2 / d, rtol=1e-12)
 
 
-def test_pruned_solve_failure_is_retried_with_every_cone():
+def test_pruned_solve_failure_is_retried_with_every_cone(siso_toy):
     """A numerical failure of a pruned (active-set) solve falls back to the program with every cone."""
     from hddlib.datadriven import conic
 
-    f = _grid()
+    f = siso_toy.grid()
     W = [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S"),
          HinfSpec("l", "U_r_u0", lambda x: np.full(np.shape(x), 10 ** (-20 / 20)), "U")]
-    prob, _ = _siso_problem(f, W, eta=None, n_iter=2)
+    prob, _ = siso_toy.problem(f, W, eta=None, n_iter=2)
     seen = []
 
     def flaky(q, A, b, spec, tol, max_iter):

@@ -8,7 +8,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_datadriven_core import TS, _grid, _plant_frf, _siso_problem
 
 from hddlib.datadriven import DesignError, HinfSpec, Loop, run_mixed
 from hddlib.datadriven.factorizations import factorize_stable
@@ -20,25 +19,25 @@ def _weights(u_scale=1.0, u_level=10 ** (-20 / 20)):
             HinfSpec("l", "U_r_u0", lambda x: np.full(np.shape(x), u_level * u_scale), "U")]
 
 
-def _scaled(prob, s):
+def _scaled(siso_toy, prob, s):
     """The same physical problem with the plant in units ``s`` times smaller: G x s, K0 / s."""
     f = prob.freq_hz
-    G = np.array([_plant_frf(f, seed=k) for k in range(3)])
+    G = np.array([siso_toy.plant_frf(f, seed=k) for k in range(3)])
     lp = prob.loops["l"]
     X0, Y0 = prob.init["l"]
-    return dataclasses.replace(prob, loops={"l": Loop("l", factorize_stable(f, G * s, TS), lp.AX, lp.AY)},
+    return dataclasses.replace(prob, loops={"l": Loop("l", factorize_stable(f, G * s, siso_toy.TS), lp.AX, lp.AY)},
                                init={"l": (X0 / s, Y0)})
 
 
 @pytest.mark.parametrize("s", [1e12, 1e-9])
-def test_badly_scaled_data_give_the_same_design_mapped_back(s):
+def test_badly_scaled_data_give_the_same_design_mapped_back(s, siso_toy):
     """Issue 11.1: FRFs x s with K0 / s (and the control-signal weight x s, the same physical
     bound) is the same design problem; the result must be the same controller, X scaled by 1/s.
     Before the lifting rows were scaled, x1e12 gave another design that broke its U bound (1.19)."""
-    f = _grid()
-    p0, par = _siso_problem(f, _weights(), n_iter=3)
-    p1, _ = _siso_problem(f, _weights(u_scale=s), n_iter=3)
-    r0, r1 = run_mixed(p0), run_mixed(_scaled(p1, s))
+    f = siso_toy.grid()
+    p0, par = siso_toy.problem(f, _weights(), n_iter=3)
+    p1, _ = siso_toy.problem(f, _weights(u_scale=s), n_iter=3)
+    r0, r1 = run_mixed(p0), run_mixed(_scaled(siso_toy, p1, s))
     for a, b in zip(r0.records, r1.records):
         assert b.h2["e"] == pytest.approx(a.h2["e"], rel=1e-3)
         for lab in a.hinf_worst:
@@ -50,16 +49,16 @@ def test_badly_scaled_data_give_the_same_design_mapped_back(s):
     np.testing.assert_allclose(qy1, qy0, rtol=2e-3, atol=2e-3 * np.max(np.abs(qy0)))
 
 
-def test_issue11_case_returns_a_stable_design_or_raises():
+def test_issue11_case_returns_a_stable_design_or_raises(siso_toy):
     """The reported case: plant x1e12, K0 / 1e12, the control weight left as it was (so that bound
     is vacuous). Previously 'Solved' with h2 ~ 1e-100 and true closed-loop poles at radius 1e51.
     Now every returned iterate has a stable true closed loop; the iteration that would let Y vanish
     raises DesignError naming the failed check."""
-    f = _grid()
-    prob, par = _siso_problem(f, _weights(), n_iter=8)
+    f = siso_toy.grid()
+    prob, par = siso_toy.problem(f, _weights(), n_iter=8)
     seen = []
     with pytest.raises(DesignError) as ei:
-        run_mixed(_scaled(prob, 1e12), callback=seen.append)
+        run_mixed(_scaled(siso_toy, prob, 1e12), callback=seen.append)
     assert "degenerate" in ei.value.status and "Solved" in ei.value.status
     assert ei.value.iteration is not None and len(seen) >= 3
     for rec in seen:  # true closed loops of the returned iterates: char. poly (1 - p w) qy + g w qx
@@ -74,22 +73,22 @@ def test_issue11_case_returns_a_stable_design_or_raises():
             assert np.all(np.abs(w) > 1.0), f"iteration {rec.k}: closed-loop pole outside the unit circle"
 
 
-def _stab_problem(radius, n_iter=4):
+def _stab_problem(siso_toy, radius, n_iter=4):
     """The SISO problem with the controller-only condition 'poles of K = X/Y inside ``radius``'."""
     from hddlib.datadriven.strategies import _kv_conditions
 
-    f = _grid()
-    prob, par = _siso_problem(f, _weights(), n_iter=n_iter)
-    rows = _kv_conditions(par, TS, {1: 1.0}, x1_block=0, radius=radius)[:1]
-    dense = _kv_conditions(par, TS, {1: 1.0}, x1_block=0, n_pts=20001, radius=radius)[:1]
+    f = siso_toy.grid()
+    prob, par = siso_toy.problem(f, _weights(), n_iter=n_iter)
+    rows = _kv_conditions(par, siso_toy.TS, {1: 1.0}, x1_block=0, radius=radius)[:1]
+    dense = _kv_conditions(par, siso_toy.TS, {1: 1.0}, x1_block=0, n_pts=20001, radius=radius)[:1]
     return dataclasses.replace(prob, ctrl_stab=rows, ctrl_stab_dense=dense), par
 
 
-def test_stated_pole_radius_holds_for_every_returned_controller():
+def test_stated_pole_radius_holds_for_every_returned_controller(siso_toy):
     """Issue 14.3: the controller-only condition (roots of q_y inside the stated radius) holds for
     every iterate, re-checked after each solve, and certify_result accepts the result."""
     radius = 0.5
-    prob, par = _stab_problem(radius)
+    prob, par = _stab_problem(siso_toy, radius)
     res = run_mixed(prob)
     for rec in res.records:
         _, qy = par.split(rec.rho)
@@ -97,10 +96,10 @@ def test_stated_pole_radius_holds_for_every_returned_controller():
     certify_result(res)
 
 
-def test_certify_rejects_a_controller_past_its_radius_and_broken_bounds():
+def test_certify_rejects_a_controller_past_its_radius_and_broken_bounds(siso_toy):
     """A tampered iterate (roots of q_y outside the stated circle; an H-infinity ratio above 1;
     a Y that vanished) fails re-evaluation with the check named."""
-    prob, par = _stab_problem(0.5, n_iter=2)
+    prob, par = _stab_problem(siso_toy, 0.5, n_iter=2)
     res = run_mixed(prob)
     rec = res.records[-1]
     assert certify_iterate(prob, rec) == []
@@ -120,10 +119,10 @@ def test_certify_rejects_a_controller_past_its_radius_and_broken_bounds():
     assert "ctrl:K_v poles" in ei.value.status and ei.value.iteration == rec.k
 
 
-def test_certify_finds_a_root_just_outside_between_dense_points():
+def test_certify_finds_a_root_just_outside_between_dense_points(siso_toy):
     """Issue 14.3, the leak: a root pair 1e-5 outside the stated circle at an angle between two of
     the 20001 dense points keeps Re(q_prev* q) > 0 at every point; the root check still finds it."""
-    prob, par = _stab_problem(0.5, n_iter=1)
+    prob, par = _stab_problem(siso_toy, 0.5, n_iter=1)
     res = run_mixed(prob)
     rec = res.records[-1]
     qx, qy = par.split(rec.rho)

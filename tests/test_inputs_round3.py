@@ -8,24 +8,13 @@ import pytest
 
 from hddlib.datadriven import design_single_stage, initial_controller, nyquist_lines, verify_single_stage
 from hddlib.datadriven.single_stage import single_stage_problem
-from hddlib.figures.own_drive import TS, c2d_zoh_delay
+from hddlib.figures.own_drive import TS
 from hddlib.frequency import FRFData, evaluate, log_grid
-from hddlib.hardware.models import ModalModel
-
-
-def _family(n=2, seed=1):
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        a = 1 + 0.05 * rng.standard_normal()
-        m = ModalModel([0.0, 6000.0 * a, 12000.0], [0.0, 0.05, 0.05], 4e9 * np.array([1.0, -0.3, 0.2]) * a)
-        out.append(c2d_zoh_delay(m.ss(), TS, 10e-6))
-    return out
 
 
 @pytest.fixture(scope="module")
-def data():
-    plants = _family()
+def data(easy_vcm_family):
+    plants = easy_vcm_family(2)
     f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TS))
     frf = FRFData(f, np.array([evaluate(p, f) for p in plants]), Ts=TS)
     return plants, frf

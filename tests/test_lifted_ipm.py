@@ -7,42 +7,18 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_datadriven_core import _grid, _siso_problem
 
-from hddlib.datadriven import HinfSpec, run_mixed
 from hddlib.datadriven import _cone_kernels as ck
 from hddlib.datadriven import lifted_ipm as L
+from hddlib.datadriven import run_mixed
 from hddlib.datadriven.conic import ConicProgram, feasibility_violation
 from hddlib.datadriven.lifted_ipm import Lifting, StructureError, solve_lifted
 
 
-def _weights():
-    return [HinfSpec("l", "S", lambda x: np.full(np.shape(x), 10 ** (-8 / 20)), "S"),
-            HinfSpec("l", "U_r_u0", lambda x: np.full(np.shape(x), 10 ** (-20 / 20)), "U")]
-
-
-def _programs(prob):
-    """Every program of a design, assembled, with the Clarabel answer."""
-    out = []
-    orig = ConicProgram.solve
-
-    def keep(self, col_scale=None, tol=1e-7, max_iter=200, fallback="scs", _solve_fn=None, solver="auto"):
-        x, info = orig(self, col_scale=col_scale, tol=tol, max_iter=max_iter, solver="clarabel")
-        out.append((*self.assemble(col_scale), self.lifting, tol, info.objective))
-        return x, info
-
-    ConicProgram.solve = keep
-    try:
-        run_mixed(prob)
-    finally:
-        ConicProgram.solve = orig
-    return out
-
-
 @pytest.fixture(scope="module")
-def programs():
-    prob, _ = _siso_problem(_grid(), _weights(), eta=0.5, n_iter=4)
-    return _programs(prob)
+def programs(siso_toy):
+    prob, _ = siso_toy.problem(siso_toy.grid(), siso_toy.weights(), eta=0.5, n_iter=4)
+    return siso_toy.programs(prob)
 
 
 def test_every_program_solved_feasible_and_as_good_as_clarabel(programs):
@@ -59,8 +35,8 @@ def test_every_program_solved_feasible_and_as_good_as_clarabel(programs):
         assert obj == pytest.approx(obj_c, rel=1e-4, abs=1e-6)
 
 
-def test_design_uses_the_lifted_method_and_matches_clarabel():
-    prob, _ = _siso_problem(_grid(), _weights(), eta=0.5, n_iter=4)
+def test_design_uses_the_lifted_method_and_matches_clarabel(siso_toy):
+    prob, _ = siso_toy.problem(siso_toy.grid(), siso_toy.weights(), eta=0.5, n_iter=4)
     ours = run_mixed(prob)
     ref = run_mixed(dataclasses.replace(prob, solver="clarabel"))
     assert {r.info.solver for r in ours.records} == {"lifted-ipm"}
@@ -70,8 +46,8 @@ def test_design_uses_the_lifted_method_and_matches_clarabel():
         assert max(a.hinf_worst.values()) <= 1 + 1e-6
 
 
-def test_bad_solver_name_is_refused():
-    prob, _ = _siso_problem(_grid(), _weights(), n_iter=1)
+def test_bad_solver_name_is_refused(siso_toy):
+    prob, _ = siso_toy.problem(siso_toy.grid(), siso_toy.weights(), n_iter=1)
     with pytest.raises(ValueError, match="solver must be 'auto' or 'clarabel'"):
         dataclasses.replace(prob, solver="mosek")
     with pytest.raises(ValueError, match="solver must be"):

@@ -19,18 +19,6 @@ from hddlib.datadriven import (
 )
 from hddlib.figures.own_drive import NOMINAL, TS, c2d_zoh_delay, vcm_family
 from hddlib.frequency import FRFData, evaluate, log_grid
-from hddlib.hardware.models import ModalModel
-
-
-def _easy_family(n=3, seed=1):
-    """Rigid body + two well-damped modes, 10 us delay: resolvable by a short log grid."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        a = 1 + 0.05 * rng.standard_normal()
-        m = ModalModel([0.0, 6000.0 * a, 12000.0], [0.0, 0.05, 0.05], 4e9 * np.array([1.0, -0.3, 0.2]) * a)
-        out.append(c2d_zoh_delay(m.ss(), TS, 10e-6))
-    return out
 
 
 def _frf(plants, f):
@@ -99,8 +87,8 @@ def test_dual_stage_data_uses_the_shared_helper():
 
 
 @pytest.fixture(scope="module")
-def easy_design():
-    plants = _easy_family()
+def easy_design(easy_vcm_family):
+    plants = easy_vcm_family()
     f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TS))
     for _ in range(3):  # measure where the check asks for lines, as a user would
         sup = check_data_support(f, _frf(plants, f).response, TS, action="report")
@@ -169,8 +157,8 @@ def test_bad_input_raises_with_the_argument_named(easy_design):
         initial_controller(frf, fc_hz=[800.0], min_pm_deg=89.0)
 
 
-def test_stability_only_lines_carry_the_bounds_but_no_h2_weight():
-    plants = _easy_family(n=2, seed=4)
+def test_stability_only_lines_carry_the_bounds_but_no_h2_weight(easy_vcm_family):
+    plants = easy_vcm_family(n=2, seed=4)
     f = log_grid(30.0, 21000.0, 140)
     for _ in range(3):
         sup = check_data_support(np.union1d(f, nyquist_lines(21000.0, TS)), _frf(plants, np.union1d(
@@ -188,8 +176,8 @@ def test_stability_only_lines_carry_the_bounds_but_no_h2_weight():
         design_single_stage(main, 4, stab_frf=_frf(plants[:1], stab.freq_hz))
 
 
-def test_stopping_rule_of_the_dual_stage_designs():
-    plants = _easy_family(n=2, seed=5)
+def test_stopping_rule_of_the_dual_stage_designs(easy_vcm_family):
+    plants = easy_vcm_family(n=2, seed=5)
     f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TS))
     for _ in range(3):
         f = np.union1d(f, check_data_support(f, _frf(plants, f).response, TS, action="report").suggested_freq_hz)
@@ -201,14 +189,14 @@ def test_stopping_rule_of_the_dual_stage_designs():
     assert not d2.report.converged and len(d2.report.iterations) == 2
 
 
-def test_nan_or_nonpositive_weight_rejected_at_entry():
+def test_nan_or_nonpositive_weight_rejected_at_entry(easy_vcm_family):
     """A bound callable returning NaN is named at the entry point (it used to surface as a solver
     NumericalError)."""
     import warnings
 
     from hddlib.datadriven.single_stage import single_stage_problem
 
-    plants = _easy_family(2)
+    plants = easy_vcm_family(2)
     frf = _frf(plants, log_grid(50.0, 0.999 * 0.5 / TS, 120))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

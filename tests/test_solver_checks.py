@@ -9,8 +9,6 @@ import logging
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from test_datadriven_core import _grid, _siso_problem
-from test_lifted_ipm import _programs, _weights
 
 from hddlib.datadriven import conic, run_mixed
 from hddlib.datadriven import lifted_ipm as L
@@ -18,14 +16,14 @@ from hddlib.datadriven.conic import ConicProgram, DesignError, check_answer, kkt
 
 
 @pytest.fixture(scope="module")
-def problem():
-    prob, _ = _siso_problem(_grid(), _weights(), eta=0.5, n_iter=2)
+def problem(siso_toy):
+    prob, _ = siso_toy.problem(siso_toy.grid(), siso_toy.weights(), eta=0.5, n_iter=2)
     return prob
 
 
 @pytest.fixture(scope="module")
-def programs(problem):
-    return _programs(problem)
+def programs(problem, siso_toy):
+    return siso_toy.programs(problem)
 
 
 def _rebuild(q, A, b, spec, scale, lift):
@@ -175,13 +173,13 @@ def test_fallbacks_are_summed_into_the_design(problem, monkeypatch):
     assert all(r.info.fallbacks == r.solves for r in res2.records)
 
 
-def test_clarabel_solved_with_violated_rows_is_refused():
+def test_clarabel_solved_with_violated_rows_is_refused(siso_toy):
     # issue 25: with the objective scaled up, Clarabel reports Solved for points that violate rows
     # by ~1e-4 relative (measured on the stage-3 programs of this 4-iteration design); such an
     # answer raises DesignError naming the status and the residual
-    prob, _ = _siso_problem(_grid(), _weights(), eta=0.5, n_iter=4)
+    prob, _ = siso_toy.problem(siso_toy.grid(), siso_toy.weights(), eta=0.5, n_iter=4)
     seen = 0
-    for q, A, b, spec, scale, lift, tol, _ in _programs(prob):
+    for q, A, b, spec, scale, lift, tol, _ in siso_toy.programs(prob):
         q3 = q * 1e3
         x, st, *_, z = conic._clarabel_solve(q3, A, b, spec, tol, 200, return_dual=True)
         why = check_answer(A, b, spec, q3, x, z, tol)[0]
