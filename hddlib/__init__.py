@@ -8,4 +8,26 @@
 * :mod:`hddlib.frequency`, :mod:`hddlib.plotting`, :mod:`hddlib.reproduce` — shared pieces.
 """
 
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
 __version__ = "0.1.0"
+
+# ``import hddlib`` loads nothing heavy (no SciPy, python-control, numba or cvxpy): each subpackage or
+# module is imported the first time it is used, as ``hddlib.frequency`` after ``import hddlib``, or
+# ``from hddlib import datadriven``.
+_SUBMODULES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__)
+                           if not m.name.startswith("_")))
+__all__ = ["__version__", *_SUBMODULES]
+
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_SUBMODULES))

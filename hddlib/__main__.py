@@ -1,4 +1,5 @@
-"""Command line: ``python -m hddlib reproduce [PART ...] [--out DIR]``.
+"""Command line: ``python -m hddlib reproduce [PART ...] [--out DIR]``, or ``hddlib reproduce ...``
+(the console script that ``pip install`` puts beside the interpreter).
 
 Bad arguments (an unknown part, ``--out`` naming a file or an unwritable place, an existing
 malformed ``DIR/metrics.json``) end the program with exit status 2 and one line on stderr,
@@ -28,13 +29,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _prog() -> str:
+    """How the user called the program: ``hddlib`` (the console script) or ``python -m hddlib``."""
+    return "hddlib" if Path(sys.argv[0]).name == "hddlib" else "python -m hddlib"
+
+
 def _fail(msg: str) -> int:
-    print(f"python -m hddlib: error: {msg}", file=sys.stderr)
+    print(f"{_prog()}: error: {msg}", file=sys.stderr)
     return 2
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = _Parser(prog="python -m hddlib", description="hddlib: reproduce the book's figures")
+    ap = _Parser(prog=_prog(), description="hddlib: reproduce the book's figures")
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     rp = sub.add_parser("reproduce", help="regenerate figures and metrics.json for book parts")
     rp.add_argument("parts", nargs="*", default=["all"],
@@ -82,13 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         if exc.results:
             print(format_metrics(exc.results))
         for p, reason in exc.failed.items():
-            print(f"python -m hddlib: error: part {p!r} failed: {reason}", file=sys.stderr)
+            print(f"{_prog()}: error: part {p!r} failed: {reason}", file=sys.stderr)
         print(f"\n{len(exc.results)} part(s) written to {args.out} ({', '.join(exc.results) or 'none'}); "
               f"failed: {', '.join(exc.failed)} (reasons and tracebacks under \"failed\" in metrics.json)")
         return 1
     except KeyboardInterrupt as exc:
         done, pending = getattr(exc, "completed", []), getattr(exc, "pending", [])
-        print(f"python -m hddlib: interrupted; written to {args.out}: {', '.join(map(repr, done)) or 'no part'}; "
+        print(f"{_prog()}: interrupted; written to {args.out}: {', '.join(map(repr, done)) or 'no part'}; "
               f"not written (previous figures and metrics.json entries kept): "
               f"{', '.join(map(repr, pending)) or 'none'}", file=sys.stderr)
         return 130
