@@ -46,6 +46,7 @@ def test_shipped_equals_decoupling_structure():
     np.testing.assert_allclose(r2["pole_radius"], r1["pole_radius"], rtol=1e-7)
 
 
+@pytest.mark.slow
 def test_weight_covers_delta_m_on_every_line():
     u = cp.uncertainty("pzt", 4)
     assert u.covered
@@ -53,6 +54,7 @@ def test_weight_covers_delta_m_on_every_line():
     assert np.max(np.abs(u.W.poles())) < 1 and np.max(np.abs(u.W.zeros())) < 1
 
 
+@pytest.mark.slow
 def test_lot_yield_same_on_one_client_and_in_process():
     """Two controllers on one Dask client (2 workers) and in this process: bit for bit."""
     c = {"baseline": None, "fake": cp.shipped(_fake_design())}

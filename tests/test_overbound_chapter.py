@@ -37,6 +37,7 @@ def test_lp_breaks_sdp_does_not_and_gamma_order(cd):
     assert np.all(sdp.magnitude(cd.freq) >= cd.dm * (1 - 1e-7))
 
 
+@pytest.mark.slow
 def test_refined_weight_and_robust_controller(cd):
     ref = K.refined()
     assert ref.converged and ref.rounds[0][1].worst_violation_db > 0

@@ -23,6 +23,7 @@ def test_vectorised_chunk_matches_the_per_drive_evaluation(cd):
         assert r["pes_3sigma_nm"][i] == pytest.approx(d["pes_3sigma_nm"], rel=1e-3)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_chunking_or_workers(cd):
     """Same chunks in this process or in Dask workers: the same function on the same inputs with one
     BLAS thread, so bit for bit. Other chunk sizes: every per-drive operation is per drive by design

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import types
 
 import pytest
@@ -14,11 +15,16 @@ from hddlib import reproduce as rp
 from hddlib.__main__ import main
 
 
+FAKE_PART_SLEEP_S = 0.3  # the fake part's own run time: the wall time metrics.json records includes it
+
+
 def _fake_part(monkeypatch):
     mod = types.ModuleType("hddlib_fake_part")
 
     def reproduce(out_dir):
         from hddlib.plotting import mag_axes, plot_mag
+
+        time.sleep(FAKE_PART_SLEEP_S)
 
         fig, ax = mag_axes("fake")
         plot_mag(ax, [1.0, 10.0, 100.0], [1.0, 0.1, 0.01])
@@ -41,7 +47,9 @@ def test_unknown_part_exits_nonzero_listing_parts():
 
 def test_run_writes_figures_tables_and_metrics(monkeypatch, tmp_path):
     _fake_part(monkeypatch)
+    t0 = time.perf_counter()
     res = rp.run(["all"], tmp_path)
+    elapsed = time.perf_counter() - t0
     assert (tmp_path / "fake" / "fig01.png").stat().st_size > 1000
     assert (tmp_path / "fake" / "table1.csv").read_text().splitlines()[0] == "a,b"
     assert (tmp_path / "fake" / "table1.png").exists()
@@ -49,10 +57,14 @@ def test_run_writes_figures_tables_and_metrics(monkeypatch, tmp_path):
     assert data == res
     part = data["fake"]
     assert part["figures"] == ["fig01", "table1"]
-    assert part["seconds"] >= 0
+    # the part's wall time, measured around its reproduce(): at least its own sleep, and not the time
+    # of the whole run (which also writes metrics.json), to the recorded two decimals
+    assert FAKE_PART_SLEEP_S <= part["seconds"] <= elapsed + 0.01
     assert part["metrics"]["gain"] == {"value": 2.0, "paper": 2.5, "unit": "dB", "note": "test"}
     table = rp.format_metrics(res)
     assert "gain" in table and "2.5" in table
+    wall = next(line for line in table.splitlines() if "(wall time)" in line)
+    assert wall.startswith("fake") and f"{part['seconds']:.1f}" in wall.split()
 
 
 def test_run_rejects_unknown_part(monkeypatch, tmp_path):
@@ -108,6 +120,7 @@ def test_parts_in_parallel_processes_give_the_serial_results(monkeypatch, tmp_pa
         rp.run(["a"], tmp_path / "x", workers=0)
 
 
+@pytest.mark.slow
 def test_reproduce_a_real_part_end_to_end(tmp_path):
     """The CLI on a real part (the quickest, Chen & Tomizuka): figures and metrics.json written,
     metrics readable (the slow parts are run by `make reproduce`, not here)."""
