@@ -9,6 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from matplotlib.patches import FancyBboxPatch  # noqa: E402
 
 from hddlib.figures import chen as C  # noqa: E402
 
@@ -54,10 +55,30 @@ def test_rc_analytic_matches_simulation():
     assert sim["rro_only_normalized"] < 20
 
 
-def test_diagrams_draw():
-    for fn in (C.fig01, C.fig02, C.fig03):
-        fig, _ = fn()
-        plt.close(fig)
+@pytest.mark.parametrize("fig, blocks, signals", [
+    ("fig01", ["$C_1$", "$C_2$", "$P_1$ (VCM)", "$P_2$ (MA)"], ["r = 0", "e", "$u_1$", "$u_2$", "d", "y"]),
+    ("fig02", ["1", "$L = P_1C_1 + P_2C_2$"], ["r = 0", "e", "y"]),
+    ("fig03", ["$D$", "$N$", "$Q$", "$[C_1; C_2]$,\n$[P_1, P_2]$"], ["r = 0", "e", "u", "y"]),
+])
+def test_diagrams_draw_the_papers_blocks_and_signals(fig, blocks, signals):
+    """Each block diagram has the paper's figure number, one box per block with its label inside it,
+    the paper's signal names, and no label outside the drawing."""
+    f, _ = getattr(C, fig)()
+    ax = f.axes[0]
+    f.canvas.draw()
+    r = f.canvas.get_renderer()
+    frame = ax.get_window_extent(r)
+    texts = {t.get_text(): t.get_window_extent(r) for t in ax.texts if t.get_text()}
+    boxes = [p.get_window_extent(r) for p in ax.patches if isinstance(p, FancyBboxPatch)]
+    plt.close(f)
+    assert ax.get_title().startswith(f"Fig. {int(fig[3:])}:")
+    assert set(blocks) | set(signals) <= set(texts)
+    assert len(boxes) == len(blocks)
+    for b in blocks:
+        centre = ((texts[b].x0 + texts[b].x1) / 2, (texts[b].y0 + texts[b].y1) / 2)
+        assert sum(box.contains(*centre) for box in boxes) == 1, b
+    for name, bb in texts.items():
+        assert frame.contains(bb.x0, bb.y0) and frame.contains(bb.x1, bb.y1), name
 
 
 def test_whole_band_grid():

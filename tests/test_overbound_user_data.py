@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -124,14 +125,25 @@ def test_lp_weight_error_gives_the_band_in_hz():
     dmd = multiplicative_uncertainty(Fd, evaluate(P, fd))
     lp = overbound(fd[idx], TS, *relative_error_bounds(dm), 8, method="lp")
     ch = check_dense(lp, fd, dmd)
-    if ch.min_spectrum >= 0:
-        pytest.skip("this LP solution happens to be positive on the dense grid")
+    # the premise (as in test_overbound's LP test on this population): the LP, positive only on its
+    # every-25th-line grid, goes negative between the lines; a failure here means the setup lost it
+    assert ch.min_spectrum < 0 and ch.n_negative > 0, "the LP solution is positive on the dense grid"
     with pytest.raises(SpectralFactorError, match="Hz") as exc:
         lp.weight()
     # the reported ranges contain the dense lines where the LP spectrum is negative
     hz = [(a / (2 * np.pi * TS), b / (2 * np.pi * TS)) for a, b in exc.value.w_ranges]
     for fneg in fd[ch.negative]:
         assert any(a - 50 <= fneg <= b + 50 for a, b in hz)
+    # by construction: beta(w) = 1.2 - 2 cos(w) (alpha = 1) is negative exactly below
+    # w0 = arccos(0.6) rad/sample, i.e. below w0 / (2 pi Ts) Hz, and the error says so in Hz
+    n = lp.order
+    bad = dataclasses.replace(lp, A=np.r_[1.0, np.zeros(n)], B=np.r_[1.2, -1.0, np.zeros(n - 1)])
+    f0 = np.arccos(0.6) / (2 * np.pi * TS)
+    assert np.all(bad.spectrum(fd[fd < 0.99 * f0]) < 0) and np.all(bad.spectrum(fd[fd > 1.01 * f0]) > 0)
+    with pytest.raises(SpectralFactorError, match="numerator spectrum beta is <= 0 on 0-14758 Hz") as exc:
+        bad.weight()
+    (a, b), = exc.value.w_ranges
+    assert a == 0 and b / (2 * np.pi * TS) == pytest.approx(f0, rel=1e-3)
 
 
 def test_robust_design_meets_sensitivity_limits_on_the_whole_band():
