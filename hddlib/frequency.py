@@ -15,6 +15,7 @@ from typing import Any
 import control
 import numpy as np
 
+from . import lti as _lti
 from .validation import check_complex_array, check_grid, check_int, check_real, check_Ts
 
 __all__ = [
@@ -74,132 +75,46 @@ def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
     return np.geomspace(lo, hi, check_int(n, "n", min_value=1))
 
 
-#: A grid point ``p`` is taken as a pole of ``A`` when ``|p - lambda| <= POLE_RTOL max(|p|, |lambda|)
-#: + 16 eps ||A||`` (balanced ``A``) for a computed eigenvalue ``lambda``, or for the mean of a cluster
-#: of eigenvalues within ``1e-6`` relative of each other (a defective pole such as a rigid-body double
-#: pole at ``z = 1`` is computed as a pair split by ``~sqrt(eps)``; its mean is accurate). A damping
-#: ratio below about 1e-12 is an undamped pole to this test; a lightly damped mode beside the grid is
-#: not caught.
-POLE_RTOL: float = 1e-12
-
-
-def _poles_on_grid(lam: np.ndarray, pts: np.ndarray, norm_A: float, chunk: int = 4096) -> np.ndarray:
-    """Boolean mask of the points that are a pole (an eigenvalue in ``lam``) to working accuracy."""
-    lam = np.asarray(lam, complex).ravel()
-    hit = np.zeros(pts.size, bool)
-    if lam.size == 0:
-        return hit
-    absl = np.abs(lam)
-    dl = np.abs(lam[:, None] - lam[None, :])
-    near = dl <= 1e-6 * np.maximum(absl[:, None], absl[None, :]) + 1e3 * np.finfo(float).eps * norm_A
-    cand = np.concatenate([lam, (near @ lam) / near.sum(axis=1)])  # eigenvalues and cluster means
-    absc = np.abs(cand)
-    atol = 16 * np.finfo(float).eps * norm_A
-    for i0 in range(0, pts.size, chunk):
-        pc = pts[i0:i0 + chunk]
-        d = np.abs(pc[:, None] - cand[None, :])
-        hit[i0:i0 + pc.size] = np.any(d <= POLE_RTOL * np.maximum(np.abs(pc)[:, None], absc[None, :]) + atol, axis=1)
-    return hit
+#: The pole test of :func:`evaluate`, the one of :func:`hddlib.lti.freqresp` (see
+#: :data:`hddlib.lti.POLE_RTOL`): a grid point ``p`` is a pole of ``A`` when ``|p - lambda| <=
+#: POLE_RTOL max(|p|, |lambda|) + 16 eps ||A||`` (balanced ``A``) for a computed eigenvalue or the
+#: mean of a cluster of them (a rigid-body double pole at ``z = 1``).
+POLE_RTOL: float = _lti.POLE_RTOL
 
 
 def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  pts: np.ndarray, chunk: int = 4096, pole_hits: bool = False):
-    """``C (p I - A)^-1 B + D`` at every point ``p``, accurate for badly scaled ``A``.
+    """``C (p I - A)^-1 B + D`` at every point ``p`` (shape ``(n_out, n_in, n_points)``): the
+    evaluator of :func:`hddlib.lti.freqresp` on bare matrices, for callers that hold ``A, B, C, D``
+    and their own points (``hddlib.datadriven.single_stage``). Kept as a thin wrapper; new code
+    calls :func:`hddlib.lti.freqresp` or :func:`evaluate`.
 
     With ``pole_hits=True`` returns ``(response, hit)``: ``hit`` (bool, one per point) marks the
-    points that are poles to working accuracy (see :data:`POLE_RTOL`) or where the response is
-    not finite. The response itself is the same either way.
-
-    The system matrix ``[[A, B], [C, 0]]`` is first balanced (``scipy.linalg.matrix_balance``
-    without permutation: a diagonal similarity of the state by powers of 2, exact in floating
-    point, as MATLAB's ``ssbal``) so that ``A``, ``B`` and ``C`` have comparable row and column
-    norms. Then one complex Schur form ``A = Q T Q^H`` (backward stable, and exact in structure
-    for a defective ``A`` such as a rigid-body double pole) serves every point: ``(p I - T) x =
-    Q^H B`` is a triangular solve, vectorised over the points (``O(n^2)`` per point), with two
-    steps of iterative refinement against the balanced ``A``. This is the one state-space evaluator of the package; the dense-grid
-    helpers of the hardware, data-driven and figure modules call it.
+    points that are poles to working accuracy (:data:`POLE_RTOL`) or where the response is not
+    finite. The response itself is the same either way.
     """
-    import scipy.linalg as sla
-
-    n = A.shape[0]
-    p_out, m_in = C.shape[0], B.shape[1]
-    k = n + max(p_out, m_in)  # pad to a square system matrix [[A, B], [C, 0]]
-    M0 = np.zeros((k, k))
-    M0[:n, :n], M0[:n, n:n + m_in], M0[n:n + p_out, :n] = A, B, C
-    _, (scale, _) = sla.matrix_balance(M0, permute=False, separate=True)
-    t = scale[:n]
-    # x = diag(t) xb: A -> A t / t', B -> B / t, C -> C t (powers of two: exact)
-    Ab, Bb, Cb = A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
-    T, Q = sla.schur(Ab.astype(complex), output="complex")
-    Bq = Q.conj().T @ Bb.astype(complex)  # (n, m)
-    dT = np.diag(T)
-    out = np.empty((p_out, m_in, pts.size), dtype=complex)
-
-    bs = 16  # block size of the back substitution
-
-    def tri_solve(rhs, pc):  # (p I - T) x = rhs, rhs (n, m, F)
-        # x_i = (rhs_i + sum_{j>i} T_ij x_j) / (p - T_ii), by blocks of rows from the bottom: the
-        # coupling to the rows below a block is one matrix product over every point (BLAS); only
-        # the rows inside a block are solved one after the other. (Row by row, the products were
-        # einsum calls over the grid: 17,500 of them, 16 s, for a 96-state loop on 20,001 lines.)
-        mF = rhs.shape[1] * rhs.shape[2]
-        X = np.empty((n, mF), dtype=complex)
-        R = rhs.reshape(n, mF)
-        den = np.broadcast_to((pc[None, :] - dT[:, None])[:, None, :], (n, rhs.shape[1], pc.size)).reshape(n, mF)
-        for hi in range(n, 0, -bs):
-            lo = max(0, hi - bs)
-            acc = R[lo:hi] + T[lo:hi, hi:] @ X[hi:] if hi < n else R[lo:hi].copy()
-            for i in range(hi - 1, lo - 1, -1):
-                a = acc[i - lo]
-                if i + 1 < hi:
-                    a = a + T[i, i + 1:hi] @ X[i + 1:hi]
-                X[i] = a / den[i]
-        return X.reshape(rhs.shape)
-
-    def mul(M, v):  # M (a, b) times v (b, m, F)
-        return (M @ v.reshape(v.shape[0], -1)).reshape(M.shape[0], *v.shape[1:])
-
-    Qh = Q.conj().T
-    Abc, Cbc = Ab.astype(complex), Cb.astype(complex)
-    if pole_hits:
-        hit = _poles_on_grid(dT, pts, float(np.linalg.norm(Ab)), chunk)
-    for i0 in range(0, pts.size, chunk):
-        pc = pts[i0:i0 + chunk]
-        rhs = np.broadcast_to(Bq[:, :, None], (n, m_in, pc.size))
-        x = mul(Q, tri_solve(rhs, pc))  # state coordinates (balanced)
-        for _ in range(2):  # refinement against the balanced A itself: r = B - (p I - A) x
-            r = Bb[:, :, None] - (pc[None, None, :] * x - mul(Abc, x))
-            x = x + mul(Q, tri_solve(mul(Qh, r), pc))
-        out[:, :, i0:i0 + pc.size] = mul(Cbc, x) + D[:, :, None]
-        if pole_hits:
-            hit[i0:i0 + pc.size] |= ~np.all(np.isfinite(out[:, :, i0:i0 + pc.size]), axis=(0, 1))
-    return (out, hit) if pole_hits else out
-
-
-def _raise_pole_on_grid(hit: np.ndarray, freq_hz: np.ndarray, pts: np.ndarray, discrete: bool,
-                        name: str = "sys") -> None:
-    """``ValueError`` naming the first grid frequency flagged in ``hit`` (a pole on the grid)."""
-    if not np.any(hit):
-        return
-    idx = np.flatnonzero(hit)
-    k = int(idx[0])
-    var = "z" if discrete else "s"
-    more = f" (and {idx.size - 1} more frequencies)" if idx.size > 1 else ""
-    raise ValueError(
-        f"{name} has a pole on the grid: freq_hz[{k}] = {freq_hz[k]:.6g} Hz ({var} = {complex(pts[k]):.6g}) "
-        f"is a pole of {name} to working accuracy{more}, where its response is infinite (or undefined, for a "
-        "pole cancelled by a zero); drop that frequency from freq_hz or move the grid off the pole"
-    )
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (A, B, C, D))
+    ev = _lti._SSEval(_lti._Sys(A, B, C, D, 0.0), refine=2)
+    pts = np.asarray(pts, dtype=complex)
+    out = ev(pts, max(1, int(chunk)))
+    if not pole_hits:
+        return out
+    hit = ev.pole_mask(pts) | ~np.all(np.isfinite(out), axis=(0, 1))
+    return out, hit
 
 
 def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     """Frequency response of a python-control LTI system on a grid in Hz.
 
+    :func:`hddlib.lti.freqresp` on a checked grid (the evaluation is the same, to the bit): the
+    grid must be strictly increasing and, for a discrete system, below Nyquist, as every FRF
+    container of the package requires.
+
     Parameters
     ----------
     sys : control.LTI
-        ``StateSpace``, ``TransferFunction`` or any python-control LTI object; a discrete system
-        must carry a numeric sampling time.
+        ``StateSpace`` or ``TransferFunction``; a discrete system must carry a numeric sampling
+        time (``dt = None``, python-control's "any timebase", is evaluated as continuous).
     freq_hz : array_like
         Strictly increasing frequencies in Hz, ``>= 0``, below the Nyquist frequency
         ``1/(2 Ts)`` for a discrete system.
@@ -214,18 +129,23 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     Raises
     ------
     TypeError
-        ``sys`` is not a python-control LTI object.
+        ``sys`` is not a python-control ``StateSpace`` or ``TransferFunction`` (frequency-response
+        data is not a model).
     ValueError
         A bad grid, a frequency at or above Nyquist, ``dt=True``, non-finite system
-        matrices, or a grid frequency that is a pole of ``sys`` (to working accuracy for a
-        state-space model, see :data:`POLE_RTOL`; an infinite or undefined response otherwise):
-        the message names the frequency.
+        matrices, an improper transfer function, or a grid frequency that is a pole of ``sys``
+        (to working accuracy for a state-space model, see :data:`POLE_RTOL`; where the
+        denominator vanishes to rounding for a transfer function): the message names the
+        frequency.
 
     Notes
     -----
-    State-space models are balanced (diagonal similarity) and put in Hessenberg form before the
-    solves, so badly scaled models (cond(A) ~ 1e22, e.g. a VCM in tracks/A with a Pade delay)
-    are evaluated to near machine accuracy instead of only warning.
+    State-space models: ``[[A, B], [C, 0]]`` is balanced (a diagonal similarity by powers of
+    two, exact), ``A`` is put in complex **Schur** form once, and every frequency costs one
+    triangular solve (vectorised over the grid) and two steps of iterative refinement, so badly
+    scaled models (cond(A) ~ 1e22, e.g. a VCM in tracks/A with a Pade delay) are evaluated to
+    near machine accuracy instead of only warning. Transfer functions: Horner's rule on their
+    own coefficients, as python-control evaluates them. See :func:`hddlib.lti.freqresp`.
 
     Examples
     --------
@@ -241,25 +161,7 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     if Ts is True:
         raise ValueError("sys has an unspecified sampling time (dt=True); give it a numeric Ts")
     f = check_grid(freq_hz, Ts=Ts)
-    w = 2 * np.pi * f
-    pts = np.exp(1j * w * Ts) if Ts else 1j * w
-    if isinstance(sys, control.StateSpace):
-        A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-        for nm, m in zip("ABCD", (A, B, C, D)):
-            if not np.all(np.isfinite(m)):
-                raise ValueError(f"sys.{nm} contains non-finite values; the model is not usable")
-        n = A.shape[0]
-        if n == 0:
-            out = np.empty((C.shape[0], B.shape[1], f.size), dtype=complex)
-            out[:] = D[:, :, None]
-        else:
-            out, hit = _ss_response(A, B, C, D, pts, pole_hits=True)
-            _raise_pole_on_grid(hit, f, pts, bool(Ts))
-    else:
-        out = np.asarray(sys(pts), dtype=complex)
-        if out.ndim == 1:
-            out = out[None, None, :]
-        _raise_pole_on_grid(~np.all(np.isfinite(out), axis=(0, 1)), f, pts, bool(Ts))
+    out = _lti._response(_lti._parse(sys, None, timebase_none=0.0), f)
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 

@@ -99,8 +99,13 @@ def _one_blas_thread(fn):
 
 
 _EPS = float(np.finfo(float).eps)
-#: A frequency point closer than this (relative) to an eigenvalue is "at a pole".
-POLE_RTOL = 1e-13
+#: A frequency point ``p`` is "at a pole" of a state-space model when ``|p - lambda| <= POLE_RTOL
+#: max(|p|, |lambda|) + 16 eps ||A||_F`` (balanced ``A``) for a computed eigenvalue ``lambda``, or for
+#: the mean of a cluster of eigenvalues within ``1e-6`` relative of each other (a defective pole
+#: such as a rigid-body double pole at ``z = 1`` is computed as a pair split by ``~sqrt(eps)``; its
+#: mean is accurate). A damping ratio below about 1e-12 is an undamped pole to this test; a lightly
+#: damped mode beside the grid is not caught (its response is large and finite, as it should be).
+POLE_RTOL = 1e-12
 #: |spectral radius - 1| (or |max Re(pole)|, relative) at or below this is a knife-edge case.
 KNIFE_EDGE = 1e-6
 # Acceptance of a pencil eigenvalue as unimodular (discrete) or imaginary (continuous), relative.
@@ -203,7 +208,7 @@ def _assemble(elements, p: int, m: int, dt: float) -> _Sys:
     for i in range(p):
         for j in range(m):
             num, den = elements[i][j]
-            tf.append((num / den[0], den / den[0]))
+            tf.append((num, den))  # as stored: evaluated by Horner's rule as python-control does
             blocks.append((i, j, *_realize_siso(num, den)))
     n = sum(b[2].shape[0] for b in blocks)
     A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
@@ -236,8 +241,12 @@ def _tf_elements(sys: control.TransferFunction):
     return els, p, m
 
 
-def _parse(sys: Any, Ts: Any, name: str = "sys") -> _Sys:
-    """Canonical :class:`_Sys` of any accepted description (see the module docstring)."""
+def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = None) -> _Sys:
+    """Canonical :class:`_Sys` of any accepted description (see the module docstring).
+
+    ``timebase_none``: the sampling time given to a python-control system with ``dt = None``
+    ("any timebase") that has states (``None``: refused; :func:`hddlib.frequency.evaluate`
+    passes ``0.0``, continuous, as it always did)."""
     if isinstance(sys, control.FrequencyResponseData):
         raise TypeError(f"{name} is frequency-response data (FRD), not a model; use "
                         "hddlib.lti.frf_margins for measured lines")
@@ -248,6 +257,8 @@ def _parse(sys: Any, Ts: Any, name: str = "sys") -> _Sys:
                            else all(np.asarray(d).size <= 1 for row in sys.den for d in row)):
             # a static gain, python-control's "any timebase": the caller's Ts, else continuous
             dt = 0.0 if T is None else T
+        if dt is None and timebase_none is not None:
+            dt = float(timebase_none)
         if dt is None or dt is True or isinstance(dt, (bool, np.bool_)):
             raise ValueError(f"{name} has an unspecified sampling time (dt={dt!r}); give it a numeric "
                              "dt (seconds) or dt=0 for continuous time")
@@ -337,7 +348,7 @@ def _points(x: np.ndarray, dt: float) -> np.ndarray:
     """Evaluation points from angles ``theta`` (discrete, rad/sample) or ``omega`` (rad/s)."""
     if dt > 0:
         x = np.clip(x, 0.0, np.pi)
-        z = np.cos(x) + 1j * np.sin(x)
+        z = np.exp(1j * x)  # cos x + j sin x, to the bit
         z[x == np.pi] = -1.0  # exactly real at Nyquist (sin(pi) = 1.2e-16 otherwise)
         return z
     return 1j * x
@@ -388,18 +399,44 @@ def _balance(A: np.ndarray, B: np.ndarray, C: np.ndarray):
     return A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
 
 
+def _poles_on_grid(lam: np.ndarray, pts: np.ndarray, norm_A: float, chunk: int = 4096) -> np.ndarray:
+    """Boolean mask of the points that are a pole (an eigenvalue in ``lam``, or the mean of a
+    cluster of them) to working accuracy: the test of :data:`POLE_RTOL`."""
+    lam = np.asarray(lam, complex).ravel()
+    hit = np.zeros(pts.size, bool)
+    if lam.size == 0:
+        return hit
+    absl = np.abs(lam)
+    dl = np.abs(lam[:, None] - lam[None, :])
+    near = dl <= 1e-6 * np.maximum(absl[:, None], absl[None, :]) + 1e3 * _EPS * norm_A
+    cand = np.concatenate([lam, (near @ lam) / near.sum(axis=1)])  # eigenvalues and cluster means
+    absc = np.abs(cand)
+    atol = 16 * _EPS * norm_A
+    for i0 in range(0, pts.size, chunk):
+        pc = pts[i0:i0 + chunk]
+        d = np.abs(pc[:, None] - cand[None, :])
+        hit[i0:i0 + pc.size] = np.any(d <= POLE_RTOL * np.maximum(np.abs(pc)[:, None], absc[None, :]) + atol,
+                                      axis=1)
+    return hit
+
+
 class _SSEval:
     """``C (p I - A)^-1 B + D`` at many points from one complex Schur form of the balanced ``A``.
 
-    ``A = Q T Q^H`` once (backward stable, exact in structure for a defective ``A``); per point
-    one triangular solve ``(p I - T) y = Q^H B`` vectorised over the points, by blocks of rows
-    (the coupling to the rows below a block is one BLAS product over every point), then one
-    step of iterative refinement against the balanced ``A``."""
+    The package's one state-space evaluator (:func:`freqresp`, :func:`hddlib.frequency.evaluate`,
+    :func:`hddlib.hardware.frequency_response` and the level-set iterations all use it).
+    ``[[A, B], [C, 0]]`` is balanced by a diagonal similarity in powers of two (exact, as
+    MATLAB's ``ssbal``); ``A = Q T Q^H`` once (backward stable, exact in structure for a
+    defective ``A`` such as a rigid-body double pole); per point one triangular solve
+    ``(p I - T) y = Q^H B`` vectorised over the points, by blocks of rows (the coupling to the
+    rows below a block is one BLAS product over every point), then ``refine`` steps of iterative
+    refinement against the balanced ``A``: 2 for the public evaluators, 1 inside the level-set
+    iterations (there every value is re-evaluated and polished anyway)."""
 
     _BS = 16
 
-    def __init__(self, s: _Sys):
-        self.n, self.dt = s.n, s.dt
+    def __init__(self, s: _Sys, refine: int = 1):
+        self.n, self.dt, self.refine = s.n, s.dt, int(refine)
         self.D = s.D.astype(complex)
         self.p, self.m = s.D.shape
         if self.n == 0:
@@ -414,6 +451,10 @@ class _SSEval:
         self.poles = self.dT
 
     def _tri(self, rhs: np.ndarray, pc: np.ndarray) -> np.ndarray:
+        # x_i = (rhs_i + sum_{j>i} T_ij x_j) / (p - T_ii), by blocks of rows from the bottom: the
+        # coupling to the rows below a block is one matrix product over every point (BLAS); only
+        # the rows inside a block are solved one after the other. (Row by row, the products were
+        # einsum calls over the grid: 17,500 of them, 16 s, for a 96-state loop on 20,001 lines.)
         n, T, bs = self.n, self.T, self._BS
         mF = rhs.shape[1] * rhs.shape[2]
         X = np.empty((n, mF), dtype=complex)
@@ -434,14 +475,12 @@ class _SSEval:
     def _mul(M, v):
         return (M @ v.reshape(v.shape[0], -1)).reshape(M.shape[0], *v.shape[1:])
 
-    def pole_hit(self, pts: np.ndarray):
-        """Index of the first point within ``POLE_RTOL`` (relative) of an eigenvalue, or None."""
+    def pole_mask(self, pts: np.ndarray) -> np.ndarray:
+        """Boolean mask of the points that are poles to working accuracy (:data:`POLE_RTOL`)."""
+        pts = np.asarray(pts, dtype=complex)
         if self.n == 0:
-            return None
-        d = np.abs(pts[:, None] - self.poles[None, :])
-        scale = np.maximum(np.abs(pts)[:, None], np.abs(self.poles)[None, :])
-        hit = np.any(d <= POLE_RTOL * scale, axis=1)
-        return int(np.argmax(hit)) if np.any(hit) else None
+            return np.zeros(pts.size, bool)
+        return _poles_on_grid(self.dT, pts, float(np.linalg.norm(self.Ab)))
 
     def __call__(self, pts: np.ndarray, chunk: int = 2048) -> np.ndarray:
         pts = np.asarray(pts, dtype=complex)
@@ -455,8 +494,9 @@ class _SSEval:
                 pc = pts[i0:i0 + chunk]
                 rhs = np.broadcast_to(self.Bq[:, :, None], (self.n, self.m, pc.size))
                 x = self._mul(self.Q, self._tri(rhs, pc))
-                r = self.Bb[:, :, None] - (pc[None, None, :] * x - self._mul(Abc, x))
-                x = x + self._mul(self.Q, self._tri(self._mul(self.Qh, r), pc))
+                for _ in range(self.refine):  # r = B - (p I - A) x against the balanced A itself
+                    r = self.Bb[:, :, None] - (pc[None, None, :] * x - self._mul(Abc, x))
+                    x = x + self._mul(self.Q, self._tri(self._mul(self.Qh, r), pc))
                 out[:, :, i0:i0 + pc.size] = self._mul(Cbc, x) + self.D[:, :, None]
         return out
 
@@ -490,51 +530,82 @@ class _SSEval:
 
 
 def _ratio(num: np.ndarray, den: np.ndarray, p: np.ndarray):
-    """``num(p)/den(p)`` (descending coefficients) by Horner, in ``1/p`` where ``|p| > 1`` (no
-    overflow at high frequency); also ``|den(p)|`` and its rounding scale
-    ``sum |d_k| |p|^(deg-k)`` (same scaling) for the pole test."""
+    """``num(p)/den(p)`` (descending coefficients, as stored) by Horner's rule in ``p`` -- the
+    arithmetic of python-control's ``TransferFunction.__call__``, to the bit -- and, only where
+    that overflows (high degree at high ``|s|``), in ``1/p``; also ``|den(p)|`` and its rounding
+    scale ``sum |d_k| |p|^(deg-k)`` (same form) for the pole test."""
     nN, nD = num.size - 1, den.size - 1
-    out = np.empty(p.size, dtype=complex)
-    dv = np.empty(p.size)
-    ds = np.empty(p.size)
-    small = np.abs(p) <= 1
     with np.errstate(all="ignore"):
-        if np.any(small):
-            ps = p[small]
-            D = np.polyval(den, ps)
-            out[small] = np.polyval(num, ps) / D
-            dv[small] = np.abs(D)
-            ds[small] = np.polyval(np.abs(den), np.abs(ps))
-        if np.any(~small):
-            q = 1.0 / p[~small]
-            D = np.polyval(den[::-1], q)
-            out[~small] = q ** (nD - nN) * np.polyval(num[::-1], q) / D
-            dv[~small] = np.abs(D)
-            ds[~small] = np.polyval(np.abs(den[::-1]), np.abs(q))
+        D = np.polyval(den, p)
+        out = np.polyval(num, p) / D
+        dv = np.abs(D)
+        ds = np.polyval(np.abs(den), np.abs(p))
+        big = ~(np.isfinite(out) & np.isfinite(ds)) & (np.abs(p) > 1)
+        if np.any(big):
+            q = 1.0 / p[big]
+            Dq = np.polyval(den[::-1], q)
+            out[big] = q ** (nD - nN) * np.polyval(num[::-1], q) / Dq
+            dv[big] = np.abs(Dq)
+            ds[big] = np.polyval(np.abs(den[::-1]), np.abs(q))
     return out, dv, ds
 
 
-def _tf_response(s: _Sys, pts: np.ndarray, f: np.ndarray) -> np.ndarray:
+def _pole_error(f: np.ndarray, pts: np.ndarray, hit: np.ndarray, dt: float, what: str,
+                name: str = "sys") -> ValueError:
+    """The error for frequencies at a pole: names the first one, its ``z`` (``s``), and how many
+    more there are."""
+    idx = np.flatnonzero(hit)
+    k = int(idx[0])
+    more = f" (and {idx.size - 1} more frequencies)" if idx.size > 1 else ""
+    return ValueError(
+        f"{name} has a pole on the grid: freq_hz[{k}] = {f[k]:.12g} Hz is at a pole of {name} "
+        f"({'z' if dt > 0 else 's'} = {complex(pts[k]):.6g}: {what}){more}, where its response is "
+        "infinite (or undefined, for a pole cancelled by a zero); drop that frequency from freq_hz "
+        "or move it off the pole"
+    )
+
+
+def _tf_response(s: _Sys, pts: np.ndarray, f: np.ndarray, name: str = "sys") -> np.ndarray:
     p, m = s.D.shape
     out = np.empty((p, m, pts.size), dtype=complex)
     for k, (num, den) in enumerate(s.tf):
         i, j = divmod(k, m)
         val, dv, ds = _ratio(num, den, pts)
         deg = den.size - 1
-        bad = dv <= 4 * (deg + 1) * _EPS * ds
-        if deg > 0:
+        bad = (dv <= 4 * (deg + 1) * _EPS * ds) | ~np.isfinite(val)
+        # within POLE_RTOL of a root r, |den(p)| <~ deg POLE_RTOL sum |d_k| |p|^k (first order):
+        # the roots are computed only when some point is that close to a vanishing denominator
+        if deg > 0 and np.any(dv <= 1e3 * deg * POLE_RTOL * ds):
             r = np.roots(den)
             d = np.abs(pts[:, None] - r[None, :])
             sc = np.maximum(np.abs(pts)[:, None], np.abs(r)[None, :])
             bad |= np.any(d <= POLE_RTOL * sc, axis=1)
         if np.any(bad):
-            q = int(np.argmax(bad))
-            raise ValueError(
-                f"freq_hz[{q}] = {f[q]:.12g} Hz is at a pole of element [{i}, {j}] of the transfer "
-                f"function (its denominator vanishes there to rounding): the response is infinite; "
-                "move the frequency off the pole"
-            )
+            el = f"element [{i}, {j}] of the transfer function" if (p, m) != (1, 1) else "the transfer function"
+            raise _pole_error(f, pts, bad, s.dt, f"the denominator of {el} vanishes there to rounding", name)
         out[i, j] = val
+    return out
+
+
+def _response(s: _Sys, f: np.ndarray, pts: np.ndarray | None = None, chunk: int = 4096,
+              name: str = "sys") -> np.ndarray:
+    """``(n_out, n_in, n_freq)`` response of a parsed system on checked frequencies ``f`` (Hz),
+    raising at a pole: the core of :func:`freqresp` and :func:`hddlib.frequency.evaluate`
+    (no thread limit of its own: a caller in an inner loop pays nothing for it)."""
+    if pts is None:
+        pts = _points(_angle_of(f, s.dt), s.dt)
+    if s.tf is not None:
+        out = _tf_response(s, pts, f, name)
+    else:
+        ev = _SSEval(s, refine=2)
+        hit = ev.pole_mask(pts)
+        if np.any(hit):
+            raise _pole_error(f, pts, hit, s.dt, f"an eigenvalue of A to working accuracy, POLE_RTOL = "
+                              f"{POLE_RTOL:g}", name)
+        out = ev(pts, chunk)
+    bad = ~np.all(np.isfinite(out), axis=(0, 1))
+    if np.any(bad):
+        raise _pole_error(f, pts, bad, s.dt, "the response overflows next to a pole", name)
     return out
 
 
@@ -570,23 +641,27 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     ValueError
         Inconsistent shapes, non-finite coefficients, an improper transfer function, negative or
         non-finite frequencies, a frequency above Nyquist, ``Ts`` disagreeing with ``sys.dt``,
-        or a frequency **at a pole**: within ``POLE_RTOL = 1e-13`` (relative) of an eigenvalue of
-        ``A`` (state space; uncontrollable and unobservable modes included), or where a transfer
-        function's denominator vanishes to rounding. The message names the frequency. The
-        result never contains ``inf`` or ``NaN``.
+        or a frequency **at a pole**: an eigenvalue of ``A`` to working accuracy (state space,
+        uncontrollable and unobservable modes included; the test of :data:`POLE_RTOL`, which also
+        catches a defective pole such as a rigid-body double pole at ``z = 1``), or where a
+        transfer function's denominator vanishes to rounding. The message names the frequency
+        (and how many more there are). The result never contains ``inf`` or ``NaN``.
 
     Notes
     -----
     *State space*: ``[[A, B], [C, 0]]`` is balanced by a diagonal similarity in powers of two
     (exact), the complex Schur form ``A = Q T Q^H`` is computed **once**, and each frequency costs
-    one triangular solve with ``p I - T`` (vectorised over the frequencies), plus one step of
+    one triangular solve with ``p I - T`` (vectorised over the frequencies), plus two steps of
     iterative refinement against the balanced ``A``: backward stable, so the error is of order
     ``n eps cond(p I - A)``, accurate for high-order lightly damped drive models in modal or any
-    other well-scaled form. *Transfer functions* are evaluated from their own coefficients by
-    Horner's rule (in ``1/s`` above ``|s| = 1`` to avoid overflow), element by element: the
-    error is of order ``deg eps sum|c_k||p|^k / |den(p)|``. A high-order polynomial model is
-    itself a poor representation of a lightly damped drive (its coefficients do not determine the
-    resonances to many digits); keep such models in state space.
+    other well-scaled form, and for badly scaled ones (``cond(A) ~ 1e22``, a VCM in tracks/A
+    with a Pade delay). *Transfer functions* are evaluated from their own coefficients, element
+    by element, by Horner's rule in ``z`` (``s``) -- python-control's arithmetic -- and in
+    ``1/s`` only where that overflows: the error is of order ``deg eps sum|c_k||p|^k /
+    |den(p)|``. A high-order polynomial model is itself a poor representation of a lightly
+    damped drive (its coefficients do not determine the resonances to many digits); keep such
+    models in state space. :func:`hddlib.frequency.evaluate` is this function on a checked
+    grid (strictly increasing, below Nyquist), to the bit.
 
     Examples
     --------
@@ -596,24 +671,7 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     2.0
     """
     s = _parse(sys, Ts)
-    f = _freqs(freq_hz, s.dt)
-    pts = _points(_angle_of(f, s.dt), s.dt)
-    if s.tf is not None:
-        out = _tf_response(s, pts, f)
-    else:
-        ev = _SSEval(s)
-        q = ev.pole_hit(pts)
-        if q is not None:
-            raise ValueError(
-                f"freq_hz[{q}] = {f[q]:.12g} Hz is at a pole of the system (an eigenvalue of A within "
-                f"relative {POLE_RTOL:g} of {'z' if s.dt > 0 else 's'} = {pts[q]:.6g}): the response is "
-                "infinite there; move the frequency off the pole"
-            )
-        out = ev(pts)
-    if not np.all(np.isfinite(out)):
-        q = int(np.argmax(~np.all(np.isfinite(out), axis=(0, 1))))
-        raise ValueError(f"the response overflows at freq_hz[{q}] = {f[q]:.12g} Hz (next to a pole); "
-                         "move the frequency off the pole or rescale the model")
+    out = _response(s, _freqs(freq_hz, s.dt))
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 
@@ -792,6 +850,18 @@ def pole_radius(sys: Any, Ts: float | None = None) -> float:
     return _certificate(_parse(sys, Ts)).radius
 
 
+def _parse_loop(L: Any, Ts: Any, hint: str) -> _Sys:
+    """A SISO, well-posed loop ``L`` (negative feedback) parsed; ``hint`` says what to do with a
+    MIMO one."""
+    s = _parse(L, Ts, "L")
+    if not s.siso:
+        raise ValueError(f"L must be SISO (1 input, 1 output), got {s.shape[0]} outputs x {s.shape[1]} "
+                         f"inputs; {hint}")
+    if 1.0 + s.D[0, 0] == 0:
+        raise ValueError("1 + D = 0 for L (feedthrough -1): the feedback loop is not well posed")
+    return s
+
+
 @_one_blas_thread
 def closed_loop(L: Any, Ts: float | None = None) -> control.StateSpace:
     """Sensitivity ``S = 1 / (1 + L)`` of a SISO loop as a python-control ``StateSpace``.
@@ -817,12 +887,7 @@ def closed_loop(L: Any, Ts: float | None = None) -> control.StateSpace:
     ValueError
         ``L`` is not SISO, or ``1 + L(inf) = 0`` (``D = -1``: the loop is not well posed).
     """
-    s = _parse(L, Ts, "L")
-    if not s.siso:
-        raise ValueError(f"L must be SISO (1 input, 1 output), got {s.shape[0]} outputs x {s.shape[1]} "
-                         "inputs; close one loop at a time")
-    if 1.0 + s.D[0, 0] == 0:
-        raise ValueError("1 + D = 0 for L (feedthrough -1): the feedback loop is not well posed")
+    s = _parse_loop(L, Ts, "close one loop at a time")
     Lss = control.ss(s.A, s.B, s.C, s.D, s.dt)
     one = control.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[1.0]], s.dt)
     return control.feedback(one, Lss)
@@ -1524,12 +1589,7 @@ def margins(L: Any, Ts: float | None = None) -> Margins:
     >>> round(m.gm, 12), round(m.gm_freq_hz, 6)              # |L| = 0.25 at Nyquist
     (4.0, 500.0)
     """
-    s = _parse(L, Ts, "L")
-    if not s.siso:
-        raise ValueError(f"L must be SISO (1 input, 1 output), got {s.shape[0]} outputs x {s.shape[1]} "
-                         "inputs; compute margins loop by loop")
-    if 1.0 + s.D[0, 0] == 0:
-        raise ValueError("1 + D = 0 for L (feedthrough -1): the feedback loop is not well posed")
+    s = _parse_loop(L, Ts, "compute margins loop by loop")
     dt = s.dt
     if s.n == 0:
         gc, pcs = np.zeros(0), np.zeros(0)

@@ -206,18 +206,15 @@ def check_grid_fine(Ts: float) -> np.ndarray:
 
 def modal_response(sys, freq_hz) -> np.ndarray:
     """Frequency response of a SISO discrete model on a dense grid (the 36 true units on a 1 Hz ..
-    Nyquist grid): :func:`hddlib.frequency.evaluate`'s balanced Schur evaluator, ``O(n^2)`` per
-    frequency, vectorised over the grid."""
+    Nyquist grid): :func:`hddlib.lti.freqresp` (balanced Schur evaluator, ``O(n^2)`` per
+    frequency, vectorised over the grid; a frequency at a pole is an error) of ``sys`` in state
+    space (a transfer function is converted first: its coefficients do not determine lightly
+    damped modes to working accuracy)."""
     import control
 
-    from ..frequency import _ss_response
+    from .. import lti
 
-    ss = control.ss(sys)
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
-    z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * float(ss.dt))
-    if A.shape[0] == 0:
-        return np.full(z.size, D[0, 0], complex)
-    return _ss_response(A, B, C, D, z)[0, 0]
+    return lti.freqresp(control.ss(sys), np.asarray(freq_hz, dtype=float))
 
 
 def _data_band_grid(cd: ChapterData) -> np.ndarray:

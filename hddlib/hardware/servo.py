@@ -273,14 +273,17 @@ def simulate_ss_direct(sys: Any, w: Any, x0: Any = None) -> np.ndarray:
 def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
     """SISO frequency response of a discrete ``control.StateSpace`` on many frequencies, fast.
 
-    The evaluator of :func:`hddlib.frequency.evaluate` (balanced complex Schur form, triangular
-    solves vectorised over ``chunk`` frequencies at a time, ``z = exp(j 2 pi f Ts)``), for dense
-    grids (thousands of points) on models of a few tens of states. Raises ``ValueError`` for a
-    non-SISO or continuous system, a frequency at or above Nyquist, or a frequency that is a
-    pole of ``sys`` to working accuracy (e.g. 0 Hz for a rigid-body pole at ``z = 1``; the
-    message names it).
+    A thin wrapper of :func:`hddlib.frequency.evaluate` (the evaluator of
+    :func:`hddlib.lti.freqresp`: balanced complex Schur form, triangular solves vectorised over
+    ``chunk`` frequencies at a time, two refinement steps, ``z = exp(j 2 pi f Ts)``; the values
+    do not depend on ``chunk``), for dense grids (thousands of points) on models of a few tens
+    of states; 1024 frequencies a chunk keep the working set in cache. Raises ``ValueError`` for
+    a non-SISO or continuous system, a frequency at or above Nyquist, non-finite matrices, or a
+    frequency that is a pole of ``sys`` to working accuracy (e.g. 0 Hz for a rigid-body pole at
+    ``z = 1``; the message names it).
     """
-    from ..frequency import _raise_pole_on_grid, _ss_response, check_grid
+    from .. import lti
+    from ..frequency import check_grid
 
     if not (isinstance(sys, control.StateSpace) and control.isdtime(sys, strict=True)):
         raise ValueError("sys must be a discrete control.StateSpace")
@@ -288,15 +291,11 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
         raise ValueError("sys must be SISO")
     f = check_grid(freq_hz, Ts=sys.dt)
     A, B, C, D = _mats(sys)
-    n = A.shape[0]
-    if n == 0:
+    if A.shape[0] == 0:
         return np.full(f.size, D[0, 0], dtype=complex)
     if not all(np.all(np.isfinite(M)) for M in (A, B, C, D)):
         raise ValueError("sys has non-finite state-space matrices")
-    z = np.exp(2j * np.pi * f * sys.dt)
-    out, hit = _ss_response(A, B, C, D, z, chunk=max(1, int(chunk)), pole_hits=True)
-    _raise_pole_on_grid(hit, f, z, True)
-    return out[0, 0]
+    return lti._response(lti._Sys(A, B, C, D, float(sys.dt)), f, chunk=max(1, int(chunk)))[0, 0]
 
 
 # --------------------------------------------------------------------------------------------
