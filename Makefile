@@ -20,21 +20,30 @@ PAR    := -n 2 --dist loadfile
 NBVAL  := $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with book/sanitize.cfg -p no:cacheprovider -q $(PAR)
 NOTEBOOKS = $(shell git ls-files 'book/*.ipynb' 2>/dev/null || find book -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*')
 
-.PHONY: help setup assets book test lint unit doctest nbval book-strict browser lab reproduce bench clean portability
+.PHONY: help setup assets book test test-fast coverage notebooks lint unit doctest nbval book-strict browser lab \
+        reproduce bench clean portability
 
 help:
 	@echo "make book       build the HTML book into _build/html (sets up .venv first)"
 	@echo "make test       ruff, pytest tests/, doctests, strict nbval over book/, -W book build, browser check"
+	@echo "make test-fast  ruff and the unit tests not marked slow (under 2 minutes)"
+	@echo "make coverage   the unit tests with line coverage of hddlib outside figures/ (HTML in _build/coverage)"
+	@echo "make notebooks  re-execute every notebook in place, two at a time (NB=\"book/x/y.ipynb ...\" for some)"
 	@echo "make lab        JupyterLab on the book's notebooks"
 	@echo "make reproduce  regenerate every figure and metrics.json into figures-out/"
 	@echo "make bench      the benchmark scripts (speed budgets of the issues)"
 	@echo "make portability KERNEL=Sandybridge   unit tests + strict nbval on another OpenBLAS kernel (by hand)"
 
+# The set-up says what it does: one line per stage with its time, and pip's own lines for what it
+# collects, downloads and installs (not its "Requirement already satisfied" for what is there, nor
+# its notice that a machine-wide extra index folder is missing: neither is about this project).
+PIP := bash -o pipefail -c '"$$0" -m pip install --disable-pip-version-check --progress-bar off "$$@" 2>&1 | sed -u \
+	  -e "/^Requirement already satisfied/d" -e "/^WARNING: Location .* is ignored: it is neither a file nor a dir/d"' \
+	  $(BIN)/python
 $(STAMP): requirements.txt pyproject.toml
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	@echo "installing requirements into $(VENV) ..."
-	@$(BIN)/python -m pip install -q --disable-pip-version-check --upgrade pip
-	@$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt
+	@test -x $(BIN)/python || { echo "==> creating $(VENV) with $$($(PYTHON) --version)"; $(PYTHON) -m venv $(VENV); }
+	@$(TIMED) "pip: upgrade pip" $(PIP) -q --upgrade pip
+	@$(TIMED) "pip: requirements.txt" $(PIP) -r requirements.txt
 	@touch $(STAMP)
 
 setup: $(STAMP)
@@ -42,10 +51,10 @@ setup: $(STAMP)
 # The pages load MathJax 3, require.js and the widget manager from the build (issue 12): npm ci from
 # the committed package-lock.json, then a copy into book_assets/ (html_static_path in _config.yml).
 assets: $(STAMP)
-	@$(BIN)/python tools/book_assets.py
+	@$(TIMED) "book assets (npm)" $(BIN)/python tools/book_assets.py
 
 book: $(STAMP) assets
-	@$(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going
+	@$(TIMED) "jupyter-book build" $(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going
 	@echo ""
 	@echo "Book built: open _build/html/index.html"
 
@@ -54,6 +63,25 @@ lint: $(STAMP)
 
 unit: $(STAMP)
 	@$(TIMED) "pytest tests/" $(CLEAN_ENV) $(BIN)/pytest tests -q $(PAR)
+
+# The quick tier: lint and the unit tests without those marked @pytest.mark.slow (each over ~10 s).
+test-fast: $(STAMP)
+	@$(TIMED) "ruff check" $(BIN)/ruff check .
+	@$(TIMED) "pytest tests/ -m 'not slow'" $(CLEAN_ENV) $(BIN)/pytest tests -q $(PAR) -m "not slow"
+
+# Line coverage of hddlib outside hddlib/figures/ ([tool.coverage] in pyproject.toml): the chapter
+# figures are exercised by the notebooks, and numba's compiled cone kernels count as missed lines.
+coverage: $(STAMP)
+	@mkdir -p _build
+	@$(TIMED) "pytest tests/ (coverage)" $(CLEAN_ENV) COVERAGE_FILE=_build/.coverage $(BIN)/pytest tests -q $(PAR) \
+	   --cov --cov-report=term:skip-covered --cov-report=html:_build/coverage
+
+# Re-execute notebooks in place (outputs, widget state and nbval's references) with
+# tools/run_notebook.py, two at a time; review the diff before committing it.
+NB ?= $(NOTEBOOKS)
+notebooks: $(STAMP)
+	@printf '%s\n' $(NB) | xargs -P 2 -I{} env -u MPLBACKEND $(BIN)/python tools/timed.py "run {}" \
+	   $(BIN)/python tools/run_notebook.py {}
 
 # The Examples sections of the library's docstrings, run as doctests.
 doctest: $(STAMP)
