@@ -14,7 +14,6 @@ import pytest
 from hddlib import reproduce as rp
 from hddlib.__main__ import main
 
-
 FAKE_PART_SLEEP_S = 0.3  # the fake part's own run time: the wall time metrics.json records includes it
 
 
