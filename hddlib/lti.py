@@ -6,6 +6,8 @@ answered *exactly* (to a stated tolerance), not on a grid:
 * :func:`freqresp` -- ``H(e^{j 2 pi f Ts})`` (or ``H(j 2 pi f)``) of a state-space model, a
   transfer function or a pair of ``z^-1`` polynomials, with a pole on the requested frequency
   reported as an error instead of an ``inf``/``NaN``;
+* :func:`polyval_zinv` -- bare polynomials in ``z^-1`` (filter and controller coefficients) by
+  Horner's rule, the one polynomial evaluator;
 * :func:`peak_gain` -- the peak of the largest singular value over the *whole* unit circle
   (the H-infinity norm of a stable system) by a level-set method that cannot step over a
   sharp resonance between grid points;
@@ -60,6 +62,8 @@ from .validation import check_frf, describe
 
 __all__ = [
     "freqresp",
+    "polyval_zinv",
+    "zinv_powers",
     "peak_gain",
     "PeakGain",
     "margins",
@@ -661,7 +665,8 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     |den(p)|``. A high-order polynomial model is itself a poor representation of a lightly
     damped drive (its coefficients do not determine the resonances to many digits); keep such
     models in state space. :func:`hddlib.frequency.evaluate` is this function on a checked
-    grid (strictly increasing, below Nyquist), to the bit.
+    grid (strictly increasing, below Nyquist), to the bit; :func:`polyval_zinv` evaluates bare
+    polynomials in ``z^-1``.
 
     Examples
     --------
@@ -673,6 +678,80 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     s = _parse(sys, Ts)
     out = _response(s, _freqs(freq_hz, s.dt))
     return out[0, 0] if out.shape[:2] == (1, 1) else out
+
+
+def zinv_powers(freq_hz: Any, Ts: float, n: int) -> np.ndarray:
+    """``(n_freq, n)`` matrix of ``z^-k``, ``k = 0 .. n-1``, at ``z = exp(j 2 pi f Ts)``, by integer
+    powers of ``z^-1`` (the monomial basis of a linear parameterisation, and the arithmetic of
+    ``polyval_zinv(..., method="powers")``)."""
+    zinv = np.exp(-2j * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float)) * Ts)
+    return zinv[:, None] ** np.arange(int(n))[None, :]
+
+
+def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> np.ndarray:
+    """``sum_k coef[..., k] z^-k`` at ``z = exp(j 2 pi f Ts)``: the package's one evaluator of
+    bare polynomials in ``z^-1``.
+
+    A polynomial (a filter's numerator or denominator, a controller's coefficient vector, a
+    batch of them) is not a state-space problem, and :func:`freqresp` is not used for it.
+
+    Parameters
+    ----------
+    coef : array_like
+        Real or complex coefficients, ascending powers of ``z^-1`` along the **last** axis (any
+        leading batch shape).
+    freq_hz : float or array_like
+        Frequencies in Hz, 1-D (not checked here beyond being numeric: this runs in inner loops).
+    Ts : float
+        Sampling time in s.
+    method : {"horner", "powers"}
+        ``"horner"`` (default): Horner's rule in ``z^-1``, the arithmetic of ``numpy.polyval``
+        (bitwise equal to it for a 1-D ``coef``): ``O(deg)`` per frequency, backward stable
+        (error ``<~ deg eps sum_k |coef_k|``), and fast for long sparse filters such as
+        ``1 - a z^-N`` (N = 200 on 5000 lines: 2 ms, against 190 ms by powers). ``"powers"``:
+        ``coef @ zinv_powers(...).T``, the monomial matrix by integer powers times the
+        coefficients: the arithmetic of the data-driven designs (``hddlib.datadriven``), kept
+        because their iterations carry the last bits of it to printed digits (Horner there moves
+        a 4-iteration SIMO design's coefficients by 2e-4 relative); about as accurate for the
+        short controller polynomials it serves (``2 deg eps sum|coef_k|`` against
+        ``deg eps sum|coef_k|`` measured at degree 30).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape ``coef.shape[:-1] + (n_freq,)``.
+
+    Raises
+    ------
+    ValueError
+        ``coef`` is empty or a scalar, or an unknown ``method``.
+
+    Notes
+    -----
+    A ratio of two of them is a transfer function in ``z^-1``:
+    :func:`hddlib.youla.zinv_response` (with a test for a pole on the frequencies) and
+    :func:`hddlib.overbound.model_response` are that ratio.
+
+    Examples
+    --------
+    >>> H = polyval_zinv([1.0, -1.0], [250.0], 1e-3)      # 1 - z^-1 at z = j
+    >>> complex(np.round(H[0], 12))
+    (1+1j)
+    """
+    c = np.asarray(coef)
+    if c.ndim == 0 or c.shape[-1] == 0:
+        raise ValueError(f"coef must hold at least one coefficient along its last axis, got shape {c.shape}")
+    if method == "powers":
+        return c @ zinv_powers(freq_hz, Ts, c.shape[-1]).T
+    if method != "horner":
+        raise ValueError(f"method must be 'horner' or 'powers', got {method!r}")
+    zi = np.exp(-2j * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float)) * Ts)
+    if c.ndim == 1:
+        return np.polyval(c[::-1], zi)
+    y = np.zeros(c.shape[:-1] + zi.shape, dtype=complex)
+    for k in range(c.shape[-1] - 1, -1, -1):  # numpy.polyval's recurrence, over the batch
+        y = y * zi + c[..., k, None]
+    return y
 
 
 # =============================================================================================

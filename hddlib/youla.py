@@ -104,16 +104,19 @@ def ss_zinv(num_zinv, den_zinv, Ts: float) -> control.StateSpace:
 def zinv_response(num_zinv, den_zinv, freq_hz, Ts: float) -> np.ndarray:
     """Frequency response of ``B(z^-1)/A(z^-1)`` at ``z = exp(j 2 pi f Ts)`` (fast, no objects).
 
-    Rejects frequencies at or above Nyquist, and a frequency where ``A(z^-1)`` vanishes to
-    rounding (``|A| <= 8 (deg + 1) eps sum|a_k|``: a pole of the filter on the unit circle,
-    e.g. a harmonic of ``1/(1 - z^-N)``), naming it (``ValueError``)."""
+    A thin wrapper of :func:`hddlib.lti.polyval_zinv` (Horner's rule in ``z^-1``, the package's
+    one polynomial evaluator) on a checked grid (strictly increasing, below Nyquist). Rejects
+    frequencies at or above Nyquist, and a frequency where ``A(z^-1)`` vanishes to rounding
+    (``|A| <= 8 (deg + 1) eps sum|a_k|``: a pole of the filter on the unit circle, e.g. a
+    harmonic of ``1/(1 - z^-N)``), naming it (``ValueError``)."""
+    from .lti import polyval_zinv
+
     f = check_grid(freq_hz, Ts=Ts)
-    zi = np.exp(-2j * np.pi * f * Ts)
     b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
     a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
     if a[0] == 0:
         raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
-    den = np.polyval(a[::-1], zi)
+    den = polyval_zinv(a, f, Ts)
     tol = 8.0 * a.size * np.finfo(float).eps * float(np.sum(np.abs(a)))
     on_pole = np.abs(den) <= tol
     if np.any(on_pole):
@@ -123,7 +126,7 @@ def zinv_response(num_zinv, den_zinv, freq_hz, Ts: float) -> np.ndarray:
             f"(|A| = {abs(den[k]):.2g}, a pole on the unit circle), where the response is infinite; drop that "
             "frequency from freq_hz or move the grid off the pole"
         )
-    return np.polyval(b[::-1], zi) / den
+    return polyval_zinv(b, f, Ts) / den
 
 
 def check_stable(sys, name: str = "sys", margin: float = 0.0) -> None:

@@ -23,14 +23,18 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ..lti import polyval_zinv, zinv_powers
+
 __all__ = ["ControllerParam", "simo_polys_to_ss", "poly_freq"]
 
 
 def poly_freq(coef: np.ndarray, freq_hz: np.ndarray, Ts: float) -> np.ndarray:
-    """Value of ``sum_j coef[..., j] z^-j`` at ``z = exp(j 2 pi f Ts)``; last axis of ``coef`` is j."""
-    zinv = np.exp(-2j * np.pi * np.asarray(freq_hz, float) * Ts)
-    powers = zinv[:, None] ** np.arange(np.shape(coef)[-1])[None, :]
-    return np.asarray(coef) @ powers.T
+    """Value of ``sum_j coef[..., j] z^-j`` at ``z = exp(j 2 pi f Ts)``; last axis of ``coef`` is j.
+
+    A thin wrapper of :func:`hddlib.lti.polyval_zinv` with ``method="powers"`` (the monomial
+    matrix by integer powers of ``z^-1`` times the coefficients), the arithmetic every design of
+    this package was computed with."""
+    return polyval_zinv(coef, freq_hz, Ts, method="powers")
 
 
 @dataclass(frozen=True)
@@ -120,7 +124,7 @@ class ControllerParam:
         f = np.asarray(freq_hz, float)
         zinv = np.exp(-2j * np.pi * f * Ts)
         d = poly_freq(self.denominator(), f, Ts)
-        mon = zinv[:, None] ** np.arange(self.n_num)[None, :] / d[:, None]  # (F, n_num)
+        mon = zinv_powers(f, Ts, self.n_num) / d[:, None]  # (F, n_num)
         integ = (1 - zinv)[:, None]
         BX = np.zeros((self.m, f.size, self.n_coef), complex)
         BY = np.zeros((f.size, self.n_coef), complex)

@@ -150,11 +150,15 @@ def _zinv_matrix(freq_hz, Ts, n):
 
 
 def model_response(num, den, freq_hz, Ts) -> np.ndarray:
-    """``b(z^-1)/a(z^-1)`` at ``z = e^{j 2 pi f Ts}``; ``num``/``den`` are coefficients in z^-1."""
+    """``b(z^-1)/a(z^-1)`` at ``z = e^{j 2 pi f Ts}``; ``num``/``den`` are coefficients in z^-1.
+
+    A thin wrapper of :func:`hddlib.lti.polyval_zinv` (Horner's rule, the package's one
+    polynomial evaluator); no pole test (:func:`hddlib.youla.zinv_response` has one, and
+    :func:`hddlib.frequency.evaluate` evaluates the fitted ``control.TransferFunction``)."""
+    from ..lti import polyval_zinv
+
     num, den = np.atleast_1d(num), np.atleast_1d(den)
-    n = max(num.size, den.size) - 1
-    Z = _zinv_matrix(freq_hz, Ts, n)
-    return (Z[:, : num.size] @ num) / (Z[:, : den.size] @ den)
+    return polyval_zinv(num, freq_hz, Ts) / polyval_zinv(den, freq_hz, Ts)
 
 
 def _stabilise(den, max_radius):
