@@ -6,15 +6,24 @@ A factory ships one servo controller for every drive of a production line. This 
 and checks, for each drive and one given controller,
 
 * closed-loop stability (the largest closed-loop eigenvalue modulus, from the state-space loop);
-* the gain and phase margins of the dual-stage open loop ``L = 1/S - 1`` on a dense log grid from
-  1 Hz to Nyquist (as :func:`~hddlib.hardware.baseline.loop_margins`) and the peak of ``|S|``;
+* the gain and phase margins of the dual-stage open loop ``L = 1/S - 1`` and the peak of ``|S|``,
+  **exact** (to ~1e-9 dB / deg, tested against :func:`hddlib.lti.margins` and
+  :func:`hddlib.lti.peak_gain`): crossovers and peaks are located on a log grid of
+  :data:`N_MARGIN` points from 1 Hz to Nyquist *plus*, per drive, the angles of its closed-loop
+  poles near the unit circle (a peak of ``|S|`` narrower than the grid is a lightly damped
+  closed-loop pole and is sampled at its top), then refined on the closed-form response
+  (Illinois root finding for ``|L| = 1`` and ``Im L = 0``, golden section for ``max |S|``; see
+  :func:`evaluate_chunk`);
 * the PES 3σ under the full disturbance set of the drive (:func:`hddlib.hardware.levels.drive_disturbances`:
   fan-induced vibration and RRO at the head, rotational vibration at the VCM input, sensor noise),
   predicted in the frequency domain, ``3 (∫ Σ_i |H_i|^2 Φ_i df)^{1/2}`` (the expected 3σ of a long
-  record; see the hardware chapter's definition of the PES 3σ);
+  record; see the hardware chapter's definition of the PES 3σ), on an 8 Hz grid dense at the fan
+  modes;
 
 and reports the fraction of drives that meet a stated :class:`YieldSpec` (stable, GM ≥ 4 dB,
-PM ≥ 30°, PES 3σ ≤ 20 % of the 52.7 nm track pitch).
+PM ≥ 30°, ``|S|`` ≤ 6 dB, PES 3σ ≤ 20 % of the 52.7 nm track pitch) as statistics: every yield
+and failure rate with its Wilson 95 % interval (:func:`wilson_interval`), and two controllers
+compared drive by drive on the same lot by McNemar's exact test (:func:`paired_comparison`).
 
 The lot is not the design data: drive ``i`` is drawn from its own generator
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(i,)))`` — child ``i`` of one
@@ -22,10 +31,12 @@ The lot is not the design data: drive ``i`` is drawn from its own generator
 (tested bit for bit), and no design chapter's drive (``dual_stage_sets(seed=...)``) is in it.
 
 Parallel evaluation: the lot is cut into chunks of drives; each chunk is one task that evaluates
-its drives **vectorised** with numpy (modal ZOH responses in closed form, batched eigenvalues).
-Tasks run on ``dask.distributed``: a ``distributed.LocalCluster`` of worker processes on this
-machine by default, or an existing cluster given by its scheduler address, so a lot of 10^5-10^6
-drives runs on as many machines as the user has; ``workers=0`` runs the chunks in this process.
+its drives **vectorised** (modal ZOH responses in closed form by compiled loops, batched
+closed-loop eigenvalues). Tasks run on ``dask.distributed``: a ``distributed.LocalCluster`` of
+worker processes on this machine by default, or an existing cluster given by its scheduler
+address, so a lot of 10^5-10^6 drives runs on as many machines as the user has; ``workers=0``
+runs the chunks in this process. At most a few tasks per worker are in flight and their results
+are taken in drive order, so a streamed run (``sink``) holds a few chunks whatever its size.
 
 Controllers: any object with discrete-time ``Kv``, ``Km`` (python-control, ``dt = Ts``) in the
 sensitivity-decoupling structure (Bagherieh & Horowitz Fig. 3): ``u_m = K_m e``,
@@ -33,7 +44,8 @@ sensitivity-decoupling structure (Bagherieh & Horowitz Fig. 3): ``u_m = K_m e``,
 multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
 :class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH); or any object
 with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs), such as
-:class:`hddlib.capstone.ShippedController`. The default is the hardware chapter's baseline.
+:class:`hddlib.capstone.ShippedController` or a controller file read by
+:func:`hddlib.controller_store.load_controller`. The default is the hardware chapter's baseline.
 
 Example (the capstone chapter), as a script: the local Dask workers are processes started by
 re-importing the script, so the work must be under the ``__main__`` guard (without it, each worker
@@ -43,22 +55,27 @@ would start the lot again; :func:`run_yield` then stops with :class:`BootstrapEr
 
     if __name__ == "__main__":
         lot = production.run_yield(2000, workers=2)          # baseline controller
-        print(lot.summary()["pass_fraction"])
+        s = lot.summary()
+        print(s["yield_pct"], s["ci95_pct"])
         fig = lot.fig_histogram()
 
-Command line: ``python -m hddlib yield --drives N [--workers W | --scheduler ADDRESS] --out DIR``
-writes ``yield_hist.png`` and ``yield_summary.json`` (strict JSON: non-finite numbers such as
-the margins of an unstable drive are the strings ``"nan"``, ``"inf"``, ``"-inf"``, as in the
-book's ``metrics.json``; ``hddlib.reproduce.decode_number`` reads them). Its arguments and
-``--out`` are checked before any drive is evaluated; both files are written into a temporary
-directory and moved into place together. With ``--scheduler``, ``--connect-timeout`` (default
-10 s) bounds the wait for the scheduler; ``--workers`` cannot be given with it.
+Command line: ``python -m hddlib yield --drives N [--controller NAME|FILE] [--workers W |
+--scheduler ADDRESS] [--audio] --out DIR`` streams the lot and writes ``drives.csv`` (one row a
+drive: index, stable, pole radius, GM, PM, ``|S|`` peak, PES 3σ, the criteria it fails),
+``yield_summary.json`` (strict JSON: non-finite numbers such as the margins of an unstable drive
+are the strings ``"nan"``, ``"inf"``, ``"-inf"``, as in the book's ``metrics.json``;
+``hddlib.reproduce.decode_number`` reads them) and ``yield_hist.png``, with a progress bar on
+stderr; see :func:`cli_main`. Its arguments, the controller and ``--out`` are checked before any
+drive is evaluated; the files are written into a temporary directory and moved into place
+together. With ``--scheduler``, ``--connect-timeout`` (default 10 s) bounds the wait for the
+scheduler; ``--workers`` cannot be given with it. Capstone controllers by name
+(:data:`CONTROLLER_NAMES`) are designed once and cached (:func:`resolve_controller`).
 
 Limits: a lot has at most :data:`MAX_DRIVES` drives and a run at most :data:`MAX_TASKS` Dask
-tasks (``ceil(N / chunk)``), because every task is submitted at once and every drive's results
-are gathered into this process (about 100 bytes per drive and controller, once more while they
-are joined); at about 30 ms per drive and core, :data:`MAX_DRIVES` drives are already some 80
-core-hours. Larger studies: several lots (seeds), or :func:`evaluate_chunk` over ranges of drives.
+tasks (``ceil(N / chunk)``); a run without ``sink`` (:func:`run_lot`) gathers every drive's
+results into this process (about 100 bytes per drive and controller); a streamed run
+(:func:`run_yield` with ``sink``, the command line) holds a few chunks. Larger studies: several
+lots (seeds), or :func:`evaluate_chunk` over ranges of drives.
 """
 
 from __future__ import annotations
@@ -73,6 +90,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "YieldSpec",
@@ -84,6 +102,7 @@ __all__ = [
     "paired_comparison",
     "ControllerData",
     "prepare_controller",
+    "controller_parts",
     "draw_lot",
     "evaluate_chunk",
     "evaluate_plants",
@@ -92,6 +111,9 @@ __all__ = [
     "run_lot",
     "add_cli",
     "cli_main",
+    "resolve_controller",
+    "controller_cache_path",
+    "CONTROLLER_NAMES",
     "MAX_DRIVES",
     "MAX_TASKS",
     "ClusterError",
@@ -202,9 +224,11 @@ class ControllerData:
     rro_powers: np.ndarray
     rro_f: np.ndarray
     meta: dict = field(default_factory=dict)
+    kmodal: Any = None
+    fmodal: dict = field(default_factory=dict)
 
 
-def _grids(Ts: float, n_margin: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+def _grids(Ts: float, n_margin: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     from .hardware.disturbances import IEEJ_FAN_MODES
 
     fn = 0.5 / Ts
@@ -254,15 +278,20 @@ def _composite(kv: tuple, km: tuple, gm: tuple) -> tuple:
     return A, B, C, D
 
 
-def prepare_controller(controller: Any = None, n_margin: int = 4000) -> ControllerData:
-    """Reduce ``controller`` (module docstring; default the hardware baseline) to :class:`ControllerData`.
+#: Points of the shared log grid on which crossovers and peaks are located before their refinement.
+N_MARGIN = 2000
 
-    Raises ``TypeError`` if ``controller`` lacks discrete ``Kv``/``Km`` at a common ``Ts``.
+
+def controller_parts(controller: Any = None) -> dict:
+    """The controller reduced to matrices: ``Ts``, ``kbar`` (``(A, B, C, D)`` of the composite
+    ``e -> [u_v, u_m]``), ``fm_vcm``, ``fm_pzt`` (``(A, B, C, D)`` or ``None``) and ``multirate``
+    (1 without a filter), as :func:`prepare_controller` and
+    :func:`hddlib.controller_store.save_controller` use them.
+
+    Raises ``TypeError`` if ``controller`` lacks a composite ``kbar`` or discrete ``Kv``/``Km``
+    at a common ``Ts``.
     """
     import control
-
-    from .hardware import disturbances as dist
-    from .hardware import levels as lv
 
     if controller is None:
         from .hardware.baseline import baseline_controller
@@ -290,6 +319,26 @@ def prepare_controller(controller: Any = None, n_margin: int = 4000) -> Controll
         kbar = _composite(*(_ss_mats(control.ss(k)) for k in (Kv, Km, Gm)))
     fm_v, fm_p = getattr(controller, "fm_vcm", None), getattr(controller, "fm_pzt", None)
     m = int(getattr(controller, "multirate", 2)) if (fm_v is not None or fm_p is not None) else 1
+    return {"Ts": Ts, "kbar": kbar, "multirate": m, "controller": controller,
+            "fm_vcm": None if fm_v is None else _ss_mats(fm_v), "fm_pzt": None if fm_p is None else _ss_mats(fm_p)}
+
+
+#: Points of the shared log grid on which crossovers and peaks are located before their refinement.
+N_MARGIN = 2000
+
+
+def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> ControllerData:
+    """Reduce ``controller`` (module docstring; default the hardware baseline) to :class:`ControllerData`.
+
+    ``n_margin``: points of the log grid 1 Hz - Nyquist on which crossovers and peaks are found
+    before their refinement (:func:`evaluate_chunk`). Raises ``TypeError`` if ``controller`` lacks
+    discrete ``Kv``/``Km`` at a common ``Ts`` or a composite ``kbar``.
+    """
+    from .hardware import disturbances as dist
+    from .hardware import levels as lv
+
+    parts = controller_parts(controller)
+    controller, Ts, kbar, m = parts["controller"], parts["Ts"], parts["kbar"], parts["multirate"]
     fmar, fpes = _grids(Ts, n_margin)
     fh = dist.ieej_rro().harmonics_hz
     fh = fh[fh < 0.99995 * 0.5 / Ts]
@@ -297,7 +346,7 @@ def prepare_controller(controller: Any = None, n_margin: int = 4000) -> Controll
     z = np.exp(2j * np.pi * f * Ts)
     K = _ss_response(kbar, z)
     resp = {"kvbar": K[0], "km": K[1]}
-    fm = {"vcm": None if fm_v is None else _ss_mats(fm_v), "pzt": None if fm_p is None else _ss_mats(fm_p)}
+    fm = {"vcm": parts["fm_vcm"], "pzt": parts["fm_pzt"]}
     Tf = Ts / m
     for act in ("vcm", "pzt"):
         for b in range(m):
@@ -309,10 +358,12 @@ def prepare_controller(controller: Any = None, n_margin: int = 4000) -> Controll
     d = lv.drive_disturbances()
     psd = {"fan": d["runout"][0].psd(fpes), "rv": d["vcm_input"].psd(fpes), "noise": d["noise"].psd(fpes)}
     rro = d["runout"][1]
+    fmodal = {a: (_SchurForm(fm[a]) if (m > 1 and fm[a] is not None) else None) for a in ("vcm", "pzt")}
     return ControllerData(Ts, m, kbar, fm, f, fmar.size, fpes.size, resp, psd,
                           rro.line_powers()[: fh.size], fh,
                           {"controller": type(controller).__name__,
-                           "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}})
+                           "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}},
+                          _SchurForm(kbar), fmodal)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -321,59 +372,44 @@ def prepare_controller(controller: Any = None, n_margin: int = 4000) -> Controll
 def draw_lot(start: int, stop: int, seed: int = 2027, spread: Any = None) -> dict:
     """Modal parameters of drives ``start .. stop-1`` of the lot drawn with ``seed``.
 
-    Drive ``i`` uses ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` and
-    :func:`~hddlib.hardware.population.draw_factors` (VCM first, then PZT), as
-    :func:`~hddlib.hardware.population.dual_stage_sets` does for its units. Returns arrays
-    ``{"vcm": {"f", "zeta", "r"}, "pzt": {...}}`` of shape ``(stop - start, n_modes)``.
+    Drive ``i`` uses ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` and the draws of
+    :func:`~hddlib.hardware.population.draw_factors` (VCM first, then PZT; truncated normals by
+    :func:`~hddlib.hardware.population._tn`), applied as
+    :func:`~hddlib.hardware.population.perturb_modal` does, as
+    :func:`~hddlib.hardware.population.dual_stage_sets` does for its units: the random draws per
+    drive, the arithmetic on the stacked deviates (the same elementwise operations, so the same
+    numbers bit for bit: tested). Returns arrays ``{"vcm": {"f", "zeta", "r"}, "pzt": {...}}`` of
+    shape ``(stop - start, n_modes)``.
     """
     from .hardware.models import ieej_modal
-    from .hardware.population import draw_factors, perturb_modal
+    from .hardware.population import _spread, _tn
 
-    v0, p0 = ieej_modal("nominal")
-    out = {"vcm": {"f": [], "zeta": [], "r": []}, "pzt": {"f": [], "zeta": [], "r": []}}
-    for i in range(int(start), int(stop)):
+    sp = _spread(spread)
+    base = dict(zip(("vcm", "pzt"), ieej_modal("nominal")))
+    n = int(stop) - int(start)
+    z = {k: {q: np.empty((n, b.n_modes)) for q in "fdr"} | {"g": np.empty((n, 1))} for k, b in base.items()}
+    for j, i in enumerate(range(int(start), int(stop))):
         rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(i,)))
-        for key, base in (("vcm", v0), ("pzt", p0)):
-            mm = perturb_modal(base, draw_factors(base.n_modes, rng, spread))
-            out[key]["f"].append(mm.freq_hz)
-            out[key]["zeta"].append(mm.zeta)
-            out[key]["r"].append(mm.residue)
-    return {k: {q: np.array(v) for q, v in d.items()} for k, d in out.items()}
+        for key, b in base.items():
+            m = b.n_modes
+            zk = z[key]
+            zk["f"][j], zk["d"][j], zk["r"][j] = _tn(rng, m, sp.clip), _tn(rng, m, sp.clip), _tn(rng, m, sp.clip)
+            zk["g"][j, 0] = float(_tn(rng, 1, sp.clip)[0])
+    out = {}
+    for key, b in base.items():
+        zk = z[key]
+        rigid = b.freq_hz == 0
+        res = np.where(rigid[None, :], 1.0, 1.0 + sp.residue_rel * zk["r"])
+        gain = 1.0 + sp.gain_rel * zk["g"]
+        out[key] = {"f": b.freq_hz[None, :] * np.exp(sp.freq_rel * zk["f"]),
+                    "zeta": b.zeta[None, :] * np.exp(sp.damping_log * zk["d"]),
+                    "r": b.residue[None, :] * res * gain}
+    return out
 
 
 def _poles(f: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     w = 2 * np.pi * f
     return -zeta * w + 1j * w * np.sqrt(np.maximum(1 - zeta**2, 0.0))
-
-
-def _zoh_response(mod: dict, z: np.ndarray, T: float) -> np.ndarray:
-    """ZOH (sample time T) response of each drive's modal sum at points z: (n, z.size).
-
-    One mode at a time on ``(n, z.size)`` arrays (a ``(n, modes, z.size)`` temporary of a 100-drive
-    chunk on the 9000-point grid is 200 MB and slower)."""
-    f, zeta, r = mod["f"], mod["zeta"], mod["r"]
-    out = np.zeros((f.shape[0], z.size), dtype=complex)
-    zr = z[None, :]
-    for k in np.flatnonzero(f[0] == 0.0):
-        out += (r[:, k:k + 1] * T**2 / 2) * ((zr + 1) / (zr - 1) ** 2)
-    kf = np.flatnonzero(f[0] > 0.0)
-    p = _poles(f[:, kf], zeta[:, kf])
-    # the conjugate pair c a/(z - e) + conj: a = (e - 1)/p, c = r/(p - conj p), as one real-
-    # coefficient second-order fraction (b1 z + b0)/(z^2 + a1 z + a0): one division per mode
-    e = np.exp(p * T)
-    a = (r[:, kf] / (p - np.conj(p))) * (e - 1) / p
-    b1, b0 = 2 * a.real, -2 * (a * np.conj(e)).real
-    a1, a0 = -2 * e.real, np.abs(e) ** 2
-    z2 = zr * zr
-    for q in range(kf.size):
-        out += (b1[:, q:q + 1] * zr + b0[:, q:q + 1]) / (z2 + a1[:, q:q + 1] * zr + a0[:, q:q + 1])
-    return out
-
-
-def _effective_response(mod: dict, cd: ControllerData, act: str) -> np.ndarray:
-    m = cd.multirate
-    Tf = cd.Ts / m
-    return sum(_zoh_response(mod, cd.resp[f"z_{b}"], Tf) * cd.resp[f"{act}_branch{b}"] for b in range(m))
 
 
 def _zoh_ss(mod: dict, T: float) -> tuple:
@@ -436,41 +472,478 @@ def _effective_ss(mod: dict, cd: ControllerData, act: str) -> tuple:
     return Am, Bm, C
 
 
-def _margins(L: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`~hddlib.hardware.baseline.loop_margins`: (GM dB, PM deg) per row of L."""
-    lm = np.log(np.abs(L))
-    cross = np.sign(lm[:, :-1]) != np.sign(lm[:, 1:])
+# ---------------------------------------------------------------------------------------------
+# compiled modal responses (numba, no fastmath: IEEE arithmetic in the written order, so a drive's
+# numbers do not depend on the other drives of its chunk nor on the processor's vector width)
+# ---------------------------------------------------------------------------------------------
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+@njit(**_JIT)
+def _modal_grid_kernel(zr, zi, wr, wi, rr, b1, b0, a1, a0, outr, outi):  # pragma: no cover - compiled
+    """``out[i, j] = sum_b w[b, j] G_i(z[b, j])``: every drive ``i`` on one shared set of points.
+
+    ``G_i(z) = sum_r rr[i, r] (z + 1)/(z - 1)^2 + sum_q (b1 z + b0)/(z^2 + a1 z + a0)`` (the ZOH
+    modal sum of :func:`_zoh_coefficients`), in real arithmetic."""
+    nb, k = zr.shape
+    n = rr.shape[0]
+    nr, nq = rr.shape[1], b1.shape[1]
+    gr = np.empty(k)
+    gi = np.empty(k)
+    for i in range(n):
+        for j in range(k):
+            outr[i, j] = 0.0
+            outi[i, j] = 0.0
+        for b in range(nb):
+            for j in range(k):
+                gr[j] = 0.0
+                gi[j] = 0.0
+            for r in range(nr):
+                c = rr[i, r]
+                for j in range(k):
+                    x, y = zr[b, j] - 1.0, zi[b, j]
+                    dr, di = x * x - y * y, 2.0 * x * y
+                    nr_, ni_ = c * (zr[b, j] + 1.0), c * y
+                    m2 = dr * dr + di * di
+                    gr[j] += (nr_ * dr + ni_ * di) / m2
+                    gi[j] += (ni_ * dr - nr_ * di) / m2
+            for q in range(nq):
+                p1, p0, q1, q0 = b1[i, q], b0[i, q], a1[i, q], a0[i, q]
+                for j in range(k):
+                    x, y = zr[b, j], zi[b, j]
+                    dr = x * x - y * y + q1 * x + q0
+                    di = 2.0 * x * y + q1 * y
+                    nr_, ni_ = p1 * x + p0, p1 * y
+                    m2 = dr * dr + di * di
+                    gr[j] += (nr_ * dr + ni_ * di) / m2
+                    gi[j] += (ni_ * dr - nr_ * di) / m2
+            for j in range(k):
+                outr[i, j] += wr[b, j] * gr[j] - wi[b, j] * gi[j]
+                outi[i, j] += wr[b, j] * gi[j] + wi[b, j] * gr[j]
+
+
+@njit(**_JIT)
+def _modal_points_kernel(zr, zi, wr, wi, drv, rr, b1, b0, a1, a0, outr, outi):  # pragma: no cover
+    """As :func:`_modal_grid_kernel`, one point per entry: point ``j`` of drive ``drv[j]``."""
+    nb, k = zr.shape
+    nr, nq = rr.shape[1], b1.shape[1]
+    for j in range(k):
+        i = drv[j]
+        sr = 0.0
+        si = 0.0
+        for b in range(nb):
+            x, y = zr[b, j], zi[b, j]
+            gr = 0.0
+            gi = 0.0
+            for r in range(nr):
+                c = rr[i, r]
+                u = x - 1.0
+                dr, di = u * u - y * y, 2.0 * u * y
+                nr_, ni_ = c * (x + 1.0), c * y
+                m2 = dr * dr + di * di
+                gr += (nr_ * dr + ni_ * di) / m2
+                gi += (ni_ * dr - nr_ * di) / m2
+            for q in range(nq):
+                dr = x * x - y * y + a1[i, q] * x + a0[i, q]
+                di = 2.0 * x * y + a1[i, q] * y
+                nr_, ni_ = b1[i, q] * x + b0[i, q], b1[i, q] * y
+                m2 = dr * dr + di * di
+                gr += (nr_ * dr + ni_ * di) / m2
+                gi += (ni_ * dr - nr_ * di) / m2
+            sr += wr[b, j] * gr - wi[b, j] * gi
+            si += wr[b, j] * gi + wi[b, j] * gr
+        outr[j] = sr
+        outi[j] = si
+
+
+def _zoh_coefficients(mod: dict, T: float) -> dict:
+    """Real coefficients of each drive's ZOH (sample time ``T``) modal sum: a rigid-body mode of
+    residue ``r`` is ``r T^2/2 (z + 1)/(z - 1)^2``; a flexible mode with poles ``p, conj p``
+    is the pair ``c a/(z - e) + conj`` (``e = exp(pT)``, ``a = (e - 1)/p``, ``c = r/(p - conj p)``)
+    as one real second-order fraction ``(b1 z + b0)/(z^2 + a1 z + a0)``."""
+    f, zeta, r = mod["f"], mod["zeta"], mod["r"]
+    kr = np.flatnonzero(f[0] == 0.0)
+    kf = np.flatnonzero(f[0] > 0.0)
+    p = _poles(f[:, kf], zeta[:, kf])
+    e = np.exp(p * T)
+    a = (r[:, kf] / (p - np.conj(p))) * (e - 1) / p
+    return {"rr": np.ascontiguousarray(r[:, kr] * T**2 / 2),
+            "b1": np.ascontiguousarray(2 * a.real), "b0": np.ascontiguousarray(-2 * (a * np.conj(e)).real),
+            "a1": np.ascontiguousarray(-2 * e.real), "a0": np.ascontiguousarray(np.abs(e) ** 2)}
+
+
+def _grid_response(coef: dict, z: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sum_b w[b] G(z[b])`` of every drive on shared points ``z, w`` of shape ``(m, k)``: ``(n, k)``."""
+    n, k = coef["rr"].shape[0], z.shape[1]
+    outr, outi = np.empty((n, k)), np.empty((n, k))
+    _modal_grid_kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
+                       np.ascontiguousarray(w.real), np.ascontiguousarray(w.imag),
+                       coef["rr"], coef["b1"], coef["b0"], coef["a1"], coef["a0"], outr, outi)
+    return outr + 1j * outi
+
+
+def _points_response(coef: dict, drv: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """As :func:`_grid_response`, point ``j`` of drive ``drv[j]``; ``z, w`` of shape ``(m, P)``."""
+    P = z.shape[1]
+    outr, outi = np.empty(P), np.empty(P)
+    _modal_points_kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
+                         np.ascontiguousarray(w.real), np.ascontiguousarray(w.imag),
+                         np.ascontiguousarray(drv, dtype=np.int64),
+                         coef["rr"], coef["b1"], coef["b0"], coef["a1"], coef["a0"], outr, outi)
+    return outr + 1j * outi
+
+
+@njit(**_JIT)
+def _schur_kernel(zr, zi, Tr, Ti, ur, ui, Vr, Vi, D, outr, outi):  # pragma: no cover - compiled
+    """``out[:, j] = D + V (z_j I - T)^-1 u`` for an upper triangular complex ``T`` (a Schur form):
+    back substitution, ``n^2/2`` operations a point, backward stable; real arithmetic, the inner
+    loops over the points (each point's operations in the same order whatever the others)."""
+    k = zr.shape[0]
+    n = Tr.shape[0]
+    p = Vr.shape[0]
+    xr = np.empty((n, k))
+    xi = np.empty((n, k))
+    for i in range(n - 1, -1, -1):
+        for j in range(k):
+            xr[i, j] = ur[i]
+            xi[i, j] = ui[i]
+        for m in range(i + 1, n):
+            tr, ti = Tr[i, m], Ti[i, m]
+            for j in range(k):
+                xr[i, j] += tr * xr[m, j] - ti * xi[m, j]
+                xi[i, j] += tr * xi[m, j] + ti * xr[m, j]
+        for j in range(k):
+            dr, di = zr[j] - Tr[i, i], zi[j] - Ti[i, i]
+            m2 = dr * dr + di * di
+            ar, ai = xr[i, j], xi[i, j]
+            xr[i, j] = (ar * dr + ai * di) / m2
+            xi[i, j] = (ai * dr - ar * di) / m2
+    for q in range(p):
+        for j in range(k):
+            outr[q, j] = D[q].real
+            outi[q, j] = D[q].imag
+        for m in range(n):
+            vr, vi = Vr[q, m], Vi[q, m]
+            for j in range(k):
+                outr[q, j] += vr * xr[m, j] - vi * xi[m, j]
+                outi[q, j] += vr * xi[m, j] + vi * xr[m, j]
+
+
+class _SchurForm:
+    """Response of a fixed discrete ``(A, B, C, D)`` (one input) at any points: the complex Schur
+    form ``A = Q T Q^H`` computed once, then ``D + (C Q)(z I - T)^-1 (Q^H B)`` by back
+    substitution (:func:`_schur_kernel`). Unlike a partial-fraction (modal) sum it does not lose
+    digits to cancellation between large residues."""
+
+    def __init__(self, mats: tuple) -> None:
+        import scipy.linalg as sla
+
+        A, B, C, D = mats
+        self.p = D.shape[0]
+        self.D = np.ascontiguousarray(D[:, 0].astype(complex))
+        if A.shape[0]:
+            T, Q = sla.schur(A.astype(complex), output="complex")
+            self.T = np.ascontiguousarray(T)
+            self.u = np.ascontiguousarray((Q.conj().T @ B[:, :1].astype(complex))[:, 0])
+            self.V = np.ascontiguousarray(C.astype(complex) @ Q)
+        else:
+            self.T = np.zeros((0, 0), complex)
+            self.u = np.zeros(0, complex)
+            self.V = np.zeros((self.p, 0), complex)
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        """Response at the points ``z`` (any shape): ``(outputs, *z.shape)``."""
+        zf = np.asarray(z, complex).ravel()
+        outr, outi = np.empty((self.p, zf.size)), np.empty((self.p, zf.size))
+        T, u, V = self.T, self.u, self.V
+        _schur_kernel(np.ascontiguousarray(zf.real), np.ascontiguousarray(zf.imag),
+                      np.ascontiguousarray(T.real), np.ascontiguousarray(T.imag),
+                      np.ascontiguousarray(u.real), np.ascontiguousarray(u.imag),
+                      np.ascontiguousarray(V.real), np.ascontiguousarray(V.imag), self.D, outr, outi)
+        return (outr + 1j * outi).reshape((self.p,) + np.shape(z))
+
+
+class _ChunkLoop:
+    """The loops ``L = P_v K_v̄ + P_m K_m`` of one chunk's drives with one controller: on the
+    controller's shared grid (:meth:`grid`) and at any frequencies of any drives (:meth:`at`)."""
+
+    def __init__(self, lot: dict, cd: ControllerData, coef: dict | None = None) -> None:
+        self.cd = cd
+        m = cd.multirate
+        self.coef = coef if coef is not None else {a: _zoh_coefficients(lot[a], cd.Ts / m) for a in ("vcm", "pzt")}
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Effective VCM and PZT responses of every drive on ``cd.f``: two ``(n, F)`` arrays."""
+        cd, m = self.cd, self.cd.multirate
+        Z = np.stack([cd.resp[f"z_{b}"] for b in range(m)])
+        return tuple(_grid_response(self.coef[a], Z, np.stack([cd.resp[f"{a}_branch{b}"] for b in range(m)]))
+                     for a in ("vcm", "pzt"))
+
+    def at(self, drv: np.ndarray, f: np.ndarray, exact: bool = False) -> np.ndarray:
+        """``L`` of drive ``drv[j]`` at ``f[j]`` Hz (1-D arrays): ``(P,)`` complex.
+
+        The controller and multirate filters by back substitution in their Schur forms
+        (:class:`_SchurForm`, fast; relative error up to ~1e-6 where ``|K_v̄|`` is ~1e-6 of its
+        low-frequency value), or with ``exact`` the controller by an LU solve in the given
+        realisation (as on the grid, to ~1e-12; the multirate filters, of low order and dynamic
+        range, are accurate in their Schur forms): the refinements locate with the first and
+        report values of the second."""
+        cd, m = self.cd, self.cd.multirate
+        Ts, Tf = cd.Ts, cd.Ts / m
+        z0 = np.exp(2j * np.pi * f * Ts)
+        K = _ss_response(cd.kbar, z0) if exact else cd.kmodal(z0)
+        Z = np.stack([np.exp(2j * np.pi * (f - b / Ts) * Tf) for b in range(m)])
+        hold = sum(Z ** (-i) for i in range(m))
+        out = K[0] * 0
+        for k, a in enumerate(("vcm", "pzt")):
+            fm = cd.fmodal.get(a)
+            if m == 1 or fm is None:
+                filt = 1.0
+            else:
+                filt = fm(Z)[0]
+            out = out + _points_response(self.coef[a], drv, Z, filt * hold / m) * K[k]
+        return out
+
+
+_EPS = float(np.finfo(float).eps)
+
+#: Iteration counts of the local refinements (no data-dependent stopping: a drive's result
+#: is a continuous function of its inputs, so rounding differences stay at rounding level).
+N_ROOT_ITER = 30
+N_GOLDEN_ITER = 30
+
+
+def _illinois(fun, drv: np.ndarray, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """Vectorised Illinois (modified regula falsi) for the roots of ``fun(drv, f)`` in brackets
+    ``[a, b]`` with ``fa, fb`` of opposite signs; :data:`N_ROOT_ITER` steps (superlinear, each
+    keeps a bracket: the result is a root to a few ulps of ``f`` for a smooth function)."""
+    a, b, fa, fb = a.copy(), b.copy(), fa.copy(), fb.copy()
+    for _ in range(N_ROOT_ITER):
+        # converged: the bracket is a few ulps wide, or fun is at rounding level at its best end
+        live = (fb != fa) & (np.abs(b - a) > 8 * _EPS * np.abs(b)) & (np.abs(fb) > 4 * _EPS)
+        if not live.any():
+            break
+        i = np.flatnonzero(live)
+        c = (a[i] * fb[i] - b[i] * fa[i]) / (fb[i] - fa[i])
+        lo, hi = np.minimum(a[i], b[i]), np.maximum(a[i], b[i])
+        c = np.where((c > lo) & (c < hi), c, 0.5 * (a[i] + b[i]))
+        fc = fun(drv[i], c)
+        fc = np.where(np.isfinite(fc), fc, 0.0)
+        flip = np.sign(fc) != np.sign(fb[i])
+        a[i] = np.where(flip, b[i], a[i])
+        fa[i] = np.where(flip, fb[i], 0.5 * fa[i])
+        b[i], fb[i] = c, fc
+    return b
+
+
+def _polish_secant(fast, exact, drv: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """One secant step on the exact evaluation from a root ``x`` located with the fast one (the
+    slope from the fast evaluation): moves ``x`` by the location error of the fast evaluation."""
+    h = 1e-7 * x
+    f0 = exact(drv, x)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = lm[:, :-1] / (lm[:, :-1] - lm[:, 1:])
-    ph = np.unwrap(np.angle(L), axis=1)
-    p = ph[:, :-1] + t * (ph[:, 1:] - ph[:, :-1])
-    pm = (np.degrees(p) + 360.0) % 360.0 - 180.0
-    pm = np.where(cross, pm, np.inf)
-    pick = np.argmin(np.abs(pm), axis=1)
-    pm_out = pm[np.arange(L.shape[0]), pick]
-    pm_out = np.where(np.isfinite(pm_out), pm_out, np.nan)
-    im = np.imag(L)
-    pc = (np.sign(im[:, :-1]) != np.sign(im[:, 1:])) & (np.real(L[:, :-1]) < 0)
+        dx = -f0 * h / (fast(drv, x + h) - fast(drv, x))
+    return np.where(np.isfinite(dx) & (np.abs(dx) < 1e-4 * x), x + dx, x)
+
+
+def _golden_min(fun, drv: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised golden-section search for a minimum of ``fun(drv, f)`` on ``[lo, hi]``
+    (:data:`N_GOLDEN_ITER` steps: the bracket shrinks by 0.618^30 = 5e-7; the value, quadratic at the top, to ~1e-12 relative). Returns ``(f, value)``
+    of the best point evaluated."""
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo.copy(), hi.copy()
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = fun(drv, c), fun(drv, d)
+    for _ in range(N_GOLDEN_ITER):
+        left = fc <= fd  # the minimum is in [a, d]
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        keep = np.where(left, c, d)
+        fkeep = np.where(left, fc, fd)
+        new = np.where(left, b - g * (b - a), a + g * (b - a))
+        fnew = fun(drv, new)
+        c, fc = np.where(left, new, keep), np.where(left, fnew, fkeep)
+        d, fd = np.where(left, keep, new), np.where(left, fkeep, fnew)
+    best = fc <= fd
+    return np.where(best, c, d), np.where(best, fc, fd)
+
+
+#: Local maxima of |S| refined per drive (the largest on the drive's points), and the relative
+#: distance to the unit circle of the closed-loop poles whose angles are added as sample points.
+N_PEAK_CANDIDATES = 3
+
+
+def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.ndarray,
+                   stable: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """GM (dB), PM (deg) and the peak of ``|S|`` (dB) of every stable drive, from crossovers and
+    peaks located on the drive's sample points and refined on the closed-form response.
+
+    Sample points of drive ``i``: the shared log grid ``fm`` (``Lg``: ``L`` there), Nyquist, and,
+    for every closed-loop pole ``lambda`` (eigenvalue of the state-space loop), its angle and the
+    angle +- ``(1 - |lambda|)`` (the half-power width of the resonance it makes in ``S``): a peak
+    of ``|S|`` narrower than the grid spacing comes from a pole near the circle and is sampled at
+    its top. Gain crossovers are the sign changes of ``log|L|`` between consecutive points, phase
+    crossovers those of ``Im L / |L|`` with ``Re L < 0``, each refined by :func:`_illinois`; the
+    largest :data:`N_PEAK_CANDIDATES` local maxima of ``|S|`` by :func:`_golden_min` on
+    ``|1 + L|`` between their neighbours."""
+    cd = loop.cd
+    n = Lg.shape[0]
+    fn = 0.5 / cd.Ts
+    gm = np.full(n, np.nan)
+    pm = np.full(n, np.nan)
+    sp = np.full(n, np.nan)
+    ok = np.flatnonzero(stable)
+    if ok.size == 0:
+        return gm, pm, sp
+    # sample points at the closed-loop poles whose resonance is narrower than 4 grid cells
+    lam = lam[ok]
+    r = np.abs(lam)
+    th = np.abs(np.angle(lam))
+    dw = np.maximum(1.0 - r, 1e-9)
+    fp = th / (2 * np.pi * cd.Ts)
+    cell = fp * (np.log(fm[-1] / fm[0]) / (fm.size - 1))
+    sharp = (lam.imag >= 0) & (dw / (2 * np.pi * cd.Ts) < 4 * cell) & (fp > fm[0]) & (fp < fn)
+    kmax = max(int(np.max(np.sum(sharp, axis=1))), 1)
+    pick = np.argsort(~sharp, axis=1, kind="stable")[:, :kmax]
+    has = np.take_along_axis(sharp, pick, axis=1)
+    thp = np.where(has, np.take_along_axis(th, pick, axis=1), 2 * np.pi * cd.Ts * fn)
+    dwp = np.where(has, np.take_along_axis(dw, pick, axis=1), 0.0)
+    fe = np.concatenate([thp, thp - dwp, thp + dwp], axis=1) / (2 * np.pi * cd.Ts)
+    fe = np.concatenate([np.clip(fe, fm[0], fn), np.full((ok.size, 1), fn)], axis=1)
+    E = fe.shape[1]
+    drv_e = np.repeat(np.arange(ok.size), E)
+    Le = loop.at(ok[drv_e], fe.ravel()).reshape(ok.size, E)
+    f_all = np.concatenate([np.broadcast_to(fm, (ok.size, fm.size)), fe], axis=1)
+    L_all = np.concatenate([Lg[ok], Le], axis=1)
+    o = np.argsort(f_all, axis=1, kind="stable")
+    f_all = np.take_along_axis(f_all, o, axis=1)
+    L_all = np.take_along_axis(L_all, o, axis=1)
+    good = np.isfinite(L_all)
+    L_all = np.where(good, L_all, np.nan)
+
+    def at(d, f):
+        return loop.at(ok[d], f)
+
+    # |S| peak: sampled maximum, then the largest local maxima refined
+    s_abs = np.abs(1.0 / (1.0 + L_all))
+    s_abs = np.where(np.isfinite(s_abs), s_abs, -np.inf)
+    pad = np.full((ok.size, 1), -np.inf)
+    sl, sr = np.concatenate([pad, s_abs[:, :-1]], axis=1), np.concatenate([s_abs[:, 1:], pad], axis=1)
+    locmax = (s_abs >= sl) & (s_abs >= sr) & np.isfinite(s_abs)
+    score = np.where(locmax, s_abs, -np.inf)
+    K = min(N_PEAK_CANDIDATES, score.shape[1])
+    cand = np.argsort(-score, axis=1, kind="stable")[:, :K]
+    cval = np.take_along_axis(score, cand, axis=1)
+    # a local maximum sampled more than 1 dB below the drive's largest sample cannot hold the peak:
+    # a peak narrower than the grid is sampled at its top (the pole angle), a wider one to ~0.1 dB
+    use = np.isfinite(cval) & (cval >= cval[:, :1] * 10 ** (-1 / 20))
+    dd, jj = np.nonzero(use)
+    j = cand[dd, jj]
+    last = f_all.shape[1] - 1
+    lo = f_all[dd, np.maximum(j - 1, 0)]
+    hi = f_all[dd, np.minimum(j + 1, last)]
+    best = np.max(s_abs, axis=1)
+    if dd.size:
+        xs, _ = _golden_min(lambda d, f: np.abs(1.0 + at(d, f)), dd, lo, hi)
+        v = np.abs(1.0 + loop.at(ok[dd], xs, exact=True))
+        with np.errstate(divide="ignore"):
+            np.maximum.at(best, dd, np.where(np.isfinite(v), 1.0 / v, -np.inf))
+    with np.errstate(divide="ignore"):
+        sp[ok] = 20 * np.log10(best)
+    # gain crossovers |L| = 1
     with np.errstate(divide="ignore", invalid="ignore"):
-        t2 = im[:, :-1] / (im[:, :-1] - im[:, 1:])
-    with np.errstate(over="ignore", invalid="ignore"):
-        mag = np.exp(lm[:, :-1] + t2 * (lm[:, 1:] - lm[:, :-1]))
-    gm = np.where(pc & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
-    return np.min(gm, axis=1), pm_out
+        lm = np.log(np.abs(L_all))
+    cr = np.isfinite(lm[:, :-1]) & np.isfinite(lm[:, 1:]) & ((lm[:, :-1] > 0) != (lm[:, 1:] > 0))
+    dd, jj = np.nonzero(cr)
+    pm_ok = np.full(ok.size, np.inf)
+    if dd.size:
+        def logmag(d, f):
+            with np.errstate(divide="ignore"):
+                return np.log(np.abs(at(d, f)))
+
+        x = _illinois(logmag, dd, f_all[dd, jj], f_all[dd, jj + 1], lm[dd, jj], lm[dd, jj + 1])
+
+        def logmag_exact(d, f):
+            with np.errstate(divide="ignore"):
+                return np.log(np.abs(loop.at(ok[d], f, exact=True)))
+
+        x = _polish_secant(logmag, logmag_exact, dd, x)
+        p = (np.degrees(np.angle(loop.at(ok[dd], x, exact=True))) + 360.0) % 360.0 - 180.0
+        # the crossover of smallest |PM| decides (python-control's rule)
+        key = np.abs(p)
+        order = np.lexsort((key, dd))
+        first = order[np.r_[True, dd[order][1:] != dd[order][:-1]]]
+        pm_ok[dd[first]] = p[first]
+    pm[ok] = np.where(np.isfinite(pm_ok), pm_ok, np.nan)
+    # phase crossovers: Im L = 0 with Re L < 0; the smallest GM of those with |L| < 1
+    with np.errstate(invalid="ignore"):
+        sn = L_all.imag / np.abs(L_all)
+        neg = L_all.real < 0
+    pc = np.isfinite(sn[:, :-1]) & np.isfinite(sn[:, 1:]) & ((sn[:, :-1] > 0) != (sn[:, 1:] > 0)) \
+        & (neg[:, :-1] | neg[:, 1:])
+    # GM candidates: crossings with |L| < 1 at an end; refined only within 6 dB of the drive's
+    # smallest end-point estimate (|L| changes by far less than 6 dB within one sample interval)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = -20 * np.log10(np.minimum(np.abs(L_all[:, :-1]), np.abs(L_all[:, 1:])))
+        est_hi = -20 * np.log10(np.maximum(np.abs(L_all[:, :-1]), np.abs(L_all[:, 1:])))
+    pc &= est > 0
+    crude = np.min(np.where(pc, np.maximum(est_hi, 0.0), np.inf), axis=1)
+    pc &= est_hi <= crude[:, None] + 6.0
+    dd, jj = np.nonzero(pc)
+    gm_ok = np.full(ok.size, np.inf)
+    if dd.size:
+        def sine(d, f):
+            Lx = at(d, f)
+            with np.errstate(invalid="ignore"):
+                return Lx.imag / np.abs(Lx)
+
+        x = _illinois(sine, dd, f_all[dd, jj], f_all[dd, jj + 1], sn[dd, jj], sn[dd, jj + 1])
+
+        def sine_exact(d, f):
+            Lx = loop.at(ok[d], f, exact=True)
+            with np.errstate(invalid="ignore"):
+                return Lx.imag / np.abs(Lx)
+
+        x = _polish_secant(sine, sine_exact, dd, x)
+        Lx = loop.at(ok[dd], x, exact=True)
+        mag = np.abs(Lx)
+        with np.errstate(divide="ignore"):
+            g = np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
+        np.minimum.at(gm_ok, dd, g)
+    # Nyquist: L is real there; a phase crossover if it is negative
+    Lny = L_all[:, -1]  # the largest frequency of the sorted points is Nyquist
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gny = np.where((Lny.real < 0) & (np.abs(Lny) < 1), -20 * np.log10(np.abs(Lny)), np.inf)
+    gm_ok = np.minimum(gm_ok, np.where(np.isfinite(gny), gny, np.inf))
+    gm[ok] = gm_ok
+    return gm, pm, sp
 
 
 def evaluate_chunk(start: int, stop: int, seed: int, cd: Any, spread: Any = None) -> dict:
     """Evaluate drives ``start .. stop-1`` of the lot, vectorised; returns arrays per drive:
-    ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``.
+    ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``
+    (and ``pes_audio_3sigma_nm`` when ``cd.psd`` has ``"audio"``; margins, peak and PES are
+    ``nan`` for an unstable drive; GM is the smallest upper gain margin, ``inf`` without a phase
+    crossover below ``|L| = 1``; PM that of the gain crossover of smallest ``|PM|``).
 
     ``cd``: one :class:`ControllerData`, or a dict name -> :class:`ControllerData` (then a dict
     name -> arrays): the drives are drawn once, and their responses and state-space models are
     shared by every controller with the same sampling and multirate filters.
 
-    Runs with one BLAS thread (``threadpoolctl``): the parallelism is across chunks, and one
-    thread keeps every drive's arithmetic the same in this process and in a Dask worker (whose
-    BLAS is single-threaded too), so results agree bit for bit; many small products are also
-    faster on one thread than on contending ones."""
+    Accuracy: GM, PM and the ``|S|`` peak are located on the drive's sample points (the shared
+    log grid and its closed-loop poles' angles ``theta``, ``theta +- (1 - |lambda|)``), refined
+    with a fast evaluation of the controller (Schur form) and their values taken with the exact
+    one (LU solve, as on the grid) after a secant step: agreement with :func:`hddlib.lti.margins`
+    and :func:`hddlib.lti.peak_gain` to 1e-6 dB / deg is tested (seen: ~1e-11).
+
+    Determinism: every operation is per drive (compiled loops over one drive's points, batched
+    LAPACK per matrix, row-wise numpy sums; no BLAS product whose rows span drives), with one BLAS
+    thread (``threadpoolctl``), so the same chunk gives the same bits in this process and in any
+    Dask worker. Across chunkings, ``index``, ``stable``, ``pole_radius`` and the PES are
+    bit-identical by design; ``gm_db``, ``pm_deg`` and ``s_peak_db`` too except for one
+    dependence on the chunk: the per-drive count of pole sample points is padded to the chunk's
+    largest with copies of Nyquist, which can move a refinement bracket that ends at Nyquist by
+    rounding, so they are guaranteed to agree to ~1e-12 relative (bitwise on the tests' lots)."""
     from threadpoolctl import threadpool_limits
 
     many = isinstance(cd, dict)
@@ -490,23 +963,40 @@ def _plant_key(cd: ControllerData) -> tuple:
     return (cd.Ts, cd.multirate, fm, cd.f.size, cd.f.tobytes())
 
 
+def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
+    """Eigenvalues of every drive's closed loop (plant lifted to ``Ts``, controller ``kbar``), real
+    arithmetic, batched LAPACK per matrix: ``(n, states)``."""
+    Ak, Bk, Ck, Dk = cd.kbar
+    n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
+    Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
+    Bx = np.zeros((n, nv + npz, 2))
+    Bx[:, :nv, 0:1], Bx[:, nv:, 1:2] = Bv, Bp
+    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk))
+    Acl[:, :nv, :nv], Acl[:, nv:nv + npz, nv:nv + npz] = Av, Ap
+    Acl[:, : nv + npz, : nv + npz] -= Bx @ (Dk[None] @ Cy)
+    Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
+    Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
+    Acl[:, nv + npz:, nv + npz:] = Ak
+    return np.linalg.eigvals(Acl)
+
+
 def _plant_part(lot: dict, cd: ControllerData, cache: dict) -> tuple:
-    """Responses on the grid and lifted state space of every drive's VCM and PZT (shared)."""
+    """ZOH coefficients, responses on the grid and lifted state space of every drive's VCM and
+    PZT (shared by the controllers of one sampling and multirate filters)."""
     key = _plant_key(cd)
     if key not in cache:
-        cache[key] = (_effective_response(lot["vcm"], cd, "vcm"), _effective_response(lot["pzt"], cd, "pzt"),
-                      _effective_ss(lot["vcm"], cd, "vcm"), _effective_ss(lot["pzt"], cd, "pzt"))
+        coef = {a: _zoh_coefficients(lot[a], cd.Ts / cd.multirate) for a in ("vcm", "pzt")}
+        Pv, Pm = _ChunkLoop(lot, cd, coef).grid()
+        cache[key] = (coef, Pv, Pm, _effective_ss(lot["vcm"], cd, "vcm"), _effective_ss(lot["pzt"], cd, "pzt"))
     return cache[key]
 
 
 def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache: dict) -> dict:
-    Pv, Pm, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
+    coef, Pv, Pm, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
     L = Pv * cd.resp["kvbar"] + Pm * cd.resp["km"]
     S = 1.0 / (1.0 + L)
     a, b = cd.n_margin, cd.n_margin + cd.n_pes
     fmar, fpes = cd.f[:a], cd.f[a:b]
-    gm, pm = _margins(L[:, :a], fmar)
-    s_peak = 20 * np.log10(np.max(np.abs(S[:, :a]), axis=1))
     Sp, Pvp = S[:, a:b], Pv[:, a:b]
     S2 = Sp.real**2 + Sp.imag**2
     PS = Pvp * Sp
@@ -521,24 +1011,13 @@ def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache:
     extra = {}
     if "audio" in cd.psd:  # an extra condition: the operating set plus the audio vibration at the head
         extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + np.trapezoid(S2 * cd.psd["audio"], fpes, axis=1))
-    # closed-loop eigenvalues (stability), real arithmetic
-    Ak, Bk, Ck, Dk = cd.kbar
-    n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
-    Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
-    Bx = np.zeros((n, nv + npz, 2))
-    Bx[:, :nv, 0:1], Bx[:, nv:, 1:2] = Bv, Bp
-    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk))
-    Acl[:, :nv, :nv], Acl[:, nv:nv + npz, nv:nv + npz] = Av, Ap
-    Acl[:, : nv + npz, : nv + npz] -= Bx @ (Dk[None] @ Cy)
-    Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
-    Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
-    Acl[:, nv + npz:, nv + npz:] = Ak
-    radius = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
+    lam = _closed_loop_eigs(cd, Av, Bv, Cv, Ap, Bp, Cp)
+    radius = np.max(np.abs(lam), axis=1)
     stable = radius < 1.0
+    gm, pm, s_peak = _exact_margins(_ChunkLoop(lot, cd, coef), fmar, L[:, :a], lam, stable)
     pes = np.where(stable, 3.0 * np.sqrt(var), np.nan)
     out = {"index": np.arange(int(start), int(stop)), "pole_radius": radius, "stable": stable,
-           "gm_db": np.where(stable, gm, np.nan), "pm_deg": np.where(stable, pm, np.nan),
-           "s_peak_db": np.where(stable, s_peak, np.nan), "pes_3sigma_nm": pes}
+           "gm_db": gm, "pm_deg": pm, "s_peak_db": s_peak, "pes_3sigma_nm": pes}
     out.update({k: np.where(stable, v, np.nan) for k, v in extra.items()})
     return out
 
@@ -1083,31 +1562,112 @@ def _short(exc: BaseException, limit: int = 300) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any, show: bool) -> tuple[dict, float]:
+class _Progress:
+    """A progress bar on stderr: ``tqdm`` if it is installed, else a plain line every 10 % (at
+    most one every 2 s). Silent when ``show`` is false. Nothing is printed before the first chunk
+    is done, so a run that fails at once reports its one error line alone."""
+
+    def __init__(self, total: int, show: bool, label: str = "drives") -> None:
+        self.total, self.show, self.label = int(total), bool(show), label
+        self.done, self.bar, self._next, self._t = 0, None, 0.1, 0.0
+        self.t0 = time.perf_counter()
+
+    def update(self, k: int) -> None:
+        if not self.show:
+            return
+        self.done += int(k)
+        if self.bar is None and self._t == 0.0:
+            try:
+                from tqdm import tqdm
+            except ImportError:
+                self._t = -1.0
+            else:
+                import sys
+
+                self.bar = tqdm(total=self.total, unit=" drives", file=sys.stderr, mininterval=0.5)
+                self._t = 1.0
+        if self.bar is not None:
+            self.bar.update(int(k))
+            return
+        now = time.perf_counter()
+        frac = self.done / self.total
+        if frac >= self._next and (now - self._t >= 2.0 or self.done == self.total):
+            import sys
+
+            rate = self.done / max(now - self.t0, 1e-9)
+            print(f"yield: {self.done}/{self.total} {self.label} ({100 * frac:.0f} %), {rate:.0f} drives/s",
+                  file=sys.stderr, flush=True)
+            self._t = now
+            self._next = math.floor(frac * 10 + 1e-9) / 10 + 0.1
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _iter_chunks(cds: dict, bounds: list, seed: int, spread: Any, client: Any, window: int) -> Iterator[tuple]:
+    """``(start, stop, results)`` of every chunk, **in drive order**, as they are done: in this
+    process (``client`` ``None``) or on Dask with at most ``window`` tasks in flight (submitted
+    ahead, gathered oldest first), so the memory held is a few chunks' whatever the lot size."""
+    if client is None:
+        for a, b in bounds:
+            yield a, b, evaluate_chunk(a, b, seed, cds, spread)
+        return
+    from collections import deque
+    from concurrent.futures import CancelledError
+
+    from dask.distributed import KilledWorker
+
+    try:
+        cdf = client.scatter(cds, broadcast=True)
+        pending: deque = deque()
+        it = iter(bounds)
+        for a, b in it:
+            pending.append((a, b, client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False)))
+            if len(pending) >= window:
+                break
+        while pending:
+            a, b, fut = pending.popleft()
+            part = client.gather(fut)
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.append((*nxt, client.submit(evaluate_chunk, *nxt, seed, cdf, spread, pure=False)))
+            yield a, b, part
+    except (CancelledError, KilledWorker, OSError) as exc:  # OSError: the scheduler went away
+        raise ClusterError(
+            f"the Dask workers were lost before the lot was done ({_short(exc)}): the workers died or "
+            "were stopped; on a local cluster this is usually memory (try a smaller chunk or fewer "
+            "workers), with a scheduler check that its `dask worker` processes run") from None
+
+
+def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any, show: bool,
+                sink: Any = None) -> tuple[dict | None, float]:
     """Every chunk of the lot as one task evaluating every controller of ``cds`` on ``client``
-    (``None``: in this process); returns name -> concatenated arrays, and the wall-clock seconds."""
+    (``None``: in this process). Without ``sink``: returns name -> concatenated arrays, and the
+    wall-clock seconds. With ``sink``: calls ``sink(start, stop, results)`` for each chunk in drive
+    order as it is done, keeps nothing, and returns ``(None, seconds)``."""
     bounds = [(a, min(a + ch, n)) for a in range(0, n, ch)]
     t0 = time.perf_counter()
-    if client is None:
-        parts = [evaluate_chunk(a, b, seed, cds, spread) for a, b in bounds]
-    else:
-        from concurrent.futures import CancelledError
-
-        from dask.distributed import KilledWorker
-        from dask.distributed import progress as dask_progress
-
+    nw = 1
+    if client is not None:
         try:
-            cdf = client.scatter(cds, broadcast=True)
-            futs = [client.submit(evaluate_chunk, a, b, seed, cdf, spread, pure=False) for a, b in bounds]
-            if show:
-                dask_progress(futs)
-            parts = client.gather(futs)
-        except (CancelledError, KilledWorker, OSError) as exc:  # OSError: the scheduler went away
-            raise ClusterError(
-                f"the Dask workers were lost before the lot of {n} drives was done ({_short(exc)}): the "
-                "workers died or were stopped; on a local cluster this is usually memory (try a smaller "
-                "chunk or fewer workers), with a scheduler check that its `dask worker` processes run") from None
+            nw = max(1, len(client.scheduler_info().get("workers", {})))
+        except Exception:  # a client without scheduler_info (or not yet told): a modest window
+            nw = 2
+    parts = []
+    prog = _Progress(n, show)
+    try:
+        for a, b, part in _iter_chunks(cds, bounds, seed, spread, client, window=max(4, 3 * nw)):
+            if sink is None:
+                parts.append(part)
+            else:
+                sink(a, b, part)
+            prog.update(b - a)
+    finally:
+        prog.close()
     seconds = time.perf_counter() - t0
+    if sink is not None:
+        return None, seconds
     out = {k: {q: np.concatenate([p[k][q] for p in parts]) for q in parts[0][k]} for k in cds}
     return out, seconds
 
@@ -1136,14 +1696,20 @@ def _check_run_args(n_drives, chunk, workers, seed, spec, dask: bool = True) -> 
 
 def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: int = 100, workers: int = 2,
               scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
-              progress: bool | None = None, connect_timeout: float = CONNECT_TIMEOUT) -> YieldResult:
+              progress: bool | None = None, connect_timeout: float = CONNECT_TIMEOUT,
+              sink: Any = None, prepared: ControllerData | None = None) -> YieldResult:
     """Evaluate a lot of ``n_drives`` drives (module docstring) and return a :class:`YieldResult`.
 
     ``workers``: worker processes of a local Dask cluster (0: run in this process);
     ``scheduler``: address of an existing Dask scheduler (then ``workers`` is ignored);
     ``connect_timeout``: seconds to wait for that scheduler; ``chunk``: drives per task;
-    ``progress``: show Dask's progress bar (default: for lots over 5000 drives).
-    The results do not depend on ``chunk``, ``workers`` or ``scheduler``.
+    ``progress``: a progress bar on stderr (tqdm if installed, else a line every 10 %; default:
+    for lots over 5000 drives); ``sink``: stream the lot instead of holding it, ``sink(start,
+    stop, arrays)`` called for each chunk in drive order as it is done (the result then carries a
+    :class:`LotTally`, no per-drive data: memory independent of ``n_drives``); ``prepared``: a
+    :class:`ControllerData` instead of ``controller``.
+    The results do not depend on ``chunk``, ``workers`` or ``scheduler`` (see
+    :func:`evaluate_chunk` for which numbers are bit for bit the same).
 
     From a script, with local workers, keep the call under the ``__main__`` guard (the workers
     re-import the script)::
@@ -1157,22 +1723,28 @@ def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: in
     or reached, or loses its workers; :class:`BootstrapError` when called while a local worker
     process imports an unguarded script.
     """
+    if sink is not None and not callable(sink):
+        raise TypeError(f"sink must be a callable sink(start, stop, arrays), got {type(sink).__name__}")
+    user = None if sink is None else (lambda a, b, parts: sink(a, b, parts["_"]))
+    pre = None if prepared is None else {"_": prepared}
     return run_lot({"_": controller}, n_drives, seed, chunk, workers, scheduler, spec, spread, progress,
-                   connect_timeout=connect_timeout)["_"]
+                   prepared=pre, connect_timeout=connect_timeout, sink=user)["_"]
 
 
 def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100, workers: int = 2,
             scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
             progress: bool | None = None, prepared: dict | None = None,
-            connect_timeout: float = CONNECT_TIMEOUT) -> dict:
+            connect_timeout: float = CONNECT_TIMEOUT, sink: Any = None) -> dict:
     """Several controllers on the same lot in one run: name -> :class:`YieldResult`.
 
     ``controllers``: name -> controller (``None``: the hardware baseline), or pass ``prepared``
     (name -> :class:`ControllerData`, e.g. with a disturbance added to ``psd``) instead. Each task
     draws its chunk of drives once and evaluates every controller on it (:func:`evaluate_chunk`),
     so the lot is drawn once per run, not once per controller. Each result's ``seconds`` is the
-    run's wall-clock time divided by the number of controllers. Other arguments as
-    :func:`run_yield`; the results do not depend on ``chunk``, ``workers`` or ``scheduler``."""
+    run's wall-clock time divided by the number of controllers. ``sink``: stream the lot,
+    ``sink(start, stop, {name: arrays})`` per chunk in drive order; the results then carry a
+    :class:`LotTally` each instead of per-drive data. Other arguments as :func:`run_yield`; the
+    results do not depend on ``chunk``, ``workers`` or ``scheduler``."""
     scheduler = _check_scheduler(scheduler)
     timeout = _check_timeout(connect_timeout)
     n, ch, w, seed = _check_run_args(n_drives, chunk, workers, seed, spec,
@@ -1188,20 +1760,128 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
         if prepared is None:
             prepared = {k: prepare_controller(c) for k, c in controllers.items()}
         show = (n * len(prepared) > 5000) if progress is None else bool(progress)
-        data, seconds = _run_chunks(prepared, n, ch, seed, spread, client, show)
+        tallies = None
+        tee = None
+        if sink is not None:
+            tallies = {k: LotTally(spec) for k in prepared}
+
+            def tee(a, b, parts):
+                for k, t in tallies.items():
+                    t.add(parts[k])
+                sink(a, b, parts)
+
+        data, seconds = _run_chunks(prepared, n, ch, seed, spread, client, show, tee)
     wk = scheduler if scheduler is not None else w
-    return {k: YieldResult(data[k], spec, seed, seconds / len(prepared), wk, ch, prepared[k].meta)
+    return {k: YieldResult(None if data is None else data[k], spec, seed, seconds / len(prepared), wk, ch,
+                           prepared[k].meta, None if tallies is None else tallies[k])
             for k in prepared}
 
 
 # ---------------------------------------------------------------------------------------------
-# command line
+# controllers by name, and the command line
 # ---------------------------------------------------------------------------------------------
+#: Controllers ``python -m hddlib yield --controller NAME`` knows (besides a controller file).
+CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w")
+
+
+def _capstone_controller(name: str) -> Any:
+    from . import capstone as cp
+
+    if name == "data-driven":
+        return cp.shipped(cp.data_driven_design(), name="data-driven")
+    if name == "data-driven+addon":
+        return cp.addon()["controller"]
+    nw = cp.nominal_w_design()
+    if not hasattr(nw, "controller"):
+        raise ValueError(f"the capstone's nominal |WT|<1 design failed ({nw}); no controller 'nominal-w'")
+    return cp.shipped(nw, name="nominal + |WT|<1")
+
+
+def controller_cache_dir() -> Path:
+    """Where designed capstone controllers are cached: ``$HDDLIB_CACHE_DIR/controllers`` or
+    ``~/.cache/hddlib/controllers``."""
+    import os
+
+    root = os.environ.get("HDDLIB_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "hddlib")
+    return Path(root) / "controllers"
+
+
+def controller_cache_path(name: str) -> Path:
+    """The cache file of capstone controller ``name``: keyed by the hddlib version and the
+    capstone's design inputs (seeds, drive and line counts, iterations, bounds, add-on bands),
+    so a change of any of them designs anew instead of reading a stale file."""
+    import hashlib
+
+    from . import __version__
+    from . import capstone as cp
+
+    inputs = {k: repr(getattr(cp, k)) for k in ("DESIGN_SEED", "N_DRIVES", "N_LINES", "N_ITER", "N_MODE_LINES",
+                                                 "N_ALIAS_LINES", "ALIAS_TOP", "N_EXTRA", "NYQUIST_TOP",
+                                                 "W_ORDERS", "W_ORDER_TOL_DB", "AUDIO_PEAKS_HZ",
+                                                 "RRO_HARMONICS", "AUDIO_WIDTHS_HZ", "RRO_WIDTH_HZ",
+                                                 "S_BOUND_DB", "LEAK", "WIDTH_SCALES", "LHAT_ORDERS")
+              if hasattr(cp, k)}
+    key = hashlib.sha256(json.dumps([__version__, name, inputs], sort_keys=True).encode()).hexdigest()[:16]
+    return controller_cache_dir() / f"{name}-{__version__}-{key}.json"
+
+
+def resolve_controller(spec: str, design: bool = True, log: Any = None) -> tuple[Any, str]:
+    """The controller named by ``spec``: ``"baseline"`` (the hardware chapter's), a capstone
+    controller of :data:`CONTROLLER_NAMES`, or the path of a file written by
+    :func:`hddlib.controller_store.save_controller`. Returns ``(controller, description)``
+    (``None`` for the baseline).
+
+    A capstone controller is read from its cache file (:func:`controller_cache_path`); if there
+    is none and ``design`` is true it is designed (the capstone chapter's design: minutes), saved
+    there and read back; ``log(message)`` is told first. With ``design=False`` a missing cache
+    file is a ``ValueError`` naming the way to make it.
+
+    Raises ``ValueError`` for an unknown name that is no file, or a bad controller file."""
+    from .controller_store import load_controller, save_controller
+
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"--controller must be a name ({', '.join(CONTROLLER_NAMES)}) or a controller file, "
+                         f"got {spec!r}")
+    spec = spec.strip()
+    alias = {"addon": "data-driven+addon", "data-driven + add-on": "data-driven+addon",
+             "nominal-W": "nominal-w", "nominal + |WT|<1": "nominal-w"}
+    name = alias.get(spec, spec)
+    if name == "baseline":
+        return None, "baseline (hardware chapter)"
+    if name in CONTROLLER_NAMES:
+        path = controller_cache_path(name)
+        if not path.is_file():
+            if not design:
+                raise ValueError(f"controller {name!r} is not cached at {path}; design it once with "
+                                 f"hddlib.controller_store.save_controller(hddlib.production._capstone_controller("
+                                 f"{name!r}), {str(path)!r}) or run without --no-design")
+            if log is not None:
+                log(f"designing the capstone controller {name!r} (the chapter's design, minutes); "
+                    f"cached at {path}")
+            ctrl = _capstone_controller(name)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_controller(ctrl, path, name=name)
+        return load_controller(path), f"{name} (capstone, {path})"
+    p = Path(spec)
+    if p.is_file():
+        c = load_controller(p)
+        return c, f"{c.name or p.name} (file {p})"
+    raise ValueError(f"--controller {spec!r} is neither a known controller ({', '.join(CONTROLLER_NAMES)}) nor "
+                     "a file; write a controller file with hddlib.controller_store.save_controller(ctrl, path)")
+
+
 def add_cli(subparsers: Any) -> None:
     """Add the ``yield`` subcommand to an argparse subparsers object (used by ``python -m hddlib``)."""
-    y = subparsers.add_parser("yield", help="production-lot yield of the baseline controller on Dask")
+    y = subparsers.add_parser("yield", help="production-lot yield of a controller on Dask")
     y.add_argument("--drives", type=int, required=True,
-                   help=f"number of drives in the lot (1 to {MAX_DRIVES:_}: the results are held in memory)")
+                   help=f"number of drives in the lot (1 to {MAX_DRIVES:_}; streamed, memory independent of it)")
+    y.add_argument("--controller", default="baseline",
+                   help=f"a name ({', '.join(CONTROLLER_NAMES)}; capstone ones are designed once and cached) "
+                        "or a file of hddlib.controller_store.save_controller (default: baseline)")
+    y.add_argument("--no-design", action="store_true",
+                   help="refuse to design an uncached capstone controller (minutes) instead of designing it")
+    y.add_argument("--audio", action="store_true",
+                   help="also evaluate the audio condition (the operating set plus the audio vibration)")
     g = y.add_mutually_exclusive_group()
     # default None, not 2: an explicit --workers (even 2) with --scheduler is refused by the group
     g.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default 2; 0: no Dask)")
@@ -1214,13 +1894,40 @@ def add_cli(subparsers: Any) -> None:
 
 
 #: The files ``python -m hddlib yield`` writes into ``--out``.
-YIELD_FILES = ("yield_hist.png", "yield_summary.json")
+YIELD_FILES = ("drives.csv", "yield_hist.png", "yield_summary.json")
+
+#: Columns of ``drives.csv`` (``pes_audio_3sigma_nm`` only with ``--audio``).
+CSV_COLUMNS = ("index", "stable", "pole_radius", "gm_db", "pm_deg", "s_peak_db", "pes_3sigma_nm")
+
+
+def _csv_rows(d: dict, spec: YieldSpec, audio: bool) -> str:
+    """``drives.csv`` lines of one chunk: numbers to 12 significant digits (``nan``, ``inf`` as
+    such), ``failed``: the criteria the drive fails joined by ``+`` (``none`` if it passes)."""
+    fl = _failing(d, spec)
+    cols = list(CSV_COLUMNS) + (["pes_audio_3sigma_nm"] if audio else [])
+    lines = []
+    for j in range(int(d["index"].size)):
+        row = [str(int(d["index"][j])), "1" if d["stable"][j] else "0"]
+        row += [f"{float(d[c][j]):.12g}" for c in cols[2:]]
+        why = [k for k in CRITERIA if fl[k][j]]
+        if audio and not why and not (d["pes_audio_3sigma_nm"][j] <= spec.max_pes_nm):
+            why = ["pes_audio"]
+        row.append("+".join(why) or "none")
+        lines.append(",".join(row))
+    return "\n".join(lines) + ("\n" if lines else "")
 
 
 def cli_main(args: Any) -> int:
     """Run the ``yield`` subcommand; returns the exit code: 2 for bad arguments (checked, with
-    ``--out``, before any work), 1 when the cluster cannot be reached or fails or the outputs
-    cannot be written, 130 on Ctrl-C; one line on stderr for each."""
+    ``--out`` and the controller, before any drive is evaluated), 1 when the cluster cannot be
+    reached or fails or the outputs cannot be written, 130 on Ctrl-C; one line on stderr for each.
+
+    Streams the lot (:func:`run_yield` with a ``sink``): each chunk's rows are appended to
+    ``drives.csv`` in a hidden staging directory of ``--out`` as the chunk is done (in drive
+    order), the summary is accumulated from counts (:class:`LotTally`), so memory does not grow
+    with ``--drives``; ``drives.csv``, ``yield_summary.json`` and ``yield_hist.png`` are moved into
+    ``--out`` together at the end (a failure or Ctrl-C leaves the previous files as they were)."""
+    import os
     import sys
 
     from . import _atomic
@@ -1242,37 +1949,77 @@ def cli_main(args: Any) -> int:
         if not args.out:
             raise ValueError("--out must name a directory, got an empty string")
         out = _atomic.check_out_dir(Path(args.out), YIELD_FILES)
+        ctrl, what = resolve_controller(getattr(args, "controller", "baseline") or "baseline",
+                                        design=not getattr(args, "no_design", False),
+                                        log=lambda m: print(f"python -m hddlib yield: {m}", file=sys.stderr))
     except (ValueError, TypeError) as err:
         return fail(err)
-    try:
-        res = run_yield(n, seed=seed, chunk=ch, workers=w, scheduler=scheduler, progress=True,
-                        connect_timeout=timeout)
-    except (ValueError, TypeError) as err:
-        return fail(err)
-    except ClusterError as err:
-        return fail(err, 1)
-    except KeyboardInterrupt:
-        print(f"python -m hddlib yield: interrupted; nothing written to {out}", file=sys.stderr)
-        return 130
-    import matplotlib
+    audio = bool(getattr(args, "audio", False))
+    with _atomic.staging_dir(out, "output") as stage:
+        csv_path = stage / "drives.csv"
+        fh = open(csv_path, "w")
+        rows = [0]
+        try:
+            fh.write(",".join(list(CSV_COLUMNS) + (["pes_audio_3sigma_nm"] if audio else []) + ["failed"]) + "\n")
 
-    matplotlib.use("Agg")
-    summ = res.summary()
-    text = json.dumps(encode_tree(summ), indent=1, allow_nan=False)
-    fig = res.fig_histogram()
-    try:
-        _atomic.write_together(out, {"yield_hist.png": lambda p: fig.savefig(p, dpi=110, format="png"),
-                                     "yield_summary.json": lambda p: p.write_text(text)})
-    except OSError as err:
-        return fail(f"could not write {' and '.join(YIELD_FILES)} to {out} ({err}); the previous files, "
-                    "if any, are unchanged", 1)
-    finally:
-        from matplotlib.figure import Figure
+            def sink(a, b, d):
+                fh.write(_csv_rows(d, DEFAULT_SPEC, audio))
+                rows[0] += b - a
 
-        if isinstance(fig, Figure):
-            import matplotlib.pyplot as plt
+            prepared = None
+            if audio:
+                prepared = prepare_controller(ctrl)
+                prepared.psd["audio"] = _audio_psd(prepared)
+                prepared.meta["audio"] = True
+            kw = {"prepared": prepared} if prepared is not None else {}
+            res = run_yield(n, controller=ctrl, seed=seed, chunk=ch, workers=w, scheduler=scheduler,
+                            progress=True, connect_timeout=timeout, sink=sink, **kw)
+            if rows[0] == 0 and res.data is not None:  # a result held in memory: its rows at once
+                fh.write(_csv_rows(res.data, res.spec, audio and "pes_audio_3sigma_nm" in res.data))
+        except (ValueError, TypeError) as err:
+            return fail(err)
+        except ClusterError as err:
+            return fail(err, 1)
+        except KeyboardInterrupt:
+            print(f"python -m hddlib yield: interrupted; nothing written to {out}", file=sys.stderr)
+            return 130
+        except OSError as err:
+            return fail(f"could not write drives.csv in {out} ({err}); the previous files, if any, are unchanged", 1)
+        finally:
+            fh.close()
+        import matplotlib
 
-            plt.close(fig)
-    print(f"{summ['drives']} drives, pass fraction {summ['pass_fraction']:.4g}, "
-          f"{summ['drives_per_second']:.3g} drives/s; written to {out}")
+        matplotlib.use("Agg")
+        summ = res.summary()
+        summ["controller"] = what
+        text = json.dumps(encode_tree(summ), indent=1, allow_nan=False)
+        fig = res.fig_histogram()
+        try:
+            fig.savefig(stage / "yield_hist.png", dpi=110, format="png")
+            (stage / "yield_summary.json").write_text(text)
+            with _atomic.defer_sigint():
+                for name in YIELD_FILES:
+                    os.replace(stage / name, out / name)
+        except OSError as err:
+            return fail(f"could not write {', '.join(YIELD_FILES)} to {out} ({err}); the previous files, "
+                        "if any, are unchanged", 1)
+        finally:
+            from matplotlib.figure import Figure
+
+            if isinstance(fig, Figure):
+                import matplotlib.pyplot as plt
+
+                plt.close(fig)
+    print(f"{summ['drives']} drives of {what}: yield {summ['yield_pct']:.4g} % (95 % CI "
+          f"{summ['ci95_pct'][0]:.4g}-{summ['ci95_pct'][1]:.4g}), {summ['drives_per_second']:.3g} drives/s; "
+          f"written to {out}")
     return 0
+
+
+def _audio_psd(cd: ControllerData) -> np.ndarray:
+    """The audio vibration's spectrum (:data:`hddlib.hardware.levels.AUDIO_SIGMAS_NM`) on the PES grid."""
+    from .hardware import levels as lv
+    from .hardware.disturbances import audio_vibration
+
+    a, b = cd.n_margin, cd.n_margin + cd.n_pes
+    return audio_vibration(lv.AUDIO_PEAKS_HZ, lv.AUDIO_SIGMAS_NM).psd(cd.f[a:b])

@@ -17,13 +17,67 @@ def test_vectorised_chunk_matches_the_per_drive_evaluation(cd):
         d = pr.evaluate_drive(i, 2027)
         assert r["stable"][i] == d["stable"]
         assert r["pole_radius"][i] == pytest.approx(d["pole_radius"], rel=1e-6)
-        assert r["gm_db"][i] == pytest.approx(d["gm_db"], abs=1e-3)
-        assert r["pm_deg"][i] == pytest.approx(d["pm_deg"], abs=1e-2)
-        assert r["s_peak_db"][i] == pytest.approx(d["s_peak_db"], abs=1e-3)
+        # the reference reads GM, PM and |S| on a 4000-point grid (GM 7.661 dB for drive 0, exact
+        # 7.647 dB by hddlib.lti.margins); the engine's are exact (compared with hddlib.lti in
+        # test_margins_and_peak_match_hddlib_lti): here they agree to the grid's resolution
+        assert r["gm_db"][i] == pytest.approx(d["gm_db"], abs=0.05)
+        assert r["pm_deg"][i] == pytest.approx(d["pm_deg"], abs=0.05)
+        assert r["s_peak_db"][i] == pytest.approx(d["s_peak_db"], abs=0.05)
         assert r["pes_3sigma_nm"][i] == pytest.approx(d["pes_3sigma_nm"], rel=1e-3)
 
 
 @pytest.mark.slow
+def _loop_ss(cd, i, seed=2027):
+    """Drive i's loop L = P kbar as one state-space model at Ts (plant lifted as in the engine)."""
+    import control
+
+    lot = pr.draw_lot(i, i + 1, seed)
+    (Av, Bv, Cv), (Ap, Bp, Cp) = (pr._effective_ss(lot[a], cd, a) for a in ("vcm", "pzt"))
+    nv, npz = Av.shape[1], Ap.shape[1]
+    A = np.zeros((nv + npz, nv + npz))
+    A[:nv, :nv], A[nv:, nv:] = Av[0], Ap[0]
+    B = np.zeros((nv + npz, 2))
+    B[:nv, 0:1], B[nv:, 1:2] = Bv[0], Bp[0]
+    P = control.ss(A, B, np.concatenate([Cv[0], Cp[0]], axis=1), np.zeros((1, 2)), cd.Ts)
+    return control.series(control.ss(*cd.kbar, cd.Ts), P)
+
+
+def test_margins_and_peak_match_hddlib_lti(cd):
+    """GM, PM and |S|max of the engine (located on a 2000-point grid plus the closed-loop pole
+    angles, refined on the closed-form response) against hddlib.lti's exact margins and level-set
+    peak, on drives 0, 1, 3 (marginal: GM 0.83 dB, |S| 21.4 dB) and 157. Stated accuracy: 1e-6 dB
+    and 1e-6 deg (seen: ~1e-11)."""
+    from hddlib import lti
+
+    idx = [0, 1, 3, 157]
+    for i in idx:
+        r = pr.evaluate_chunk(i, i + 1, 2027, cd)
+        L = _loop_ss(cd, i)
+        m = lti.margins(L)
+        pk = lti.peak_gain(lti.closed_loop(L), stable_only=False)
+        gms = [g for g in m.phase_crossovers_gm if g > 1]  # the engine's GM: the smallest upper margin
+        assert r["stable"][0]
+        assert r["gm_db"][0] == pytest.approx(20 * np.log10(min(gms)), abs=1e-6), i
+        assert r["pm_deg"][0] == pytest.approx(m.pm_deg, abs=1e-6), i
+        assert r["s_peak_db"][0] == pytest.approx(20 * np.log10(pk.value), abs=1e-6), i
+    assert pr.evaluate_chunk(3, 4, 2027, cd)["s_peak_db"][0] > 20.0  # the marginal drive is in the set
+
+
+def test_draw_lot_is_the_population_model_bit_for_bit():
+    from hddlib.hardware.models import ieej_modal
+    from hddlib.hardware.population import draw_factors, perturb_modal
+
+    lot = pr.draw_lot(40, 60, 2027)
+    v0, p0 = ieej_modal("nominal")
+    for j, i in enumerate(range(40, 60)):
+        rng = np.random.default_rng(np.random.SeedSequence(2027, spawn_key=(i,)))
+        for key, base in (("vcm", v0), ("pzt", p0)):
+            mm = perturb_modal(base, draw_factors(base.n_modes, rng, None))
+            assert np.array_equal(lot[key]["f"][j], mm.freq_hz)
+            assert np.array_equal(lot[key]["zeta"][j], mm.zeta)
+            assert np.array_equal(lot[key]["r"][j], mm.residue)
+
+
 def test_results_do_not_depend_on_chunking_or_workers(cd):
     """Same chunks in this process or in Dask workers: the same function on the same inputs with one
     BLAS thread, so bit for bit. Other chunk sizes: every per-drive operation is per drive by design
