@@ -76,6 +76,20 @@ __all__ = [
 ]
 
 _STATE = threading.local()
+_CONTROLLER: list = [None, -1]  # threadpoolctl.ThreadpoolController, len(sys.modules) when made
+
+
+def _threadpool_controller():
+    """The process's ``ThreadpoolController``, re-made when modules were imported since (a new
+    extension may have loaded a BLAS or OpenMP runtime)."""
+    import sys
+
+    from threadpoolctl import ThreadpoolController
+
+    n = len(sys.modules)
+    if _CONTROLLER[0] is None or _CONTROLLER[1] != n:
+        _CONTROLLER[0], _CONTROLLER[1] = ThreadpoolController(), n
+    return _CONTROLLER[0]
 
 
 def _one_blas_thread(fn):
@@ -84,17 +98,20 @@ def _one_blas_thread(fn):
     The products here are (16 x n) by (n x frequencies) or QZ on a few hundred rows: OpenBLAS's
     threads cost more than they save (a 60 001-line response of a 21-state loop: 0.25 s on one
     thread, 11 s with two on a loaded two-core machine), and with one thread the results do not
-    depend on the machine's thread setting (as ``hddlib.datadriven._blas.one_blas_thread``)."""
+    depend on the machine's thread setting (as ``hddlib.datadriven._blas.one_blas_thread``).
+
+    The scan of the loaded libraries (``threadpoolctl.ThreadpoolController``, ~10 ms once the
+    book's stack is imported: it reads the process's memory map) is made once and again only
+    after new modules were imported; each call then only sets and restores the thread counts,
+    exactly what ``threadpool_limits(1)`` does."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         if getattr(_STATE, "depth", 0):
             return fn(*args, **kwargs)
-        from threadpoolctl import threadpool_limits
-
         _STATE.depth = 1
         try:
-            with threadpool_limits(1):
+            with _threadpool_controller().limit(limits=1):
                 return fn(*args, **kwargs)
         finally:
             _STATE.depth = 0
@@ -1746,34 +1763,32 @@ def frf_margins(freq_hz: Any, L: Any) -> Margins:
     lm = np.log(np.abs(Lv))
     ph = np.unwrap(np.angle(Lv))
     df = np.diff(f)
-    # gain crossovers
-    gcf, gcp = [], []
-    for i in range(f.size - 1):
-        a, b = lm[i], lm[i + 1]
-        if a == 0:
-            t = 0.0
-        elif b == 0 and i == f.size - 2:
-            t = 1.0
-        elif a * b < 0:
-            t = a / (a - b)
-        else:
-            continue
-        gcf.append(f[i] + t * df[i])
-        gcp.append(float(_pm_deg(np.exp(1j * (ph[i] + t * (ph[i + 1] - ph[i]))))))
-    # phase crossovers: unwrapped phase through pi + 2 pi k
+    # gain crossovers: log|L| changes sign between lines i and i + 1 (or vanishes on a line)
+    a, b = lm[:-1], lm[1:]
+    last = np.arange(a.size) == a.size - 1
+    take = (a == 0) | ((b == 0) & last) | (a * b < 0)
+    i = np.flatnonzero(take)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(a[i] == 0, 0.0, np.where((b[i] == 0) & last[i], 1.0, a[i] / (a[i] - b[i])))
+    gcf = f[i] + t * df[i]
+    gcp = _pm_deg(np.exp(1j * (ph[i] + t * (ph[i + 1] - ph[i]))))
+    # phase crossovers: unwrapped phase through pi + 2 pi k (every k between lines i and i + 1)
     u = (ph - np.pi) / (2 * np.pi)
-    pcf, pcg = [], []
-    for i in range(f.size - 1):
-        lo, hi = sorted((u[i], u[i + 1]))
-        for k in range(math.ceil(lo), math.floor(hi) + 1):
-            t = 0.0 if u[i + 1] == u[i] else (k - u[i]) / (u[i + 1] - u[i])
-            pcf.append(f[i] + t * df[i])
-            pcg.append(float(np.exp(-(lm[i] + t * (lm[i + 1] - lm[i])))))
+    lo, hi = np.minimum(u[:-1], u[1:]), np.maximum(u[:-1], u[1:])
+    k0 = np.ceil(lo)
+    cnt = np.maximum(np.floor(hi) - k0 + 1, 0).astype(int)
+    i = np.repeat(np.arange(cnt.size), cnt)
+    k = k0[i] + (np.arange(i.size) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    du = u[i + 1] - u[i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(du == 0, 0.0, (k - u[i]) / du)
+    pcf = f[i] + t * df[i]
+    pcg = np.exp(-(lm[i] + t * (lm[i + 1] - lm[i])))
 
     def dedupe(x, y):
-        if not x:
+        if not x.size:
             return np.zeros(0), np.zeros(0)
-        x, y = np.asarray(x), np.asarray(y)
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         o = np.argsort(x, kind="stable")
         x, y = x[o], y[o]
         keep = np.concatenate([[True], np.diff(x) > 1e-12 * np.maximum(1.0, x[1:])])
