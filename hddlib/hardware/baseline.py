@@ -84,46 +84,46 @@ class Margins:
 
 
 def loop_margins(L: Any, freq_hz: Any) -> Margins:
-    """:class:`Margins` of the open-loop response ``L`` sampled on ``freq_hz`` (dense, increasing).
+    """:class:`Margins` of the open-loop response ``L`` sampled on ``freq_hz`` (dense, increasing):
+    verdicts **on the sampled lines**.
 
-    Crossings are located between grid points by linear interpolation of ``log|L|`` and of the
-    unwrapped phase; use a grid dense enough to resolve the resonances (the book uses 8000
-    log-spaced points up to Nyquist). Raises ``ValueError`` for mismatched shapes, non-finite
-    data, or a loop without a gain crossover.
+    A wrapper of :func:`hddlib.lti.frf_margins` in this chapter's conventions (python-control's
+    signs): the gain crossovers and their phase margins are ``frf_margins``'s (``log|L|`` and the
+    unwrapped phase interpolated linearly between lines), ``crossover_hz`` the highest of them,
+    ``phase_margin_deg`` the one of smallest magnitude. The gain margin is the *upper* one, the
+    smallest ``-20 log10 |L|`` over the crossings of the negative real axis with ``|L| < 1``,
+    located here by a sign change of ``Im L`` (``Re L < 0``) and linear interpolation of
+    ``log|L|`` in the fraction where ``Im L`` vanishes -- the arithmetic of the book's printed
+    tables; ``frf_margins`` interpolates the phase instead, which on the IEEJ cases is closer to
+    the exact margin of the model (:func:`hddlib.lti.margins`; 7.4090 dB exact, 7.4099 by the
+    phase, 7.4139 by ``Im L`` on 8000 lines for case 1) and would move printed digits. With a
+    model of the loop, use :func:`hddlib.lti.margins`. Use a grid dense enough to resolve the
+    resonances (the book uses 8000 log-spaced points up to Nyquist). Raises ``ValueError`` for
+    mismatched shapes, non-finite data or exact zeros, or a loop without a gain crossover.
     """
+    from ..lti import frf_margins
+
     f = np.asarray(freq_hz, dtype=float)
     L = np.asarray(L, dtype=complex)
     if L.shape != f.shape or f.ndim != 1 or f.size < 3:
         raise ValueError(f"L and freq_hz must be 1-D of the same length >= 3, got {L.shape} and {f.shape}")
     if not (np.all(np.isfinite(L)) and np.all(np.isfinite(f))):
         raise ValueError("L and freq_hz must be finite")
-    lm = np.log(np.abs(L))
-    idx = np.flatnonzero(np.sign(lm[:-1]) != np.sign(lm[1:]))
-    if idx.size == 0:
+    m = frf_margins(f, L)
+    if not m.gain_crossovers_hz:
         raise ValueError("L has no gain crossover on freq_hz")
-    ph = np.unwrap(np.angle(L))
-    pms, fcs = [], []
-    for i in idx:
-        t = lm[i] / (lm[i] - lm[i + 1])
-        p = ph[i] + t * (ph[i + 1] - ph[i])
-        fcs.append(f[i] + t * (f[i + 1] - f[i]))
-        pms.append((np.degrees(p) + 180.0 + 180.0) % 360.0 - 180.0)
-    # phase crossovers: L crosses the negative real axis
+    lm = np.log(np.abs(L))
     im = np.imag(L)
     jdx = np.flatnonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (np.real(L[:-1]) < 0))
-    gms = []
-    for j in jdx:
-        t = im[j] / (im[j] - im[j + 1])
-        mag = np.exp(lm[j] + t * (lm[j + 1] - lm[j]))
-        if mag < 1:
-            gms.append(-20 * np.log10(mag))
-    S = 1.0 / (1.0 + L)
+    t = im[jdx] / (im[jdx] - im[jdx + 1])
+    mag = np.exp(lm[jdx] + t * (lm[jdx + 1] - lm[jdx]))
+    gms = -20 * np.log10(mag[mag < 1])
     return Margins(
-        crossover_hz=float(max(fcs)),
-        phase_margin_deg=float(min(pms, key=abs) if pms else np.nan),
-        gain_margin_db=float(min(gms)) if gms else float("inf"),
-        peak_sensitivity_db=float(np.max(db(S))),
-        crossings_hz=tuple(float(x) for x in fcs),
+        crossover_hz=float(max(m.gain_crossovers_hz)),
+        phase_margin_deg=float(m.pm_deg),
+        gain_margin_db=float(np.min(gms)) if gms.size else float("inf"),
+        peak_sensitivity_db=float(np.max(db(1.0 / (1.0 + L)))),
+        crossings_hz=m.gain_crossovers_hz,
     )
 
 
