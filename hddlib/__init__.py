@@ -11,15 +11,16 @@
 from __future__ import annotations
 
 import importlib
-import pkgutil
+import os
 
 __version__ = "0.1.0"
 
 # ``import hddlib`` loads nothing heavy (no SciPy, python-control, numba or cvxpy): each subpackage or
 # module is imported the first time it is used, as ``hddlib.frequency`` after ``import hddlib``, or
 # ``from hddlib import datadriven``.
-_SUBMODULES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__)
-                           if not m.name.startswith("_")))
+_SUBMODULES = tuple(sorted(
+    n[:-3] if n.endswith(".py") else n for n in os.listdir(__path__[0])
+    if not n.startswith(("_", ".")) and (n.endswith(".py") or os.path.isfile(os.path.join(__path__[0], n, "__init__.py")))))
 __all__ = ["__version__", *_SUBMODULES]
 
 
