@@ -32,7 +32,8 @@ from ..frequency import check_grid, check_Ts
 from ..validation import check_complex_array, check_real
 
 __all__ = ["DataSupportWarning", "DataSupportError", "DataSupport", "check_data_support", "nyquist_lines",
-           "dense_lines", "append_stability_lines"]
+           "dense_lines", "append_stability_lines", "NyquistOnLines", "nyquist_on_lines", "controller_poles_outside",
+           "NyquistWarning"]
 
 #: Default: the last line must reach this fraction of the Nyquist frequency.
 NYQUIST_FRACTION: float = 0.999
@@ -46,6 +47,11 @@ MAX_PEAK_RATIO_DB: float = 3.0
 
 class DataSupportWarning(UserWarning):
     """The FRF lines cannot support a stability claim between them (see :func:`check_data_support`)."""
+
+
+class NyquistWarning(UserWarning):
+    """A loop fails the Nyquist criterion (or the lines cannot determine it) although its margins
+    on the lines look fine (see :func:`nyquist_on_lines`)."""
 
 
 class DataSupportError(ValueError):
@@ -251,3 +257,204 @@ def append_stability_lines(freq_hz, arrays, stab_freq_hz=None, stab_arrays=None)
             raise ValueError(f"a stability-line array has shape {s.shape}, expected {a.shape[:-1] + (fs.size,)}")
         out.append(np.concatenate([a, s], axis=-1))
     return np.concatenate([f, fs]), out, np.concatenate([np.ones(f.size, bool), np.zeros(fs.size, bool)])
+
+
+#: :func:`nyquist_on_lines`: largest phase change (deg) of ``1 + L`` between adjacent lines for
+#: which the winding number is taken as determined. Unwrapping needs less than 180 deg between
+#: adjacent lines; 90 deg leaves room for a path that turns further between two lines than the
+#: chord between them shows. (On lines where ``|S| <= 6 dB``, ``|1 + L| >= 0.5``: a 90 deg step
+#: needs ``L`` to move by at least 0.7 between two lines.)
+NYQUIST_MAX_STEP_DEG: float = 90.0
+#: :func:`nyquist_on_lines`: the two ends of the contour the lines do not see. Below the lowest
+#: line the phase is taken to start at the nearer of the two phases of its asymptote
+#: ``c / (z - 1)^k`` at ``z -> 1`` (``c`` real, either sign); above the highest line to end at the
+#: nearest multiple of 180 deg (the function is real at Nyquist). With the default 90 deg the
+#: nearer one is always accepted (the assumption of the single-stage K0 check before it; a
+#: tighter bound refused stable designs whose lowest line, 10 Hz, sits near a plant's pivot
+#: resonance, 64 deg from the asymptote); a smaller value says "not determined" instead.
+NYQUIST_END_DEG: float = 90.0
+#: :func:`nyquist_on_lines`: a controller pole within this distance of ``z = 1`` is an integrator
+#: (the contour goes round it); one within this distance of the unit circle elsewhere makes the
+#: count of open-loop poles outside the circle undetermined.
+NYQUIST_POLE_TOL: float = 1e-6
+
+
+@dataclass
+class NyquistOnLines:
+    """Result of :func:`nyquist_on_lines` for one loop and plant ("on the measured lines").
+
+    ``determined``: the lines resolve the phase of ``1 + L`` and its ends (else ``reason`` says
+    why and ``winding`` is ``None``); ``winding``: net counter-clockwise encirclements of ``-1``
+    by ``L`` along the unit circle (indented outside ``z = 1``); ``required``: open-loop poles of
+    the controller strictly outside the unit circle (the plant is assumed to have none);
+    ``k_one``: poles of ``L`` at ``z = 1`` (from the slope of ``|L|`` at the lowest lines);
+    ``ok``: determined and ``winding == required`` (closed loop stable by the Nyquist criterion,
+    on the measured lines).
+    """
+
+    determined: bool
+    winding: int | None
+    required: int
+    k_one: int
+    max_step_deg: float
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.determined and self.winding == self.required)
+
+    def describe(self) -> str:
+        if not self.determined:
+            return f"winding number not determined on the lines ({self.reason})"
+        return (f"winding number {self.winding} of 1 + L about 0 on the lines, {self.required} needed "
+                f"({self.required} controller pole(s) outside the unit circle)")
+
+
+def controller_poles_outside(poles) -> tuple[int, str]:
+    """``(count, problem)``: controller poles strictly outside the unit circle, and a non-empty
+    ``problem`` text when one lies on it (other than an integrator at ``z = 1``)."""
+    p = np.asarray(poles, complex).ravel()
+    if not np.all(np.isfinite(p)):
+        return 0, "a controller pole is not finite"
+    p = p[np.abs(p - 1.0) > NYQUIST_POLE_TOL]
+    on = np.abs(np.abs(p) - 1.0) <= NYQUIST_POLE_TOL
+    if np.any(on):
+        return int(np.sum(np.abs(p) > 1.0 + NYQUIST_POLE_TOL)), (
+            f"a controller pole lies on the unit circle (z = {p[np.flatnonzero(on)[0]]:.6g})")
+    return int(np.sum(np.abs(p) > 1.0)), ""
+
+
+def _winding(f, rd, k, max_step_deg, end_deg):
+    """Winding number about 0 over the indented circle of a function with values ``rd`` (nonzero)
+    on the sorted lines ``f`` and ``k`` poles at ``z = 1`` (asymptote ``c (z - 1)^-k``, ``c``
+    real); ``(winding, "", largest step)`` or ``(None, reason, largest step)``."""
+    steps = np.degrees(np.abs(np.angle(rd[1:] / rd[:-1])))
+    j = int(np.argmax(steps))
+    if steps[j] > max_step_deg:
+        return None, (f"the phase of 1 + L turns by {steps[j]:.0f} deg between the lines {f[j]:.6g} and "
+                      f"{f[j + 1]:.6g} Hz (more than {max_step_deg:g} deg): measure more lines there"), steps[j]
+    ph = np.unwrap(np.angle(rd))
+    cands = np.array([-k * np.pi / 2, np.pi - k * np.pi / 2])
+    d = np.angle(np.exp(1j * (ph[0] - cands)))
+    i0 = int(np.argmin(np.abs(d)))
+    if np.degrees(abs(d[i0])) > end_deg:
+        return None, (f"the phase of 1 + L at the lowest line ({f[0]:.6g} Hz) is {np.degrees(abs(d[i0])):.0f} deg "
+                      f"from its asymptote c/(z - 1)^{k}: measure lower lines"), steps[j]
+    phi0 = ph[0] - d[i0]
+    phi_end = np.pi * np.round(ph[-1] / np.pi)
+    if np.degrees(abs(ph[-1] - phi_end)) > end_deg:
+        return None, (f"the phase of 1 + L at the highest line ({f[-1]:.6g} Hz) is "
+                      f"{np.degrees(abs(ph[-1] - phi_end)):.0f} deg from the real axis: measure lines up to "
+                      "Nyquist"), steps[j]
+    return int(np.round((2 * (phi_end - phi0) - k * np.pi) / (2 * np.pi))), "", steps[j]
+
+
+def _k_at_one(f, Lv) -> int:
+    """Poles of ``L`` at ``z = 1`` from the slope of ``|L|`` over the two lowest lines (0 to 4)."""
+    if f[0] > 0 and f[1] > f[0] and abs(Lv[0]) > 0 and abs(Lv[1]) > 0:
+        slope = np.log(abs(Lv[1]) / abs(Lv[0])) / np.log(f[1] / f[0])
+        return int(np.clip(np.round(-slope), 0, 4))
+    return 0
+
+
+def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_STEP_DEG,
+                  end_deg: float = NYQUIST_END_DEG, den=None, ref=None):
+    """The Nyquist criterion for a discrete SISO loop from its values on measured lines.
+
+    The loop ``u = -K y`` around a plant without poles outside the unit circle (FRF data cannot
+    show any; poles at ``z = 1``, e.g. a VCM's rigid body, are allowed) is stable iff the net
+    number of counter-clockwise encirclements of ``-1`` by ``L(e^{j theta})`` as ``theta`` goes
+    round the circle, indented outside ``z = 1``, equals the number of open-loop poles of ``K``
+    outside the circle (Nyquist; with ``1 + L = phi_cl / phi_ol`` the argument principle gives
+    winding = poles outside - closed-loop roots outside). For the SIMO structure of Bagherieh &
+    Horowitz (``K_bar`` of Eq. 42, plant row ``[G_v G_m]``) ``det(I + K_bar G) = 1 + G K_bar``:
+    the same test on the scalar ``L = G K_bar``.
+
+    Parameters
+    ----------
+    freq_hz : (F,) lines in Hz, any order (sorted here), ``F >= 2``.
+    L : (F,) complex loop values on them.
+    ctrl_poles : poles (z-plane) of the controller, exact (eigenvalues of its realisation or roots
+        of its denominator): the count outside the circle is what the winding must equal.
+    max_step_deg : largest phase change of ``1 + L`` between adjacent lines
+        (:data:`NYQUIST_MAX_STEP_DEG`); a larger one leaves the winding undetermined.
+    end_deg : tolerance of the two end assumptions (:data:`NYQUIST_END_DEG`).
+    den : optional (F,) values on the lines of a denominator factor ``Y`` of the controller,
+        ``K = X / Y`` with ``X, Y`` free of poles outside the unit circle and ``Y(inf) != 0``
+        (the factors of Eqs. 12-22): the controller's poles outside the circle are then the
+        zeros of ``Y`` outside it, and the argument principle gives ``winding(Y) = -n_out``
+        exactly. The lines then need to resolve only ``(1 + L) Y = Y + G X``: a controller pole
+        near the circle, whose phase turn the lines need not see, is counted from its exact
+        value, and ``winding(1 + L) = winding(Y + G X) + n_out``.
+    ref : optional ``(values, winding)`` of a reference on the same lines (e.g. the previous
+        iterate of a design; ``values`` are ``(1 + L) Y`` of that loop, or ``1 + L`` without
+        ``den``, and ``winding`` their winding number). When the lines do not resolve the
+        function itself (typically a lightly damped resonance that turns ``G``, and so ``1 + L``,
+        by more than the bound between two lines), its winding is the reference's plus that of
+        the ratio of the two, with the same bounds on the ratio: between two lines the two loops
+        must turn alike, not each by less than the bound. ``reason`` then says so.
+
+    Returns
+    -------
+    NyquistOnLines
+        A verdict **on the measured lines** only.
+
+    Notes
+    -----
+    Between 0 and the lowest line, ``L ~ c / (z - 1)^k`` with ``c`` real (``k`` from the slope
+    of ``|L|`` over the two lowest lines, 0 to 4); between the highest line and Nyquist the phase
+    of ``1 + L`` goes to the nearest multiple of 180 deg. With the phase of ``1 + L`` unwrapped
+    over the lines, ``phi_0`` the asymptote's phase and ``phi_N`` the end phase, the winding is
+    ``(2 (phi_N - phi_0) - k pi) / (2 pi)``: the two half circles are conjugate and the
+    indentation adds ``-k pi``. A line where ``1 + L = 0`` (a closed-loop pole on the circle) is
+    reported as not stable (winding undetermined).
+    """
+    f = np.asarray(freq_hz, float).ravel()
+    Lv = np.asarray(L, complex).ravel()
+    if f.size != Lv.size or f.size < 2:
+        raise ValueError(f"freq_hz and L must have the same length >= 2, got {f.size} and {Lv.size}")
+    n_out, pole_issue = controller_poles_outside(ctrl_poles)
+    o = np.argsort(f)
+    inv = np.empty_like(o)
+    inv[o] = np.arange(o.size)
+    f, Lv = f[o], Lv[o]
+
+    def undetermined(why, k=0):
+        return NyquistOnLines(False, None, n_out, k, float("nan"), why), None, None
+
+    if pole_issue:
+        return undetermined(pole_issue)
+    if not np.all(np.isfinite(Lv)):
+        return undetermined("L is not finite on a line (a pole of the loop on the circle)")
+    rd = 1.0 + Lv
+    if np.any(rd == 0):
+        return undetermined("1 + L = 0 on a line: a closed-loop pole on the unit circle")
+    shift = 0
+    if den is not None:
+        Yv = np.asarray(den, complex).ravel()[o]
+        if Yv.size != f.size or not np.all(np.isfinite(Yv)) or np.any(Yv == 0):
+            return undetermined("the controller's denominator factor is zero or not finite on a line")
+        rd = rd * Yv
+        shift = n_out
+    k = _k_at_one(f, Lv if den is None else rd)
+    w, why, step = _winding(f, rd, k, max_step_deg, end_deg)
+    if w is not None:
+        return NyquistOnLines(True, w + shift, n_out, k, float(step)), rd[inv], w
+    if ref is not None and ref[1] is not None:
+        rr = np.asarray(ref[0], complex).ravel()[o]
+        if rr.size == f.size and np.all(np.isfinite(rr)) and np.all(rr != 0):
+            kr = _k_at_one(f, rr)
+            w2, why2, step2 = _winding(f, rd / rr, k - kr, max_step_deg, end_deg)
+            if w2 is not None:
+                return (NyquistOnLines(True, int(ref[1]) + w2 + shift, n_out, k, float(step2),
+                                       f"relative to the reference loop ({why})"), rd[inv], int(ref[1]) + w2)
+            why = f"{why}; relative to the reference loop: {why2}"
+    return undetermined(why, k)
+
+
+def nyquist_on_lines(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_STEP_DEG,
+                     end_deg: float = NYQUIST_END_DEG, den=None, ref=None) -> NyquistOnLines:
+    return _nyquist_core(freq_hz, L, ctrl_poles, max_step_deg, end_deg, den, ref)[0]
+
+
+nyquist_on_lines.__doc__ = _nyquist_core.__doc__
