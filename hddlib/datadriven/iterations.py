@@ -24,6 +24,7 @@ weights over the design grid (Hz): ``var = sum_k w_k S(f_k) |H(f_k)|^2``.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,10 +35,18 @@ from ._blas import one_blas_thread
 from .conditions import Loop, denominator_coefs, numerator_coefs
 from .conic import ConicProgram, DesignError, SolveInfo
 from .factorizations import normalize_factors
+from .grids import _nyquist_core
 from .lifted_ipm import Lifting
 
 __all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult", "run_mixed",
-           "trapezoid_weights", "certify_iterate", "certify_result"]
+           "trapezoid_weights", "certify_iterate", "certify_result", "certify_nyquist", "DesignStoppedWarning"]
+
+
+class DesignStoppedWarning(UserWarning):
+    """A design ended before its last iteration: an iteration ``k > 1`` failed (a solver failure,
+    a failed re-check of :func:`certify_iterate`, or the Nyquist test of :func:`certify_nyquist`)
+    and the design returns its last certified iterate. The message and the result's
+    ``stop_reason`` say which iteration failed and why."""
 
 
 def trapezoid_weights(freq_hz: np.ndarray) -> np.ndarray:
@@ -149,12 +158,29 @@ class MixedProblem:
     stab_delta: float = 0.05
     monitors: list = field(default_factory=list)
     # "auto": each program by the lifted interior-point method (lifted_ipm), Clarabel for a
-    # program it hands back or whose answer fails the re-check; "clarabel": Clarabel only
+    # program it hands back or whose answer fails the re-check; "clarabel": Clarabel only;
+    # "lifted": the lifted method only, no fallback (a program it hands back is a DesignError)
     solver: str = "auto"
+    # rho -> {loop name: poles (z-plane) of that loop's controller K = X/Y}, exact (roots of the
+    # controller's denominator polynomial, i.e. eigenvalues of its companion matrix). With it
+    # every iterate is certified by the Nyquist criterion on the lines (certify_nyquist); the
+    # designs of hddlib.datadriven set it. None: no Nyquist certificate.
+    ctrl_poles: Callable | None = None
+    # {loop name: poles of the initial controller K0 of that loop}: with ctrl_poles set, K0 (its
+    # factors init[loop], or the channel values Z0) is checked by the same test before iterating.
+    init_poles: dict | None = None
+    # "raise": an iteration that fails raises DesignError; "stop": an iteration k > 1 that fails
+    # ends the design with the certified iterates before it (MixedResult.stop_reason, and a
+    # DesignStoppedWarning unless quiet_stop(error, n_certified) says the stop is a stopping rule)
+    on_failure: str = "raise"
+    quiet_stop: Callable | None = None
 
     def __post_init__(self) -> None:
-        if self.solver not in ("auto", "clarabel"):
-            raise ValueError(f"solver must be 'auto' or 'clarabel', got {self.solver!r}")
+        if self.solver not in ("auto", "clarabel", "lifted"):
+            raise ValueError(f"solver must be 'auto' or 'clarabel' (or 'lifted': the lifted interior-point method "
+                             f"only, no fallback), got {self.solver!r}")
+        if self.on_failure not in ("raise", "stop"):
+            raise ValueError(f"on_failure must be 'raise' or 'stop', got {self.on_failure!r}")
         if self.condition not in ("I", "II"):
             raise ValueError(f"condition must be 'I' (Theorem IV.1) or 'II' (Karimi & Kammer), got {self.condition!r}")
         if int(self.n_iter) != self.n_iter or self.n_iter < 1:
@@ -182,13 +208,21 @@ class IterationRecord:
     solves: int = 1
     etas: dict = field(default_factory=dict)  # H2 bounds imposed at this iteration
     slacks: dict = field(default_factory=dict)  # relative violation allowed by the exact penalty (0 = met)
+    # loop name -> list of NyquistOnLines per plant (certify_nyquist; empty without problem.ctrl_poles)
+    nyquist: dict = field(default_factory=dict)
 
 
 @dataclass
 class MixedResult:
+    """Every certified iterate of :func:`run_mixed`. ``stop_reason``: why the iteration ended
+    before ``problem.n_iter`` (the failed iteration's :class:`DesignError` text; ``None`` when it
+    ran to the end or its stopping rule), ``stop_error`` that error."""
+
     problem: MixedProblem
     records: list
     seconds: float
+    stop_reason: str | None = None
+    stop_error: DesignError | None = None
 
     @property
     def rho(self) -> np.ndarray:
@@ -339,8 +373,20 @@ def _outside_root_angles(ser: np.ndarray, rho: np.ndarray) -> np.ndarray:
 def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn=None) -> MixedResult:
     """Run the iteration of Fig. 2 for ``problem.n_iter`` iterations; return every iterate.
 
+    Every iterate is certified before it is kept: :func:`certify_iterate` (its own conditions,
+    Eqs. 30, 38-39) and, when ``problem.ctrl_poles`` is set, the Nyquist criterion on the lines
+    (:func:`certify_nyquist`). The initial controller is checked by the same Nyquist test first
+    (``problem.init_poles``; a failure is a ``ValueError`` naming K0). A stage-1 solve whose
+    margin is not positive is used to renormalise the retry (Eq. 41) only if it passes the Nyquist
+    test: a destabilising controller would make the normalised factors unstable and every later
+    certificate relative to it void.
+
     Raises :class:`DesignError` (with the solver status, the iteration and the stage) when a step is
-    infeasible or fails, including stage 1 ending with a non-positive condition margin.
+    infeasible or fails, including stage 1 ending with a non-positive condition margin. With
+    ``problem.on_failure == "stop"`` a failure at an iteration ``k > 1`` instead ends the design:
+    the result holds the certified iterates before it, ``stop_reason`` says why, and a
+    :class:`DesignStoppedWarning` is issued (unless ``problem.quiet_stop`` says the stop is the
+    design's stopping rule).
 
     Runs with one BLAS thread (``hddlib.datadriven._blas``: faster at this size, and the same
     iterates whatever the thread setting).
@@ -348,15 +394,112 @@ def run_mixed(problem: MixedProblem, callback: Callable | None = None, _solve_fn
     return _run_mixed(problem, callback, _solve_fn)
 
 
+def _loop_L(loop: Loop, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """``L_i = G_i K = (N_i X) / (M_i Y)`` on the lines, ``(l, F)`` (``G_i = N_i / M_i``, ``K = X/Y``;
+    for several plant inputs the scalar ``G_i K = det(I + K G_i) - 1``)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.einsum("lif,if->lf", loop.fac.N, np.asarray(X, complex)) / (loop.fac.M * np.asarray(Y, complex)[None])
+
+
+def certify_nyquist(problem: MixedProblem, rho: np.ndarray | None = None, factors: dict | None = None,
+                    poles: dict | None = None, ref: dict | None = None) -> tuple[dict, list]:
+    """The Nyquist criterion on the lines for every loop of ``problem`` (plants: the loops'
+    unnormalised factors, ``G_i = N_i / M_i``).
+
+    Either ``rho`` (an iterate: factors ``lp.factors(BZ rho)``, poles ``problem.ctrl_poles(rho)``)
+    or ``factors`` (loop -> ``(X, Y)`` on the lines) with ``poles`` (loop -> controller poles).
+    Each loop listed in the poles passes when, for every plant, the winding number of ``1 + G_i K``
+    about the origin equals the number of controller poles outside the unit circle
+    (:func:`hddlib.datadriven.grids.nyquist_on_lines`, which also says when the lines do not
+    determine it). ``ref``: loop -> ``(L, windings)`` of a controller already certified on the same
+    lines (the iteration passes the previous iterate): where the lines do not resolve ``1 + L``
+    itself the winding is counted relative to it. Returns ``(results, failures)``: ``results``
+    loop -> list of :class:`~hddlib.datadriven.grids.NyquistOnLines` per plant, ``failures`` a
+    list of ``("nyquist", description)`` (empty: certified on the lines).
+    """
+    results, failures, _ = _nyquist(problem, rho, factors, poles, ref)
+    return results, failures
+
+
+def _nyquist(problem, rho=None, factors=None, poles=None, ref=None, use_den=True):
+    """:func:`certify_nyquist` and the ``ref`` for the next call (loop -> ``(values, windings)``).
+
+    With ``use_den`` the controller factor ``Y`` (whose zeros are the controller's poles) is
+    passed as the denominator: the lines then resolve ``(1 + L) Y = P / M`` and the poles count
+    exactly (see :func:`~hddlib.datadriven.grids.nyquist_on_lines`)."""
+    if rho is not None:
+        if problem.ctrl_poles is None:
+            return {}, [], ref
+        rho = np.asarray(rho, float)
+        poles = problem.ctrl_poles(rho)
+        Z = problem.BZ @ rho
+        factors = {name: lp.factors(Z) for name, lp in problem.loops.items()}
+    results, failures, new_ref = {}, [], {}
+    for name, pl in (poles or {}).items():
+        lp = problem.loops[name]
+        X, Y = factors[name]
+        L = _loop_L(lp, X, Y)
+        rv, rw = (ref or {}).get(name, (None, None))
+        out = [_nyquist_core(problem.freq_hz, L[i], pl, den=Y if use_den else None,
+                             ref=None if rv is None or rv[i] is None else (rv[i], rw[i])) for i in range(L.shape[0])]
+        res = [o[0] for o in out]
+        results[name] = res
+        # a plant whose winding the lines do not determine keeps its previous reference
+        new_ref[name] = ([o[1] if o[2] is not None or rv is None else rv[i] for i, o in enumerate(out)],
+                         [o[2] if o[2] is not None or rw is None else rw[i] for i, o in enumerate(out)])
+        bad = [i for i, r in enumerate(res) if not r.ok]
+        if bad:
+            failures.append(("nyquist", f"loop {name!r}: the controller fails the Nyquist test on the lines for "
+                             f"{len(bad)} of {len(res)} plant(s) (plant {bad[0]}: {res[bad[0]].describe()})"))
+    return results, failures, new_ref
+
+
+def _check_initial(problem: MixedProblem) -> dict | None:
+    """Nyquist test of the initial controller (``problem.init`` factors, else the channel values
+    ``problem.Z0``) before any solve; ``ValueError`` naming K0 when it fails. Returns the
+    reference for the first iterate's test (``None`` when not checked)."""
+    if problem.init_poles is None or problem.ctrl_poles is None:
+        return None
+    factors = {}
+    for name, lp in problem.loops.items():
+        if name in problem.init and problem.init[name] is not None:
+            factors[name] = tuple(np.asarray(a, complex) for a in problem.init[name])
+        elif problem.Z0 is not None:
+            factors[name] = lp.factors(np.asarray(problem.Z0, complex))
+    poles = {n: p for n, p in problem.init_poles.items() if n in factors}
+    # K0's factors here are (K0, 1): Y = 1 does not carry K0's poles, so 1 + L itself is resolved
+    _, failed, ref = _nyquist(problem, factors=factors, poles=poles, use_den=False)
+    if failed:
+        raise ValueError("the initial controller K0 does not stabilise the plants on the measured lines (Nyquist "
+                         f"criterion): {failed[0][1]}; the factorisation (Eqs. 7-8) needs a stabilising K0: lower "
+                         "its gain, check its sign, or pass K0=None for the initial controller of the data")
+    return ref
+
+
 def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> MixedResult:
     t_start = time.perf_counter()
+    ref = _check_initial(problem)
+    records: list[IterationRecord] = []
+    try:
+        _iterate(problem, callback, _solve_fn, records, ref)
+    except DesignError as e:
+        if problem.on_failure != "stop" or not records or (e.iteration is not None and e.iteration <= 1):
+            raise
+        res = MixedResult(problem, records, time.perf_counter() - t_start, str(e), e)
+        if problem.quiet_stop is None or not problem.quiet_stop(e, len(records)):
+            warnings.warn(f"the design stopped at {e}; it returns the last certified iterate (iteration "
+                          f"{records[-1].k} of {problem.n_iter})", DesignStoppedWarning, stacklevel=3)
+        return res
+    return MixedResult(problem, records, time.perf_counter() - t_start)
+
+
+def _iterate(problem: MixedProblem, callback: Callable | None, _solve_fn, records: list, nyq_ref) -> None:
     f = problem.freq_hz
     V = problem.BZ.shape[0]
     n_coef = problem.BZ.shape[2]
     w = quad_weights(problem)
     dm = w > 0
     Fd = int(dm.sum())
-    records: list[IterationRecord] = []
     Z_prev = None
     rho_prev = None
     k = 0
@@ -411,7 +554,7 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
             r_s = np.repeat(np.clip(s_v, 1e-3, 1e3) / s_v, F)[:, None]
             prog.add_zero(np.concatenate([rows_c, rows_ci]), np.concatenate([vals_re * r_s, vals_im * r_s]),
                           np.zeros(2 * V * F))
-            if problem.solver == "auto":  # the structure the lifted interior-point method exploits
+            if problem.solver in ("auto", "lifted"):  # the structure the lifted interior-point method exploits
                 Bre = np.stack([B.real, B.imag], axis=2).transpose(1, 0, 2, 3).reshape(F, 2 * V, n_coef)
                 prog.lifting = Lifting(zcols=zc, rcols=o_rho + np.arange(n_coef), B=Bre,
                                        zero_rows=np.arange(2 * V * F))
@@ -636,7 +779,28 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
             if stage1_tries < problem.stage1_retries:
                 # Stage 1 again, normalised by this solution (Eq. 41): the rotation F of Lemma
                 # VI.0.1 is refined, which usually turns a slightly negative margin positive.
+                # Never by a solution the Nyquist test shows destabilising: it makes the factors
+                # unstable, and a positive margin relative to it certifies nothing (seen: an
+                # order-2 design unstable on every true plant, radius 1.45). A solution whose
+                # winding the lines do not determine may serve (the SIMO condition-II designs
+                # of the book need it: 1 + L turns by 120 deg between two 95 Hz lines near
+                # crossover at the first solve); the iterate that is kept must pass the test
+                # itself, with its winding determined.
+                nq_res, _, nq_new = _nyquist(problem, x[o_rho:o_rho + n_coef], ref=nyq_ref)
+                nq_fail = [(nm, i, r) for nm, rs in nq_res.items() for i, r in enumerate(rs)
+                           if r.determined and not r.ok]
+                if nq_fail:
+                    nm, i, r = nq_fail[0]
+                    nq_fail = [("nyquist", f"loop {nm!r}, plant {i}: {r.describe()}")]
+                    raise DesignError(
+                        "the H-infinity constraints cannot be met by this controller parameterisation with a "
+                        f"certified controller: stage-1 solve {stage1_tries + 1} has condition-{problem.condition} "
+                        f"margin {margin:.3g} <= 0 and fails the Nyquist test on the lines ({nq_fail[0][1]}), so "
+                        "it cannot serve as the normalisation of a retry (Eq. 41); relax the bounds, raise the "
+                        "order or start from another K0", f"{info.status}, margin {margin:.3g} <= 0; failed check: "
+                        "nyquist", k, stage, margin=stage1_last[0])
                 stage1_tries += 1
+                nyq_ref = nq_new if problem.ctrl_poles is not None else nyq_ref
                 rho_prev = x[o_rho:o_rho + n_coef]
                 Z_prev = problem.BZ @ rho_prev
                 k -= 1
@@ -653,16 +817,19 @@ def _run_mixed(problem: MixedProblem, callback: Callable | None, _solve_fn) -> M
                               {n_: v for n_, v in etas.items() if any(t.name == n_ for t in problem.constraints)},
                               {n_: float(x[o_]) for n_, o_ in slack_cols.items()})
         failed = certify_iterate(problem, rec, loops, rho_prev if Z_prev is not None else None)
+        if not failed:
+            rec.nyquist, failed, nq_new = _nyquist(problem, rho, ref=nyq_ref)
         if failed:
             name, what = failed[0]
             raise DesignError(f"iteration {k} (stage {stage}): the solver's answer fails its own conditions on "
                               f"re-evaluation: {what}", f"{info.status}; failed check: {name}", k, stage)
         records.append(rec)
+        if problem.ctrl_poles is not None:
+            nyq_ref = nq_new
         if callback is not None:
             callback(rec)
         Z_prev = Z
         rho_prev = rho
-    return MixedResult(problem, records, time.perf_counter() - t_start)
 
 
 #: Re-evaluation tolerances of :func:`certify_iterate` (relative). The solver stops at a gap and
