@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..frequency import evaluate
 from ..validation import check_frf, check_int, check_positive, check_real, check_real_array, check_Ts
 from ._blas import one_blas_thread
 from .conditions import Loop
@@ -342,6 +341,22 @@ def _factors(f, G, Ts, k0):
             factorize_with_controller(f, G[:, :1], Ts, k0[None], check_grid=False))
 
 
+def den_poles(den) -> np.ndarray:
+    """Poles (z-plane) of a transfer function with denominator ``den`` in ``z^-1`` (lowest power
+    first): the eigenvalues of its companion matrix (``numpy.roots``). A vanishing leading
+    coefficient (an improper controller, a pole at infinity) is returned as ``inf``."""
+    c = np.asarray(den, float).ravel()
+    top = float(np.max(np.abs(c))) if c.size else 0.0
+    if top == 0 or abs(c[0]) <= 1e-14 * top:
+        return np.array([np.inf])
+    return np.roots(c).astype(complex)
+
+
+def _lti_poles(K) -> np.ndarray:
+    """Poles of a python-control controller: eigenvalues of its state-space realisation."""
+    return np.asarray(control.ss(K).poles(), complex)
+
+
 def _k_on(K, f, Ts):
     zz = np.exp(2j * np.pi * np.asarray(f, float) * Ts)
     return np.asarray(K(zz), complex).ravel()
@@ -424,6 +439,14 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
                         init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol, solver=solver)
     prob.monitors = [e_s]
     prob.Z0 = _initial_channels(k0, "simo")
+
+    def ctrl_poles(rho, par=par):  # K_bar = X/Y (Eq. 42) and K_v = X_1/(Y + z^-1 X_2) (Eq. 43)
+        qx, qy = par.split(rho)
+        ys = np.concatenate([qy, [0.0]]) + np.concatenate([[0.0], qx[1]])
+        return {"dual": den_poles(np.convolve([1.0, -1.0], qy)), "single": den_poles(np.convolve([1.0, -1.0], ys))}
+
+    prob.ctrl_poles = ctrl_poles
+    prob.init_poles = {"dual": _lti_poles(K0), "single": _lti_poles(K0)}
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep real
     # integral action: conditions on the controller alone, on the whole circle.
     _set_controller_conditions(prob, par, Ts, {2: 1.0, 1: "zinv"}, ki0=_integral_gain(K0))
@@ -582,11 +605,22 @@ def _stop_callback(prob: MixedProblem, stop_rtol, callback):
     return cb
 
 
+def _is_stopping_rule(stop_rtol):
+    """The documented early end of :func:`_run`: with ``stop_rtol`` set, a stage-3 iterate whose
+    controller-only certificate fails after at least three certified iterations."""
+    def quiet(e, n_certified):
+        return stop_rtol is not None and e.stage == 3 and n_certified >= 3 and "ctrl:" in str(e.status)
+    return quiet
+
+
 def _run(prob: MixedProblem, stop_rtol, callback):
     """:func:`run_mixed` with the stopping rule. With ``stop_rtol`` set, an iterate whose
     certificate fails on a controller-only condition (a compensator pole leaving its stated
     circle) after at least three certified iterations also ends the iteration: the certified
-    iterates are kept and the reason is returned. Returns ``(MixedResult, reason or None)``."""
+    iterates are kept and the reason is returned. Any other failure at an iteration ``k > 1``
+    also keeps the certified iterates (``prob.on_failure = "stop"``), with a
+    :class:`~hddlib.datadriven.iterations.DesignStoppedWarning`. Returns
+    ``(MixedResult, reason or None)``."""
     recs = []
     inner = _stop_callback(prob, stop_rtol, callback)
 
@@ -595,9 +629,12 @@ def _run(prob: MixedProblem, stop_rtol, callback):
         if inner is not None:
             inner(rec)
 
+    prob.on_failure = "stop"
+    prob.quiet_stop = _is_stopping_rule(stop_rtol)
     t0 = time.perf_counter()
     try:
-        return run_mixed(prob, callback=cb), None
+        res = run_mixed(prob, callback=cb)
+        return res, getattr(res, "stop_reason", None)
     except DesignError as e:
         if stop_rtol is None or e.stage != 3 or len(recs) < 3 or "ctrl:" not in str(e.status):
             raise
@@ -668,6 +705,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       init={}, condition=condition, n_iter=n_iter, design_mask=mask, tol=tol, solver=solver)
     _set_controller_conditions(p1, pv, Ts, {1: 1.0}, ki0=_integral_gain(K0))
     p1.Z0 = _initial_channels(k0, "kv")
+    p1.ctrl_poles = lambda rho: {"single": den_poles(np.convolve([1.0, -1.0], pv.split(rho)[1]))}
+    p1.init_poles = {"single": _lti_poles(K0)}
     r1, why1 = _run(p1, stop_rtol, callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
@@ -682,6 +721,10 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                       design_mask=mask, tol=tol, solver=solver)
     _set_controller_conditions(p2, pm, Ts, {1: 1.0}, ki0=None)  # K_m stable as well (no integrator)
     p2.Z0 = _initial_channels(k0, "km")
+    kv_poles = den_poles(np.convolve([1.0, -1.0], pv.split(r1.rho)[1]))
+    # K_bar = X_bar/Y_bar with Y_bar = Y_v Y_m: the poles of K_v and of K_m
+    p2.ctrl_poles = lambda rho: {"dual": np.concatenate([kv_poles, den_poles(pm.split(rho)[1])])}
+    p2.init_poles = {"dual": kv_poles}
     r2, why2 = _run(p2, stop_rtol, callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
@@ -736,24 +779,66 @@ def _closed_loop_poles(P: control.StateSpace, K: control.StateSpace) -> np.ndarr
     return np.linalg.eigvals(A)
 
 
+def _true_maps(P: control.StateSpace, K: control.StateSpace, loop: str) -> dict:
+    """Every closed loop of :func:`closed_loops_frf` as a state space (``u = K e``, ``e = r - y``,
+    ``y = P (u + w)``; signs dropped as there): ``P`` is ``G_v`` (single) or ``[G_v G_m]`` (dual),
+    ``K`` is ``K_v`` or ``K_bar``. ``Y_r_y<c>`` needs the actuator blocks: built as
+    ``G_c U_r_u<c>`` from the columns of ``P``."""
+    m = P.ninputs
+    one = control.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)), P.dt)
+    eye = control.ss(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((m, 0)), np.eye(m), P.dt)
+    S = control.feedback(one, P * K)
+    Ew = control.feedback(P, K)        # S P (1 x m)
+    Ur = control.feedback(K, P)        # K S (m x 1)
+    Uw = control.feedback(K * P, eye)  # K S P (m x m)
+    out = {"S": S, "T": control.feedback(P * K, one), "E_w_e": Ew, "U_r_u": Ur, "U_w_u": Uw}
+    for c in range(m):
+        out[f"E_w{c}_e"] = Ew[0, c]
+        out[f"U_r_u{c}"] = Ur[c, 0]
+        out[f"Y_r_y{c}"] = P[0, c] * Ur[c, 0]
+        for d in range(m):
+            out[f"U_w{d}_u{c}"] = Uw[c, d]
+    return out
+
+
+def _constant_weight(spec: HinfSpec, f: np.ndarray):
+    """The weight of ``spec`` as a constant (scalar or matrix), or ``None`` if it varies over ``f``."""
+    if not callable(spec.weight):
+        wa = np.asarray(spec.weight)
+        return wa if wa.ndim == 2 else abs(float(wa))
+    wa = np.broadcast_to(np.abs(np.asarray(spec.weight_on(f))), f.shape)
+    return float(wa[0]) if np.all(wa == wa[0]) else None
+
+
 @one_blas_thread
 def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, density: int = 10) -> dict:
-    """Check a design with the true models (never used in the design).
+    """Check a design with the true models (never used in the design), up to Nyquist.
 
     For every plant (``DualStagePlant`` with ``vcm_d``, ``pzt_d``) and both loops: the largest
-    closed-loop pole radius of the Fig. 3 implementation, and every H-infinity constraint on a
-    linear grid ``density`` times denser than ``freq_hz`` over the same band. Returns a dict with
-    ``max_pole_radius`` (per loop), ``hinf_worst`` (label -> worst sigma(W H), should be < 1),
-    ``worst_hinf`` and ``worst_label``.
+    closed-loop pole radius of the Fig. 3 implementation (eigenvalues of the closed-loop ``A``,
+    every internal mode), and every H-infinity constraint over the **whole** unit circle: for a
+    constant weight (the weights of Eqs. 45-49, :func:`default_weights`) the exact peak of
+    ``sigma(W H)`` by :func:`hddlib.lti.peak_gain` (level sets, cannot step over a resonance); for
+    a frequency-dependent weight on a linear grid ``density`` times denser than ``freq_hz``,
+    extended from the first line to Nyquist. Returns a dict with ``max_pole_radius`` (per loop),
+    ``pole_radii``, ``hinf_worst`` (label -> worst sigma(W H) over the plants, should be < 1),
+    ``hinf_freq_hz`` (where), ``hinf_method`` (label -> ``"exact"`` or ``"dense lines to
+    Nyquist"``), ``worst_hinf``, ``worst_label`` and ``dense_freq_hz`` (the grid).
     """
+    from .. import lti
+
     ctrl = design.controller
     Ts = ctrl.Ts
     f = np.asarray(freq_hz, float)
-    fd = np.linspace(f[0], f[-1], density * (f.size - 1) + 1)
+    step = (f[-1] - f[0]) / max(density * (f.size - 1), 1)
+    f_top = 0.5 / Ts * (1 - 1e-9)
+    fd = np.arange(f[0], f_top, step) if step > 0 else f.copy()
+    fd = np.unique(np.concatenate([fd, [f_top]]))
     W = list(weights if weights is not None else default_weights())
     radii = {"single": [], "dual": []}
     Kv, Kb = ctrl.kv_ss(), ctrl.kbar_ss()
-    Gv, Gm = [], []
+    hw = {s_.label or f"{s_.loop}:{s_.tf}": (0.0, float("nan")) for s_ in W}
+    how = {}
     for p in plants:
         vd = control.ss(p.vcm_d.A, p.vcm_d.B * VCM_UNIT, p.vcm_d.C, p.vcm_d.D * VCM_UNIT, Ts)
         dual_p = control.ss(np.block([[vd.A, np.zeros((vd.nstates, p.pzt_d.nstates))],
@@ -762,13 +847,30 @@ def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, densi
                             np.hstack([vd.C, p.pzt_d.C]), np.hstack([vd.D, p.pzt_d.D]), Ts)
         radii["single"].append(float(np.max(np.abs(_closed_loop_poles(vd, Kv)))))
         radii["dual"].append(float(np.max(np.abs(_closed_loop_poles(dual_p, Kb)))))
-        Gv.append(evaluate(vd, fd))
-        Gm.append(evaluate(p.pzt_d, fd))
-    Gv, Gm = np.array(Gv), np.array(Gm)
-    hw = hinf_on_grid(ctrl, fd, Gv, Gm, W)
-    worst_label = max(hw, key=hw.get)
+        maps = {"single": _true_maps(vd, Kv, "single"), "dual": _true_maps(dual_p, Kb, "dual")}
+        for spec in W:
+            label = spec.label or f"{spec.loop}:{spec.tf}"
+            H = maps[spec.loop][spec.tf]
+            wc = _constant_weight(spec, fd)
+            if wc is not None and np.ndim(wc) == 2 and spec.tf in ("U_r_u", "U_w_u"):
+                pk = lti.peak_gain(control.ss(np.zeros((0, 0)), np.zeros((0, wc.shape[1])),
+                                              np.zeros((wc.shape[0], 0)), wc, Ts) * H, stable_only=False)
+                val, fr, how[label] = pk.value, pk.freq_hz, "exact"
+            elif wc is not None:
+                scale = float(np.linalg.norm(wc)) if np.ndim(wc) == 2 else abs(float(wc))
+                pk = lti.peak_gain(H, stable_only=False)
+                val, fr, how[label] = pk.value * scale, pk.freq_hz, "exact"
+            else:
+                r = _sigma_weighted(lti.freqresp(H, fd)[None], spec, fd)[0]
+                j = int(np.argmax(r))
+                val, fr, how[label] = float(r[j]), float(fd[j]), "dense lines to Nyquist"
+            if val > hw[label][0] or not np.isfinite(hw[label][1]):
+                hw[label] = (float(val), float(fr))
+    hinf = {k: v[0] for k, v in hw.items()}
+    worst_label = max(hinf, key=hinf.get)
     return {"max_pole_radius": {k: max(v) for k, v in radii.items()}, "pole_radii": radii,
-            "hinf_worst": hw, "worst_hinf": hw[worst_label], "worst_label": worst_label, "dense_freq_hz": fd}
+            "hinf_worst": hinf, "hinf_freq_hz": {k: v[1] for k, v in hw.items()}, "hinf_method": how,
+            "worst_hinf": hinf[worst_label], "worst_label": worst_label, "dense_freq_hz": fd}
 
 
 def closed_loops_frf(ctrl: DecouplingController, f, Gv, Gm) -> dict:
@@ -822,68 +924,80 @@ def hinf_on_grid(ctrl: DecouplingController, f, Gv, Gm, weights) -> dict:
     return {W.label or f"{W.loop}:{W.tf}": float(np.max(_sigma_weighted(cl[W.loop][W.tf], W, f))) for W in weights}
 
 
-def _crossings(x, y):
-    """Indices i where the sign of y changes between i and i+1, with linear-interpolated x."""
-    s = np.sign(y)
-    idx = np.where(s[:-1] * s[1:] < 0)[0]
-    t = y[idx] / (y[idx] - y[idx + 1])
-    return idx, x[idx] + t * (x[idx + 1] - x[idx]), t
+#: Label of every margin figure computed from FRF lines (:func:`margins_from_frf`).
+ON_THE_LINES: str = "on the measured lines"
 
 
 def margins_from_frf(f, L) -> dict:
-    """Sensitivity peak, gain and phase margins and their frequencies from open-loop FRF data.
+    """Sensitivity peak, gain and phase margins and every crossover, **on the measured lines**.
 
-    ``L``: ``(l, F)``. Per plant: peak of ``|1/(1+L)|`` (dB); phase margin = smallest
-    ``180 + angle(L)`` (deg, wrapped to (-180, 180]) over the gain crossovers, ``w_PM`` its
-    crossover (the first one, the bandwidth); gain margin = smallest ``-20 log|L|`` over the phase
-    crossovers (phase = -180 mod 360) with ``|L| < 1``, ``w_GM`` its frequency. Worst case over
-    plants as Eqs. 61-65. Returns per-plant arrays and the worst values.
+    ``L``: ``(l, F)`` open-loop FRF values of ``l`` plants on the lines ``f`` (Hz). Per plant, the
+    figures of :func:`hddlib.lti.frf_margins` with python-control's conventions
+    (``control.stability_margins``): the phase margin ``mod(angle L, 360) - 180`` (deg) at the
+    gain crossover with the smallest ``|PM|``, negative when ``L`` passes above ``-1`` (an unstable
+    loop); the gain margin ``-20 log10 |L|`` (dB) at the phase crossover whose ``|L|`` is closest
+    to 1 in the log sense, negative when that crossover has ``|L| > 1``; ``inf`` without a phase
+    crossover. Crossovers are found between adjacent lines by linear interpolation (of ``log|L|``
+    and of the unwrapped phase): nothing between the lines is seen, hence the label.
+
+    Returns a dict of per-plant arrays ``peak_db`` (of ``|1/(1+L)|`` on the lines), ``gm_db``,
+    ``pm_deg`` (``nan`` when a plant has no gain crossover on the lines: not measured), ``f_gm``,
+    ``f_pm`` (Hz of the deciding crossovers), per-plant tuples of every crossover
+    ``gain_crossovers_hz`` / ``gain_crossovers_pm_deg`` and ``phase_crossovers_hz`` /
+    ``phase_crossovers_gm_db``, ``label`` (:data:`ON_THE_LINES`), and ``worst`` (Eqs. 61-65):
+    the largest peak, the smallest GM and PM over the plants, each with the frequency and the
+    plant (``plant_gm``, ``plant_pm``, ``plant_peak``) of that same plant's crossover.
 
     Raises ``TypeError`` for real (magnitude-only) ``L`` and ``ValueError`` for a bad grid (at
     least 2 increasing frequencies), an ``L`` whose last axis is not ``len(f)``, or non-finite
     values (a NaN would drop crossings silently).
     """
+    from .. import lti
+
     f, L = check_frf(f, L, None, "L", layout="population")
     if f.size < 2:
         raise ValueError("f must hold at least 2 frequencies to locate crossovers")
-    out = {"peak_db": [], "gm_db": [], "pm_deg": [], "f_gm": [], "f_pm": []}
+    L = L[:, 0] if L.ndim == 3 else L
+    keys = ("peak_db", "gm_db", "pm_deg", "f_gm", "f_pm", "gain_crossovers_hz", "gain_crossovers_pm_deg",
+            "phase_crossovers_hz", "phase_crossovers_gm_db")
+    out = {k: [] for k in keys}
     for Li in L:
         out["peak_db"].append(float(np.max(20 * np.log10(np.abs(1 / (1 + Li))))))
-        mag = 20 * np.log10(np.abs(Li))
-        idx, fx, t = _crossings(f, mag)
-        pms, fpm = [], []
-        for i, ff, tt in zip(idx, fx, t):
-            z = Li[i] * (1 - tt) + Li[i + 1] * tt
-            pms.append(abs(np.degrees(np.angle(-z))))  # angular distance of L from -1
-            fpm.append(ff)
-        if pms:
-            out["pm_deg"].append(float(np.min(pms)))
-            out["f_pm"].append(float(fpm[0]))
-        else:
-            out["pm_deg"].append(np.nan)
-            out["f_pm"].append(np.nan)
-        # phase crossovers: Im(L) = 0 with Re(L) < 0
-        idx, fx, t = _crossings(f, np.imag(Li))
-        gms, fgm = [], []
-        for i, ff, tt in zip(idx, fx, t):
-            z = Li[i] * (1 - tt) + Li[i + 1] * tt
-            if np.real(z) < 0 and abs(z) < 1:
-                gms.append(-20 * np.log10(abs(z)))
-                fgm.append(ff)
-        if gms:
-            j = int(np.argmin(gms))
-            out["gm_db"].append(float(gms[j]))
-            out["f_gm"].append(float(fgm[j]))
-        else:
+        nz = Li != 0  # frf_margins needs nonzero values; a zero line has no crossover through it
+        m = lti.frf_margins(f[nz], Li[nz]) if np.count_nonzero(nz) >= 2 else None
+        if m is None:
             out["gm_db"].append(np.inf)
+            out["pm_deg"].append(np.nan)
             out["f_gm"].append(np.nan)
-    res = {k: np.array(v) for k, v in out.items()}
-    def _nanmin(x):
-        x = np.asarray(x, float)
-        return float(np.min(x[np.isfinite(x)])) if np.any(np.isfinite(x)) else float("nan")
+            out["f_pm"].append(np.nan)
+            for k in keys[5:]:
+                out[k].append(())
+            continue
+        out["gm_db"].append(float(m.gm_db))
+        out["f_gm"].append(float(m.gm_freq_hz))
+        out["pm_deg"].append(float(m.pm_deg) if np.isfinite(m.pm_deg) else np.nan)
+        out["f_pm"].append(float(m.pm_freq_hz) if np.isfinite(m.pm_deg) else np.nan)
+        out["gain_crossovers_hz"].append(tuple(m.gain_crossovers_hz))
+        out["gain_crossovers_pm_deg"].append(tuple(m.gain_crossovers_pm_deg))
+        out["phase_crossovers_hz"].append(tuple(m.phase_crossovers_hz))
+        with np.errstate(divide="ignore"):
+            out["phase_crossovers_gm_db"].append(tuple(float(20 * np.log10(g)) for g in m.phase_crossovers_gm))
+    res = {k: (np.array(out[k]) if k in keys[:5] else out[k]) for k in keys}
+    res["label"] = ON_THE_LINES
 
-    res["worst"] = {"peak_db": float(np.max(res["peak_db"])), "gm_db": float(np.min(res["gm_db"])),
-                    "pm_deg": _nanmin(res["pm_deg"]), "f_gm": _nanmin(res["f_gm"]), "f_pm": _nanmin(res["f_pm"])}
+    def _worst(x, fx, fn):
+        x = np.asarray(x, float)
+        ok = ~np.isnan(x)
+        if not ok.any():
+            return float("nan"), float("nan"), None
+        i = int(np.flatnonzero(ok)[fn(x[ok])])
+        return float(x[i]), float(fx[i]) if fx is not None else float("nan"), i
+
+    gm, fgm, igm = _worst(res["gm_db"], res["f_gm"], np.argmin)
+    pm, fpm, ipm = _worst(res["pm_deg"], res["f_pm"], np.argmin)
+    pk, _, ipk = _worst(res["peak_db"], None, np.argmax)
+    res["worst"] = {"peak_db": pk, "gm_db": gm, "pm_deg": pm, "f_gm": fgm, "f_pm": fpm,
+                    "plant_gm": igm, "plant_pm": ipm, "plant_peak": ipk, "label": ON_THE_LINES}
     return res
 
 
