@@ -42,14 +42,25 @@ from ..frequency import FRFData, check_Ts, db, log_grid
 from ._blas import one_blas_thread
 from .conditions import Loop
 from .factorizations import factorize_with_controller
-from .grids import DataSupport, DataSupportWarning, append_stability_lines, check_data_support
-from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult, run_mixed
+from .grids import (
+    DataSupport,
+    DataSupportError,
+    DataSupportWarning,
+    NyquistWarning,
+    append_stability_lines,
+    check_data_support,
+    nyquist_on_lines,
+)
+from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult
 from .parameterizations import ControllerParam
 from .strategies import (
+    ON_THE_LINES,
     _closed_loop_poles,
     _integral_gain,
+    _lti_poles,
     _run,
     _set_controller_conditions,
+    den_poles,
     initial_vcm_controller,
     margins_from_frf,
     stopping_rule,
@@ -144,6 +155,39 @@ def _nyquist_winding(f, G, K0, Ts) -> int:
     phi0 = ph[0] - d[np.argmin(np.abs(d))]
     phi_end = np.pi * np.round(ph[-1] / np.pi)
     return int(np.round((2 * (phi_end - phi0) - k * np.pi) / (2 * np.pi)))
+
+
+def _check_objective(W: list, N_d: np.ndarray, u_var_max, n_iter: int, f: np.ndarray, mask: np.ndarray) -> None:
+    """Name an objective that is unbounded, or bounds that no stable loop meets, before solving.
+
+    * **Unbounded**: with no measurement noise (``noise_psd`` zero on every design line), no
+      ``"KS"`` bound, no ``u_var_max`` and no ``"T"`` bound below 0 dB, the objective of Eq. 51
+      (run-out through ``S`` only) falls without bound as the controller gain grows (``S -> 0``,
+      ``T -> 1`` on every line): the iteration heads for infinite gain (``Y`` vanishing), where the
+      lines cannot show stability. Raised for ``n_iter >= 3`` (the iterations of stage 3 chase
+      it; stages 1-2 take one bounded step, Theorem IV.2).
+    * **Infeasible**: an ``"S"`` bound at or below 0 dB on every line. For a stable loop with a
+      strictly proper ``L`` Bode's sensitivity integral gives ``int_0^pi log|S| dw >= 0``: the
+      area below 0 dB must be paid back above it, so no stable loop meets the bound everywhere; a
+      design could meet it only on the lines, with ``|S| > 1`` between or beyond them, where the
+      data cannot show stability.
+    """
+    by = {spec.label: spec for spec in W}
+    if "S" in by:
+        ws = np.broadcast_to(np.asarray(by["S"].weight(f), float), f.shape)
+        if np.all(ws >= 1.0):
+            raise ValueError(f"bounds_db['S'] is at or below 0 dB on every line (at most {-20 * np.log10(ws.min()):.3g} "
+                             "dB): infeasible for a stable loop by Bode's sensitivity integral (int log|S| dw >= 0 "
+                             "for a stable, strictly proper loop: |S| < 1 everywhere is impossible); allow |S| above "
+                             "0 dB somewhere, e.g. the 6 dB of DEFAULT_BOUNDS_DB")
+    t_below_0db = "T" in by and np.any(np.asarray(by["T"].weight(f), float) > 1.0)
+    if (n_iter >= 3 and not np.any(N_d[mask] > 0) and "KS" not in by and u_var_max is None
+            and not t_below_0db):
+        raise ValueError("the H2 objective is unbounded: with no noise_psd (measurement noise through T), no "
+                         "bounds_db['KS'] and no u_var_max, the run-out variance through S falls without bound as "
+                         "the controller gain grows (S -> 0 on every line), and the iteration heads for infinite "
+                         "gain where the lines cannot show stability; give noise_psd, a 'KS' bound or u_var_max "
+                         "(or a 'T' bound below 0 dB somewhere)")
 
 
 def _weight_fn(name: str, b) -> Callable:
@@ -248,7 +292,12 @@ class SingleStageReport:
     frequencies over every plant and line (:func:`margins_from_frf`); ``peaks_db``: worst ``|H|``
     in dB of S, T, KS, GS on the lines; ``hinf_worst``: worst ``|W H|`` per bound (< 1 = met);
     ``controller_pole_radius``: largest modulus of the poles of ``K`` other than its integrator;
-    ``support``: the data-support check; ``seconds``: wall time.
+    ``support``: the data-support check; ``seconds``: wall time; ``stop_reason``: why the design
+    ended before ``n_iter`` iterations (the failed iteration and its check; ``stopped`` is the same
+    text, kept for the stopping rule's callers), ``None`` when it ran to the end or converged.
+    :meth:`summary` says when the data-support check failed (a design made with
+    ``require_data_support=False``) and when the design stopped early. Every margin and peak is
+    on the measured lines.
     """
 
     iterations: list
@@ -264,13 +313,20 @@ class SingleStageReport:
     order: int
     converged: bool = False
     stopped: str | None = None
+    stop_reason: str | None = None
 
     def summary(self) -> str:
         m = self.margins
-        return (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
-                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s wall; "
-                f"worst on the lines: GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
-                f"|S| peak {m['peak_db']:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
+        out = (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
+               f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s wall; "
+               f"worst on the lines: GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
+               f"|S| peak {m['peak_db']:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
+        if self.support is not None and not self.support.ok:
+            out += ("; DATA SUPPORT CHECK FAILED (designed with require_data_support=False): "
+                    + self.support.message())
+        if self.stop_reason:
+            out += f"; stopped early, last certified iterate kept: {self.stop_reason}"
+        return out
 
 
 @dataclass
@@ -374,6 +430,9 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
         ki0 = None
     _set_controller_conditions(prob, par, Ts, {1: 1.0}, ki0=ki0)
     prob.Z0 = np.stack([k0, one.astype(complex)])
+    # Nyquist certificate of K0 and of every iterate: K = q_x/((1 - z^-1) q_y), poles from q_y
+    prob.ctrl_poles = lambda rho: {"single": den_poles(np.convolve([1.0, -1.0], par.split(rho)[1]))}
+    prob.init_poles = {"single": _lti_poles(K0)}
     return prob, par, K0
 
 
@@ -382,7 +441,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
                         u_var_max: float | None = None, K0=None, stab_frf: FRFData | None = None,
                         n_iter: int = 8, alpha: float = 0.5, condition: str = "I", tol: float = DESIGN_TOL,
                         support: str = "warn", callback=None, stop_rtol: float | None = None,
-                        solver: str = "auto") -> SingleStageDesign:
+                        solver: str = "auto", require_data_support: bool = True) -> SingleStageDesign:
     """Fixed-order discrete controller for every plant of ``frf`` (Bagherieh & Horowitz, Eq. 57 form).
 
     Parameters
@@ -421,18 +480,31 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         Iterations of Fig. 2 (stage 1, 2, then 3), the factor pole of Eqs. 21-22, ``"I"``
         (Theorem IV.1) or ``"II"`` (Karimi & Kammer), the solver's tolerance.
     support : ``"warn"`` or ``"raise"``
-        What :func:`check_data_support` does when the lines cannot support a stability claim.
+        What :func:`check_data_support` does when the lines cannot support a stability claim and
+        ``require_data_support=False`` (``"raise"`` refuses as the default does).
+    require_data_support : bool, default True
+        Refuse (:class:`~hddlib.datadriven.grids.DataSupportError`, naming the failed check and
+        this keyword) when :func:`check_data_support` fails on the lines. ``False``: design anyway
+        with a :class:`DataSupportWarning`; ``report.summary()`` then says the check failed.
     callback : called with each :class:`hddlib.datadriven.iterations.IterationRecord`.
     stop_rtol : float, optional
         The stopping rule of the dual-stage designs (:func:`hddlib.datadriven.strategies.stopping_rule`):
         stop once the H2 objective changes by less than ``stop_rtol`` over two iterations with every
         H2 constraint met (at most ``n_iter`` iterations; ``report.converged``), or keep the
         certified iterates when the next one would put a pole of ``K`` outside its circle
-        (``report.stopped`` gives the reason). ``None``: exactly ``n_iter`` iterations, and such
-        an iterate raises :class:`DesignError`.
-    solver : ``"auto"`` or ``"clarabel"``
+        (``report.stopped`` gives the reason). ``None``: at most ``n_iter`` iterations.
+    solver : ``"auto"``, ``"clarabel"`` or ``"lifted"``
         ``"auto"``: the lifted interior-point method (:mod:`hddlib.datadriven.lifted_ipm`), Clarabel
-        for a program it hands back; ``"clarabel"``: Clarabel only (to cross-check a design).
+        for a program it hands back; ``"clarabel"``: Clarabel only (to cross-check a design);
+        ``"lifted"``: the lifted method only, no fallback (a program it hands back is a
+        :class:`DesignError`).
+
+    Every iterate is certified before it is kept (:func:`hddlib.datadriven.iterations.run_mixed`):
+    its own conditions and the Nyquist criterion on the lines, the poles of ``K`` counted from
+    ``q_y`` (:func:`hddlib.datadriven.grids.nyquist_on_lines`). An iteration ``k > 1`` that fails
+    (solver failure, failed re-check, Nyquist) ends the design: it returns the last certified
+    iterate with a :class:`~hddlib.datadriven.iterations.DesignStoppedWarning`, and
+    ``report.stop_reason`` says which iteration failed and why.
 
     Returns
     -------
@@ -446,8 +518,12 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     DataSupportError
         (a ValueError) With ``support="raise"``, when the lines cannot support a stability claim.
     DesignError
-        With the solver status when a step is infeasible or fails (e.g. bounds no controller of
-        this order meets on the data).
+        With the solver status when stage 1 is infeasible or fails (e.g. bounds no controller of
+        this order meets on the data), or when no stage-1 solution passes the Nyquist test.
+    ValueError
+        Also for an objective that is unbounded (no noise PSD, no ``"KS"`` bound, no
+        ``u_var_max``: towards infinite gain) or bounds no stable loop meets (``"S"`` at or below
+        0 dB on every line: Bode's sensitivity integral), named before any solve.
     """
     if support not in ("warn", "raise"):
         raise ValueError(f"support must be 'warn' or 'raise' (the check is never skipped), got {support!r}")
@@ -469,20 +545,26 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         G_all = np.concatenate([G_all, np.atleast_2d(stab_frf.response)], axis=1)
         o = np.argsort(f_all)
         f_all, G_all = f_all[o], G_all[:, o]
+    if not isinstance(require_data_support, bool | np.bool_):
+        raise TypeError(f"require_data_support must be True or False, got {require_data_support!r}")
     sup = check_data_support(f_all, G_all, Ts, action="report")
-    if not sup.ok:
-        if support == "raise":
-            from .grids import DataSupportError
-
-            raise DataSupportError(sup.message(), sup)
-        warnings.warn(sup.message(), DataSupportWarning, stacklevel=2)
+    # every argument is checked (and K0 by its poles and Nyquist) before the data-support verdict
     prob, par, K0 = single_stage_problem(frf, order, bounds_db, runout_psd, noise_psd, u_var_max, K0, stab_frf,
                                          n_iter, alpha, condition, tol, solver)
+    if not sup.ok:
+        if require_data_support or support == "raise":
+            raise DataSupportError("design_single_stage refuses: check_data_support failed on the lines: "
+                                   f"{sup.message()}. Measure the suggested lines (DataSupport.suggested_freq_hz) "
+                                   "and design again, or pass require_data_support=False to design anyway (the "
+                                   "report's summary then says the check failed)", sup)
+        warnings.warn(sup.message(), DataSupportWarning, stacklevel=2)
+    N_all = prob.objective.components[1][1]  # ("T", noise PSD on every line)
+    _check_objective(prob.hinf, N_all, u_var_max, int(n_iter), prob.freq_hz,
+                     np.ones(prob.freq_hz.size, bool) if prob.design_mask is None else prob.design_mask)
+    res, why = _run(prob, stop_rtol, callback)
     if stop_rtol is None:
-        res, why = run_mixed(prob, callback=callback), None
         conv = False
     else:
-        res, why = _run(prob, stop_rtol, callback)
         J = [r.h2[prob.objective.name] for r in res.records]
         conv = why is None and (len(res.records) < n_iter or stopping_rule(J, [dict(r.slacks) for r in res.records],
                                                                             stop_rtol))
@@ -502,7 +584,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     rq = np.roots(qy)
     prad = float(np.max(np.abs(rq))) if rq.size else 0.0
     rep = SingleStageReport(its, res.records[-1].info.status, marg, peaks, hw, prad, sup,
-                            time.perf_counter() - t0, G_all.shape[0], f_all.size, int(order), conv, why)
+                            time.perf_counter() - t0, G_all.shape[0], f_all.size, int(order), conv, why, why)
     return SingleStageDesign(K, rep, res, par, prob)
 
 
@@ -520,6 +602,46 @@ def _fast_response(sys: control.StateSpace, f: np.ndarray) -> np.ndarray:
     return _ss_response(A, B, C, D, z)[0, 0]
 
 
+def _ctrl_den_poles(K, f, Ts):
+    """``(poles, Y)``: the controller's poles (eigenvalues of its state-space ``A``) and its
+    denominator ``Y = det(zI - A) / z^n`` on the lines (a polynomial in ``z^-1`` whose zeros are
+    those poles, ``Y(inf) = 1``), for :func:`~hddlib.datadriven.grids.nyquist_on_lines`."""
+    A = np.asarray(control.ss(K).A, float)
+    poles = np.linalg.eigvals(A) if A.size else np.zeros(0, complex)
+    den = np.real(np.poly(A)) if A.size else np.ones(1)
+    zinv = np.exp(-2j * np.pi * np.asarray(f, float) * Ts)
+    return poles, np.polynomial.polynomial.polyval(zinv, den)
+
+
+def _margins_dict(ms: list, peaks_db: list, label: str) -> dict:
+    """The dict of :func:`~hddlib.datadriven.strategies.margins_from_frf` from exact
+    :class:`hddlib.lti.Margins` per plant (``pm_deg`` ``nan`` without a gain crossover)."""
+    out = {"peak_db": np.array(peaks_db, float), "gm_db": np.array([m.gm_db for m in ms], float),
+           "pm_deg": np.array([m.pm_deg if np.isfinite(m.pm_deg) else np.nan for m in ms], float),
+           "f_gm": np.array([m.gm_freq_hz for m in ms], float),
+           "f_pm": np.array([m.pm_freq_hz if np.isfinite(m.pm_deg) else np.nan for m in ms], float),
+           "gain_crossovers_hz": [tuple(m.gain_crossovers_hz) for m in ms],
+           "gain_crossovers_pm_deg": [tuple(m.gain_crossovers_pm_deg) for m in ms],
+           "phase_crossovers_hz": [tuple(m.phase_crossovers_hz) for m in ms],
+           "phase_crossovers_gm_db": [tuple(float(20 * np.log10(g)) if g > 0 else np.inf for g in m.phase_crossovers_gm)
+                                      for m in ms],
+           "label": label}
+
+    def pick(x, fx, fn):
+        ok = ~np.isnan(x)
+        if not ok.any():
+            return float("nan"), float("nan"), None
+        i = int(np.flatnonzero(ok)[fn(x[ok])])
+        return float(x[i]), (float(fx[i]) if fx is not None else float("nan")), i
+
+    gm, fgm, igm = pick(out["gm_db"], out["f_gm"], np.argmin)
+    pm, fpm, ipm = pick(out["pm_deg"], out["f_pm"], np.argmin)
+    pk, _, ipk = pick(out["peak_db"], None, np.argmax)
+    out["worst"] = {"peak_db": pk, "gm_db": gm, "pm_deg": pm, "f_gm": fgm, "f_pm": fpm, "plant_gm": igm,
+                    "plant_pm": ipm, "plant_peak": ipk, "label": label}
+    return out
+
+
 def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int = 20000,
                         f_min_hz: float | None = None) -> dict:
     """Check a single-stage controller on true models or on FRF data.
@@ -529,21 +651,35 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     controller : discrete python-control SISO system (``dt = Ts``).
     plants_or_frf : a sequence of discrete SISO plant models (``dt = Ts``) or an :class:`FRFData`.
     bounds_db : the bounds of :func:`design_single_stage` to re-check (default none).
-    n_dense : models only: log-spaced lines from ``f_min_hz`` (default 1 Hz) to 0.99999 Nyquist.
+    n_dense : models only: log-spaced lines from ``f_min_hz`` (default 1 Hz) to 0.99999 Nyquist,
+        for ``plant_response``, a bound given as a callable of frequency, and the Nyquist test on
+        those lines.
 
     Returns
     -------
     dict with ``source`` (``"models"`` / ``"data"``), ``stable`` (models: every closed loop
-    ``u = -K y`` has its poles inside the unit circle; data: ``None``, the data cannot show it),
-    ``max_pole_radius`` (per plant, models), ``margins`` (per plant and ``"worst"``:
-    :func:`margins_from_frf` on the dense grid or on every line), ``peaks_db`` (worst ``|S|``,
-    ``|T|``, ``|KS|``, ``|GS|``), ``hinf_worst`` (per bound), ``freq_hz``, ``plant_response``
-    (``(l, F)`` on ``freq_hz``), and for data ``support`` (:class:`DataSupport`).
+    ``u = -K y`` has its poles inside the unit circle, from the eigenvalues of the closed-loop
+    realisation; data: ``None``, the data cannot show it), ``max_pole_radius`` (per plant, models),
+    ``margins`` (per plant and ``"worst"``; models: :func:`hddlib.lti.margins`, every crossover
+    exact, up to Nyquist; data: :func:`~hddlib.datadriven.strategies.margins_from_frf`, on the
+    measured lines; both with python-control's signs), ``peaks_db`` (worst ``|S|``, ``|T|``,
+    ``|KS|``, ``|GS|``; models: exact peaks over the whole circle, :func:`hddlib.lti.peak_gain`),
+    ``hinf_worst`` (per bound: exact for a dB number or an LTI weight, on the dense lines for a
+    callable; ``hinf_method`` says which), ``nyquist`` (per plant,
+    :class:`~hddlib.datadriven.grids.NyquistOnLines` on the measured or dense lines, the poles of
+    the controller counted from its eigenvalues), ``nyquist_ok`` (every plant passes),
+    ``freq_hz``, ``plant_response`` (``(l, F)`` on ``freq_hz``), and for data ``support``
+    (:class:`DataSupport`).
 
-    With data only it warns (:class:`DataSupportWarning`) with the frequency ranges where the lines
-    cannot show stability, and when a plant has no gain crossover on the lines. Raises
-    ``TypeError``/``ValueError`` for a controller or models that are not discrete at one ``Ts``.
+    Warnings: with data only a :class:`DataSupportWarning` with the frequency ranges where the
+    lines cannot show stability, and when a plant has no gain crossover on the lines; a
+    :class:`~hddlib.datadriven.grids.NyquistWarning` when the loop looks fine by its margins
+    (positive GM and PM with python-control's signs) but fails the Nyquist test on the lines
+    (data), or is unstable by its eigenvalues (models). Raises ``TypeError``/``ValueError`` for a
+    controller or models that are not discrete at one ``Ts``.
     """
+    from .. import lti
+
     out: dict = {}
     if isinstance(plants_or_frf, FRFData):
         frf = _as_frf(plants_or_frf, "plants_or_frf")
@@ -555,6 +691,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
         if not sup.ok:
             warnings.warn("stability cannot be shown from these lines: " + sup.message(), DataSupportWarning,
                           stacklevel=2)
+        plants = None
     else:
         plants = list(plants_or_frf) if not isinstance(plants_or_frf, control.LTI) else [plants_or_frf]
         if not plants:
@@ -576,26 +713,75 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
         radii, G = [], []
         for p in plants:
             pss = control.ss(p)
-            radii.append(float(np.max(np.abs(_closed_loop_poles(pss, Kss)))))
+            radii.append(float(np.max(np.abs(_closed_loop_poles(pss, Kss)))) if pss.nstates + Kss.nstates else 0.0)
             G.append(_fast_response(pss, f))
         G = np.array(G)
         radii = np.array(radii)
         out.update(source="models", stable=bool(np.all(radii < 1)), max_pole_radius=radii)
-    L = G * _k_values(controller, f, Ts)[None]
-    m = margins_from_frf(f, L)
+    kf = _k_values(controller, f, Ts)
+    L = G * kf[None]
+    cl = closed_loops(controller, f, G, Ts)
+    if plants is None:
+        m = margins_from_frf(f, L)
+        out["peaks_db"] = {k: float(np.max(db(v))) for k, v in cl.items()}
+    else:  # exact, from the models: crossovers by root finding, peaks over the whole circle
+        ms, peaks, maps = [], {k: [] for k in ("S", "T", "KS", "GS")}, []
+        for p in plants:
+            pss = control.ss(p)
+            ms.append(lti.margins(pss * Kss))
+            mp = {"S": control.feedback(_unit(Ts), pss * Kss), "T": control.feedback(pss * Kss, _unit(Ts)),
+                  "KS": control.feedback(Kss, pss), "GS": control.feedback(pss, Kss)}
+            maps.append(mp)
+            for k, H in mp.items():
+                peaks[k].append(lti.peak_gain(H, stable_only=False).value)
+        m = _margins_dict(ms, [float(db(np.array(v))) for v in peaks["S"]], "exact (models)")
+        out["peaks_db"] = {k: float(db(np.array(max(v)))) for k, v in peaks.items()}
     if out["source"] == "data" and np.any(~np.isfinite(m["pm_deg"])):
         warnings.warn(f"{int(np.sum(~np.isfinite(m['pm_deg'])))} plant(s) have no gain crossover on the lines: "
                       "their phase margin is not measured", DataSupportWarning, stacklevel=2)
-    cl = closed_loops(controller, f, G, Ts)
     out["margins"] = m
-    out["peaks_db"] = {k: float(np.max(db(v))) for k, v in cl.items()}
-    hw = {}
+    # the Nyquist criterion on the lines (measured, or the dense model lines), K's poles exact
+    kp, kden = _ctrl_den_poles(controller, f, Ts)
+    nyq = [nyquist_on_lines(f, L[i], kp, den=kden) for i in range(L.shape[0])]
+    out["nyquist"] = nyq
+    out["nyquist_ok"] = bool(all(r.ok for r in nyq))
+    looks_fine = bool(np.all(m["gm_db"] > 0) and np.all(np.nan_to_num(m["pm_deg"], nan=-1.0) > 0))
+    if looks_fine:
+        if out["source"] == "data" and not out["nyquist_ok"]:
+            i = next(j for j, r in enumerate(nyq) if not r.ok)
+            warnings.warn(f"the loop looks fine {ON_THE_LINES} (worst GM {m['worst']['gm_db']:.3g} dB, PM "
+                          f"{m['worst']['pm_deg']:.3g} deg) but fails the Nyquist criterion on them for "
+                          f"{sum(not r.ok for r in nyq)} plant(s) (plant {i}: {nyq[i].describe()})",
+                          NyquistWarning, stacklevel=2)
+        elif out["source"] == "models" and not out["stable"]:
+            i = int(np.argmax(out["max_pole_radius"]))
+            warnings.warn(f"the margins look fine (worst GM {m['worst']['gm_db']:.3g} dB, PM "
+                          f"{m['worst']['pm_deg']:.3g} deg) but the closed loop is unstable: plant {i} has a "
+                          f"closed-loop pole of radius {out['max_pole_radius'][i]:.6g} (eigenvalues)",
+                          NyquistWarning, stacklevel=2)
+    hw, how = {}, {}
     for k, b in (bounds_db or {}).items():
         if k not in SINGLE_LOOPS:
             raise ValueError(f"unknown bound {k!r}; use {sorted(SINGLE_LOOPS)}")
-        hw[k] = float(np.max(np.abs(cl[k]) * _weight_fn(k, b)(f)[None]))
+        lti_w = isinstance(b, control.LTI) and control.isdtime(b, strict=True) and np.isclose(float(b.dt), Ts)
+        if plants is not None and (lti_w or not (callable(b) or isinstance(b, control.LTI))):
+            vals = []
+            for mp in maps:  # exact peaks of W H over the whole circle
+                if lti_w:
+                    vals.append(lti.peak_gain(control.ss(b) * mp[k], stable_only=False).value)
+                else:
+                    vals.append(peaks[k][len(vals)] * float(_weight_fn(k, b)(np.ones(1))[0]))
+            hw[k], how[k] = float(max(vals)), "exact"
+        else:
+            hw[k] = float(np.max(np.abs(cl[k]) * _weight_fn(k, b)(f)[None]))
+            how[k] = ON_THE_LINES if plants is None else "dense lines"
     out["hinf_worst"] = hw
+    out["hinf_method"] = how
     out["freq_hz"] = f
     out["plant_response"] = G
     return out
 
+
+def _unit(Ts: float) -> control.StateSpace:
+    """The static gain 1 as a discrete state space (``dt = Ts``)."""
+    return control.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)), Ts)
