@@ -11,7 +11,20 @@ outer Stack follows the first slider and holds one inner Stack per value of the 
 each inner Stack linked to the second slider. With a live kernel a :func:`ipywidgets.link` is added
 too, so that Python sees the slider positions.
 
-Only the precomputed values are offered: a slider cannot stop between two frames.
+The static page offers only the precomputed values, and a note under each widget says so. In a
+running notebook the same widget also explores any value in the slider ranges: :func:`render_frames`
+keeps the drawing function with the frames, and the widget's **live** button swaps the frame
+sliders for continuous ones (:class:`ipywidgets.FloatSlider`, :class:`ipywidgets.IntSlider`, or a
+:class:`ipywidgets.Dropdown` for values that are not numbers) whose Python observer shows the
+precomputed frame when the value is one (the instant path) and calls the drawing function for any
+other value. ``SliderSpec(..., live=...)`` sets or turns off the continuous range of one slider. The same
+notebook call, ``frame_widget(render_frames(draw, *specs))``, makes both: the saved widget state
+holds the frames (and the button, which needs a kernel), the live sliders exist only in a kernel.
+
+Inline values of the prose (:func:`glue` and :func:`glued`): the markdown of a chapter writes a
+computed number as ``{eval}`glued("key", ".3g")```, which JupyterLab (jupyterlab-myst) evaluates in
+the kernel and the book renders from the result stored in the cell's ``user_expressions`` metadata
+by ``tools/run_notebook.py`` (see ``tools/myst_lab.py``).
 
 Examples
 --------
@@ -34,6 +47,7 @@ import functools
 import io
 import itertools
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -44,7 +58,10 @@ from matplotlib.figure import Figure
 
 from .validation import check_int, check_real
 
-__all__ = ["SliderSpec", "Frames", "render_frames", "frame_widget", "MAX_FRAMES", "MAX_SLIDERS"]
+__all__ = [
+    "SliderSpec", "Frames", "render_frames", "frame_widget", "live_range", "glue", "glued",
+    "MAX_FRAMES", "MAX_SLIDERS",
+]
 
 #: Most frames one widget may hold (every combination of the slider values): each frame is a PNG
 #: in the page, and the page's HTML plus images must stay within about 3 MB.
@@ -65,6 +82,58 @@ def _format_value(v: Any) -> str:
     return str(v)
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool | np.bool_)
+
+
+def _nice_step(span: float) -> float:
+    """A round step giving about 100-1000 positions over ``span``."""
+    return 10.0 ** math.floor(math.log10(span / 100.0)) if span > 0 else 1.0
+
+
+def live_range(spec: SliderSpec) -> tuple[str, Any, Any, Any] | None:
+    """What the slider of ``spec`` offers in a running notebook (the widget's *live* mode).
+
+    Returns
+    -------
+    tuple or None
+        ``("int", lo, hi, step)`` or ``("float", lo, hi, step)`` for a continuous slider,
+        ``("choice", None, None, None)`` for a drop-down list of the values (values that are not
+        all numbers), ``None`` if ``spec.live`` is ``False`` (precomputed values only).
+
+    Raises
+    ------
+    ValueError
+        If ``spec.live`` is not ``None``, ``False`` or an increasing ``(lo, hi[, step])`` of numbers.
+    """
+    live = spec.live
+    if live is False:
+        return None
+    if live is None:
+        if not all(_is_number(v) for v in spec.values):
+            return ("choice", None, None, None)
+        lo, hi = min(spec.values), max(spec.values)
+        if all(isinstance(v, int | np.integer) for v in spec.values):
+            return ("int", int(lo), int(hi), 1)
+        return ("float", float(lo), float(hi), _nice_step(float(hi) - float(lo)))
+    if live is True or not isinstance(live, tuple | list) or len(live) not in (2, 3) \
+            or not all(_is_number(x) for x in live):
+        raise ValueError(
+            f"SliderSpec {spec.name!r}: live must be None (a slider over the values), False (precomputed "
+            f"values only) or (lo, hi) / (lo, hi, step), got {live!r}"
+        )
+    lo, hi = live[0], live[1]
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"SliderSpec {spec.name!r}: live range needs finite lo < hi, got {live!r}")
+    integer = all(isinstance(x, int | np.integer) for x in live)
+    step = live[2] if len(live) == 3 else (1 if integer else _nice_step(float(hi) - float(lo)))
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"SliderSpec {spec.name!r}: live step must be > 0, got {step!r}")
+    if integer:
+        return ("int", int(lo), int(hi), int(step))
+    return ("float", float(lo), float(hi), float(step))
+
+
 @dataclass(frozen=True)
 class SliderSpec:
     """One slider: the parameter it sets, the values offered, and a label in plain words.
@@ -80,6 +149,12 @@ class SliderSpec:
     labels : sequence of str, optional
         The displayed string of each value (same length as ``values``); by default the value
         printed with four significant digits.
+    live : None, False or tuple, optional
+        What the slider offers in a running notebook (the widget's *live* mode, see
+        :func:`live_range`). ``None`` (default): numbers get a continuous slider from the smallest
+        to the largest value (integers in steps of 1), other values a drop-down list of the values.
+        ``False``: only the precomputed values (e.g. when ``draw`` can only draw those).
+        ``(lo, hi)`` or ``(lo, hi, step)``: a slider over that range.
 
     Raises
     ------
@@ -88,13 +163,15 @@ class SliderSpec:
         (a list, tuple, range or 1-D array: a set or a dict has no slider order of its own).
     ValueError
         If ``name`` is not an identifier, ``label`` is empty, ``values`` is empty, or ``labels``
-        has the wrong length or repeats a string (the slider could not tell the values apart).
+        has the wrong length or repeats a string (the slider could not tell the values apart);
+        or ``live`` is not ``None``, ``False`` or an increasing numeric ``(lo, hi[, step])``.
     """
 
     name: str
     values: Sequence[Any]
     label: str
     labels: Sequence[str] | None = None
+    live: Any = None
     _labels: tuple[str, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -143,6 +220,17 @@ class SliderSpec:
             )
         object.__setattr__(self, "labels", labs)
         object.__setattr__(self, "_labels", labs)
+        live_range(self)  # checks `live`
+
+    def frame_index(self, value: Any) -> int | None:
+        """Index of ``value`` among the precomputed values (numbers within 1e-9 relative), or None."""
+        for i, v in enumerate(self.values):
+            if _is_number(v) and _is_number(value):
+                if math.isclose(float(v), float(value), rel_tol=1e-9, abs_tol=1e-12):
+                    return i
+            elif v == value:
+                return i
+        return None
 
     def __len__(self) -> int:
         return len(self.values)
@@ -158,10 +246,18 @@ class Frames:
         The sliders, outermost first.
     images : dict
         PNG bytes keyed by the tuple of value indices, one index per slider.
+    draw : callable or None
+        The drawing function (kept by :func:`render_frames` for the widget's live mode; ``None``:
+        the widget offers the frames only).
+    dpi, colors : float, int
+        Resolution and palette of the frames, used again for live figures.
     """
 
     specs: tuple[SliderSpec, ...]
     images: dict[tuple[int, ...], bytes]
+    draw: Callable[..., Figure] | None = field(default=None, repr=False, compare=False)
+    dpi: float = field(default=90, repr=False, compare=False)
+    colors: int = field(default=64, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         specs = tuple(self.specs) if isinstance(self.specs, list | tuple) else None
@@ -308,7 +404,7 @@ def render_frames(
             ) from e
         finally:
             plt.close(fig)
-    return Frames(tuple(specs), images)
+    return Frames(tuple(specs), images, draw=draw, dpi=dpi, colors=int(colors))
 
 
 def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
@@ -327,7 +423,7 @@ def _image(png: bytes, widgets: Any) -> Any:
     return widgets.Image(value=png, format="png", layout=widgets.Layout(max_width="100%", height="auto"))
 
 
-def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
+def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bool = True) -> Any:
     """An ipywidgets widget that shows the precomputed frame of the slider positions, with no kernel.
 
     Parameters
@@ -336,13 +432,19 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
         The output of :func:`render_frames`.
     index : sequence of int, optional
         Initial value index of each slider (default: the first value of each).
+    live : bool, optional
+        Offer the *live* mode in a running notebook (default ``True``; needs ``frames.draw``, which
+        :func:`render_frames` keeps): a **live** toggle swaps the frame sliders for continuous ones
+        (see :func:`live_range`) that show the precomputed frame when the value is one and call
+        ``draw`` for any other value. The static page keeps the frames.
 
     Returns
     -------
     ipywidgets.VBox
         The sliders (one per spec) above a :class:`ipywidgets.Stack` of :class:`ipywidgets.Image`
         frames, linked client side (``jslink`` of each slider's ``index`` to a Stack's
-        ``selected_index``) and, for a live kernel, also in Python (``link``).
+        ``selected_index``) and, for a live kernel, also in Python (``link``); below them a note
+        saying that the page shows precomputed values, and (live mode) the **live** toggle.
 
     Raises
     ------
@@ -400,13 +502,159 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None) -> Any:
         connect(sliders[0], stack)
     for s, i in zip(sliders, index):
         s.index = i  # the Python links carry it to the stacks
-    box = _frame_box_class(widgets)(
-        [*sliders, stack],
-        layout=widgets.Layout(max_width="100%"),
-    )
+    can_live = bool(live) and frames.draw is not None and any(live_range(sp) is not None for sp in specs)
+    note = widgets.HTML(_static_note(frames, can_live),
+                        layout=widgets.Layout(flex="1 1 12em", min_width="0", max_width="100%"))
+    note.add_class("hdd-frames-note")
+    static_children = [*sliders, stack, note]
+    box = _frame_box_class(widgets)(list(static_children), layout=widgets.Layout(max_width="100%"))
+    box.add_class("hdd-frame-widget")
+    if can_live:
+        toggle = widgets.ToggleButton(
+            value=False,
+            description="live",
+            tooltip="compute any value in the slider ranges (needs a running kernel)",
+            icon="play",
+            layout=widgets.Layout(width="auto"),
+        )
+        toggle.add_class("hdd-live-toggle")
+        box.children = [*sliders, stack, w_hbox(widgets, toggle, note)]
+        _LiveMode(box, frames, sliders, stack, toggle, note, label_width, widgets)
     box._hdd_links = links  # keep the links with the widget (they would be garbage-collected)
     box._hdd_repr = f"frame_widget({frames!r})"
     return box
+
+
+def _static_note(frames: Frames, can_live: bool) -> str:
+    sizes = " × ".join(str(len(s)) for s in frames.specs)
+    n = len(frames)
+    what = f"{n} precomputed figure{'s' if n != 1 else ''}" + (f" ({sizes})" if len(frames.specs) > 1 else "")
+    if can_live:
+        tail = "in a running notebook, press <b>live</b> to compute any value in the slider ranges."
+    else:
+        tail = "the sliders offer only these values."
+    return f"<small>The slider shows {what}; {tail}</small>"
+
+
+class _LiveMode:
+    """The live sliders of one frame widget: created on the first press of its toggle (in a kernel)."""
+
+    #: computed figures kept per widget (PNG bytes keyed by the slider values)
+    CACHE = 32
+
+    def __init__(self, box, frames, sliders, stack, toggle, note, label_width, widgets):
+        self.box, self.frames, self.sliders, self.stack = box, frames, sliders, stack
+        self.toggle, self.note, self.label_width, self.w = toggle, note, label_width, widgets
+        self.static_children = tuple(box.children)
+        self.controls: list[Any] | None = None
+        self.image = None
+        self.status = None
+        self.cache: dict[tuple, bytes] = {}
+        self.last_error: BaseException | None = None
+        toggle.observe(self._toggled, names="value")
+        box._hdd_live = self  # tests and the lab check reach the live part through the box
+
+    # --- building ------------------------------------------------------------------------------
+    def _control(self, spec: SliderSpec, value: Any) -> Any:
+        w = self.w
+        kind = live_range(spec)
+        common = dict(description=spec.label, style={"description_width": self.label_width},
+                      layout=w.Layout(width="auto", max_width="100%", flex="0 1 auto"))
+        if kind is None or kind[0] == "choice":
+            c = w.Dropdown(options=list(zip(spec._labels, range(len(spec.values)))),
+                           value=spec.values.index(value) if value in spec.values else 0, **common)
+            c._hdd_values = spec.values
+            return c
+        typ, lo, hi, step = kind
+        if typ == "int":
+            c = w.IntSlider(min=lo, max=hi, step=step, value=int(value), continuous_update=False, **common)
+        else:
+            c = w.FloatSlider(min=lo, max=hi, step=step, value=float(value), continuous_update=False,
+                              readout_format=".4g", **common)
+        c._hdd_values = None
+        return c
+
+    def _build(self) -> None:
+        w = self.w
+        values = [sp.values[sl.index] for sp, sl in zip(self.frames.specs, self.sliders)]
+        self.controls = [self._control(sp, v) for sp, v in zip(self.frames.specs, values)]
+        self.image = w.Image(value=self.frames.png(*[sl.index for sl in self.sliders]), format="png",
+                             layout=w.Layout(max_width="100%", height="auto"))
+        self.image.add_class("hdd-live-image")
+        self.status = w.HTML("<small>live: move a slider; values between the frames are computed.</small>",
+                             layout=w.Layout(flex="1 1 12em", min_width="0", max_width="100%"))
+        self.status.add_class("hdd-live-status")
+        for c in self.controls:
+            c.observe(self._changed, names="value")
+
+    def _toggled(self, change: dict) -> None:
+        if change["new"]:
+            if self.controls is None:
+                self._build()
+            self.box.children = [*self.controls, self.image, w_hbox(self.w, self.toggle, self.status)]
+        else:
+            self.box.children = list(self.static_children)
+
+    # --- drawing -------------------------------------------------------------------------------
+    def values(self) -> dict[str, Any]:
+        """The keyword arguments of ``draw`` set by the live controls."""
+        out = {}
+        for sp, c in zip(self.frames.specs, self.controls or []):
+            if c._hdd_values is not None:
+                out[sp.name] = c._hdd_values[c.value]
+            else:
+                kind = live_range(sp)
+                out[sp.name] = int(c.value) if kind and kind[0] == "int" else float(c.value)
+        return out
+
+    def render(self, **kwargs: Any) -> tuple[bytes, str]:
+        """PNG of the figure at ``kwargs``: the precomputed frame if there is one, else drawn."""
+        idx = tuple(sp.frame_index(kwargs[sp.name]) for sp in self.frames.specs)
+        if all(i is not None for i in idx):
+            return self.frames.png(*idx), "precomputed frame"
+        key = tuple(kwargs[sp.name] for sp in self.frames.specs)
+        if key in self.cache:
+            return self.cache[key], "computed (cached)"
+        t0 = time.perf_counter()
+        fig = self.frames.draw(**kwargs)
+        try:
+            if not isinstance(fig, Figure):
+                raise TypeError(f"draw returned {type(fig).__name__}, not a matplotlib Figure")
+            png = _png_quantised(fig, self.frames.dpi, self.frames.colors)
+        finally:
+            if isinstance(fig, Figure):
+                plt.close(fig)
+        if len(self.cache) >= self.CACHE:
+            self.cache.pop(next(iter(self.cache)))
+        self.cache[key] = png
+        return png, f"computed in {time.perf_counter() - t0:.1f} s"
+
+    def _changed(self, change: dict | None = None) -> None:
+        kwargs = self.values()
+        shown = ", ".join(f"{k} = {_format_value(v)}" for k, v in kwargs.items())
+        self.status.value = f"<small>computing {shown} …</small>"
+        try:
+            png, how = self.render(**kwargs)
+        except Exception as e:  # shown under the figure: a value the model cannot take
+            self.last_error = e
+            self.status.value = f"<small>{shown}: failed ({type(e).__name__}: {_html_escape(str(e))[:300]})</small>"
+            return
+        self.last_error = None
+        self.image.value = png
+        self.status.value = f"<small>{shown}: {how}</small>"
+
+
+def w_hbox(widgets: Any, *children: Any) -> Any:
+    """A row of widgets under a frame widget (the live toggle and its note or status)."""
+    # wraps on a narrow screen (the note goes under the button) instead of scrolling sideways
+    return widgets.HBox(list(children), layout=widgets.Layout(max_width="100%", align_items="center",
+                                                              flex_flow="row wrap"))
+
+
+def _html_escape(text: str) -> str:
+    import html
+
+    return html.escape(text)
 
 
 @functools.cache
@@ -418,3 +666,61 @@ def _frame_box_class(widgets: Any) -> type:
             return getattr(self, "_hdd_repr", "frame_widget(...)")
 
     return FrameBox
+
+
+# --------------------------------------------------------------------------------------------
+# inline values of the prose: {eval}`glued("key")` in JupyterLab and in the book
+# --------------------------------------------------------------------------------------------
+#: The values glued by :func:`glue` in this kernel, by key.
+GLUED: dict[str, Any] = {}
+
+
+class _Plain(str):
+    """A string whose text form (``repr``, the kernel's ``text/plain``) is the string itself."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return str.__str__(self)
+
+    def _repr_pretty_(self, p: Any, cycle: bool) -> None:
+        p.text(str.__str__(self))
+
+
+def glue(name: str, variable: Any, display: bool = True) -> None:
+    """:func:`myst_nb.glue`, keeping the value in this kernel for :func:`glued` too.
+
+    The markdown writes ``{eval}`glued("name", ".3g")``` where it wrote
+    ``{glue:text}`name:.3g```; ``tools/myst_lab.py`` converts a notebook.
+    """
+    if not isinstance(name, str) or not name:
+        raise TypeError(f"glue: name must be a non-empty str, got {name!r}")
+    GLUED[name] = variable
+    from myst_nb import glue as _nb_glue
+
+    _nb_glue(name, variable, display=display)
+
+
+def glued(name: str, fmt: str = "") -> str:
+    """The text of a glued value, as ``{glue:text}`name:fmt``` showed it (myst-nb's rule).
+
+    Without ``fmt`` the value's plain-text form (strings without quotes); with ``fmt`` a Python
+    format spec (``".3g"``, ``",d"``, ``".1%"``) applied to the value.
+
+    Raises
+    ------
+    KeyError
+        If nothing was glued under ``name`` in this kernel (run the cells above first).
+    """
+    if name not in GLUED:
+        raise KeyError(f"glued: nothing glued as {name!r} in this kernel; run the cells above this one")
+    from IPython.core.formatters import format_display_data
+
+    value = GLUED[name]
+    text = format_display_data(value)[0].get("text/plain", str(value))
+    from myst_nb.core.variables import format_plain_text
+
+    try:  # myst-nb's rule, on the value's text form
+        return _Plain(format_plain_text(text, fmt))
+    except ValueError:  # a text form that is no literal (a numpy scalar): format the value itself
+        return _Plain(format(value, fmt))

@@ -13,7 +13,8 @@ import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from hddlib import plotting  # noqa: E402
-from hddlib.widgets import MAX_FRAMES, Frames, SliderSpec, frame_widget, render_frames  # noqa: E402
+from hddlib import widgets as hw  # noqa: E402
+from hddlib.widgets import MAX_FRAMES, Frames, SliderSpec, frame_widget, live_range, render_frames  # noqa: E402
 
 F = np.logspace(1, 4, 300)
 
@@ -86,7 +87,8 @@ def test_two_sliders_every_combination():
 def test_widget_structure_and_client_side_links(fr2):
     fr = fr2
     w = frame_widget(fr)
-    s1, s2, outer = w.children
+    s1, s2, outer, footer = w.children
+    assert isinstance(footer, widgets.HBox)  # the live toggle and the note under the widget
     assert isinstance(s1, widgets.SelectionSlider) and isinstance(s2, widgets.SelectionSlider)
     assert s1.options == ("0.05", "0.1", "0.3", "0.7") and s2.options == ("half", "nominal", "double")
     assert s1.description == "damping ratio ζ"
@@ -106,7 +108,7 @@ def test_widget_structure_and_client_side_links(fr2):
 
 def test_one_slider_widget_and_initial_index(fr1):
     w = frame_widget(fr1, index=[3])
-    s, st = w.children
+    s, st, _footer = w.children
     assert s.index == 3 and st.selected_index == 3
     assert (s.model_id, "index", st.model_id, "selected_index") in _links(w)
 
@@ -158,3 +160,129 @@ def test_bad_render_calls():
         Frames((SliderSpec("alpha", [0.1], "ζ"),), {(0,): b""})
     with pytest.raises(TypeError, match="list/tuple/array"):
         SliderSpec("alpha", {0.1, 0.2}, "ζ")
+
+
+# --------------------------------------------------------------------------------------------
+# live mode: any value in the slider ranges when a kernel runs the widget
+# --------------------------------------------------------------------------------------------
+def _texts(w):
+    out = []
+    for c in w.children:
+        out += _texts(c) if isinstance(c, widgets.Box) else [getattr(c, "value", "")]
+    return [t for t in out if isinstance(t, str)]
+
+
+def test_static_page_says_the_slider_shows_precomputed_frames(fr2):
+    w = frame_widget(fr2)
+    note = " ".join(_texts(w))
+    assert "12 precomputed figures (4 × 3)" in note and "live" in note
+    # frames without their drawing function (made by hand) offer the frames only, and say so
+    bare = frame_widget(Frames(fr2.specs, dict(fr2.images)))
+    assert not hasattr(bare, "_hdd_live")
+    assert "offer only these values" in " ".join(_texts(bare))
+    assert not hasattr(frame_widget(fr2, live=False), "_hdd_live")
+
+
+def test_live_slider_computes_a_value_between_frames_and_reuses_frames(fr2):
+    calls = []
+
+    def draw(alpha, k):
+        calls.append((alpha, k))
+        return bode(alpha, k)
+
+    fr = render_frames(draw, A, K)
+    calls.clear()
+    w = frame_widget(fr, index=[1, 2])
+    live = w._hdd_live
+    static = list(w.children)
+    live.toggle.value = True
+    a, k, img, _ = w.children
+    assert isinstance(a, widgets.FloatSlider) and isinstance(k, widgets.FloatSlider)  # labelled numbers
+    assert (a.min, a.max) == (0.05, 0.7) and a.step <= 0.01 and not a.continuous_update
+    assert a.value == 0.1 and k.value == 2.0  # starts where the frame sliders were
+    assert img.value == fr.png(1, 2)
+    a.value = 0.2  # not a frame: drawn
+    assert calls == [(0.2, 2.0)]
+    assert img.value not in fr.images.values() and img.value[:4] == b"\x89PNG"
+    assert "computed" in live.status.value
+    a.value = 0.3  # a frame: the instant path, no drawing
+    assert calls == [(0.2, 2.0)] and img.value == fr.png(2, 2)
+    assert "precomputed" in live.status.value
+    a.value = 0.2  # computed once, cached
+    assert calls == [(0.2, 2.0)] and "cached" in live.status.value
+    k.value = 0.5
+    assert calls[-1] == (0.2, 0.5)
+    a.value = 0.1
+    assert img.value == fr.png(1, 0)
+    live.toggle.value = False
+    assert list(w.children) == static
+    plt.close("all")
+
+
+def test_live_draw_failure_is_shown_not_raised():
+    def draw(x):
+        if x > 1.5:
+            raise ValueError("model undefined above 1.5")
+        return bode(0.3, x)
+
+    fr = Frames((SliderSpec("x", [1.0, 1.2], "x", live=(1.0, 3.0)),),
+                render_frames(draw, SliderSpec("x", [1.0, 1.2], "x")).images, draw=draw)
+    w = frame_widget(fr)
+    w._hdd_live.toggle.value = True
+    x = w._hdd_live.controls[0]
+    assert (x.min, x.max) == (1.0, 3.0)
+    before = w._hdd_live.image.value
+    x.value = 2.5
+    assert "failed" in w._hdd_live.status.value and "undefined above 1.5" in w._hdd_live.status.value
+    assert w._hdd_live.image.value == before and isinstance(w._hdd_live.last_error, ValueError)
+
+
+def test_live_ranges():
+    assert live_range(SliderSpec("n", [4, 6, 10], "order")) == ("int", 4, 10, 1)
+    assert live_range(SliderSpec("a", [0.8, 0.95], "α")) == ("float", 0.8, 0.95, 0.001)
+    assert live_range(SliderSpec("s", [0.0, 3.0], "spread")) == ("float", 0.0, 3.0, 0.01)
+    assert live_range(SliderSpec("kind", ["a", "b"], "kind")) == ("choice", None, None, None)
+    assert live_range(SliderSpec("n", [120, 240], "lines", live=False)) is None
+    assert live_range(SliderSpec("n", [120, 240], "lines", live=(100, 1000, 10))) == ("int", 100, 1000, 10)
+    assert live_range(SliderSpec("a", [0.8, 0.9], "α", live=(0.5, 0.99))) == ("float", 0.5, 0.99, 0.001)
+    for bad in [True, (1,), (2, 1), (0, 1, 0), ("a", "b"), (0.0, float("inf"))]:
+        with pytest.raises(ValueError, match="live"):
+            SliderSpec("a", [0.8, 0.9], "α", live=bad)
+    s = SliderSpec("a", [0.1, 0.3], "α")
+    assert s.frame_index(0.3) == 1 and s.frame_index(0.1 + 1e-14) == 0 and s.frame_index(0.2) is None
+
+
+def test_live_choice_for_values_that_are_not_numbers():
+    fr = render_frames(lambda kind: bode(0.1 if kind == "a" else 0.5), SliderSpec("kind", ["a", "b"], "kind"))
+    w = frame_widget(fr)
+    w._hdd_live.toggle.value = True
+    c = w._hdd_live.controls[0]
+    assert isinstance(c, widgets.Dropdown) and c.options == (("a", 0), ("b", 1))
+    c.value = 1
+    assert w._hdd_live.image.value == fr.png(1) and w._hdd_live.values() == {"kind": "b"}
+    plt.close("all")
+
+
+def test_live_int_slider_and_widget_without_live_specs():
+    fr = render_frames(lambda n: bode(0.1 * n), SliderSpec("n", [1, 3], "n"))
+    w = frame_widget(fr)
+    w._hdd_live.toggle.value = True
+    c = w._hdd_live.controls[0]
+    assert isinstance(c, widgets.IntSlider) and (c.min, c.max, c.step) == (1, 3, 1)
+    c.value = 2
+    assert w._hdd_live.values() == {"n": 2} and "computed" in w._hdd_live.status.value
+    fixed = render_frames(lambda n: bode(0.1 * n), SliderSpec("n", [1, 3], "n", live=False))
+    assert not hasattr(frame_widget(fixed), "_hdd_live")  # nothing to explore: frames only
+    plt.close("all")
+
+
+def test_glued_text_matches_myst_nb_glue_text():
+    hw.glue("t_float", 0.123456, display=False)
+    hw.glue("t_str", "two wide bands", display=False)
+    hw.glue("t_int", 3000, display=False)
+    hw.glue("t_np", np.float64(2.5), display=False)
+    assert hw.glued("t_float") == "0.123456" and hw.glued("t_float", ".3g") == "0.123"
+    assert hw.glued("t_str") == "two wide bands" and repr(hw.glued("t_str")) == "two wide bands"
+    assert hw.glued("t_int", ",d") == "3,000" and hw.glued("t_np", ".1f") == "2.5"
+    with pytest.raises(KeyError, match="run the cells above"):
+        hw.glued("never_glued")

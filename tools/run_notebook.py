@@ -6,12 +6,20 @@ Each notebook runs with nbclient in its own folder (as Jupyter Book and nbval ru
 ``store_widget_state=True`` so that the rendered page can show the widgets, and with
 ``MPLBACKEND`` removed from the environment (it changes figure outputs; see facts.md) and one
 BLAS thread (:data:`SINGLE_THREAD`).
+
+Inline expressions of the prose: every ``{eval}`expr``` of a markdown cell is evaluated in the
+kernel when the run reaches that cell (after the code cells above it, as JupyterLab does when the
+reader runs the cell), and the results are stored in the cell's ``metadata.user_expressions`` in
+the format of jupyterlab-myst (``[{"expression": ..., "result": {"status", "data", "metadata"}}]``).
+JupyterLab shows them without a kernel; the book renders them (``tools/myst_lab.py``, the Sphinx
+side). An expression that raises stops the run with the cell's number.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -33,13 +41,55 @@ def _cell_timeout(cell) -> int:
     return 30 if "nbval-ignore-output" in cell.get("metadata", {}).get("tags", []) else 600
 
 
+#: An inline expression of MyST markdown: {eval}`expr` (the expression holds no backtick).
+EVAL_ROLE = re.compile(r"\{eval\}`([^`]+)`")
+
+
+def eval_expressions(source: str) -> list[str]:
+    """The distinct ``{eval}`` expressions of a markdown source, in order of first use."""
+    return list(dict.fromkeys(m.strip() for m in EVAL_ROLE.findall(source)))
+
+
+class InlineEvalError(RuntimeError):
+    """An ``{eval}`` expression of a markdown cell raised in the kernel."""
+
+
+class Client(NotebookClient):
+    """nbclient's client that also evaluates the ``{eval}`` expressions of markdown cells, in order."""
+
+    async def async_execute_cell(self, cell, cell_index, execution_count=None, store_history=True):
+        if cell.cell_type == "markdown":
+            await self._eval_markdown(cell, cell_index)
+            return cell
+        return await super().async_execute_cell(cell, cell_index, execution_count, store_history)
+
+    async def _eval_markdown(self, cell, cell_index: int) -> None:
+        exprs = eval_expressions(cell.source)
+        if not exprs:
+            cell.metadata.pop("user_expressions", None)
+            return
+        msg_id = self.kc.execute("", silent=True, store_history=False,
+                                 user_expressions={str(i): e for i, e in enumerate(exprs)})
+        reply = await self.async_wait_for_reply(msg_id, cell)
+        results = (reply or {}).get("content", {}).get("user_expressions", {})
+        stored = []
+        for i, e in enumerate(exprs):
+            r = results.get(str(i))
+            if r is None or r.get("status") != "ok":
+                why = "no reply" if r is None else f"{r.get('ename')}: {r.get('evalue')}"
+                raise InlineEvalError(f"markdown cell {cell_index}: {{eval}}`{e}` failed ({why})")
+            stored.append({"expression": e, "result": {"status": "ok", "data": dict(r.get("data", {})),
+                                                       "metadata": dict(r.get("metadata", {}))}})
+        cell.metadata["user_expressions"] = stored
+
+
 def run(path: Path, timeout: int = 600) -> float:
     nb = nbformat.read(path, as_version=4)
     for i, cell in enumerate(nb.cells):  # cells added by hand lack the id nbformat 4.5 requires
         if not cell.get("id"):
             cell["id"] = hashlib.sha1(f"{path.name}:{i}:{cell.source}".encode()).hexdigest()[:12]
     t0 = time.perf_counter()
-    client = NotebookClient(
+    client = Client(
         nb,
         timeout=timeout,
         timeout_func=_cell_timeout,
