@@ -109,10 +109,17 @@ test: $(STAMP)
 	@$(TIMED) "book assets (npm)" $(BIN)/python tools/book_assets.py
 	@$(TIMED) "jupyter-book build -W" $(CLEAN_ENV) $(BIN)/jupyter-book build . --all -W -n --keep-going -q
 	@$(TIMED) "browser check" $(CLEAN_ENV) $(BIN)/python tools/browser_check.py
+	@$(TIMED) "JupyterLab check" $(CLEAN_ENV) $(BIN)/python tools/lab_check.py
 	@echo "make test: all stages passed"
 
+# JupyterLab refuses to start as root without --allow-root (containers and CI machines run as root).
 lab: $(STAMP)
-	@$(CLEAN_ENV) $(BIN)/jupyter lab book
+	@$(CLEAN_ENV) $(BIN)/jupyter lab book $(if $(filter 0,$(shell id -u)),--allow-root)
+
+# Every notebook in JupyterLab in headless Chromium, offline (tools/lab_check.py): no raw MyST in the
+# rendered markdown, and one chapter's cells run with a live slider computing a value between frames.
+lab-check: $(STAMP)
+	@$(TIMED) "JupyterLab check" $(CLEAN_ENV) $(BIN)/python tools/lab_check.py
 
 reproduce: $(STAMP)
 	@$(BIN)/python -m hddlib reproduce all --out figures-out
