@@ -747,7 +747,7 @@ def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> 
     -----
     A ratio of two of them is a transfer function in ``z^-1``:
     :func:`hddlib.youla.zinv_response` (with a test for a pole on the frequencies) and
-    :func:`hddlib.overbound.model_response` are that ratio.
+    :func:`hddlib.overbound.nominal.model_response` are that ratio.
 
     Examples
     --------
