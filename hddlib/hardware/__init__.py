@@ -65,6 +65,7 @@ from .baseline import (
     loop_margins,
     simulate_baseline,
 )
+from .ieej_example import ieej_example_controller
 from .rig import double_integrator_weights, excited_lines, measure_frf, measure_population, rig_controller
 from .servo import (
     ServoLoop,
@@ -142,4 +143,5 @@ __all__ = [
     "ieej_disturbances",
     "loop_margins",
     "simulate_baseline",
+    "ieej_example_controller",
 ]
