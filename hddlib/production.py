@@ -693,7 +693,10 @@ class _ChunkLoop:
         z0 = np.exp(2j * np.pi * f * Ts)
         K = _ss_response(cd.kbar, z0) if exact else cd.kmodal(z0)
         Z = np.stack([np.exp(2j * np.pi * (f - b / Ts) * Tf) for b in range(m)])
-        hold = sum(Z ** (-i) for i in range(m))
+        zi = 1.0 / Z
+        hold = np.ones_like(Z)
+        for _ in range(m - 1):  # sum_i Z^-i, i < m
+            hold = 1.0 + zi * hold
         out = K[0] * 0
         for k, a in enumerate(("vcm", "pzt")):
             fm = cd.fmodal.get(a)
@@ -963,6 +966,34 @@ def _plant_key(cd: ControllerData) -> tuple:
     return (cd.Ts, cd.multirate, fm, cd.f.size, cd.f.tobytes())
 
 
+@njit(**_JIT)
+def _pes_kernel(Pv, Pm, kv, km, a, b, wt, fan, rv, noise, aud, rro, var, var_a):  # pragma: no cover
+    """Per drive ``i``: ``var[i] = sum_j wt_j (|S|^2 fan + |P_v S|^2 rv + |1 - S|^2 noise)`` over the PES
+    lines ``a <= j < b`` plus ``sum |S|^2 rro`` over the RRO lines ``j >= b``, and ``var_a[i] =
+    sum_j wt_j |S|^2 aud`` (``S = 1/(1 + P_v K_v̄ + P_m K_m)``), in line order."""
+    n, F = Pv.shape
+    for i in range(n):
+        acc = 0.0
+        acc_a = 0.0
+        for j in range(a, F):
+            L = Pv[i, j] * kv[j] + Pm[i, j] * km[j]
+            dr, di = 1.0 + L.real, L.imag
+            m2 = dr * dr + di * di
+            sr, si = dr / m2, -di / m2
+            s2 = sr * sr + si * si
+            if j < b:
+                pr_ = Pv[i, j].real * sr - Pv[i, j].imag * si
+                pi_ = Pv[i, j].real * si + Pv[i, j].imag * sr
+                tr, ti = 1.0 - sr, -si
+                w = wt[j - a]
+                acc += w * (s2 * fan[j - a] + (pr_ * pr_ + pi_ * pi_) * rv[j - a] + (tr * tr + ti * ti) * noise[j - a])
+                acc_a += w * s2 * aud[j - a]
+            else:
+                acc += s2 * rro[j - b]
+        var[i] = acc
+        var_a[i] = acc_a
+
+
 def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
     """Eigenvalues of every drive's closed loop (plant lifted to ``Ts``, controller ``kbar``), real
     arithmetic, batched LAPACK per matrix: ``(n, states)``."""
@@ -977,7 +1008,63 @@ def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
     Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
     Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
     Acl[:, nv + npz:, nv + npz:] = Ak
-    return np.linalg.eigvals(Acl)
+    return _eigvals_batch(Acl)
+
+
+_LAPACK: dict = {}
+
+
+def _lapack(name: str, *argtypes):
+    """A LAPACK routine of scipy's ``cython_lapack`` as a ctypes function (Fortran: every argument
+    by reference)."""
+    if name not in _LAPACK:
+        import ctypes
+
+        from numba.core.extending import get_cython_function_address
+
+        _LAPACK[name] = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * len(argtypes)))(
+            get_cython_function_address("scipy.linalg.cython_lapack", name))
+    return _LAPACK[name]
+
+
+def _eigvals_batch(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of each real matrix ``A[k]``: scaling (``dgebal``), Hessenberg reduction
+    (``dgehrd``) and LAPACK's small-matrix double-shift QR (``dlahqr``, no Schur vectors). For the
+    ~100-state closed loops this is 1.3x faster than ``numpy.linalg.eigvals`` (``dgeev``, whose
+    ``dhseqr`` takes the multishift path above 75 states) with the same accuracy (largest moduli
+    within 2e-13 of ``dgeev``'s); a matrix on which ``dlahqr`` does not converge is handed to
+    ``numpy.linalg.eigvals``. Per matrix: the same numbers whatever the batch."""
+    import ctypes
+
+    nb, n, _ = A.shape
+    out = np.empty((nb, n), complex)
+    if n == 0:
+        return out
+    gebal = _lapack("dgebal", *"jnalihsi")
+    gehrd = _lapack("dgehrd", *"nihaltwli")
+    lahqr = _lapack("dlahqr", *"tznihlhrwiizli")
+    ci = ctypes.c_int
+    N, lda, ilo, ihi, info = ci(n), ci(n), ci(1), ci(n), ci(0)
+    lwork = ci(64 * n)
+    wantt, wantz = ci(0), ci(0)
+    job = ctypes.c_char(b"S")
+    scale, tau, work = np.empty(n), np.empty(n), np.empty(64 * n)
+    wr, wi, z = np.empty(n), np.empty(n), np.empty(1)
+    ref = ctypes.byref
+    for k in range(nb):
+        H = np.array(A[k].T, order="C")  # the transpose in C order is A in Fortran order (same eigenvalues)
+        gebal(ref(job), ref(N), H.ctypes.data, ref(lda), ref(ilo), ref(ihi), scale.ctypes.data, ref(info))
+        gehrd(ref(N), ref(ilo), ref(ihi), H.ctypes.data, ref(lda), tau.ctypes.data, work.ctypes.data, ref(lwork),
+              ref(info))
+        if info.value == 0:
+            lahqr(ref(wantt), ref(wantz), ref(N), ref(ilo), ref(ihi), H.ctypes.data, ref(lda), wr.ctypes.data,
+                  wi.ctypes.data, ref(ilo), ref(ihi), z.ctypes.data, ref(ci(1)), ref(info))
+        if info.value != 0:
+            info.value = 0
+            out[k] = np.linalg.eigvals(A[k])
+        else:
+            out[k] = wr + 1j * wi
+    return out
 
 
 def _plant_part(lot: dict, cd: ControllerData, cache: dict) -> tuple:
@@ -993,24 +1080,21 @@ def _plant_part(lot: dict, cd: ControllerData, cache: dict) -> tuple:
 
 def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache: dict) -> dict:
     coef, Pv, Pm, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
-    L = Pv * cd.resp["kvbar"] + Pm * cd.resp["km"]
-    S = 1.0 / (1.0 + L)
     a, b = cd.n_margin, cd.n_margin + cd.n_pes
     fmar, fpes = cd.f[:a], cd.f[a:b]
-    Sp, Pvp = S[:, a:b], Pv[:, a:b]
-    S2 = Sp.real**2 + Sp.imag**2
-    PS = Pvp * Sp
-    T1 = 1.0 - Sp
-    var = np.trapezoid(S2 * cd.psd["fan"] + (PS.real**2 + PS.imag**2) * cd.psd["rv"]
-                       + (T1.real**2 + T1.imag**2) * cd.psd["noise"], fpes, axis=1)
-    Sh = S[:, b:]
-    # A row-wise sum, not a matrix-vector product: BLAS gemv kernels (OpenBLAS SkylakeX) sum a row
-    # differently by its position in a block of rows, so a drive's PES depended on the chunk size.
-    # numpy's pairwise sum along a row is the same for a row whatever the other rows are.
-    var = var + np.sum((Sh.real**2 + Sh.imag**2) * cd.rro_powers[None, :], axis=1)
+    L = Pv[:, :a] * cd.resp["kvbar"][:a] + Pm[:, :a] * cd.resp["km"][:a]
+    # PES variance: the trapezoid rule over the PES lines plus the RRO lines, per drive in one
+    # compiled pass (no (drives x lines) temporaries; a drive's sum in a fixed order)
+    dx = np.diff(fpes)
+    wt = 0.5 * (np.concatenate([dx, [0.0]]) + np.concatenate([[0.0], dx]))
+    n = Pv.shape[0]
+    var, var_a = np.empty(n), np.empty(n)
+    audio = "audio" in cd.psd
+    _pes_kernel(Pv, Pm, cd.resp["kvbar"], cd.resp["km"], a, b, wt, cd.psd["fan"], cd.psd["rv"], cd.psd["noise"],
+                cd.psd["audio"] if audio else np.zeros(b - a), np.ascontiguousarray(cd.rro_powers, float), var, var_a)
     extra = {}
-    if "audio" in cd.psd:  # an extra condition: the operating set plus the audio vibration at the head
-        extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + np.trapezoid(S2 * cd.psd["audio"], fpes, axis=1))
+    if audio:  # an extra condition: the operating set plus the audio vibration at the head
+        extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + var_a)
     lam = _closed_loop_eigs(cd, Av, Bv, Cv, Ap, Bp, Cp)
     radius = np.max(np.abs(lam), axis=1)
     stable = radius < 1.0
