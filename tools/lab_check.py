@@ -408,6 +408,7 @@ def main(argv: list[str] | None = None) -> int:
                 n_md = sum(c["cell_type"] == "markdown" for c in nb["cells"])
                 t1 = time.perf_counter()
                 fails: list[str] = []
+                raw: list[str] = []
                 try:
                     cells = open_notebook(page, rel, n_md)
                     if len(cells) < n_md:
