@@ -549,6 +549,10 @@ def test_any_argv_gives_a_clean_error_or_valid_work(items, sub):
         argv += ["--out", str(_TMP / "ok")]
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        # a lone "--out" token takes the next token ("chen", "1.5", ...) as a relative directory:
+        # run in a scratch cwd, never the repository's
+        (_TMP / "cwd").mkdir(exist_ok=True)
+        mp.chdir(_TMP / "cwd")
         mp.setattr("hddlib.__main__.run", _check_reached_reproduce)
         mp.setattr(pr, "run_yield", _check_reached_yield(argv))
         try:
