@@ -108,7 +108,8 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
 
     :func:`hddlib.lti.freqresp` on a checked grid (the evaluation is the same, to the bit): the
     grid must be strictly increasing and, for a discrete system, below Nyquist, as every FRF
-    container of the package requires.
+    container of the package requires; an improper transfer function is evaluated (as
+    python-control does), where ``freqresp`` refuses it.
 
     Parameters
     ----------
@@ -133,7 +134,7 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
         data is not a model).
     ValueError
         A bad grid, a frequency at or above Nyquist, ``dt=True``, non-finite system
-        matrices, an improper transfer function, or a grid frequency that is a pole of ``sys``
+        matrices or coefficients, or a grid frequency that is a pole of ``sys``
         (to working accuracy for a state-space model, see :data:`POLE_RTOL`; where the
         denominator vanishes to rounding for a transfer function): the message names the
         frequency.
@@ -161,7 +162,7 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     if Ts is True:
         raise ValueError("sys has an unspecified sampling time (dt=True); give it a numeric Ts")
     f = check_grid(freq_hz, Ts=Ts)
-    out = _lti._response(_lti._parse(sys, None, timebase_none=0.0), f)
+    out = _lti._response(_lti._parse(sys, None, timebase_none=0.0, evaluate_only=True), f)
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 

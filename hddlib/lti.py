@@ -242,7 +242,7 @@ def _assemble(elements, p: int, m: int, dt: float) -> _Sys:
     return _Sys(A, B, C, D, dt, tuple(tf))
 
 
-def _tf_elements(sys: control.TransferFunction):
+def _tf_elements(sys: control.TransferFunction, improper_ok: bool = False):
     p, m = sys.noutputs, sys.ninputs
     els = []
     for i in range(p):
@@ -252,7 +252,7 @@ def _tf_elements(sys: control.TransferFunction):
             den = _poly_desc(sys.den[i][j], f"sys.den[{i}][{j}]")
             if not np.any(den):
                 raise ValueError(f"sys.den[{i}][{j}] is the zero polynomial")
-            if np.any(num) and num.size > den.size:
+            if np.any(num) and num.size > den.size and not improper_ok:
                 raise ValueError(
                     f"sys[{i}, {j}] is improper (numerator degree {num.size - 1} > denominator "
                     f"degree {den.size - 1}); add poles (e.g. a roll-off filter) to make it proper"
@@ -262,8 +262,13 @@ def _tf_elements(sys: control.TransferFunction):
     return els, p, m
 
 
-def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = None) -> _Sys:
+def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = None,
+           evaluate_only: bool = False) -> _Sys:
     """Canonical :class:`_Sys` of any accepted description (see the module docstring).
+
+    ``evaluate_only`` (for :func:`hddlib.frequency.evaluate`): a python-control transfer function
+    is not realised (its ``A, B, C`` are empty, ``D`` zeros: only ``tf`` is evaluated), and an
+    improper one is accepted, as python-control evaluates it.
 
     ``timebase_none``: the sampling time given to a python-control system with ``dt = None``
     ("any timebase") that has states (``None``: refused; :func:`hddlib.frequency.evaluate`
@@ -292,7 +297,10 @@ def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = N
             n = A.shape[0]
             return _Sys(A.reshape(n, n), B.reshape(n, sys.ninputs), C.reshape(sys.noutputs, n),
                         D.reshape(sys.noutputs, sys.ninputs), dt)
-        els, p, m = _tf_elements(sys)
+        els, p, m = _tf_elements(sys, improper_ok=evaluate_only)
+        if evaluate_only:
+            return _Sys(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), np.zeros((p, m)), dt,
+                        tuple(el for row in els for el in row))
         return _assemble(els, p, m, dt)
     if isinstance(sys, (tuple, list)) and len(sys) == 4:
         T = _check_Ts_arg(Ts, zero_ok=True)
