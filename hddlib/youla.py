@@ -62,6 +62,8 @@ __all__ = [
     "design_peak_filters",
     "multiplicative_weight",
     "theorem3_index",
+    "Theorem3Index",
+    "theorem3_index_exact",
 ]
 
 
@@ -677,3 +679,227 @@ def theorem3_index(P1_f, P2_f, C1bar_f, C2bar_f, W1_f, W2_f) -> np.ndarray:
 def frequency_response(sys, freq_hz) -> np.ndarray:
     """Shortcut for :func:`hddlib.frequency.evaluate` (SISO complex response on ``freq_hz``)."""
     return evaluate(sys, freq_hz)
+
+
+# --------------------------------------------------------------------------- Theorem 3, exact
+@dataclass(frozen=True)
+class Theorem3Index:
+    """The Eq. 18 index over the whole unit circle (see :func:`theorem3_index_exact`).
+
+    Attributes
+    ----------
+    value : float
+        ``max_w index(w)`` as attained: the index *evaluated* at ``freq_hz`` (a lower bound of the
+        peak; ``nan`` when the nominal loop is unstable).
+    upper : float
+        Certified upper bound of the peak over the whole circle (a scaled peak gain).
+    freq_hz : float
+        Where ``value`` is attained, Hz.
+    robust : bool or None
+        Theorem 3's verdict: ``True`` iff nominally stable and ``upper < 1``; ``False`` if the
+        nominal loop is unstable or ``value >= 1``; ``None`` if ``value < 1 <= upper`` (not
+        decided within ``tol``).
+    certified : bool
+        ``upper <= value (1 + tol)``: the peak is known to the relative tolerance ``tol``.
+    nominal : hddlib.lti.StabilityCertificate
+        Internal stability of the nominal loop (every state of plants, controllers, add-on and
+        weights), from the eigenvalues.
+    scaling : float
+        The constant ``d`` of the certificate (see :func:`theorem3_index_exact`).
+    tol : float
+        Relative tolerance asked for.
+    system : control.StateSpace
+        The two-output closed loop ``d -> (W1 P1 C1bar S d, W2 P2 C2bar S d)`` whose outputs'
+        magnitudes sum to the index (``lti.freqresp`` of it draws the curve exactly).
+    method : str
+        How the numbers were found.
+    """
+
+    value: float
+    upper: float
+    freq_hz: float
+    robust: bool | None
+    certified: bool
+    nominal: object
+    scaling: float
+    tol: float
+    system: control.StateSpace
+    method: str
+
+
+def _theorem3_system(P1, P2, C1, C2, W1, W2, Ct):
+    """``d -> [W1 P1 C1 u; W2 P2 C2 u]`` with ``u = Ct e``, ``e = -(P1 C1 u + P2 C2 u + d)``: one
+    copy of every block, so the ``A`` matrix holds all the loop's states once."""
+    blocks = (("P1", P1), ("P2", P2), ("C1", C1), ("C2", C2), ("W1", W1), ("W2", W2))
+    if Ct is not None:
+        blocks += (("Ct", Ct),)
+    ss = {}
+    for nm, s in blocks:
+        s = _as_ss(s, nm)
+        if s.ninputs != 1 or s.noutputs != 1:
+            raise ValueError(f"{nm} must be SISO, got {s.noutputs} outputs x {s.ninputs} inputs")
+        _same_dt("P1", ss.get("P1", s), nm, s)
+        ss[nm] = s
+    for nm in ("W1", "W2"):
+        check_stable(ss[nm], nm)
+    Ts = ss["P1"].dt
+
+    def named(s, i, o, nm):
+        return control.ss(s.A, s.B, s.C, s.D, Ts, inputs=i, outputs=o, name=nm)
+
+    G1 = control.ss(control.series(ss["C1"], ss["P1"]))
+    G2 = control.ss(control.series(ss["C2"], ss["P2"]))
+    parts = [named(G1, "u", "g1", "G1"), named(G2, "u", "g2", "G2"),
+             named(ss["W1"], "g1", "z1", "W1"), named(ss["W2"], "g2", "z2", "W2"),
+             control.summing_junction(inputs=["-g1", "-g2", "-d"], output="e", dt=Ts, name="sum")]
+    if Ct is None:
+        parts.append(control.summing_junction(inputs=["e"], output="u", dt=Ts, name="Ct"))
+    else:
+        parts.append(named(ss["Ct"], "e", "u", "Ct"))
+    T = control.interconnect(parts, inputs="d", outputs=["z1", "z2"], check_unused=False)
+    return control.ss(T.A, T.B, T.C, T.D, Ts)
+
+
+def theorem3_index_exact(P1, P2, C1, C2, W1, W2, Ct=None, *, tol: float = 1e-4,
+                         max_iter: int = 8) -> Theorem3Index:
+    """Theorem 3 (Eq. 18) from the models, over the **whole** unit circle, not on a grid.
+
+    The index is ``f(w) = |a(w)| + |b(w)|`` with ``a = W1 P1 C1bar S``, ``b = W2 P2 C2bar S``,
+    ``C_ibar = C~ C_i`` and ``S = 1/(1 + P1 C1bar + P2 C2bar)`` (the form of
+    :func:`theorem3_index`). A sum of magnitudes is not a singular value, so it is bracketed:
+
+    * **upper bound** (certified): for every constant ``d > 0`` and every ``w``,
+      ``(|a| + |b|)^2 <= (1 + d)|a|^2 + (1 + 1/d)|b|^2`` (equality iff ``|b| = d |a|``), so
+      ``max f <= || [sqrt(1 + d) a; sqrt(1 + 1/d) b] ||_inf``, the peak gain of a stable
+      two-output state-space system over the whole circle (:func:`hddlib.lti.peak_gain`, a
+      level-set method that cannot step over a resonance; its own bound ``value (1 + 2 tol)``
+      is used). This is the constant-D-scaled small-gain bound of the two-block structure.
+    * **lower bound** (attained): ``f`` *evaluated* (:func:`hddlib.lti.freqresp`) where the
+      scaled peak is attained, then refined next to it by zooming grids (65 points, each 32x narrower).
+
+    ``d`` starts at ``|b|/|a|`` at the largest ``f`` on 0, Nyquist, the closed-loop pole angles
+    and 1024 linear lines, and is reset to ``|b|/|a|`` at the scaled peak until the bracket closes
+    to ``tol`` (relative) or ``max_iter`` peak gains were computed. At a sharp peak shared by
+    ``a`` and ``b`` (both carry ``S``; their ratio ``W2 P2 C2/(W1 P1 C1)`` does not involve the
+    add-on) the bound is tight to first order, so one or two peak gains usually suffice.
+
+    Parameters
+    ----------
+    P1, P2, C1, C2 : control.LTI
+        Discrete SISO plants and baseline controllers (the true models), same ``dt``.
+    W1, W2 : control.LTI
+        Stable discrete SISO multiplicative weights (:func:`multiplicative_weight`).
+    Ct : control.LTI, optional
+        The add-on controller ``C~`` (e.g. ``youla_controller(N, D, Q)``, a single copy of ``Q``);
+        ``None`` is the baseline, ``C~ = 1``.
+    tol : float, default 1e-4
+        Relative width of the bracket ``[value, upper]`` asked for (in ``[1e-8, 0.1]``).
+    max_iter : int, default 8
+        Largest number of scaled peak gains.
+
+    Returns
+    -------
+    Theorem3Index
+        ``value`` (attained), ``upper`` (certified), ``freq_hz``, ``robust``, ``certified``,
+        the nominal stability certificate and the two-output system.
+
+    Raises
+    ------
+    TypeError
+        Non-discrete or non-LTI arguments.
+    ValueError
+        Non-SISO blocks, different sampling times, an unstable weight, ``tol`` out of range.
+    """
+    from . import lti
+
+    tol = check_real(tol, "tol", lo=1e-8)
+    if tol > 0.1:
+        raise ValueError(f"tol must lie in [1e-8, 0.1], got {tol!r}")
+    max_iter = check_int(max_iter, "max_iter", min_value=1)
+    T = _theorem3_system(P1, P2, C1, C2, W1, W2, Ct)
+    Ts = float(T.dt)
+    nominal = lti.is_stable(T)
+    if not nominal.stable:
+        return Theorem3Index(float("nan"), float("nan"), float("nan"), False, False, nominal, float("nan"),
+                             tol, T, "nominal loop unstable (Theorem 3 needs nominal stability)")
+    nyq = 0.5 / Ts
+    A, B, C, Dm = (np.asarray(x, dtype=float) for x in (T.A, T.B, T.C, T.D))
+
+    def parts(fr):
+        H = np.asarray(lti.freqresp(T, np.atleast_1d(np.asarray(fr, dtype=float))))
+        return np.abs(H[0, 0]), np.abs(H[1, 0])
+
+    def f_at(fr):
+        a, b = parts(fr)
+        return a + b
+
+    def ratio(fr):
+        a, b = parts(fr)
+        a, b = float(a[0]), float(b[0])
+        if a == 0 and b == 0:
+            return 1.0
+        return float(np.clip(b / max(a, 1e-300), 1e-12, 1e12))
+
+    lam = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    f0 = np.unique(np.concatenate([[0.0, nyq], np.linspace(0.0, nyq, 1024),
+                                   np.abs(np.angle(lam)) / (2 * np.pi * Ts)]))
+    f0 = f0[(f0 >= 0) & (f0 <= nyq)]
+    v0 = f_at(f0)
+    k = int(np.argmax(v0))
+    best_v, best_f = float(v0[k]), float(f0[k])
+    def zoom(centres, half, rounds=6, n=65):
+        """Largest f near each centre: ``rounds`` rounds of ``n`` points, each round
+        ``(n - 1)/2`` times narrower (one evaluation call per round for all centres)."""
+        c = np.asarray(centres, dtype=float)
+        h = np.full(c.shape, float(half))
+        u = np.linspace(-1.0, 1.0, n)
+        bv, bf = np.full(c.shape, -np.inf), c.copy()
+        for _ in range(rounds):
+            x = np.clip(c[:, None] + h[:, None] * u[None, :], 0.0, nyq)
+            v = f_at(x.ravel()).reshape(x.shape)
+            j = np.argmax(v, axis=1)
+            vj, xj = v[np.arange(c.size), j], x[np.arange(c.size), j]
+            up = vj > bv
+            bv[up], bf[up] = vj[up], xj[up]
+            c, h = bf.copy(), h / ((n - 1) / 2)
+        return bv, bf
+
+    # the largest candidates refined locally (a sharp peak sits next to a pole angle), coarsely
+    # for 48 of them, fully for the best 4: a first scaling taken where the peak really is saves
+    # whole peak-gain computations
+    bv, bf = zoom(f0[np.argsort(v0)[::-1][:48]], nyq / 1023, rounds=3, n=33)
+    bv, bf = zoom(bf[np.argsort(bv)[::-1][:4]], nyq / 1023 / 16 ** 2)
+    k = int(np.argmax(bv))
+    if bv[k] > best_v:
+        best_v, best_f = float(bv[k]), float(bf[k])
+    d = ratio(best_f)
+    best_u, best_d = np.inf, d
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported
+        s = np.diag([np.sqrt(1.0 + d), np.sqrt(1.0 + 1.0 / d)])
+        pk = lti.peak_gain(control.ss(A, B, s @ C, s @ Dm, Ts), tol=min(tol / 3, 1e-3))
+        ub = pk.value * (1.0 + 2.0 * pk.tol)
+        if ub < best_u:
+            best_u, best_d = ub, d
+        fp = float(np.clip(pk.freq_hz, 0.0, nyq))
+        vp = float(f_at(fp)[0])
+        if vp > best_v:
+            best_v, best_f = vp, fp
+        bv, bf = zoom([fp], 1e-4 * nyq)
+        if bv[0] > best_v:
+            best_v, best_f = float(bv[0]), float(bf[0])
+        if best_u <= best_v * (1.0 + tol):
+            break
+        d_new = ratio(fp)
+        if abs(np.log(d_new / d)) < 1e-12:
+            d_new = ratio(best_f)
+            if abs(np.log(d_new / d)) < 1e-12:
+                break
+        d = d_new
+    certified = bool(best_u <= best_v * (1.0 + tol))
+    robust = True if best_u < 1.0 else (False if best_v >= 1.0 else None)
+    method = (f"peak of |a|+|b| bracketed: lower bound evaluated (lti.freqresp, local zoom), "
+              f"upper bound lti.peak_gain of [sqrt(1+d) a; sqrt(1+1/d) b], d = {best_d:.6g}, "
+              f"{it} peak gain(s)")
+    return Theorem3Index(best_v, float(best_u), best_f, robust, certified, nominal, float(best_d), tol, T,
+                         method)

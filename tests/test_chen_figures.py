@@ -100,10 +100,49 @@ def test_state_count_of_L():
 def test_theorem3_claims_of_the_chapter():
     base = C.theorem3_curves("rc")["max_base"]
     assert base < 1
-    assert C.theorem3_curves("rc")["robust"]
+    # on the 1200 log lines the repetitive add-on looks robust; over the whole circle it is not
+    # (tests/test_youla_theorem3_exact.py, slow): the key says where the verdict comes from
+    assert C.theorem3_curves("rc")["robust_on_lines"]
+    assert "robust" not in C.theorem3_curves("rc")
     for kind in ("fig9", "fig11", "fig11_matched"):
-        assert not C.theorem3_curves(kind)["robust"]
+        assert not C.theorem3_curves(kind)["robust_on_lines"]
     assert C.theorem3_curves("fig11_matched")["max_addon"] < C.theorem3_curves("fig11")["max_addon"]
+
+
+def test_theorem3_exact_verdicts_of_the_chapter():
+    """Whole-circle Eq. 18 peaks (band add-ons: seconds), each at least the value on the lines."""
+    eb = C.theorem3_exact("base")
+    assert eb.certified and eb.robust is True
+    assert eb.value >= C.theorem3_curves("fig9")["max_base"]
+    for kind in ("fig9", "fig11", "fig11_matched"):
+        e = C.theorem3_exact(kind)
+        assert e.certified and e.nominal.stable
+        assert e.robust is False
+        assert e.value >= C.theorem3_curves(kind)["max_addon"] * (1 - 1e-12)
+        assert e.upper <= e.value * (1 + 1e-3)
+    assert C.theorem3_exact("fig11_matched").value < C.theorem3_exact("fig11").value
+
+
+def test_reduced_factorisation_counter_example_to_theorem2():
+    """Issue 24: with the reduced Lhat, a stable Q (10 band_q([6600], 0.9)) destabilises the
+    loop (radius 1.087); with the exact factorisation N = L, D = 1 it does not."""
+    import control
+
+    from hddlib import lti
+    from hddlib import youla as yk
+
+    ch = C.chapter()
+    L = ch.bench.L
+    Qx = control.ss(10 * yk.band_q([6600.0], 0.9, C.TS))
+    assert lti.is_stable(Qx)
+    r_red = lti.pole_radius(yk.addon_closed_loop(L, ch.fac.N, ch.fac.D, Qx))
+    assert 1.08 < r_red < 1.095
+    one = control.ss([], [], [], [[1.0]], C.TS)
+    assert lti.is_stable(yk.addon_closed_loop(L, L, one, Qx))
+    # the small-gain index of the modelling error says so too
+    S0 = lti.closed_loop(L)
+    sg = lti.peak_gain(control.series(Qx, ch.fac.D, L - ch.fac.Lhat, S0)).value
+    assert sg > 1
 
 
 def test_fig11_matched_depth_comparison():

@@ -46,7 +46,7 @@ __all__ = [
     "TS", "SEED", "F_MIN", "F_MAX", "FIG8_CENTRES", "FIG8_ALPHA", "FIG9_CENTRES", "FIG9_ALPHA",
     "FIG11_CENTRES", "FIG11_ALPHA", "FIG11_GAP_HZ", "NYQUIST", "matched_gain", "PEAK_SENS_LIMIT_DB", "RC_N", "RC_M", "RC_ALPHA_N", "RC_Q", "NRRO_SIGMA_NM",
     "NRRO_CORNER_HZ", "W1_SPEC", "W2_SPEC", "Chapter", "chapter", "model_checks", "band_curves",
-    "addon_stable", "peak_filter_design", "peak_curves", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves",
+    "addon_stable", "peak_filter_design", "peak_curves", "rc_curves", "rc_pes_analytic", "audio_pes_curves", "theorem3_curves", "theorem3_exact",
     "THM3_KINDS", "weight", "simulate_audio", "simulate_rro", "fig01", "fig02", "fig03", "fig04", "fig05",
     "fig06", "fig07", "fig_lhat", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "table1", "fig_thm3",
     "reproduce",
@@ -919,17 +919,60 @@ def theorem3_curves(Q_kind: str = "fig9", scale: float = 1.0, gain: float | None
         raise ValueError(f"Q_kind must be one of {sorted(THM3_KINDS)}, got {Q_kind!r}")
     base = yk.theorem3_index(R["P1"], R["P2"], R["C1"], R["C2"], W1, W2)
     add = yk.theorem3_index(R["P1"], R["P2"], Ct * R["C1"], Ct * R["C2"], W1, W2)
+    # verdict on the 1200 log lines only (they can step over a peak: the repetitive add-on's is
+    # 0.26 Hz wide); the verdict of Theorem 3 is theorem3_exact's
     return {"f": ch.f, "W1": W1, "W2": W2, "base": base, "addon": add, "max_base": float(base.max()),
             "max_addon": float(add.max()), "f_max_addon": float(ch.f[np.argmax(add)]),
-            "robust": bool(add.max() < 1.0)}
+            "robust_on_lines": bool(add.max() < 1.0)}
+
+
+def _thm3_addon(Q_kind: str, gain: float | None = None, q=None):
+    """The add-on controller ``C~`` of ``Q_kind`` (state space, one copy of ``Q``); ``None`` for
+    ``"base"``. ``q`` replaces the repetitive low-pass (``Q_kind="rc"``)."""
+    ch = chapter()
+    if Q_kind == "base":
+        return None
+    if Q_kind in ("fig9", "fig11", "fig11_matched"):
+        cen, al = (FIG9_CENTRES, FIG9_ALPHA) if Q_kind == "fig9" else (FIG11_CENTRES, FIG11_ALPHA)
+        if gain is None:
+            gain = matched_gain(peak_filter_design()["depth_db"]) if Q_kind == "fig11_matched" else 1.0
+        Q = control.ss(gain * yk.band_q(cen, al, TS))
+        return yk.youla_controller(ch.fac.N, ch.fac.D, Q)
+    if Q_kind == "rc":
+        fac = _fac_m(RC_M)
+        Q = yk.repetitive_q(RC_N, RC_M, RC_ALPHA_N, TS, RC_Q if q is None else tuple(q))
+        return yk.youla_controller(fac.N, fac.D, Q)
+    raise ValueError(f"Q_kind must be 'base' or one of {sorted(THM3_KINDS)}, got {Q_kind!r}")
+
+
+@functools.lru_cache(maxsize=16)
+def theorem3_exact(Q_kind: str = "fig9", gain: float | None = None, q=None, tol: float = 1e-3):
+    """Theorem 3 over the whole unit circle from the state-space models
+    (:func:`hddlib.youla.theorem3_index_exact`, weights ``W1_SPEC``, ``W2_SPEC``): the Eq. 18 peak
+    bracketed to ``tol`` and the verdict. ``Q_kind``: ``"base"`` (``C~ = 1``) or a key of
+    :data:`THM3_KINDS`; ``gain`` as in :func:`theorem3_curves`; ``q`` (a tuple) replaces the
+    repetitive low-pass. The index is linear in a common weight scale: ``scale * value``.
+    Seconds for the band add-ons, about half a minute for the repetitive one (310 states)."""
+    b = chapter().bench
+    return yk.theorem3_index_exact(b.P1, b.P2, b.C1, b.C2, weight(W1_SPEC), weight(W2_SPEC),
+                                   _thm3_addon(Q_kind, gain, q), tol=tol)
 
 
 def fig_thm3(Q_kind: str = "fig9", scale: float = 1.0):
     """Robust stability (Theorem 3, Eq. 18) of the baseline and add-on loops with weights W1, W2."""
     c = theorem3_curves(Q_kind, scale)
+    eb, ea = theorem3_exact("base"), theorem3_exact(Q_kind)
+    c = {**c, "exact_base": eb, "exact_addon": ea, "max_base_exact": scale * eb.value,
+         "max_addon_exact": scale * ea.value, "f_max_addon_exact": ea.freq_hz}
     fig, ax = mag_axes(f"Theorem 3: {THM3_KINDS[Q_kind]}, weights × {scale:g}")
-    plot_mag(ax, c["f"], c["base"], role="baseline", label=f"index, baseline: max {c['max_base']:.3g}")
-    plot_mag(ax, c["f"], c["addon"], role="design", label=f"index, with add-on: max {c['max_addon']:.3g}")
+    plot_mag(ax, c["f"], c["base"], role="baseline",
+             label=f"index, baseline: peak {c['max_base_exact']:.3g}")
+    plot_mag(ax, c["f"], c["addon"], role="design",
+             label=f"index, with add-on: peak {c['max_addon_exact']:.3g} "
+                   f"(on the lines {c['max_addon']:.3g})")
+    for e, role in ((eb, "baseline"), (ea, "design")):
+        ax.plot([e.freq_hz], [20 * np.log10(scale * e.value)], "o", mfc="none", ms=7,
+                color=ROLE[role].get("color", "black"))
     plot_mag(ax, c["f"], c["W1"], role="weight", label="|W1| (VCM)")
     plot_mag(ax, c["f"], c["W2"], role="weight", color=COLORS["purple"], label="|W2| (MA)")
     ax.axhline(0, color="black", lw=0.8)
@@ -1032,7 +1075,10 @@ def reproduce(out_dir: Path):
     M["rc_closed_loop_spectral_radius"] = Metric(sim["rho"], None, "", "")
     M["rc_max_at_harmonics_below_1khz_db"] = Metric(float(np.max(d13["at_harmonics_db"][d13["harmonics_hz"] < 1000])), None, "dB", "|1 - z^-m Q|")
     M["thm3_index_max_baseline"] = Metric(dt["max_base"], None, "", "Eq. 18, < 1 means robustly stable")
-    M["thm3_index_max_addon_fig9"] = Metric(dt["max_addon"], None, "", "")
+    M["thm3_index_max_addon_fig9"] = Metric(dt["max_addon"], None, "", "on the 1200 log lines")
+    for kind in ("base", *THM3_KINDS):
+        M[f"thm3_index_exact_{kind}"] = Metric(theorem3_exact(kind).value, None, "",
+                                               "Eq. 18 peak over the whole circle (exact, tol 1e-3)")
     for kind in ("fig11", "fig11_matched", "rc"):
         M[f"thm3_index_max_addon_{kind}"] = Metric(theorem3_curves(kind)["max_addon"], None, "",
                                                   f"Eq. 18, {THM3_KINDS[kind]}")
