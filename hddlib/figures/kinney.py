@@ -7,11 +7,14 @@ One function per paper figure, each returning ``(fig, data)``:
   the dense grid) and the SDP over-bound;
 * :func:`fig4` — ``|T|``, ``|S|`` and ``|W T|`` for the robustly stabilising controller designed
   from the relative-error bound, 1 Hz to Nyquist, with the 36 true loops;
-* :func:`fig5` — relative-error against control-relevant over-bound;
+* :func:`fig5` — relative-error against control-relevant over-bound, with the loosest weight of
+  the same optimal family (:func:`loosest_member`) beside the drawn tightest one;
 * :func:`fig_refine` — beyond the paper: the SDP bound before and after grid refinement;
 * :func:`fig_po_order` — the nominal-model order sweep used to choose ``P_o``'s order.
 
-:func:`reproduce` draws and saves them all and returns the metrics.
+:func:`reproduce` draws and saves them all and returns the metrics. :func:`exact_checks` certifies
+the Fig. 4 loop on the whole unit circle with :mod:`hddlib.lti` (stability, exact peaks of
+``|S|``, ``|T|``, ``|W T|``, nominal and for the 36 true units).
 
 Data: the paper's 36 measured FRFs (4 E-block arms x 9 suspensions) are not public. They are
 replaced by 36 units of :func:`hddlib.hardware.population.suspension_population` measured with the
@@ -52,7 +55,7 @@ __all__ = [
     "PO_DC_ZEROS", "CONTROLLER_POLES", "S_MAX_DB", "T_MAX_DB",
     "ChapterData", "measured_population", "design_indices", "chapter_data",
     "solve", "refined", "check_grid_fine", "robust_controller", "shade_no_data", "modal_response", "fig2", "fig3", "fig4", "fig5", "fig_refine",
-    "fig_po_order", "reproduce",
+    "fig_po_order", "reproduce", "exact_checks", "loosest_member", "band_peak",
 ]
 
 #: Seed of the population and of the rig (explicit, reproducible).
@@ -383,7 +386,9 @@ def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
     1 Hz to Nyquist.
 
     With ``refine`` (default) both bounds are the dense-grid-refined ones (lower and upper bounds
-    enforced on every dense line, see :func:`refined`); otherwise the design-grid solutions.
+    enforced on every dense line, see :func:`refined`); otherwise the design-grid solutions. With
+    the refined default grid the loosest member of the control-relevant family at the same
+    ``gamma`` (:func:`loosest_member`) is drawn dashed.
     """
     cd = chapter_data(n_design)
     if refine:
@@ -400,7 +405,11 @@ def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
     ax.plot(ff, db(rel.magnitude(ff)), color=COLORS["green"], lw=1.5,
             label=f"relative error, $\\gamma$ = {rel.gamma:.3g}")
     ax.plot(ff, db(cr.magnitude(ff)), color=COLORS["blue"], lw=1.5,
-            label=f"control relevant, $\\gamma$ = {cr.gamma:.3g}")
+            label=f"control relevant, $\\gamma$ = {cr.gamma:.3g} (tightest)")
+    loose = loosest_member("control", order) if refine and n_design == N_DESIGN else None
+    if loose is not None:
+        ax.plot(ff, db(loose.magnitude(ff)), color=COLORS["red"], lw=1.1, ls="--",
+                label=r"control relevant, same $\gamma$, loosest")
     T = robust_controller()["T_dense"]
     ax.plot(fd, db(cr.gamma / np.abs(T)), color=COLORS["blue"], lw=0.8, ls=":",
             label=r"its upper bound $\gamma/|T|$")
@@ -408,7 +417,7 @@ def fig5(order: int = W_ORDER, n_design: int = N_DESIGN, refine: bool = True):
     shade_no_data(ax, cd)
     ax.legend(loc="upper left", fontsize=8)
     ax.text(0.99, 0.02, npts, transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
-    return fig, {"relative": rel, "control": cr}
+    return fig, {"relative": rel, "control": cr, "loosest": loose}
 
 
 def fig_refine(order: int = W_ORDER, n_design: int = N_DESIGN):
@@ -508,7 +517,12 @@ def reproduce(out_dir: Path):
         "w_max_zero_radius": Metric(float(np.max(np.abs(W.zeros())))),
         "sdp_bisection_seconds": Metric(t_sdp, unit="s", note=f"build + bisection to rtol 1e-4, {grid}"),
         "control_relevant_gamma": Metric(d5["control"].gamma, paper=None,
-                                         note="gamma <= 1: robust stability with the Fig. 4 controller"),
+                                         note="gamma <= 1: |W T| <= 1 on the lines where the bound is imposed"),
+        "peak_WT_cr_whole_circle": Metric(exact_checks()["WT_cr"].value,
+                                          note="exact max |W_cr T| over the whole circle (hddlib.lti)"),
+        "peak_WT_loosest_whole_circle": Metric(
+            exact_checks()["WT_loose"].value,
+            note="exact max |W T| of the loosest weight with the same gamma (beyond the lines)"),
         "peak_WT_dense": Metric(d4["peak_WT"], note="max |W T| on the dense grid (< 1: robustly stable)"),
         "peak_WT_fine": Metric(d4["peak_WT_fine"], note="max |W T| on a fine grid over the measured band"),
         "controller_bandwidth_hz": Metric(d4["design"].bandwidth_hz, unit="Hz",
@@ -522,17 +536,168 @@ def reproduce(out_dir: Path):
         "measured_units_s_peak_db": Metric(d4["design"].peak_S_db, unit="dB",
                                            note="max |S| over P_o (1 Hz .. Nyquist) and the 36 measured loops (every line)"),
         "true_units_s_peak_db_full_range": Metric(
-            float(db(np.max(np.abs(robust_controller()["true_S_fine"])))), unit="dB",
-            note="max |S| over the 36 true units, 1 Hz .. Nyquist"),
+            float(db(np.max(exact_checks()["unit_S"]))), unit="dB",
+            note="exact max |S| over the 36 true units, whole circle (hddlib.lti.peak_gain)"),
         "true_units_t_peak_db_full_range": Metric(
-            float(db(np.max(np.abs(robust_controller()["true_T_fine"])))), unit="dB",
-            note="max |T| over the 36 true units, 1 Hz .. Nyquist"),
+            float(db(np.max(exact_checks()["unit_T"]))), unit="dB",
+            note="exact max |T| over the 36 true units, whole circle (hddlib.lti.peak_gain)"),
         "true_rel_err_times_T_outside_band": Metric(
             robust_controller()["true_outside_peak"],
-            note="max over units of |P_l/P_o - 1| |T| below the first and above the last line (< 1: robust there)"),
+            note="max over units of |P_l/P_o - 1| |T| below the first and above the last line, fine grid"),
+        "true_rel_err_times_T_whole_circle": Metric(
+            float(np.max(exact_checks()["unit_dev_T"])),
+            note="exact max over units of |(P_l - P_o) K S_o| over the whole circle (< 1: small gain)"),
         "po_order": Metric(cd.po_order, note="nominal model order (smallest with dense-grid median delta_m within 5 % of the best)"),
         "max_delta_f": Metric(float(np.max(cd.delta_f)), note="worst-case relative error of F_nom (Eq. 9)"),
         "max_delta_m": Metric(float(np.max(cd.dm_dense)), note="worst-case relative error of P_o (Eq. 10)"),
         "all_frfs_inside_set": Metric(float(d2["all_inside"]), note="1: every FRF in (1 + delta_m Delta) P_o"),
     }
     return PartResult(figures=ids, metrics=m)
+
+
+# ----------------------------------------------------------------------- exact checks (hddlib.lti)
+def _ss(sys):
+    import control
+
+    return control.ss(sys)
+
+
+@functools.lru_cache(maxsize=1)
+def exact_checks() -> dict:
+    """Whole-circle certificates of the Fig. 4 loop by :mod:`hddlib.lti` (no grid).
+
+    For the nominal loop ``L = P_o K``: stability (:func:`hddlib.lti.is_stable` of ``S``) and the
+    exact peaks of ``|S|``, ``|T|``, ``|W T|`` for the relative-error (Fig. 4) and the
+    control-relevant (Fig. 5) weight and its loosest optimal twin (:func:`loosest_member`,
+    ``WT_loose``), each a :class:`hddlib.lti.PeakGain` over the whole unit
+    circle (up to Nyquist, beyond the last measured line). For each of the 36 true units (ZOH
+    models): closed-loop stability, exact peaks of ``|S|`` and ``|T|``, and the exact peak of
+    ``|(P_l/P_o - 1) T|`` written as the stable product ``(P_l - P_o) K S_o`` (the small-gain
+    test with the unit's true relative error). Arrays are over the units, in
+    ``chapter_data().plants`` order.
+    """
+    import control
+
+    from .. import lti
+    from ..hardware.models import c2d_zoh
+
+    cd = chapter_data(N_DESIGN)
+    rc = robust_controller()
+    Kc = _ss(rc["design"].K)
+    Po = _ss(cd.P_o)
+    L = Po * Kc
+    S = lti.closed_loop(L)
+    T = control.feedback(L, 1)
+    W_rel = _ss(refined().result.weight())
+    W_cr = _ss(refined(kind="control").result.weight())
+    W_lo = _ss(loosest_member("control").weight())
+    out = {"nominal_stable": lti.is_stable(S), "S": lti.peak_gain(S), "T": lti.peak_gain(T),
+           "WT_rel": lti.peak_gain(W_rel * T), "WT_cr": lti.peak_gain(W_cr * T),
+           "WT_loose": lti.peak_gain(W_lo * T), "S_sys": S, "T_sys": T}
+    rows = []
+    for p in cd.plants:
+        Pl = _ss(c2d_zoh(p, cd.Ts))
+        Ll = Pl * Kc
+        Sl = lti.closed_loop(Ll)
+        cert = lti.is_stable(Sl)
+        pS = lti.peak_gain(Sl) if cert.stable else None
+        pT = lti.peak_gain(control.feedback(Ll, 1)) if cert.stable else None
+        pD = lti.peak_gain((Pl - Po) * Kc * S)
+        rows.append((cert.radius, cert.knife_edge, pS.value if pS else np.inf,
+                     pS.freq_hz if pS else np.nan, pT.value if pT else np.inf,
+                     pT.freq_hz if pT else np.nan, pD.value, pD.freq_hz))
+    r = np.array(rows, dtype=float)
+    out.update({"unit_radius": r[:, 0], "unit_knife_edge": r[:, 1].astype(bool),
+                "unit_S": r[:, 2], "unit_S_hz": r[:, 3], "unit_T": r[:, 4],
+                "unit_T_hz": r[:, 5], "unit_dev_T": r[:, 6], "unit_dev_T_hz": r[:, 7]})
+    return out
+
+
+@functools.lru_cache(maxsize=4)
+def loosest_member(kind: str = "control", order: int = W_ORDER, n_circle: int = 4097,
+                   eps: float = 1e-3) -> OverboundResult:
+    """The optimal weight *farthest* from ``delta_m`` (beyond the paper): the other end of the
+    family whose tightest member :func:`refined` draws.
+
+    Among the order-``order`` spectra ``beta/alpha`` (Eq. 16) that meet
+    ``W_l^2 alpha <= beta <= W_u^2 alpha`` (Eq. 20) on **every** dense line at the drawn
+    weight's own ``gamma`` (``refined(kind=kind).result.g``), with ``A_0 = 1`` (Eq. 21) and
+    ``alpha >= eps``, ``beta >= eps s`` (``s`` the median of ``W_l^2``) on ``n_circle`` points of
+    ``[0, pi]``, the one with the **largest** mean excess ``mean_k(beta_k/W_l^2 - alpha_k)`` over
+    the dense lines: the library's tie-break rule (``overbound(..., tie_break=True)``) with
+    the sign of its objective reversed, one linear program (HiGHS). Its spectra are then
+    certified strictly positive on the whole circle
+    (:func:`hddlib.overbound.spectral_factor_roots`), so :meth:`~OverboundResult.weight` is a
+    stable, minimum-phase filter. ``eps`` is ten times the design's margin so that the LP's
+    vertex stays positive between its circle points.
+
+    Raises :class:`hddlib.overbound.OverboundError` if the LP fails or the answer is not
+    positive on the circle.
+    """
+    import dataclasses
+
+    from scipy.optimize import linprog
+
+    from ..overbound import OverboundError, SpectralFactorError, spectral_factor_roots, trig_matrix
+
+    cd = chapter_data(N_DESIGN)
+    res0 = refined(order, N_DESIGN, "sdp", kind).result
+    wl, u0, u1 = _bounds(cd, kind, "dense")
+    wl2, wu2 = wl**2, u0 + res0.g * u1
+    s = float(np.median(wl2))
+    n1 = order + 1
+    C = trig_matrix(2 * np.pi * cd.freq_dense * cd.Ts, order)
+    Cc = trig_matrix(np.linspace(0.0, np.pi, n_circle), order)
+    e0 = np.zeros((1, n1))
+    e0[0, 0] = 1.0
+    Z = np.zeros_like(Cc)
+    A_ub = np.vstack([
+        np.hstack([C, -C / wl2[:, None]]),                         # W_l^2 alpha <= beta
+        np.hstack([-C * (wu2 / wl2)[:, None], C / wl2[:, None]]),  # beta <= W_u^2 alpha
+        np.hstack([-Cc, Z]), np.hstack([Z, -Cc]),                  # positivity margins
+    ])
+    b_ub = np.concatenate([np.zeros(2 * C.shape[0]), -eps * np.ones(n_circle),
+                           -eps * s * np.ones(n_circle)])
+    cost = np.concatenate([C.sum(axis=0), -(C / wl2[:, None]).sum(axis=0)]) / C.shape[0]
+    A_eq = np.hstack([e0, np.zeros((1, n1))])
+    tight = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0],
+                  bounds=[(None, None)] * (2 * n1), method="highs-ds", options=tight)
+    if res.status == 4:  # numerical difficulties at the tight tolerances: HiGHS's defaults
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0],
+                      bounds=[(None, None)] * (2 * n1), method="highs")
+    if res.status != 0:
+        raise OverboundError(f"loosest member: HiGHS status {res.status} ({res.message})",
+                             f"highs_{res.status}")
+    A, B = res.x[:n1].copy(), res.x[n1:].copy()
+    try:
+        spectral_factor_roots(A)
+        spectral_factor_roots(B)
+    except SpectralFactorError as exc:
+        raise OverboundError(f"loosest member not positive on the circle: {exc}",
+                             "not_positive") from exc
+    return dataclasses.replace(res0, A=A, B=B, freq_hz=cd.freq_dense.copy(),
+                               events=["loosest member: max mean excess, HiGHS"])
+
+
+def band_peak(sys, f_lo: float, f_hi: float, n_grid: int = 20_000) -> tuple[float, float]:
+    """Largest ``|H|`` of a SISO discrete model over the band ``[f_lo, f_hi]`` Hz, and where:
+    :func:`hddlib.lti.freqresp` on ``n_grid`` log-spaced points (and both ends), then each of
+    the five largest local maxima refined by a bounded scalar search between its neighbours.
+    For a band that holds the whole-circle peak, :func:`hddlib.lti.peak_gain` is the exact
+    answer; this is for the part of the circle outside the measured lines."""
+    from scipy.optimize import minimize_scalar
+
+    from .. import lti
+
+    f = np.geomspace(float(f_lo), float(f_hi), int(n_grid))
+    h = np.abs(lti.freqresp(sys, f)).ravel()
+    best_v, best_f = float(np.max(h)), float(f[int(np.argmax(h))])
+    interior = np.flatnonzero((h[1:-1] >= h[:-2]) & (h[1:-1] >= h[2:])) + 1
+    for k in interior[np.argsort(-h[interior])][:5]:
+        r = minimize_scalar(lambda x: -float(np.abs(lti.freqresp(sys, np.array([x])).ravel()[0])),
+                            bounds=(f[k - 1], f[k + 1]), method="bounded",
+                            options={"xatol": 1e-9 * f[k]})
+        if -r.fun > best_v:
+            best_v, best_f = float(-r.fun), float(r.x)
+    return best_v, best_f
