@@ -428,9 +428,10 @@ def _balance(A: np.ndarray, B: np.ndarray, C: np.ndarray):
     return A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :]
 
 
-def _poles_on_grid(lam: np.ndarray, pts: np.ndarray, norm_A: float, chunk: int = 4096) -> np.ndarray:
+def _poles_on_grid(lam: np.ndarray, pts: np.ndarray, norm_A: float, chunk: int = 1024) -> np.ndarray:
     """Boolean mask of the points that are a pole (an eigenvalue in ``lam``, or the mean of a
-    cluster of them) to working accuracy: the test of :data:`POLE_RTOL`."""
+    cluster of them) to working accuracy: the test of :data:`POLE_RTOL`. By ``chunk`` points at a
+    time: 1024 keeps the distance matrix in cache (a third of the time of 4096 on 8000 lines)."""
     lam = np.asarray(lam, complex).ravel()
     hit = np.zeros(pts.size, bool)
     if lam.size == 0:
@@ -620,7 +621,10 @@ def _response(s: _Sys, f: np.ndarray, pts: np.ndarray | None = None, chunk: int 
               name: str = "sys") -> np.ndarray:
     """``(n_out, n_in, n_freq)`` response of a parsed system on checked frequencies ``f`` (Hz),
     raising at a pole: the core of :func:`freqresp` and :func:`hddlib.frequency.evaluate`
-    (no thread limit of its own: a caller in an inner loop pays nothing for it)."""
+    (no thread limit of its own: a caller in an inner loop pays nothing for it). ``chunk``
+    frequencies are solved at a time; the last bits of the result depend on how the grid is cut
+    (BLAS kernels differ for the remainder columns), so each caller keeps the chunk its numbers
+    were printed with: 4096 here, 1024 in :func:`hddlib.hardware.frequency_response`."""
     if pts is None:
         pts = _points(_angle_of(f, s.dt), s.dt)
     if s.tf is not None:

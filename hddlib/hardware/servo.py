@@ -275,9 +275,10 @@ def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
 
     A thin wrapper of :func:`hddlib.frequency.evaluate` (the evaluator of
     :func:`hddlib.lti.freqresp`: balanced complex Schur form, triangular solves vectorised over
-    ``chunk`` frequencies at a time, two refinement steps, ``z = exp(j 2 pi f Ts)``; the values
-    do not depend on ``chunk``), for dense grids (thousands of points) on models of a few tens
-    of states; 1024 frequencies a chunk keep the working set in cache. Raises ``ValueError`` for
+    ``chunk`` frequencies at a time, two refinement steps, ``z = exp(j 2 pi f Ts)``), for dense
+    grids (thousands of points) on models of a few tens of states; 1024 frequencies a chunk keep
+    the working set in cache (the last bits depend on how the grid is cut: keep the default for
+    the book's digits). Raises ``ValueError`` for
     a non-SISO or continuous system, a frequency at or above Nyquist, non-finite matrices, or a
     frequency that is a pole of ``sys`` to working accuracy (e.g. 0 Hz for a rigid-body pole at
     ``z = 1``; the message names it).
