@@ -739,14 +739,19 @@ def _illinois(fun, drv: np.ndarray, a: np.ndarray, b: np.ndarray, fa: np.ndarray
     return b
 
 
-def _polish_secant(fast, exact, drv: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """One secant step on the exact evaluation from a root ``x`` located with the fast one (the
-    slope from the fast evaluation): moves ``x`` by the location error of the fast evaluation."""
+def _polish(loop: _ChunkLoop, drv: np.ndarray, x: np.ndarray, g) -> tuple[np.ndarray, np.ndarray]:
+    """One Newton step on ``g(L)`` (``g``: ``log|L|`` or ``Im L/|L|``) from a root ``x`` located with
+    the fast evaluation: ``L`` exact at ``x`` (one LU solve per root), its derivative from the fast
+    one. Returns the root and ``L`` there (``L(x) + dx L'``: the fast evaluation's error moves the
+    root by ~1e-7 relative at most, so the linear term is exact to rounding)."""
     h = 1e-7 * x
-    f0 = exact(drv, x)
+    L0 = loop.at(drv, x, exact=True)
+    La, Lb = loop.at(drv, x), loop.at(drv, x + h)
     with np.errstate(divide="ignore", invalid="ignore"):
-        dx = -f0 * h / (fast(drv, x + h) - fast(drv, x))
-    return np.where(np.isfinite(dx) & (np.abs(dx) < 1e-4 * x), x + dx, x)
+        dx = -g(L0) * h / (g(Lb) - g(La))
+    ok = np.isfinite(dx) & (np.abs(dx) < 1e-4 * x)
+    dx = np.where(ok, dx, 0.0)
+    return x + dx, L0 + dx * (Lb - La) / h
 
 
 def _golden_min(fun, drv: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -866,12 +871,12 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
 
         x = _illinois(logmag, dd, f_all[dd, jj], f_all[dd, jj + 1], lm[dd, jj], lm[dd, jj + 1])
 
-        def logmag_exact(d, f):
+        def glog(Lx):
             with np.errstate(divide="ignore"):
-                return np.log(np.abs(loop.at(ok[d], f, exact=True)))
+                return np.log(np.abs(Lx))
 
-        x = _polish_secant(logmag, logmag_exact, dd, x)
-        p = (np.degrees(np.angle(loop.at(ok[dd], x, exact=True))) + 360.0) % 360.0 - 180.0
+        x, Lx = _polish(loop, ok[dd], x, glog)
+        p = (np.degrees(np.angle(Lx)) + 360.0) % 360.0 - 180.0
         # the crossover of smallest |PM| decides (python-control's rule)
         key = np.abs(p)
         order = np.lexsort((key, dd))
@@ -902,13 +907,11 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
 
         x = _illinois(sine, dd, f_all[dd, jj], f_all[dd, jj + 1], sn[dd, jj], sn[dd, jj + 1])
 
-        def sine_exact(d, f):
-            Lx = loop.at(ok[d], f, exact=True)
+        def gsin(Lx):
             with np.errstate(invalid="ignore"):
                 return Lx.imag / np.abs(Lx)
 
-        x = _polish_secant(sine, sine_exact, dd, x)
-        Lx = loop.at(ok[dd], x, exact=True)
+        x, Lx = _polish(loop, ok[dd], x, gsin)
         mag = np.abs(Lx)
         with np.errstate(divide="ignore"):
             g = np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
