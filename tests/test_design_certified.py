@@ -102,17 +102,14 @@ def test_nyquist_counts_unstable_controller_poles():
 
 
 def test_nyquist_says_undetermined_when_lines_skip_the_phase():
-    """A lightly damped mode inside the loop's bandwidth seen on coarse lines: the phase of
-    1 + L jumps by more than NYQUIST_MAX_STEP_DEG between two lines, and the verdict is
-    'not determined', not a guess."""
+    """A resonance carried by one line near crossover (|L| = 3 there, -1 close by): the phase of
+    1 + L jumps by more than NYQUIST_MAX_STEP_DEG between two lines, and the verdict is 'not
+    determined', not a guess."""
     Ts = 1e-4
-    z = control.tf("z")
-    wr = 2 * np.pi * 800 * Ts
-    mode = control.tf([1.0 - 2 * 0.98 * np.cos(wr) + 0.98**2], np.real(np.poly([0.98 * np.exp(1j * wr),
-                                                                                 0.98 * np.exp(-1j * wr)])), Ts)
-    L = 20.0 * mode * (z - 0.2) / (z * (z - 0.5)) * 0.5
-    f = np.linspace(10.0, 4990.0, 25)
-    r = nyquist_on_lines(f, lti.freqresp(L, f), [])
+    f = np.linspace(20.0, 4990.0, 200)
+    L = lti.freqresp(control.tf([0.3], [1.0, -1.0], Ts), f)
+    L[150] = 3.0 * np.exp(-1j * np.radians(150.0))
+    r = nyquist_on_lines(f, L, [])
     assert not r.determined and not r.ok and "turns by" in r.reason
 
 

@@ -265,6 +265,13 @@ def append_stability_lines(freq_hz, arrays, stab_freq_hz=None, stab_arrays=None)
 #: chord between them shows. (On lines where ``|S| <= 6 dB``, ``|1 + L| >= 0.5``: a 90 deg step
 #: needs ``L`` to move by at least 0.7 between two lines.)
 NYQUIST_MAX_STEP_DEG: float = 90.0
+#: :func:`nyquist_on_lines`: the step bound applies where ``|1 + L| < NYQUIST_FAR`` at either end of
+#: a step, the region where a turn the lines miss can change the count of encirclements of -1.
+#: Where ``|1 + L| >= 3`` at both lines (inside the loop's bandwidth, ``|L| >= 2``) the step is taken
+#: as its principal value, as the single-stage K0 check did everywhere: sparse low-frequency lines
+#: (the book's data sets have one line between 9.8 and 394 Hz) turn a high-gain ``1 + L`` by more
+#: than 90 deg through the controller's own integrator and lead, with the -1 point far away.
+NYQUIST_FAR: float = 3.0
 #: :func:`nyquist_on_lines`: the two ends of the contour the lines do not see. Below the lowest
 #: line the phase is taken to start at the nearer of the two phases of its asymptote
 #: ``c / (z - 1)^k`` at ``z -> 1`` (``c`` real, either sign); above the highest line to end at the
@@ -324,16 +331,33 @@ def controller_poles_outside(poles) -> tuple[int, str]:
     return int(np.sum(np.abs(p) > 1.0)), ""
 
 
-def _winding(f, rd, k, max_step_deg, end_deg):
+def _continuous_phase(ctrl, f) -> np.ndarray:
+    """Phase (rad) of the exact response ``ctrl(f)`` at the lines ``f``, unwrapped along a grid
+    dense enough that it turns by less than 20 deg between its points (refined up to 4096
+    points per interval)."""
+    n = 16
+    while True:
+        t = np.linspace(0.0, 1.0, n + 1)[:-1]
+        fd = np.concatenate([(f[:-1, None] + t[None, :] * np.diff(f)[:, None]).ravel(), f[-1:]])
+        ph = np.angle(np.asarray(ctrl(fd), complex).ravel())
+        if np.max(np.abs(np.angle(np.exp(1j * np.diff(ph))))) < np.radians(20.0) or n >= 4096:
+            return np.unwrap(ph)[::n]
+        n *= 4
+
+
+def _winding(f, rd, k, max_step_deg, end_deg, near=None, ph_extra=None):
     """Winding number about 0 over the indented circle of a function with values ``rd`` (nonzero)
     on the sorted lines ``f`` and ``k`` poles at ``z = 1`` (asymptote ``c (z - 1)^-k``, ``c``
-    real); ``(winding, "", largest step)`` or ``(None, reason, largest step)``."""
+    real); ``(winding, "", largest step)`` or ``(None, reason, largest step)``. ``near``: steps
+    (``F - 1`` booleans) the bound applies to (default all)."""
     steps = np.degrees(np.abs(np.angle(rd[1:] / rd[:-1])))
+    if near is not None:
+        steps = np.where(near, steps, 0.0)
     j = int(np.argmax(steps))
     if steps[j] > max_step_deg:
         return None, (f"the phase of 1 + L turns by {steps[j]:.0f} deg between the lines {f[j]:.6g} and "
                       f"{f[j + 1]:.6g} Hz (more than {max_step_deg:g} deg): measure more lines there"), steps[j]
-    ph = np.unwrap(np.angle(rd))
+    ph = np.unwrap(np.angle(rd)) + (0.0 if ph_extra is None else ph_extra)
     cands = np.array([-k * np.pi / 2, np.pi - k * np.pi / 2])
     d = np.angle(np.exp(1j * (ph[0] - cands)))
     i0 = int(np.argmin(np.abs(d)))
@@ -358,7 +382,7 @@ def _k_at_one(f, Lv) -> int:
 
 
 def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_STEP_DEG,
-                  end_deg: float = NYQUIST_END_DEG, den=None, ref=None):
+                  end_deg: float = NYQUIST_END_DEG, den=None, ref=None, ctrl=None):
     """The Nyquist criterion for a discrete SISO loop from its values on measured lines.
 
     The loop ``u = -K y`` around a plant without poles outside the unit circle (FRF data cannot
@@ -377,7 +401,8 @@ def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_S
     ctrl_poles : poles (z-plane) of the controller, exact (eigenvalues of its realisation or roots
         of its denominator): the count outside the circle is what the winding must equal.
     max_step_deg : largest phase change of ``1 + L`` between adjacent lines
-        (:data:`NYQUIST_MAX_STEP_DEG`); a larger one leaves the winding undetermined.
+        (:data:`NYQUIST_MAX_STEP_DEG`) where ``|1 + L| < NYQUIST_FAR`` at either line; a larger
+        one leaves the winding undetermined.
     end_deg : tolerance of the two end assumptions (:data:`NYQUIST_END_DEG`).
     den : optional (F,) values on the lines of a denominator factor ``Y`` of the controller,
         ``K = X / Y`` with ``X, Y`` free of poles outside the unit circle and ``Y(inf) != 0``
@@ -393,6 +418,11 @@ def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_S
         by more than the bound between two lines), its winding is the reference's plus that of
         the ratio of the two, with the same bounds on the ratio: between two lines the two loops
         must turn alike, not each by less than the bound. ``reason`` then says so.
+    ctrl : optional callable ``f_hz -> K(e^{j 2 pi f Ts})``, the controller's exact response
+        (SISO, or the scalar factor of a vector controller that carries its dynamics): the phase
+        of ``1 + L`` is then that of ``(1 + L) / K``, on which the step bound applies, plus the
+        phase of ``K`` followed continuously between the lines (exact). The lines then need to
+        resolve only the plant.
 
     Returns
     -------
@@ -437,14 +467,23 @@ def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_S
         rd = rd * Yv
         shift = n_out
     k = _k_at_one(f, Lv if den is None else rd)
-    w, why, step = _winding(f, rd, k, max_step_deg, end_deg)
+    a1 = np.abs(1.0 + Lv)
+    near = (a1[1:] < NYQUIST_FAR) | (a1[:-1] < NYQUIST_FAR)
+    if ctrl is not None and den is None:
+        kl = np.asarray(ctrl(f), complex).ravel()
+        if kl.size == f.size and np.all(np.isfinite(kl)) and np.all(kl != 0):
+            phk = _continuous_phase(ctrl, f)
+            w, why, step = _winding(f, rd / kl, k, max_step_deg, end_deg, near, phk)
+            if w is not None:
+                return NyquistOnLines(True, w, n_out, k, float(step)), rd[inv], w
+    w, why, step = _winding(f, rd, k, max_step_deg, end_deg, near)
     if w is not None:
         return NyquistOnLines(True, w + shift, n_out, k, float(step)), rd[inv], w
     if ref is not None and ref[1] is not None:
         rr = np.asarray(ref[0], complex).ravel()[o]
         if rr.size == f.size and np.all(np.isfinite(rr)) and np.all(rr != 0):
             kr = _k_at_one(f, rr)
-            w2, why2, step2 = _winding(f, rd / rr, k - kr, max_step_deg, end_deg)
+            w2, why2, step2 = _winding(f, rd / rr, k - kr, max_step_deg, end_deg, near)
             if w2 is not None:
                 return (NyquistOnLines(True, int(ref[1]) + w2 + shift, n_out, k, float(step2),
                                        f"relative to the reference loop ({why})"), rd[inv], int(ref[1]) + w2)

@@ -19,6 +19,14 @@ Each iteration ``k``:
 
 The H2 quadrature uses one-sided power spectral densities ``S(f)`` (units^2/Hz) and trapezoidal
 weights over the design grid (Hz): ``var = sum_k w_k S(f_k) |H(f_k)|^2``.
+
+No uncertified loop is handed back: every iterate is re-checked against its own program
+(:func:`certify_iterate`) and, when the problem states its controllers' poles
+(``MixedProblem.ctrl_poles``), by the Nyquist criterion on the measured lines
+(:func:`certify_nyquist`); the initial controller is checked the same way before the first
+solve, a stage-1 solve the test shows destabilising never renormalises a retry (Eq. 41), and
+with ``on_failure="stop"`` (the designs) an iteration ``k > 1`` that fails ends the design with
+its last certified iterate (:class:`DesignStoppedWarning`, ``MixedResult.stop_reason``).
 """
 
 from __future__ import annotations
@@ -169,6 +177,9 @@ class MixedProblem:
     # {loop name: poles of the initial controller K0 of that loop}: with ctrl_poles set, K0 (its
     # factors init[loop], or the channel values Z0) is checked by the same test before iterating.
     init_poles: dict | None = None
+    # {loop name: callable f_hz -> the initial controller's exact (scalar) response}: the K0 test
+    # then needs the lines to resolve only the plant (grids.nyquist_on_lines, ctrl)
+    init_response: dict | None = None
     # "raise": an iteration that fails raises DesignError; "stop": an iteration k > 1 that fails
     # ends the design with the certified iterates before it (MixedResult.stop_reason, and a
     # DesignStoppedWarning unless quiet_stop(error, n_certified) says the stop is a stopping rule)
@@ -421,7 +432,7 @@ def certify_nyquist(problem: MixedProblem, rho: np.ndarray | None = None, factor
     return results, failures
 
 
-def _nyquist(problem, rho=None, factors=None, poles=None, ref=None, use_den=True):
+def _nyquist(problem, rho=None, factors=None, poles=None, ref=None, use_den=True, ctrl=None):
     """:func:`certify_nyquist` and the ``ref`` for the next call (loop -> ``(values, windings)``).
 
     With ``use_den`` the controller factor ``Y`` (whose zeros are the controller's poles) is
@@ -441,7 +452,8 @@ def _nyquist(problem, rho=None, factors=None, poles=None, ref=None, use_den=True
         L = _loop_L(lp, X, Y)
         rv, rw = (ref or {}).get(name, (None, None))
         out = [_nyquist_core(problem.freq_hz, L[i], pl, den=Y if use_den else None,
-                             ref=None if rv is None or rv[i] is None else (rv[i], rw[i])) for i in range(L.shape[0])]
+                             ref=None if rv is None or rv[i] is None else (rv[i], rw[i]),
+                             ctrl=(ctrl or {}).get(name)) for i in range(L.shape[0])]
         res = [o[0] for o in out]
         results[name] = res
         # a plant whose winding the lines do not determine keeps its previous reference
@@ -468,7 +480,7 @@ def _check_initial(problem: MixedProblem) -> dict | None:
             factors[name] = lp.factors(np.asarray(problem.Z0, complex))
     poles = {n: p for n, p in problem.init_poles.items() if n in factors}
     # K0's factors here are (K0, 1): Y = 1 does not carry K0's poles, so 1 + L itself is resolved
-    _, failed, ref = _nyquist(problem, factors=factors, poles=poles, use_den=False)
+    _, failed, ref = _nyquist(problem, factors=factors, poles=poles, use_den=False, ctrl=problem.init_response)
     if failed:
         raise ValueError("the initial controller K0 does not stabilise the plants on the measured lines (Nyquist "
                          f"criterion): {failed[0][1]}; the factorisation (Eqs. 7-8) needs a stabilising K0: lower "

@@ -18,10 +18,14 @@ as step 1 of their sequential strategy (Eq. 57) designs the VCM compensator:
   on the integral gain.
 
 Before designing, :func:`hddlib.datadriven.grids.check_data_support` judges whether the lines can
-support a stability claim (close enough to Nyquist, every sharp resonance resolved) and warns or
-raises with the ranges to measure more densely. :func:`verify_single_stage` checks a controller
-with true models (closed-loop poles, margins on a dense grid) or, with data only, margins and
-peaks on every line, with a warning where the data cannot show stability.
+support a stability claim (close enough to Nyquist, every sharp resonance resolved); the design
+refuses when they cannot (``require_data_support=False`` designs anyway, with a warning and the
+failed check in the report's summary), names an unbounded or infeasible objective before any
+solve, and keeps only iterates certified by the Nyquist criterion on the lines.
+:func:`verify_single_stage` checks a controller with true models (closed-loop poles from
+eigenvalues, exact margins and peaks over the whole circle, :mod:`hddlib.lti`) or, with data
+only, margins, peaks and the Nyquist test on every line, with a warning where the data cannot
+show stability.
 
 Units: frequencies in Hz, ``Ts`` in s, the plant in the user's units (e.g. nm/V); spectra are
 one-sided PSDs in output units^2/Hz (nm^2/Hz). Polynomials are in ``z^-1``, lowest power first.
@@ -433,6 +437,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     # Nyquist certificate of K0 and of every iterate: K = q_x/((1 - z^-1) q_y), poles from q_y
     prob.ctrl_poles = lambda rho: {"single": den_poles(np.convolve([1.0, -1.0], par.split(rho)[1]))}
     prob.init_poles = {"single": _lti_poles(K0)}
+    prob.init_response = {"single": lambda f_, K0=K0: _k_values(K0, f_, Ts)}
     return prob, par, K0
 
 

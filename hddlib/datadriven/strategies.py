@@ -352,6 +352,11 @@ def den_poles(den) -> np.ndarray:
     return np.roots(c).astype(complex)
 
 
+def _response_fn(K, Ts: float):
+    """``f_hz -> K(e^{j 2 pi f Ts})`` of a python-control controller (exact, any frequency)."""
+    return lambda f_: _k_on(K, f_, Ts)
+
+
 def _lti_poles(K) -> np.ndarray:
     """Poles of a python-control controller: eigenvalues of its state-space realisation."""
     return np.asarray(control.ss(K).poles(), complex)
@@ -447,6 +452,7 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
 
     prob.ctrl_poles = ctrl_poles
     prob.init_poles = {"dual": _lti_poles(K0), "single": _lti_poles(K0)}
+    prob.init_response = {"dual": _response_fn(K0, Ts), "single": _response_fn(K0, Ts)}
     # K_v must be stable (the Fig. 3 implementation cancels its poles inside K_bar_1) and keep real
     # integral action: conditions on the controller alone, on the whole circle.
     _set_controller_conditions(prob, par, Ts, {2: 1.0, 1: "zinv"}, ki0=_integral_gain(K0))
@@ -707,6 +713,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     p1.Z0 = _initial_channels(k0, "kv")
     p1.ctrl_poles = lambda rho: {"single": den_poles(np.convolve([1.0, -1.0], pv.split(rho)[1]))}
     p1.init_poles = {"single": _lti_poles(K0)}
+    p1.init_response = {"single": _response_fn(K0, Ts)}
     r1, why1 = _run(p1, stop_rtol, callback)
     Xv, Yv = pv.factor_response(r1.rho, f, Ts)
     Xv = Xv[0]
@@ -725,6 +732,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     # K_bar = X_bar/Y_bar with Y_bar = Y_v Y_m: the poles of K_v and of K_m
     p2.ctrl_poles = lambda rho: {"dual": np.concatenate([kv_poles, den_poles(pm.split(rho)[1])])}
     p2.init_poles = {"dual": kv_poles}
+    kv_num, kv_den = pv.split(r1.rho)[0][0], np.convolve([1.0, -1.0], pv.split(r1.rho)[1])
+    p2.init_response = {"dual": lambda f_: poly_freq(kv_num, f_, Ts) / poly_freq(kv_den, f_, Ts)}
     r2, why2 = _run(p2, stop_rtol, callback)
     qxv, qyv = pv.split(r1.rho)
     xm_n, ym_n = pm.numerators(r2.rho)
