@@ -417,7 +417,11 @@ def simo_problem(data: DualStageData, n: int = 25, alpha: float = 0.5, eta_uv: f
     ``tol``: the solver's gap and feasibility tolerance (default
     :data:`~hddlib.datadriven.iterations.DESIGN_TOL`, 1e-8: the design's digits are then the same on
     every BLAS kernel; 1e-5 left the fourth digit to the kernel's rounding). ``solver``: ``"auto"`` (the lifted interior-point method of
-    :mod:`hddlib.datadriven.lifted_ipm`, Clarabel for a program it hands back) or ``"clarabel"``.
+    :mod:`hddlib.datadriven.lifted_ipm`, Clarabel for a program it hands back), ``"clarabel"``, or
+    ``"lifted"`` (the lifted method only, no fallback). ``K0`` (default
+    :func:`initial_vcm_controller`) must stabilise every plant: it is checked by the Nyquist
+    criterion on the lines before any solve (``ValueError``), and every iterate is certified the
+    same way (the poles of ``K_bar`` and ``K_v`` from the coefficients).
 
     Raises ``TypeError``/``ValueError`` for bad arguments (an order needing more design
     frequencies than the data have, non-positive variance bounds, a NaN weight, ...)."""
@@ -656,7 +660,11 @@ def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condi
     ``n_iter`` iterations (the paper's 10), or, with ``stop_rtol``, until :func:`stopping_rule`
     holds with that tolerance, at most ``n_iter`` iterations (``params["converged"]`` says which),
     or until the next iterate would put a pole of ``K_v`` outside its stated circle
-    (``params["stopped"]`` then gives the reason; the certified iterates are kept).
+    (``params["stopped"]`` then gives the reason; the certified iterates are kept). Any other
+    failure at an iteration ``k > 1`` (a solver failure, a failed re-check, the Nyquist test on
+    the lines) also keeps the certified iterates, with a
+    :class:`~hddlib.datadriven.iterations.DesignStoppedWarning` and the reason in
+    ``params["stopped"]``; a failure at stage 1 raises :class:`DesignError`.
     """
     t0 = time.perf_counter()
     prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
