@@ -480,51 +480,10 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
 @njit(**_JIT)
-def _modal_grid_kernel(zr, zi, wr, wi, rr, b1, b0, a1, a0, outr, outi):  # pragma: no cover - compiled
-    """``out[i, j] = sum_b w[b, j] G_i(z[b, j])``: every drive ``i`` on one shared set of points.
-
-    ``G_i(z) = sum_r rr[i, r] (z + 1)/(z - 1)^2 + sum_q (b1 z + b0)/(z^2 + a1 z + a0)`` (the ZOH
-    modal sum of :func:`_zoh_coefficients`), in real arithmetic."""
-    nb, k = zr.shape
-    n = rr.shape[0]
-    nr, nq = rr.shape[1], b1.shape[1]
-    gr = np.empty(k)
-    gi = np.empty(k)
-    for i in range(n):
-        for j in range(k):
-            outr[i, j] = 0.0
-            outi[i, j] = 0.0
-        for b in range(nb):
-            for j in range(k):
-                gr[j] = 0.0
-                gi[j] = 0.0
-            for r in range(nr):
-                c = rr[i, r]
-                for j in range(k):
-                    x, y = zr[b, j] - 1.0, zi[b, j]
-                    dr, di = x * x - y * y, 2.0 * x * y
-                    nr_, ni_ = c * (zr[b, j] + 1.0), c * y
-                    m2 = dr * dr + di * di
-                    gr[j] += (nr_ * dr + ni_ * di) / m2
-                    gi[j] += (ni_ * dr - nr_ * di) / m2
-            for q in range(nq):
-                p1, p0, q1, q0 = b1[i, q], b0[i, q], a1[i, q], a0[i, q]
-                for j in range(k):
-                    x, y = zr[b, j], zi[b, j]
-                    dr = x * x - y * y + q1 * x + q0
-                    di = 2.0 * x * y + q1 * y
-                    nr_, ni_ = p1 * x + p0, p1 * y
-                    m2 = dr * dr + di * di
-                    gr[j] += (nr_ * dr + ni_ * di) / m2
-                    gi[j] += (ni_ * dr - nr_ * di) / m2
-            for j in range(k):
-                outr[i, j] += wr[b, j] * gr[j] - wi[b, j] * gi[j]
-                outi[i, j] += wr[b, j] * gi[j] + wi[b, j] * gr[j]
-
-
-@njit(**_JIT)
 def _modal_points_kernel(zr, zi, wr, wi, drv, rr, b1, b0, a1, a0, outr, outi):  # pragma: no cover
-    """As :func:`_modal_grid_kernel`, one point per entry: point ``j`` of drive ``drv[j]``."""
+    """``out[j] = sum_b w[b, j] G_i(z[b, j])`` for drive ``i = drv[j]``: the ZOH modal sum of
+    :func:`_zoh_coefficients`, ``G_i(z) = sum_r rr[i, r] (z + 1)/(z - 1)^2 + sum_q (b1 z + b0)/(z^2 +
+    a1 z + a0)``, in real arithmetic."""
     nb, k = zr.shape
     nr, nq = rr.shape[1], b1.shape[1]
     for j in range(k):
@@ -572,18 +531,8 @@ def _zoh_coefficients(mod: dict, T: float) -> dict:
             "a1": np.ascontiguousarray(-2 * e.real), "a0": np.ascontiguousarray(np.abs(e) ** 2)}
 
 
-def _grid_response(coef: dict, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``sum_b w[b] G(z[b])`` of every drive on shared points ``z, w`` of shape ``(m, k)``: ``(n, k)``."""
-    n, k = coef["rr"].shape[0], z.shape[1]
-    outr, outi = np.empty((n, k)), np.empty((n, k))
-    _modal_grid_kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
-                       np.ascontiguousarray(w.real), np.ascontiguousarray(w.imag),
-                       coef["rr"], coef["b1"], coef["b0"], coef["a1"], coef["a0"], outr, outi)
-    return outr + 1j * outi
-
-
 def _points_response(coef: dict, drv: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """As :func:`_grid_response`, point ``j`` of drive ``drv[j]``; ``z, w`` of shape ``(m, P)``."""
+    """``sum_b w[b] G(z[b])`` at point ``j`` of drive ``drv[j]``; ``z, w`` of shape ``(m, P)``: ``(P,)``."""
     P = z.shape[1]
     outr, outi = np.empty(P), np.empty(P)
     _modal_points_kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
@@ -664,20 +613,13 @@ class _SchurForm:
 
 
 class _ChunkLoop:
-    """The loops ``L = P_v K_v̄ + P_m K_m`` of one chunk's drives with one controller: on the
-    controller's shared grid (:meth:`grid`) and at any frequencies of any drives (:meth:`at`)."""
+    """The loops ``L = P_v K_v̄ + P_m K_m`` of one chunk's drives with one controller at any
+    frequencies of any drives (:meth:`at`; the shared grid is :func:`_grid_pes_kernel`'s)."""
 
     def __init__(self, lot: dict, cd: ControllerData, coef: dict | None = None) -> None:
         self.cd = cd
         m = cd.multirate
         self.coef = coef if coef is not None else {a: _zoh_coefficients(lot[a], cd.Ts / m) for a in ("vcm", "pzt")}
-
-    def grid(self) -> tuple[np.ndarray, np.ndarray]:
-        """Effective VCM and PZT responses of every drive on ``cd.f``: two ``(n, F)`` arrays."""
-        cd, m = self.cd, self.cd.multirate
-        Z = np.stack([cd.resp[f"z_{b}"] for b in range(m)])
-        return tuple(_grid_response(self.coef[a], Z, np.stack([cd.resp[f"{a}_branch{b}"] for b in range(m)]))
-                     for a in ("vcm", "pzt"))
 
     def at(self, drv: np.ndarray, f: np.ndarray, exact: bool = False) -> np.ndarray:
         """``L`` of drive ``drv[j]`` at ``f[j]`` Hz (1-D arrays): ``(P,)`` complex.
@@ -997,6 +939,83 @@ def _pes_kernel(Pv, Pm, kv, km, a, b, wt, fan, rv, noise, aud, rro, var, var_a):
         var_a[i] = acc_a
 
 
+@njit(**_JIT)
+def _row_response(i, zr, zi, wr, wi, rr, b1, b0, a1, a0, outr, outi, gr, gi):  # pragma: no cover
+    """Drive ``i``'s effective response ``sum_b w[b, j] G_i(z[b, j])`` on the shared points (the modal
+    sum of :func:`_modal_points_kernel`, the points in the inner loops)."""
+    nb, k = zr.shape
+    nr, nq = rr.shape[1], b1.shape[1]
+    for j in range(k):
+        outr[j] = 0.0
+        outi[j] = 0.0
+    for b in range(nb):
+        for j in range(k):
+            gr[j] = 0.0
+            gi[j] = 0.0
+        for r in range(nr):
+            c = rr[i, r]
+            for j in range(k):
+                x, y = zr[b, j] - 1.0, zi[b, j]
+                dr, di = x * x - y * y, 2.0 * x * y
+                nr_, ni_ = c * (zr[b, j] + 1.0), c * y
+                m2 = dr * dr + di * di
+                gr[j] += (nr_ * dr + ni_ * di) / m2
+                gi[j] += (ni_ * dr - nr_ * di) / m2
+        for q in range(nq):
+            p1, p0, q1, q0 = b1[i, q], b0[i, q], a1[i, q], a0[i, q]
+            for j in range(k):
+                x, y = zr[b, j], zi[b, j]
+                dr = x * x - y * y + q1 * x + q0
+                di = 2.0 * x * y + q1 * y
+                nr_, ni_ = p1 * x + p0, p1 * y
+                m2 = dr * dr + di * di
+                gr[j] += (nr_ * dr + ni_ * di) / m2
+                gi[j] += (ni_ * dr - nr_ * di) / m2
+        for j in range(k):
+            outr[j] += wr[b, j] * gr[j] - wi[b, j] * gi[j]
+            outi[j] += wr[b, j] * gi[j] + wi[b, j] * gr[j]
+
+
+@njit(**_JIT)
+def _grid_pes_kernel(zr, zi, wvr, wvi, wpr, wpi, cv, cp, kvr, kvi, kmr, kmi, a, b, wt, fan, rv, noise, aud, rro,
+                     Lr, Li, var, var_a):  # pragma: no cover - compiled
+    """Per drive, in one pass and without (drives x lines) arrays: the effective VCM and PZT
+    responses on the controller's grid (:func:`_row_response`), ``L`` on the margin grid
+    (``j < a``, into ``Lr, Li``) and the PES variances of :func:`_pes_kernel` (same arithmetic,
+    same order)."""
+    n = Lr.shape[0]
+    F = zr.shape[1]
+    pvr, pvi, pmr, pmi = np.empty(F), np.empty(F), np.empty(F), np.empty(F)
+    gr, gi = np.empty(F), np.empty(F)
+    for i in range(n):
+        _row_response(i, zr, zi, wvr, wvi, cv[0], cv[1], cv[2], cv[3], cv[4], pvr, pvi, gr, gi)
+        _row_response(i, zr, zi, wpr, wpi, cp[0], cp[1], cp[2], cp[3], cp[4], pmr, pmi, gr, gi)
+        acc = 0.0
+        acc_a = 0.0
+        for j in range(F):
+            lr = (pvr[j] * kvr[j] - pvi[j] * kvi[j]) + (pmr[j] * kmr[j] - pmi[j] * kmi[j])
+            li = (pvr[j] * kvi[j] + pvi[j] * kvr[j]) + (pmr[j] * kmi[j] + pmi[j] * kmr[j])
+            if j < a:
+                Lr[i, j] = lr
+                Li[i, j] = li
+                continue
+            dr, di = 1.0 + lr, li
+            m2 = dr * dr + di * di
+            sr, si = dr / m2, -di / m2
+            s2 = sr * sr + si * si
+            if j < b:
+                pr_ = pvr[j] * sr - pvi[j] * si
+                pi_ = pvr[j] * si + pvi[j] * sr
+                tr, ti = 1.0 - sr, -si
+                w = wt[j - a]
+                acc += w * (s2 * fan[j - a] + (pr_ * pr_ + pi_ * pi_) * rv[j - a] + (tr * tr + ti * ti) * noise[j - a])
+                acc_a += w * s2 * aud[j - a]
+            else:
+                acc += s2 * rro[j - b]
+        var[i] = acc
+        var_a[i] = acc_a
+
+
 def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
     """Eigenvalues of every drive's closed loop (plant lifted to ``Ts``, controller ``kbar``), real
     arithmetic, batched LAPACK per matrix: ``(n, states)``."""
@@ -1071,30 +1090,40 @@ def _eigvals_batch(A: np.ndarray) -> np.ndarray:
 
 
 def _plant_part(lot: dict, cd: ControllerData, cache: dict) -> tuple:
-    """ZOH coefficients, responses on the grid and lifted state space of every drive's VCM and
-    PZT (shared by the controllers of one sampling and multirate filters)."""
+    """ZOH coefficients and lifted state space of every drive's VCM and PZT (shared by the
+    controllers of one sampling and multirate filters)."""
     key = _plant_key(cd)
     if key not in cache:
         coef = {a: _zoh_coefficients(lot[a], cd.Ts / cd.multirate) for a in ("vcm", "pzt")}
-        Pv, Pm = _ChunkLoop(lot, cd, coef).grid()
-        cache[key] = (coef, Pv, Pm, _effective_ss(lot["vcm"], cd, "vcm"), _effective_ss(lot["pzt"], cd, "pzt"))
+        cache[key] = (coef, _effective_ss(lot["vcm"], cd, "vcm"), _effective_ss(lot["pzt"], cd, "pzt"))
     return cache[key]
 
 
 def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache: dict) -> dict:
-    coef, Pv, Pm, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
+    coef, (Av, Bv, Cv), (Ap, Bp, Cp) = _plant_part(lot, cd, cache)
     a, b = cd.n_margin, cd.n_margin + cd.n_pes
     fmar, fpes = cd.f[:a], cd.f[a:b]
-    L = Pv[:, :a] * cd.resp["kvbar"][:a] + Pm[:, :a] * cd.resp["km"][:a]
-    # PES variance: the trapezoid rule over the PES lines plus the RRO lines, per drive in one
-    # compiled pass (no (drives x lines) temporaries; a drive's sum in a fixed order)
+    # L on the margin grid and the PES variance (trapezoid rule over the PES lines plus the RRO
+    # lines), per drive in one compiled pass (no (drives x lines) temporaries; a fixed order)
     dx = np.diff(fpes)
     wt = 0.5 * (np.concatenate([dx, [0.0]]) + np.concatenate([[0.0], dx]))
-    n = Pv.shape[0]
+    n = Av.shape[0]
     var, var_a = np.empty(n), np.empty(n)
+    Lr, Li = np.empty((n, a)), np.empty((n, a))
     audio = "audio" in cd.psd
-    _pes_kernel(Pv, Pm, cd.resp["kvbar"], cd.resp["km"], a, b, wt, cd.psd["fan"], cd.psd["rv"], cd.psd["noise"],
-                cd.psd["audio"] if audio else np.zeros(b - a), np.ascontiguousarray(cd.rro_powers, float), var, var_a)
+    m = cd.multirate
+    Z = np.stack([cd.resp[f"z_{q}"] for q in range(m)])
+    Wv = np.stack([cd.resp[f"vcm_branch{q}"] for q in range(m)])
+    Wp = np.stack([cd.resp[f"pzt_branch{q}"] for q in range(m)])
+    c = [tuple(coef[x][k] for k in ("rr", "b1", "b0", "a1", "a0")) for x in ("vcm", "pzt")]
+    kv, km = cd.resp["kvbar"], cd.resp["km"]
+    C = np.ascontiguousarray
+    _grid_pes_kernel(C(Z.real), C(Z.imag), C(Wv.real), C(Wv.imag), C(Wp.real), C(Wp.imag), c[0], c[1],
+                     C(kv.real), C(kv.imag), C(km.real), C(km.imag), a, b, wt, C(cd.psd["fan"], float),
+                     C(cd.psd["rv"], float), C(cd.psd["noise"], float),
+                     C(cd.psd["audio"], float) if audio else np.zeros(b - a), C(cd.rro_powers, float), Lr, Li,
+                     var, var_a)
+    L = Lr + 1j * Li
     extra = {}
     if audio:  # an extra condition: the operating set plus the audio vibration at the head
         extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + var_a)
