@@ -76,20 +76,18 @@ def test_simo_design_stages_stability_and_bounds(simo):
     np.testing.assert_allclose(cl["dual"]["S"], 1 / (1 + L), rtol=1e-10)
 
 
-def test_sequential_design_runs_meets_grid_constraints_and_kv_loop_is_stable():
-    """Sequential SISO (Eqs. 57-58). On this small synthetic drive the K_v step is stable with the
-    true model; the dual loop meets its constraints on the data grid (its true-model check is left
-    to verify_design, which the chapter reports for every design). Three drives: with two, the
-    K_m step of this drive is marginal (its stage-1 margin turns positive only after four to nine
-    renormalisations, depending on the last digits of the solver, and on one such path the stage-2
-    program then fails numerically in Clarabel as well)."""
+def test_sequential_design_refuses_a_km_step_that_fails_nyquist():
+    """Sequential SISO (Eqs. 57-58) on a small synthetic drive whose K_m step has no certified start:
+    its stage-1 solution makes the dual-stage loop fail the Nyquist test on the lines. The old code
+    renormalised by that solution and returned a controller whose dual loop had closed-loop pole
+    radius 5.44 on the true plants (the test checked the single loop only); the design now refuses
+    with the reason, and the K_v step that came before it was certified."""
+    from hddlib.datadriven import DesignError
+
     data, plants, f = _data(3, 200, 60)
-    d = design_sequential(data, n_v=8, n_m=8, n_iter=3, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
-    assert len(d.results) == 2 and all(len(r.records) == 3 for r in d.results)
-    assert all(max(r.hinf_worst.values()) <= 1 + 1e-5 for res in d.results for r in res.records)
-    v = verify_design(d, plants, f, weights=_weights())
-    assert v["max_pole_radius"]["single"] < 1
-    assert np.max(np.abs(np.roots(d.controller.km_den))) < 1  # K_m kept stable
+    with pytest.raises(DesignError, match="nyquist") as err:
+        design_sequential(data, n_v=8, n_m=8, n_iter=3, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
+    assert err.value.stage == 1
 
 
 def test_margins_from_frf_match_a_known_loop():

@@ -115,6 +115,8 @@ def test_no_machine_paths_in_outputs(path: Path):
 GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`([^`]+)`")
 GLUE_DIRECTIVE = re.compile(r"^[`:]{3,}\{glue(?::\w+)?\}\s+(\S+)", re.M)
 GLUE_CALL = re.compile(r"""\bglue\(\s*["']([^"'{}]+)["']""")
+# the form JupyterLab renders too (tools/myst_lab.py): {eval}`glued("key", ".3g")`
+EVAL_GLUED = re.compile(r"""\{eval\}`glued\(\s*["']([^"']+)["']""")
 
 
 def glue_keys_used(nb: dict) -> set[str]:
@@ -124,6 +126,7 @@ def glue_keys_used(nb: dict) -> set[str]:
         if c["cell_type"] != "markdown":
             continue
         text = "".join(c["source"])
+        used.update(m.group(1).strip() for m in EVAL_GLUED.finditer(text))
         for m in list(GLUE_ROLE.finditer(text)) + list(GLUE_DIRECTIVE.finditer(text)):
             key = m.group(1).strip()
             if "::" in key:  # path::key glues from another page
@@ -209,6 +212,8 @@ API_MODULES = ("hddlib.frequency", "hddlib.hardware", "hddlib.overbound", "hddli
                "hddlib.production")
 NOT_LINKED = ("hddlib.figures", "hddlib.plotting", "hddlib.widgets")
 PY_ROLE = re.compile(r"\{py:(?:func|class|meth|obj|data|attr|exc|mod)\}`(?:[^`<]*<)?~?\.?([\w.]+)>?`")
+# the same reference as a MyST link (tools/myst_lab.py converts roles so that JupyterLab renders them)
+PY_LINK = re.compile(r"\]\(#(hddlib(?:\.\w+)*)\)")
 LINK_CHECK_SKIP: set = set()  # every chapter is checked
 CHAPTERS = [p for p in NB if str(p.relative_to(ROOT)) not in LINK_CHECK_SKIP]
 
@@ -304,9 +309,9 @@ def hddlib_calls(nb: dict) -> dict[str, object]:
 
 
 def linked_targets(nb: dict) -> list[str]:
-    """Targets of the {py:...} roles in the markdown cells."""
+    """Targets of the {py:...} roles and of the API links ``[`f()`](#hddlib.x.f)`` in the markdown."""
     text = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
-    return PY_ROLE.findall(text)
+    return PY_ROLE.findall(text) + PY_LINK.findall(text)
 
 
 @pytest.mark.parametrize("path", CHAPTERS, ids=[str(p.relative_to(ROOT)) for p in CHAPTERS])

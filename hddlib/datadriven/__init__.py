@@ -52,11 +52,15 @@ from .grids import (  # noqa: E402
     DataSupport,
     DataSupportError,
     DataSupportWarning,
+    NyquistOnLines,
+    NyquistWarning,
     append_stability_lines,
     check_data_support,
     dense_lines,
     nyquist_lines,
+    nyquist_on_lines,
 )
+from .iterations import DesignStoppedWarning, certify_nyquist  # noqa: E402
 from .single_stage import (  # noqa: E402
     SingleStageDesign,
     SingleStageReport,
@@ -69,5 +73,6 @@ from .single_stage import (  # noqa: E402
 __all__ += [
     "DataSupport", "DataSupportError", "DataSupportWarning", "append_stability_lines", "check_data_support",
     "dense_lines", "nyquist_lines", "SingleStageDesign", "SingleStageReport", "design_single_stage",
-    "initial_controller", "single_stage_problem", "verify_single_stage",
+    "initial_controller", "single_stage_problem", "verify_single_stage", "NyquistOnLines", "NyquistWarning",
+    "nyquist_on_lines", "DesignStoppedWarning", "certify_nyquist",
 ]
