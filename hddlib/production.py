@@ -1629,6 +1629,11 @@ _HOW_TO_START = ("start one with `dask scheduler` (it prints its address, tcp://
                  "with `dask worker tcp://HOST:8786`, or run without a scheduler address for a local cluster")
 
 
+#: glibc settings of the local Dask workers (see :func:`_cluster`); for workers started by hand,
+#: ``MALLOC_MMAP_THRESHOLD_=67108864 MALLOC_TRIM_THRESHOLD_=134217728 dask worker ...``.
+WORKER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": 1 << 26, "MALLOC_TRIM_THRESHOLD_": 1 << 27}
+
+
 @contextmanager
 def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[Any]:
     """A Dask client on a new local cluster of ``workers`` processes or on the scheduler at
@@ -1641,9 +1646,18 @@ def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[An
 
     cluster = None
     if scheduler is None:
+        import dask
+
+        # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which also turns off
+        # glibc's dynamic mmap threshold: every array over 128 kB of a chunk was then mapped and
+        # unmapped, page-faulting anew each chunk (a fifth of a 20000-drive run in system time).
+        # A chunk's arrays are tens of MB, so keep them on the heap and trim above 128 MB.
+        env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
+        env.update(WORKER_MALLOC_ENV)
         try:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
         except BootstrapError:
             raise
         except Exception as exc:
