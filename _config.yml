@@ -58,6 +58,8 @@ sphinx:
     - sphinx.ext.napoleon
   local_extensions:
     book_html: book/_ext
+    # {eval} with the results stored by tools/run_notebook.py (JupyterLab renders the same)
+    myst_lab: tools
   config:
     # Offline pages (issue 12): every script comes from the build. `make book` installs MathJax 3,
     # require.js and the ipywidgets 8 HTML manager from the npm registry (package-lock.json) and

@@ -9,7 +9,8 @@ BLAS thread (:data:`SINGLE_THREAD`).
 
 Inline expressions of the prose: every ``{eval}`expr``` of a markdown cell is evaluated in the
 kernel when the run reaches that cell (after the code cells above it, as JupyterLab does when the
-reader runs the cell), and the results are stored in the cell's ``metadata.user_expressions`` in
+reader runs the cell; a cell that names a value glued further down is evaluated after the last
+cell), and the results are stored in the cell's ``metadata.user_expressions`` in
 the format of jupyterlab-myst (``[{"expression": ..., "result": {"status", "data", "metadata"}}]``).
 JupyterLab shows them without a kernel; the book renders them (``tools/myst_lab.py``, the Sphinx
 side). An expression that raises stops the run with the cell's number.
@@ -59,9 +60,20 @@ class Client(NotebookClient):
 
     async def async_execute_cell(self, cell, cell_index, execution_count=None, store_history=True):
         if cell.cell_type == "markdown":
-            await self._eval_markdown(cell, cell_index)
-            return cell
-        return await super().async_execute_cell(cell, cell_index, execution_count, store_history)
+            try:
+                await self._eval_markdown(cell, cell_index)
+            except InlineEvalError:
+                # prose that names a value computed further down (the static book allows it):
+                # evaluated once the last cell has run
+                self._deferred = getattr(self, "_deferred", []) + [(cell, cell_index)]
+            out = cell
+        else:
+            out = await super().async_execute_cell(cell, cell_index, execution_count, store_history)
+        if cell_index == len(self.nb.cells) - 1:
+            for c, i in getattr(self, "_deferred", []):
+                await self._eval_markdown(c, i)  # raises if the value is still missing
+            self._deferred = []
+        return out
 
     async def _eval_markdown(self, cell, cell_index: int) -> None:
         exprs = eval_expressions(cell.source)

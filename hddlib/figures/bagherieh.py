@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..datadriven import VCM_UNIT, DesignError, DualStageData, default_weights
+from ..datadriven.iterations import DESIGN_TOL
 from ..datadriven.strategies import (
     STOP_RTOL,
     TF_LABELS,
@@ -47,7 +48,8 @@ __all__ = [
     "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig_weights", "table1", "table2", "table3",
     "closed_loop_view", "reproduce", "use_design", "iterations", "design_kwargs", "margins",
     "reduced_check", "reduced_controller", "h2_values", "true_frf", "N_ITER_MAX", "subsampled_data",
-    "REPRODUCE_DESIGNS", "DESIGN_SECONDS", "precompute_designs",
+    "REPRODUCE_DESIGNS", "DESIGN_SECONDS", "precompute_designs", "shadow_designs", "stop_decision", "stop_knife_edge",
+    "SHADOW_TOL", "KNIFE_EDGE_SPREADS",
 ]
 
 SEED = 2018
@@ -251,6 +253,102 @@ def precompute_designs(keys=REPRODUCE_DESIGNS, workers: int | None = None, seed:
             _GIVEN[key] = pickle.loads(d)
             out[key[:3]] = DESIGN_SECONDS[key[:3]] = sec
     return out
+
+
+#: Solver tolerance of the shadow designs of :func:`stop_decision`: 100 times tighter than the
+#: design's :data:`~hddlib.datadriven.iterations.DESIGN_TOL`, a perturbation of each iterate of
+#: the size that rounding on another machine makes.
+SHADOW_TOL = DESIGN_TOL / 100
+#: A stopping decision is a knife edge when a deciding change lies within this many times the
+#: measured spread (design against shadow) of the stopping threshold.
+KNIFE_EDGE_SPREADS = 3.0
+
+
+def _shadow_design(key: tuple):
+    name, condition, seed = key
+    kw = design_kwargs(name, condition)
+    data = chapter_data(seed)["data"]
+    try:
+        d = design_simo(data, weights=_weights("default"), tol=SHADOW_TOL, **kw)
+    except DesignError as e:
+        return key, e
+    return key, {"objective": _objective(d), "converged": bool(d.params.get("converged"))}
+
+
+_SHADOWS: dict = {}
+
+
+def shadow_designs(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), conditions=("I", "II"),
+                   workers: int | None = None, seed: int = SEED) -> dict:
+    """The SIMO designs of ``names`` x ``conditions`` solved again with the tighter solver
+    tolerance :data:`SHADOW_TOL` (in ``workers`` processes, default the number of cores):
+    ``{(name, condition): {"objective": the objective after each iteration, "converged": bool}}``
+    or the :class:`DesignError` the shadow raised. Cached per process."""
+    keys = [(str(n), str(c), int(seed)) for n in names for c in conditions]
+    for n, c, _ in keys:
+        if SCENARIOS.get(n, ("",))[0] != "SIMO":
+            raise ValueError(f"names must be SIMO scenarios ({', '.join(k for k, v in SCENARIOS.items() if v[0] == 'SIMO')}), got {n!r}")
+        if c not in ("I", "II"):
+            raise ValueError(f"condition must be 'I' or 'II', got {c!r}")
+    todo = [k for k in keys if k not in _SHADOWS]
+    workers = min(int(workers or os.cpu_count() or 1), max(len(todo), 1))
+    if todo and workers <= 1:
+        for k in todo:
+            _SHADOWS[k] = _shadow_design(k)[1]
+    elif todo:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with one_blas_thread_env(), ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            for k, d in ex.map(_shadow_design, todo):
+                _SHADOWS[k] = d
+    return {k[:2]: _SHADOWS[k] for k in keys}
+
+
+def _objective(d) -> np.ndarray:
+    r = d.results[0]
+    return np.array([rec.h2[r.problem.objective.name] for rec in r.records], float)
+
+
+def stop_decision(name: str, condition: str = "I", seed: int = SEED) -> dict:
+    """How firmly the arithmetic fixes the iteration at which a SIMO design stops.
+
+    The design stops at iteration ``k`` when the objective's last two relative changes are below
+    :data:`~hddlib.datadriven.strategies.STOP_RTOL` (:func:`~hddlib.datadriven.strategies.stopping_rule`);
+    the changes that decide it are the last three (the one that failed at ``k - 1`` and the two
+    that pass). Rounding moves them: the *spread* is the largest difference, relative to the
+    threshold, between the design's last four changes and those of its shadow
+    (:func:`shadow_designs`, the same design with a 100 times tighter solver tolerance). The count
+    is a **knife edge** when the shadow stops at another iteration, or when a deciding change lies
+    within :data:`KNIFE_EDGE_SPREADS` spreads of the threshold; it is then printed as ``"≈"`` and
+    the count rounded to the nearest 5 (it is determined only to about one iteration).
+
+    Returns ``dict`` with ``iterations``, ``shadow_iterations``, ``spread``, ``margin`` (smallest
+    ``|change / STOP_RTOL - 1|`` of the deciding changes), ``knife_edge`` and ``label``.
+    """
+    d = _ok(name, condition)
+    sh = shadow_designs((name,), (condition,), seed=seed)[(name, condition)]
+    if d is None or isinstance(sh, DesignError):
+        raise ValueError(f"{name} condition {condition}: the design or its shadow failed; nothing to compare")
+    return stop_knife_edge(_objective(d), sh["objective"], converged=bool(d.params.get("converged")))
+
+
+def stop_knife_edge(objective, shadow_objective, converged: bool = True, rtol: float = STOP_RTOL) -> dict:
+    """The arithmetic of :func:`stop_decision` on two objective histories (the design's and its
+    shadow's, one value per iteration); see there. ``converged=False`` (the run ended at its cap or
+    on another condition, not by the stopping rule) always counts as a knife edge."""
+    ja, jb = (np.asarray(j, float) for j in (objective, shadow_objective))
+    if ja.ndim != 1 or jb.ndim != 1 or ja.size < 2 or jb.size < 2:
+        raise ValueError("objective and shadow_objective must be 1-D histories of at least two iterations")
+    ra, rb = (np.abs(np.diff(j)) / np.abs(j[:-1]) / rtol for j in (ja, jb))
+    m = min(ra.size, rb.size)
+    spread = float(np.max(np.abs(ra[max(m - 4, 0):m] - rb[max(m - 4, 0):m])))
+    margin = float(np.min(np.abs(ra[-3:] - 1.0)))
+    k, ks = int(ja.size), int(jb.size)
+    edge = bool(k != ks or not converged or margin <= KNIFE_EDGE_SPREADS * spread)
+    label = f"≈{5 * round(k / 5)}" if edge else f"{k}"
+    return {"iterations": k, "shadow_iterations": ks, "spread": spread, "margin": margin,
+            "knife_edge": edge, "label": label}
 
 
 def _weights(weight_set: str) -> list:
