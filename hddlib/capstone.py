@@ -44,6 +44,9 @@ __all__ = [
     "data_driven_design", "nominal_w_design", "shipped", "addon", "theorem3", "lot_yield",
     "design_spectra", "design_limits", "design_weights", "band_q_widths", "addon_bands", "weight_order",
     "CONTROLLERS", "chapter_yields", "yield_rows", "addon_widths", "nominal_check", "WIDTH_SCALES",
+    "N_LOW", "LOW_TOP_HZ", "paired_rows", "audio_pes", "SPEC_PARAMS", "spec_curve", "pes_decides",
+    "design_status", "theorem3_exact", "theorem3_delta_m", "pzt_notch", "with_pzt_filter", "PZT_NOTCH",
+    "notched", "fresh_lot_yields",
 ]
 
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
@@ -58,6 +61,10 @@ N_ALIAS_LINES = 12
 ALIAS_TOP = 0.95
 #: Stability-only lines from 19 kHz to :data:`NYQUIST_TOP` of the Nyquist frequency.
 N_EXTRA = 30
+#: Log-spaced lines from 10 Hz to :data:`LOW_TOP_HZ`: below a few hundred Hz the phase of
+#: ``1 + L`` turns fast (integrator and rigid body), and the Nyquist certificate of the design's
+#: iterates (:func:`hddlib.datadriven.nyquist_on_lines`) needs it resolved between the lines.
+N_LOW, LOW_TOP_HZ = 16, 400.0
 NYQUIST_TOP = 0.9995
 #: Drives of the chapter's production lot.
 N_LOT = 2000
@@ -95,7 +102,8 @@ def _lines(Ts: float) -> np.ndarray:
     between lines is invisible to the design); :data:`N_ALIAS_LINES` across the folded band of
     every mode between Nyquist and :data:`ALIAS_TOP` of the sampling rate (with them, the lot's
     unstable drives of the data-driven design went from 67 to 39 of 2000); :data:`N_EXTRA` lines from 19 kHz to
-    :data:`NYQUIST_TOP` of Nyquist (a real pole near ``z = -1`` shows only there)."""
+    :data:`NYQUIST_TOP` of Nyquist (a real pole near ``z = -1`` shows only there); :data:`N_LOW`
+    log-spaced lines from 10 Hz to :data:`LOW_TOP_HZ` (the Nyquist certificate on the lines)."""
     from .datadriven import dense_lines, nyquist_lines
     from .frequency import linear_grid
     from .hardware.disturbances import IEEJ_FAN_MODES
@@ -112,7 +120,8 @@ def _lines(Ts: float) -> np.ndarray:
     alias = [(max(fs - 1.1 * f, 10.0), min(fs - 0.9 * f, 0.999 * fn)) for f in modes if fn < f < ALIAS_TOP * fs]
     res = np.concatenate([res, dense_lines(alias, n=N_ALIAS_LINES)])
     ny = nyquist_lines(19000.0, Ts, top=NYQUIST_TOP, n=N_EXTRA)
-    fr = np.unique(np.round(np.concatenate([linear_grid(10.0, 19000.0, N_LINES), fan, res, ny]), 1))
+    low = np.geomspace(10.0, LOW_TOP_HZ, N_LOW)
+    fr = np.unique(np.round(np.concatenate([linear_grid(10.0, 19000.0, N_LINES), low, fan, res, ny]), 1))
     return fr[np.r_[True, np.diff(fr) > 2.0]]
 
 
@@ -564,31 +573,70 @@ def lot_yield(controllers: dict, n_drives: int = N_LOT, seed: int = LOT_SEED, wo
     return out
 
 
+#: The PZT-path notch of :func:`notched` (centre Hz, width Hz, depth dB): the milli-actuator's
+#: 40.2 kHz mode lies between Nyquist and the sampling rate and shows, sampled, at
+#: ``fs - f`` (10.2 kHz nominal); the lot's unstable drives of the data-driven design are those
+#: whose mode sits high and lightly damped, whose image falls towards crossover (the
+#: ``cap-ex-unstable`` exercise). The notch covers the images of the upper part of the mode's
+#: spread (40.2 kHz x 1.05-1.1 shows at 8.2-6.2 kHz). Chosen as the best yield of seven candidates
+#: on the chapter's lot (centres 7.5, 9 and 10.2 kHz, widths 2.5 and 5 kHz, 20 dB; and 9 kHz,
+#: 5 kHz, 10 dB), so it is checked on a second lot (:func:`fresh_lot_yields`).
+PZT_NOTCH = (7500.0, 5000.0, 20.0)
+
+
+def notched(which: str = "data-driven") -> ShippedController:
+    """The shipped controller of ``which`` (``"data-driven"`` or ``"data-driven + add-on"``) with
+    the notch :data:`PZT_NOTCH` (:func:`pzt_notch`) on the milli-actuator command
+    (:func:`with_pzt_filter`)."""
+    base = shipped(data_driven_design(), name="data-driven") if which == "data-driven" else addon()["controller"]
+    return with_pzt_filter(base, pzt_notch(*PZT_NOTCH), f"{which} + PZT notch")
+
+
 #: The chapter's controllers, in the order of its table.
-CONTROLLERS = ("baseline", "data-driven", "data-driven + add-on", "nominal + |WT|<1")
+CONTROLLERS = ("baseline", "data-driven", "data-driven + add-on", "nominal + |WT|<1", "full-width add-on",
+               "data-driven + PZT notch")
 
 
 @functools.lru_cache(maxsize=2)
 def chapter_yields(n_drives: int = N_LOT, workers: int = 2) -> dict:
     """The chapter's yield run: the hardware baseline, the data-driven design, the design with the
-    add-on and (if it exists) the nominal design with ``|W T| < 1`` on one lot of ``n_drives``
-    (:data:`LOT_SEED`, audio vibration included), :func:`lot_yield` on ``workers`` local Dask
-    workers. Cached: the chapter and ``hddlib.figures.capstone.reproduce`` read one run."""
+    add-on, the nominal design with ``|W T| < 1`` (if it exists), the add-on with its audio bands
+    at their full half-power widths and the data-driven design with the PZT notch
+    (:func:`notched`) on one lot of ``n_drives`` (:data:`LOT_SEED`, audio vibration included),
+    :func:`lot_yield` on ``workers`` local Dask workers. Cached: the chapter and
+    ``hddlib.figures.capstone.reproduce`` read one run."""
     dd, nw = data_driven_design(), nominal_w_design()
     ctrls = {"baseline": None, "data-driven": shipped(dd, name="data-driven"),
              "data-driven + add-on": addon()["controller"]}
     if hasattr(nw, "controller"):
         ctrls["nominal + |WT|<1"] = shipped(nw, name="nominal + |WT|<1")
+    ctrls["full-width add-on"] = addon("data-driven", addon_bands()[1])["controller"]
+    ctrls["data-driven + PZT notch"] = notched()
     return lot_yield(ctrls, int(n_drives), workers=int(workers))
 
 
+@functools.lru_cache(maxsize=2)
+def fresh_lot_yields(n_drives: int = N_LOT, workers: int = 2) -> dict:
+    """The data-driven design with and without the PZT notch on a second lot (seed
+    ``LOT_SEED + 1``), never used to choose the notch: the check that the notch's gain is not a
+    property of the lot it was chosen on."""
+    ctrls = {"data-driven": shipped(data_driven_design(), name="data-driven"),
+             "data-driven + PZT notch": notched()}
+    return lot_yield(ctrls, int(n_drives), seed=LOT_SEED + 1, workers=int(workers))
+
+
 def yield_rows(res: dict) -> list[dict]:
-    """One row per controller of a :func:`lot_yield` result: ``name``, ``yield_pct``, failure
-    counts (``unstable``, ``gm``, ``pm``, ``pes``; a drive can fail several), ``gm_min``,
-    ``pm_min`` (dB, deg; over the stable drives), ``pes_median``, ``pes_p99`` (nm) and ``worst``:
-    the drive of the lot farthest from the spec (largest pole radius if any drive is unstable, else
+    """One row per controller of a :func:`lot_yield` result: ``name``, ``yield_pct`` and
+    ``ci95_pct`` (Wilson 95 %, :func:`hddlib.production.wilson_interval`), the same with the audio
+    condition (``audio_yield_pct``, ``audio_ci95_pct``), failure counts per criterion
+    (``unstable``, ``gm``, ``pm``, ``s_max``, ``pes``; a stable drive can fail several),
+    ``knife_edge`` (criterion -> drives within 1e-6 of its limit,
+    :meth:`~hddlib.production.YieldResult.knife_edge`), ``gm_min``, ``pm_min`` (dB, deg; over
+    the stable drives), ``pes_median``, ``pes_p99`` (nm), ``audio_median`` (nm) and ``worst``: the
+    drive of the lot farthest from the spec (largest pole radius if any drive is unstable, else
     the largest PES 3σ) as ``(index, pole_radius, pes_3sigma_nm)``."""
     rows = []
+    nan = float("nan")
     for k, r in res.items():
         if k.startswith("_"):
             continue
@@ -597,11 +645,190 @@ def yield_rows(res: dict) -> list[dict]:
             j = int(np.argmax(d["pole_radius"]))
         else:
             j = int(np.nanargmax(d["pes_3sigma_nm"]))
-        nan = float("nan")
-        rows.append({"name": k, "yield_pct": 100.0 * s["pass_fraction"], **s["failures"],
+        a = r.audio_summary()
+        rows.append({"name": k, "yield_pct": s["yield_pct"], "ci95_pct": tuple(s["ci95_pct"]),
+                     "audio_yield_pct": nan if a is None else a["yield_pct"],
+                     "audio_ci95_pct": (nan, nan) if a is None else tuple(a["ci95_pct"]),
+                     **s["failures"],
+                     "knife_edge": {c: v.tolist() for c, v in r.knife_edge().items() if v.size},
                      "gm_min": nan if s["gm_db_min"] is None else s["gm_db_min"],
                      "pm_min": nan if s["pm_deg_min"] is None else s["pm_deg_min"],
                      "pes_median": nan if s["pes_3sigma_nm"]["median"] is None else s["pes_3sigma_nm"]["median"],
                      "pes_p99": nan if s["pes_3sigma_nm"]["p99"] is None else s["pes_3sigma_nm"]["p99"],
+                     "audio_median": nan if a is None or a["pes_3sigma_nm"]["median"] is None
+                     else a["pes_3sigma_nm"]["median"],
                      "worst": (int(d["index"][j]), float(d["pole_radius"][j]), float(d["pes_3sigma_nm"][j]))})
     return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. the lot as statistics: intervals, paired tests, spec sensitivity
+# ---------------------------------------------------------------------------------------------
+def paired_rows(res: dict, pairs) -> list[dict]:
+    """McNemar's exact test (:func:`hddlib.production.paired_comparison`) for every ``(a, b)`` of
+    ``pairs`` (names of ``res``, a :func:`lot_yield` result: the same drives): ``a``, ``b``,
+    ``a_only``, ``b_only`` (discordant drives), ``p_value``, ``p_value_audio`` (the audio
+    condition, ``None`` if it was not evaluated) and the discordant counts under audio."""
+    from . import production as pr
+
+    rows = []
+    for a, b in pairs:
+        c = pr.paired_comparison(res[a], res[b])
+        row = {"a": a, "b": b, **c}
+        if res[a].passed_audio() is not None and res[b].passed_audio() is not None:
+            ca = pr.paired_comparison(res[a], res[b], audio=True)
+            row.update(p_value_audio=ca["p_value"], a_only_audio=ca["a_only"], b_only_audio=ca["b_only"])
+        else:
+            row.update(p_value_audio=None, a_only_audio=None, b_only_audio=None)
+        rows.append(row)
+    return rows
+
+
+def audio_pes(r, scale: float) -> np.ndarray:
+    """PES 3σ (nm) of every drive of ``r`` (a :class:`~hddlib.production.YieldResult` evaluated
+    with the audio condition) with the audio vibration's level multiplied by ``scale``.
+
+    Exact from the stored per-drive parts: the engine's variances add,
+    ``pes_audio^2 = pes^2 + 9 var_audio`` (``var_audio`` the audio vibration through ``|S|^2``),
+    and ``var_audio`` scales with the square of the level, so
+    ``pes_audio(scale)^2 = pes^2 + scale^2 (pes_audio^2 - pes^2)``. ``nan`` for unstable drives."""
+    d = r.data
+    if d is None or "pes_audio_3sigma_nm" not in d:
+        raise ValueError("audio_pes needs per-drive results with the audio condition (lot_yield(audio=True))")
+    p0, p1 = d["pes_3sigma_nm"], d["pes_audio_3sigma_nm"]
+    return np.sqrt(p0 ** 2 + float(scale) ** 2 * np.maximum(p1 ** 2 - p0 ** 2, 0.0))
+
+
+#: The spec parameters :func:`spec_curve` varies: the field of
+#: :class:`~hddlib.production.YieldSpec`, or ``"audio"`` (the audio level, a factor on
+#: :data:`hddlib.hardware.levels.AUDIO_SIGMAS_NM`, the PES limit that of the spec).
+SPEC_PARAMS = ("gm_db", "pm_deg", "max_s_db", "pes_fraction", "audio")
+
+
+def spec_curve(r, param: str, values) -> np.ndarray:
+    """Yield (%) of ``r`` (a :class:`~hddlib.production.YieldResult` with per-drive data) for each
+    value of one spec parameter (:data:`SPEC_PARAMS`), the others at ``r.spec``: the pass/fail of
+    every drive recomputed from its stored GM, PM, ``|S|`` peak and PES (:func:`audio_pes` for
+    the audio level). Raises ``ValueError`` for an unknown parameter."""
+    import dataclasses
+
+    from . import production as pr
+
+    if param not in SPEC_PARAMS:
+        raise ValueError(f"param must be one of {SPEC_PARAMS}, got {param!r}")
+    out = []
+    for v in np.atleast_1d(np.asarray(values, float)):
+        if param == "audio":
+            ok = r.passed() & (audio_pes(r, v) <= r.spec.max_pes_nm)
+        else:
+            s = dataclasses.replace(r.spec, **{param: float(v)})
+            ok = pr.YieldResult(r.data, s, r.seed, r.seconds, r.workers, r.chunk).passed()
+        out.append(100.0 * float(np.mean(ok)))
+    return np.array(out)
+
+
+def pes_decides(r) -> int:
+    """Drives of ``r`` that fail the PES limit and nothing else (operating set)."""
+    fl = r.failing()
+    other = np.any(np.stack([fl[k] for k in fl if k != "pes"]), axis=0)
+    return int(np.sum(fl["pes"] & ~other))
+
+
+def design_status(design) -> dict:
+    """How the iteration of a design ended: ``iterations``, ``cap`` (``n_iter`` asked),
+    ``converged`` (the stopping rule held) and ``stopped`` (the reason of an early stop, or
+    ``None``)."""
+    p = getattr(design, "params", {}) or {}
+    return {"iterations": len(design.results[0].records), "cap": p.get("n_iter_max"),
+            "converged": bool(p.get("converged")), "stopped": p.get("stopped")}
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. Theorem 3 over the whole circle, and the bound of every covering weight
+# ---------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def theorem3_exact(which: str = "data-driven", with_addon: bool = True, tol: float = 1e-3):
+    """Theorem 3 (Eq. 18) over the whole unit circle (:func:`hddlib.youla.theorem3_index_exact`):
+    ``P1, P2`` the benchmark's nominal models (the models the add-on is designed on; the measured
+    nominal FRF of Section 2 exists only on the lines), ``W1, W2`` Kinney's refined weights of
+    order :func:`weight_order`, ``C~`` the add-on of :func:`addon` (or ``1``). Returns the
+    :class:`~hddlib.youla.Theorem3Index` (``value`` attained, ``upper`` certified)."""
+    from . import youla as yk
+    from .datadriven import VCM_UNIT
+
+    order = weight_order()
+    uv, up = uncertainty("vcm", order), uncertainty("pzt", order)
+    d = data_driven_design() if which == "data-driven" else nominal_w_design()
+    if not hasattr(d, "controller"):
+        raise ValueError(f"design {which!r} failed ({d})")
+    p = _nominal_plant()
+    C1, C2 = _composite(d.controller)
+    Ct = addon(which)["Ctilde"] if with_addon else None
+    return yk.theorem3_index_exact(VCM_UNIT * control.ss(p.vcm_d), control.ss(p.pzt_d), C1, C2,
+                                   uv.W, up.W, Ct, tol=float(tol))
+
+
+def theorem3_delta_m(which: str = "data-driven", with_addon: bool = True) -> dict:
+    """Eq. 18 on the measured lines with ``W_i = delta_m`` itself (Eq. 10), the smallest weight
+    that covers the lot there. The index grows with ``|W_i|``, so every weight that covers the
+    lot (``|W_i| >= delta_m`` on the lines) has an index at least this large: above 1, no
+    multiplicative-disk weight of any order certifies the lot with Theorem 3. Same keys as
+    :func:`theorem3`."""
+    from . import youla as yk
+    from .datadriven import VCM_UNIT
+    from .frequency import evaluate
+
+    order = weight_order()
+    uv, up = uncertainty("vcm", order), uncertainty("pzt", order)
+    d = data_driven_design() if which == "data-driven" else nominal_w_design()
+    f = uv.f
+    C1, C2 = _composite(d.controller)
+    c1, c2 = (np.asarray(evaluate(c, f)).ravel() for c in (C1, C2))
+    ct = np.asarray(evaluate(addon(which)["Ctilde"], f)).ravel() if with_addon else np.ones(f.size)
+    v = yk.theorem3_index(uv.F_nom * VCM_UNIT, up.F_nom, ct * c1, ct * c2, uv.delta_m, up.delta_m)
+    k = int(np.argmax(v))
+    return {"index": float(v[k]), "f_index": float(f[k]), "f": f, "value": v}
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. acting on the lot's finding: a notch in the PZT path
+# ---------------------------------------------------------------------------------------------
+def pzt_notch(f_hz: float, width_hz: float, depth_db: float, Ts: float | None = None):
+    """A second-order notch ``A(r_z z^-1) / A(r_p z^-1)``, ``A(x) = 1 - 2 cos(2 pi f Ts) x + x^2``,
+    at ``f_hz`` (below Nyquist), about ``width_hz`` wide (``r_p = 1 - pi w Ts``), ``depth_db``
+    deep at its centre (``r_z`` chosen for it), unit gain at DC. Raises ``ValueError`` for a
+    centre outside ``(0, Nyquist)``, a width or depth that is not positive."""
+    Ts = _ts() if Ts is None else float(Ts)
+    if not 0 < f_hz < 0.5 / Ts or not width_hz > 0 or not depth_db > 0:
+        raise ValueError(f"need 0 < f_hz < Nyquist, width_hz > 0, depth_db > 0; got {f_hz}, {width_hz}, {depth_db}")
+    c = np.cos(2 * np.pi * f_hz * Ts)
+    rp = 1.0 - np.pi * width_hz * Ts
+    z0 = np.exp(2j * np.pi * f_hz * Ts)
+
+    def A(r):
+        return np.array([1.0, -2 * c * r, r * r])
+
+    def gain(r):  # at the centre, with the unit DC gain
+        return (abs(np.polyval(A(r)[::-1], 1 / z0)) / abs(np.polyval(A(rp)[::-1], 1 / z0))
+                * np.sum(A(rp)) / np.sum(A(r)))
+
+    lo, hi = rp, 1.0  # |N| at the centre falls from 1 (r_z = r_p) to 0 (r_z = 1): bisect
+    target = 10 ** (-depth_db / 20)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gain(mid) > target else (lo, mid)
+    rz = 0.5 * (lo + hi)
+    num, den = A(rz), A(rp)
+    num = num * (np.sum(den) / np.sum(num))
+    return control.ss(control.tf(num, den, Ts))
+
+
+def with_pzt_filter(ctrl: ShippedController, F, name: str = "") -> ShippedController:
+    """``ctrl`` with the filter ``F`` on the milli-actuator command: ``u_m = F K_m e`` (the VCM
+    path, with its sensitivity-decoupling model, unchanged)."""
+    Ts = float(ctrl.kbar.dt)
+    one = control.ss([], [], [], [[1.0]], dt=Ts)
+    M = control.append(one, control.ss(F))
+    Kb = control.series(control.ss(ctrl.kbar), M)
+    return ShippedController(ctrl.Kv, control.series(ctrl.Km, control.ss(F)), ctrl.pzt_model,
+                             {**ctrl.design, "name": name or ctrl.design.get("name", "")}, Kb)

@@ -70,3 +70,50 @@ def test_lot_yield_same_on_one_client_and_in_process():
     assert np.all(r0["baseline"].data["pes_audio_3sigma_nm"][ok] > plain.data["pes_3sigma_nm"][ok])
     a = r0["baseline"].audio_summary()
     assert 0 <= a["pass_fraction"] <= np.mean(r0["baseline"].passed())
+
+
+def _small_lot():
+    c = {"baseline": None, "fake": cp.shipped(_fake_design())}
+    return cp.lot_yield(c, 12, workers=0, chunk=12)
+
+
+def test_spec_curve_recomputes_the_verdicts():
+    """At the run's own spec the curve gives the run's yield; loosening a limit never lowers it;
+    the audio level 1 is the stored audio condition, 0 the operating set."""
+    res = _small_lot()
+    r = res["baseline"]
+    s = r.spec
+    y0 = 100 * np.mean(r.passed())
+    for p, v in (("gm_db", s.gm_db), ("pm_deg", s.pm_deg), ("max_s_db", s.max_s_db),
+                 ("pes_fraction", s.pes_fraction)):
+        assert cp.spec_curve(r, p, [v])[0] == pytest.approx(y0)
+    assert np.all(np.diff(cp.spec_curve(r, "gm_db", [8.0, 4.0, 0.0])) >= 0)
+    assert np.all(np.diff(cp.spec_curve(r, "max_s_db", [3.0, 6.0, 20.0])) >= 0)
+    np.testing.assert_allclose(cp.audio_pes(r, 1.0), r.data["pes_audio_3sigma_nm"], rtol=1e-12)
+    np.testing.assert_allclose(cp.audio_pes(r, 0.0), r.data["pes_3sigma_nm"], rtol=1e-12)
+    assert cp.spec_curve(r, "audio", [1.0])[0] == pytest.approx(100 * np.mean(r.passed_audio()))
+    assert cp.spec_curve(r, "audio", [0.0])[0] == pytest.approx(y0)
+    with pytest.raises(ValueError, match="param"):
+        cp.spec_curve(r, "rpm", [1.0])
+    rows = cp.yield_rows(res)
+    lo, hi = rows[0]["ci95_pct"]
+    assert lo - 1e-9 <= rows[0]["yield_pct"] <= hi + 1e-9  # Wilson at k = 0: lo ~ 1e-15
+    pr_ = cp.paired_rows(res, [("baseline", "fake")])[0]
+    assert pr_["a_only"] + pr_["both"] == int(np.sum(r.passed()))
+    assert 0 <= pr_["p_value"] <= 1
+
+
+def test_pzt_notch_depth_width_and_dc():
+    N = cp.pzt_notch(8000.0, 2000.0, 20.0, TS)
+    from hddlib.frequency import evaluate
+
+    g = np.abs(np.asarray(evaluate(N, np.array([1e-3, 8000.0]))).ravel())
+    assert g[0] == pytest.approx(1.0, rel=1e-9)
+    assert 20 * np.log10(g[1]) == pytest.approx(-20.0, abs=0.05)
+    assert np.max(np.abs(control.poles(N))) < 1
+    c = cp.with_pzt_filter(cp.shipped(_fake_design()), N)
+    cd = pr.prepare_controller(c, n_margin=200)
+    cd0 = pr.prepare_controller(cp.shipped(_fake_design()), n_margin=200)
+    np.testing.assert_allclose(cd.resp["kvbar"], cd0.resp["kvbar"], rtol=1e-9)
+    with pytest.raises(ValueError, match="f_hz"):
+        cp.pzt_notch(30000.0, 100.0, 10.0, TS)

@@ -9,7 +9,8 @@ import numpy as np
 
 from .. import capstone as cp
 
-__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "yields", "reproduce"]
+__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "fig_spec_sensitivity", "SPEC_RANGES", "yields",
+           "reproduce"]
 
 
 def fig_weights():
@@ -92,6 +93,48 @@ def fig_yield(res: dict):
     return fig
 
 
+#: The ranges of :func:`fig_spec_sensitivity`: spec parameter -> (values, axis label, scale of the
+#: shown value: the PES limit is drawn in nm).
+SPEC_RANGES = {
+    "gm_db": (np.linspace(0.0, 10.0, 101), "GM limit [dB]", 1.0),
+    "pm_deg": (np.linspace(0.0, 60.0, 121), "PM limit [deg]", 1.0),
+    "max_s_db": (np.linspace(3.0, 15.0, 121), "|S| peak limit [dB]", 1.0),
+    "pes_fraction": (np.linspace(0.10, 0.40, 121), "PES 3σ limit [nm]", None),
+    "audio": (np.linspace(0.0, 1.2, 121), "audio level [× the chapter's]", 1.0),
+}
+
+
+def fig_spec_sensitivity(res: dict, names=None):
+    """Yield of each controller of ``res`` (:func:`hddlib.capstone.lot_yield`, per-drive data)
+    against each spec parameter, the others at the spec of the run
+    (:func:`hddlib.capstone.spec_curve`): GM, PM and ``|S|``-peak limits, the PES limit and the
+    audio vibration's level (the yield with the audio condition). Dashed: the spec's value."""
+    import matplotlib.pyplot as plt
+
+    from ..hardware.levels import TRACK_PITCH_NM
+    from ..plotting import use_style
+
+    use_style()
+    names = [k for k in res if not k.startswith("_")] if names is None else list(names)
+    spec = res[names[0]].spec
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6.0))
+    now = {"gm_db": spec.gm_db, "pm_deg": spec.pm_deg, "max_s_db": spec.max_s_db,
+           "pes_fraction": spec.max_pes_nm, "audio": 1.0}
+    for ax, (p, (vals, lab, sc)) in zip(axes.flat, SPEC_RANGES.items()):
+        x = vals * (TRACK_PITCH_NM if sc is None else sc)
+        for k in names:
+            ax.plot(x, cp.spec_curve(res[k], p, vals), lw=1.3, label=k)
+        ax.axvline(now[p], color="k", ls="--", lw=0.8)
+        ax.set_xlabel(lab)
+        ax.set_ylabel("yield [%]" + (" (audio condition)" if p == "audio" else ""))
+        ax.set_ylim(-2, 102)
+    axes.flat[-1].axis("off")
+    h, lab = axes.flat[0].get_legend_handles_labels()
+    axes.flat[-1].legend(h, lab, loc="center", fontsize=9, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def yields(n_drives: int = cp.N_LOT, workers: int = 2) -> dict:
     """The chapter's yield run (:func:`hddlib.capstone.chapter_yields`, cached)."""
     return cp.chapter_yields(n_drives, workers)
@@ -112,19 +155,39 @@ def reproduce(out_dir: Path):
     sec = res["_seconds"]
     spec = res["baseline"].spec
     lot = (f"{n} drives, seed {cp.LOT_SEED}, audio vibration included; spec stable, GM>={spec.gm_db:g} dB, "
-           f"PM>={spec.pm_deg:g} deg, PES 3s<={100 * spec.pes_fraction:g}% of the track pitch")
+           f"PM>={spec.pm_deg:g} deg, |S|<={spec.max_s_db:g} dB, PES 3s<={100 * spec.pes_fraction:g}% of the track pitch")
     nw = rows.get("nominal + |WT|<1")
+    keys = {"baseline": "baseline", "data-driven": "design", "data-driven + add-on": "design_addon",
+            "nominal + |WT|<1": "nominal_w", "full-width add-on": "full_addon",
+            "data-driven + PZT notch": "design_notch"}
+    pairs = [(a, b) for a, b in (("data-driven", "baseline"), ("data-driven + add-on", "data-driven"),
+                                 ("nominal + |WT|<1", "data-driven"), ("full-width add-on", "data-driven"),
+                                 ("data-driven + PZT notch", "data-driven")) if a in rows and b in rows]
+    paired = cp.paired_rows(res, pairs)
     m = {
         "weight_order": Metric(cp.weight_order(), note="lowest order within 1 dB of order 6 (both actuators)"),
         "ddesign_worst_gm_db": Metric(rows["data-driven"]["gm_min"], unit="dB",
                                       note=f"smallest GM over the stable drives of the lot ({lot})"),
         "nominal_w_design_worst_gm_db": Metric(np.nan if nw is None else nw["gm_min"], unit="dB",
                                                note="same for the nominal design with |W T| < 1 (nan: no design)"),
-        "addon_thm3_index": Metric(cp.theorem3("data-driven", True)["index"],
-                                   note="Eq. 18 with Kinney's W on the measured lines (< 1: robust)"),
-        "yield_baseline_pct": Metric(rows["baseline"]["yield_pct"], unit="%", note=lot),
-        "yield_design_pct": Metric(rows["data-driven"]["yield_pct"], unit="%", note=lot),
-        "yield_design_addon_pct": Metric(rows["data-driven + add-on"]["yield_pct"], unit="%", note=lot),
+        "addon_thm3_index": Metric(cp.theorem3_exact("data-driven", True).value,
+                                   note="Eq. 18 with Kinney's W over the whole circle (theorem3_exact; "
+                                        "< 1 with nominal stability: robust)"),
+        "addon_thm3_index_delta_m": Metric(cp.theorem3_delta_m("data-driven", True)["index"],
+                                           note="Eq. 18 with W = delta_m on the lines: a lower bound for "
+                                                "every weight that covers the lot"),
+        **{f"yield_{key}_pct": Metric(rows[k]["yield_pct"], unit="%",
+                                       note=f"{lot}; Wilson 95 % CI {rows[k]['ci95_pct'][0]:.2f}-"
+                                            f"{rows[k]['ci95_pct'][1]:.2f} %")
+           for k, key in keys.items() if k in rows},
+        **{f"yield_{key}_ci95_lo_pct": Metric(rows[k]["ci95_pct"][0], unit="%", note="Wilson 95 %")
+           for k, key in keys.items() if k in rows},
+        **{f"yield_{key}_ci95_hi_pct": Metric(rows[k]["ci95_pct"][1], unit="%", note="Wilson 95 %")
+           for k, key in keys.items() if k in rows},
+        **{f"paired_p_{keys[r['a']]}_vs_{keys[r['b']]}": Metric(
+            r["p_value"], note=f"McNemar exact, same drives: {r['a_only']} pass only with {r['a']}, "
+                               f"{r['b_only']} only with {r['b']}")
+           for r in paired},
         "yield_drives": Metric(n),
         "yield_drives_per_second": Metric(n / sec, unit="1/s",
                                           note=f"drives of the lot per second, each with {len(names)} controllers, "
