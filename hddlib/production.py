@@ -45,7 +45,7 @@ multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
 :class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH); or any object
 with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs), such as
 :class:`hddlib.capstone.ShippedController` or a controller file read by
-:func:`hddlib.controller_store.load_controller`. The default is the hardware chapter's baseline.
+``hddlib.controller_store.load_controller``. The default is the hardware chapter's baseline.
 
 Example (the capstone chapter), as a script: the local Dask workers are processes started by
 re-importing the script, so the work must be under the ``__main__`` guard (without it, each worker
@@ -286,7 +286,7 @@ def controller_parts(controller: Any = None) -> dict:
     """The controller reduced to matrices: ``Ts``, ``kbar`` (``(A, B, C, D)`` of the composite
     ``e -> [u_v, u_m]``), ``fm_vcm``, ``fm_pzt`` (``(A, B, C, D)`` or ``None``) and ``multirate``
     (1 without a filter), as :func:`prepare_controller` and
-    :func:`hddlib.controller_store.save_controller` use them.
+    ``hddlib.controller_store.save_controller`` use them.
 
     Raises ``TypeError`` if ``controller`` lacks a composite ``kbar`` or discrete ``Kv``/``Km``
     at a common ``Ts``.
@@ -374,7 +374,7 @@ def draw_lot(start: int, stop: int, seed: int = 2027, spread: Any = None) -> dic
 
     Drive ``i`` uses ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` and the draws of
     :func:`~hddlib.hardware.population.draw_factors` (VCM first, then PZT; truncated normals by
-    :func:`~hddlib.hardware.population._tn`), applied as
+    ``hddlib.hardware.population._tn``), applied as
     :func:`~hddlib.hardware.population.perturb_modal` does, as
     :func:`~hddlib.hardware.population.dual_stage_sets` does for its units: the random draws per
     drive, the arithmetic on the stacked deviates (the same elementwise operations, so the same
@@ -1958,7 +1958,7 @@ def controller_cache_path(name: str) -> Path:
 def resolve_controller(spec: str, design: bool = True, log: Any = None) -> tuple[Any, str]:
     """The controller named by ``spec``: ``"baseline"`` (the hardware chapter's), a capstone
     controller of :data:`CONTROLLER_NAMES`, or the path of a file written by
-    :func:`hddlib.controller_store.save_controller`. Returns ``(controller, description)``
+    ``hddlib.controller_store.save_controller``. Returns ``(controller, description)``
     (``None`` for the baseline).
 
     A capstone controller is read from its cache file (:func:`controller_cache_path`); if there
