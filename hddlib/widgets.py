@@ -514,7 +514,7 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
             value=False,
             description="live",
             tooltip="compute any value in the slider ranges (needs a running kernel)",
-            icon="play",
+            # no icon: the offline page would fetch Font Awesome for it
             layout=widgets.Layout(width="auto"),
         )
         toggle.add_class("hdd-live-toggle")
