@@ -56,13 +56,22 @@ def test_weight_covers_delta_m_on_every_line():
 
 @pytest.mark.slow
 def test_lot_yield_same_on_one_client_and_in_process():
-    """Two controllers on one Dask client (2 workers) and in this process: bit for bit."""
+    """Two controllers on one Dask client (2 workers, chunks of 5) and in this process (chunks of 7).
+    The chunk sizes differ, so the values may differ by the rounding of the longest sum (the PES
+    integral over ~6,500 lines, a pairwise sum: below log2(6500) eps ~ 13 eps relative; 64 eps
+    allowed, as in test_production); the verdicts and every non-float field agree exactly."""
     c = {"baseline": None, "fake": cp.shipped(_fake_design())}
     r0 = cp.lot_yield(c, 24, workers=0, chunk=7)
     r2 = cp.lot_yield(c, 24, workers=2, chunk=5)
+    eps = np.finfo(float).eps
     for k in c:
         for q in r0[k].data:
-            np.testing.assert_array_equal(r0[k].data[q], r2[k].data[q])
+            a, b = np.asarray(r0[k].data[q]), np.asarray(r2[k].data[q])
+            if a.dtype.kind == "f":
+                np.testing.assert_allclose(b, a, rtol=64 * eps, atol=0, err_msg=f"{k}.{q}")
+            else:
+                np.testing.assert_array_equal(b, a, err_msg=f"{k}.{q}")
+        np.testing.assert_array_equal(r2[k].passed(), r0[k].passed())
     # the operating set is the plain run's; the audio condition raises the PES of every stable drive
     plain = pr.run_yield(24, workers=0, chunk=24)
     ok = plain.data["stable"]
