@@ -21,6 +21,7 @@ __all__ = [
     "COLORS",
     "ROLE",
     "use_style",
+    "sharp_inline_figures",
     "bode_axes",
     "mag_axes",
     "plot_mag",
@@ -59,8 +60,43 @@ ROLE: dict[str, dict[str, Any]] = {
 
 
 def use_style() -> None:
-    """Apply the house style file to matplotlib's global parameters."""
+    """Apply the house style file to matplotlib's global parameters.
+
+    In a Jupyter kernel with the inline backend it also selects the backend's ``"retina"`` format:
+    each figure is stored as a PNG of twice the pixels, displayed at its natural size (the output
+    carries the display width), so that it stays sharp on high-density screens and when zoomed, in
+    JupyterLab and on the book's pages alike. Outside a kernel nothing else changes.
+    """
     plt.style.use(str(STYLE_FILE))
+    sharp_inline_figures()
+
+
+def sharp_inline_figures() -> bool:
+    """Ask the inline backend of a running IPython kernel for 2x ("retina") PNG figures.
+
+    Sets the kernel's ``InlineBackend.figure_formats`` (the setting ``%config`` changes), so it holds
+    whether or not the backend has drawn yet. Returns whether a kernel was found; calling it again is
+    harmless.
+    """
+    import sys
+
+    if "IPython" not in sys.modules:
+        return False
+    from IPython import get_ipython
+
+    shell = get_ipython()
+    if shell is None or not hasattr(shell, "kernel"):
+        return False
+    from matplotlib_inline.config import InlineBackend
+
+    cfg = InlineBackend.instance(parent=shell)
+    if cfg.figure_formats != {"retina"}:
+        cfg.figure_formats = {"retina"}
+    if "matplotlib_inline.backend_inline" in sys.modules:
+        from IPython.core.pylabtools import select_figure_formats
+
+        select_figure_formats(shell, {"retina"}, **cfg.print_figure_kwargs)
+    return True
 
 
 def finish_freq_axis(ax: Any, f_min: float | None = None, f_max: float | None = None) -> None:
