@@ -246,8 +246,8 @@ def bagherieh_fig15(center: complex = 2.0 + 1.2j, radius: float = 1.1):
     ax.plot([0, center.real], [0, center.imag], ":", color=COLORS["grey"])
     ax.set_xlim(-L, L)
     ax.set_ylim(-L, L)
-    ax.set_xlabel("real part")
-    ax.set_ylabel("imaginary part")
+    ax.set_xlabel("Real part")
+    ax.set_ylabel("Imaginary part")
     ax.set_title("Bagherieh & Horowitz, Fig. 15: disk excluded from the origin")
     ax.legend(loc="lower left")
     margin = abs(center) - radius

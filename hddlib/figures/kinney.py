@@ -460,8 +460,8 @@ def fig_po_order(n_design: int = N_DESIGN):
     ax.axhline(float(np.median(cd.delta_f)), color=COLORS["grey"], ls=":",
                label=r"median $\delta_f$ of $F_{nom}$ (Eq. 9, design grid)")
     ax.axvline(cd.po_order, color=COLORS["green"], lw=0.8)
-    ax.set_xlabel("order of $P_o$")
-    ax.set_ylabel(r"relative error ($\delta_m$ on the dense grid)")
+    ax.set_xlabel("Order of $P_o$")
+    ax.set_ylabel(r"Relative error ($\delta_m$ on the dense grid)")
     ax.set_title("Choice of the nominal-model order")
     ax.legend(fontsize=8)
     fig.tight_layout()
