@@ -285,7 +285,7 @@ def data_driven_design(n_iter: int = N_ITER):
     from .datadriven.strategies import STOP_RTOL, design_simo
 
     return design_simo(design_lot()["data"], weights=design_weights(), n_iter=int(n_iter),
-                       stop_rtol=STOP_RTOL, **design_limits())
+                       stop_rtol=STOP_RTOL, require_data_support=False, **design_limits())
 
 
 def _wt_weight(order: int):
@@ -318,7 +318,8 @@ def nominal_w_design(n_iter: int = N_ITER, order: int | None = None):
                         d.stab_freq_hz, uv.F_nom[None, n:] * VCM_UNIT, up.F_nom[None, n:])
     W = design_weights([HinfSpec("dual", "T", _wt_weight(order), "d: W T")])
     try:
-        return design_simo(nom, weights=W, n_iter=int(n_iter), stop_rtol=STOP_RTOL, **design_limits())
+        return design_simo(nom, weights=W, n_iter=int(n_iter), stop_rtol=STOP_RTOL, require_data_support=False,
+                           **design_limits())
     except DesignError as e:
         return e
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from types import SimpleNamespace
 
 import control
@@ -48,11 +49,94 @@ def _weights():
             HinfSpec("dual", "U_r_u", np.eye(2) * 10 ** (-30 / 20), "d: U r->u")]
 
 
+def _supported_data(n_plants=3):
+    """The drives of :func:`_data` on lines densified where ``check_data_support`` asks, as a
+    user would measure them (the stability-only lines reach 0.9995 of Nyquist)."""
+    from hddlib.datadriven.strategies import data_support
+
+    plants = [_drive(seed=i) for i in range(n_plants)]
+    ev = lambda sys, g: np.array([evaluate(getattr(p, sys), g) for p in plants])  # noqa: E731
+    f, fs = np.linspace(10, 19000, 100), np.linspace(19200, 25190, 30)
+    for _ in range(4):
+        R = 1e2 / (1 + (f / 100) ** 2)
+        N = np.full(f.size, 4.0 / (0.5 / TS))
+        d = DualStageData(f, TS, ev("vcm_d", f) * VCM_UNIT, ev("pzt_d", f), R, N, fs,
+                          ev("vcm_d", fs) * VCM_UNIT, ev("pzt_d", fs))
+        sup = data_support(d)
+        if all(s.ok for s in sup.values()):
+            return d, plants
+        add = np.concatenate([s.suggested_freq_hz for s in sup.values()])
+        f = np.unique(np.concatenate([f, add[add <= f[-1]]]))
+        fs = np.unique(np.concatenate([fs, add[add > f[-1]]]))
+    raise AssertionError("the densified lines still fail check_data_support")
+
+
 @pytest.fixture(scope="module")
 def simo():
+    """The synthetic data stop at 25150 Hz (below 0.999 of Nyquist) and do not resolve the VCM
+    resonance: the design opts out of the data-support check, with the warning."""
+    from hddlib.datadriven import DataSupportWarning
+
     data, plants, f = _data()
-    d = design_simo(data, n=6, n_iter=4, weights=_weights(), eta_ym=1e6, eta_uv=1e6)
+    with pytest.warns(DataSupportWarning, match="require_data_support=False") as rec:
+        d = design_simo(data, n=6, n_iter=4, weights=_weights(), eta_ym=1e6, eta_uv=1e6,
+                        require_data_support=False)
+    d.params["_warnings"] = [(w.category, w.filename) for w in rec]
     return d, data, plants, f
+
+
+def test_dual_stage_designs_refuse_data_that_fail_the_support_check():
+    """``design_simo`` and ``design_sequential`` refuse by default when the lines fail
+    ``check_data_support`` (Nyquist gap and an unresolved resonance here), naming the failing
+    ranges of each actuator and the two fixes, before any solve."""
+    from hddlib.datadriven import DataSupportError
+    from hddlib.datadriven.strategies import data_support
+
+    data, _, _ = _data()
+    sup = data_support(data)
+    assert not sup["VCM"].ok and not sup["MA"].ok
+    n_v, n_m = len(sup["VCM"].ranges), len(sup["MA"].ranges)
+    calls = (("design_simo", lambda **k: design_simo(data, n=6, n_iter=1, weights=_weights(), **k)),
+             ("design_sequential", lambda **k: design_sequential(data, n_v=6, n_m=6, n_iter=1,
+                                                                  weights=_weights(), **k)))
+    for who, run in calls:
+        with pytest.raises(DataSupportError) as ei:
+            run()
+        msg = str(ei.value)
+        assert msg.startswith(f"{who} refuses")
+        assert f"VCM data: {n_v} range(s)" in msg and f"MA data: {n_m} range(s)" in msg
+        lo, hi = sup["VCM"].ranges[0][:2]
+        assert f"{lo:.6g}-{hi:.6g} Hz" in msg  # the failing range itself
+        assert "Measure more lines there" in msg and "require_data_support=False" in msg
+        assert set(ei.value.supports) == {"VCM", "MA"}
+        with pytest.raises(TypeError, match="require_data_support"):
+            run(require_data_support="no")
+
+
+def test_opting_out_warns_and_the_summary_says_the_check_failed(simo):
+    d = simo[0]
+    from hddlib.datadriven import DataSupportWarning
+
+    assert d.params["require_data_support"] is False
+    assert not d.support["VCM"].ok
+    s = d.summary()
+    assert "DATA SUPPORT CHECK FAILED (designed with require_data_support=False)" in s
+    assert f"VCM data: {len(d.support['VCM'].ranges)} range(s)" in s
+    # the warning points at the caller (this file), not at the library
+    assert (DataSupportWarning, __file__) in d.params["_warnings"]
+
+
+def test_supported_data_design_without_a_warning():
+    """Lines densified where the check asks: no warning, the summary reports no failed check."""
+    from hddlib.datadriven import DataSupportWarning
+
+    data, _ = _supported_data()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataSupportWarning)
+        d = design_simo(data, n=6, n_iter=1, weights=_weights(), eta_ym=1e6, eta_uv=1e6)
+    assert all(s.ok for s in d.support.values())
+    assert d.params["require_data_support"] is True
+    assert "FAILED" not in d.summary() and d.summary().startswith("SIMO, 1 iterations")
 
 
 def test_simo_design_stages_stability_and_bounds(simo):
@@ -82,11 +166,12 @@ def test_sequential_design_refuses_a_km_step_that_fails_nyquist():
     renormalised by that solution and returned a controller whose dual loop had closed-loop pole
     radius 5.44 on the true plants (the test checked the single loop only); the design now refuses
     with the reason, and the K_v step that came before it was certified."""
-    from hddlib.datadriven import DesignError
+    from hddlib.datadriven import DataSupportWarning, DesignError
 
     data, plants, f = _data(3, 200, 60)
-    with pytest.raises(DesignError, match="nyquist") as err:
-        design_sequential(data, n_v=8, n_m=8, n_iter=3, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
+    with pytest.raises(DesignError, match="nyquist") as err, pytest.warns(DataSupportWarning):
+        design_sequential(data, n_v=8, n_m=8, n_iter=3, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6,
+                          require_data_support=False)
     assert err.value.stage == 1
 
 
@@ -205,11 +290,13 @@ def test_stopping_rule_needs_two_small_steps_and_met_constraints():
 def test_design_stops_when_the_rule_holds_and_reports_it():
     """A loose tolerance stops the iteration early (the loop really ends, fewer records than the
     maximum), and the last iterations satisfy the rule; without stop_rtol it runs n_iter."""
+    from hddlib.datadriven import DataSupportWarning
     from hddlib.datadriven.strategies import stopping_rule
 
     data, plants, f = _data()
-    kw = dict(n=6, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6)
-    d = design_simo(data, n_iter=12, stop_rtol=0.05, **kw)
+    kw = dict(n=6, weights=_weights(), eta_ym=1e6, eta_uv=1e6, eta_uv_s=1e6, require_data_support=False)
+    with pytest.warns(DataSupportWarning):
+        d = design_simo(data, n_iter=12, stop_rtol=0.05, **kw)
     recs = d.results[0].records
     assert 4 <= len(recs) < 12 and d.params["converged"]
     J = [r.h2["e_dual"] for r in recs]

@@ -21,6 +21,7 @@ drive units (see :data:`VCM_UNIT`). Spectra are one-sided PSDs in nm^2/Hz.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import control
@@ -31,6 +32,7 @@ from ._blas import one_blas_thread
 from .conditions import Loop
 from .conic import DesignError
 from .factorizations import check_population, factorize_with_controller, same_grid
+from .grids import DataSupportError, DataSupportWarning, check_data_support
 from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult, quad_weights, run_mixed
 from .parameterizations import ControllerParam, poly_freq, simo_polys_to_ss
 
@@ -45,6 +47,7 @@ __all__ = [
     "simo_problem",
     "design_simo",
     "design_sequential",
+    "data_support",
     "stopping_rule",
     "STOP_RTOL",
     "DecouplingDesign",
@@ -548,7 +551,10 @@ def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: 
 
 @dataclass
 class DecouplingDesign:
-    """A finished design: controller, iteration history per step, timings."""
+    """A finished design: controller, iteration history per step, timings, and the data-support
+    check of each actuator's lines (``support``: ``{"VCM": DataSupport, "MA": DataSupport}``, see
+    :func:`data_support`). :meth:`summary` says when that check failed (a design made with
+    ``require_data_support=False``) and when the design stopped early."""
 
     strategy: str
     controller: DecouplingController
@@ -557,6 +563,58 @@ class DecouplingDesign:
     bounds: dict             # quantity -> list over iterations (Theorem IV.2 bounds, nan if absent)
     seconds: float
     params: dict = field(default_factory=dict)
+    support: dict = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """One paragraph: strategy, iterations, wall time, the objective on the lines, the
+        data-support verdict and the stop reason."""
+        n_it = [len(r.records) for r in self.results]
+        obj = self.results[-1].problem.objective.name if self.results else None
+        J = self.history.get(obj, [np.nan])[-1] if obj else np.nan
+        out = (f"{self.strategy}, {'+'.join(map(str, n_it))} iterations, {self.seconds:.3g} s wall; "
+               f"{obj} {np.sqrt(J):.4g} (RMS on the design lines)")
+        bad = {a: s for a, s in self.support.items() if not s.ok}
+        if bad:
+            out += ("; DATA SUPPORT CHECK FAILED (designed with require_data_support=False): "
+                    + _support_text(bad))
+        if self.params.get("stopped"):
+            out += f"; stopped early, last certified iterate kept: {self.params['stopped']}"
+        return out
+
+
+def data_support(data: DualStageData) -> dict:
+    """:func:`~hddlib.datadriven.grids.check_data_support` on every line a dual-stage design sees
+    (design and stability-only lines), per actuator: ``{"VCM": DataSupport, "MA": DataSupport}``."""
+    if not isinstance(data, DualStageData):
+        raise TypeError(f"data must be a DualStageData, got {type(data).__name__}")
+    f, Gv, Gm, *_ = data.design_grid()
+    return {a: check_data_support(f, G, data.Ts, action="report") for a, G in (("VCM", Gv), ("MA", Gm))}
+
+
+def _support_text(bad: dict) -> str:
+    return "; ".join(f"{a} data: {len(s.ranges)} range(s), {s.message()}" for a, s in bad.items())
+
+
+def _require_support(sup: dict, require: bool, who: str) -> None:
+    """Refuse (``DataSupportError``) or warn (``DataSupportWarning``) for a failed check."""
+    bad = {a: s for a, s in sup.items() if not s.ok}
+    if not bad:
+        return
+    if require:
+        err = DataSupportError(
+            f"{who} refuses: check_data_support failed on the lines: {_support_text(bad)}. Measure "
+            "more lines there (DataSupport.suggested_freq_hz of design.support / data_support(data)) "
+            "and design again, or pass require_data_support=False to design anyway (the design's "
+            "summary() then says the check failed)", next(iter(bad.values())))
+        err.supports = sup  # both actuators' checks
+        raise err
+    warnings.warn(f"{who}: designing with require_data_support=False although {_support_text(bad)}",
+                  DataSupportWarning, stacklevel=4)
+
+
+def _check_require(require_data_support) -> None:
+    if not isinstance(require_data_support, bool | np.bool_):
+        raise TypeError(f"require_data_support must be True or False, got {require_data_support!r}")
 
 
 def _history(results_monitored):
@@ -654,7 +712,7 @@ def _run(prob: MixedProblem, stop_rtol, callback):
 @one_blas_thread
 def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condition: str = "I",
                 weights=None, n_iter: int = 10, callback=None, stop_rtol: float | None = None,
-                **kw) -> DecouplingDesign:
+                require_data_support: bool = True, **kw) -> DecouplingDesign:
     """Run the SIMO strategy (Eq. 59) and return the design with its iteration history.
 
     ``n_iter`` iterations (the paper's 10), or, with ``stop_rtol``, until :func:`stopping_rule`
@@ -665,10 +723,21 @@ def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condi
     the lines) also keeps the certified iterates, with a
     :class:`~hddlib.datadriven.iterations.DesignStoppedWarning` and the reason in
     ``params["stopped"]``; a failure at stage 1 raises :class:`DesignError`.
+
+    ``require_data_support`` (default ``True``): after every argument (and ``K0``) is checked,
+    :func:`data_support` runs :func:`~hddlib.datadriven.grids.check_data_support` on the VCM and
+    the MA lines; when either fails the design refuses with a
+    :class:`~hddlib.datadriven.grids.DataSupportError` naming the failing ranges and the two fixes
+    (measure more lines there, or pass ``require_data_support=False``). ``False`` designs anyway
+    with a :class:`~hddlib.datadriven.grids.DataSupportWarning`; ``design.summary()`` then says
+    the check failed (``design.support`` holds both checks).
     """
     t0 = time.perf_counter()
+    _check_require(require_data_support)
     prob, par = simo_problem(data, n=n, eta_ym=eta_ym, condition=condition, weights=weights,
                              n_iter=n_iter, **kw)
+    sup = data_support(data)
+    _require_support(sup, bool(require_data_support), "design_simo")
     res, why = _run(prob, stop_rtol, callback)
     conv = why is None and (len(res.records) < n_iter or _converged(res, prob, stop_rtol))
     ctrl = _simo_ctrl(par, res.rho, data.Ts)
@@ -677,7 +746,7 @@ def design_simo(data: DualStageData, eta_ym: float = 44.0**2, n: int = 25, condi
     return DecouplingDesign("SIMO", ctrl, [res], hist, bnd, time.perf_counter() - t0,
                             {"n": n, "eta_ym": eta_ym, "condition": condition, "par": par,
                              "stop_rtol": stop_rtol, "n_iter_max": n_iter, "converged": conv,
-                             "stopped": why})
+                             "stopped": why, "require_data_support": bool(require_data_support)}, sup)
 
 
 def _converged(res, prob, stop_rtol) -> bool:
@@ -691,14 +760,19 @@ def _converged(res, prob, stop_rtol) -> bool:
 def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 16, n_m: int = 20,
                       eta_uv: float = 2.0**2, eta_uv_s: float = 2.0**2, alpha: float = 0.5, weights=None,
                       condition: str = "I", n_iter: int = 10, K0=None, callback=None,
-                      tol: float = DESIGN_TOL, stop_rtol: float | None = None, solver: str = "auto") -> DecouplingDesign:
+                      tol: float = DESIGN_TOL, stop_rtol: float | None = None, solver: str = "auto",
+                      require_data_support: bool = True) -> DecouplingDesign:
     """The sequential SISO strategy: Eq. 57 for ``K_v`` (order ``n_v``), then Eq. 58 for ``K_m``.
 
     ``stop_rtol``: as in :func:`design_simo`, applied to each step on its own objective; ``solver``
-    as in :func:`simo_problem`.
-    Raises ``TypeError``/``ValueError`` for bad arguments, as :func:`simo_problem`."""
+    as in :func:`simo_problem`; ``require_data_support``: as in :func:`design_simo` (the check
+    runs after every argument and ``K0`` are checked, before any solve).
+    Raises ``TypeError``/``ValueError`` for bad arguments, as :func:`simo_problem`, and
+    :class:`~hddlib.datadriven.grids.DataSupportError` when the data-support check fails and
+    ``require_data_support`` is ``True``."""
     _check_design_args(data, {"n_v": n_v, "n_m": n_m},
                        {"eta_ym": eta_ym, "eta_uv": eta_uv, "eta_uv_s": eta_uv_s}, weights, n_iter, alpha, tol)
+    _check_require(require_data_support)
     t0 = time.perf_counter()
     Ts = data.Ts
     f, Gv, Gm, R, N, mask = data.design_grid()
@@ -709,6 +783,8 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
     e_d, uv_d, ym, uv_s, e_s = _h2_terms(R, N)
     G = np.stack([Gv, Gm], axis=1)
     K0, k0 = _initial_controller(K0, data, f)
+    sup = data_support(data)
+    _require_support(sup, bool(require_data_support), "design_sequential")
     fac_d, fac_s = _factors(f, G, Ts, k0)
     # step 1: K_v on the single-stage loop (Eq. 57)
     pv = ControllerParam(n=n_v, m=1, kind="integrator", alpha=alpha)
@@ -755,7 +831,7 @@ def design_sequential(data: DualStageData, eta_ym: float = 44.0**2, n_v: int = 1
                              "stop_rtol": stop_rtol, "n_iter_max": n_iter,
                              "converged": why1 is None and why2 is None and all(
                                  len(r.records) < n_iter or _converged(r, p, stop_rtol) for r, p in ((r1, p1), (r2, p2))),
-                             "stopped": why1 or why2})
+                             "stopped": why1 or why2, "require_data_support": bool(require_data_support)}, sup)
 
 
 def _simo_ctrl(par, rho, Ts):

@@ -19,12 +19,13 @@ import functools
 import os
 import pickle
 import time
+import warnings
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..datadriven import VCM_UNIT, DesignError, DualStageData, default_weights
+from ..datadriven import VCM_UNIT, DataSupportWarning, DesignError, DualStageData, default_weights
 from ..datadriven.iterations import DESIGN_TOL
 from ..datadriven.strategies import (
     STOP_RTOL,
@@ -152,11 +153,16 @@ def design(name: str, condition: str = "I", weight_set: str = "default", seed: i
 
 def design_kwargs(name: str, condition: str = "I") -> dict:
     """The keyword arguments :func:`design` passes to ``design_simo`` / ``design_sequential``
-    for scenario ``name`` (besides the data and the weights)."""
+    for scenario ``name`` (besides the data and the weights).
+
+    ``require_data_support=False``: the paper's linear grid (one line below 100 Hz, 95 Hz apart)
+    fails :func:`~hddlib.datadriven.grids.check_data_support` (:func:`~hddlib.datadriven.strategies.data_support`); the
+    chapter designs on it anyway, as the paper does, and certifies every design on the true
+    models with :mod:`hddlib.lti`."""
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
     return {"eta_ym": SCENARIOS[name][1] ** 2, "condition": condition, "n_iter": N_ITER_MAX,
-            "stop_rtol": STOP_RTOL}
+            "stop_rtol": STOP_RTOL, "require_data_support": False}
 
 
 def use_design(name: str, d, condition: str = "I", weight_set: str = "default", seed: int = SEED):
@@ -167,7 +173,8 @@ def use_design(name: str, d, condition: str = "I", weight_set: str = "default", 
     want = design_kwargs(name, condition)
     strat = SCENARIOS[name][0]
     got = {"eta_ym": d.params.get("eta_ym"), "condition": d.params.get("condition"),
-           "n_iter": d.params.get("n_iter_max"), "stop_rtol": d.params.get("stop_rtol")}
+           "n_iter": d.params.get("n_iter_max"), "stop_rtol": d.params.get("stop_rtol"),
+           "require_data_support": d.params.get("require_data_support")}
     if d.strategy != strat or got != want:
         raise ValueError(f"design for {name!r} must be {strat} with {want}, got {d.strategy} with {got}")
     _GIVEN[(name, condition, weight_set, int(seed))] = d
@@ -186,9 +193,11 @@ def _design(name: str, condition: str, weight_set: str, seed: int):
     kw = design_kwargs(name, condition)
     data = chapter_data(seed)["data"]
     try:
-        if strat == "SIMO":
-            return design_simo(data, weights=W, **kw)
-        return design_sequential(data, weights=W, **kw)
+        with warnings.catch_warnings():  # the failed check is stated once, in design.summary()
+            warnings.simplefilter("ignore", DataSupportWarning)
+            if strat == "SIMO":
+                return design_simo(data, weights=W, **kw)
+            return design_sequential(data, weights=W, **kw)
     except DesignError as e:
         return e
 
@@ -269,7 +278,9 @@ def _shadow_design(key: tuple):
     kw = design_kwargs(name, condition)
     data = chapter_data(seed)["data"]
     try:
-        d = design_simo(data, weights=_weights("default"), tol=SHADOW_TOL, **kw)
+        with warnings.catch_warnings():  # as in _design
+            warnings.simplefilter("ignore", DataSupportWarning)
+            d = design_simo(data, weights=_weights("default"), tol=SHADOW_TOL, **kw)
     except DesignError as e:
         return key, e
     return key, {"objective": _objective(d), "converged": bool(d.params.get("converged"))}
@@ -494,7 +505,7 @@ def _iter_plot(ax, q, names, title, bound=None, show_bound=True):
             ax.plot(it, b, color=SC_COLORS[n], marker="s", mfc="none", ls="none", ms=6)
     if bound is not None:
         ax.axhline(bound, **ROLE["bound"], label="constraint")
-    ax.set_xlabel("iteration")
+    ax.set_xlabel("Iteration")
     ax.set_title(title, fontsize=9)
     ax.set_yscale("log")
     ax.legend(fontsize=7, ncol=2)
@@ -643,7 +654,7 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
         out[n] = {"hsv_kv": hv, "hsv_km": hm}
     for ax, o, nm in ((axs[0, 0], order_kv, "$K_v$ (without integrator)"), (axs[0, 1], order_km, "$K_m$")):
         ax.axvspan(o + 0.5, ax.get_xlim()[1], color=COLORS["grey"], alpha=0.2, label="eliminated")
-        ax.set_xlabel("index")
+        ax.set_xlabel("Index")
         ax.set_ylabel("Hankel singular value")
         ax.set_title(nm, fontsize=9)
         ax.legend(fontsize=7)
@@ -848,7 +859,7 @@ def fig14(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4")):
     ax.text(10, 0.97, " paper stops at 10", transform=ax.get_xaxis_transform(), fontsize=7, va="top",
             color=COLORS["grey"])
     ax.set_yscale("log")
-    ax.set_xlabel("iteration")
+    ax.set_xlabel("Iteration")
     ax.set_ylabel("RMS of e [nm]")
     ax.set_title("Condition I (solid, large) vs condition II (dashed, small); ★ stopping rule met", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
