@@ -299,6 +299,7 @@ def fig2(n_design: int = N_DESIGN):
     a1.set_title("Fig. 2 (top): PZT-suspension FRFs, 4 arms x 9 suspensions")
     shade_no_data(a1, cd)
     a1.legend(loc="lower right", fontsize=8)
+    a1.tick_params(labelbottom=True)  # shared axis: the top panel keeps its frequency labels
     Pm = np.abs(cd.P_dense)
     ff = _full_grid(cd)
     plot_mag(a2, ff, evaluate(cd.P_o, ff), role="nominal",
