@@ -162,7 +162,7 @@ def fig_actuators():
     data = {"f": f, "f_c": fc, "vcm_c": evaluate(p.vcm, fc), "pzt_c": evaluate(p.pzt, fc),
             "vcm_d": hw.frequency_response(p.vcm_d, f), "pzt_d": hw.frequency_response(p.pzt_d, f), "Ts": p.Ts}
     use_style()
-    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9.0, 5.6), gridspec_kw={"height_ratios": [3, 2]})
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(6.8, 5.8), gridspec_kw={"height_ratios": [3, 2]})
     for col, (name, c, d) in enumerate([("VCM", "vcm_c", "vcm_d"), ("PZT", "pzt_c", "pzt_d")]):
         am, ap = axes[0, col], axes[1, col]
         plot_mag(am, fc, data[c], role="true", label="continuous model")
@@ -174,8 +174,8 @@ def fig_actuators():
             finish_freq_axis(a, 10.0, 60000.0)
         am.set_xlabel("")
         am.set_title(f"IEEJ {name}" + (" [nm per input unit]" if name == "VCM" else " [nm per nm]"))
-        am.set_ylabel("Magnitude [dB]")
-        ap.set_ylabel("Phase [deg]")
+        am.set_ylabel("Magnitude [dB]" if col == 0 else "")
+        ap.set_ylabel("Phase [deg]" if col == 0 else "")
         ap.set_yticks([-180, -90, 0, 90, 180])
     axes[0, 0].legend(loc="lower left")
     axes[0, 1].text(0.5 / p.Ts, 0.05, " Nyquist", transform=axes[0, 1].get_xaxis_transform(), fontsize=8)
@@ -196,7 +196,7 @@ def fig_chen_fig05():
     data = {"f_c": fc, "f_d": fd, "Pv": evaluate(b.Pv, fc), "Pm": evaluate(b.Pm, fc),
             "Pv_d": hw.frequency_response(b.Pv_d, fd), "Pm_d": hw.frequency_response(b.Pm_d, fd), "Ts": b.Ts}
     use_style()
-    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6.8, 5.6))
     for ax, (name, c, d) in zip(axes, [("VCM $P_v$", "Pv", "Pv_d"), ("micro-actuator $P_m$", "Pm", "Pm_d")]):
         plot_mag(ax, fc, data[c], role="true", label="continuous (printed)")
         plot_mag(ax, fd, data[d], role="design", label="ZOH, $T_s$ = 0.04 ms")
@@ -204,6 +204,7 @@ def fig_chen_fig05():
         finish_freq_axis(ax, 10.0, 20000.0)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title(name)
+    axes[0].set_xlabel("")
     axes[1].legend(loc="lower left")
     fig.tight_layout()
     return fig, data
@@ -230,9 +231,13 @@ def fig_population(spread_scale: float = 1.0, seed: int = SEED, with_suspensions
     fr = hw.frequency_response
     data = {"f": f, "vcm": np.array([fr(u.vcm_d, f) for u in sets]), "pzt": np.array([fr(u.pzt_d, f) for u in sets]),
             "vcm_nominal": fr(p.vcm_d, f), "pzt_nominal": fr(p.pzt_d, f), "spread_scale": spread_scale}
-    ncol = 3 if with_suspensions else 2
     use_style()
-    fig, axes = plt.subplots(1, ncol, figsize=(3.3 * ncol, 3.6))
+    if with_suspensions:  # the two unit sets side by side, the suspensions below across the width
+        fig = plt.figure(figsize=(6.8, 6.4))
+        gs = fig.add_gridspec(2, 2)
+        axes = [fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1]), fig.add_subplot(gs[1, :])]
+    else:
+        fig, axes = plt.subplots(1, 2, figsize=(6.8, 3.4))
     for ax, key, title in [(axes[0], "vcm", "5 VCMs (ZOH)"), (axes[1], "pzt", "5 PZTs (ZOH)")]:
         plot_mag(ax, f, data[key], role="population", label="units")
         plot_mag(ax, f, data[key + "_nominal"], role="nominal", lw=1.0, label="nominal")
@@ -252,7 +257,7 @@ def fig_population(spread_scale: float = 1.0, seed: int = SEED, with_suspensions
         finish_freq_axis(ax, 100.0, 49000.0)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title("36 PZT suspensions on the LDV rig")
-        ax.legend(loc="lower left", fontsize=7)
+        ax.legend(loc="lower left", fontsize=8, ncol=2)
     fig.tight_layout()
     return fig, data
 
@@ -275,7 +280,7 @@ def fig_disturbances(n: int = 2**18, seed: int = SEED):
              ("rotational vibration (IEEJ)", hw.ieej_rotational_vibration(), COLORS["red"], 1)]
     data = {"f": f, "psd": {}, "welch": {}, "sigma_model": {}, "sigma_series": {}}
     use_style()
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), gridspec_kw={"width_ratios": [2, 1]})
+    fig, axes = plt.subplots(2, 1, figsize=(6.8, 7.6), gridspec_kw={"height_ratios": [2.2, 1]})
     for name, d, col, panel in items:
         psd = d.psd(f)
         x = d.sample(n, Ts, rng)
@@ -301,7 +306,7 @@ def fig_disturbances(n: int = 2**18, seed: int = SEED):
     for ax in axes:
         finish_freq_axis(ax, 10.0, 0.5 / Ts)
         ax.set_ylabel("PSD [dB]")
-        ax.legend(loc="lower left", fontsize=7)
+        ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     return fig, data
 
@@ -342,10 +347,10 @@ def fig_frf_measured(n_avgs: tuple = (N_AVG_LOW, N_AVG_HIGH), sensor_sigma_nm: f
     styles = [dict(color=COLORS["orange"], lw=0.9, alpha=0.9), dict(color=COLORS["blue"], lw=1.1)]
     use_style()
     if coherence:
-        fig, axes = plt.subplots(3, 2, sharex=True, figsize=(9.5, 7.0),
+        fig, axes = plt.subplots(3, 2, sharex=True, figsize=(6.8, 7.4),
                                  gridspec_kw={"height_ratios": [3, 1.4, 1.8]})
     else:  # the lighter widget version: magnitude and error only
-        fig, ax2 = plt.subplots(2, 2, sharex=True, figsize=(9.5, 5.0), gridspec_kw={"height_ratios": [3, 1.8]})
+        fig, ax2 = plt.subplots(2, 2, sharex=True, figsize=(6.8, 5.2), gridspec_kw={"height_ratios": [3, 1.8]})
         axes = np.array([ax2[0], [None, None], ax2[1]], dtype=object)
     for col, key in enumerate(("vcm", "pzt")):
         ax = axes[0, col]
@@ -374,7 +379,7 @@ def fig_frf_measured(n_avgs: tuple = (N_AVG_LOW, N_AVG_HIGH), sensor_sigma_nm: f
     if coherence:
         fig.tight_layout()
     else:  # fixed margins: tight_layout costs more than the drawing itself in a widget callback
-        fig.subplots_adjust(left=0.08, right=0.98, top=0.94, bottom=0.1, hspace=0.1, wspace=0.28)
+        fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.1, hspace=0.12, wspace=0.34)
     return fig, data
 
 
@@ -410,7 +415,7 @@ def fig_baseline_loop():
     r = c.responses(p, f)
     data = dict(r, margins=margins)
     use_style()
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8))
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6.8, 6.6))
     ax = axes[0]
     plot_mag(ax, f, r["Sv"], role="baseline", label="$S_v$ (VCM loop alone)")
     plot_mag(ax, f, r["Sm"], role="weight", label="$S_m$ (PZT loop alone)")
@@ -434,6 +439,7 @@ def fig_baseline_loop():
     for ax in axes:
         finish_freq_axis(ax, 1.0, 0.5 / p.Ts)
         ax.set_ylabel("Magnitude [dB]")
+    axes[0].set_xlabel("")
     fig.tight_layout()
     return fig, data
 
@@ -480,7 +486,7 @@ def fig_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = No
             "psd_pred": pred, "three_sigma": hw.three_sigma(pes), "three_sigma_single": hw.three_sigma(pes_s),
             "pzt_stroke_3sigma": hw.three_sigma(res.y_pzt[cut:]), "pzt_stroke_max": float(np.max(np.abs(res.y_pzt[cut:])))}
     use_style()
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.8))
+    fig, axes = plt.subplots(2, 1, figsize=(6.8, 6.6))
     ax = axes[0]
     ax.plot(data["t"] * 1e3, pes_s[:k], color=COLORS["grey"], lw=0.7,
             label=f"single stage (VCM), 3σ = {data['three_sigma_single']:.3g} nm")
@@ -491,9 +497,12 @@ def fig_pes(n: int = 2**17, seed: int = SEED, sensor_sigma_nm: float | None = No
     ax.set_title(f"position error, first {revolutions} revolutions")
     ax.legend(loc="lower left", fontsize=8)
     ax = axes[1]
-    ax.plot(fw[1:], 10 * np.log10(pw[1:]), color=COLORS["blue"], lw=0.8, label="simulated PES (Welch)")
-    ax.plot(fg, 10 * np.log10(pred), color=COLORS["red"], lw=1.2, ls="--", label="Σ |closed loop|² × PSD")
-    ax.plot(fh, 10 * np.log10(rro_pred), ls="none", marker=".", ms=2.5, color=COLORS["orange"],
+    # the Welch estimate is light and below; the prediction is drawn solid on top, so that it stays
+    # visible where the dense bins of a log axis merge into a band (above about 5 kHz)
+    ax.plot(fw[1:], 10 * np.log10(pw[1:]), color=COLORS["blue"], lw=0.5, alpha=0.45,
+            label="simulated PES (Welch)")
+    ax.plot(fg, 10 * np.log10(pred), color=COLORS["red"], lw=1.3, zorder=4, label="Σ |closed loop|² × PSD")
+    ax.plot(fh, 10 * np.log10(rro_pred), ls="none", marker=".", ms=3, color=COLORS["orange"], zorder=5,
             label="RRO lines × |S|²")
     finish_freq_axis(ax, 10.0, 0.5 / p.Ts)
     ax.set_ylabel("PSD [dB re nm²/Hz]")
