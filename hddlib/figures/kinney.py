@@ -291,7 +291,7 @@ def fig2(n_design: int = N_DESIGN):
 
     cd = chapter_data(n_design)
     use_style()
-    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7.2, 6.4))
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(6.8, 6.4))
     fd = cd.freq_dense
     plot_mag(a1, fd, cd.frf_dense, role="population")
     a1.plot([], [], **ROLE["population"], label="36 simulated FRFs (rig)")
@@ -354,7 +354,7 @@ def fig4():
     des = rc["design"]
     npts = refined().result.freq_hz.size
     use_style()
-    fig, ax = plt.subplots(figsize=(7.2, 4.2))
+    fig, ax = plt.subplots(figsize=(6.8, 4.2))
     ff = rc["freq_fine"]
     for i, (St, Tt) in enumerate(zip(rc["true_S_fine"], rc["true_T_fine"])):
         ax.plot(ff, db(Tt), color=COLORS["blue"], lw=0.3, alpha=0.4,
