@@ -375,7 +375,7 @@ def fig4():
     ax.set_ylabel("Magnitude [dB]")
     ax.set_title(f"Fig. 4: robust stability, order-{W_ORDER} SDP weight refined to {npts} points")
     shade_no_data(ax, cd)
-    ax.legend(loc="lower center", fontsize=7, ncol=2)
+    ax.legend(loc="lower center", fontsize=8, ncol=2)
     fig.tight_layout()
     return fig, {"design": des, "peak_WT": float(np.max(np.abs(rc["WT_dense"]))),
                  "peak_WT_fine": float(np.max(np.abs(rc["WT_fine"][band]))),
