@@ -73,6 +73,7 @@ __all__ = [
     "pole_radius",
     "StabilityCertificate",
     "closed_loop",
+    "PointResponse",
 ]
 
 _STATE = threading.local()
@@ -1814,3 +1815,191 @@ def frf_margins(freq_hz: Any, L: Any) -> Margins:
     return Margins(gm, gm_db, pm, fgm, fpm, tuple(float(x) for x in gcf), tuple(float(x) for x in gcp),
                    tuple(float(x) for x in pcf), tuple(float(x) for x in pcg), float(d[j]), float(f[j]),
                    None, True)
+
+
+# =============================================================================================
+# one model at many arbitrary points, many times (compiled: root finding over many loops)
+# =============================================================================================
+def _point_kernel():
+    """The compiled back substitution of :class:`PointResponse` (numba, made on first use; no
+    ``fastmath``: IEEE arithmetic in the written order)."""
+    fn = _POINT_KERNEL.get("fn")
+    if fn is not None:
+        return fn
+    from numba import njit
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def tri(zr, zi, Tr, Ti, rr, ri, xr, xi):  # pragma: no cover - compiled
+        # x[:, j] = (z_j I - T)^-1 r[:, j], T upper triangular: back substitution, the points in
+        # the inner loops (each point's operations in the same order whatever the other points)
+        n, k = rr.shape
+        for i in range(n - 1, -1, -1):
+            for j in range(k):
+                xr[i, j] = rr[i, j]
+                xi[i, j] = ri[i, j]
+            for m in range(i + 1, n):
+                tr, ti = Tr[i, m], Ti[i, m]
+                for j in range(k):
+                    xr[i, j] += tr * xr[m, j] - ti * xi[m, j]
+                    xi[i, j] += tr * xi[m, j] + ti * xr[m, j]
+            for j in range(k):
+                dr, di = zr[j] - Tr[i, i], zi[j] - Ti[i, i]
+                m2 = dr * dr + di * di
+                ar, ai = xr[i, j], xi[i, j]
+                xr[i, j] = (ar * dr + ai * di) / m2
+                xi[i, j] = (ai * dr - ar * di) / m2
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def cmul(Mr, Mi, xr, xi, yr, yi):  # pragma: no cover - compiled
+        # y = M x (complex M, points in the inner loop, a fixed order per point)
+        p, n = Mr.shape
+        k = xr.shape[1]
+        for q in range(p):
+            for j in range(k):
+                yr[q, j] = 0.0
+                yi[q, j] = 0.0
+            for m in range(n):
+                a, b = Mr[q, m], Mi[q, m]
+                for j in range(k):
+                    yr[q, j] += a * xr[m, j] - b * xi[m, j]
+                    yi[q, j] += a * xi[m, j] + b * xr[m, j]
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def kernel(zr, zi, Tr, Ti, Qr, Qi, ur, ui, Ab, Bb, Vr, Vi, Cb, D, refine, outr, outi):  # pragma: no cover
+        n = Tr.shape[0]
+        k = zr.shape[0]
+        p = D.shape[0]
+        rr, ri = np.empty((n, k)), np.empty((n, k))
+        yr, yi = np.empty((n, k)), np.empty((n, k))
+        for i in range(n):
+            for j in range(k):
+                rr[i, j] = ur[i]
+                ri[i, j] = ui[i]
+        tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
+        if refine == 0:  # H = D + (C Q) y
+            cmul(Vr, Vi, yr, yi, outr, outi)
+            for q in range(p):
+                for j in range(k):
+                    outr[q, j] += D[q]
+            return
+        xr, xi = np.empty((n, k)), np.empty((n, k))
+        cmul(Qr, Qi, yr, yi, xr, xi)
+        Qhr, Qhi = Qr.T.copy(), -Qi.T
+        sr, si = np.empty((n, k)), np.empty((n, k))
+        for _ in range(refine):
+            # residual of the balanced system: s = B - (z x - A x), A real
+            for i in range(n):
+                for j in range(k):
+                    sr[i, j] = Bb[i] - (zr[j] * xr[i, j] - zi[j] * xi[i, j])
+                    si[i, j] = -(zr[j] * xi[i, j] + zi[j] * xr[i, j])
+                for m in range(n):
+                    a = Ab[i, m]
+                    for j in range(k):
+                        sr[i, j] += a * xr[m, j]
+                        si[i, j] += a * xi[m, j]
+            cmul(Qhr, Qhi, sr, si, rr, ri)
+            tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
+            cmul(Qr, Qi, yr, yi, sr, si)
+            for i in range(n):
+                for j in range(k):
+                    xr[i, j] += sr[i, j]
+                    xi[i, j] += si[i, j]
+        for q in range(p):
+            for j in range(k):
+                outr[q, j] = D[q]
+                outi[q, j] = 0.0
+            for m in range(n):
+                c = Cb[q, m]
+                for j in range(k):
+                    outr[q, j] += c * xr[m, j]
+                    outi[q, j] += c * xi[m, j]
+
+    _POINT_KERNEL["fn"] = kernel
+    return kernel
+
+
+_POINT_KERNEL: dict = {}
+
+
+class PointResponse:
+    """``H(z) = D + C (z I - A)^-1 B`` of one fixed discrete model with **one input**, at any
+    complex points, many times: the evaluator of loops refined point by point (root finding and
+    golden sections over many drives, :mod:`hddlib.production`).
+
+    The arithmetic of :func:`freqresp`, compiled per point: ``[[A, B], [C, 0]]`` balanced by a
+    diagonal similarity in powers of two (exact), the complex Schur form ``A = Q T Q^H`` computed
+    once (at construction), then per point one back substitution with ``z I - T`` and ``refine``
+    steps of iterative refinement against the balanced ``A`` (``refine=2``, the default, as
+    :func:`freqresp`: backward stable, agreement with it to ~1e-13 relative on lightly damped
+    drive loops; ``refine=0`` skips the refinement: about six times cheaper, relative error up to
+    ``~n eps cond(z I - A)``, enough to *locate* a root that a refined value then reports).
+
+    Unlike :func:`freqresp` (vectorised solves by BLAS blocks of points), every point's value is
+    computed by the same operations in the same order whatever the other points of the call: a
+    batch of points of many loops gives each loop the same numbers bit for bit whatever the batch
+    (numba, no ``fastmath``). Points are not checked against the poles (a point at a pole gives
+    ``inf``/``nan``, as a root finder's trial point may): use :func:`freqresp` for a response
+    that must not meet a pole.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or tuple
+        A discrete model with one input: python-control ``StateSpace`` (``dt > 0``) or
+        ``(A, B, C, D)`` with ``Ts``.
+    Ts : float, optional
+        Sampling time in s for a tuple.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`freqresp` for the description; ``ValueError`` for a continuous-time model, a
+        transfer function (realise it in state space first) or more than one input.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> H = PointResponse(([[0.5]], [[1.0]], [[1.0]], [[0.0]]), Ts=1e-3)   # 1 / (z - 0.5)
+    >>> complex(H(np.array([1.0 + 0j]))[0, 0])
+    (2+0j)
+    """
+
+    def __init__(self, sys: Any, Ts: float | None = None) -> None:
+        if isinstance(sys, control.TransferFunction):
+            raise ValueError("PointResponse needs a state-space model; realise the transfer function "
+                             "first (control.ss(sys)) or use freqresp")
+        s = _parse(sys, Ts)
+        if s.dt <= 0:
+            raise ValueError(f"PointResponse needs a discrete model (Ts > 0), got dt={s.dt!r}")
+        if s.D.shape[1] != 1:
+            raise ValueError(f"PointResponse evaluates models with one input, got {s.D.shape[1]} inputs; "
+                             "evaluate each input's column (sys[:, j]) on its own")
+        self.dt, self.n, self.p = s.dt, s.n, s.D.shape[0]
+        self._D = np.ascontiguousarray(s.D[:, 0], dtype=float)
+        ev = _SSEval(s)
+        if self.n == 0:
+            return
+        self.poles = ev.poles.copy()
+        C = np.ascontiguousarray
+        self._T = (C(ev.T.real), C(ev.T.imag))
+        self._Q = (C(ev.Q.real), C(ev.Q.imag))
+        self._u = (C(ev.Bq[:, 0].real), C(ev.Bq[:, 0].imag))
+        V = ev.Cb.astype(complex) @ ev.Q
+        self._V = (C(V.real), C(V.imag))
+        self._Ab, self._Bb, self._Cb = C(ev.Ab), C(ev.Bb[:, 0]), C(ev.Cb)
+
+    def __call__(self, z: Any, refine: int = 2) -> np.ndarray:
+        """The response at the points ``z`` (complex, any shape): ``(outputs, *z.shape)``.
+
+        ``refine``: steps of iterative refinement (``0``, ``1`` or ``2``; class docstring)."""
+        if isinstance(refine, bool) or refine not in (0, 1, 2):
+            raise ValueError(f"refine must be 0, 1 or 2 (steps of iterative refinement), got {refine!r}")
+        zz = np.asarray(z, dtype=complex)
+        zf = zz.ravel()
+        if self.n == 0:
+            return np.broadcast_to(self._D.astype(complex)[:, None], (self.p, zf.size)).reshape(
+                (self.p,) + zz.shape).copy()
+        outr, outi = np.empty((self.p, zf.size)), np.empty((self.p, zf.size))
+        with np.errstate(all="ignore"):
+            _point_kernel()(np.ascontiguousarray(zf.real), np.ascontiguousarray(zf.imag), *self._T, *self._Q,
+                            *self._u, self._Ab, self._Bb, *self._V, self._Cb, self._D, int(refine), outr, outi)
+        return (outr + 1j * outi).reshape((self.p,) + zz.shape)

@@ -209,7 +209,9 @@ class ControllerData:
     ``Kv (1 + Ĝ_m Km)`` and ``Km`` and, per actuator and multirate branch, of the filter times the
     hold; ``psd``: disturbance spectra on the PES part of the grid (``fan``, ``rv``, ``noise``; an
     optional ``audio`` entry makes :func:`evaluate_chunk` also return ``pes_audio_3sigma_nm``, the
-    PES 3σ with that spectrum added at the head).
+    PES 3σ with that spectrum added at the head); ``kpoint`` and ``fpoint``: the controller and, per
+    actuator, the multirate filter (or ``None``) as :class:`hddlib.lti.PointResponse`, for their
+    responses at any points (the refinements of :func:`evaluate_chunk`).
     """
 
     Ts: float
@@ -224,8 +226,8 @@ class ControllerData:
     rro_powers: np.ndarray
     rro_f: np.ndarray
     meta: dict = field(default_factory=dict)
-    kmodal: Any = None
-    fmodal: dict = field(default_factory=dict)
+    kpoint: Any = None
+    fpoint: dict = field(default_factory=dict)
 
 
 def _grids(Ts: float, n_margin: int = 2000) -> tuple[np.ndarray, np.ndarray]:
@@ -241,17 +243,6 @@ def _grids(Ts: float, n_margin: int = 2000) -> tuple[np.ndarray, np.ndarray]:
 
 def _ss_mats(sys) -> tuple:
     return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
-
-
-def _ss_response(mats: tuple, z: np.ndarray) -> np.ndarray:
-    """Response of a discrete (A, B, C, D) with one input at complex points z -> (p, z.size)."""
-    A, B, C, D = mats
-    n = A.shape[0]
-    if n == 0:
-        return np.repeat(D[:, :1], z.size, axis=1).astype(complex)
-    M = z[:, None, None] * np.eye(n)[None] - A[None]
-    x = np.linalg.solve(M, np.broadcast_to(B[:, :1].astype(complex), (z.size, n, 1)))[..., 0]
-    return (x @ C.T).T + D[:, :1]
 
 
 def _composite(kv: tuple, km: tuple, gm: tuple) -> tuple:
@@ -334,6 +325,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
     before their refinement (:func:`evaluate_chunk`). Raises ``TypeError`` if ``controller`` lacks
     discrete ``Kv``/``Km`` at a common ``Ts`` or a composite ``kbar``.
     """
+    from . import lti
     from .hardware import disturbances as dist
     from .hardware import levels as lv
 
@@ -343,27 +335,27 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
     fh = dist.ieej_rro().harmonics_hz
     fh = fh[fh < 0.99995 * 0.5 / Ts]
     f = np.concatenate([fmar, fpes, fh])
-    z = np.exp(2j * np.pi * f * Ts)
-    K = _ss_response(kbar, z)
+    K = lti.freqresp(kbar, f, Ts=Ts)[:, 0, :]  # the controller on the grid (raises at a pole)
     resp = {"kvbar": K[0], "km": K[1]}
     fm = {"vcm": parts["fm_vcm"], "pzt": parts["fm_pzt"]}
     Tf = Ts / m
+    fpoint = {a: (lti.PointResponse(fm[a], Ts=Tf) if (m > 1 and fm[a] is not None) else None)
+              for a in ("vcm", "pzt")}
     for act in ("vcm", "pzt"):
         for b in range(m):
             zf = np.exp(2j * np.pi * (f - b / Ts) * Tf)
             hold = sum(zf ** (-i) for i in range(m))
-            filt = 1.0 if (m == 1 or fm[act] is None) else _ss_response(fm[act], zf)[0]
+            filt = 1.0 if fpoint[act] is None else fpoint[act](zf)[0]
             resp[f"{act}_branch{b}"] = filt * hold / m
             resp[f"z_{b}"] = zf
     d = lv.drive_disturbances()
     psd = {"fan": d["runout"][0].psd(fpes), "rv": d["vcm_input"].psd(fpes), "noise": d["noise"].psd(fpes)}
     rro = d["runout"][1]
-    fmodal = {a: (_SchurForm(fm[a]) if (m > 1 and fm[a] is not None) else None) for a in ("vcm", "pzt")}
     return ControllerData(Ts, m, kbar, fm, f, fmar.size, fpes.size, resp, psd,
                           rro.line_powers()[: fh.size], fh,
                           {"controller": type(controller).__name__,
                            "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}},
-                          _SchurForm(kbar), fmodal)
+                          lti.PointResponse(kbar, Ts=Ts), fpoint)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -542,76 +534,6 @@ def _points_response(coef: dict, drv: np.ndarray, z: np.ndarray, w: np.ndarray) 
     return outr + 1j * outi
 
 
-@njit(**_JIT)
-def _schur_kernel(zr, zi, Tr, Ti, ur, ui, Vr, Vi, D, outr, outi):  # pragma: no cover - compiled
-    """``out[:, j] = D + V (z_j I - T)^-1 u`` for an upper triangular complex ``T`` (a Schur form):
-    back substitution, ``n^2/2`` operations a point, backward stable; real arithmetic, the inner
-    loops over the points (each point's operations in the same order whatever the others)."""
-    k = zr.shape[0]
-    n = Tr.shape[0]
-    p = Vr.shape[0]
-    xr = np.empty((n, k))
-    xi = np.empty((n, k))
-    for i in range(n - 1, -1, -1):
-        for j in range(k):
-            xr[i, j] = ur[i]
-            xi[i, j] = ui[i]
-        for m in range(i + 1, n):
-            tr, ti = Tr[i, m], Ti[i, m]
-            for j in range(k):
-                xr[i, j] += tr * xr[m, j] - ti * xi[m, j]
-                xi[i, j] += tr * xi[m, j] + ti * xr[m, j]
-        for j in range(k):
-            dr, di = zr[j] - Tr[i, i], zi[j] - Ti[i, i]
-            m2 = dr * dr + di * di
-            ar, ai = xr[i, j], xi[i, j]
-            xr[i, j] = (ar * dr + ai * di) / m2
-            xi[i, j] = (ai * dr - ar * di) / m2
-    for q in range(p):
-        for j in range(k):
-            outr[q, j] = D[q].real
-            outi[q, j] = D[q].imag
-        for m in range(n):
-            vr, vi = Vr[q, m], Vi[q, m]
-            for j in range(k):
-                outr[q, j] += vr * xr[m, j] - vi * xi[m, j]
-                outi[q, j] += vr * xi[m, j] + vi * xr[m, j]
-
-
-class _SchurForm:
-    """Response of a fixed discrete ``(A, B, C, D)`` (one input) at any points: the complex Schur
-    form ``A = Q T Q^H`` computed once, then ``D + (C Q)(z I - T)^-1 (Q^H B)`` by back
-    substitution (:func:`_schur_kernel`). Unlike a partial-fraction (modal) sum it does not lose
-    digits to cancellation between large residues."""
-
-    def __init__(self, mats: tuple) -> None:
-        import scipy.linalg as sla
-
-        A, B, C, D = mats
-        self.p = D.shape[0]
-        self.D = np.ascontiguousarray(D[:, 0].astype(complex))
-        if A.shape[0]:
-            T, Q = sla.schur(A.astype(complex), output="complex")
-            self.T = np.ascontiguousarray(T)
-            self.u = np.ascontiguousarray((Q.conj().T @ B[:, :1].astype(complex))[:, 0])
-            self.V = np.ascontiguousarray(C.astype(complex) @ Q)
-        else:
-            self.T = np.zeros((0, 0), complex)
-            self.u = np.zeros(0, complex)
-            self.V = np.zeros((self.p, 0), complex)
-
-    def __call__(self, z: np.ndarray) -> np.ndarray:
-        """Response at the points ``z`` (any shape): ``(outputs, *z.shape)``."""
-        zf = np.asarray(z, complex).ravel()
-        outr, outi = np.empty((self.p, zf.size)), np.empty((self.p, zf.size))
-        T, u, V = self.T, self.u, self.V
-        _schur_kernel(np.ascontiguousarray(zf.real), np.ascontiguousarray(zf.imag),
-                      np.ascontiguousarray(T.real), np.ascontiguousarray(T.imag),
-                      np.ascontiguousarray(u.real), np.ascontiguousarray(u.imag),
-                      np.ascontiguousarray(V.real), np.ascontiguousarray(V.imag), self.D, outr, outi)
-        return (outr + 1j * outi).reshape((self.p,) + np.shape(z))
-
-
 class _ChunkLoop:
     """The loops ``L = P_v K_v̄ + P_m K_m`` of one chunk's drives with one controller at any
     frequencies of any drives (:meth:`at`; the shared grid is :func:`_grid_pes_kernel`'s)."""
@@ -624,16 +546,17 @@ class _ChunkLoop:
     def at(self, drv: np.ndarray, f: np.ndarray, exact: bool = False) -> np.ndarray:
         """``L`` of drive ``drv[j]`` at ``f[j]`` Hz (1-D arrays): ``(P,)`` complex.
 
-        The controller and multirate filters by back substitution in their Schur forms
-        (:class:`_SchurForm`, fast; relative error up to ~1e-6 where ``|K_v̄|`` is ~1e-6 of its
-        low-frequency value), or with ``exact`` the controller by an LU solve in the given
-        realisation (as on the grid, to ~1e-12; the multirate filters, of low order and dynamic
-        range, are accurate in their Schur forms): the refinements locate with the first and
-        report values of the second."""
+        The controller and the multirate filters by :class:`hddlib.lti.PointResponse` (the Schur
+        form of :func:`hddlib.lti.freqresp`, per point): without ``exact`` by back substitution
+        alone (fast; relative error up to ~1e-6 where ``|K_v̄|`` is ~1e-6 of its low-frequency
+        value), with ``exact`` with the two refinement steps of :func:`hddlib.lti.freqresp`
+        (agreement with it to ~1e-12): the refinements locate with the first and report values
+        of the second."""
         cd, m = self.cd, self.cd.multirate
         Ts, Tf = cd.Ts, cd.Ts / m
+        refine = 2 if exact else 0
         z0 = np.exp(2j * np.pi * f * Ts)
-        K = _ss_response(cd.kbar, z0) if exact else cd.kmodal(z0)
+        K = cd.kpoint(z0, refine=refine)
         Z = np.stack([np.exp(2j * np.pi * (f - b / Ts) * Tf) for b in range(m)])
         zi = 1.0 / Z
         hold = np.ones_like(Z)
@@ -641,11 +564,8 @@ class _ChunkLoop:
             hold = 1.0 + zi * hold
         out = K[0] * 0
         for k, a in enumerate(("vcm", "pzt")):
-            fm = cd.fmodal.get(a)
-            if m == 1 or fm is None:
-                filt = 1.0
-            else:
-                filt = fm(Z)[0]
+            fm = cd.fpoint.get(a)
+            filt = 1.0 if (m == 1 or fm is None) else fm(Z, refine=refine)[0]
             out = out + _points_response(self.coef[a], drv, Z, filt * hold / m) * K[k]
         return out
 
