@@ -130,18 +130,8 @@ def _old_evaluate_chunk(start: int, stop: int, lot: dict, cd, cache: dict) -> di
     extra = {}
     if "audio" in cd.psd:  # an extra condition: the operating set plus the audio vibration at the head
         extra["pes_audio_3sigma_nm"] = 3.0 * np.sqrt(var + np.trapezoid(S2 * cd.psd["audio"], fpes, axis=1))
-    # closed-loop eigenvalues (stability), real arithmetic
-    Ak, Bk, Ck, Dk = cd.kbar
-    n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
-    Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
-    Bx = np.zeros((n, nv + npz, 2))
-    Bx[:, :nv, 0:1], Bx[:, nv:, 1:2] = Bv, Bp
-    Acl = np.zeros((n, nv + npz + nk, nv + npz + nk))
-    Acl[:, :nv, :nv], Acl[:, nv:nv + npz, nv:nv + npz] = Av, Ap
-    Acl[:, : nv + npz, : nv + npz] -= Bx @ (Dk[None] @ Cy)
-    Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
-    Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
-    Acl[:, nv + npz:, nv + npz:] = Ak
+    # closed-loop eigenvalues (stability), real arithmetic (the closed loop is the engine's)
+    Acl = pr._closed_loop_matrix(cd.kbar, Av, Bv, Cv, Ap, Bp, Cp)
     radius = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
     stable = radius < 1.0
     pes = np.where(stable, 3.0 * np.sqrt(var), np.nan)

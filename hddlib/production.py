@@ -832,34 +832,6 @@ def _plant_key(cd: ControllerData) -> tuple:
 
 
 @njit(**_JIT)
-def _pes_kernel(Pv, Pm, kv, km, a, b, wt, fan, rv, noise, aud, rro, var, var_a):  # pragma: no cover
-    """Per drive ``i``: ``var[i] = sum_j wt_j (|S|^2 fan + |P_v S|^2 rv + |1 - S|^2 noise)`` over the PES
-    lines ``a <= j < b`` plus ``sum |S|^2 rro`` over the RRO lines ``j >= b``, and ``var_a[i] =
-    sum_j wt_j |S|^2 aud`` (``S = 1/(1 + P_v K_v̄ + P_m K_m)``), in line order."""
-    n, F = Pv.shape
-    for i in range(n):
-        acc = 0.0
-        acc_a = 0.0
-        for j in range(a, F):
-            L = Pv[i, j] * kv[j] + Pm[i, j] * km[j]
-            dr, di = 1.0 + L.real, L.imag
-            m2 = dr * dr + di * di
-            sr, si = dr / m2, -di / m2
-            s2 = sr * sr + si * si
-            if j < b:
-                pr_ = Pv[i, j].real * sr - Pv[i, j].imag * si
-                pi_ = Pv[i, j].real * si + Pv[i, j].imag * sr
-                tr, ti = 1.0 - sr, -si
-                w = wt[j - a]
-                acc += w * (s2 * fan[j - a] + (pr_ * pr_ + pi_ * pi_) * rv[j - a] + (tr * tr + ti * ti) * noise[j - a])
-                acc_a += w * s2 * aud[j - a]
-            else:
-                acc += s2 * rro[j - b]
-        var[i] = acc
-        var_a[i] = acc_a
-
-
-@njit(**_JIT)
 def _row_response(i, zr, zi, wr, wi, rr, b1, b0, a1, a0, outr, outi, gr, gi):  # pragma: no cover
     """Drive ``i``'s effective response ``sum_b w[b, j] G_i(z[b, j])`` on the shared points (the modal
     sum of :func:`_modal_points_kernel`, the points in the inner loops)."""
@@ -899,10 +871,12 @@ def _row_response(i, zr, zi, wr, wi, rr, b1, b0, a1, a0, outr, outi, gr, gi):  #
 @njit(**_JIT)
 def _grid_pes_kernel(zr, zi, wvr, wvi, wpr, wpi, cv, cp, kvr, kvi, kmr, kmi, a, b, wt, fan, rv, noise, aud, rro,
                      Lr, Li, var, var_a):  # pragma: no cover - compiled
-    """Per drive, in one pass and without (drives x lines) arrays: the effective VCM and PZT
-    responses on the controller's grid (:func:`_row_response`), ``L`` on the margin grid
-    (``j < a``, into ``Lr, Li``) and the PES variances of :func:`_pes_kernel` (same arithmetic,
-    same order)."""
+    """Per drive ``i``, in one pass and without (drives x lines) arrays: the effective VCM and PZT
+    responses on the controller's grid (:func:`_row_response`), ``L = P_v K_v̄ + P_m K_m`` on the
+    margin grid (``j < a``, into ``Lr, Li``) and the PES variances ``var[i] = sum_j wt_j (|S|^2 fan
+    + |P_v S|^2 rv + |1 - S|^2 noise)`` over the PES lines ``a <= j < b`` plus ``sum |S|^2 rro`` over
+    the RRO lines ``j >= b``, and ``var_a[i] = sum_j wt_j |S|^2 aud`` (``S = 1/(1 + L)``), in line
+    order."""
     n = Lr.shape[0]
     F = zr.shape[1]
     pvr, pvi, pmr, pmi = np.empty(F), np.empty(F), np.empty(F), np.empty(F)
@@ -936,10 +910,11 @@ def _grid_pes_kernel(zr, zi, wvr, wvi, wpr, wpi, cv, cp, kvr, kvi, kmr, kmi, a, 
         var_a[i] = acc_a
 
 
-def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
-    """Eigenvalues of every drive's closed loop (plant lifted to ``Ts``, controller ``kbar``), real
-    arithmetic, batched LAPACK per matrix: ``(n, states)``."""
-    Ak, Bk, Ck, Dk = cd.kbar
+def _closed_loop_matrix(kbar: tuple, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
+    """State matrices ``(n, states, states)`` of every drive's closed loop: the VCM and PZT lifted
+    to ``Ts`` (batched ``(A, B, C)``, :func:`_effective_ss`), ``y = C_v x_v + C_p x_p``, the
+    controller ``kbar`` (``e = -y -> [u_v, u_m]``); states ``(x_v, x_p, x_k)``."""
+    Ak, Bk, Ck, Dk = kbar
     n, nv, npz, nk = Av.shape[0], Av.shape[1], Ap.shape[1], Ak.shape[0]
     Cy = np.concatenate([Cv, Cp], axis=2)  # y = Cy x
     Bx = np.zeros((n, nv + npz, 2))
@@ -950,7 +925,13 @@ def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
     Acl[:, : nv + npz, nv + npz:] = Bx @ Ck[None]
     Acl[:, nv + npz:, : nv + npz] = -Bk[None] @ Cy
     Acl[:, nv + npz:, nv + npz:] = Ak
-    return _eigvals_batch(Acl)
+    return Acl
+
+
+def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
+    """Eigenvalues of every drive's closed loop (:func:`_closed_loop_matrix`), real arithmetic,
+    batched LAPACK per matrix: ``(n, states)``."""
+    return _eigvals_batch(_closed_loop_matrix(cd.kbar, Av, Bv, Cv, Ap, Bp, Cp))
 
 
 _LAPACK: dict = {}
