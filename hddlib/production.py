@@ -159,6 +159,8 @@ class YieldSpec:
         caps the amplification of disturbances between crossover and the resonances (the
         waterbed), which the GM/PM pair does not.
 
+    Notes
+    -----
     Stability is always required.
 
     Raises

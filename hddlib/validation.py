@@ -306,7 +306,10 @@ def check_frf(freq_hz: Any, G: Any, Ts: float | None = None, name: str = "frf", 
 
     Returns
     -------
-    (freq_hz, G) : float array ``(F,)`` and complex array in the requested layout.
+    freq_hz : ndarray
+        The grid as a float array ``(F,)``.
+    G : ndarray
+        The complex values in the requested ``layout``.
 
     Raises
     ------

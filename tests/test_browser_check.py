@@ -69,3 +69,27 @@ def test_asset_pins_match_the_lock_file():
         assert lock[f"node_modules/{name}"]["version"] == version
     assert pkg["mathjax"].startswith("3."), "the pages are written for MathJax 3"
     assert pkg["@jupyter-widgets/html-manager"].startswith("1."), "html-manager 1.x matches ipywidgets 8"
+
+
+def test_api_page_check_finds_raw_markup_and_prose_heads():
+    bad = (
+        '<article><dl class="field-list simple"><dt class="field-odd">Parameters</dt>'
+        '<dd class="field-odd"><ul class="simple">'
+        "<li><p><strong>tol</strong> (<em>float</em>) – a bound.</p></li>"
+        "<li><p><strong>Returns ``(F_nom, delta_f)`` with ``return_mask``</strong></p></li>"
+        "</ul></dd></dl><p>PSD in units``²/Hz, see :class:`Spread`.</p></article>"
+    )
+    probs = bc.api_markup_problems(bad)
+    assert any("bold head is prose" in p and "Returns" in p for p in probs), probs
+    assert any("markup printed raw" in p and "units``" in p for p in probs), probs
+    assert any(":class:`Spread`" in p for p in probs), probs
+    good = (
+        '<article><dl class="field-list simple"><dt class="field-odd">Raises</dt>'
+        '<dd class="field-odd"><p><strong>ValueError</strong><strong>, </strong><strong>TypeError</strong>'
+        " – bad input.</p></dd><dt>Returns</dt><dd class=\"field-even\"><ul><li><p><strong>(freq_hz, G)</strong>"
+        " – a pair, <strong>on the lines</strong> only.</p></li></ul></dd></dl>"
+        "<ul><li><p><strong>upper bound</strong> (certified): prose in bold.</p></li></ul>"
+        '<pre>x = ``literal``</pre><p><code class="literal">``a``</code> and <span class="math">\\(`x`\\)</span></p>'
+        "</article>"
+    )
+    assert bc.api_markup_problems(good) == []

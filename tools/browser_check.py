@@ -19,7 +19,9 @@ every page it asserts (issue 12):
 * no broken image, and every internal link resolves (file and ``#anchor``);
 * code cells and their outputs do not overflow horizontally at 1280 px;
 * at 400 px the page does not scroll sideways;
-* the page's HTML plus its images are at most 3 MB.
+* the page's HTML plus its images are at most 3 MB;
+* on the API pages (``book/api/``), no reStructuredText printed raw (double backticks or a
+  ``:class:`` role outside code) and no Parameters/Returns/Raises entry whose bold head is prose.
 
 A screenshot of each page (1280 px, full page) goes to ``_build/screenshots/``, a report to
 ``_build/browser_report.json``. Exit status 1 if any page fails. With no browser: exit 1 under
@@ -196,6 +198,37 @@ def check_link(href: str, page: Path, build: Path, origin: str) -> str | None:
     if frag and target.suffix == ".html" and unquote(frag) not in ids_of(target):
         return f"missing anchor {path}#{frag}"
     return None
+
+
+API_HEAD = re.compile(r"\*{0,2}[A-Za-z_][\w.]*(\s*,\s*\*{0,2}[A-Za-z_][\w.]*)*|\(\s*[\w\s,]+\)")
+RAW_MARKUP = re.compile(r"``|:[a-z]+(:[a-z]+)?:`[^`]*`")
+
+
+def _plain(fragment: str) -> str:
+    import html
+
+    return html.unescape(re.sub(r"<[^>]+>", "", fragment))
+
+
+def api_markup_problems(text: str) -> list[str]:
+    """What an API page shows that its docstrings did not mean to (issue 27): reStructuredText
+    printed raw (double backticks, ``:class:`X``` roles) outside code, and entries of a
+    Parameters/Returns/Raises list whose bold head is not a name (a line of prose at the entry
+    indentation of a numpydoc section becomes one bold bullet per line)."""
+    a, b = text.find("<article"), text.rfind("</article>")
+    body = text[a:b] if a >= 0 and b > a else text
+    out: list[str] = []
+    for field in re.findall(r'<dd class="field-(?:odd|even)">(.*?)</dd>', body, re.S):
+        for m in re.finditer(r'(?:^\s*|<li>\s*)<p>((?:<strong>.*?</strong>)+)', field, re.S):
+            name = _plain(m.group(1)).strip()
+            if not API_HEAD.fullmatch(name):
+                out.append(f"a field entry's bold head is prose: {name[:70]!r}")
+    clean = re.sub(r"<(pre|code|script|style|textarea)\b[^>]*>.*?</\1>", " ", body, flags=re.S)
+    clean = re.sub(r'<span class="math[^"]*">.*?</span>', " ", clean, flags=re.S)
+    words = re.sub(r"\s+", " ", _plain(clean))
+    for m in RAW_MARKUP.finditer(words):
+        out.append(f"markup printed raw: ...{words[max(0, m.start() - 40):m.end() + 30]}...")
+    return out
 
 
 def page_weight(page: Path, build: Path) -> int:
@@ -443,6 +476,11 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
         ]
         if bare:
             fails.append(f"{len(bare)} widget cells without a saved widget output, e.g. {bare[:2]}")
+    # --- API pages: numpydoc sections that render (tools/docstring_check.py warns in the build)
+    if res["page"].startswith("book/api/"):
+        api = api_markup_problems(page_path.read_text(errors="replace"))
+        if api:
+            fails.append(f"{len(api)} malformed docstring sections on the page, e.g. {api[:3]}")
     # --- images, links
     broken = page.evaluate(JS_IMAGES)
     if broken:

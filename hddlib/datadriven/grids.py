@@ -164,13 +164,18 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
 
     Returns
     -------
-    DataSupport with the ranges to measure more densely and suggested lines (per flagged range
-    enough lines to bring the phase step below the limit, and :func:`nyquist_lines` for a gap).
+    DataSupport
+        The ranges to measure more densely and suggested lines (per flagged range enough lines to
+        bring the phase step below the limit, and :func:`nyquist_lines` for a gap).
 
-    Raises ``ValueError`` for a bad grid, shape or ``action``, non-finite ``G``, and a
-    ``nyquist_fraction`` outside ``(0, 1)``, a ``max_phase_step_deg`` outside ``(0, 180]`` or a
-    ``max_peak_ratio_db <= 0`` (NaN and infinities included); ``TypeError`` for a tolerance
-    that is not a real number.
+    Raises
+    ------
+    ValueError
+        A bad grid, shape or ``action``, non-finite ``G``, a ``nyquist_fraction`` outside
+        ``(0, 1)``, a ``max_phase_step_deg`` outside ``(0, 180]`` or a ``max_peak_ratio_db <= 0``
+        (NaN and infinities included).
+    TypeError
+        A tolerance that is not a real number.
     """
     if action not in ("warn", "raise", "report"):
         raise ValueError(f"action must be 'warn', 'raise' or 'report', got {action!r}")

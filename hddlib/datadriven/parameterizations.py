@@ -50,8 +50,10 @@ class ControllerParam:
         Default: all at the origin (FIR) or ``[alpha] + [0]*(n-1)`` (integrator).
     alpha : the pole of Eq. 21-22 used when ``poles`` is not given (integrator kind).
 
-    Raises ``ValueError`` for ``n < 1``, ``m < 1``, an unknown kind, or a factor pole on or outside
-    the unit circle.
+    Raises
+    ------
+    ValueError
+        ``n < 1``, ``m < 1``, an unknown kind, or a factor pole on or outside the unit circle.
     """
 
     n: int

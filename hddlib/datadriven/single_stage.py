@@ -320,6 +320,9 @@ class SingleStageReport:
     stop_reason: str | None = None
 
     def summary(self) -> str:
+        """One line: order, plants and lines, iterations, the worst margins and ``|S|`` peak on the
+        lines, the controller's pole radius, and whether the data-support check failed or the
+        design stopped early."""
         m = self.margins
         out = (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s wall; "
@@ -504,17 +507,11 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         ``"lifted"``: the lifted method only, no fallback (a program it hands back is a
         :class:`DesignError`).
 
-    Every iterate is certified before it is kept (:func:`hddlib.datadriven.iterations.run_mixed`):
-    its own conditions and the Nyquist criterion on the lines, the poles of ``K`` counted from
-    ``q_y`` (:func:`hddlib.datadriven.grids.nyquist_on_lines`). An iteration ``k > 1`` that fails
-    (solver failure, failed re-check, Nyquist) ends the design: it returns the last certified
-    iterate with a :class:`~hddlib.datadriven.iterations.DesignStoppedWarning`, and
-    ``report.stop_reason`` says which iteration failed and why.
-
     Returns
     -------
-    SingleStageDesign: ``controller`` (``TransferFunction``, ``dt = Ts``) and ``report``
-    (:class:`SingleStageReport`); unpack as ``K, report = design_single_stage(...)``.
+    SingleStageDesign
+        ``controller`` (``TransferFunction``, ``dt = Ts``) and ``report``
+        (:class:`SingleStageReport`); unpack as ``K, report = design_single_stage(...)``.
 
     Raises
     ------
@@ -529,6 +526,15 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         Also for an objective that is unbounded (no noise PSD, no ``"KS"`` bound, no
         ``u_var_max``: towards infinite gain) or bounds no stable loop meets (``"S"`` at or below
         0 dB on every line: Bode's sensitivity integral), named before any solve.
+
+    Notes
+    -----
+    Every iterate is certified before it is kept (:func:`hddlib.datadriven.iterations.run_mixed`):
+    its own conditions and the Nyquist criterion on the lines, the poles of ``K`` counted from
+    ``q_y`` (:func:`hddlib.datadriven.grids.nyquist_on_lines`). An iteration ``k > 1`` that fails
+    (solver failure, failed re-check, Nyquist) ends the design: it returns the last certified
+    iterate with a :class:`~hddlib.datadriven.iterations.DesignStoppedWarning`, and
+    ``report.stop_reason`` says which iteration failed and why.
     """
     if support not in ("warn", "raise"):
         raise ValueError(f"support must be 'warn' or 'raise' (the check is never skipped), got {support!r}")
@@ -653,35 +659,60 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
 
     Parameters
     ----------
-    controller : discrete python-control SISO system (``dt = Ts``).
-    plants_or_frf : a sequence of discrete SISO plant models (``dt = Ts``) or an :class:`FRFData`.
-    bounds_db : the bounds of :func:`design_single_stage` to re-check (default none).
-    n_dense : models only: log-spaced lines from ``f_min_hz`` (default 1 Hz) to 0.99999 Nyquist,
-        for ``plant_response``, a bound given as a callable of frequency, and the Nyquist test on
-        those lines.
+    controller : discrete python-control SISO system
+        The controller ``K`` (``dt = Ts``), in the loop ``u = -K y``.
+    plants_or_frf : sequence of discrete SISO models, or FRFData
+        True plant models (``dt = Ts``): the checks are exact; or measured lines
+        (:class:`~hddlib.frequency.FRFData`): the checks hold on the lines only.
+    bounds_db : dict, optional
+        The bounds of :func:`design_single_stage` to re-check (keys ``"S"``, ``"T"``, ``"KS"``,
+        ``"GS"``); default none.
+    n_dense : int
+        Models only: the number of log-spaced lines from ``f_min_hz`` to 0.99999 Nyquist used for
+        ``plant_response``, for a bound given as a callable of frequency, and for the Nyquist test.
+    f_min_hz : float, optional
+        Models only: the first of those lines, Hz (default 1 Hz).
 
     Returns
     -------
-    dict with ``source`` (``"models"`` / ``"data"``), ``stable`` (models: every closed loop
-    ``u = -K y`` has its poles inside the unit circle, from the eigenvalues of the closed-loop
-    realisation; data: ``None``, the data cannot show it), ``max_pole_radius`` (per plant, models),
-    ``margins`` (per plant and ``"worst"``; models: :func:`hddlib.lti.margins`, every crossover
-    exact, up to Nyquist; data: :func:`~hddlib.datadriven.strategies.margins_from_frf`, on the
-    measured lines; both with python-control's signs), ``peaks_db`` (worst ``|S|``, ``|T|``,
-    ``|KS|``, ``|GS|``; models: exact peaks over the whole circle, :func:`hddlib.lti.peak_gain`),
-    ``hinf_worst`` (per bound: exact for a dB number or an LTI weight, on the dense lines for a
-    callable; ``hinf_method`` says which), ``nyquist`` (per plant,
-    :class:`~hddlib.datadriven.grids.NyquistOnLines` on the measured or dense lines, the poles of
-    the controller counted from its eigenvalues), ``nyquist_ok`` (every plant passes),
-    ``freq_hz``, ``plant_response`` (``(l, F)`` on ``freq_hz``), and for data ``support``
-    (:class:`DataSupport`).
+    dict
+        The keys:
 
-    Warnings: with data only a :class:`DataSupportWarning` with the frequency ranges where the
-    lines cannot show stability, and when a plant has no gain crossover on the lines; a
-    :class:`~hddlib.datadriven.grids.NyquistWarning` when the loop looks fine by its margins
-    (positive GM and PM with python-control's signs) but fails the Nyquist test on the lines
-    (data), or is unstable by its eigenvalues (models). Raises ``TypeError``/``ValueError`` for a
-    controller or models that are not discrete at one ``Ts``.
+        * ``source``: ``"models"`` or ``"data"``.
+        * ``stable``: models: every closed loop ``u = -K y`` has its poles inside the unit circle
+          (eigenvalues of the closed-loop realisation); data: ``None`` (the data cannot show it).
+        * ``max_pole_radius``: models: the largest closed-loop pole radius per plant; data: ``None``.
+        * ``margins``: the dict of :func:`~hddlib.datadriven.strategies.margins_from_frf` (per
+          plant ``peak_db``, ``gm_db``, ``pm_deg``, ``f_gm``, ``f_pm``, every crossover, and
+          ``"worst"`` over the plants), in python-control's signs. Models: from
+          :func:`hddlib.lti.margins`, every crossover exact up to Nyquist; data: on the lines.
+        * ``peaks_db``: the worst ``|S|``, ``|T|``, ``|KS|``, ``|GS|`` over the plants, dB; models:
+          exact peaks over the whole unit circle (:func:`hddlib.lti.peak_gain`).
+        * ``hinf_worst``: per key of ``bounds_db``, the worst ``|W H|`` (1 is the bound met with
+          equality): exact for a dB number or an LTI weight on models, on the lines otherwise.
+        * ``hinf_method``: per key of ``bounds_db``, how ``hinf_worst`` was computed (``"exact"``,
+          ``"dense lines"`` or on the measured lines).
+        * ``nyquist``: per plant, the :class:`~hddlib.datadriven.grids.NyquistOnLines` of the
+          Nyquist test on the measured or dense lines (the controller's poles counted from its
+          eigenvalues).
+        * ``nyquist_ok``: every plant passes that test.
+        * ``freq_hz``: the lines, Hz; ``plant_response``: ``(l, F)`` plant responses on them.
+        * ``support`` (data only): the :class:`~hddlib.datadriven.grids.DataSupport` of the lines.
+
+    Warns
+    -----
+    DataSupportWarning
+        With data only: the frequency ranges where the lines cannot show stability, and a plant
+        without a gain crossover on the lines (its phase margin is not measured).
+    NyquistWarning
+        The loop looks fine by its margins (positive GM and PM with python-control's signs) but
+        fails the Nyquist test on the lines (data), or is unstable by its eigenvalues (models).
+
+    Raises
+    ------
+    TypeError, ValueError
+        A controller or models that are not discrete at one ``Ts``, a non-SISO plant, or an
+        unknown key of ``bounds_db``.
     """
     from .. import lti
 

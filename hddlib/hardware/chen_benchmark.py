@@ -228,12 +228,16 @@ def chen_benchmark(vcm_gain: str | float = "printed") -> ChenBenchmark:
 
     Parameters
     ----------
-    vcm_gain : ``"printed"`` (default) keeps ``Pv`` exactly as printed; ``"matched"`` scales it
-        by :func:`vcm_gain_mismatch` so that ``Pv Nv`` matches ``P1hat`` at DC (the printed
-        baseline loop is unstable otherwise; see the module docstring); a positive float scales
-        the printed gain by that factor.
+    vcm_gain : {"printed", "matched"} or float
+        ``"printed"`` (default) keeps ``Pv`` exactly as printed; ``"matched"`` scales it by
+        :func:`vcm_gain_mismatch` so that ``Pv Nv`` matches ``P1hat`` at DC (the printed baseline
+        loop is unstable otherwise; see the module docstring); a positive float scales the
+        printed gain by that factor.
 
-    Raises ``ValueError`` for any other ``vcm_gain``.
+    Raises
+    ------
+    ValueError
+        Any other ``vcm_gain``.
     """
     if isinstance(vcm_gain, str):
         if vcm_gain == "printed":

@@ -183,7 +183,7 @@ class Disturbance:
         raise NotImplementedError
 
     def psd(self, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
-        """One-sided PSD in ``units``²/Hz on ``freq_hz`` (checked below Nyquist when ``Ts`` is given)."""
+        """One-sided PSD on ``freq_hz``, in (``units``)²/Hz (checked below Nyquist when ``Ts`` is given)."""
         f = _freq(freq_hz, Ts)
         return np.asarray(self._psd(f), dtype=float)
 

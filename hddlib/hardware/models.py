@@ -303,7 +303,7 @@ def ieej_modal(case: Any = "nominal") -> tuple[ModalModel, ModalModel]:
     Factors ``(c_v, c_p, c_z)`` = (1.04, 1.06, 0.8) low, (1, 1, 1) room, (0.96, 0.94, 1.2) high
     temperature. Source: ``plant.py`` of macs-lab/HDDBenchmarkProblem (Atsumi 2022).
 
-    ``case``: 1..9, ``"nominal"`` (= 2, room temperature, nominal PZT gain), ``"case1"``..``"case9"``
+    ``case``: 1..9, ``"nominal"`` (= 2, room temperature, nominal PZT gain), ``"case1"`` to ``"case9"``
     or a label from :data:`IEEJ_CASES` (``"LT"``, ``"RT/PZT-5%"``, ...). Raises ``ValueError``
     otherwise.
     """
@@ -323,14 +323,23 @@ class DualStagePlant:
 
     Attributes
     ----------
-    vcm, pzt : continuous ``control.StateSpace`` (input -> head position in nm).
-    vcm_d, pzt_d : their ZOH discretisations (``dt = Ts``), same state coordinates.
-    Ts : sampling time in s.
-    name : label.
-    case : IEEJ plant case number (1..9) or ``None``.
-    meta : provenance (source, temperature, factors, units, seed, unit index ...).
-    vcm_modal, pzt_modal : the :class:`ModalModel` parameters behind ``vcm`` and ``pzt``.
+    vcm, pzt : control.StateSpace
+        Continuous models, input (actuator units) -> head position in nm.
+    vcm_d, pzt_d : control.StateSpace
+        Their ZOH discretisations (``dt = Ts``), same state coordinates.
+    Ts : float
+        Sampling time in s.
+    name : str
+        Label.
+    case : int or None
+        IEEJ plant case number (1..9).
+    meta : dict
+        Provenance (source, temperature, factors, units, seed, unit index ...).
+    vcm_modal, pzt_modal : ModalModel or None
+        The :class:`ModalModel` parameters behind ``vcm`` and ``pzt``.
 
+    Notes
+    -----
     The head position is ``y = vcm(u_vcm) + pzt(u_pzt)`` (a SIDO plant seen from the controller:
     two inputs, one output). See the module docstring for units and delays.
     """

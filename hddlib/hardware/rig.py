@@ -250,10 +250,11 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
 
     Raises
     ------
-    ValueError / TypeError naming the argument: bad grid (<= 0 Hz, at/above Nyquist, not
-    increasing, non-finite), ``n_avg`` or ``n_transient`` not a positive integer, unknown
-    ``excitation``/``estimator``, non-positive ``amplitude``, a non-SISO plant, an unstable open
-    loop with ``controller="open"``, an unstable closed loop.
+    ValueError, TypeError
+        Naming the argument: a bad grid (<= 0 Hz, at/above Nyquist, not increasing, non-finite),
+        ``n_avg`` or ``n_transient`` not a positive integer, an unknown ``excitation`` or
+        ``estimator``, a non-positive ``amplitude``, a non-SISO plant, an unstable open loop with
+        ``controller="open"``, an unstable closed loop.
     """
     Ts = check_Ts(Ts)
     if isinstance(n_avg, bool) or not isinstance(n_avg, (int, np.integer)) or n_avg < 1:

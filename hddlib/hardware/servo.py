@@ -592,8 +592,12 @@ class ServoLoop:
     Ts : float
         Sampling time, seconds. Default: ``vcm.dt`` for a discrete ``vcm``.
 
-    Raises ``ValueError``/``TypeError`` naming the argument for inconsistent inputs and
-    :class:`UnstableLoopError` if the closed loop is unstable.
+    Raises
+    ------
+    ValueError, TypeError
+        Inconsistent inputs, naming the argument.
+    UnstableLoopError
+        The closed loop is unstable.
     """
 
     def __init__(self, vcm: Any, Kv: Any, pzt: Any = None, Km: Any = None, *, structure: str | None = None,

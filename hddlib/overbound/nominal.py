@@ -74,15 +74,38 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = Fals
 
     Parameters
     ----------
-    freq_hz : (N,) grid in Hz.
-    frf : (p, N) complex population ``F_l(w_k)``.
-    return_mask : also return the mask of uninformative lines (see below).
-    tol : a line is uninformative when the optimal ``delta_f`` is above ``1 - tol``.
+    freq_hz : ndarray, shape (N,)
+        The frequency grid, Hz.
+    frf : ndarray, shape (p, N)
+        The complex population ``F_l(w_k)``: one row per unit.
+    solver : str
+        The cvxpy solver tried first (default ``"CLARABEL"``; SCS is the fallback).
+    return_mask : bool
+        Also return the mask of uninformative lines (see Notes).
+    tol : float
+        A line is uninformative when the optimal ``delta_f`` is above ``1 - tol``.
 
-    Returns ``(F_nom, delta_f)``, or ``(F_nom, delta_f, uninformative)`` with ``return_mask``:
-    the nominal FRF ``(N,)``, its worst-case relative error
-    ``delta_f(w_k) = max_l |F_l/F_nom - 1|`` ``(N,)``, and a boolean mask ``(N,)``.
+    Returns
+    -------
+    F_nom : ndarray, shape (N,)
+        The nominal FRF (complex).
+    delta_f : ndarray, shape (N,)
+        Its worst-case relative error ``delta_f(w_k) = max_l |F_l/F_nom - 1|``.
+    uninformative : ndarray of bool, shape (N,)
+        Only with ``return_mask=True``: the uninformative lines.
 
+    Raises
+    ------
+    OverboundError
+        With the solver status, when both Clarabel and SCS fail.
+
+    Warns
+    -----
+    UninformativeLinesWarning
+        Names the frequency ranges of the uninformative lines, if any.
+
+    Notes
+    -----
     Uninformative lines: where the units' responses surround the origin (e.g. a mode whose
     frequency spreads widely), the best ``G = 1/F_nom`` is 0 and the optimum is
     ``delta_f = 1``: no nominal describes the units multiplicatively there, and ``1/G`` would
@@ -95,7 +118,6 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = Fals
     ``|F_l(w_k) G_k - 1| <= t_k`` for all ``l, k`` — ``p N`` three-dimensional second-order cones,
     one cvxpy problem. ``G_k`` is scaled by the median ``|F_l(w_k)|`` so all variables are O(1).
     A Clarabel failure or panic is retried with SCS (:func:`~.spectral.solve_with_fallback`).
-    Raises :class:`OverboundError` with the solver status if both fail.
     """
     import cvxpy as cp
 
@@ -269,8 +291,37 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
 
 
 def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
-    """Eq. (10): ``delta_m(w_k) = max_l |(F_l - P_o)/P_o|`` from the population ``(p, N)`` and
-    the nominal model's response ``(N,)`` on the same grid."""
+    """Eq. (10): the multiplicative uncertainty ``delta_m(w_k) = max_l |(F_l - P_o)/P_o|``.
+
+    Parameters
+    ----------
+    frf : ndarray, shape (p, N) or (N,)
+        The complex population ``F_l(w_k)`` (one row per unit).
+    P_o_response : ndarray, shape (N,)
+        The complex response of the nominal on the same grid: the fitted model evaluated there,
+        ``hddlib.frequency.evaluate(P_o, freq_hz)`` (the paper's Eq. 10), or the nominal FRF
+        ``F_nom`` of :func:`nominal_frf` itself (then ``delta_m`` is its ``delta_f``, before
+        any model is fitted). Non-zero.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``delta_m`` at every line; a weight ``W`` with ``|W| >= delta_m`` covers the units.
+
+    Raises
+    ------
+    TypeError
+        Real (magnitude-only) data.
+    ValueError
+        Non-finite values, a zero response, or mismatched grids.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> frf = np.array([[1.0 + 0j, 2.0], [1.2, 2.2]])
+    >>> np.round(multiplicative_uncertainty(frf, np.array([1.1 + 0j, 2.1])), 4)
+    array([0.0909, 0.0476])
+    """
     return worst_relative_error(frf, P_o_response, "P_o_response")
 
 

@@ -206,20 +206,28 @@ def design_robust_lag(P_o, W, freq_check, corners_hz=(100.0, 300.0, 1000.0, 3000
 
     Parameters
     ----------
-    P_o, W : discrete python-control systems with the same ``dt`` (nominal model and weight).
-    freq_check : grid (Hz) where ``W`` is backed by data; the robust-stability test.
-    corners_hz : candidate pole sets: a number ``c`` means two poles at ``c`` (the lag of
+    P_o, W : discrete python-control systems
+        The nominal model and the uncertainty weight, with the same ``dt``.
+    freq_check : array_like
+        Grid (Hz) where ``W`` is backed by data; the robust-stability test ``|W T| <= target``.
+    corners_hz : sequence
+        Candidate pole sets: a number ``c`` means two poles at ``c`` (the lag of
         :func:`lag_controller`), a tuple the poles of :func:`lowpass_controller`.
-    target : limit on ``|W T|`` in (0, 1].
-    freq_perf : grid (Hz) for the ``|S|``, ``|T|`` peaks, e.g. 1 Hz to Nyquist (default
-        ``freq_check``).
-    s_max_db, t_max_db : optional limits on the peaks (dB).
-    frf_perf : optional ``(freq_hz, frf)`` of measured units, ``frf`` ``(p, M)``: the ``|S|``,
-        ``|T|`` limits then hold for every measured unit on its lines as well as for ``P_o``
-        (``peak_S_db``/``peak_T_db`` report the worst of both).
+    target : float
+        Limit on ``|W T|``, in (0, 1].
+    freq_perf : array_like, optional
+        Grid (Hz) for the ``|S|``, ``|T|`` peaks, e.g. 1 Hz to Nyquist (default ``freq_check``).
+    s_max_db, t_max_db : float, optional
+        Limits on the peaks (dB).
+    frf_perf : tuple, optional
+        ``(freq_hz, frf)`` of measured units, ``frf`` ``(p, M)``: the ``|S|``, ``|T|`` limits then
+        hold for every measured unit on its lines as well as for ``P_o`` (``peak_S_db`` and
+        ``peak_T_db`` report the worst of both).
 
-    Raises ``ValueError`` for bad arguments or when no gain in ``[k_min, k_max]`` is admissible
-    for any candidate.
+    Raises
+    ------
+    ValueError
+        Bad arguments, or no gain in ``[k_min, k_max]`` admissible for any candidate.
     """
     if not (0 < target <= 1):
         raise ValueError(f"target must be in (0, 1], got {target!r}")
