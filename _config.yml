@@ -60,6 +60,12 @@ sphinx:
     book_html: book/_ext
     # {eval} with the results stored by tools/run_notebook.py (JupyterLab renders the same)
     myst_lab: tools
+    # numpydoc sections that render: a warning (an error under -W) for a malformed section of a
+    # docstring, or markup printed raw on an API page (tools/docstring_check.py)
+    docstring_check: tools
+    # theorems numbered as the papers number them, exercises and definitions within their chapter,
+    # solution titles that open the solution (tools/book_numbering.py)
+    book_numbering: tools
   config:
     # Offline pages (issue 12): every script comes from the build. `make book` installs MathJax 3,
     # require.js and the ipywidgets 8 HTML manager from the npm registry (package-lock.json) and

@@ -20,6 +20,8 @@ every page it asserts (issue 12):
 * code cells and their outputs do not overflow horizontally at 1280 px;
 * at 400 px the page does not scroll sideways;
 * the page's HTML plus its images are at most 3 MB;
+* exercises are numbered 1, 2, ... on each page, a solution's title is not a link, and theorem
+  boxes carry the paper's number ("Theorem 2 (Chen & Tomizuka) — ...");
 * on the API pages (``book/api/``), no reStructuredText printed raw (double backticks or a
   ``:class:`` role outside code) and no Parameters/Returns/Raises entry whose bold head is prose.
 
@@ -228,6 +230,29 @@ def api_markup_problems(text: str) -> list[str]:
     words = re.sub(r"\s+", " ", _plain(clean))
     for m in RAW_MARKUP.finditer(words):
         out.append(f"markup printed raw: ...{words[max(0, m.start() - 40):m.end() + 30]}...")
+    return out
+
+
+def numbering_problems(text: str) -> list[str]:
+    """The book's box numbers (tools/book_numbering.py): exercises 1, 2, ... within the page, a
+    solution's title without a link (a click on it opens the dropdown), and theorem boxes with the
+    paper's number, not a number counted through the book."""
+    out: list[str] = []
+    titles = re.findall(r'<div class="(exercise|solution|proof theorem|proof lemma|proof corollary|proof proposition)'
+                        r'[^"]*"[^>]*>\s*<p class="admonition-title"[^>]*>(.*?)</p>', text, re.S)
+    n = 0
+    for kind, title in titles:
+        plain = re.sub(r"\s+", " ", _plain(title)).strip()
+        if kind == "exercise":
+            n += 1
+            m = re.match(r"Exercise (\d+)\b", plain)
+            if not m or int(m.group(1)) != n:
+                out.append(f"exercise {n} of the page is titled {plain[:40]!r} (exercises count from 1 on each page)")
+        elif kind == "solution":
+            if "<a " in title:
+                out.append(f"the solution title {plain[:40]!r} is a link (a click jumps away instead of opening it)")
+        elif not re.match(r"(Theorem|Lemma|Corollary|Proposition) [0-9IVXL]+(\.[0-9]+)*( \([^()]+\))? \u2014 ", plain):
+            out.append(f"theorem box {plain[:60]!r} does not carry the paper's number ('Theorem 2 (Authors) \u2014 title')")
     return out
 
 
@@ -481,6 +506,10 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
         api = api_markup_problems(page_path.read_text(errors="replace"))
         if api:
             fails.append(f"{len(api)} malformed docstring sections on the page, e.g. {api[:3]}")
+    # --- exercise and theorem numbers
+    num = numbering_problems(page_path.read_text(errors="replace"))
+    if num:
+        fails.append(f"{len(num)} box numbers or titles off, e.g. {num[:2]}")
     # --- images, links
     broken = page.evaluate(JS_IMAGES)
     if broken:
