@@ -159,8 +159,6 @@ class YieldSpec:
         caps the amplification of disturbances between crossover and the resonances (the
         waterbed), which the GM/PM pair does not.
 
-    Notes
-    -----
     Stability is always required.
 
     Raises
@@ -1814,7 +1812,8 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
 # controllers by name, and the command line
 # ---------------------------------------------------------------------------------------------
 #: Controllers ``python -m hddlib yield --controller NAME`` knows (besides a controller file).
-CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w")
+CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w", "full-width-addon",
+                    "data-driven+notch")
 
 
 def _capstone_controller(name: str) -> Any:
@@ -1824,6 +1823,10 @@ def _capstone_controller(name: str) -> Any:
         return cp.shipped(cp.data_driven_design(), name="data-driven")
     if name == "data-driven+addon":
         return cp.addon()["controller"]
+    if name == "full-width-addon":
+        return cp.addon("data-driven", cp.addon_bands()[1])["controller"]
+    if name == "data-driven+notch":
+        return cp.notched()
     nw = cp.nominal_w_design()
     if not hasattr(nw, "controller"):
         raise ValueError(f"the capstone's nominal |WT|<1 design failed ({nw}); no controller 'nominal-w'")
@@ -1839,22 +1842,85 @@ def controller_cache_dir() -> Path:
     return Path(root) / "controllers"
 
 
+#: Modules whose module-level constants (upper-case names) are design inputs of the capstone's
+#: controllers: the chapter's own choices, the design's stopping rule, the drive family and levels.
+_DESIGN_MODULES = ("hddlib.capstone", "hddlib.datadriven.strategies", "hddlib.datadriven.grids",
+                   "hddlib.hardware.levels", "hddlib.hardware.population", "hddlib.hardware.models",
+                   "hddlib.hardware.disturbances", "hddlib.hardware.rig")
+#: Parts of the package that cannot change a designed controller (output, plotting, the command
+#: line, this cache): left out of the source digest so that editing them keeps the cache.
+_NOT_DESIGN_SOURCES = ("figures/", "widgets.py", "plotting.py", "diagrams.py", "reproduce.py", "__main__.py",
+                       "_atomic.py", "controller_store.py", "io.py")
+#: Libraries whose versions change a design's numbers (solvers, linear algebra).
+_DESIGN_LIBRARIES = ("numpy", "scipy", "control", "clarabel", "cvxpy", "numba", "slycot")
+
+
+def _const_text(v: Any) -> str | None:
+    """A stable text of a design constant (arrays by their bytes), ``None`` for what is not one."""
+    import hashlib
+
+    if isinstance(v, np.ndarray):
+        return f"array{v.shape}{v.dtype}:{hashlib.sha256(np.ascontiguousarray(v).tobytes()).hexdigest()}"
+    if isinstance(v, (bool, int, float, str, complex, np.generic, type(None))):
+        return repr(v)
+    if isinstance(v, (tuple, list)):
+        items = [_const_text(x) for x in v]
+        return None if any(x is None for x in items) else f"{type(v).__name__}({', '.join(items)})"
+    if hasattr(v, "__dataclass_fields__") and not isinstance(v, type):
+        return repr(v)
+    return None
+
+
+def _design_inputs() -> dict:
+    """Every input that changes a capstone controller: the upper-case module constants of
+    :data:`_DESIGN_MODULES` (all of them, so that a new one cannot be forgotten; their values
+    now, e.g. a notebook's ``hddlib.capstone.N_LOW = 20``), a digest of the
+    package's source (every ``.py`` file but :data:`_NOT_DESIGN_SOURCES`: the design's code) and
+    the versions of :data:`_DESIGN_LIBRARIES`."""
+    import importlib
+    from importlib import metadata
+
+    consts = {}
+    for mod in _DESIGN_MODULES:
+        m = importlib.import_module(mod)  # imported: its values may have been changed at run time
+        for k in sorted(vars(m)):
+            if k.isupper() and not k.startswith("__"):
+                t = _const_text(getattr(m, k))
+                if t is not None:
+                    consts[f"{mod}.{k}"] = t
+    libs = {}
+    for lib in _DESIGN_LIBRARIES:
+        try:
+            libs[lib] = metadata.version(lib)
+        except metadata.PackageNotFoundError:
+            libs[lib] = None
+    return {"constants": consts, "source": _source_digest(Path(__file__).resolve().parent), "libraries": libs}
+
+
+def _source_digest(root: Path) -> str:
+    """SHA-256 of the package's design code: every ``.py`` file under ``root`` but
+    :data:`_NOT_DESIGN_SOURCES`, with its relative path, in sorted order."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root).as_posix()
+        if any(rel == x or rel.startswith(x) for x in _NOT_DESIGN_SOURCES):
+            continue
+        h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def controller_cache_path(name: str) -> Path:
-    """The cache file of capstone controller ``name``: keyed by the hddlib version and the
-    capstone's design inputs (seeds, drive and line counts, iterations, bounds, add-on bands),
-    so a change of any of them designs anew instead of reading a stale file."""
+    """The cache file of capstone controller ``name``: keyed by the hddlib version and every
+    input that changes the controller (:func:`_design_inputs`: the capstone's and the design's
+    module constants, the package's source, the numerical libraries' versions), so a change of
+    any of them designs anew instead of reading a stale file."""
     import hashlib
 
     from . import __version__
-    from . import capstone as cp
 
-    inputs = {k: repr(getattr(cp, k)) for k in ("DESIGN_SEED", "N_DRIVES", "N_LINES", "N_ITER", "N_MODE_LINES",
-                                                 "N_ALIAS_LINES", "ALIAS_TOP", "N_EXTRA", "NYQUIST_TOP",
-                                                 "W_ORDERS", "W_ORDER_TOL_DB", "AUDIO_PEAKS_HZ",
-                                                 "RRO_HARMONICS", "AUDIO_WIDTHS_HZ", "RRO_WIDTH_HZ",
-                                                 "S_BOUND_DB", "LEAK", "WIDTH_SCALES", "LHAT_ORDERS")
-              if hasattr(cp, k)}
-    key = hashlib.sha256(json.dumps([__version__, name, inputs], sort_keys=True).encode()).hexdigest()[:16]
+    key = hashlib.sha256(json.dumps([__version__, name, _design_inputs()], sort_keys=True).encode()).hexdigest()[:16]
     return controller_cache_dir() / f"{name}-{__version__}-{key}.json"
 
 
@@ -1877,7 +1943,8 @@ def resolve_controller(spec: str, design: bool = True, log: Any = None) -> tuple
                          f"got {spec!r}")
     spec = spec.strip()
     alias = {"addon": "data-driven+addon", "data-driven + add-on": "data-driven+addon",
-             "nominal-W": "nominal-w", "nominal + |WT|<1": "nominal-w"}
+             "nominal-W": "nominal-w", "nominal + |WT|<1": "nominal-w", "full-width add-on": "full-width-addon",
+             "data-driven + PZT notch": "data-driven+notch", "notch": "data-driven+notch"}
     name = alias.get(spec, spec)
     if name == "baseline":
         return None, "baseline (hardware chapter)"

@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+from pathlib import Path
 
 import control
 import numpy as np
@@ -135,3 +136,43 @@ def test_audio_column(tmp_path):
     assert "pes_audio_3sigma_nm" in rows[0]
     summ = json.loads((out / "yield_summary.json").read_text())
     assert "audio_yield_pct" in summ
+
+
+def test_cache_key_covers_every_design_input(tmp_path, monkeypatch):
+    """A capstone controller's cache file is keyed on every input that changes it: each upper-case
+    constant of hddlib.capstone (among them N_LOW, LOW_TOP_HZ and PZT_NOTCH, which the key once
+    missed, so a changed chapter read a stale controller), the design's stopping rule, the design
+    code and nothing that cannot change the controller (a figure module)."""
+    import shutil
+
+    from hddlib import capstone as cp
+    from hddlib.datadriven import strategies as st
+
+    monkeypatch.setenv("HDDLIB_CACHE_DIR", str(tmp_path / "cache"))
+    base = pr.controller_cache_path("data-driven")
+    assert base == pr.controller_cache_path("data-driven")  # deterministic
+    assert base != pr.controller_cache_path("data-driven+notch")
+    changed = {"N_LOW": cp.N_LOW + 1, "LOW_TOP_HZ": cp.LOW_TOP_HZ * 1.5,
+               "PZT_NOTCH": (cp.PZT_NOTCH[0] + 100.0,) + tuple(cp.PZT_NOTCH[1:])}
+    for k in sorted(vars(cp)):
+        v = getattr(cp, k)
+        if k.isupper() and k not in changed and isinstance(v, (int, float)) and not isinstance(v, bool):
+            changed[k] = v + 1
+    assert {"N_LOW", "LOW_TOP_HZ", "PZT_NOTCH", "N_DRIVES", "S_BOUND_DB"} <= set(changed)
+    for k, v in changed.items():
+        with monkeypatch.context() as m:
+            m.setattr(cp, k, v)
+            assert pr.controller_cache_path("data-driven") != base, k
+    with monkeypatch.context() as m:
+        m.setattr(st, "STOP_RTOL", st.STOP_RTOL * 2)
+        assert pr.controller_cache_path("data-driven") != base
+    # the source digest: an edit of the design code changes it, an edit of a figure module not
+    pkg = Path(pr.__file__).resolve().parent
+    copy = tmp_path / "pkg"
+    shutil.copytree(pkg, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    d0 = pr._source_digest(copy)
+    assert d0 == pr._source_digest(pkg)
+    (copy / "figures" / "capstone.py").write_text((copy / "figures" / "capstone.py").read_text() + "\n# x\n")
+    assert pr._source_digest(copy) == d0
+    (copy / "datadriven" / "strategies.py").write_text((copy / "datadriven" / "strategies.py").read_text() + "\n# x\n")
+    assert pr._source_digest(copy) != d0
