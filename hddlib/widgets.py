@@ -407,8 +407,51 @@ def render_frames(
     return Frames(tuple(specs), images, draw=draw, dpi=dpi, colors=int(colors))
 
 
+# --------------------------------------------------------------------------------------------
+# layout: labels and readouts never cut, a usable track on a phone
+# --------------------------------------------------------------------------------------------
+#: The CSS emitted with every frame widget (an invisible HTML widget holds it, so the saved widget
+#: state carries it to the static page, and JupyterLab shows the same). ipywidgets cuts a slider's
+#: label at its width with an ellipsis and its readout at 64 px; here a label wraps onto more lines
+#: within its width, a readout is as wide as its longest value (``hdd-ro-<n>``: n em), the track
+#: takes the rest of the row and, when the row is too narrow for label, track and readout, moves to
+#: the next line. On a narrow screen (the book's page at a phone's width) the label goes above the
+#: track, which then has the whole width.
+_CSS = """
+.hdd-frame-widget .hdd-slider { flex-wrap: wrap; height: auto; min-height: 28px; row-gap: 2px; }
+.hdd-frame-widget .hdd-slider > .widget-label { white-space: normal; overflow: visible;
+  text-overflow: clip; height: auto; min-height: 28px; line-height: 1.25; flex: 0 0 auto;
+  max-width: 100%; display: flex; align-items: center; justify-content: flex-end; text-align: right; }
+.hdd-frame-widget .hdd-slider > .slider-container { flex: 1 1 10em; min-width: 8em; }
+.hdd-frame-widget .hdd-slider > select { flex: 1 1 10em; min-width: 8em; }
+.hdd-frame-widget .hdd-slider > .widget-readout { width: auto; max-width: 100%; overflow: visible;
+  white-space: nowrap; flex: 0 0 auto; text-align: left; }
+@media (max-width: 640px) {
+  .hdd-frame-widget .hdd-slider > .widget-label { width: 100% !important; justify-content: flex-start;
+    text-align: left; min-height: 0; margin: 0 0 2px 0; }
+  .hdd-frame-widget .hdd-slider > .slider-container { margin-left: 10px; }
+}
+"""
+#: Widest readout class (em): a longer value wraps onto the next line instead.
+_MAX_READOUT_EM = 24
+
+
+def _readout_em(labels: Sequence[str]) -> int:
+    """Width (em) of a readout that holds the longest of ``labels`` (about 0.6 em a character)."""
+    return int(min(max(math.ceil(0.6 * max(len(s) for s in labels) + 1.0), 4), _MAX_READOUT_EM))
+
+
+def _style(widgets: Any) -> Any:
+    """The invisible widget holding the CSS of a frame widget (see :data:`_CSS`)."""
+    rules = "".join(f".hdd-frame-widget .hdd-ro-{n} > .widget-readout {{ min-width: {n}em; }}\n"
+                    for n in range(4, _MAX_READOUT_EM + 1))
+    w = widgets.HTML(f"<style>{_CSS}{rules}</style>", layout=widgets.Layout(display="none"))
+    w.add_class("hdd-frame-style")
+    return w
+
+
 def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
-    return widgets.SelectionSlider(
+    s = widgets.SelectionSlider(
         options=list(spec._labels),
         index=0,
         description=spec.label,
@@ -417,6 +460,9 @@ def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
         style={"description_width": label_width},
         layout=widgets.Layout(width="auto", max_width="100%", flex="0 1 auto"),
     )
+    s.add_class("hdd-slider")
+    s.add_class(f"hdd-ro-{_readout_em(spec._labels)}")
+    return s
 
 
 def _image(png: bytes, widgets: Any) -> Any:
@@ -444,7 +490,10 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
         The sliders (one per spec) above a :class:`ipywidgets.Stack` of :class:`ipywidgets.Image`
         frames, linked client side (``jslink`` of each slider's ``index`` to a Stack's
         ``selected_index``) and, for a live kernel, also in Python (``link``); below them a note
-        saying that the page shows precomputed values, and (live mode) the **live** toggle.
+        saying that the page shows precomputed values, (live mode) the **live** toggle, and an
+        invisible HTML widget with the widget's CSS: labels wrap instead of being cut, each
+        readout is as wide as its longest value, and on a narrow screen the label goes above the
+        track (the saved widget state carries it to the static page; JupyterLab shows the same).
 
     Raises
     ------
@@ -472,9 +521,11 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
     if len(index) != len(specs) or any(not 0 <= i < m for i, m in zip(index, shape)):
         raise ValueError(f"frame_widget: index {index!r} does not fit the slider sizes {shape}")
 
-    # one label width for all sliders, so that their tracks line up (about 0.6 em per character)
-    label_width = f"{min(0.6 * max(len(s.label) for s in specs) + 0.5, 18):.1f}em"
+    # one label width for all sliders, so that their tracks line up (about 0.6 em per character); a
+    # longer label wraps within it (see _CSS)
+    label_width = f"{min(0.6 * max(len(s.label) for s in specs) + 0.5, 16):.1f}em"
     sliders = [_slider(s, widgets, label_width) for s in specs]
+    style = _style(widgets)
     links: list[Any] = []
 
     def connect(slider: Any, stack: Any) -> None:
@@ -506,7 +557,7 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
     note = widgets.HTML(_static_note(frames, can_live),
                         layout=widgets.Layout(flex="1 1 12em", min_width="0", max_width="100%"))
     note.add_class("hdd-frames-note")
-    static_children = [*sliders, stack, note]
+    static_children = [*sliders, stack, w_hbox(widgets, note, style)]
     box = _frame_box_class(widgets)(list(static_children), layout=widgets.Layout(max_width="100%"))
     box.add_class("hdd-frame-widget")
     if can_live:
@@ -518,8 +569,8 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
             layout=widgets.Layout(width="auto"),
         )
         toggle.add_class("hdd-live-toggle")
-        box.children = [*sliders, stack, w_hbox(widgets, toggle, note)]
-        _LiveMode(box, frames, sliders, stack, toggle, note, label_width, widgets)
+        box.children = [*sliders, stack, w_hbox(widgets, toggle, note, style)]
+        _LiveMode(box, frames, sliders, stack, toggle, note, label_width, widgets, style)
     box._hdd_links = links  # keep the links with the widget (they would be garbage-collected)
     box._hdd_repr = f"frame_widget({frames!r})"
     return box
@@ -542,9 +593,10 @@ class _LiveMode:
     #: computed figures kept per widget (PNG bytes keyed by the slider values)
     CACHE = 32
 
-    def __init__(self, box, frames, sliders, stack, toggle, note, label_width, widgets):
+    def __init__(self, box, frames, sliders, stack, toggle, note, label_width, widgets, style=None):
         self.box, self.frames, self.sliders, self.stack = box, frames, sliders, stack
         self.toggle, self.note, self.label_width, self.w = toggle, note, label_width, widgets
+        self.style = style
         self.static_children = tuple(box.children)
         self.controls: list[Any] | None = None
         self.image = None
@@ -564,6 +616,7 @@ class _LiveMode:
             c = w.Dropdown(options=list(zip(spec._labels, range(len(spec.values)))),
                            value=spec.values.index(value) if value in spec.values else 0, **common)
             c._hdd_values = spec.values
+            c.add_class("hdd-slider")
             return c
         typ, lo, hi, step = kind
         if typ == "int":
@@ -572,6 +625,8 @@ class _LiveMode:
             c = w.FloatSlider(min=lo, max=hi, step=step, value=float(value), continuous_update=False,
                               readout_format=".4g", **common)
         c._hdd_values = None
+        c.add_class("hdd-slider")
+        c.add_class(f"hdd-ro-{_readout_em([_format_value(lo), _format_value(hi)])}")
         return c
 
     def _build(self) -> None:
@@ -591,7 +646,8 @@ class _LiveMode:
         if change["new"]:
             if self.controls is None:
                 self._build()
-            self.box.children = [*self.controls, self.image, w_hbox(self.w, self.toggle, self.status)]
+            extra = [self.style] if self.style is not None else []
+            self.box.children = [*self.controls, self.image, w_hbox(self.w, self.toggle, self.status, *extra)]
         else:
             self.box.children = list(self.static_children)
 

@@ -286,3 +286,56 @@ def test_glued_text_matches_myst_nb_glue_text():
     assert hw.glued("t_int", ",d") == "3,000" and hw.glued("t_np", ".1f") == "2.5"
     with pytest.raises(KeyError, match="run the cells above"):
         hw.glued("never_glued")
+
+
+# --------------------------------------------------------------------------------------------
+# layout: labels and readouts not cut, a usable track on a narrow screen (CSS sent with the widget)
+# --------------------------------------------------------------------------------------------
+def _style_html(w):
+    found = []
+
+    def walk(c):
+        if isinstance(c, widgets.Box):
+            for k in c.children:
+                walk(k)
+        elif isinstance(c, widgets.HTML) and "hdd-frame-style" in c._dom_classes:
+            found.append(c)
+
+    walk(w)
+    return found
+
+
+def test_widget_carries_its_css_and_sizes_each_readout_to_its_longest_value():
+    long_values = ["two wide bands (Fig. 9)", "one band", "six bands, matched depth (Fig. 11)"]
+    fr = render_frames(_draw_ab, SliderSpec("a", [1, 2, 3], "add-on", labels=long_values),
+                       SliderSpec("b", [1, 2], "spread × the default standard deviations"))
+    w = frame_widget(fr)
+    s_a, s_b = w.children[:2]
+    style = _style_html(w)
+    assert len(style) == 1 and style[0].layout.display == "none"
+    css = style[0].value
+    # a label wraps instead of being cut, the label goes above the track on a narrow screen
+    assert "white-space: normal" in css and "text-overflow: clip" in css and "@media (max-width: 640px)" in css
+    assert "hdd-slider" in s_a._dom_classes and "hdd-slider" in s_b._dom_classes
+    # the readout holds the longest value: 34 characters -> 22 em; a short one keeps the default
+    ro = {c for c in s_a._dom_classes if c.startswith("hdd-ro-")}
+    assert ro == {"hdd-ro-22"} and ".hdd-ro-22 > .widget-readout { min-width: 22em; }" in css
+    assert "hdd-ro-4" in s_b._dom_classes
+    # one label width for both sliders (tracks aligned), capped: the long label wraps within it
+    assert s_a.style.description_width == s_b.style.description_width == "16.0em"
+
+
+def test_live_mode_keeps_the_css(fr2):
+    w = frame_widget(fr2)
+    live = w._hdd_live
+    live.toggle.value = True
+    assert len(_style_html(w)) == 1  # the live controls are styled as the frame sliders
+    assert all("hdd-slider" in c._dom_classes for c in live.controls)
+    live.toggle.value = False
+    assert len(_style_html(w)) == 1
+
+
+def _draw_ab(a, b=1):
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.plot([0, 1], [0, a * b])
+    return fig

@@ -18,6 +18,8 @@ every page it asserts (issue 12):
   widget without precomputed frames fails (its figure cannot move without a kernel);
 * no broken image, and every internal link resolves (file and ``#anchor``);
 * code cells and their outputs do not overflow horizontally at 1280 px;
+* at 1280 and at 400 px, at every position of every slider, its label and its readout are not cut
+  and its track is at least 200 px (1280) or 150 px (400) wide;
 * at 400 px the page does not scroll sideways;
 * the page's HTML plus its images are at most 3 MB;
 * exercises are numbered 1, 2, ... on each page, a solution's title is not a link, and theorem
@@ -381,6 +383,53 @@ JS_READOUTS = r"""
 """
 
 
+JS_SLIDER_FIT = r"""
+([idx, k]) => {
+  const s = document.querySelectorAll('script[type="application/vnd.jupyter.widget-view+json"]')[idx];
+  const w = Array.from(s.parentElement.querySelectorAll('.widget-slider'))[k];
+  if (!w || w.offsetParent === null) return null;
+  const lab = w.querySelector(':scope > .widget-label');
+  const ro = w.querySelector(':scope > .widget-readout');
+  const tr = w.querySelector(':scope > .slider-container');
+  const box = w.getBoundingClientRect();
+  const text = lab ? lab.textContent.trim() : '';
+  return {label: text, readout: ro ? ro.textContent.trim() : '',
+    labelCut: text !== '' && (lab.scrollWidth > lab.clientWidth + 1 || lab.scrollHeight > lab.clientHeight + 2),
+    readoutCut: !!ro && (ro.scrollWidth > ro.clientWidth + 1 || ro.getBoundingClientRect().right > box.right + 1),
+    track: tr ? tr.getBoundingClientRect().width : 0};
+}
+"""
+#: Narrowest usable slider track (px) at each width of the check.
+MIN_TRACK_PX = {1280: 200, 400: 150}
+
+
+def check_slider_fit(page, view_idx: int, info: dict, width: int, fails: list[str]) -> None:
+    """At every position of every slider of a widget: the label is not cut, the readout (the
+    value's label) is not cut, and the track is at least ``MIN_TRACK_PX[width]`` wide."""
+    problems: list[str] = []
+    for k, sl in enumerate(info["sliders"]):
+        n = len(sl["labels"]) if sl["labels"] else 1
+        cur = None
+        for pos in range(n):
+            if sl["labels"]:
+                set_slider(page, view_idx, k, pos, cur)
+                cur = pos
+                page.wait_for_timeout(20)
+            fit = page.evaluate(JS_SLIDER_FIT, [view_idx, k])
+            if fit is None:
+                continue
+            if fit["labelCut"] and pos == 0:
+                problems.append(f"label {fit['label'][:40]!r} cut")
+            if fit["readoutCut"]:
+                problems.append(f"readout {fit['readout'][:40]!r} cut")
+            if fit["track"] < MIN_TRACK_PX[width] and pos == 0:
+                problems.append(f"track of {fit['label'][:30]!r} {fit['track']:.0f} px < {MIN_TRACK_PX[width]} px")
+        if sl["labels"] and cur:
+            set_slider(page, view_idx, k, 0, cur)
+    if problems:
+        fails.append(f"widget {view_idx + 1} at {width} px: " + "; ".join(problems[:4]))
+
+
 def set_slider(page, view_idx: int, slider_idx: int, pos: int, cur: int | None) -> None:
     """Move a slider with the keyboard, as a reader would: Home, then one ArrowRight per step
     (or the difference from the current position ``cur``)."""
@@ -550,9 +599,15 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
             continue
         if info["frames"] is not None:
             w["frames_checked"] = check_frames(page, vi, info, fails)
+            check_slider_fit(page, vi, info, 1280, fails)
+            w["fit_checked"] = True
     # --- 400 px
     page.set_viewport_size({"width": 400, "height": 900})
     page.wait_for_timeout(300)
+    for vi, v in enumerate(views):
+        info = describe_widget(state, v["id"]) if v["id"] in state else None
+        if info and info["frames"] is not None and res["widgets"][vi].get("fit_checked"):
+            check_slider_fit(page, vi, info, 400, fails)
     sw = page.evaluate("() => Math.max(document.documentElement.scrollWidth, document.body.scrollWidth)")
     iw = page.evaluate("() => window.innerWidth")
     res["width_400"] = sw
