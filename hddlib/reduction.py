@@ -24,7 +24,12 @@ import scipy.linalg as sla
 
 from .validation import check_choice, check_int
 
-__all__ = ["ssbal", "gramians", "hankel_singular_values", "balanced_truncation"]
+__all__ = ["ssbal", "gramians", "hankel_singular_values", "balanced_truncation", "cancel_pole_zero_pairs",
+           "PAIR_REL_CHANGE"]
+
+#: Default of :func:`cancel_pole_zero_pairs`: a pole-zero pair is cancelled when removing it changes
+#: the response by at most this fraction anywhere on the unit circle (1 %, 0.086 dB).
+PAIR_REL_CHANGE: float = 0.01
 
 
 def ssbal(sys) -> control.StateSpace:
@@ -172,3 +177,77 @@ def balanced_truncation(sys, order: int, method: str = "truncate") -> tuple[cont
         Ab, Bb, Cb, Db = A11 + A12 @ XA, Bb[:r] + A12 @ XB, Cb[:, :r] + Cb[:, r:] @ XA, Db + Cb[:, r:] @ XB
     red = control.ss(Ab, Bb, Cb, Db, dt) if dt else control.ss(Ab, Bb, Cb, Db)
     return red, sig
+
+
+def cancel_pole_zero_pairs(sys, rel_change: float = PAIR_REL_CHANGE) -> tuple[control.StateSpace, list]:
+    """Remove the near-cancelling pole-zero pairs of a stable discrete SISO system, by a stated rule.
+
+    A truncated model can keep a pole and a zero so close that together they do nothing to the
+    response but still count as a state, and a pole of that pair may sit where the rest of the
+    model has none (seen: a pair at ``z = -0.99995`` in a reduced compensator whose other poles are
+    inside ``|z| < 0.96``). Such a pole is almost uncontrollable or unobservable: closed around a
+    plant it stays a closed-loop pole at the same place.
+
+    **The rule.** The factor of a pole ``p`` and a zero ``q`` is ``(z - q)/(z - p)``; on the unit
+    circle it differs from 1 by ``|p - q|/|z - p|``, largest at the point of the circle nearest
+    to ``p``: ``max_{|z|=1} |(z - q)/(z - p) - 1| = |p - q|/(1 - |p|)``. A pair is cancelled when
+    that number is at most ``rel_change`` (default :data:`PAIR_REL_CHANGE`, 1 %): removing it
+    changes the response by at most that fraction at every frequency. Pairs are taken greedily,
+    the closest (in this measure) first, each zero used once; complex pairs go with their
+    conjugates. The gain is then rescaled so that the DC gain ``H(1)`` is unchanged; with one
+    pair of change ``c`` cancelled, the result differs from the input by at most ``2 c/(1 - c)``
+    (relative) at any frequency (the pair's factor and the DC rescaling).
+
+    Returns ``(reduced StateSpace, pairs)``: ``pairs`` is a list of ``(pole, zero, change)``
+    (complex, complex, float) that were cancelled; with none, the input system itself (as a
+    StateSpace, unchanged) and ``[]``.
+
+    Raises ``TypeError`` for a non-LTI object, ``ValueError`` for a continuous-time, MIMO or
+    unstable system, or a ``rel_change`` outside ``(0, 1)``.
+    """
+    if not isinstance(sys, control.LTI):
+        raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
+    ss = control.ss(sys)
+    if not (ss.dt and ss.dt is not True and ss.dt > 0):
+        raise ValueError("sys must be discrete time with a numeric sampling time (dt > 0)")
+    if ss.ninputs != 1 or ss.noutputs != 1:
+        raise ValueError(f"sys must be SISO, got {ss.noutputs} outputs x {ss.ninputs} inputs")
+    try:
+        rel_change = float(rel_change)
+    except (TypeError, ValueError):
+        raise TypeError(f"rel_change must be a number in (0, 1), got {rel_change!r}") from None
+    if not 0.0 < rel_change < 1.0:
+        raise ValueError(f"rel_change must be in (0, 1) (a fraction of the response), got {rel_change!r}")
+    A, B, C, D, dt = _abcd(ss)  # checks stability (spectral radius < 1); a balanced realisation
+    n = A.shape[0]
+    poles = np.linalg.eigvals(A)
+    zeros = np.asarray(control.ss(A, B, C, D, dt).zeros(), complex)
+    zeros = zeros[np.isfinite(zeros)]
+    if zeros.size == 0:
+        return ss, []
+    crit = np.abs(poles[:, None] - zeros[None, :]) / (1.0 - np.abs(poles))[:, None]
+    used_p, used_z, pairs = set(), set(), []
+    for k in np.argsort(crit, axis=None):
+        i, j = np.unravel_index(k, crit.shape)
+        if crit[i, j] > rel_change:
+            break
+        if i in used_p or j in used_z:
+            continue
+        used_p.add(int(i))
+        used_z.add(int(j))
+        pairs.append((complex(poles[i]), complex(zeros[j]), float(crit[i, j])))
+    if not pairs:
+        return ss, []
+    p_keep = np.delete(poles, sorted(used_p))
+    z_keep = np.delete(zeros, sorted(used_z))
+    den = np.real(np.poly(p_keep)) if p_keep.size else np.ones(1)
+    num = np.real(np.poly(z_keep)) if z_keep.size else np.ones(1)
+    # H = k0 prod(z - q_i)/prod(z - p_i): k0 is the first nonzero Markov parameter (relative
+    # degree r = n - number of finite zeros); dividing by a pair's factor f = (z - q)/(z - p)
+    # changes H(1) by 1/f(1), so the DC gain is restored by prod f(1) (never 0: |q - 1| >= 1 - |p|
+    # would give a change of at least 1)
+    r = n - zeros.size
+    k0 = D.item() if r == 0 else (C @ np.linalg.matrix_power(A, r - 1) @ B).item()
+    k = k0 * np.real(np.prod([(1.0 - q) / (1.0 - p_) for p_, q, _ in pairs]))
+    red = control.ss(control.tf(k * num, den, dt))
+    return red, pairs

@@ -48,7 +48,7 @@ __all__ = [
     "SEED", "SCENARIOS", "chapter_data", "design", "verification", "fig04", "fig05", "fig06", "fig07", "fig08",
     "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig_weights", "table1", "table2", "table3",
     "closed_loop_view", "reproduce", "use_design", "iterations", "design_kwargs", "margins",
-    "reduced_check", "reduced_controller", "h2_values", "true_frf", "N_ITER_MAX", "subsampled_data",
+    "reduced_check", "reduced_controller", "certify_controller", "h2_values", "true_frf", "N_ITER_MAX", "subsampled_data",
     "REPRODUCE_DESIGNS", "DESIGN_SECONDS", "precompute_designs", "shadow_designs", "stop_decision", "stop_knife_edge",
     "SHADOW_TOL", "KNIFE_EDGE_SPREADS",
 ]
@@ -632,15 +632,42 @@ def _stable_parts(d):
     return simo_polys_to_ss(c.kv_num, kv_den_noint, c.Ts), simo_polys_to_ss(c.km_num, c.km_den, c.Ts)
 
 
+def _reduce(d, order_kv: int = 16, order_km: int = 20) -> dict:
+    """The Fig. 12 reduction of a design's compensators, by one stated rule:
+
+    1. ``K_v`` without its integrator: DC-matched discrete balanced truncation to ``order_kv``
+       states (:func:`hddlib.reduction.balanced_truncation`, ``method="matchdc"``, so that the
+       integral gain survives); ``K_m``: balanced truncation to ``order_km`` states;
+    2. every pole-zero pair of a reduced compensator that changes its response by at most
+       :data:`hddlib.reduction.PAIR_REL_CHANGE` (1 %) anywhere on the unit circle is cancelled
+       (:func:`hddlib.reduction.cancel_pole_zero_pairs`): such a pair is no state of the
+       controller, and its pole stays a closed-loop pole wherever it sits.
+
+    Returns ``kv``, ``km`` (reduced StateSpace), ``kv_full``, ``km_full``, ``pairs_kv``,
+    ``pairs_km`` (cancelled ``(pole, zero, change)``), ``states_kv``, ``states_km`` (without the
+    integrator) and ``kv_pole_radius`` (largest pole modulus of the reduced ``K_v``)."""
+    from ..reduction import balanced_truncation, cancel_pole_zero_pairs
+
+    kvs, kms = _stable_parts(d)
+    kvr, _ = balanced_truncation(kvs, order_kv, method="matchdc")  # keeps the low-frequency gain
+    kmr, _ = balanced_truncation(kms, order_km)
+    kvr, pv = cancel_pole_zero_pairs(kvr)
+    kmr, pm = cancel_pole_zero_pairs(kmr)
+    return {"kv": kvr, "km": kmr, "kv_full": kvs, "km_full": kms, "pairs_kv": pv, "pairs_km": pm,
+            "states_kv": kvr.nstates, "states_km": kmr.nstates,
+            "kv_pole_radius": float(np.max(np.abs(np.linalg.eigvals(kvr.A))))}
+
+
 def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_km: int = 20):
-    """Fig. 12: Hankel singular values of K_v (integrator removed) and K_m, discrete-time balanced
-    truncation (``hddlib.reduction``) to ``order_kv`` (+ the integrator; DC-matched, so that the
-    low-frequency gain survives) and ``order_km`` states, and the full against the reduced responses
-    (for the first scenario)."""
-    from ..reduction import balanced_truncation, hankel_singular_values
+    """Fig. 12: Hankel singular values of K_v (integrator removed) and K_m, and the full against
+    the reduced responses (for the first scenario) of the reduction of :func:`_reduce`: discrete
+    balanced truncation (``hddlib.reduction``) to ``order_kv`` (+ the integrator; DC-matched, so
+    that the low-frequency gain survives) and ``order_km`` states, near-cancelling pole-zero pairs
+    removed."""
+    from ..reduction import hankel_singular_values
 
     use_style()
-    fig, axs = plt.subplots(2, 2, figsize=(10, 6))
+    fig, axs = plt.subplots(2, 2, figsize=(7.5, 5.6))
     out = {}
     f = np.geomspace(10, 25000, 500)
     for n in names:
@@ -654,25 +681,24 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
         out[n] = {"hsv_kv": hv, "hsv_km": hm}
     for ax, o, nm in ((axs[0, 0], order_kv, "$K_v$ (without integrator)"), (axs[0, 1], order_km, "$K_m$")):
         ax.axvspan(o + 0.5, ax.get_xlim()[1], color=COLORS["grey"], alpha=0.2, label="eliminated")
-        ax.set_xlabel("Index")
+        ax.set_xlabel("index")
         ax.set_ylabel("Hankel singular value")
         ax.set_title(nm, fontsize=9)
         ax.legend(fontsize=7)
     d = _ok(names[0])
-    kvs, kms = _stable_parts(d)
-    kvr, _ = balanced_truncation(kvs, order_kv, method="matchdc")  # keeps the low-frequency gain
-    kmr, _ = balanced_truncation(kms, order_km)
+    r = _reduce(d, order_kv, order_km)
+    kvs, kms, kvr, kmr = r["kv_full"], r["km_full"], r["kv"], r["km"]
     zi = np.exp(-2j * np.pi * f * d.controller.Ts)
     integ = 1 / (1 - zi)
     full_v, red_v = evaluate(kvs, f) * integ, evaluate(kvr, f) * integ
     full_m, red_m = evaluate(kms, f), evaluate(kmr, f)
-    for ax, a, b, nm in ((axs[1, 0], full_v, red_v, f"$K_v$ full ({kvs.nstates + 1}) vs reduced ({order_kv + 1})"),
-                         (axs[1, 1], full_m, red_m, f"$K_m$ full ({kms.nstates}) vs reduced ({order_km})")):
+    for ax, a, b, nm in ((axs[1, 0], full_v, red_v, f"$K_v$: {kvs.nstates + 1} vs {kvr.nstates + 1} states"),
+                         (axs[1, 1], full_m, red_m, f"$K_m$: {kms.nstates} vs {kmr.nstates} states")):
         plot_mag(ax, f, a, role="design", label="full")
         plot_mag(ax, f, b, role="bound", label="reduced")
         finish_freq_axis(ax, 10, 25000)
         ax.set_ylabel("Magnitude [dB]")
-        ax.set_title(f"{names[0]}: {nm}", fontsize=9)
+        ax.set_title(f"{names[0]}, {nm}", fontsize=9)
         ax.legend(fontsize=7)
     fig.tight_layout()
     err_v = float(np.max(np.abs(red_v - full_v) / np.abs(full_v)))
@@ -695,17 +721,64 @@ def _ss_to_polys(sys):
 def reduced_controller(name: str, order_kv: int = 16, order_km: int = 20, condition: str = "I"):
     """The Fig. 12 reduced compensators of a design as a :class:`DecouplingController`:
     ``K_v`` = integrator times the DC-matched balanced truncation of its stable part to
-    ``order_kv`` states, ``K_m`` balanced-truncated to ``order_km`` states."""
+    ``order_kv`` states, ``K_m`` balanced-truncated to ``order_km`` states, each with its
+    near-cancelling pole-zero pairs removed (:func:`_reduce` states the rule)."""
     from ..datadriven.strategies import DecouplingController
-    from ..reduction import balanced_truncation
 
     d = _ok(name, condition)
-    kvs, kms = _stable_parts(d)
-    kvr, _ = balanced_truncation(kvs, order_kv, method="matchdc")
-    kmr, _ = balanced_truncation(kms, order_km)
-    vn, vd = _ss_to_polys(kvr)
-    mn, md = _ss_to_polys(kmr)
+    r = _reduce(d, order_kv, order_km)
+    vn, vd = _ss_to_polys(r["kv"])
+    mn, md = _ss_to_polys(r["km"])
     return DecouplingController(vn, np.convolve(vd, [1.0, -1.0]), mn, md, d.controller.Ts)
+
+
+def _true_loops(p, Ts):
+    """Drive ``p``'s true single-stage (``G_v``) and dual-stage (``[G_v G_m]``) plants, VCM in
+    the design unit."""
+    import control
+
+    vd = control.ss(p.vcm_d.A, p.vcm_d.B * VCM_UNIT, p.vcm_d.C, p.vcm_d.D * VCM_UNIT, Ts)
+    pz = p.pzt_d
+    nv, nm = vd.nstates, pz.nstates
+    dual = control.ss(np.block([[vd.A, np.zeros((nv, nm))], [np.zeros((nm, nv)), pz.A]]),
+                      np.block([[vd.B, np.zeros((nv, 1))], [np.zeros((nm, 1)), pz.B]]),
+                      np.hstack([vd.C, pz.C]), np.hstack([vd.D, pz.D]), Ts)
+    return vd, dual
+
+
+def certify_controller(ctrl, plants=None) -> dict:
+    """Certify a :class:`DecouplingController` on the true models with :mod:`hddlib.lti`.
+
+    For every drive and both loops (single stage ``u_v = K_v e``; dual stage, Fig. 3 blocks,
+    nothing cancelled): the closed-loop pole radius from the eigenvalues of the closed-loop
+    ``A`` (the frequency of the outermost pole), and the peak of ``|S|`` over the whole unit
+    circle (:func:`hddlib.lti.peak_gain`, level sets: it cannot step over a resonance) with its
+    frequency. Returns ``radius``, ``radius_f_hz``, ``s_peak_single_db``, ``s_peak_dual_db``,
+    ``s_peak_single_f_hz``, ``s_peak_dual_f_hz`` (worst over the drives) and ``stable``."""
+    from .. import lti
+    from ..datadriven.strategies import _closed_loop_poles, _true_maps
+
+    ch = chapter_data()
+    plants = ch["plants"] if plants is None else plants
+    Ts = ctrl.Ts
+    Kv, Kb = ctrl.kv_ss(), ctrl.kbar_ss()
+    out = {"radius": 0.0, "radius_f_hz": float("nan")}
+    for loop in ("single", "dual"):
+        out[f"s_peak_{loop}_db"], out[f"s_peak_{loop}_f_hz"] = -np.inf, float("nan")
+    for p in plants:
+        vd, dual = _true_loops(p, Ts)
+        for loop, P, K in (("single", vd, Kv), ("dual", dual, Kb)):
+            ev = _closed_loop_poles(P, K)
+            j = int(np.argmax(np.abs(ev)))
+            if abs(ev[j]) > out["radius"]:
+                out["radius"] = float(abs(ev[j]))
+                out["radius_f_hz"] = float(abs(np.angle(ev[j])) / (2 * np.pi * Ts))
+            pk = lti.peak_gain(_true_maps(P, K, loop)["S"], stable_only=False)
+            v = float(20 * np.log10(pk.value))
+            if v > out[f"s_peak_{loop}_db"]:
+                out[f"s_peak_{loop}_db"], out[f"s_peak_{loop}_f_hz"] = v, float(pk.freq_hz)
+    out["stable"] = out["radius"] < 1.0
+    return out
 
 
 def h2_values(ctrl, data=None) -> dict:
@@ -731,29 +804,44 @@ def h2_values(ctrl, data=None) -> dict:
 
 
 def reduced_check(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_km: int = 20) -> dict:
-    """The Fig. 12 reduced controllers closed around the true models, beside the full order.
+    """The Fig. 12 reduced controllers closed around the true models, beside the full order,
+    certified with :mod:`hddlib.lti` (:func:`certify_controller`).
 
-    Per scenario and for ``"full"`` and ``"reduced"``: the largest closed-loop pole radius of
-    both loops with the true models, the peaks of the single- and dual-stage ``|S|`` on the
-    dense true grid (1 Hz to Nyquist, dB), the worst ``sigma(W H)`` of the 10x-grid check and the
-    RMS values of :func:`h2_values` on the FRF data."""
+    Per scenario and for ``"full"`` and ``"reduced"``: ``max_pole_radius`` (closed-loop, both
+    loops, from the eigenvalues) and ``radius_f_hz`` (the frequency of that pole), the peaks of
+    the single- and dual-stage ``|S|`` over the whole unit circle (``s_peak_*_db``, dB, and
+    ``s_peak_*_f_hz``), ``worst_hinf`` / ``worst_label`` of :func:`verify_design` (exact peaks of
+    ``sigma(W H)``), the RMS values of :func:`h2_values` on the FRF data, ``states_kv`` /
+    ``states_km`` (``K_v`` without its integrator), ``kv_pole_radius`` (largest pole modulus of
+    ``K_v`` without its integrator; the designs keep it inside
+    :data:`~hddlib.datadriven.strategies.KV_POLE_RADIUS_CHECK`) and, for ``"reduced"``,
+    ``pairs_kv`` / ``pairs_km``: the near-cancelling pole-zero pairs :func:`_reduce` removed."""
     from types import SimpleNamespace
 
     ch = chapter_data()
-    fd, Gv, Gm = true_frf()
     out = {}
     for n in names:
         d = _ok(n)
         if d is None:
             continue
+        r = _reduce(d, order_kv, order_km)
+        vn, vd = _ss_to_polys(r["kv"])
+        mn, md = _ss_to_polys(r["km"])
+        from ..datadriven.strategies import DecouplingController
+
+        red = DecouplingController(vn, np.convolve(vd, [1.0, -1.0]), mn, md, d.controller.Ts)
+        kvs = r["kv_full"]
+        info = {"full": {"states_kv": kvs.nstates, "states_km": r["km_full"].nstates,
+                         "kv_pole_radius": float(np.max(np.abs(np.linalg.eigvals(kvs.A))))},
+                "reduced": {"states_kv": r["states_kv"], "states_km": r["states_km"],
+                            "kv_pole_radius": r["kv_pole_radius"], "pairs_kv": r["pairs_kv"],
+                            "pairs_km": r["pairs_km"]}}
         row = {}
-        for kind, c in (("full", d.controller), ("reduced", reduced_controller(n, order_kv, order_km))):
+        for kind, c in (("full", d.controller), ("reduced", red)):
             v = verify_design(SimpleNamespace(controller=c), ch["plants"], ch["f"])
-            cl = closed_loops_frf(c, fd, Gv, Gm)
-            row[kind] = {"max_pole_radius": max(v["max_pole_radius"].values()),
-                         "s_peak_single_db": float(np.max(db(cl["single"]["S"]))),
-                         "s_peak_dual_db": float(np.max(db(cl["dual"]["S"]))),
-                         "worst_hinf": v["worst_hinf"], "worst_label": v["worst_label"], **h2_values(c)}
+            cert = certify_controller(c, ch["plants"])
+            row[kind] = {"max_pole_radius": cert["radius"], **cert, "worst_hinf": v["worst_hinf"],
+                         "worst_label": v["worst_label"], **h2_values(c), **info[kind]}
         out[n] = row
     return out
 
@@ -1103,7 +1191,10 @@ def reproduce(out_dir: Path) -> PartResult:
                                                    "condition II / I (paper: > 1)")
     for n, r in reduced_check().items():
         metrics[f"{n}.reduced_max_cl_pole_radius"] = Metric(r["reduced"]["max_pole_radius"], None, "",
-                                                            "Fig. 12 reduced K_v (17), K_m (20), true models")
+                                                            f"Fig. 12 reduced K_v ({r['reduced']['states_kv'] + 1}), "
+                                                            f"K_m ({r['reduced']['states_km']}), true models")
+        metrics[f"{n}.reduced_s_peak_dual_db"] = Metric(r["reduced"]["s_peak_dual_db"], None, "dB",
+                                                        "Fig. 12 reduced, dual-stage |S| peak over the circle")
     metrics["fig13.simo_feasible"] = Metric(float(d13["simo_ok"]), 1.0, "", "SIMO1 with the stringent Fig. 13 set")
     metrics["fig13.sequential_feasible"] = Metric(float(d13["seq_ok"]), 0.0, "", f"SISO1, same set: {d13['seq_status']}")
     metrics["fig13.sequential_max_mu"] = Metric(float(d13["pointwise"]["SISO1"]["mu"].max()), None, "",
