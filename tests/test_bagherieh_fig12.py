@@ -112,7 +112,7 @@ def test_simo4_reduction_is_certified_on_the_true_models():
     # the exact peak is never below a dense evaluation of the same loop (tolerance of peak_gain)
     from hddlib.datadriven.strategies import _true_maps
 
-    vd, dual = B._true_loops(B.chapter_data()["plants"][1], d.controller.Ts)
+    vd, dual = B._true_plants(B.chapter_data()["plants"][1], d.controller.Ts)
     S = _true_maps(dual, B.reduced_controller("SIMO4").kbar_ss(), "dual")["S"]
     pk = lti.peak_gain(S, stable_only=False)
     f = np.linspace(600.0, 750.0, 3001)

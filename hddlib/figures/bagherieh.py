@@ -573,7 +573,7 @@ def fig07(names=tuple(SCENARIOS)):
 def fig10(names=tuple(SCENARIOS)):
     """Fig. 10: dual-stage closed loops: (a) |E r->e|, (b) |Y r->y_v| and |Y r->y_m|."""
     use_style()
-    fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axs = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True)  # the text column's width
     f = _all_lines()[0]
     out = {}
     for n in names:
@@ -594,7 +594,8 @@ def fig10(names=tuple(SCENARIOS)):
         _mark_band(ax, label=ax is axs[0])
         ax.set_ylabel("Magnitude [dB]")
     axs[0].set_ylim(-90, 15)
-    axs[0].legend(fontsize=7, loc="lower right")
+    axs[0].legend(fontsize=7, loc="lower right", ncol=2)
+    axs[0].set_xlabel("")
     fig.tight_layout()
     return fig, out
 
@@ -732,7 +733,7 @@ def reduced_controller(name: str, order_kv: int = 16, order_km: int = 20, condit
     return DecouplingController(vn, np.convolve(vd, [1.0, -1.0]), mn, md, d.controller.Ts)
 
 
-def _true_loops(p, Ts):
+def _true_plants(p, Ts):
     """Drive ``p``'s true single-stage (``G_v``) and dual-stage (``[G_v G_m]``) plants, VCM in
     the design unit."""
     import control
@@ -766,7 +767,7 @@ def certify_controller(ctrl, plants=None) -> dict:
     for loop in ("single", "dual"):
         out[f"s_peak_{loop}_db"], out[f"s_peak_{loop}_f_hz"] = -np.inf, float("nan")
     for p in plants:
-        vd, dual = _true_loops(p, Ts)
+        vd, dual = _true_plants(p, Ts)
         for loop, P, K in (("single", vd, Kv), ("dual", dual, Kb)):
             ev = _closed_loop_poles(P, K)
             j = int(np.argmax(np.abs(ev)))
@@ -988,7 +989,7 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
     use_style()
     ncol = 2
     nrow = (len(tfs) + 1) // 2
-    fig, axs = plt.subplots(nrow, ncol, figsize=(10, 3.2 * nrow), squeeze=False)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(7.5, 2.9 * nrow + 0.4), squeeze=False)  # column width
     out = {}
     for ax, tf in zip(axs.ravel(), tfs):
         for n in names:
@@ -1008,11 +1009,11 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
             if mimo:
                 ax.plot(f, _bound_db(sp, f, "max"), color=COLORS["cyan"], ls="-.", lw=1.2,
                         label="$1/\\bar\\sigma(W)$")
-                ax.legend(fontsize=6, loc="lower right")
+                ax.legend(fontsize=7, loc="lower right")
         _mark_band(ax, label=False)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title(f"{'single' if loop == 'single' else 'dual'}: {TF_LABELS.get(tf, tf)}", fontsize=9)
-    axs.ravel()[0].legend(fontsize=6, ncol=2)
+    axs.ravel()[0].legend(fontsize=7, ncol=2)
     for ax in axs.ravel()[len(tfs):]:
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
