@@ -211,7 +211,9 @@ class ControllerData:
     optional ``audio`` entry makes :func:`evaluate_chunk` also return ``pes_audio_3sigma_nm``, the
     PES 3σ with that spectrum added at the head); ``kpoint`` and ``fpoint``: the controller and, per
     actuator, the multirate filter (or ``None``) as :class:`hddlib.lti.PointResponse`, for their
-    responses at any points (the refinements of :func:`evaluate_chunk`).
+    responses at any points (the refinements of :func:`evaluate_chunk`); ``kmin`` and ``hidden``:
+    the minimal part of ``kbar`` and the eigenvalues of its hidden modes (:func:`_minimal_part`),
+    from which the closed-loop poles are computed.
     """
 
     Ts: float
@@ -228,6 +230,8 @@ class ControllerData:
     meta: dict = field(default_factory=dict)
     kpoint: Any = None
     fpoint: dict = field(default_factory=dict)
+    kmin: Any = None
+    hidden: Any = None
 
 
 def _grids(Ts: float, n_margin: int = 2000) -> tuple[np.ndarray, np.ndarray]:
@@ -267,6 +271,80 @@ def _composite(kv: tuple, km: tuple, gm: tuple) -> tuple:
     C = np.vstack([Cev * dv + np.hstack([np.zeros((1, nm + ng)), Cv]), np.hstack([Cm, np.zeros((1, ng + nv))])])
     D = np.array([[dv * dev], [dm]])
     return A, B, C, D
+
+
+#: Rank decisions of :func:`_minimal_part`: a Krylov direction whose component orthogonal to the
+#: basis is at most ``HIDDEN_RTOL`` of its norm is in the span. The reduction is made only with a
+#: clear gap: every accepted component at least ``HIDDEN_ACCEPT`` (a smaller one would carry the
+#: rounding of its own normalisation into the next directions) and every rejected one at most
+#: ``HIDDEN_REJECT`` (the size of the coupling that is neglected); otherwise nothing is removed.
+HIDDEN_RTOL, HIDDEN_ACCEPT, HIDDEN_REJECT = 1e-10, 1e-6, 1e-12
+
+
+def _krylov_basis(A: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Orthonormal basis of the Krylov space of ``A`` from the columns of ``starts`` (Arnoldi with
+    the Gram-Schmidt step twice); returns ``(V, smallest accepted, largest rejected)`` relative
+    components (see :data:`HIDDEN_RTOL`)."""
+    n = A.shape[0]
+    V = np.zeros((n, 0))
+    acc, rej = np.inf, 0.0
+    todo = [c for c in np.asarray(starts, float).T]
+    while todo:
+        w = todo.pop(0)
+        nw0 = float(np.linalg.norm(w))
+        if nw0 == 0.0:
+            continue
+        for _ in range(2):
+            w = w - V @ (V.T @ w)
+        rel = float(np.linalg.norm(w)) / nw0
+        if rel > HIDDEN_RTOL and V.shape[1] < n:
+            V = np.hstack([V, (w / (rel * nw0))[:, None]])
+            acc = min(acc, rel)
+            todo.append(A @ V[:, -1])
+        else:
+            rej = max(rej, rel)
+    return V, acc, rej
+
+
+def _minimal_part(kbar: tuple) -> tuple[tuple, np.ndarray]:
+    """The controllable and observable part of ``kbar`` and the eigenvalues of its other modes.
+
+    A composite ``e -> [u_v, u_m]`` of two blocks with a common denominator (the data-driven
+    designs: ``K = X / Y`` with one ``Y``) realises that denominator twice; one copy is not
+    controllable from ``e`` (51 states, 25 of them minimal, for the capstone's design). A hidden
+    mode of the controller is a closed-loop pole of every drive (feedback through ``e`` and
+    ``[u_v, u_m]`` does not reach it), so the closed-loop poles are those of the loop with the
+    minimal part plus these eigenvalues, computed once: the eigenvalue problem of each drive
+    shrinks by the hidden states (99 -> 73 for that design; its cost goes with the cube).
+
+    Staircase by orthogonal transformations: the controllable subspace is the Krylov space of
+    ``(A, B)``, the observable subspace of the controllable part that of ``(A_c^T, C_c^T)``
+    (:func:`_krylov_basis`); the neglected coupling blocks are of the size of the rejected
+    components (rounding: ~1e-13 for the capstone's design, the accepted ones >= 4e-3). Without a
+    clear gap (:data:`HIDDEN_ACCEPT`, :data:`HIDDEN_REJECT`) nothing is removed: ``(kbar, empty)``."""
+    import scipy.linalg as sla
+
+    A, B, C, D = kbar
+    n = A.shape[0]
+    none = (kbar, np.zeros(0, complex))
+    if n == 0:
+        return none
+    V, acc1, rej1 = _krylov_basis(A, B)
+    r = V.shape[1]
+    Q = np.hstack([V, sla.null_space(V.T)]) if r < n else V
+    At, Bt, Ct = Q.T @ A @ Q, Q.T @ B, C @ Q
+    A1, B1, C1 = At[:r, :r], Bt[:r], Ct[:, :r]
+    U, acc2, rej2 = _krylov_basis(A1.T, C1.T)
+    o = U.shape[1]
+    if o == n:
+        return none
+    if min(acc1, acc2) < HIDDEN_ACCEPT or max(rej1, rej2) > HIDDEN_REJECT:
+        return none
+    P = np.hstack([U, sla.null_space(U.T)]) if o < r else U
+    A1t = P.T @ A1 @ P
+    hidden = np.concatenate([np.linalg.eigvals(At[r:, r:]) if r < n else np.zeros(0, complex),
+                             np.linalg.eigvals(A1t[o:, o:]) if o < r else np.zeros(0, complex)])
+    return (A1t[:o, :o].copy(), (P.T @ B1)[:o].copy(), (C1 @ P)[:, :o].copy(), D.copy()), hidden.astype(complex)
 
 
 #: Points of the shared log grid on which crossovers and peaks are located before their refinement.
@@ -355,7 +433,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
                           rro.line_powers()[: fh.size], fh,
                           {"controller": type(controller).__name__,
                            "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}},
-                          lti.PointResponse(kbar, Ts=Ts), fpoint)
+                          lti.PointResponse(kbar, Ts=Ts), fpoint, *_minimal_part(kbar))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -929,9 +1007,13 @@ def _closed_loop_matrix(kbar: tuple, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
 
 
 def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
-    """Eigenvalues of every drive's closed loop (:func:`_closed_loop_matrix`), real arithmetic,
-    batched LAPACK per matrix: ``(n, states)``."""
-    return _eigvals_batch(_closed_loop_matrix(cd.kbar, Av, Bv, Cv, Ap, Bp, Cp))
+    """Eigenvalues of every drive's closed loop: those of the loop with the controller's minimal
+    part (:func:`_closed_loop_matrix` of ``cd.kmin``; real arithmetic, batched LAPACK per matrix)
+    and the controller's hidden modes ``cd.hidden`` (:func:`_minimal_part`): ``(n, states)``."""
+    if cd.kmin is None:  # a ControllerData made by hand
+        return _eigvals_batch(_closed_loop_matrix(cd.kbar, Av, Bv, Cv, Ap, Bp, Cp))
+    lam = _eigvals_batch(_closed_loop_matrix(cd.kmin, Av, Bv, Cv, Ap, Bp, Cp))
+    return np.concatenate([lam, np.broadcast_to(cd.hidden, (lam.shape[0], cd.hidden.size))], axis=1)
 
 
 _LAPACK: dict = {}

@@ -139,3 +139,79 @@ def test_histogram_with_an_infinite_gain_margin():
     r.data["stable"] = np.ones_like(r.data["stable"], dtype=bool)
     fig = r.fig_histogram()
     assert "GM = inf" in fig.axes[1].get_xlabel()
+
+
+def _shared_denominator_controller(coupling: float = 0.0):
+    """A composite ``e -> [u_v, u_m] = [N_v; N_m] / Y`` with one denominator (the SIMO data-driven
+    designs' form), realised output by output: Y twice, one copy not controllable from e. With
+    ``coupling``, one more mode at 0.7 whose input is ``coupling`` (a weakly controllable mode)."""
+    import control
+
+    from hddlib.hardware.baseline import baseline_controller
+
+    Ts = baseline_controller().Ts
+    Y = np.poly([0.95, 0.9 + 0.1j, 0.9 - 0.1j]).real
+    kv = pr._ss_mats(control.ss(control.tf(0.02 * np.poly([0.5, 0.2]), Y, Ts)))
+    km = pr._ss_mats(control.ss(control.tf(0.3 * np.poly([0.6, -0.3]), Y, Ts)))
+    n = kv[0].shape[0] + km[0].shape[0]
+    A = np.zeros((n + 1, n + 1))
+    A[:3, :3], A[3:n, 3:n], A[n, n] = kv[0], km[0], 0.7
+    B = np.concatenate([kv[1], km[1], [[coupling]]])
+    C = np.zeros((2, n + 1))
+    C[0, :3], C[1, 3:n], C[:, n] = kv[2][0], km[2][0], 1.0
+    D = np.array([[kv[3][0, 0]], [km[3][0, 0]]])
+    if not coupling:
+        A, B, C = A[:n, :n], B[:n], C[:, :n]
+    return (A, B, C, D), Ts
+
+
+def test_hidden_controller_modes_are_closed_loop_poles():
+    """The closed-loop poles from the controller's minimal part plus its hidden modes
+    (production._minimal_part) are those of the full composite loop: the same spectrum to the
+    eigenvalue solver's accuracy (a backward-stable QR: eps ||A_cl|| / separation), the same
+    response, and a minimal controller (the baseline) is left as it is."""
+    from hddlib import lti
+
+    kbar, Ts = _shared_denominator_controller()
+    kmin, hidden = pr._minimal_part(kbar)
+    assert kbar[0].shape[0] == 6 and kmin[0].shape[0] == 3  # Y twice; Y once
+    np.testing.assert_allclose(np.sort_complex(hidden), np.sort_complex(np.array([0.95, 0.9 + 0.1j, 0.9 - 0.1j])),
+                               atol=1e-9)
+    f = np.geomspace(1.0, 0.49 / Ts, 300)
+    H, Hm = lti.freqresp(kbar, f, Ts=Ts), lti.freqresp(kmin, f, Ts=Ts)
+    np.testing.assert_allclose(Hm, H, rtol=1e-10, atol=0)
+    lot = pr.draw_lot(0, 4, 2027)
+    cd = pr.prepare_controller()
+    (Av, Bv, Cv), (Ap, Bp, Cp) = (pr._effective_ss(lot[a], cd, a) for a in ("vcm", "pzt"))
+    full = np.linalg.eigvals(pr._closed_loop_matrix(kbar, Av, Bv, Cv, Ap, Bp, Cp))
+    red = np.linalg.eigvals(pr._closed_loop_matrix(kmin, Av, Bv, Cv, Ap, Bp, Cp))
+    red = np.concatenate([red, np.broadcast_to(hidden, (4, hidden.size))], axis=1)
+    for i in range(4):
+        d = np.abs(full[i][:, None] - red[i][None, :])
+        # every eigenvalue of the full loop has its partner in the reduced set and vice versa
+        tol = 1e-6 * np.abs(full[i]).max()
+        assert np.max(d.min(axis=1)) < tol and np.max(d.min(axis=0)) < tol
+        assert np.max(np.abs(full[i])) == pytest.approx(np.max(np.abs(red[i])), rel=1e-9)
+    # a minimal controller is not touched
+    kb, hid = pr._minimal_part(cd.kbar)
+    assert kb is cd.kbar and hid.size == 0
+    assert cd.kmin is cd.kbar and cd.hidden.size == 0
+
+
+def test_no_reduction_without_a_clear_rank_gap():
+    """A mode coupled at 1e-8 is accepted with a component far below HIDDEN_ACCEPT (the next
+    Krylov directions would carry its normalisation's rounding): no clear gap, nothing removed.
+    A mode coupled at 1e-11 alone is rejected at ~1e-13 <= HIDDEN_REJECT, the others accepted at
+    >= 0.3: removed, with the duplicate of Y."""
+    kbar, _ = _shared_denominator_controller(coupling=1e-11)
+    kmin, hidden = pr._minimal_part(kbar)
+    assert kmin[0].shape == (3, 3) and np.sort(hidden.real)[-1] == pytest.approx(0.95)
+    assert np.min(np.abs(hidden - 0.7)) < 1e-9
+    A, B, C, D = kbar
+    n = A.shape[0]
+    A2, B2, C2 = np.zeros((n + 1, n + 1)), np.zeros((n + 1, 1)), np.zeros((2, n + 1))
+    A2[:n, :n], A2[n, n], B2[:n], B2[n, 0], C2[:, :n], C2[:, n] = A, -0.4, B, 1e-8, C, 1.0
+    _, acc, _ = pr._krylov_basis(A2, B2)
+    assert acc < pr.HIDDEN_ACCEPT
+    kmin, hidden = pr._minimal_part((A2, B2, C2, D))
+    assert kmin[0] is A2 and hidden.size == 0
