@@ -424,12 +424,13 @@ _CSS = """
   max-width: 100%; display: flex; align-items: center; justify-content: flex-end; text-align: right; }
 .hdd-frame-widget .hdd-slider > .slider-container { flex: 1 1 10em; min-width: 8em; }
 .hdd-frame-widget .hdd-slider > select { flex: 1 1 10em; min-width: 8em; }
-.hdd-frame-widget .hdd-slider > .widget-readout { width: auto; max-width: 100%; overflow: visible;
-  white-space: nowrap; flex: 0 0 auto; text-align: left; }
+.hdd-frame-widget .hdd-slider > .widget-readout { width: auto; max-width: calc(100% - 12px); overflow: visible;
+  white-space: nowrap; flex: 0 1 auto; text-align: left; height: auto; line-height: 1.3; }
 @media (max-width: 640px) {
   .hdd-frame-widget .hdd-slider > .widget-label { width: 100% !important; justify-content: flex-start;
     text-align: left; min-height: 0; margin: 0 0 2px 0; }
   .hdd-frame-widget .hdd-slider > .slider-container { margin-left: 10px; }
+  .hdd-frame-widget .hdd-slider > .widget-readout { white-space: normal; }
 }
 """
 #: Widest readout class (em): a longer value wraps onto the next line instead.
@@ -443,7 +444,7 @@ def _readout_em(labels: Sequence[str]) -> int:
 
 def _style(widgets: Any) -> Any:
     """The invisible widget holding the CSS of a frame widget (see :data:`_CSS`)."""
-    rules = "".join(f".hdd-frame-widget .hdd-ro-{n} > .widget-readout {{ min-width: {n}em; }}\n"
+    rules = "".join(f".hdd-frame-widget .hdd-ro-{n} > .widget-readout {{ min-width: min({n}em, calc(100% - 12px)); }}\n"
                     for n in range(4, _MAX_READOUT_EM + 1))
     w = widgets.HTML(f"<style>{_CSS}{rules}</style>", layout=widgets.Layout(display="none"))
     w.add_class("hdd-frame-style")

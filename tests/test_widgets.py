@@ -319,7 +319,7 @@ def test_widget_carries_its_css_and_sizes_each_readout_to_its_longest_value():
     assert "hdd-slider" in s_a._dom_classes and "hdd-slider" in s_b._dom_classes
     # the readout holds the longest value: 34 characters -> 22 em; a short one keeps the default
     ro = {c for c in s_a._dom_classes if c.startswith("hdd-ro-")}
-    assert ro == {"hdd-ro-22"} and ".hdd-ro-22 > .widget-readout { min-width: 22em; }" in css
+    assert ro == {"hdd-ro-22"} and ".hdd-ro-22 > .widget-readout { min-width: min(22em, calc(100% - 12px)); }" in css
     assert "hdd-ro-4" in s_b._dom_classes
     # one label width for both sliders (tracks aligned), capped: the long label wraps within it
     assert s_a.style.description_width == s_b.style.description_width == "16.0em"
