@@ -64,7 +64,9 @@ def fig_yield(res: dict):
     use_style()
     names = [k for k in res if not k.startswith("_")]
     spec = res[names[0]].spec
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.9))
+    # 2 x 2 at the text column's width (7.5 in): the three histograms and the legend's panel
+    fig, grid = plt.subplots(2, 2, figsize=(7.5, 5.6))
+    axes = grid.flat[:3]
     for k in names:
         d = res[k].data
         pes = d["pes_3sigma_nm"][d["stable"]]
@@ -86,10 +88,11 @@ def fig_yield(res: dict):
     axes[2].set_xlabel("Phase margin [deg]")
     for ax in axes:
         ax.set_ylabel("Drives")
-    # one legend under the three panels: inside the PES panel it covered the tallest bars
+    # the legend in the fourth panel: inside the PES panel it covered the tallest bars
     h, lab = axes[0].get_legend_handles_labels()
-    fig.legend(h, lab, loc="lower center", ncol=2, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.13, 1, 1))
+    grid.flat[3].axis("off")
+    grid.flat[3].legend(h, lab, loc="center", fontsize=8, frameon=False)
+    fig.tight_layout()
     return fig
 
 
@@ -117,7 +120,7 @@ def fig_spec_sensitivity(res: dict, names=None):
     use_style()
     names = [k for k in res if not k.startswith("_")] if names is None else list(names)
     spec = res[names[0]].spec
-    fig, axes = plt.subplots(2, 3, figsize=(11, 6.0))
+    fig, axes = plt.subplots(3, 2, figsize=(7.5, 8.4))  # the text column's width
     now = {"gm_db": spec.gm_db, "pm_deg": spec.pm_deg, "max_s_db": spec.max_s_db,
            "pes_fraction": spec.max_pes_nm, "audio": 1.0}
     for ax, (p, (vals, lab, sc)) in zip(axes.flat, SPEC_RANGES.items()):
