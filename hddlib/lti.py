@@ -1820,105 +1820,113 @@ def frf_margins(freq_hz: Any, L: Any) -> Margins:
 # =============================================================================================
 # one model at many arbitrary points, many times (compiled: root finding over many loops)
 # =============================================================================================
-def _point_kernel():
-    """The compiled back substitution of :class:`PointResponse` (numba, made on first use; no
-    ``fastmath``: IEEE arithmetic in the written order)."""
-    fn = _POINT_KERNEL.get("fn")
-    if fn is not None:
-        return fn
-    from numba import njit
-
-    @njit(cache=True, nogil=True, error_model="numpy")
-    def tri(zr, zi, Tr, Ti, rr, ri, xr, xi):  # pragma: no cover - compiled
-        # x[:, j] = (z_j I - T)^-1 r[:, j], T upper triangular: back substitution, the points in
-        # the inner loops (each point's operations in the same order whatever the other points)
-        n, k = rr.shape
-        for i in range(n - 1, -1, -1):
+def _pr_tri(zr, zi, Tr, Ti, rr, ri, xr, xi):  # pragma: no cover - compiled by _point_kernel
+    # x[:, j] = (z_j I - T)^-1 r[:, j], T upper triangular: back substitution, the points in the
+    # inner loops (each point's operations in the same order whatever the other points)
+    n, k = rr.shape
+    for i in range(n - 1, -1, -1):
+        for j in range(k):
+            xr[i, j] = rr[i, j]
+            xi[i, j] = ri[i, j]
+        for m in range(i + 1, n):
+            tr, ti = Tr[i, m], Ti[i, m]
             for j in range(k):
-                xr[i, j] = rr[i, j]
-                xi[i, j] = ri[i, j]
-            for m in range(i + 1, n):
-                tr, ti = Tr[i, m], Ti[i, m]
-                for j in range(k):
-                    xr[i, j] += tr * xr[m, j] - ti * xi[m, j]
-                    xi[i, j] += tr * xi[m, j] + ti * xr[m, j]
-            for j in range(k):
-                dr, di = zr[j] - Tr[i, i], zi[j] - Ti[i, i]
-                m2 = dr * dr + di * di
-                ar, ai = xr[i, j], xi[i, j]
-                xr[i, j] = (ar * dr + ai * di) / m2
-                xi[i, j] = (ai * dr - ar * di) / m2
+                xr[i, j] += tr * xr[m, j] - ti * xi[m, j]
+                xi[i, j] += tr * xi[m, j] + ti * xr[m, j]
+        for j in range(k):
+            dr, di = zr[j] - Tr[i, i], zi[j] - Ti[i, i]
+            m2 = dr * dr + di * di
+            ar, ai = xr[i, j], xi[i, j]
+            xr[i, j] = (ar * dr + ai * di) / m2
+            xi[i, j] = (ai * dr - ar * di) / m2
 
-    @njit(cache=True, nogil=True, error_model="numpy")
-    def cmul(Mr, Mi, xr, xi, yr, yi):  # pragma: no cover - compiled
-        # y = M x (complex M, points in the inner loop, a fixed order per point)
-        p, n = Mr.shape
-        k = xr.shape[1]
+
+def _pr_cmul(Mr, Mi, xr, xi, yr, yi):  # pragma: no cover - compiled by _point_kernel
+    # y = M x (complex M, points in the inner loop, a fixed order per point)
+    p, n = Mr.shape
+    k = xr.shape[1]
+    for q in range(p):
+        for j in range(k):
+            yr[q, j] = 0.0
+            yi[q, j] = 0.0
+        for m in range(n):
+            a, b = Mr[q, m], Mi[q, m]
+            for j in range(k):
+                yr[q, j] += a * xr[m, j] - b * xi[m, j]
+                yi[q, j] += a * xi[m, j] + b * xr[m, j]
+
+
+def _pr_kernel(zr, zi, Tr, Ti, Qr, Qi, ur, ui, Ab, Bb, Vr, Vi, Cb, D, refine, outr, outi):  # pragma: no cover
+    # PointResponse at the points z: back substitution, `refine` refinement steps, output sum
+    tri, cmul = _PR_TRI, _PR_CMUL  # the compiled _pr_tri, _pr_cmul (globals, set by _point_kernel)
+    n = Tr.shape[0]
+    k = zr.shape[0]
+    p = D.shape[0]
+    rr, ri = np.empty((n, k)), np.empty((n, k))
+    yr, yi = np.empty((n, k)), np.empty((n, k))
+    for i in range(n):
+        for j in range(k):
+            rr[i, j] = ur[i]
+            ri[i, j] = ui[i]
+    tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
+    if refine == 0:  # H = D + (C Q) y
+        cmul(Vr, Vi, yr, yi, outr, outi)
         for q in range(p):
             for j in range(k):
-                yr[q, j] = 0.0
-                yi[q, j] = 0.0
-            for m in range(n):
-                a, b = Mr[q, m], Mi[q, m]
-                for j in range(k):
-                    yr[q, j] += a * xr[m, j] - b * xi[m, j]
-                    yi[q, j] += a * xi[m, j] + b * xr[m, j]
-
-    @njit(cache=True, nogil=True, error_model="numpy")
-    def kernel(zr, zi, Tr, Ti, Qr, Qi, ur, ui, Ab, Bb, Vr, Vi, Cb, D, refine, outr, outi):  # pragma: no cover
-        n = Tr.shape[0]
-        k = zr.shape[0]
-        p = D.shape[0]
-        rr, ri = np.empty((n, k)), np.empty((n, k))
-        yr, yi = np.empty((n, k)), np.empty((n, k))
+                outr[q, j] += D[q]
+        return
+    xr, xi = np.empty((n, k)), np.empty((n, k))
+    cmul(Qr, Qi, yr, yi, xr, xi)
+    Qhr, Qhi = Qr.T.copy(), -Qi.T
+    sr, si = np.empty((n, k)), np.empty((n, k))
+    for _ in range(refine):
+        # residual of the balanced system: s = B - (z x - A x), A real
         for i in range(n):
             for j in range(k):
-                rr[i, j] = ur[i]
-                ri[i, j] = ui[i]
-        tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
-        if refine == 0:  # H = D + (C Q) y
-            cmul(Vr, Vi, yr, yi, outr, outi)
-            for q in range(p):
-                for j in range(k):
-                    outr[q, j] += D[q]
-            return
-        xr, xi = np.empty((n, k)), np.empty((n, k))
-        cmul(Qr, Qi, yr, yi, xr, xi)
-        Qhr, Qhi = Qr.T.copy(), -Qi.T
-        sr, si = np.empty((n, k)), np.empty((n, k))
-        for _ in range(refine):
-            # residual of the balanced system: s = B - (z x - A x), A real
-            for i in range(n):
-                for j in range(k):
-                    sr[i, j] = Bb[i] - (zr[j] * xr[i, j] - zi[j] * xi[i, j])
-                    si[i, j] = -(zr[j] * xi[i, j] + zi[j] * xr[i, j])
-                for m in range(n):
-                    a = Ab[i, m]
-                    for j in range(k):
-                        sr[i, j] += a * xr[m, j]
-                        si[i, j] += a * xi[m, j]
-            cmul(Qhr, Qhi, sr, si, rr, ri)
-            tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
-            cmul(Qr, Qi, yr, yi, sr, si)
-            for i in range(n):
-                for j in range(k):
-                    xr[i, j] += sr[i, j]
-                    xi[i, j] += si[i, j]
-        for q in range(p):
-            for j in range(k):
-                outr[q, j] = D[q]
-                outi[q, j] = 0.0
+                sr[i, j] = Bb[i] - (zr[j] * xr[i, j] - zi[j] * xi[i, j])
+                si[i, j] = -(zr[j] * xi[i, j] + zi[j] * xr[i, j])
             for m in range(n):
-                c = Cb[q, m]
+                a = Ab[i, m]
                 for j in range(k):
-                    outr[q, j] += c * xr[m, j]
-                    outi[q, j] += c * xi[m, j]
+                    sr[i, j] += a * xr[m, j]
+                    si[i, j] += a * xi[m, j]
+        cmul(Qhr, Qhi, sr, si, rr, ri)
+        tri(zr, zi, Tr, Ti, rr, ri, yr, yi)
+        cmul(Qr, Qi, yr, yi, sr, si)
+        for i in range(n):
+            for j in range(k):
+                xr[i, j] += sr[i, j]
+                xi[i, j] += si[i, j]
+    for q in range(p):
+        for j in range(k):
+            outr[q, j] = D[q]
+            outi[q, j] = 0.0
+        for m in range(n):
+            c = Cb[q, m]
+            for j in range(k):
+                outr[q, j] += c * xr[m, j]
+                outi[q, j] += c * xi[m, j]
 
-    _POINT_KERNEL["fn"] = kernel
-    return kernel
+
+_PR_JIT: dict = {}
+_PR_TRI = _PR_CMUL = None
 
 
-_POINT_KERNEL: dict = {}
+def _point_kernel():
+    """The compiled :func:`_pr_kernel` of :class:`PointResponse` (numba, compiled on first use and
+    cached on disk: module-level functions, so every process reuses one compilation; no
+    ``fastmath``: IEEE arithmetic in the written order)."""
+    global _PR_TRI, _PR_CMUL
+    if "kernel" not in _PR_JIT:
+        from numba import njit
+
+        opts = {"cache": True, "nogil": True, "error_model": "numpy"}
+        _PR_TRI = njit(**opts)(_pr_tri)
+        _PR_CMUL = njit(**opts)(_pr_cmul)
+        _PR_JIT["kernel"] = njit(**opts)(_pr_kernel)
+    return _PR_JIT["kernel"]
+
+
 
 
 class PointResponse:
