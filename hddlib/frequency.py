@@ -214,10 +214,17 @@ class FRFData:
         return 1 if self.response.ndim == 1 else self.response.shape[0]
 
     def unit(self, i: int) -> FRFData:
-        """The ``i``-th unit of a population as single-unit ``FRFData``."""
+        """The ``i``-th unit of a population as single-unit ``FRFData``.
+
+        ``i`` is an integer in ``0 .. n_units - 1`` (``TypeError`` for another type, ``IndexError``
+        out of range: a negative index would silently name another unit in ``meta["unit"]``)."""
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"i must be an integer unit index, got {i!r} ({type(i).__name__})")
+        if not 0 <= int(i) < self.n_units:
+            raise IndexError(f"unit index i={int(i)} out of range: this FRFData holds {self.n_units} unit(s), "
+                             f"0 .. {self.n_units - 1}")
+        i = int(i)
         if self.response.ndim == 1:
-            if i != 0:
-                raise IndexError("single-unit FRFData has only unit 0")
             return self
         coh = None if self.coherence is None else self.coherence[i]
         return FRFData(self.freq_hz, self.response[i], self.Ts, coh, dict(self.meta, unit=i))

@@ -58,8 +58,42 @@ _MAGIC = "hddlib FRF v1"
 #: Header keys of the CSV layout (lower case) and how messages spell them.
 _KEYS = {"ts": "Ts", "units": "units", "format": "format", "meta": "meta"}
 _KEY_RE = re.compile(r"^\s*#+\s*(ts|units|format|meta)\s*=(.*)$", re.IGNORECASE | re.DOTALL)
+_NEAR_KEY_RE = re.compile(r"^\s*#+\s*(ts|units|format|meta)\s*:", re.IGNORECASE)
 #: meta entries that the file layout carries itself (not written to the ``meta`` line).
 _OWN_META = ("units", "unit_names", "source")
+
+
+def _path(path: Any, name: str = "path") -> Path:
+    """``path`` as a :class:`~pathlib.Path`; ``TypeError`` naming the argument for anything else."""
+    if isinstance(path, (bool, np.bool_)) or not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"{name} must be a file path (str or os.PathLike), got {describe(path)}")
+    if not os.fspath(path):
+        raise ValueError(f"{name} is an empty string; give a file name")
+    return Path(path)
+
+
+def _atomic_write(path: Path, write) -> None:
+    """``write(tmp_path)`` into a temporary file beside ``path``, then :func:`os.replace` it onto
+    ``path``: a reader (or a later run) sees the previous file or the new one, never part of one.
+    The temporary file is removed if ``write`` fails (or is interrupted)."""
+    import tempfile
+
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a directory; give a file name for the output")
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.partial-")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as open() would create it (mkstemp makes it 0600)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def _key_line(line: str) -> tuple[str, str] | None:
@@ -76,6 +110,9 @@ def _one_line(s: str) -> bool:
 def _names(frf: FRFData, unit_names) -> list[str]:
     n = frf.n_units
     names = unit_names if unit_names is not None else frf.meta.get("unit_names")
+    if isinstance(names, (str, bytes)):
+        raise TypeError(f"unit_names must be a list of names (one per unit), got the string {names!r}; for one "
+                        f"unit pass [{names!r}]")
     if names is None:
         names = [f"unit{i}" for i in range(n)]
     names = [str(s) for s in names]
@@ -121,14 +158,14 @@ def _extra_meta(meta: dict, stacklevel: int = 3) -> dict:
         if not isinstance(k, str):
             dropped.append(k)
             continue
-        try:
-            keep[k] = json.loads(json.dumps(v, default=_json_default))
+        try:  # strict JSON: NaN and infinities are no JSON numbers (json.dumps would write bare NaN)
+            keep[k] = json.loads(json.dumps(v, default=_json_default, allow_nan=False))
         except (TypeError, ValueError):
             dropped.append(k)
     if dropped:
         warnings.warn(f"meta entries {dropped!r} are not written to the file: a file keeps only values JSON can "
-                      "hold (numbers, strings, booleans, None, lists, dicts with string keys, numpy arrays); "
-                      "convert them (e.g. str(value)) to keep them", UserWarning, stacklevel=stacklevel)
+                      "hold (finite numbers, strings, booleans, None, lists, dicts with string keys, numpy "
+                      "arrays; no NaN or infinity); convert them (e.g. str(value)) to keep them", UserWarning, stacklevel=stacklevel)
     return keep
 
 
@@ -222,8 +259,11 @@ def write_csv(path, frf: FRFData, fmt: str = "reim", units: str | None = None, u
     ``unit_names``, ``source``) as the JSON ``meta`` line (a value JSON cannot hold is left out
     with a ``UserWarning``). ``comment`` is one line of free text, written as ``# <comment>``,
     or as ``# note: <comment>`` if it would otherwise read as a header key line (e.g.
-    ``"Ts = 2e-05 s on the old rig"``). Raises ``ValueError`` for an unknown ``fmt``, a missing
-    ``Ts``, a comment or units of more than one line, or bad unit names.
+    ``"Ts = 2e-05 s on the old rig"``). The file is written to a temporary file beside ``path``
+    and moved into place when complete (a failed or interrupted write leaves the previous file).
+    Raises ``ValueError`` for an unknown ``fmt``, a missing ``Ts``, a comment or units of more
+    than one line, or bad unit names; ``TypeError`` for a ``path`` that is no file path or
+    ``unit_names`` given as one string.
     """
     frf = _check_frf(frf)
     if fmt not in ("reim", "magphase"):
@@ -251,18 +291,22 @@ def write_csv(path, frf: FRFData, fmt: str = "reim", units: str | None = None, u
         if C is not None:
             cols.append(f"{nm}_coh")
             data.append(C[i])
-    path = Path(path)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        fh.write(f"# {_MAGIC}\n# Ts = {frf.Ts:.17g} s\n# units = {units}\n# format = {fmt}\n")
-        if extra:
-            fh.write(f"# meta = {json.dumps(extra)}\n")
-        if comment:
-            line = f"# {comment}"
-            fh.write((f"# note: {comment}" if _key_line(line) else line) + "\n")
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for row in np.column_stack(data):
-            w.writerow([f"{v:.17g}" for v in row])
+    path = _path(path)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            fh.write(f"# {_MAGIC}\n# Ts = {frf.Ts:.17g} s\n# units = {units}\n# format = {fmt}\n")
+            if extra:
+                fh.write(f"# meta = {json.dumps(extra, allow_nan=False)}\n")
+            if comment:
+                line = f"# {comment}"
+                fh.write((f"# note: {comment}" if _key_line(line) else line) + "\n")
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in np.column_stack(data):
+                w.writerow([f"{v:.17g}" for v in row])
+
+    _atomic_write(path, write)  # an interrupted or failed write leaves the previous file, never half a file
     return path
 
 
@@ -290,8 +334,18 @@ def _csv_cells(line: str, line_no: int, source: str) -> list[str]:
 
 def _columns(cols: list[str], source: str) -> tuple[list[str], list[str], list[int], list[int | None]]:
     """Unit names, kinds, first-column index and coherence-column index (or None) per unit."""
+    if len(cols) == 1:
+        for sep, what in (("\t", "tab"), (";", "semicolon")):
+            if sep in cols[0] and cols[0].split(sep)[0].strip().lower() == "frequency_hz":
+                raise ValueError(f"{source}: the column header is {what}-separated ({cols[0]!r}); the layout is "
+                                 "comma-separated: save the file as CSV with commas (or re-write it with write_csv)")
     if cols[0].lower() != "frequency_hz":
         raise ValueError(f"{source}: the first column must be 'frequency_hz' (Hz), got {cols[0]!r}")
+    empty = [j for j, c in enumerate(cols) if not c]
+    if empty:
+        raise ValueError(f"{source}: column {empty[0] + 1} of the column header has no name"
+                         f"{' (a trailing comma?)' if empty == [len(cols) - 1] else ''}; every column needs a name "
+                         "(frequency_hz, then <name>_re,<name>_im or <name>_mag_db,<name>_phase_deg per unit)")
     rest = cols[1:]
     if len(rest) < 2:
         raise ValueError(f"{source}: after frequency_hz expect two columns per unit, got {len(rest)}")
@@ -300,9 +354,11 @@ def _columns(cols: list[str], source: str) -> tuple[list[str], list[str], list[i
     while i < len(rest):
         a = rest[i]
         b = rest[i + 1] if i + 1 < len(rest) else None
-        if a.endswith("_re") and b == a[:-3] + "_im":
+        al, bl = a.lower(), (b or "").lower()  # the suffixes in any case, as frequency_hz (FREQUENCY_HZ, A_RE)
+        if al.endswith("_re") and b is not None and b[:-3] == a[:-3] and bl.endswith("_im") and len(b) == len(a):
             nm, kind = a[:-3], "reim"
-        elif a.endswith("_mag_db") and b == a[:-7] + "_phase_deg":
+        elif (al.endswith("_mag_db") and b is not None and b[:-10] == a[:-7] and bl.endswith("_phase_deg")
+              and len(b) == len(a) + 3):
             nm, kind = a[:-7], "magphase"
         else:
             raise ValueError(f"{source}: columns {a!r}, {b!r} do not pair as <name>_re,<name>_im or "
@@ -313,7 +369,7 @@ def _columns(cols: list[str], source: str) -> tuple[list[str], list[str], list[i
         kinds.append(kind)
         first.append(1 + i)
         i += 2
-        if i < len(rest) and rest[i] == nm + "_coh":
+        if i < len(rest) and rest[i][:-4] == nm and rest[i][-4:].lower() == "_coh":
             coh.append(1 + i)
             i += 1
         else:
@@ -341,7 +397,7 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
     ``<name>_coh``), no data rows, a row with the wrong number of cells, unreadable or
     non-finite numbers, and every check of :func:`validate_frf`.
     """
-    path = Path(path)
+    path = _path(path)
     src = os.fspath(path)
     raw = path.read_bytes()
     try:
@@ -351,6 +407,7 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
                          "UTF-8 (e.g. 'CSV UTF-8' in a spreadsheet program)") from None
     keys: dict[str, tuple[str, int]] = {}
     col_no, cols, rows = None, None, []
+    near: list[tuple[int, str]] = []  # comment lines like a key line, with a colon for the equals sign
     for no, ln in enumerate(text.splitlines(), 1):
         s = ln.strip()
         if not s:
@@ -358,6 +415,9 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
         if s.startswith("#"):
             kv = _key_line(ln)
             if kv is None:
+                m = _NEAR_KEY_RE.match(ln)
+                if m and col_no is None:
+                    near.append((no, m.group(1)))
                 continue  # a free comment
             k, v = kv
             if col_no is not None:
@@ -376,6 +436,11 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
         else:
             rows.append((no, cells))
     Ts_file = _header_Ts(*keys["ts"], src) if "ts" in keys else None
+    if Ts_file is None and Ts is None and cols is not None:
+        hint = next((f" (line {no} '{k}: ...' is read as a free comment: a key line is '# Ts = <seconds> s')"
+                     for no, k in near if k.lower() == "ts"), "")
+        raise ValueError(f"{src}: no sampling time stated{hint}; give Ts (s) in the file header ('# Ts = 2.5e-05 s') "
+                         "or as Ts=")
     if Ts is not None and Ts_file is not None:
         if not np.isclose(check_Ts(Ts), Ts_file, rtol=1e-9, atol=0):
             raise ValueError(f"{src}: Ts={Ts!r} s given, but the file states Ts = {Ts_file!r} s; pass the right one")
@@ -398,6 +463,7 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
         if not isinstance(meta, dict):
             raise ValueError(f"{src}: the header line {no} 'meta = ...' must be a JSON object {{...}}, got "
                              f"{type(meta).__name__}")
+        _check_own_meta(meta, f"{src}: the header line {no} 'meta = ...'")
     if not rows:
         raise ValueError(f"{src}: no data rows after the column header (line {col_no}); add one line per "
                          "frequency")
@@ -408,7 +474,7 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
             raise ValueError(f"{src}: line {no} has {len(cells)} cells, the column header (line {col_no}) "
                              f"{n_col}; every data line needs one number per column")
         try:
-            vals.append([float(c) for c in cells])
+            vals.append([_number(c) for c in cells])
         except ValueError:
             j = next(j for j, c in enumerate(cells) if not _is_float(c))
             raise ValueError(f"{src}: line {no}, column {cols[j]!r}: cannot read {cells[j]!r} as a number; every "
@@ -440,12 +506,29 @@ def read_csv(path, Ts: float | None = None) -> FRFData:
                         coherence=coh)
 
 
+def _number(s: str) -> float:
+    """A CSV cell as a float: Python's float syntax without digit-group underscores (``1_0`` is not
+    10 in a CSV file: a spreadsheet never writes it)."""
+    if "_" in s:
+        raise ValueError(s)
+    return float(s)
+
+
 def _is_float(s: str) -> bool:
     try:
-        float(s)
+        _number(s)
     except ValueError:
         return False
     return True
+
+
+def _check_own_meta(meta: dict, where: str) -> None:
+    """The keys a file layout carries itself must not come again in its JSON metadata: which
+    of two ``units`` is right cannot be told (the reader would drop one silently)."""
+    own = [k for k in _OWN_META if k in meta]
+    if own:
+        raise ValueError(f"{where} holds {own}, which the file carries itself (the units and unit-name "
+                         "entries, the file name as source); remove them from the metadata")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -457,7 +540,9 @@ def write_mat(path, frf: FRFData, units: str | None = None, unit_names=None) -> 
     Variables: ``freq_hz`` (1 x F, Hz), ``response`` (n_units x F, complex), ``Ts`` (s),
     ``units`` (string), ``unit_names`` (cell array of strings), and when present ``coherence``
     (n_units x F) and ``meta_json`` (the other entries of ``frf.meta`` as a JSON string; a
-    value JSON cannot hold is left out with a ``UserWarning``).
+    value JSON cannot hold is left out with a ``UserWarning``). ``.mat`` is appended to a
+    ``path`` without it (as ``scipy.io.savemat`` does) and the path written is returned; the file
+    is written beside it first and moved into place when complete.
     """
     import scipy.io
 
@@ -470,9 +555,12 @@ def write_mat(path, frf: FRFData, units: str | None = None, unit_names=None) -> 
     if frf.coherence is not None:
         var["coherence"] = np.atleast_2d(frf.coherence)
     if extra:
-        var["meta_json"] = json.dumps(extra)
-    scipy.io.savemat(path, var, do_compression=True)
-    return Path(path)
+        var["meta_json"] = json.dumps(extra, allow_nan=False)
+    path = _path(path)
+    if path.suffix.lower() != ".mat":  # as scipy.io.savemat(appendmat=True) names the file
+        path = path.with_name(path.name + ".mat")
+    _atomic_write(path, lambda tmp: scipy.io.savemat(tmp, var, do_compression=True, appendmat=False))
+    return path
 
 
 def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_key: str = "response",
@@ -489,12 +577,20 @@ def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_
     zero. Pass ``real_ok=True`` only if the response really is real.
 
     Raises ``ValueError`` for a file that is not a ``.mat`` file, missing variables, a ``Ts``
-    of several values, a real response without ``real_ok``, a frequency matrix, and every
-    check of :func:`validate_frf`.
+    of several values, not a number (text) or not positive and finite, ``units`` that is not
+    one string, ``meta_json`` holding ``units``/``unit_names``/``source`` (the file's own
+    variables), a real response without ``real_ok``, a frequency matrix, and every check of
+    :func:`validate_frf`; ``TypeError`` for a ``real_ok`` that is not a bool or a key that is
+    not a str.
     """
     import scipy.io
 
-    src = os.fspath(path)
+    src = os.fspath(_path(path))
+    if not isinstance(real_ok, (bool, np.bool_)):
+        raise TypeError(f"real_ok must be True or False, got {describe(real_ok)}")
+    for kn, kv in (("freq_key", freq_key), ("response_key", response_key), ("Ts_key", Ts_key)):
+        if not isinstance(kv, str):
+            raise TypeError(f"{kn} must be the name of a variable in the file (a str), got {describe(kv)}")
     try:
         m = scipy.io.loadmat(path, squeeze_me=True)
     except NotImplementedError:
@@ -528,17 +624,24 @@ def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_
         if v.size != 1:
             raise ValueError(f"{src}: {Ts_key!r} has {v.size} values (shape {v.shape}); store one sampling time "
                              "in seconds")
-        try:
-            Ts_file = float(v.reshape(()))
-        except (TypeError, ValueError):
+        if v.dtype.kind not in "iuf":
             raise ValueError(f"{src}: {Ts_key!r} is not a number ({describe(v.reshape(()).item())}); store "
-                             "the sampling time in seconds") from None
+                             "the sampling time in seconds as a number")
+        Ts_file = float(v.reshape(()))
+        if not (np.isfinite(Ts_file) and Ts_file > 0):
+            raise ValueError(f"{src}: {Ts_key!r} = {Ts_file!r}: the sampling time must be a positive, finite "
+                             "number of seconds")
     if Ts is not None and Ts_file is not None and not np.isclose(check_Ts(Ts), Ts_file, rtol=1e-9, atol=0):
         raise ValueError(f"{src}: Ts={Ts!r} s given, but the file states {Ts_key} = {Ts_file!r} s")
     names = m.get("unit_names")
     if names is not None:
         names = [str(s) for s in np.atleast_1d(names)]
-    units = str(m["units"]) if "units" in m and np.size(m["units"]) else ""
+    units = ""
+    if "units" in m and np.size(m["units"]):
+        u = np.asarray(m["units"])
+        if u.dtype.kind not in "US" or u.size != 1:
+            raise ValueError(f"{src}: 'units' must be one string (e.g. 'nm/V'), got {describe(m['units'])}")
+        units = str(u.reshape(()))
     coh = None
     if "coherence" in m:
         coh = np.atleast_1d(np.asarray(m["coherence"]))
@@ -556,6 +659,7 @@ def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_
             raise ValueError(f"{src}: 'meta_json' is not valid JSON ({e})") from None
         if not isinstance(meta, dict):
             raise ValueError(f"{src}: 'meta_json' must hold a JSON object {{...}}, got {type(meta).__name__}")
+        _check_own_meta(meta, f"{src}: 'meta_json'")
     return validate_frf(f, r, Ts if Ts is not None else Ts_file, src, names, units, meta=meta, coherence=coh)
 
 
@@ -580,13 +684,14 @@ def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:
     (continuous time, python-control's default when no ``dt`` is given) is refused, alone, with
     ``Ts`` or beside sampled FRDs: build the FRD of a measurement with its sampling time,
     ``control.FrequencyResponseData(response, omega, dt=Ts)``. Raises ``TypeError`` for other
-    objects and ``ValueError`` for differing grids or sampling times, a continuous FRD, a MIMO
+    objects (and a ``units`` that is not a str) and ``ValueError`` for differing grids or sampling times, no
+    sampling time at all, a continuous FRD, a MIMO
     FRD, and every check of :func:`validate_frf`.
     """
     items = list(frd) if isinstance(frd, (list, tuple)) else [frd]
     if not items:
         raise ValueError("frd is empty")
-    R, names, w0, dts, cont = [], [], None, {}, []
+    R, names, w0, dts, cont, unstated = [], [], None, {}, [], []
     label = (lambda j: f"frd[{j}]") if isinstance(frd, (list, tuple)) else (lambda j: "frd")
     for j, d in enumerate(items):
         if not isinstance(d, control.FrequencyResponseData):
@@ -604,6 +709,7 @@ def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:
             R.append(H[o, 0])
             names.append(d.name if H.shape[0] == 1 else f"{d.name}_{o}")
         if d.dt is None or d.dt is True:
+            unstated.append(j)
             continue  # no sampling time stated
         if d.dt is False or d.dt == 0:
             cont.append(j)
@@ -619,10 +725,21 @@ def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:
         raise ValueError(f"{label(cont[0])} is continuous-time (dt=0, python-control's default when no dt is "
                          f"given), not a sampled measurement{given}; {fix}")
     if len(dts) > 1:
-        raise ValueError(f"the FRDs have different sampling times {sorted(dts)}")
+        (T0, j0), (T1, j1) = list(dts.items())[:2]
+        raise ValueError(f"{label(j0)} has dt={T0!r} s but {label(j1)} dt={T1!r} s: the units of one population "
+                         "share one sampling time; resample or measure them at one Ts")
     Ts_frd = next(iter(dts)) if dts else None
+    if Ts_frd is None and Ts is None:
+        raise ValueError(f"{label(unstated[0])} states no sampling time (dt={items[unstated[0]].dt!r}); pass "
+                         f"Ts= (s), or {fix}")
     if Ts is not None and Ts_frd is not None and not np.isclose(check_Ts(Ts), Ts_frd, rtol=1e-9, atol=0):
         raise ValueError(f"Ts={Ts!r} s given, but the FRD has dt={Ts_frd!r} s")
     if len(set(names)) != len(names):
         names = [f"unit{i}" for i in range(len(names))]
-    return validate_frf(w0 / (2 * np.pi), np.array(R), Ts if Ts is not None else Ts_frd, "frd", names, units)
+    if not isinstance(units, str):
+        raise TypeError(f"units must be a str (e.g. 'nm/V'), got {describe(units)}")
+    R = np.array(R)
+    if w0.ndim == 1 and w0.size > 1 and np.all(np.isfinite(w0)) and np.unique(w0).size == w0.size:
+        o = np.argsort(w0, kind="stable")  # an FRD may hold its lines in any order: keep each with its value
+        w0, R = w0[o], R[:, o]
+    return validate_frf(w0 / (2 * np.pi), R, Ts if Ts is not None else Ts_frd, "frd", names, units)
