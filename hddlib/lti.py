@@ -186,6 +186,8 @@ def _real_matrix(x: Any, name: str) -> np.ndarray:
 def _check_Ts_arg(Ts: Any, zero_ok: bool) -> float | None:
     if Ts is None:
         return None
+    if isinstance(Ts, np.ndarray) and Ts.ndim == 0 and Ts.dtype.kind in "iuf":
+        Ts = Ts.item()  # a 0-d array, as hddlib.validation.check_Ts accepts
     if isinstance(Ts, (bool, np.bool_)) or not isinstance(Ts, numbers.Real):
         raise TypeError(f"Ts must be a sampling time in seconds (a real number), got {describe(Ts)}")
     T = float(Ts)
@@ -350,6 +352,14 @@ def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = N
         f"{name} must be a python-control StateSpace/TransferFunction, a tuple (A, B, C, D) with Ts, "
         f"or a pair (num, den) of z^-1 coefficient arrays with Ts; got {describe(sys)}"
     )
+
+
+def _nonempty(s: _Sys, name: str) -> _Sys:
+    """``s`` unless it has no input or no output (nothing to evaluate or certify)."""
+    if s.D.shape[0] == 0 or s.D.shape[1] == 0:
+        raise ValueError(f"{name} has {s.D.shape[0]} output(s) and {s.D.shape[1]} input(s): an empty system has no "
+                         "response, peak or margin; pass a system with at least one input and one output")
+    return s
 
 
 def _freqs(freq_hz: Any, dt: float, name: str = "freq_hz") -> np.ndarray:
@@ -673,7 +683,8 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
         ``sys`` is not one of the accepted descriptions, a tuple comes without ``Ts``, complex
         or non-numeric coefficients, non-numeric frequencies.
     ValueError
-        Inconsistent shapes, non-finite coefficients, an improper transfer function, negative or
+        Inconsistent shapes, a system without inputs or outputs (also in :func:`peak_gain`),
+        non-finite coefficients, an improper transfer function, negative or
         non-finite frequencies, a frequency above Nyquist, ``Ts`` disagreeing with ``sys.dt``,
         or a frequency **at a pole**: an eigenvalue of ``A`` to working accuracy (state space,
         uncontrollable and unobservable modes included; the test of :data:`POLE_RTOL`, which also
@@ -705,7 +716,7 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     >>> float(H[0].real)
     2.0
     """
-    s = _parse(sys, Ts)
+    s = _nonempty(_parse(sys, Ts), "sys")
     out = _response(s, _freqs(freq_hz, s.dt))
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
@@ -713,9 +724,35 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
 def zinv_powers(freq_hz: Any, Ts: float, n: int) -> np.ndarray:
     """``(n_freq, n)`` matrix of ``z^-k``, ``k = 0 .. n-1``, at ``z = exp(j 2 pi f Ts)``, by integer
     powers of ``z^-1`` (the monomial basis of a linear parameterisation, and the arithmetic of
-    ``polyval_zinv(..., method="powers")``)."""
-    zinv = np.exp(-2j * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float)) * Ts)
+    ``polyval_zinv(..., method="powers")``). ``ValueError``/``TypeError`` for a ``Ts`` that is not
+    a positive finite number, non-numeric or non-finite frequencies, or an ``n`` that is not an
+    integer ``>= 1``."""
+    Ts = _poly_Ts(Ts)
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (numbers.Integral, float)) or int(n) != n or n < 1:
+        raise ValueError(f"n must be an integer >= 1 (the number of powers z^0 .. z^-(n-1)), got {n!r}")
+    zinv = np.exp(-2j * np.pi * _poly_freqs(freq_hz) * Ts)
     return zinv[:, None] ** np.arange(int(n))[None, :]
+
+
+def _poly_Ts(Ts: Any) -> float:
+    """The sampling time of a polynomial in ``z^-1``: a positive, finite number of seconds."""
+    T = _check_Ts_arg(Ts, zero_ok=False)
+    if T is None:
+        raise TypeError("Ts must be a sampling time in seconds (a real number > 0), got None")
+    return T
+
+
+def _poly_freqs(freq_hz: Any) -> np.ndarray:
+    """Frequencies (Hz) of a polynomial evaluation: numeric and finite (O(F), no sorting)."""
+    if isinstance(freq_hz, (str, bytes, dict, set)) or freq_hz is None:
+        raise TypeError(f"freq_hz must be an array of frequencies in Hz, got {describe(freq_hz)}")
+    f = np.asarray(freq_hz)
+    if f.dtype.kind not in "iuf":
+        raise TypeError(f"freq_hz must be real frequencies in Hz, got dtype {f.dtype}")
+    f = np.atleast_1d(f.astype(float))
+    if not np.all(np.isfinite(f)):
+        raise ValueError("freq_hz contains non-finite values (NaN/inf); pass finite frequencies in Hz")
+    return f
 
 
 def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> np.ndarray:
@@ -754,7 +791,10 @@ def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> 
     Raises
     ------
     ValueError
-        ``coef`` is empty or a scalar, or an unknown ``method``.
+        ``coef`` is empty or a scalar or holds NaN/inf, an unknown ``method``, a ``Ts`` that is
+        not positive and finite, non-finite frequencies.
+    TypeError
+        Non-numeric ``coef``, ``freq_hz`` or ``Ts``.
 
     Notes
     -----
@@ -771,11 +811,16 @@ def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> 
     c = np.asarray(coef)
     if c.ndim == 0 or c.shape[-1] == 0:
         raise ValueError(f"coef must hold at least one coefficient along its last axis, got shape {c.shape}")
+    if c.dtype.kind not in "iufc":
+        raise TypeError(f"coef must be real or complex numbers, got dtype {c.dtype}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError("coef contains non-finite values (NaN/inf): the polynomial is not usable")
+    Ts = _poly_Ts(Ts)
     if method == "powers":
         return c @ zinv_powers(freq_hz, Ts, c.shape[-1]).T
     if method != "horner":
         raise ValueError(f"method must be 'horner' or 'powers', got {method!r}")
-    zi = np.exp(-2j * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float)) * Ts)
+    zi = np.exp(-2j * np.pi * _poly_freqs(freq_hz) * Ts)
     if c.ndim == 1:
         return np.polyval(c[::-1], zi)
     y = np.zeros(c.shape[:-1] + zi.shape, dtype=complex)
@@ -1408,7 +1453,7 @@ def peak_gain(sys: Any, tol: float = 1e-8, Ts: float | None = None, *,
     >>> round(pk.value, 9), pk.freq_hz
     (10.0, 500.0)
     """
-    s = _parse(sys, Ts)
+    s = _nonempty(_parse(sys, Ts), "sys")
     tol = _check_tol(tol)
     if not isinstance(stable_only, (bool, np.bool_)):
         raise TypeError(f"stable_only must be True or False, got {describe(stable_only)}")
