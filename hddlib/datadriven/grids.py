@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..frequency import check_grid, check_Ts
-from ..validation import check_complex_array, check_real
+from ..validation import check_complex_array, check_int, check_positive, check_real
 
 __all__ = ["DataSupportWarning", "DataSupportError", "DataSupport", "check_data_support", "nyquist_lines",
            "dense_lines", "append_stability_lines", "NyquistOnLines", "nyquist_on_lines", "controller_poles_outside",
@@ -102,12 +102,16 @@ def nyquist_lines(f_last: float, Ts: float, top: float = NYQUIST_TOP, n: int | N
 
     ``n`` lines (default: the gap divided into steps of at most 1 % of Nyquist, at least 3),
     linearly spaced, the last one at ``top / (2 Ts)``. Raises ``ValueError`` for ``top`` outside
-    ``(0, 1)`` or ``f_last`` at or above it.
+    ``(0, 1)``, a non-finite or negative ``f_last`` or one at or above ``top / (2 Ts)``, or an
+    ``n`` that is not an integer ``>= 1`` (``TypeError`` for non-numbers).
     """
     Ts = check_Ts(Ts)
     nyq = 0.5 / Ts
+    top = check_real(top, "top (a fraction of Nyquist)")
     if not 0 < top < 1:
         raise ValueError(f"top must be a fraction of Nyquist in (0, 1), got {top!r}")
+    f_last = check_real(f_last, "f_last", lo=0.0, unit="Hz")
+    n = check_int(n, "n", min_value=1, none_ok=True)
     f_top = top * nyq
     if not f_last < f_top:
         raise ValueError(f"f_last={f_last!r} Hz is already at or above {f_top:.6g} Hz")
@@ -118,15 +122,36 @@ def nyquist_lines(f_last: float, Ts: float, top: float = NYQUIST_TOP, n: int | N
 
 def dense_lines(ranges, step_hz: float | None = None, n: int = 8) -> np.ndarray:
     """Lines inside each ``(f_lo, f_hi, ...)`` range (endpoints excluded): ``n`` per range, or a
-    spacing of ``step_hz``. Returns the sorted union."""
-    out = []
-    for r in ranges:
-        lo, hi = float(r[0]), float(r[1])
+    spacing of ``step_hz``. Returns the sorted union. A range with ``f_hi <= f_lo`` holds no line
+    (none is added for it).
+
+    Raises ``ValueError`` for a range whose ends are not finite numbers ``>= 0`` Hz, ``step_hz``
+    not positive and finite, ``n`` not an integer ``>= 1``, or more than :data:`MAX_DENSE_LINES`
+    lines in all (a step far too small for its range); ``TypeError`` for non-numbers."""
+    n = check_int(n, "n", min_value=1)
+    step = check_positive(step_hz, "step_hz", "Hz", none_ok=True)
+    out, total = [], 0
+    for i, r in enumerate(ranges):
+        try:
+            lo_, hi_ = r[0], r[1]
+        except (TypeError, IndexError, KeyError):
+            raise TypeError(f"ranges[{i}] must be a (f_lo, f_hi, ...) pair in Hz, got {r!r}") from None
+        lo = check_real(lo_, f"ranges[{i}][0] (f_lo)", lo=0.0, unit="Hz")
+        hi = check_real(hi_, f"ranges[{i}][1] (f_hi)", lo=0.0, unit="Hz")
         if not hi > lo:
             continue
-        k = int(n) if step_hz is None else max(1, int(np.ceil((hi - lo) / float(step_hz))) - 1)
+        k = n if step is None else max(1, int(np.ceil((hi - lo) / step)) - 1)
+        total += k
+        if total > MAX_DENSE_LINES:
+            raise ValueError(f"dense_lines would make more than {MAX_DENSE_LINES} lines (step_hz={step_hz!r} across "
+                             f"{hi - lo:.6g} Hz in ranges[{i}]); use a larger step_hz")
         out.append(np.linspace(lo, hi, k + 2)[1:-1])
     return np.unique(np.concatenate(out)) if out else np.zeros(0)
+
+
+#: The most lines :func:`dense_lines` makes in one call (a measurement of a million lines is no
+#: realistic experiment; a tiny ``step_hz`` would otherwise exhaust the memory).
+MAX_DENSE_LINES = 1_000_000
 
 
 def _merge(ranges):
@@ -171,11 +196,12 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
     Raises
     ------
     ValueError
-        A bad grid, shape or ``action``, non-finite ``G``, a ``nyquist_fraction`` outside
+        A bad grid, shape (more than 3 axes) or ``action``, non-finite ``G``, a ``nyquist_fraction`` outside
         ``(0, 1)``, a ``max_phase_step_deg`` outside ``(0, 180]`` or a ``max_peak_ratio_db <= 0``
         (NaN and infinities included).
     TypeError
-        A tolerance that is not a real number.
+        A tolerance that is not a real number; a real ``G`` (magnitudes: the phase steps the
+        check looks at would all read as zero).
     """
     if action not in ("warn", "raise", "report"):
         raise ValueError(f"action must be 'warn', 'raise' or 'report', got {action!r}")
@@ -186,9 +212,10 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
     max_phase_step_deg = check_real(max_phase_step_deg, "max_phase_step_deg", lo=0.0, lo_open=True, hi=180.0,
                                     unit="deg")
     max_peak_ratio_db = check_real(max_peak_ratio_db, "max_peak_ratio_db", lo=0.0, lo_open=True, unit="dB")
-    H = check_complex_array(G, "G", nonempty=False)
-    if H.ndim == 0 or H.shape[-1] != f.size:
-        raise ValueError(f"G must have frequency as its last axis of length {f.size}, got shape {H.shape}")
+    H = check_complex_array(G, "G", nonempty=False, require_complex=True)
+    if H.ndim == 0 or H.ndim > 3 or H.shape[-1] != f.size:
+        raise ValueError(f"G must be (F,), (l, F) or (l, n_in, F) with frequency as its last axis of length "
+                         f"{f.size}, got shape {H.shape}")
     H = H.reshape(-1, f.size) if H.ndim > 1 else H[None]
     n_plant_axis = np.asarray(G).shape[0] if np.ndim(G) > 1 else 1
     per = H.shape[0] // n_plant_axis

@@ -43,6 +43,7 @@ import control
 import numpy as np
 
 from ..frequency import FRFData, check_Ts, db, log_grid
+from ..validation import check_int, check_positive, check_real, describe
 from ._blas import one_blas_thread
 from .conditions import Loop
 from .factorizations import factorize_with_controller
@@ -105,6 +106,37 @@ def _as_frf(frf: Any, name: str) -> FRFData:
                          f"{'' if zero.size == 1 else f' (plants {zero.tolist()})'}: no controller acts on it; "
                          "check the measurement (input connected, units) or drop that plant")
     return frf
+
+
+#: The most iterations a design runs (Fig. 2 converges in tens; a larger ``n_iter`` is a typo that
+#: would run for hours, each iteration a cone program).
+MAX_N_ITER = 1000
+#: The most lines :func:`verify_single_stage` evaluates each plant on.
+MAX_N_DENSE = 1_000_000
+
+
+def _check_design_args(n_iter, alpha, tol, u_var_max, callback=None, stop_rtol=None) -> None:
+    """The scalar arguments of :func:`design_single_stage`, checked before anything else (before
+    the data-support verdict, which would otherwise hide a typo)."""
+    check_int(n_iter, "n_iter", min_value=1, max_value=MAX_N_ITER)
+    check_real(alpha, "alpha (the factor pole of Eqs. 21-22)", lo=-1.0, hi=1.0, lo_open=True, hi_open=True)
+    check_real(tol, "tol (the solver tolerance)", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    check_positive(u_var_max, "u_var_max", none_ok=True)
+    check_positive(stop_rtol, "stop_rtol", none_ok=True)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable (it is called with each IterationRecord) or None, got "
+                        f"{describe(callback)}")
+
+
+def _check_stab_frf(frf: FRFData, stab_frf: FRFData) -> None:
+    """``stab_frf``: the sampling time of ``frf`` and lines of its own (none of ``frf``'s)."""
+    if not np.isclose(stab_frf.Ts, frf.Ts, rtol=1e-9, atol=0):
+        raise ValueError(f"stab_frf.Ts = {stab_frf.Ts!r} differs from frf.Ts = {frf.Ts!r}: measure the stability "
+                         "lines at the sampling time of the design lines")
+    common = np.intersect1d(frf.freq_hz, stab_frf.freq_hz)
+    if common.size:
+        raise ValueError(f"stab_frf repeats {common.size} line(s) of frf (the first at {common[0]:.6g} Hz): give the "
+                         "stability lines only once, in one of the two")
 
 
 def _check_order(order, n_lines: int, n_plants: int) -> int:
@@ -198,6 +230,13 @@ def _weight_fn(name: str, b) -> Callable:
     """``|W(f)|`` (so that ``|W H| < 1`` is the bound) from a dB number, a callable of f -> bound in
     dB, or an LTI weight ``W`` (its magnitude is used)."""
     if isinstance(b, control.LTI):
+        if not isinstance(b, (control.StateSpace, control.TransferFunction)) or b.dt is True \
+                or (b.dt is None and b.nstates > 0):
+            raise TypeError(f"bounds_db[{name!r}] as an LTI weight must be a StateSpace or TransferFunction with a "
+                            f"numeric dt (0 for continuous time), got {type(b).__name__} with dt={b.dt!r}")
+        if b.ninputs != 1 or b.noutputs != 1:
+            raise ValueError(f"bounds_db[{name!r}] must be a SISO weight, got {b.noutputs}x{b.ninputs}")
+
         def fn(f, W=b):
             Ts = W.dt if control.isdtime(W, strict=True) else None
             pts = np.exp(2j * np.pi * np.asarray(f, float) * Ts) if Ts else 2j * np.pi * np.asarray(f, float)
@@ -205,6 +244,9 @@ def _weight_fn(name: str, b) -> Callable:
         return fn
     if callable(b):
         return lambda f, b=b: 10 ** (-np.asarray(b(np.asarray(f, float)), float) / 20)
+    if isinstance(b, (bool, np.bool_, str, bytes)):
+        raise TypeError(f"bounds_db[{name!r}] must be a number (dB), a callable f_hz -> dB, or an LTI weight; "
+                        f"got {describe(b)}")
     try:
         v = float(b)
     except (TypeError, ValueError):
@@ -218,8 +260,13 @@ def _weight_fn(name: str, b) -> Callable:
 def _psd(name: str, p, f) -> np.ndarray:
     if p is None:
         return np.zeros(f.size)
-    v = np.asarray(p(f) if callable(p) else p, float)
-    v = np.broadcast_to(v, f.shape).astype(float)
+    v = np.asarray(p(f) if callable(p) else p)
+    if v.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be a real PSD (units^2/Hz): a number, an array on the {f.size} lines or a "
+                        f"callable f_hz -> PSD; got {describe(p if not callable(p) else v)}")
+    if v.shape not in ((), (1,), f.shape):
+        raise ValueError(f"{name} must be a number or hold one value per line ({f.size}), got shape {v.shape}")
+    v = np.broadcast_to(v.astype(float), f.shape).astype(float)
     if not np.all(np.isfinite(v)) or np.any(v < 0):
         raise ValueError(f"{name} must be a finite, non-negative PSD (units^2/Hz) on the lines")
     return v
@@ -238,6 +285,12 @@ def _check_controller(K, Ts, name="controller"):
         raise ValueError(f"{name}.dt = {K.dt!r} s but the data have Ts = {Ts!r} s")
     if K.ninputs != 1 or K.noutputs != 1:
         raise ValueError(f"{name} must be SISO, got {K.noutputs}x{K.ninputs}")
+    from .. import lti as _lti
+
+    try:  # non-finite or improper coefficients (slycot hangs realising a NaN transfer function)
+        _lti._parse(K, None, name)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} is not a usable controller: {exc}") from None
 
 
 def initial_controller(frf: FRFData, fc_hz=None, min_pm_deg: float = 15.0, min_gm_db: float = 3.0):
@@ -371,6 +424,9 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     """
     frf = _as_frf(frf, "frf")
     Ts = check_Ts(frf.Ts)
+    _check_design_args(n_iter, alpha, tol, u_var_max)
+    if bounds_db is not None and not isinstance(bounds_db, dict):
+        raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0, 'T': 6.0}} (dB), got {describe(bounds_db)}")
     f_d = frf.freq_hz
     G_d = np.atleast_2d(frf.response)
     if stab_frf is not None:
@@ -541,8 +597,11 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     t0 = time.perf_counter()
     frf = _as_frf(frf, "frf")
     Ts = frf.Ts
+    _check_design_args(n_iter, alpha, tol, u_var_max, callback, stop_rtol)
+    if bounds_db is not None and not isinstance(bounds_db, dict):
+        raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0, 'T': 6.0}} (dB), got {describe(bounds_db)}")
     if stab_frf is not None:
-        _as_frf(stab_frf, "stab_frf")
+        _check_stab_frf(frf, _as_frf(stab_frf, "stab_frf"))
     _check_order(order, frf.freq_hz.size + (0 if stab_frf is None else stab_frf.freq_hz.size),
                  np.atleast_2d(frf.response).shape[0])
     # the check sees every line the design sees
@@ -711,11 +770,15 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     Raises
     ------
     TypeError, ValueError
-        A controller or models that are not discrete at one ``Ts``, a non-SISO plant, or an
-        unknown key of ``bounds_db``.
+        A controller or models that are not discrete at one ``Ts``, a non-SISO plant, an
+        unknown key of ``bounds_db`` (or a ``bounds_db`` that is not a dict), an ``n_dense`` that is
+        not an integer in ``[2, MAX_N_DENSE]``.
     """
     from .. import lti
 
+    n_dense = check_int(n_dense, "n_dense", min_value=2, max_value=MAX_N_DENSE)
+    if bounds_db is not None and not isinstance(bounds_db, dict):
+        raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0}} (dB), got {describe(bounds_db)}")
     out: dict = {}
     if isinstance(plants_or_frf, FRFData):
         frf = _as_frf(plants_or_frf, "plants_or_frf")
