@@ -67,9 +67,18 @@ __all__ = [
 ]
 
 
+#: The largest order :func:`ss_zinv` realises (dense ``A``: 800 MB at 10 000 states; the book's
+#: repetitive ``Q`` has ``N = 310``).
+MAX_SS_ORDER = 10_000
+
+
 # --------------------------------------------------------------------------- helpers
 def tf_zinv(num_zinv, den_zinv, Ts: float) -> control.TransferFunction:
-    """``TransferFunction`` from polynomials in ``z^-1`` (ascending powers), ``dt = Ts``."""
+    """``TransferFunction`` from polynomials in ``z^-1`` (ascending powers), ``dt = Ts``.
+
+    ``Ts`` must be a positive sampling time (s): ``Ts = 0`` would make a continuous-time
+    transfer function of the same coefficients, another system."""
+    Ts = _check_Ts(Ts)
     b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
     a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
     if a.size == 0 or a[0] == 0:
@@ -83,13 +92,21 @@ def tf_zinv(num_zinv, den_zinv, Ts: float) -> control.TransferFunction:
 def ss_zinv(num_zinv, den_zinv, Ts: float) -> control.StateSpace:
     """Controllable canonical state-space realisation of ``B(z^-1)/A(z^-1)`` (ascending powers of
     ``z^-1``), built without any root finding: safe for long filters such as the repetitive ``Q``
-    (order ``N = 310``), whose ``TransferFunction`` poles python-control computes inaccurately."""
+    (order ``N = 310``), whose ``TransferFunction`` poles python-control computes inaccurately.
+
+    Raises ``ValueError`` for a ``Ts`` that is not a positive sampling time, ``den_zinv[0] = 0``,
+    or an order above :data:`MAX_SS_ORDER` (the dense ``A`` would not fit in memory)."""
+    Ts = _check_Ts(Ts)
     b = np.atleast_1d(check_real_array(num_zinv, "num_zinv", ndim=(0, 1)))
     a = np.atleast_1d(check_real_array(den_zinv, "den_zinv", ndim=(0, 1)))
     if a.size == 0 or a[0] == 0:
         raise ValueError("den_zinv must start with a nonzero constant term (a causal filter in z^-1)")
     b, a = b / a[0], a / a[0]
     n = max(b.size, a.size) - 1
+    if n > MAX_SS_ORDER:
+        raise ValueError(f"the filter has order {n}, above MAX_SS_ORDER = {MAX_SS_ORDER}: its dense state-space "
+                         f"realisation would need {8 * n * n / 1e9:.3g} GB; use a shorter filter (for a repetitive "
+                         "Q, a shorter period N)")
     b = np.concatenate([b, np.zeros(n + 1 - b.size)])
     a = np.concatenate([a, np.zeros(n + 1 - a.size)])
     if n == 0:
@@ -178,7 +195,17 @@ def relative_degree(sys, tol: float = 1e-10, max_degree: int = 50) -> int:
     """Number of leading zero Markov parameters of a discrete SISO system (its delay in samples).
 
     ``D = 0, CB = 0, ..., CA^{r-2}B = 0, CA^{r-1}B != 0`` gives ``r``; a parameter counts as zero
-    below ``tol`` times the largest of the first ``max_degree`` parameters."""
+    below ``tol`` times the largest of the first ``max_degree`` parameters.
+
+    Raises ``TypeError`` for a ``max_degree`` that is not an integer or a non-numeric ``tol``,
+    ``ValueError`` for ``max_degree < 1``, a ``tol`` outside ``[0, 1)``, a system that is not
+    SISO, and one that is identically zero."""
+    max_degree = check_int(max_degree, "max_degree", min_value=1, max_value=100_000)
+    tol = check_real(tol, "tol", lo=0.0, hi=1.0, hi_open=True)
+    if not isinstance(sys, control.LTI) or isinstance(sys, control.FrequencyResponseData):
+        raise TypeError(f"sys must be a python-control StateSpace or TransferFunction, got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f"sys must be SISO, got {sys.noutputs}x{sys.ninputs}")
     ss = control.ss(sys)
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
     h = [float(D[0, 0])]
@@ -545,6 +572,10 @@ def repetitive_q(N: int, m: int, alpha_N: float, Ts: float, q=(0.25, 0.5, 0.25))
     """The repetitive ``Q`` of Section VI as a ``StateSpace`` (order ``N``, ``dt = Ts``; state space
     because a degree-``N`` polynomial's roots are not computed reliably); see
     :func:`repetitive_q_coefficients`."""
+    N = check_int(N, "N (period in samples)", min_value=1)
+    if N > MAX_SS_ORDER:
+        raise ValueError(f"N={N}: the repetitive Q has order {N}, above MAX_SS_ORDER = {MAX_SS_ORDER} (its dense "
+                         "state-space realisation would not fit in memory); use a shorter period")
     num, den = repetitive_q_coefficients(N, m, alpha_N, q)
     return ss_zinv(num, den, _check_Ts(Ts))
 

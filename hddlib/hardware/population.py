@@ -139,6 +139,9 @@ def draw_factors(n_modes: int, rng: np.random.Generator, spread: Spread | None =
     """
     sp = _spread(spread)
     n = _count(n_modes, "n_modes")
+    if z is None and not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator (numpy.random.default_rng(seed)), got "
+                        f"{type(rng).__name__}: a seed here would restart the stream for every unit")
     if z is None:
         z = {"f": _tn(rng, n, sp.clip), "d": _tn(rng, n, sp.clip), "r": _tn(rng, n, sp.clip),
              "g": float(_tn(rng, 1, sp.clip)[0])}

@@ -209,13 +209,18 @@ def simulate_ss(sys: Any, w: Any, x0: Any = None, return_state: bool = False):
     recursion :func:`simulate_ss_direct` to rounding error (tested). It does not diagonalise
     ``A``, so it is as robust as the direct recursion for repeated or clustered poles.
 
-    Raises ``ValueError`` for non-finite data or mismatched shapes.
+    Raises ``ValueError`` for non-finite data or mismatched shapes, ``TypeError`` for a ``sys``
+    that is neither (a ``TransferFunction``: realise it first).
     """
     if isinstance(sys, control.StateSpace):
         if not control.isdtime(sys, strict=True):
             raise ValueError("sys must be a discrete-time system; discretise it first (as_discrete)")
         A, B, C, D = _mats(sys)
     else:
+        if not (isinstance(sys, (tuple, list)) and len(sys) == 4):
+            raise TypeError(f"sys must be a discrete control.StateSpace or a tuple (A, B, C, D), got "
+                            f"{type(sys).__name__}" + ("; realise a transfer function first (control.ss(sys))"
+                                                       if isinstance(sys, control.LTI) else ""))
         A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in sys)
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (p, m):

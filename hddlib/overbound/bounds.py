@@ -538,9 +538,14 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
     # alpha has mean A_0 = 1 over the circle, so a margin eps >= 1 can never be met
     eps = check_real(eps, "eps", lo=0.0, hi=1.0, hi_open=True)
     lower_margin = check_real(lower_margin, "lower_margin", lo=0.0, hi=0.1)
-    g_lo = check_real(g_lo, "g_lo", none_ok=True)
-    g_hi = check_real(g_hi, "g_hi", none_ok=True)
+    g_lo = check_real(g_lo, "g_lo", lo=0.0, none_ok=True)
+    g_hi = check_real(g_hi, "g_hi", lo=0.0, lo_open=True, none_ok=True)
+    if g_lo is not None and g_hi is not None and not g_lo < g_hi:
+        raise ValueError(f"g_lo={g_lo!r} (known infeasible) must be below g_hi={g_hi!r} (known feasible); "
+                         "swap them or drop one")
     max_solves = check_int(max_solves, "max_solves", min_value=1)
+    if not isinstance(tie_break, (bool, np.bool_)):
+        raise TypeError(f"tie_break must be True or False, got {tie_break!r} ({type(tie_break).__name__})")
     Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts)
     L = _positive(lower, "lower")

@@ -180,6 +180,9 @@ def model_response(num, den, freq_hz, Ts) -> np.ndarray:
     from ..lti import polyval_zinv
 
     num, den = np.atleast_1d(num), np.atleast_1d(den)
+    if den.size == 0 or den[0] == 0:
+        raise ValueError("den must start with a nonzero constant term (coefficients in z^-1, den[0] the z^0 one): a "
+                         "zero den[0] makes the model non-causal")
     return polyval_zinv(num, freq_hz, Ts) / polyval_zinv(den, freq_hz, Ts)
 
 

@@ -82,17 +82,36 @@ def _lowpass_response(corners, freq_hz, Ts):
     return out
 
 
+def _same_dt(P, K) -> None:
+    """``P`` and ``K`` python-control systems with one sampling time."""
+    import control
+
+    for nm, X in (("P", P), ("K", K)):
+        if not isinstance(X, (control.StateSpace, control.TransferFunction)):
+            raise TypeError(f"{nm} must be a python-control StateSpace or TransferFunction, got {type(X).__name__}")
+    if P.dt != K.dt:
+        raise ValueError(f"P has dt={P.dt!r} but K dt={K.dt!r}: plant and controller must share one sampling time "
+                         "(resample one of them)")
+
+
 def complementary_sensitivity(P, K, freq_hz) -> np.ndarray:
-    """``T = PK/(1+PK)`` on ``freq_hz`` (Hz) from python-control systems ``P`` and ``K``."""
+    """``T = PK/(1+PK)`` on ``freq_hz`` (Hz) from python-control systems ``P`` and ``K``.
+
+    ``P`` and ``K`` must share one sampling time (``ValueError`` naming both otherwise)."""
+    _same_dt(P, K)
     L = evaluate(P, freq_hz) * evaluate(K, freq_hz)
     return L / (1.0 + L)
 
 
 def closed_loop_stable(P, K) -> tuple[bool, float]:
     """Nominal stability of the unity feedback loop of ``P`` and ``K`` (discrete): returns
-    ``(stable, largest closed-loop pole radius)``."""
+    ``(stable, largest closed-loop pole radius)``. ``ValueError`` unless both are discrete
+    at one sampling time."""
     import control
 
+    _same_dt(P, K)
+    if not (isinstance(P.dt, (int, float)) and not isinstance(P.dt, bool) and P.dt > 0):
+        raise ValueError(f"P and K must be discrete (dt > 0) for the pole-radius test, got dt={P.dt!r}")
     cl = control.feedback(control.ss(P) * control.ss(K), 1)
     r = float(np.max(np.abs(np.linalg.eigvals(np.asarray(cl.A))))) if cl.nstates else 0.0
     return r < 1.0, r

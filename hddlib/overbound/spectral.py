@@ -53,8 +53,14 @@ def nonpositive_ranges(c, n_grid: int = 1 << 14, touch=()) -> list[tuple[float, 
 
     Evaluated on ``n_grid + 1`` equally spaced points; ``touch`` adds the angles of roots on the
     circle (a double root touches zero without a sign change) as single-point intervals.
+    ``n_grid`` must be an integer ``>= 2 len(c)`` (fewer points cannot resolve a polynomial of
+    that degree: ``n_grid = 0`` would find nothing and report a positive spectrum) and at most
+    ``2**26``.
     """
+    from ..validation import check_int
+
     c = _coeffs(c)
+    n_grid = check_int(n_grid, "n_grid", min_value=max(2, 2 * c.size), max_value=1 << 26)
     w = np.linspace(0.0, np.pi, int(n_grid) + 1)
     neg = trig_eval(c, w) <= 0
     out = []
