@@ -280,9 +280,21 @@ def check_parts(parts: Sequence[str] | None) -> list[str]:
 
 def check_out_dir(out: Path) -> Path:
     """Make sure ``out`` is, or can be created as, a writable directory (it is created, and a
-    probe file written and removed) whose ``metrics.json`` is absent or a file; ``ValueError``
-    naming the path otherwise."""
-    return _atomic.check_out_dir(Path(out), ["metrics.json"])
+    probe file written and removed) whose ``metrics.json`` (and its lock file
+    ``.metrics.json.lock``) is absent or a file, and that does not lie inside a part's directory
+    (or a part's hidden staging directory) of an earlier run: the next run there replaces that
+    directory as a whole, with what this run wrote inside. ``ValueError`` naming the path
+    otherwise."""
+    out = Path(out)
+    probe = out.resolve()
+    for child, parent in zip([probe, *probe.parents], probe.parents):
+        name = child.name
+        if (parent / "metrics.json").is_file() and (name in PARTS or any(name.startswith(f".{p}.partial-")
+                                                                         for p in PARTS)):
+            raise ValueError(f"--out {out} lies inside {child}, the directory of part {name.split('.partial-')[0]!r} "
+                             f"of the earlier run in {parent} (its metrics.json): the next run there replaces that "
+                             "directory as a whole; choose a directory outside it")
+    return _atomic.check_out_dir(out, ["metrics.json", ".metrics.json.lock"])
 
 
 class PartsFailed(RuntimeError):
