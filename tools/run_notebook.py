@@ -14,11 +14,20 @@ cell), and the results are stored in the cell's ``metadata.user_expressions`` in
 the format of jupyterlab-myst (``[{"expression": ..., "result": {"status", "data", "metadata"}}]``).
 JupyterLab shows them without a kernel; the book renders them (``tools/myst_lab.py``, the Sphinx
 side). An expression that raises stops the run with the cell's number.
+
+Figures: the kernel stores each figure at twice its display size (``hddlib.plotting.use_style``
+selects the inline backend's retina format). Before the notebook is written, each such PNG is
+re-encoded with a palette of at most 256 colours (median cut, no dithering; :func:`compact_figures`)
+when that is smaller, which for line plots is about 2.5 times smaller and looks the same; the size
+and its display-size metadata do not change. ``--compact-only`` applies that to notebooks as they
+are, without executing them.
 """
 
 from __future__ import annotations
 
+import base64
 import hashlib
+import io
 import os
 import re
 import sys
@@ -95,6 +104,43 @@ class Client(NotebookClient):
         cell.metadata["user_expressions"] = stored
 
 
+def _palette_png(raw: bytes) -> bytes | None:
+    """``raw`` re-encoded as a palette PNG of <= 256 colours, or ``None`` if it is one already, has
+    transparent pixels, or would not get smaller."""
+    from PIL import Image
+
+    im = Image.open(io.BytesIO(raw))
+    if im.mode not in ("RGB", "RGBA"):
+        return None
+    if im.mode == "RGBA":
+        if im.getchannel("A").getextrema()[0] < 255:
+            return None
+        im = im.convert("RGB")
+    q = im.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    q.save(out, format="PNG", optimize=True)
+    return out.getvalue() if out.tell() < len(raw) else None
+
+
+def compact_figures(nb) -> tuple[int, int]:
+    """Re-encode the PNG figure outputs of ``nb`` in place (see the module docstring); returns the
+    bytes before and after."""
+    before = after = 0
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            data = out.get("data", {})
+            if "image/png" not in data:
+                continue
+            raw = base64.b64decode(data["image/png"])
+            new = _palette_png(raw)
+            before += len(raw)
+            if new is not None:
+                data["image/png"] = base64.b64encode(new).decode("ascii")
+                raw = new
+            after += len(raw)
+    return before, after
+
+
 def run(path: Path, timeout: int = 600) -> float:
     nb = nbformat.read(path, as_version=4)
     for i, cell in enumerate(nb.cells):  # cells added by hand lack the id nbformat 4.5 requires
@@ -110,6 +156,7 @@ def run(path: Path, timeout: int = 600) -> float:
         store_widget_state=True,
     )
     client.execute()
+    compact_figures(nb)
     nbformat.write(nb, path)
     return time.perf_counter() - t0
 
@@ -118,6 +165,13 @@ def main(argv: list[str]) -> int:
     if not argv:
         print(__doc__)
         return 2
+    if argv[0] == "--compact-only":
+        for p in argv[1:]:
+            nb = nbformat.read(p, as_version=4)
+            b, a = compact_figures(nb)
+            nbformat.write(nb, p)
+            print(f"{p}: figures {b / 1e6:.2f} MB -> {a / 1e6:.2f} MB")
+        return 0
     os.environ.pop("MPLBACKEND", None)
     for p in argv:
         dt = run(Path(p))
