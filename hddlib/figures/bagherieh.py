@@ -408,7 +408,7 @@ def _mark_band(ax, label=True):
     for x in (F_MAX, fn):
         ax.axvline(x, color=COLORS["grey"], lw=0.8, ls=":")
     if label:
-        ax.text(F_MAX, 0.02, " H∞ only ", transform=ax.get_xaxis_transform(), fontsize=6,
+        ax.text(F_MAX, 0.02, " H∞ only ", transform=ax.get_xaxis_transform(), fontsize=7,
                 color=COLORS["grey"], ha="left")
     finish_freq_axis(ax, 1.0, fn * 1.02)
 
@@ -438,7 +438,7 @@ def true_frf(n_lin: int = 20001):
 def _legend_sc(ax, names):
     for n in names:
         ax.plot([], [], color=SC_COLORS[n], marker=SCENARIOS[n][2], ls="-", label=n)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=8, ncol=2)
 
 
 def _marked(n, f):
@@ -508,7 +508,7 @@ def _iter_plot(ax, q, names, title, bound=None, show_bound=True):
     ax.set_xlabel("Iteration")
     ax.set_title(title, fontsize=9)
     ax.set_yscale("log")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=8, ncol=2)
 
 
 def fig06(names=tuple(SCENARIOS)):
@@ -566,7 +566,7 @@ def fig07(names=tuple(SCENARIOS)):
         out[n] = cl["single"]["S"]
     _mark_band(ax)
     ax.set_ylim(-90, 15)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=8, loc="lower right")
     return fig, out
 
 
@@ -594,7 +594,7 @@ def fig10(names=tuple(SCENARIOS)):
         _mark_band(ax, label=ax is axs[0])
         ax.set_ylabel("Magnitude [dB]")
     axs[0].set_ylim(-90, 15)
-    axs[0].legend(fontsize=7, loc="lower right", ncol=2)
+    axs[0].legend(fontsize=8, loc="lower right", ncol=2)
     axs[0].set_xlabel("")
     fig.tight_layout()
     return fig, out
@@ -682,10 +682,10 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
         out[n] = {"hsv_kv": hv, "hsv_km": hm}
     for ax, o, nm in ((axs[0, 0], order_kv, "$K_v$ (without integrator)"), (axs[0, 1], order_km, "$K_m$")):
         ax.axvspan(o + 0.5, ax.get_xlim()[1], color=COLORS["grey"], alpha=0.2, label="eliminated")
-        ax.set_xlabel("index")
+        ax.set_xlabel("Index")
         ax.set_ylabel("Hankel singular value")
         ax.set_title(nm, fontsize=9)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=8)
     d = _ok(names[0])
     r = _reduce(d, order_kv, order_km)
     kvs, kms, kvr, kmr = r["kv_full"], r["km_full"], r["kv"], r["km"]
@@ -700,7 +700,7 @@ def fig12(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4"), order_kv: int = 16, order_
         finish_freq_axis(ax, 10, 25000)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title(f"{names[0]}, {nm}", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     err_v = float(np.max(np.abs(red_v - full_v) / np.abs(full_v)))
     err_m = float(np.max(np.abs(red_m - full_m) / np.abs(full_m)))
@@ -911,7 +911,7 @@ def fig13():
     finish_freq_axis(ax, 10, 25000)
     ax.set_ylabel("Magnitude [dB]")
     ax.set_title("(a) $U_{w_v\\to u_m}$", fontsize=9)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=8, loc="lower left")
     ax = axs[1]
     for n, r in pw.items():
         ax.semilogx(fs, r["mu"], color=SC_COLORS["SISO1" if n == "SISO1" else "SIMO1"], marker="o", ms=3,
@@ -921,7 +921,7 @@ def fig13():
     ax.set_xlabel("Frequency [Hz]")
     ax.set_ylabel("$\\mu$ = min over $K_m$ of the worst $\\bar\\sigma(WH)$")
     ax.set_title("(b) dual-stage bounds reachable by some $K_m$ value? ($\\mu \\leq 1$)", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig, out
 
@@ -951,7 +951,7 @@ def fig14(names=("SIMO1", "SIMO2", "SIMO3", "SIMO4")):
     ax.set_xlabel("Iteration")
     ax.set_ylabel("RMS of e [nm]")
     ax.set_title("Condition I (solid, large) vs condition II (dashed, small); ★ stopping rule met", fontsize=9)
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     return fig, out
 
@@ -1009,11 +1009,11 @@ def fig_weights(fig_id: str, names=tuple(SCENARIOS)):
             if mimo:
                 ax.plot(f, _bound_db(sp, f, "max"), color=COLORS["cyan"], ls="-.", lw=1.2,
                         label="$1/\\bar\\sigma(W)$")
-                ax.legend(fontsize=7, loc="lower right")
+                ax.legend(fontsize=8, loc="lower right")
         _mark_band(ax, label=False)
         ax.set_ylabel("Magnitude [dB]")
         ax.set_title(f"{'single' if loop == 'single' else 'dual'}: {TF_LABELS.get(tf, tf)}", fontsize=9)
-    axs.ravel()[0].legend(fontsize=7, ncol=2)
+    axs.ravel()[0].legend(fontsize=8, ncol=2)
     for ax in axs.ravel()[len(tfs):]:
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
@@ -1096,7 +1096,7 @@ def closed_loop_view(name: str, k: int, loop: str, tf: str):
     if (loop, tf) in specs:
         ax.plot(f, _bound_db(specs[(loop, tf)], f), color=COLORS["cyan"], ls=":", lw=1.8,
                 label="$1/|W|$")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=8)
     _mark_band(ax)
     ax.set_ylim(-60, 20) if tf == "S" else None
     return fig
