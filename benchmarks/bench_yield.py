@@ -1,6 +1,8 @@
 """Throughput of the production-yield engine (hddlib.production): drives per second, new vs old.
 
-Prints, in one run on the same drives and the same controller (the hardware baseline):
+Prints, in one run on the same drives and the same controller (the hardware baseline, or a
+controller file of ``hddlib.controller_store.save_controller`` given by ``--controller``, e.g. the
+capstone's data-driven design):
 
 * the engine of before issue 26 (a copy below, ``_old_*``: 4000-point margin grid with linear
   interpolation of the crossovers, per-mode numpy temporaries, per-drive population objects), in
@@ -12,7 +14,8 @@ Prints, in one run on the same drives and the same controller (the hardware base
 * a lot on a local Dask cluster of 2 worker processes (wall clock, with and without the cluster's
   start-up), i.e. drives per second on 2 cores.
 
-Usage: ``python benchmarks/bench_yield.py [--drives N] [--chunk C] [--old-drives M] [--lot L]``
+Usage: ``python benchmarks/bench_yield.py [--drives N] [--chunk C] [--old-drives M] [--lot L]
+[--controller FILE]``
 """
 
 from __future__ import annotations
@@ -173,9 +176,15 @@ def main() -> None:
     ap.add_argument("--old-drives", type=int, default=100, help="drives for the old engine (slower)")
     ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--lot", type=int, default=4000, help="drives of the 2-worker Dask run (0: skip)")
+    ap.add_argument("--controller", default=None, help="a controller file (default: the hardware baseline)")
     a = ap.parse_args()
-    cd_old = pr.prepare_controller(n_margin=4000)  # the old engine's grid
-    cd = pr.prepare_controller()
+    ctrl = None
+    if a.controller:
+        from hddlib.controller_store import load_controller
+
+        ctrl = load_controller(a.controller)
+    cd_old = pr.prepare_controller(ctrl, n_margin=4000)  # the old engine's grid
+    cd = pr.prepare_controller(ctrl)
     old_evaluate_chunk(0, 2, 2027, cd_old)
     pr.evaluate_chunk(0, 2, 2027, cd)  # warm-up (numba compile or cache load)
     wo = co = 0.0
@@ -193,7 +202,7 @@ def main() -> None:
           f"{a.drives / cn:.1f} drives/s per CPU second")
     print(f"ratio new/old: {rn / ro:.2f} (wall), {(a.drives / cn) / (a.old_drives / co):.2f} (CPU)")
     if a.lot:
-        w, _, res = _timed(lambda: pr.run_yield(a.lot, chunk=a.chunk, workers=2))
+        w, _, res = _timed(lambda: pr.run_yield(a.lot, controller=ctrl, chunk=a.chunk, workers=2))
         print(f"new engine, Dask LocalCluster of 2 workers, {a.lot} drives: {a.lot / res.seconds:.1f} drives/s "
               f"(evaluation {res.seconds:.2f} s; {a.lot / w:.1f} drives/s with the cluster's start-up, {w:.2f} s)")
 

@@ -413,7 +413,16 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
     fh = dist.ieej_rro().harmonics_hz
     fh = fh[fh < 0.99995 * 0.5 / Ts]
     f = np.concatenate([fmar, fpes, fh])
-    K = lti.freqresp(kbar, f, Ts=Ts)[:, 0, :]  # the controller on the grid (raises at a pole)
+    kpoint = lti.PointResponse(kbar, Ts=Ts)
+    # the controller on the grid, by the refinements' evaluator with freqresp's two refinement
+    # steps; no pole test: an internal model (the add-on's poles on the circle at the run-out
+    # harmonics, lines of the grid) is evaluated at its pole to a response ~1/eps of its size, so
+    # S is 0 there to rounding, as it is exactly
+    K = kpoint(np.exp(2j * np.pi * f * Ts))
+    if not np.all(np.isfinite(K)):
+        k = int(np.flatnonzero(~np.all(np.isfinite(K), axis=0))[0])
+        raise ValueError(f"the controller's response is not finite at {f[k]:.9g} Hz (a pole there, exactly "
+                         "in floating point); move the controller's pole or the grid line")
     resp = {"kvbar": K[0], "km": K[1]}
     fm = {"vcm": parts["fm_vcm"], "pzt": parts["fm_pzt"]}
     Tf = Ts / m
@@ -433,7 +442,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
                           rro.line_powers()[: fh.size], fh,
                           {"controller": type(controller).__name__,
                            "design": {k: str(v) for k, v in getattr(controller, "design", {}).items()}},
-                          lti.PointResponse(kbar, Ts=Ts), fpoint, *_minimal_part(kbar))
+                          kpoint, fpoint, *_minimal_part(kbar))
 
 
 # ---------------------------------------------------------------------------------------------

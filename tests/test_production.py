@@ -215,3 +215,33 @@ def test_no_reduction_without_a_clear_rank_gap():
     assert acc < pr.HIDDEN_ACCEPT
     kmin, hidden = pr._minimal_part((A2, B2, C2, D))
     assert kmin[0] is A2 and hidden.size == 0
+
+
+def test_controller_with_an_internal_model_on_a_grid_line():
+    """An internal model (poles on the unit circle at a run-out harmonic, as the add-on's): its
+    response on that grid line is ~1/eps of its size, not a pole error, so |S| is 0 there to
+    rounding and the PES sums stay finite."""
+    import control
+
+    cd0 = pr.prepare_controller()
+    Ts = cd0.Ts
+    f0 = float(cd0.rro_f[0])  # 120 Hz, a line of the grid
+    th = 2 * np.pi * f0 * Ts
+    A, B, C, D = cd0.kbar
+    n = A.shape[0]
+    A2 = np.zeros((n + 2, n + 2))
+    A2[:n, :n] = A
+    A2[n:, n:] = [[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]
+    B2 = np.concatenate([B, [[1e-3], [0.0]]])
+    C2 = np.concatenate([C, np.array([[1e-3, 0.0], [0.0, 0.0]])], axis=1)
+
+    class K:
+        kbar = control.ss(A2, B2, C2, D, Ts)
+
+    cd = pr.prepare_controller(K())
+    j = int(np.flatnonzero(cd.f == f0)[0])
+    kv = cd.resp["kvbar"]
+    assert np.all(np.isfinite(kv)) and abs(kv[j]) > 1e8 * abs(cd0.resp["kvbar"][j])
+    r = pr.evaluate_chunk(0, 2, 2027, cd)
+    assert np.all(np.isfinite(r["pole_radius"]))
+    assert np.all(np.isfinite(r["pes_3sigma_nm"][r["stable"]]))
