@@ -45,6 +45,11 @@ def _grid_ends(f_min: Any, f_max: Any, positive: bool) -> tuple[float, float]:
     return lo, hi
 
 
+#: The most lines a grid function builds (``n`` above it is refused before any memory is taken): ten
+#: million lines is far beyond any measurement and 160 MB per complex response.
+MAX_GRID_LINES = 10_000_000
+
+
 def linear_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
     """``n`` linearly spaced frequencies from ``f_min`` to ``f_max`` Hz (inclusive).
 
@@ -57,7 +62,7 @@ def linear_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
     [0.0, 50.0, 100.0]
     """
     lo, hi = _grid_ends(f_min, f_max, positive=False)
-    return np.linspace(lo, hi, check_int(n, "n", min_value=1))
+    return np.linspace(lo, hi, check_int(n, "n", min_value=1, max_value=MAX_GRID_LINES))
 
 
 def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -72,7 +77,7 @@ def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
     [10.0, 100.0, 1000.0]
     """
     lo, hi = _grid_ends(f_min, f_max, positive=True)
-    return np.geomspace(lo, hi, check_int(n, "n", min_value=1))
+    return np.geomspace(lo, hi, check_int(n, "n", min_value=1, max_value=MAX_GRID_LINES))
 
 
 #: The pole test of :func:`evaluate`, the one of :func:`hddlib.lti.freqresp` (see

@@ -640,3 +640,33 @@ def test_property_reproduce_out_places(monkeypatch, tmp_path_factory, place, par
         after = {p: p.read_bytes() for p in (root / "run").rglob("*") if p.is_file()}
         assert after == before
 
+
+
+# --- sizes known before any work (left open by the probe, closed here) -----------------------------
+def test_grid_sizes_are_bounded_before_memory_is_taken():
+    from hddlib.frequency import MAX_GRID_LINES, linear_grid, log_grid
+
+    for fn in (linear_grid, log_grid):
+        with pytest.raises(ValueError, match="n"):
+            fn(1.0, 10.0, MAX_GRID_LINES + 1)
+        assert fn(1.0, 10.0, 3).size == 3
+
+
+def test_population_sizes_are_bounded():
+    from hddlib.hardware import population as pop
+
+    with pytest.raises(ValueError, match="draw_lot"):
+        pop.dual_stage_sets(pop.MAX_UNITS + 1)
+    with pytest.raises(ValueError, match="n_arms \\* n_per_arm"):
+        pop.suspension_population(1000, 1000)
+
+
+def test_measure_frf_refuses_a_record_it_cannot_hold():
+    import control
+
+    from hddlib.frequency import linear_grid
+    from hddlib.hardware import rig
+
+    P = control.tf([0.1], [1.0, -0.9], 1e-4)
+    with pytest.raises(ValueError, match="n_avg=10000000"):
+        rig.measure_frf(P, linear_grid(100.0, 1000.0, 10), 1e-4, n_avg=10**7)

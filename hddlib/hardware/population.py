@@ -106,11 +106,19 @@ def _spread(spread: Any) -> Spread:
     raise TypeError(f"spread must be a Spread, a scale factor on the defaults, or None; got {type(spread).__name__}")
 
 
+#: The most units one call draws (each is a full state-space model): a production lot of more drives
+#: goes through :func:`hddlib.production.draw_lot`, which streams modal parameters.
+MAX_UNITS = 100_000
+
+
 def _count(n: Any, name: str) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise TypeError(f"{name} must be a positive integer, got {n!r}")
     if n <= 0:
         raise ValueError(f"{name} must be a positive integer, got {n}")
+    if n > MAX_UNITS:
+        raise ValueError(f"{name}={n} units exceeds {MAX_UNITS}: each is a state-space model; for a "
+                         "production lot use hddlib.production.draw_lot / run_yield, which stream the drives")
     return int(n)
 
 
@@ -211,6 +219,7 @@ def suspension_population_modal(n_arms: int = 4, n_per_arm: int = 9, seed: Any =
     ``{"arm", "index", "pzt": ModalModel, "vcm": ModalModel, "pzt_factors", "vcm_factors"}``.
     """
     na, nj = _count(n_arms, "n_arms"), _count(n_per_arm, "n_per_arm")
+    _count(na * nj, "n_arms * n_per_arm")
     sp = _spread(spread)
     rng = _seed_rng(seed)
     vcm0, pzt0 = ieej_modal("nominal")

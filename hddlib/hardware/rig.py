@@ -185,6 +185,10 @@ def _excitation(kind: str, k: np.ndarray, N: int, Ts: float, rng: np.random.Gene
     return r / np.sqrt(np.mean(r**2))
 
 
+#: The longest simulated record :func:`measure_frf` runs (samples; 8 bytes each per signal).
+MAX_RECORD_SAMPLES = 50_000_000
+
+
 def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisine", n_avg: int = 16,
                 noise: Any = None, controller: Any = None, seed: int | np.random.SeedSequence = 0,
                 amplitude: float | None = None, target_rms_nm: float = 10.0, line_weights: Any = None,
@@ -337,6 +341,10 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
     r1 = r1 * float(amplitude)
     P = n_transient + int(n_avg)
     n_samples = P * N
+    if n_samples > MAX_RECORD_SAMPLES:
+        raise ValueError(f"measure_frf: n_avg={n_avg} periods of {N} samples (plus {n_transient} transient) "
+                         f"is a record of {n_samples:.3g} samples, above {MAX_RECORD_SAMPLES:.0e}: average fewer "
+                         "periods (the error falls only like 1/sqrt(n_avg)) or measure fewer, coarser lines")
     r = np.tile(r1, P)
     d = resolve_signal(noise, n_samples, Ts, g_noise, "noise")
     w = resolve_signal(input_disturbance, n_samples, Ts, g_in, "input_disturbance")
