@@ -327,7 +327,9 @@ def fig3(order: int = W_ORDER, n_design: int = N_DESIGN):
     lp, sdp = solve(order, n_design, "lp"), solve(order, n_design, "sdp")
     c_lp = check_dense(lp, cd.freq_dense, cd.dm_dense)
     c_sdp = check_dense(sdp, cd.freq_dense, cd.dm_dense)
-    fig, ax = mag_axes(f"Fig. 3: relative-error over-bounds, order {order}, {cd.idx.size} design points")
+    # log-spaced requests snap to the dense grid's lines, where neighbours can coincide
+    got = f"{cd.idx.size} design lines" + (f" ({n_design} requested)" if cd.idx.size != n_design else "")
+    fig, ax = mag_axes(f"Fig. 3: relative-error over-bounds, order {order}, {got}")
     fd, ff = cd.freq_dense, _full_grid(cd)
     ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ on the dense grid")
     ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ at the design points")
