@@ -340,6 +340,18 @@ JS_IMAGES = r"""
         && !(i.closest('.widget-image') && i.offsetParent === null)).map(i => i.getAttribute('src').slice(0, 80))
 """
 
+# Figures of the cell outputs (not the widget frames): the inline backend stores them at twice
+# their display size with that size as the image's width (hddlib.plotting.use_style), and each must
+# be shown at >= FIGURE_MIN_SCALE of it, so that the style's 8 pt legend (8 * 100/72 px at its 100
+# dpi) reads at >= 9 px on the 1280 px page.
+FIGURE_MIN_SCALE = 9.0 / (8.0 * 100.0 / 72.0)
+JS_FIGURES = r"""
+() => Array.from(document.querySelectorAll('.cell_output img')).filter(i => !i.closest('.widget-image')
+        && i.offsetParent !== null && i.naturalWidth > 0).map(i => ({
+  src: i.getAttribute('src').split('/').pop().slice(0, 16), natural: i.naturalWidth,
+  width: i.getAttribute('width') ? parseFloat(i.getAttribute('width')) : null, shown: i.getBoundingClientRect().width}))
+"""
+
 JS_WIDE = r"""
 (iw) => {
   const out = [];
@@ -563,6 +575,17 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
     broken = page.evaluate(JS_IMAGES)
     if broken:
         fails.append(f"{len(broken)} broken images, e.g. {broken[:2]}")
+    figs = page.evaluate(JS_FIGURES)
+    res["figures"] = len(figs)
+    flat = [f["src"] for f in figs if f["width"] is None or abs(f["natural"] - 2 * f["width"]) > 2]
+    if flat:
+        fails.append(f"{len(flat)} figures not stored at twice their display size (1x PNG), e.g. {flat[:2]}")
+    small = [(f["src"], round(f["shown"] / f["width"], 2)) for f in figs
+             if f["width"] and f["shown"] < FIGURE_MIN_SCALE * f["width"] - 0.5]
+    if small:
+        fails.append(f"{len(small)} figures shown below {FIGURE_MIN_SCALE:.0%} of their size at 1280 px (legend "
+                     f"text under 9 px), e.g. {small[:3]}")
+    res["min_figure_scale"] = round(min((f["shown"] / f["width"] for f in figs if f["width"]), default=1.0), 3)
     bad_links = sorted({r for h in page.evaluate(JS_LINKS) if (r := check_link(h, page_path, build, origin))})
     if bad_links:
         fails.append(f"{len(bad_links)} internal links do not resolve, e.g. {bad_links[:3]}")
