@@ -32,7 +32,9 @@ The lot is not the design data: drive ``i`` is drawn from its own generator
 
 Parallel evaluation: the lot is cut into chunks of drives; each chunk is one task that evaluates
 its drives **vectorised** (modal ZOH responses in closed form by compiled loops, batched
-closed-loop eigenvalues). Tasks run on ``dask.distributed``: a ``distributed.LocalCluster`` of
+closed-loop eigenvalues of the loop with the controller's minimal part, its hidden modes added
+once per controller; the controller at any point by :class:`hddlib.lti.PointResponse`, the
+package's one state-space evaluator compiled per point). Tasks run on ``dask.distributed``: a ``distributed.LocalCluster`` of
 worker processes on this machine by default, or an existing cluster given by its scheduler
 address, so a lot of 10^5-10^6 drives runs on as many machines as the user has; ``workers=0``
 runs the chunks in this process. At most a few tasks per worker are in flight and their results
