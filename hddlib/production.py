@@ -161,6 +161,8 @@ class YieldSpec:
         caps the amplification of disturbances between crossover and the resonances (the
         waterbed), which the GM/PM pair does not.
 
+    Notes
+    -----
     Stability is always required.
 
     Raises
@@ -1571,10 +1573,10 @@ class YieldResult:
         if nz.size:
             axes[1].set_xlim(min(GM_BINS[max(nz[0] - 5, 0)], s.gm_db - 1), GM_BINS[min(nz[-1] + 6, GM_BINS.size - 1)])
         axes[1].axvline(s.gm_db, color=COLORS["red"], ls="--", label=f"spec {s.gm_db:.3g} dB")
-        axes[1].set_xlabel("gain margin [dB]" + (f" ({t.n_gm_inf} drives with GM = inf not shown)"
+        axes[1].set_xlabel("Gain margin [dB]" + (f" ({t.n_gm_inf} drives with GM = inf not shown)"
                                                   if t.n_gm_inf else ""))
         for ax in axes:
-            ax.set_ylabel("drives")
+            ax.set_ylabel("Drives")
             ax.legend(loc="upper right", fontsize=8)
         lo, hi = wilson_interval(t.n_pass, t.n)
         fig.suptitle(f"{t.n} drives, yield {100 * t.n_pass / t.n:.3g} % (95 % CI {100 * lo:.3g}–{100 * hi:.3g})",
