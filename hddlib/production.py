@@ -216,7 +216,7 @@ class ControllerData:
     PES 3σ with that spectrum added at the head); ``kpoint`` and ``fpoint``: the controller and, per
     actuator, the multirate filter (or ``None``) as :class:`hddlib.lti.PointResponse`, for their
     responses at any points (the refinements of :func:`evaluate_chunk`); ``kmin`` and ``hidden``:
-    the minimal part of ``kbar`` and the eigenvalues of its hidden modes (:func:`_minimal_part`),
+    the minimal part of ``kbar`` and the eigenvalues of its hidden modes (``_minimal_part``),
     from which the closed-loop poles are computed.
     """
 
@@ -277,7 +277,7 @@ def _composite(kv: tuple, km: tuple, gm: tuple) -> tuple:
     return A, B, C, D
 
 
-#: Rank decisions of :func:`_minimal_part`: a Krylov direction whose component orthogonal to the
+#: Rank decisions of ``_minimal_part``: a Krylov direction whose component orthogonal to the
 #: basis is at most ``HIDDEN_RTOL`` of its norm is in the span. The reduction is made only with a
 #: clear gap: every accepted component at least ``HIDDEN_ACCEPT`` (a smaller one would carry the
 #: rounding of its own normalisation into the next directions) and every rejected one at most
@@ -1022,7 +1022,7 @@ def _closed_loop_matrix(kbar: tuple, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
 def _closed_loop_eigs(cd: ControllerData, Av, Bv, Cv, Ap, Bp, Cp) -> np.ndarray:
     """Eigenvalues of every drive's closed loop: those of the loop with the controller's minimal
     part (:func:`_closed_loop_matrix` of ``cd.kmin``; real arithmetic, batched LAPACK per matrix)
-    and the controller's hidden modes ``cd.hidden`` (:func:`_minimal_part`): ``(n, states)``."""
+    and the controller's hidden modes ``cd.hidden`` (``_minimal_part``): ``(n, states)``."""
     if cd.kmin is None:  # a ControllerData made by hand
         return _eigvals_batch(_closed_loop_matrix(cd.kbar, Av, Bv, Cv, Ap, Bp, Cp))
     lam = _eigvals_batch(_closed_loop_matrix(cd.kmin, Av, Bv, Cv, Ap, Bp, Cp))
@@ -2008,7 +2008,7 @@ def _source_digest(root: Path) -> str:
 
 def controller_cache_path(name: str) -> Path:
     """The cache file of capstone controller ``name``: keyed by the hddlib version and every
-    input that changes the controller (:func:`_design_inputs`: the capstone's and the design's
+    input that changes the controller (``_design_inputs``: the capstone's and the design's
     module constants, the package's source, the numerical libraries' versions), so a change of
     any of them designs anew instead of reading a stale file."""
     import hashlib
