@@ -349,7 +349,9 @@ JS_FIGURES = r"""
 () => Array.from(document.querySelectorAll('.cell_output img')).filter(i => !i.closest('.widget-image')
         && i.offsetParent !== null && i.naturalWidth > 0).map(i => ({
   src: i.getAttribute('src').split('/').pop().slice(0, 16), natural: i.naturalWidth,
-  width: i.getAttribute('width') ? parseFloat(i.getAttribute('width')) : null, shown: i.getBoundingClientRect().width}))
+  width: i.style.width ? parseFloat(i.style.width) : (i.getAttribute('width') ? parseFloat(i.getAttribute('width')) : null),
+  shown: i.getBoundingClientRect().width, ratio: i.getBoundingClientRect().height / i.getBoundingClientRect().width,
+  natural_ratio: i.naturalHeight / i.naturalWidth}))
 """
 
 JS_WIDE = r"""
@@ -585,6 +587,9 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
     if small:
         fails.append(f"{len(small)} figures shown below {FIGURE_MIN_SCALE:.0%} of their size at 1280 px (legend "
                      f"text under 9 px), e.g. {small[:3]}")
+    squashed = [f["src"] for f in figs if abs(f["ratio"] - f["natural_ratio"]) > 0.02 * f["natural_ratio"]]
+    if squashed:
+        fails.append(f"{len(squashed)} figures drawn at another aspect ratio than stored, e.g. {squashed[:2]}")
     res["min_figure_scale"] = round(min((f["shown"] / f["width"] for f in figs if f["width"]), default=1.0), 3)
     bad_links = sorted({r for h in page.evaluate(JS_LINKS) if (r := check_link(h, page_path, build, origin))})
     if bad_links:
@@ -631,6 +636,9 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
         info = describe_widget(state, v["id"]) if v["id"] in state else None
         if info and info["frames"] is not None and res["widgets"][vi].get("fit_checked"):
             check_slider_fit(page, vi, info, 400, fails)
+    sq400 = [f["src"] for f in page.evaluate(JS_FIGURES) if abs(f["ratio"] - f["natural_ratio"]) > 0.02 * f["natural_ratio"]]
+    if sq400:
+        fails.append(f"at 400 px {len(sq400)} figures drawn at another aspect ratio than stored, e.g. {sq400[:2]}")
     sw = page.evaluate("() => Math.max(document.documentElement.scrollWidth, document.body.scrollWidth)")
     iw = page.evaluate("() => window.innerWidth")
     res["width_400"] = sw
