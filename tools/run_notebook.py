@@ -47,8 +47,9 @@ os.environ.update(SINGLE_THREAD)
 def _cell_timeout(cell) -> int:
     """Widget cells (tagged nbval-ignore-output) get 30 s. nbclient 0.11 sometimes waits idle for the
     whole cell timeout after a cell that opens widget comms, with every output already received and
-    no error; a short timeout caps that stall. Other cells keep the long default."""
-    return 30 if "nbval-ignore-output" in cell.get("metadata", {}).get("tags", []) else 600
+    no error; a short timeout caps that stall. Other cells get nbval's own limit, 2000 s (the
+    Bagherieh chapter's precomputed designs take about 10 minutes on two loaded cores)."""
+    return 30 if "nbval-ignore-output" in cell.get("metadata", {}).get("tags", []) else 2000
 
 
 #: An inline expression of MyST markdown: {eval}`expr` (the expression holds no backtick).
