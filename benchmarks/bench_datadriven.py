@@ -100,7 +100,7 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
     plain = []
     for _ in range(max(1, repeat)):
         t0 = time.perf_counter()
-        design_simo(data, solver=solver)
+        design_simo(data, solver=solver, require_data_support=False)  # the chapter's data (paper grid)
         plain.append(time.perf_counter() - t0)
     progs = []  # then once more, every program and its solve recorded
     orig = conic.ConicProgram.solve
@@ -125,7 +125,7 @@ def _design(data, repeat: int, profile: bool, solver: str = "auto"):
         t0 = time.perf_counter()
         if pr is not None:
             pr.enable()
-        d = design_simo(data, callback=mark, solver=solver)
+        d = design_simo(data, callback=mark, solver=solver, require_data_support=False)
         wall = time.perf_counter() - t0
     finally:
         if pr is not None:
