@@ -455,7 +455,7 @@ def fig04():
     ch = chapter_data()
     fv, v, m = ch["vcm_frf"].freq_hz, ch["vcm_frf"].response * VCM_UNIT, ch["ma_frf"].response
     use_style()
-    fig, axs = plt.subplots(2, 2, figsize=(9, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    fig, axs = plt.subplots(2, 2, figsize=(7.5, 5.8), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     for col, (H, name, unit) in enumerate([(v, "VCM  $G_v$", "nm/V"), (m, "MA  $G_m$", "nm/nm")]):
         plot_mag(axs[0, col], fv, H, role="population")
         axs[0, col].axvline(F_MAX, color=COLORS["grey"], lw=0.8, ls=":")
@@ -515,8 +515,9 @@ def fig06(names=tuple(SCENARIOS)):
     """Fig. 6: single-stage loop over the iterations: (a) error RMS (nm), (b) VCM input RMS (V).
     Squares: the Theorem IV.2 upper bound, where the quantity is in the program."""
     use_style()
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axs = plt.subplots(2, 1, figsize=(6.8, 6.0), sharex=True)
     _iter_plot(axs[0], "e_single", names, "(a) single stage: RMS of e [nm]")
+    axs[0].set_xlabel("")
     _iter_plot(axs[1], "uv_single", names, "(b) single stage: RMS of $u_v$ [V]", bound=2.0)
     fig.tight_layout()
     return fig, {n: {q: _hist(n, q)[0] for q in ("e_single", "uv_single")} for n in names if _ok(n)}
@@ -525,8 +526,9 @@ def fig06(names=tuple(SCENARIOS)):
 def fig08(names=tuple(SCENARIOS)):
     """Fig. 8: dual-stage loop over the iterations: (a) VCM input RMS (V), (b) MA output RMS (nm)."""
     use_style()
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axs = plt.subplots(2, 1, figsize=(6.8, 6.0), sharex=True)
     _iter_plot(axs[0], "uv_dual", names, "(a) dual stage: RMS of $u_v$ [V]", bound=2.0)
+    axs[0].set_xlabel("")
     _iter_plot(axs[1], "ym", names, "(b) dual stage: RMS of $y_m$ [nm]")
     for n in names:
         axs[1].axhline(SCENARIOS[n][1], color=SC_COLORS[n], lw=0.8, ls=":")
@@ -891,7 +893,7 @@ def fig13():
                                                   ["single"]["E_w0_e"]), axis=0))
     out["pointwise"] = pw
     use_style()
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4.0))
+    fig, axs = plt.subplots(2, 1, figsize=(6.8, 7.6))
     ax = axs[0]
     if out["simo_ok"]:
         cl = closed_loops_frf(d_simo.controller, f, data.Gv, data.Gm)
