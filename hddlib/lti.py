@@ -362,13 +362,18 @@ def _nonempty(s: _Sys, name: str) -> _Sys:
     return s
 
 
-def _freqs(freq_hz: Any, dt: float, name: str = "freq_hz") -> np.ndarray:
+def _real_freqs(freq_hz: Any, name: str = "freq_hz") -> np.ndarray:
+    """``freq_hz`` as a 1-D float array of real numbers (a type error for anything else)."""
     if isinstance(freq_hz, (str, bytes, dict, set)) or freq_hz is None:
         raise TypeError(f"{name} must be an array of frequencies in Hz, got {describe(freq_hz)}")
     f = np.asarray(freq_hz)
     if f.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be real frequencies in Hz, got dtype {f.dtype}")
-    f = np.atleast_1d(f.astype(float))
+    return np.atleast_1d(f.astype(float))
+
+
+def _freqs(freq_hz: Any, dt: float, name: str = "freq_hz") -> np.ndarray:
+    f = _real_freqs(freq_hz, name)
     if f.ndim != 1 or f.size == 0:
         raise ValueError(f"{name} must be a scalar or a non-empty 1-D array in Hz, got shape {f.shape}")
     if not np.all(np.isfinite(f)):
@@ -744,12 +749,7 @@ def _poly_Ts(Ts: Any) -> float:
 
 def _poly_freqs(freq_hz: Any) -> np.ndarray:
     """Frequencies (Hz) of a polynomial evaluation: numeric and finite (O(F), no sorting)."""
-    if isinstance(freq_hz, (str, bytes, dict, set)) or freq_hz is None:
-        raise TypeError(f"freq_hz must be an array of frequencies in Hz, got {describe(freq_hz)}")
-    f = np.asarray(freq_hz)
-    if f.dtype.kind not in "iuf":
-        raise TypeError(f"freq_hz must be real frequencies in Hz, got dtype {f.dtype}")
-    f = np.atleast_1d(f.astype(float))
+    f = _real_freqs(freq_hz)
     if not np.all(np.isfinite(f)):
         raise ValueError("freq_hz contains non-finite values (NaN/inf); pass finite frequencies in Hz")
     return f
