@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from .._solvers import is_solver_panic  # the one implementation, re-exported here
+
 __all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic", "feasibility_violation",
            "kkt_residuals", "check_answer"]
 
@@ -45,15 +47,6 @@ class DesignError(RuntimeError):
 
     def __reduce__(self):  # picklable (designs come back from worker processes)
         return (type(self), (self._message, self.status, self.iteration, self.stage, self.margin))
-
-
-def is_solver_panic(exc: BaseException) -> bool:
-    """True for a Rust panic surfacing from Clarabel (``pyo3_runtime.PanicException``).
-
-    That exception derives from ``BaseException``, so ``except Exception`` does not catch it; we
-    recognise it by its class name and never swallow ``KeyboardInterrupt``/``SystemExit``.
-    """
-    return type(exc).__name__ == "PanicException"
 
 
 @dataclass

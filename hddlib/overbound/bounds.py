@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._solvers import is_solver_panic  # the one implementation, re-exported here
 from ..frequency import db
 from ..validation import (
     check_choice,
@@ -73,11 +74,6 @@ _STRICT_FEAS_TOL = -1e-6  # for SCS results and Clarabel "optimal_inaccurate"
 _G_ATOL = 1e-12  # absolute resolution of the bisection on g (scaled problem)
 _CERT_TOL = 1e-6  # certificate check of non-optimal / fallback answers (scaled problem, A_0 = 1)
 _CERT_GRID = 8193  # dense grid on [0, pi] for the positivity part of the certificate
-
-
-def is_solver_panic(exc: BaseException) -> bool:
-    """``True`` for a Rust panic surfacing from a pyo3 extension (``pyo3_runtime.PanicException``)."""
-    return type(exc).__name__ == "PanicException"
 
 
 @dataclass
