@@ -16,7 +16,7 @@ import control
 import numpy as np
 
 from . import lti as _lti
-from .validation import check_complex_array, check_grid, check_int, check_real, check_Ts
+from .validation import check_complex_array, check_frf, check_grid, check_int, check_real, check_Ts
 
 __all__ = [
     "FRFData",
@@ -25,6 +25,7 @@ __all__ = [
     "evaluate",
     "check_grid",
     "check_Ts",
+    "check_population",
     "db",
     "hinf_norm_grid",
     "h2_norm_grid",
@@ -169,6 +170,65 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     f = check_grid(freq_hz, Ts=Ts)
     out = _lti._response(_lti._parse(sys, None, timebase_none=0.0, evaluate_only=True), f)
     return out[0, 0] if out.shape[:2] == (1, 1) else out
+
+
+def check_population(freq_hz: Any, frf: Any, Ts: float | None = None, name: str = "frf", *,
+                     miso: bool = False, nonzero: bool = True,
+                     sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """A population of measured FRFs on one grid: the one population check of ``hddlib``.
+
+    The canonical layout is ``(n_units, n_freq)``: one row per unit (drive, plant), frequency on
+    the last axis, as ``FRFData.response`` and the readers of :mod:`hddlib.io` hold it. With
+    ``miso=True`` the population has an input axis, ``(n_units, n_in, n_freq)`` (the MISO plants
+    of the data-driven designs). The check itself is :func:`hddlib.validation.check_frf`.
+    ``hddlib.overbound.check_population`` is this function (a re-export);
+    :func:`hddlib.datadriven.factorizations.check_population` calls it with ``miso=True``.
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        The grid in Hz (:func:`check_grid`; below Nyquist when ``Ts`` is given).
+    frf : array_like
+        Complex values, last axis ``len(freq_hz)``: ``(n_freq,)`` is one unit; ``(n_units,
+        n_freq)``; with ``miso`` also ``(n_units, n_in, n_freq)``.
+    Ts : float, optional
+        Sampling time in s.
+    name : str
+        Name of ``frf`` in error messages.
+    miso : bool
+        Return ``(n_units, n_in, n_freq)`` (``(n_freq,)`` and ``(n_units, n_freq)`` get one input)
+        instead of ``(n_units, n_freq)``.
+    nonzero : bool
+        Reject exact zeros (the relative errors of :mod:`hddlib.overbound` are undefined there).
+    sorted_grid : bool
+        ``False`` accepts an unsorted grid of unique frequencies (a design grid may append
+        stability-only lines after the band).
+
+    Returns
+    -------
+    freq_hz : ndarray
+        The grid, float ``(n_freq,)``.
+    frf : ndarray
+        The complex population in the layout above.
+
+    Raises
+    ------
+    TypeError
+        Non-numeric or real (magnitude-only) data: pass the complex FRF.
+    ValueError
+        A bad grid, a last axis that is not ``len(freq_hz)`` (measure every unit on the same
+        grid), non-finite values (named by position and frequency), or, with ``nonzero``, zeros.
+
+    Examples
+    --------
+    >>> f, F = check_population([10.0, 20.0], [1 + 1j, 2 - 1j])
+    >>> F.shape
+    (1, 2)
+    >>> check_population([10.0, 20.0], [[1j, 2j]], miso=True)[1].shape
+    (1, 1, 2)
+    """
+    return check_frf(freq_hz, frf, Ts, name, layout="miso" if miso else "population", nonzero=nonzero,
+                     sorted_grid=sorted_grid)
 
 
 @dataclass(frozen=True)

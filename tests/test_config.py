@@ -5,6 +5,8 @@ adapter giving the same result."""
 
 from __future__ import annotations
 
+import pytest
+
 
 # ---------------------------------------------------------------------------------------------
 # is_solver_panic: hddlib._solvers, re-exported by datadriven and overbound
@@ -21,3 +23,51 @@ def test_is_solver_panic_is_one_function():
     PanicException = type("PanicException", (BaseException,), {})
     assert f(PanicException("boom"))
     assert not f(KeyboardInterrupt()) and not f(SystemExit()) and not f(RuntimeError("panic"))
+
+
+# ---------------------------------------------------------------------------------------------
+# check_population: hddlib.frequency, (n_units, n_freq); the data-driven adapter adds the input axis
+# ---------------------------------------------------------------------------------------------
+TS = 1e-4
+
+
+def test_check_population_is_one_function():
+    import numpy as np
+
+    from hddlib import frequency, overbound
+    from hddlib.datadriven import factorizations
+    from hddlib.overbound import nominal
+
+    assert overbound.check_population is frequency.check_population
+    assert nominal.check_population is frequency.check_population
+    f = np.array([10.0, 20.0, 30.0])
+    G = np.array([[1 + 1j, 2 - 1j, 0.5j], [1.0 + 0j, 2j, -1 + 0j]])
+    f1, F1 = frequency.check_population(f, G, TS)
+    f2, F2 = factorizations.check_population(f, G, TS)
+    assert F1.shape == (2, 3) and F2.shape == (2, 1, 3)
+    assert np.array_equal(f1, f2) and np.array_equal(F1, F2[:, 0, :])
+    G3 = np.stack([G, 2 * G], axis=1)
+    assert np.array_equal(factorizations.check_population(f, G3, TS)[1],
+                          frequency.check_population(f, G3, TS, miso=True, nonzero=False)[1])
+
+
+def test_check_population_messages_name_the_argument_and_the_fix():
+    import numpy as np
+
+    from hddlib import frequency
+    from hddlib.datadriven import factorizations
+
+    f = np.array([10.0, 20.0, 30.0])
+    with pytest.raises(ValueError, match=r"frf_check must have shape \(n_freq,\) or \(n_units, n_freq\).*same grid"):
+        frequency.check_population(f, np.ones((2, 2), complex), name="frf_check")
+    with pytest.raises(ValueError, match=r"frf_check must have shape"):  # an input axis only with miso
+        frequency.check_population(f, np.ones((2, 1, 3), complex), name="frf_check")
+    with pytest.raises(ValueError, match="exact zeros; the relative error"):
+        frequency.check_population(f, [1j, 0, 1j])
+    assert factorizations.check_population(f, [1j, 0, 1j], TS)[1].shape == (1, 1, 3)  # zeros allowed there
+    with pytest.raises(TypeError, match="Ts must be a positive sampling time"):  # Ts required, checked first
+        factorizations.check_population([30.0, 10.0], [1j, 1j], None)
+    with pytest.raises(ValueError, match=r"G must have shape \(n_freq,\), \(l, n_freq\) or \(l, n_in, n_freq\)"):
+        factorizations.check_population(f, np.ones((2, 2), complex), TS)
+    with pytest.raises(TypeError, match="real"):
+        frequency.check_population(f, [1.0, 2.0, 3.0])

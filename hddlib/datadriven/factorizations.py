@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import check_frf, check_int, check_Ts
+from ..frequency import check_population as _check_population
+from ..validation import check_int, check_Ts
 
 __all__ = [
     "PlantFactors",
@@ -25,15 +26,16 @@ __all__ = [
 
 
 def check_population(freq_hz, G, Ts: float, name: str = "G", sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Validate a population of MISO FRFs and return ``(freq_hz, G)`` with ``G`` as ``(l, n_in, F)``.
+    """:func:`hddlib.frequency.check_population` in the MISO layout: ``(freq_hz, G)``, ``G`` as ``(l, n_in, F)``.
 
-    Accepts ``(F,)`` (one SISO plant), ``(l, F)`` (``l`` SISO plants) or ``(l, n_in, F)``: the
-    shared FRF check :func:`hddlib.validation.check_frf` with ``layout="miso"``.
-    ``sorted_grid=False`` accepts an unsorted grid of unique frequencies (a design grid may append
-    stability-only points after the band). Raises ``TypeError`` for real (magnitude-only) data
-    and ``ValueError`` for a bad grid, a length mismatch, or non-finite data.
+    An adapter of the one population check (no check of its own): ``Ts`` is required (checked
+    first), ``miso=True`` and zeros are allowed. Accepts ``(F,)`` (one SISO plant), ``(l, F)``
+    (``l`` SISO plants) or ``(l, n_in, F)``. ``sorted_grid=False`` accepts an unsorted grid of
+    unique frequencies (a design grid may append stability-only points after the band). Raises
+    ``TypeError`` for real (magnitude-only) data or a ``Ts`` that is no number, and ``ValueError``
+    for a bad grid or ``Ts``, a length mismatch, or non-finite data.
     """
-    return check_frf(freq_hz, G, check_Ts(Ts), name, layout="miso", sorted_grid=sorted_grid)
+    return _check_population(freq_hz, G, check_Ts(Ts), name, miso=True, nonzero=False, sorted_grid=sorted_grid)
 
 
 def same_grid(*grids, names=None) -> np.ndarray:

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# hddlib.overbound.check_population is the one population check, re-exported (canonical layout (n_units, n_freq))
+from ..frequency import check_population
 from ..validation import check_complex_array, check_frf, check_int, check_real, check_Ts, check_weights
 from .spectral import solve_with_fallback
 
@@ -55,17 +57,6 @@ class OverboundError(RuntimeError):
     def __init__(self, message: str, status: str = "unknown"):
         super().__init__(f"{message} (solver status: {status})")
         self.status = status
-
-
-def check_population(freq_hz, frf, Ts=None, name: str = "frf") -> tuple[np.ndarray, np.ndarray]:
-    """Validate a population of FRFs ``(n_units, n_freq)`` on ``freq_hz`` (Hz).
-
-    The shared FRF check :func:`hddlib.validation.check_frf` with ``layout="population"``: a
-    ``(n_freq,)`` input is one unit. Raises ``TypeError`` for real (magnitude-only) data and
-    ``ValueError`` for unequal grids (last axis not ``len(freq_hz)``), non-finite or zero data,
-    or a bad grid (see :func:`hddlib.validation.check_grid`).
-    """
-    return check_frf(freq_hz, frf, Ts, name, layout="population", nonzero=True)
 
 
 def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = False,
