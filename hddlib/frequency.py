@@ -294,10 +294,17 @@ class FRFData:
         coh = None if self.coherence is None else self.coherence[i]
         return FRFData(self.freq_hz, self.response[i], self.Ts, coh, dict(self.meta, unit=i))
 
-    def to_frd(self, i: int = 0) -> control.FrequencyResponseData:
-        """``control.FrequencyResponseData`` of unit ``i`` (angular frequency in rad/s)."""
+    def to_frd(self, i: int = 0, name: str | None = None) -> control.FrequencyResponseData:
+        """``control.FrequencyResponseData`` of unit ``i`` (angular frequency in rad/s).
+
+        The one conversion to python-control: :func:`hddlib.io.to_frd` calls it for every unit.
+        ``dt`` is ``Ts`` (continuous time, python-control's ``dt = 0``, when ``Ts`` is ``None``);
+        ``name`` names the FRD (python-control's generic ``sys[k]`` when ``None``). ``i`` as in
+        :meth:`unit`."""
         r = self.unit(i).response
         kw = {"dt": self.Ts} if self.Ts else {}
+        if name is not None:
+            kw["name"] = name
         return control.FrequencyResponseData(r, 2 * np.pi * self.freq_hz, **kw)
 
 

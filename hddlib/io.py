@@ -667,12 +667,11 @@ def read_mat(path, Ts: float | None = None, freq_key: str = "freq_hz", response_
 # python-control
 # ---------------------------------------------------------------------------------------------
 def to_frd(frf: FRFData) -> list[control.FrequencyResponseData]:
-    """One SISO ``control.FrequencyResponseData`` per unit (``omega`` in rad/s, ``dt = Ts``)."""
+    """One SISO ``control.FrequencyResponseData`` per unit (``omega`` in rad/s, ``dt = Ts``), named
+    by ``meta["unit_names"]`` (else ``unit0``, ``unit1``, ...): :meth:`FRFData.to_frd
+    <hddlib.frequency.FRFData.to_frd>` of each unit. ``frf`` must state its ``Ts``."""
     frf = _check_frf(frf)
-    w = 2 * np.pi * frf.freq_hz
-    names = _names(frf, None)
-    return [control.FrequencyResponseData(r, w, dt=frf.Ts, name=nm)
-            for r, nm in zip(np.atleast_2d(frf.response), names)]
+    return [frf.to_frd(i, name=nm) for i, nm in enumerate(_names(frf, None))]
 
 
 def from_frd(frd, Ts: float | None = None, units: str = "") -> FRFData:

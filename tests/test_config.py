@@ -71,3 +71,36 @@ def test_check_population_messages_name_the_argument_and_the_fix():
         factorizations.check_population(f, np.ones((2, 2), complex), TS)
     with pytest.raises(TypeError, match="real"):
         frequency.check_population(f, [1.0, 2.0, 3.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# to_frd: FRFData.to_frd is the one conversion, hddlib.io.to_frd calls it per unit
+# ---------------------------------------------------------------------------------------------
+def test_io_to_frd_is_frfdata_to_frd_per_unit_with_the_old_results():
+    import control
+    import numpy as np
+
+    from hddlib import io as hio
+    from hddlib.frequency import FRFData
+
+    f = np.array([10.0, 20.0, 30.0])
+    R = np.array([[1 + 1j, 2 - 1j, 0.5j], [1.0 + 0j, 2j, -1 + 0j]])
+    frf = FRFData(f, R, Ts=TS, meta={"unit_names": ["d0", "d1"]})
+    got = hio.to_frd(frf)
+    assert [d.name for d in got] == ["d0", "d1"]
+    for i, d in enumerate(got):
+        # what the former body of hddlib.io.to_frd built
+        ref = control.FrequencyResponseData(R[i], 2 * np.pi * f, dt=TS, name=f"d{i}")
+        one = frf.to_frd(i, name=f"d{i}")
+        for x in (ref, one):
+            assert np.array_equal(d.frdata, x.frdata) and np.array_equal(d.omega, x.omega)
+            assert d.dt == x.dt == TS and d.name == x.name
+    back = hio.from_frd(got)  # the own-drive notebook's round trip
+    assert np.array_equal(back.response, R) and np.allclose(back.freq_hz, f, rtol=1e-15, atol=0)
+    assert back.meta["unit_names"] == ["d0", "d1"]
+    # unnamed units: unit0, unit1; FRFData.to_frd without a name keeps python-control's generic name
+    assert [d.name for d in hio.to_frd(FRFData(f, R, Ts=TS))] == ["unit0", "unit1"]
+    assert frf.to_frd(1).name.startswith("sys[") and frf.to_frd(1).dt == TS
+    assert FRFData(f, R[0]).to_frd().dt == 0  # no Ts: continuous time, as before
+    with pytest.raises(ValueError, match=r"frf\.Ts is None"):
+        hio.to_frd(FRFData(f, R))
