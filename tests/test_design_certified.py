@@ -257,16 +257,16 @@ def test_verify_single_stage_exact_peaks_and_nyquist(fam):
     K0 = initial_controller(frf)
     v = verify_single_stage(K0, plants, bounds_db={"S": 6.0}, n_dense=4000)
     S_peak = max(lti.peak_gain(control.feedback(1, control.ss(P) * control.ss(K0))).value for P in plants)
-    assert v["peaks_db"]["S"] == pytest.approx(20 * np.log10(S_peak), abs=1e-6)
-    assert v["hinf_method"]["S"] == "exact" and v["stable"] and v["nyquist_ok"]
+    assert v.peaks_db["S"] == pytest.approx(20 * np.log10(S_peak), abs=1e-6)
+    assert v.hinf_method["S"] == "exact" and v.stable and v.nyquist_ok
     m0 = lti.margins(control.ss(plants[0]) * control.ss(K0))
-    assert v["margins"]["pm_deg"][0] == pytest.approx(m0.pm_deg, abs=1e-9)
+    assert v.margins["pm_deg"][0] == pytest.approx(m0.pm_deg, abs=1e-9)
     vd = verify_single_stage(K0, frf)
-    assert vd["nyquist_ok"] and vd["margins"]["label"] == "on the measured lines"
+    assert vd.nyquist_ok and vd.margins["label"] == "on the measured lines" and vd.on_measured_lines
     # the Nyquist test and the eigenvalues agree on the dense model lines, whatever the gain
     for g in (0.1, 1.0, 3.0):
         vg = verify_single_stage(g * K0, plants, n_dense=4000)
-        assert vg["nyquist_ok"] == vg["stable"], g
+        assert vg.nyquist_ok == vg.stable, g
 
 
 def test_verify_single_stage_warns_when_fine_margins_hide_a_failed_nyquist():
@@ -282,7 +282,7 @@ def test_verify_single_stage_warns_when_fine_margins_hide_a_failed_nyquist():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         v = verify_single_stage(K, FRFData(f, L[None], Ts))
-    w = v["margins"]["worst"]
+    w = v.margins["worst"]
     assert w["gm_db"] > 0 and w["pm_deg"] > 0
-    assert not v["nyquist_ok"] and not v["nyquist"][0].determined
+    assert not v.nyquist_ok and not v.nyquist[0].determined
     assert any(issubclass(c.category, NyquistWarning) and "Nyquist" in str(c.message) for c in caught)

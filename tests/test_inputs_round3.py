@@ -89,10 +89,10 @@ def test_destabilising_K0_refused_by_nyquist_on_the_lines(data):
     # the default initial controller stabilises every plant, the Nyquist count agrees
     for i in range(G.shape[0]):
         assert _nyquist_winding(f, G[i], K0, TS) == 0
-    assert all(r < 1 for r in verify_single_stage(K0, plants)["max_pole_radius"])
+    assert all(r < 1 for r in verify_single_stage(K0, plants).max_pole_radius)
     for gain in (30.0, -1.0):
         Kb = gain * K0
-        assert not verify_single_stage(Kb, plants)["stable"]
+        assert not verify_single_stage(Kb, plants).stable
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             with pytest.raises(ValueError, match=r"K0 does not stabilise plant 0 on the measured lines "

@@ -1,5 +1,6 @@
 """Single-stage data-driven design, its verification, and the data-support check (issue 14)."""
 
+import dataclasses
 import warnings
 
 import control
@@ -122,18 +123,22 @@ def test_design_single_stage_returns_a_checked_controller(easy_design):
 def test_verify_single_stage_with_models_and_with_data(easy_design):
     plants, frf, d = easy_design
     v = verify_single_stage(d.controller, plants, bounds_db={"S": 7.0})
-    assert v["source"] == "models" and v["stable"] is True
-    assert np.all(v["max_pole_radius"] < 1)
-    assert v["hinf_worst"]["S"] < 1
+    assert v.source == "models" and v.stable is True and v.support is None
+    assert np.all(v.max_pole_radius < 1)
+    assert v.hinf_worst["S"] < 1
     # a destabilising gain is caught by the poles
     bad = verify_single_stage(d.controller * 20, plants)
-    assert bad["stable"] is False
+    assert bad.stable is False
     # data only: no stability claim; a coarse grid warns with the ranges
     coarse = _frf(plants, log_grid(30.0, 15000.0, 40))
     with pytest.warns(DataSupportWarning, match="stability cannot be shown"):
         vd = verify_single_stage(d.controller, coarse)
-    assert vd["stable"] is None and vd["source"] == "data"
-    assert np.isfinite(vd["margins"]["worst"]["gm_db"])
+    assert vd.stable is None and vd.source == "data" and vd.max_pole_radius is None
+    assert vd.support is not None and not vd.support.ok
+    assert np.isfinite(vd.margins["worst"]["gm_db"])
+    # a frozen result: a verdict cannot be overwritten after the check
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        vd.stable = True
 
 
 def test_bad_input_raises_with_the_argument_named(easy_design):

@@ -64,6 +64,7 @@ from .iterations import DesignStoppedWarning, certify_nyquist  # noqa: E402
 from .single_stage import (  # noqa: E402
     SingleStageDesign,
     SingleStageReport,
+    SingleStageVerification,
     design_single_stage,
     initial_controller,
     single_stage_problem,
@@ -72,7 +73,7 @@ from .single_stage import (  # noqa: E402
 
 __all__ += [
     "DataSupport", "DataSupportError", "DataSupportWarning", "append_stability_lines", "check_data_support",
-    "dense_lines", "nyquist_lines", "SingleStageDesign", "SingleStageReport", "design_single_stage",
-    "initial_controller", "single_stage_problem", "verify_single_stage", "NyquistOnLines", "NyquistWarning",
-    "nyquist_on_lines", "DesignStoppedWarning", "certify_nyquist",
+    "dense_lines", "nyquist_lines", "SingleStageDesign", "SingleStageReport", "SingleStageVerification",
+    "design_single_stage", "initial_controller", "single_stage_problem", "verify_single_stage", "NyquistOnLines",
+    "NyquistWarning", "nyquist_on_lines", "DesignStoppedWarning", "certify_nyquist",
 ]

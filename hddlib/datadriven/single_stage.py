@@ -25,7 +25,8 @@ solve, and keeps only iterates certified by the Nyquist criterion on the lines.
 :func:`verify_single_stage` checks a controller with true models (closed-loop poles from
 eigenvalues, exact margins and peaks over the whole circle, :mod:`hddlib.lti`) or, with data
 only, margins, peaks and the Nyquist test on every line, with a warning where the data cannot
-show stability.
+show stability; it returns a :class:`SingleStageVerification` that says, per verdict, whether
+it is exact or holds on the lines only.
 
 Units: frequencies in Hz, ``Ts`` in s, the plant in the user's units (e.g. nm/V); spectra are
 one-sided PSDs in output units^2/Hz (nm^2/Hz). Polynomials are in ``z^-1``, lowest power first.
@@ -43,6 +44,7 @@ import control
 import numpy as np
 
 from ..frequency import FRFData, check_Ts, db, log_grid
+from ..io import _check_frf
 from ..validation import check_int, check_positive, check_real, describe
 from ._blas import one_blas_thread
 from .conditions import Loop
@@ -72,7 +74,8 @@ from .strategies import (
 )
 
 __all__ = ["SINGLE_LOOPS", "DEFAULT_BOUNDS_DB", "SingleStageReport", "SingleStageDesign", "initial_controller",
-           "single_stage_problem", "design_single_stage", "verify_single_stage", "controller_tf",
+           "single_stage_problem", "design_single_stage", "verify_single_stage", "SingleStageVerification",
+           "controller_tf",
            "closed_loops"]
 
 #: Names accepted in ``bounds_db`` -> closed loop of :mod:`hddlib.datadriven.conditions`.
@@ -82,13 +85,12 @@ SINGLE_LOOPS = {"S": "S", "T": "T", "KS": "U_r_u0", "GS": "E_w0_e"}
 DEFAULT_BOUNDS_DB = {"S": 6.0, "T": 6.0}
 
 
-def _as_frf(frf: Any, name: str) -> FRFData:
-    if not isinstance(frf, FRFData):
-        raise TypeError(f"{name} must be hddlib.frequency.FRFData (read one with hddlib.io), got "
-                        f"{type(frf).__name__}")
-    if frf.Ts is None:
-        raise ValueError(f"{name}.Ts is None: state the sampling time of the measurement (s)")
-    # FRFData checks its response when built; an array changed in place afterwards is checked here
+def _frf_lines(frf: Any, name: str) -> FRFData:
+    """``frf`` checked as design or verification lines: ``hddlib.io._check_frf`` (an
+    :class:`~hddlib.frequency.FRFData` with a stated ``Ts``), then its response, which may have
+    been changed in place since :class:`~hddlib.frequency.FRFData` checked it: one SISO response
+    per plant on every line, finite, no plant zero on every line."""
+    frf = _check_frf(frf, name)
     r, f = np.asarray(frf.response), np.asarray(frf.freq_hz, float)
     if r.ndim not in (1, 2) or r.shape[-1] != f.size:
         raise ValueError(f"{name}.response must have shape (n_freq,) or (n_plants, n_freq) with n_freq={f.size} "
@@ -307,7 +309,7 @@ def initial_controller(frf: FRFData, fc_hz=None, min_pm_deg: float = 15.0, min_g
     Raises ``ValueError`` when no candidate meets the margins (name a lower ``fc_hz`` or pass your
     own stabilising ``K0`` to :func:`design_single_stage`).
     """
-    frf = _as_frf(frf, "frf")
+    frf = _frf_lines(frf, "frf")
     Ts = frf.Ts
     G = np.atleast_2d(frf.response)
     f = frf.freq_hz
@@ -422,7 +424,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     Exposed so that the problem can be inspected or run with :func:`run_mixed` directly; see
     :func:`design_single_stage` for the arguments.
     """
-    frf = _as_frf(frf, "frf")
+    frf = _frf_lines(frf, "frf")
     Ts = check_Ts(frf.Ts)
     _check_design_args(n_iter, alpha, tol, u_var_max)
     if bounds_db is not None and not isinstance(bounds_db, dict):
@@ -430,7 +432,7 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     f_d = frf.freq_hz
     G_d = np.atleast_2d(frf.response)
     if stab_frf is not None:
-        stab_frf = _as_frf(stab_frf, "stab_frf")
+        stab_frf = _frf_lines(stab_frf, "stab_frf")
         if not np.isclose(stab_frf.Ts, Ts, rtol=1e-9, atol=0):
             raise ValueError(f"stab_frf.Ts = {stab_frf.Ts!r} differs from frf.Ts = {Ts!r}")
         Gs = np.atleast_2d(stab_frf.response)
@@ -595,19 +597,19 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     if support not in ("warn", "raise"):
         raise ValueError(f"support must be 'warn' or 'raise' (the check is never skipped), got {support!r}")
     t0 = time.perf_counter()
-    frf = _as_frf(frf, "frf")
+    frf = _frf_lines(frf, "frf")
     Ts = frf.Ts
     _check_design_args(n_iter, alpha, tol, u_var_max, callback, stop_rtol)
     if bounds_db is not None and not isinstance(bounds_db, dict):
         raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0, 'T': 6.0}} (dB), got {describe(bounds_db)}")
     if stab_frf is not None:
-        _check_stab_frf(frf, _as_frf(stab_frf, "stab_frf"))
+        _check_stab_frf(frf, _frf_lines(stab_frf, "stab_frf"))
     _check_order(order, frf.freq_hz.size + (0 if stab_frf is None else stab_frf.freq_hz.size),
                  np.atleast_2d(frf.response).shape[0])
     # the check sees every line the design sees
     f_all, G_all = frf.freq_hz, np.atleast_2d(frf.response)
     if stab_frf is not None:
-        _as_frf(stab_frf, "stab_frf")
+        _frf_lines(stab_frf, "stab_frf")
         if np.atleast_2d(stab_frf.response).shape[0] != G_all.shape[0]:
             raise ValueError(f"stab_frf has {np.atleast_2d(stab_frf.response).shape[0]} units, frf "
                              f"{G_all.shape[0]}: measure the same plants on both sets of lines")
@@ -712,8 +714,88 @@ def _margins_dict(ms: list, peaks_db: list, label: str) -> dict:
     return out
 
 
+@dataclass(frozen=True)
+class SingleStageVerification:
+    """What :func:`verify_single_stage` found for one controller on true models or on data.
+
+    Two kinds of verdict appear below. **Exact** (certified): computed from the state-space
+    models without a frequency grid — closed-loop poles from eigenvalues, margins from every
+    crossover found by root finding, peaks over the whole unit circle by
+    :func:`hddlib.lti.peak_gain` (to its stated relative tolerance). **On the measured lines**:
+    computed from the frequency responses at the lines only (the measured lines of an
+    :class:`~hddlib.frequency.FRFData`, or ``n_dense`` log-spaced lines of the models); what
+    happens between and beyond the lines is not seen, so a verdict on the lines is not a proof.
+    Which kind each field is depends on :attr:`source`.
+
+    Attributes
+    ----------
+    source : str
+        ``"models"`` (true plant models were given: the checks are exact where stated) or
+        ``"data"`` (measured lines only: every verdict holds on the measured lines).
+    stable : bool or None
+        Models: every closed loop ``u = -K y`` has all its poles inside the unit circle
+        (eigenvalues of the closed-loop realisation; exact). Data: ``None``, because lines
+        cannot show stability; read :attr:`nyquist_ok` and :attr:`support` instead.
+    max_pole_radius : ndarray or None
+        Models: the largest closed-loop pole modulus per plant, shape ``(n_plants,)``
+        (dimensionless; ``< 1`` is stable; exact). Data: ``None``.
+    margins : dict
+        The dict of :func:`~hddlib.datadriven.strategies.margins_from_frf`: per plant
+        ``peak_db`` (of ``|S|``, dB), ``gm_db`` (dB), ``pm_deg`` (degrees), ``f_gm``, ``f_pm``
+        (Hz), every crossover, and ``"worst"`` over the plants, with python-control's signs;
+        its ``"label"`` says how they were found. Models: from :func:`hddlib.lti.margins`,
+        every crossover up to Nyquist (exact); data: on the measured lines.
+    peaks_db : dict
+        The worst ``|S|``, ``|T|``, ``|KS|``, ``|GS|`` over the plants (keys ``"S"``, ``"T"``,
+        ``"KS"``, ``"GS"``), dB. Models: exact peaks over the whole unit circle; data: the
+        largest value on the measured lines.
+    hinf_worst : dict
+        Per key of ``bounds_db``, the worst ``|W H|`` over the plants (dimensionless; 1 is the
+        bound met with equality, below 1 met): exact for a dB number or a discrete LTI weight
+        on models, on the lines otherwise (:attr:`hinf_method`). Empty without ``bounds_db``.
+    hinf_method : dict
+        Per key of ``bounds_db``, how :attr:`hinf_worst` was computed: ``"exact"`` (whole
+        circle, models), ``"dense lines"`` (models, a weight given as a callable of frequency
+        or a continuous LTI weight) or ``"on the measured lines"`` (data).
+    nyquist : tuple of NyquistOnLines
+        Per plant, the :class:`~hddlib.datadriven.grids.NyquistOnLines` of the Nyquist
+        criterion evaluated on the lines (the measured lines, or the ``n_dense`` model lines),
+        the controller's poles counted from its eigenvalues: a test on the lines, not a
+        certificate.
+    nyquist_ok : bool
+        Every plant passes that test on the lines.
+    freq_hz : ndarray
+        The lines, Hz, shape ``(F,)``: the measured lines (data) or ``n_dense`` log-spaced
+        lines from ``f_min_hz`` to 0.99999 Nyquist (models).
+    plant_response : ndarray
+        The plant responses on :attr:`freq_hz`, shape ``(n_plants, F)``, complex, in the
+        plant's units (e.g. nm/A).
+    support : DataSupport or None
+        Data only: the :class:`~hddlib.datadriven.grids.DataSupport` verdict of the lines (can
+        they support a stability claim); models: ``None``.
+    """
+
+    source: str
+    stable: bool | None
+    max_pole_radius: np.ndarray | None
+    margins: dict
+    peaks_db: dict
+    hinf_worst: dict
+    hinf_method: dict
+    nyquist: tuple
+    nyquist_ok: bool
+    freq_hz: np.ndarray = field(repr=False)
+    plant_response: np.ndarray = field(repr=False)
+    support: DataSupport | None = None
+
+    @property
+    def on_measured_lines(self) -> bool:
+        """``True`` when every verdict holds on the measured lines only (``source == "data"``)."""
+        return self.source == "data"
+
+
 def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int = 20000,
-                        f_min_hz: float | None = None) -> dict:
+                        f_min_hz: float | None = None) -> SingleStageVerification:
     """Check a single-stage controller on true models or on FRF data.
 
     Parameters
@@ -734,29 +816,9 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
 
     Returns
     -------
-    dict
-        The keys:
-
-        * ``source``: ``"models"`` or ``"data"``.
-        * ``stable``: models: every closed loop ``u = -K y`` has its poles inside the unit circle
-          (eigenvalues of the closed-loop realisation); data: ``None`` (the data cannot show it).
-        * ``max_pole_radius``: models: the largest closed-loop pole radius per plant; data: ``None``.
-        * ``margins``: the dict of :func:`~hddlib.datadriven.strategies.margins_from_frf` (per
-          plant ``peak_db``, ``gm_db``, ``pm_deg``, ``f_gm``, ``f_pm``, every crossover, and
-          ``"worst"`` over the plants), in python-control's signs. Models: from
-          :func:`hddlib.lti.margins`, every crossover exact up to Nyquist; data: on the lines.
-        * ``peaks_db``: the worst ``|S|``, ``|T|``, ``|KS|``, ``|GS|`` over the plants, dB; models:
-          exact peaks over the whole unit circle (:func:`hddlib.lti.peak_gain`).
-        * ``hinf_worst``: per key of ``bounds_db``, the worst ``|W H|`` (1 is the bound met with
-          equality): exact for a dB number or an LTI weight on models, on the lines otherwise.
-        * ``hinf_method``: per key of ``bounds_db``, how ``hinf_worst`` was computed (``"exact"``,
-          ``"dense lines"`` or on the measured lines).
-        * ``nyquist``: per plant, the :class:`~hddlib.datadriven.grids.NyquistOnLines` of the
-          Nyquist test on the measured or dense lines (the controller's poles counted from its
-          eigenvalues).
-        * ``nyquist_ok``: every plant passes that test.
-        * ``freq_hz``: the lines, Hz; ``plant_response``: ``(l, F)`` plant responses on them.
-        * ``support`` (data only): the :class:`~hddlib.datadriven.grids.DataSupport` of the lines.
+    SingleStageVerification
+        The verdicts, each exact (models: eigenvalues, exact margins, whole-circle peaks) or on
+        the lines, as its attributes say.
 
     Warns
     -----
@@ -781,7 +843,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
         raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0}} (dB), got {describe(bounds_db)}")
     out: dict = {}
     if isinstance(plants_or_frf, FRFData):
-        frf = _as_frf(plants_or_frf, "plants_or_frf")
+        frf = _frf_lines(plants_or_frf, "plants_or_frf")
         Ts = frf.Ts
         _check_controller(controller, Ts)
         f, G = frf.freq_hz, np.atleast_2d(frf.response)
@@ -842,7 +904,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     # the Nyquist criterion on the lines (measured, or the dense model lines), K's poles exact
     kp, kden = _ctrl_den_poles(controller, f, Ts)
     nyq = [nyquist_on_lines(f, L[i], kp, den=kden) for i in range(L.shape[0])]
-    out["nyquist"] = nyq
+    out["nyquist"] = tuple(nyq)
     out["nyquist_ok"] = bool(all(r.ok for r in nyq))
     looks_fine = bool(np.all(m["gm_db"] > 0) and np.all(np.nan_to_num(m["pm_deg"], nan=-1.0) > 0))
     if looks_fine:
@@ -878,7 +940,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     out["hinf_method"] = how
     out["freq_hz"] = f
     out["plant_response"] = G
-    return out
+    return SingleStageVerification(**out)
 
 
 def _unit(Ts: float) -> control.StateSpace:
