@@ -50,7 +50,7 @@ import control
 import numpy as np
 
 from .frequency import FRFData, check_Ts
-from .validation import check_coherence, describe
+from .validation import check_coherence, check_grid, describe
 
 __all__ = ["write_csv", "read_csv", "write_mat", "read_mat", "to_frd", "from_frd", "validate_frf"]
 
@@ -184,6 +184,30 @@ def _freq_vector(freq_hz: Any, source: str, name: str = "frequencies") -> np.nda
     return f.ravel()
 
 
+def _bad_line(f: np.ndarray, Ts: float) -> str | None:
+    """The line of a file that breaks the grid rule :func:`~hddlib.validation.check_grid` refused,
+    named with its value and the fix for a file (``None`` if there is no line to name: the
+    message of ``check_grid`` is used then). Called only after ``check_grid`` failed: it decides
+    nothing, it points at the line."""
+    bad = np.flatnonzero(~np.isfinite(f))
+    if bad.size:
+        return f"non-finite frequency at line(s) {bad[:5].tolist()}; remove those lines"
+    u, cnt = np.unique(f, return_counts=True)
+    if np.any(cnt > 1):
+        return f"repeated frequencies {u[cnt > 1][:5].tolist()} Hz; keep one line each (average repeated measurements first)"
+    dec = np.flatnonzero(np.diff(f) <= 0)
+    if dec.size:
+        i = int(dec[0]) + 1
+        return f"frequencies not increasing at line {i} ({f[i - 1]:.6g} Hz then {f[i]:.6g} Hz); sort the lines by frequency"
+    if f[0] < 0:
+        return f"negative frequency {f[0]:.6g} Hz; frequencies are in Hz, >= 0"
+    nyq = 0.5 / Ts
+    if f[-1] >= nyq:
+        return (f"lines up to {f[-1]:.6g} Hz reach the Nyquist frequency {nyq:.6g} Hz of Ts={Ts:.6g} s; check Ts "
+                "(seconds, not Hz) or drop the lines >= Nyquist")
+    return None
+
+
 def validate_frf(freq_hz, response, Ts, source: str = "data", unit_names=None, units: str = "",
                  meta: dict | None = None, coherence=None) -> FRFData:
     """Check measured lines and return them as :class:`FRFData` (``(n_units, F)``).
@@ -201,24 +225,10 @@ def validate_frf(freq_hz, response, Ts, source: str = "data", unit_names=None, u
     f = _freq_vector(freq_hz, source)
     if f.size == 0:
         raise ValueError(f"{source}: no frequency lines")
-    if not np.all(np.isfinite(f)):
-        bad = np.flatnonzero(~np.isfinite(f))
-        raise ValueError(f"{source}: non-finite frequency at line(s) {bad[:5].tolist()}; remove those lines")
-    u, cnt = np.unique(f, return_counts=True)
-    if np.any(cnt > 1):
-        raise ValueError(f"{source}: repeated frequencies {u[cnt > 1][:5].tolist()} Hz; keep one line each "
-                         "(average repeated measurements first)")
-    dec = np.flatnonzero(np.diff(f) <= 0)
-    if dec.size:
-        i = int(dec[0]) + 1
-        raise ValueError(f"{source}: frequencies not increasing at line {i} ({f[i - 1]:.6g} Hz then "
-                         f"{f[i]:.6g} Hz); sort the lines by frequency")
-    if f[0] < 0:
-        raise ValueError(f"{source}: negative frequency {f[0]:.6g} Hz; frequencies are in Hz, >= 0")
-    nyq = 0.5 / Ts
-    if f[-1] >= nyq:
-        raise ValueError(f"{source}: lines up to {f[-1]:.6g} Hz reach the Nyquist frequency {nyq:.6g} Hz of "
-                         f"Ts={Ts:.6g} s; check Ts (seconds, not Hz) or drop the lines >= Nyquist")
+    try:
+        f = check_grid(f, Ts=Ts, name="frequencies")  # the one grid check of hddlib
+    except ValueError as exc:
+        raise ValueError(f"{source}: {_bad_line(f, Ts) or exc}") from None
     r = np.asarray(response, complex)
     if r.ndim == 1:
         r = r[None]

@@ -104,3 +104,49 @@ def test_io_to_frd_is_frfdata_to_frd_per_unit_with_the_old_results():
     assert FRFData(f, R[0]).to_frd().dt == 0  # no Ts: continuous time, as before
     with pytest.raises(ValueError, match=r"frf\.Ts is None"):
         hio.to_frd(FRFData(f, R))
+
+
+# ---------------------------------------------------------------------------------------------
+# validate_frf: the grid is checked by validation.check_grid; the file's line is named on failure
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("freq", "msg"), [
+    ([10.0, float("nan")], r"^src: non-finite frequency at line\(s\) \[1\]; remove those lines$"),
+    ([10.0, 10.0], r"^src: repeated frequencies \[10\.0\] Hz; keep one line each \(average repeated "
+                   r"measurements first\)$"),
+    ([20.0, 10.0], r"^src: frequencies not increasing at line 1 \(20 Hz then 10 Hz\); sort the lines by frequency$"),
+    ([-1.0, 10.0], r"^src: negative frequency -1 Hz; frequencies are in Hz, >= 0$"),
+    ([10.0, 5000.0], r"^src: lines up to 5000 Hz reach the Nyquist frequency 5000 Hz of Ts=0\.0001 s; check Ts "
+                     r"\(seconds, not Hz\) or drop the lines >= Nyquist$"),
+])
+def test_validate_frf_uses_check_grid_and_names_the_line(monkeypatch, freq, msg):
+    import numpy as np
+
+    from hddlib import io as hio
+    from hddlib import validation
+
+    calls = []
+
+    def spy(*a, **k):
+        calls.append((a, k))
+        return validation.check_grid(*a, **k)
+
+    monkeypatch.setattr(hio, "check_grid", spy)
+    with pytest.raises(ValueError, match=msg):
+        hio.validate_frf(freq, np.ones((1, 2), complex), TS, source="src")
+    assert len(calls) == 1 and calls[0][1]["Ts"] == TS
+    calls.clear()
+    ok = hio.validate_frf([10.0, 20.0], np.ones((1, 2), complex), TS, source="src")
+    assert len(calls) == 1 and ok.freq_hz.tolist() == [10.0, 20.0]
+
+
+def test_validate_frf_falls_back_to_the_message_of_check_grid(monkeypatch):
+    import numpy as np
+
+    from hddlib import io as hio
+
+    def refuse(f, Ts=None, name="freq_hz", **k):
+        raise ValueError(f"{name} breaks a new rule; fix it so")
+
+    monkeypatch.setattr(hio, "check_grid", refuse)
+    with pytest.raises(ValueError, match=r"^src: frequencies breaks a new rule; fix it so$"):
+        hio.validate_frf([10.0, 20.0], np.ones((1, 2), complex), TS, source="src")
