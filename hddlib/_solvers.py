@@ -14,8 +14,8 @@ def is_solver_panic(exc: BaseException) -> bool:
 
     That exception derives from ``BaseException``, so ``except Exception`` does not catch it; we
     recognise it by its class name and never swallow ``KeyboardInterrupt``/``SystemExit``.
-    Re-exported as :func:`hddlib.datadriven.is_solver_panic` and
-    :func:`hddlib.overbound.is_solver_panic` (the same function).
+    Re-exported as ``hddlib.datadriven.is_solver_panic`` and ``hddlib.overbound.is_solver_panic``
+    (the same function).
 
     Parameters
     ----------

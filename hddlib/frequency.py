@@ -187,7 +187,7 @@ def check_population(freq_hz: Any, frf: Any, Ts: float | None = None, name: str 
     Parameters
     ----------
     freq_hz : array_like
-        The grid in Hz (:func:`check_grid`; below Nyquist when ``Ts`` is given).
+        The grid in Hz (:func:`hddlib.validation.check_grid`; below Nyquist when ``Ts`` is given).
     frf : array_like
         Complex values, last axis ``len(freq_hz)``: ``(n_freq,)`` is one unit; ``(n_units,
         n_freq)``; with ``miso`` also ``(n_units, n_in, n_freq)``.
