@@ -45,10 +45,8 @@ References
 
 from __future__ import annotations
 
-import functools
 import math
 import numbers
-import threading
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +56,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.optimize as sopt
 
+from .config import with_blas_threads
 from .validation import check_frf, describe
 
 __all__ = [
@@ -76,48 +75,13 @@ __all__ = [
     "PointResponse",
 ]
 
-_STATE = threading.local()
-_CONTROLLER: list = [None, -1]  # threadpoolctl.ThreadpoolController, len(sys.modules) when made
-
-
-def _threadpool_controller():
-    """The process's ``ThreadpoolController``, re-made when modules were imported since (a new
-    extension may have loaded a BLAS or OpenMP runtime)."""
-    import sys
-
-    from threadpoolctl import ThreadpoolController
-
-    n = len(sys.modules)
-    if _CONTROLLER[0] is None or _CONTROLLER[1] != n:
-        _CONTROLLER[0], _CONTROLLER[1] = ThreadpoolController(), n
-    return _CONTROLLER[0]
-
-
-def _one_blas_thread(fn):
-    """Run ``fn`` with BLAS limited to one thread (``threadpoolctl``; nested calls limit once).
-
-    The products here are (16 x n) by (n x frequencies) or QZ on a few hundred rows: OpenBLAS's
-    threads cost more than they save (a 60 001-line response of a 21-state loop: 0.25 s on one
-    thread, 11 s with two on a loaded two-core machine), and with one thread the results do not
-    depend on the machine's thread setting (as ``hddlib.datadriven._blas.one_blas_thread``).
-
-    The scan of the loaded libraries (``threadpoolctl.ThreadpoolController``, ~10 ms once the
-    book's stack is imported: it reads the process's memory map) is made once and again only
-    after new modules were imported; each call then only sets and restores the thread counts,
-    exactly what ``threadpool_limits(1)`` does."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        if getattr(_STATE, "depth", 0):
-            return fn(*args, **kwargs)
-        _STATE.depth = 1
-        try:
-            with _threadpool_controller().limit(limits=1):
-                return fn(*args, **kwargs)
-        finally:
-            _STATE.depth = 0
-
-    return wrapper
+# One BLAS thread (hddlib.config.defaults["blas_threads"]) in the routines decorated below. The
+# products here are (16 x n) by (n x frequencies) or QZ on a few hundred rows: OpenBLAS's threads
+# cost more than they save (a 60 001-line response of a 21-state loop: 0.25 s on one thread, 11 s
+# with two on a loaded two-core machine), and with one thread the results do not depend on the
+# machine's thread setting. The name is kept for hddlib.datadriven._blas and the tests: it is
+# hddlib.config.with_blas_threads, the one mechanism (nested calls limit once).
+_one_blas_thread = with_blas_threads
 
 
 _EPS = float(np.finfo(float).eps)

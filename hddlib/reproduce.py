@@ -21,18 +21,17 @@ import importlib
 import importlib.util
 import json
 import math
-import os
 import shutil
 import tempfile
 import time
 import traceback
 from collections.abc import Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from . import _atomic
+from .config import blas_threads_env
 
 __all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics",
            "encode_number", "decode_number", "encode_tree", "read_metrics", "read_failed", "check_parts",
@@ -405,23 +404,11 @@ def _stop_pool(ex) -> None:
 #: Rough wall time of each part on one core of a 2-core machine (s): the order parts are started in
 #: when they run in parallel (longest first, so both lanes end together).
 _PART_COST = {"bagherieh": 300, "capstone": 180, "kinney": 40, "hardware": 20, "chen": 15}
-_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextmanager
-def one_blas_thread_env():
-    """Set the BLAS thread variables to 1 while the block runs (worker processes spawned inside it
-    read them when they start, as the notebooks and tests run), then restore them."""
-    saved = {v: os.environ.get(v) for v in _BLAS_ENV}
-    os.environ.update({v: "1" for v in _BLAS_ENV})
-    try:
-        yield
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
+#: Alias of :func:`hddlib.config.blas_threads_env`, the one place of the BLAS thread setting: sets
+#: ``OPENBLAS_NUM_THREADS`` etc. to ``hddlib.config.defaults["blas_threads"]`` (one thread) while the
+#: block runs, for the worker processes spawned inside it, then restores them. Kept under this name
+#: for the figure modules.
+one_blas_thread_env = blas_threads_env
 
 
 def _run_part(p: str, module: str, target: Path) -> tuple[str, PartResult, float]:
@@ -488,7 +475,7 @@ def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
             order = sorted(todo, key=lambda p: -_PART_COST.get(p, 60))
-            with one_blas_thread_env():
+            with blas_threads_env():
                 ex = ProcessPoolExecutor(min(workers, len(order)), mp_context=mp.get_context("spawn"))
                 try:
                     futs = {ex.submit(_run_part, p, PARTS[p], stages[p]): p for p in order}

@@ -150,3 +150,110 @@ def test_validate_frf_falls_back_to_the_message_of_check_grid(monkeypatch):
     monkeypatch.setattr(hio, "check_grid", refuse)
     with pytest.raises(ValueError, match=r"^src: frequencies breaks a new rule; fix it so$"):
         hio.validate_frf([10.0, 20.0], np.ones((1, 2), complex), TS, source="src")
+
+
+# ---------------------------------------------------------------------------------------------
+# hddlib.config: the one settings place; blas_threads limits the threads (threadpoolctl)
+# ---------------------------------------------------------------------------------------------
+def _blas_counts():
+    """Threads per loaded BLAS library (some builds are single-threaded whatever is asked)."""
+    from threadpoolctl import threadpool_info
+
+    return {d["filepath"]: d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"}
+
+
+def test_defaults_and_reset():
+    from hddlib import config
+
+    assert config.defaults == {"blas_threads": 1}
+    config.defaults["blas_threads"] = 3
+    config.defaults["unknown"] = 0
+    try:
+        assert config.blas_env() == dict.fromkeys(config.BLAS_ENV_VARS, "3")
+    finally:
+        config.reset_defaults()
+    assert config.defaults == {"blas_threads": 1}
+
+
+def test_blas_threads_limits_and_restores_the_threads():
+    import numpy as np
+    from threadpoolctl import threadpool_limits
+
+    from hddlib import config
+
+    np.ones((4, 4)) @ np.ones((4, 4))  # a BLAS is loaded
+    with threadpool_limits(2, user_api="blas"):
+        before = _blas_counts()
+        assert 2 in before.values()  # else the test would not see the limit
+        with config.blas_threads():
+            assert set(_blas_counts().values()) == {1}
+            with config.blas_threads(1):  # nested, same limit: nothing changes
+                assert set(_blas_counts().values()) == {1}
+            with config.blas_threads(2):  # nested, another limit: applied, then back to 1
+                assert 2 in _blas_counts().values()
+            assert set(_blas_counts().values()) == {1}
+        assert _blas_counts() == before
+        with pytest.raises(ZeroDivisionError), config.blas_threads(1):  # restored on an exception
+            raise ZeroDivisionError
+        assert _blas_counts() == before
+
+
+def test_blas_threads_reads_the_default_at_each_call(monkeypatch):
+    from threadpoolctl import threadpool_limits
+
+    from hddlib import config
+
+    seen = []
+    probe = config.with_blas_threads(lambda: seen.append(set(_blas_counts().values())))
+    with threadpool_limits(1, user_api="blas"):
+        monkeypatch.setitem(config.defaults, "blas_threads", 2)
+        probe()
+        with config.blas_threads():
+            assert 2 in _blas_counts().values()
+        monkeypatch.setitem(config.defaults, "blas_threads", 1)
+        with threadpool_limits(2, user_api="blas"):
+            probe()
+    assert 2 in seen[0] and seen[1] == {1}
+
+
+def test_blas_threads_bad_counts_name_the_argument_and_the_fix(monkeypatch):
+    from hddlib import config
+
+    for bad, exc in ((0, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError), ("1", TypeError)):
+        with pytest.raises(exc, match=r"^n must be .*pass e\.g\. 1"), config.blas_threads(bad):
+            pass
+        with pytest.raises(exc, match=r"^n must be"):
+            config.blas_env(bad)
+    monkeypatch.setitem(config.defaults, "blas_threads", 0)
+    with pytest.raises(ValueError, match=r"hddlib\.config\.defaults\['blas_threads'\] must be >= 1"):
+        config.with_blas_threads(lambda: None)()
+    monkeypatch.delitem(config.defaults, "blas_threads")
+    with pytest.raises(KeyError, match="reset_defaults"):
+        config.blas_env()
+
+
+def test_one_mechanism_for_blas_threads():
+    from hddlib import config, lti
+    from hddlib import reproduce as rp
+    from hddlib.datadriven import _blas
+
+    assert lti._one_blas_thread is config.with_blas_threads
+    assert _blas.one_blas_thread is config.with_blas_threads
+    assert rp.one_blas_thread_env is config.blas_threads_env
+
+
+def test_blas_threads_env_sets_and_restores_the_variables(monkeypatch):
+    import os
+
+    from hddlib import config
+
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    with config.blas_threads_env():
+        assert {v: os.environ[v] for v in config.BLAS_ENV_VARS} == config.blas_env() == dict.fromkeys(
+            config.BLAS_ENV_VARS, "1")
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "4" and "MKL_NUM_THREADS" not in os.environ
+    with pytest.raises(RuntimeError), config.blas_threads_env(2):
+        assert os.environ["OMP_NUM_THREADS"] == "2"
+        raise RuntimeError
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "4" and "MKL_NUM_THREADS" not in os.environ
