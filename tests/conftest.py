@@ -4,6 +4,8 @@
   solver-check tests (three perturbed first-order plants, an FIR controller; solves in about a second).
 * ``easy_vcm_family``: rigid body plus two well-damped modes with a 10 us delay, the plants of the
   single-stage design tests (resolvable on a short log grid).
+* ``fake_parts``: replaces the parts of ``hddlib reproduce`` by fake modules in this process (the
+  command-line tests of ``test_cli_faults.py`` and ``test_inputs_round4.py``).
 
 Tests marked ``@pytest.mark.slow`` (more than about 10 s on one core) are left out by
 ``make test-fast`` (``pytest -m "not slow"``); ``make test`` runs everything.
@@ -11,6 +13,9 @@ Tests marked ``@pytest.mark.slow`` (more than about 10 s on one core) are left o
 
 from __future__ import annotations
 
+import os
+import sys
+import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -113,3 +118,54 @@ def _easy_vcm_family(n: int = 3, seed: int = 1):
 def easy_vcm_family():
     """``easy_vcm_family(n=3, seed=1)``: a list of ``n`` discrete plants (the own drive's ``TS``)."""
     return _easy_vcm_family
+
+
+# --------------------------------------------------------------------------- fake reproduce parts
+#: The default fake part (``NAME`` is put in front): written to a file too, so that a worker process
+#: of ``reproduce --workers 2`` (the command line's default on two cores) imports the same part.
+_FAKE_PART = """
+from hddlib import reproduce as rp
+
+
+def reproduce(out_dir):
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "fig1.png").write_text(NAME)
+    return rp.PartResult(["fig1"], {"v": rp.Metric(1.0)})
+"""
+
+
+@pytest.fixture
+def fake_parts(monkeypatch, tmp_path_factory):
+    """``fake_parts(names=("a", "b"), make=None)``: make ``names`` the parts of ``hddlib.reproduce``
+    and of the command line (``hddlib.__main__``) for this test. Returns ``{part: module name}``;
+    everything is restored after the test.
+
+    By default each part writes ``fig1.png`` holding its name and returns one metric ``v = 1.0``;
+    its module is also a file on ``sys.path`` (and ``PYTHONPATH``), so the parts run in worker
+    processes too. ``make(name)`` gives another part's ``reproduce(out_dir)``: a function of this
+    process, so those parts run with ``--workers 1`` only."""
+    from hddlib import reproduce as rp
+
+    def install(names=("a", "b"), make=None):
+        where = None if make is not None else tmp_path_factory.mktemp("fake_parts")
+        parts = {}
+        for n in names:
+            mod = types.ModuleType(f"hddlib_fake_part_{n}")
+            if make is None:
+                src = f"NAME = {n!r}\n" + _FAKE_PART
+                (where / f"{mod.__name__}.py").write_text(src)
+                exec(compile(src, str(where / f"{mod.__name__}.py"), "exec"), mod.__dict__)
+            else:
+                mod.reproduce = make(n)
+            monkeypatch.setitem(sys.modules, mod.__name__, mod)
+            parts[n] = mod.__name__
+        if where is not None:
+            monkeypatch.syspath_prepend(str(where))
+            monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(where), os.environ.get("PYTHONPATH", "")]))
+        monkeypatch.setattr(rp, "PARTS", parts)
+        monkeypatch.setattr(rp, "available_parts", lambda: list(parts))
+        monkeypatch.setattr("hddlib.__main__.PARTS", parts)
+        monkeypatch.setattr("hddlib.__main__.available_parts", rp.available_parts)
+        return parts
+
+    return install

@@ -53,17 +53,10 @@ def _writer(name, tag, value, figs=("fig1", "fig2"), then=None):
     return reproduce
 
 
-def _fake_parts(monkeypatch, names=("a", "b")):
-    parts = {}
-    for n in names:
-        mod = types.ModuleType(f"hddlib_fault_{n}")
-        mod.reproduce = lambda out_dir, n=n: BEHAVE[n](out_dir)
-        monkeypatch.setitem(sys.modules, mod.__name__, mod)
-        parts[n] = mod.__name__
-    monkeypatch.setattr(rp, "PARTS", parts)
-    monkeypatch.setattr(rp, "available_parts", lambda: list(parts))
-    monkeypatch.setattr("hddlib.__main__.PARTS", parts)
-    monkeypatch.setattr("hddlib.__main__.available_parts", rp.available_parts)
+def _behave_parts(fake_parts, names=("a", "b")):
+    """The ``fake_parts`` fixture (conftest.py) with each part's reproduce ``BEHAVE[name]``, an "old"
+    writer until a test replaces it."""
+    fake_parts(names, make=lambda n: lambda out_dir: BEHAVE[n](out_dir))
     BEHAVE.clear()
     for n in names:
         BEHAVE[n] = _writer(n, "old", 1.0)
@@ -136,10 +129,10 @@ def test_two_concurrent_runs_into_one_out_keep_both_parts(tmp_path):
     assert _leftovers(out) == []
 
 
-def test_interleaved_runs_merge_metrics(monkeypatch, tmp_path):
+def test_interleaved_runs_merge_metrics(fake_parts, tmp_path):
     """The same race in one process: while run 1 is inside part a, run 2 does part b; run 1's
     metrics.json write keeps b (it is merged under the lock, not overwritten from a stale read)."""
-    _fake_parts(monkeypatch)
+    _behave_parts(fake_parts)
     BEHAVE["a"] = _writer("a", "r1", 1.0, then=lambda: rp.run(["b"], tmp_path))
     rp.run(["a"], tmp_path)
     data = rp.read_metrics(tmp_path / "metrics.json")
@@ -147,8 +140,8 @@ def test_interleaved_runs_merge_metrics(monkeypatch, tmp_path):
 
 
 @pytest.mark.parametrize("how", ["file in the way", "part raises"])
-def test_failed_part_is_one_line_and_the_others_are_kept(monkeypatch, tmp_path, capsys, how):
-    _fake_parts(monkeypatch)
+def test_failed_part_is_one_line_and_the_others_are_kept(fake_parts, tmp_path, capsys, how):
+    _behave_parts(fake_parts)
     if how == "file in the way":
         (tmp_path / "a").write_text("not a part directory")
     else:
@@ -209,10 +202,10 @@ def test_failed_part_in_a_worker_process_keeps_the_others(monkeypatch, tmp_path)
     assert _leftovers(out) == []
 
 
-def test_interrupt_keeps_the_previous_complete_part(monkeypatch, tmp_path, capsys):
+def test_interrupt_keeps_the_previous_complete_part(fake_parts, tmp_path, capsys):
     """Ctrl-C in part b of a second run: a (done) is new on disk and in metrics.json; b is the
     previous run's, file for file, and so is its metrics.json entry; no partial directory."""
-    _fake_parts(monkeypatch)
+    _behave_parts(fake_parts)
     assert _call(["reproduce", "a", "b", "--out", str(tmp_path), "--workers", "1"]) == 0
     BEHAVE["a"] = _writer("a", "new", 2.0)
 

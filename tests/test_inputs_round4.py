@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import sys
 import types
 import warnings
 
@@ -30,7 +29,6 @@ from hypothesis import strategies as st
 
 from hddlib import io as hio
 from hddlib import lti
-from hddlib import reproduce as rp
 from hddlib.frequency import FRFData, evaluate, log_grid
 
 TS = 1 / 44000
@@ -503,25 +501,6 @@ def test_simulate_ss_with_a_transfer_function_says_realise_it():
 # ---------------------------------------------------------------------------------------------
 # reproduce command line: --out inside an earlier run, the metrics lock in the way
 # ---------------------------------------------------------------------------------------------
-def _fake_parts(monkeypatch, names=("a", "b")):
-    parts = {}
-    for n in names:
-        mod = types.ModuleType(f"hddlib_round4_{n}")
-
-        def reproduce(out_dir, n=n):
-            out_dir.mkdir(parents=True, exist_ok=True)
-            (out_dir / "fig1.png").write_text(n)
-            return rp.PartResult(["fig1"], {"v": rp.Metric(1.0)})
-
-        mod.reproduce = reproduce
-        monkeypatch.setitem(sys.modules, mod.__name__, mod)
-        parts[n] = mod.__name__
-    monkeypatch.setattr(rp, "PARTS", parts)
-    monkeypatch.setattr(rp, "available_parts", lambda: list(parts))
-    monkeypatch.setattr("hddlib.__main__.PARTS", parts)
-    monkeypatch.setattr("hddlib.__main__.available_parts", rp.available_parts)
-
-
 def _main(argv):
     from hddlib.__main__ import main
 
@@ -534,8 +513,8 @@ def _main(argv):
     return rc, err.getvalue()
 
 
-def test_out_inside_a_part_directory_of_an_earlier_run(monkeypatch, tmp_path):
-    _fake_parts(monkeypatch)
+def test_out_inside_a_part_directory_of_an_earlier_run(fake_parts, tmp_path):
+    fake_parts()
     assert _main(["reproduce", "a", "b", "--out", str(tmp_path), "--workers", "1"])[0] == 0
     for inner in (tmp_path / "a", tmp_path / "a" / "sub"):
         rc, err = _main(["reproduce", "b", "--out", str(inner), "--workers", "1"])
@@ -545,8 +524,18 @@ def test_out_inside_a_part_directory_of_an_earlier_run(monkeypatch, tmp_path):
     assert (tmp_path / "a" / "fig1.png").read_text() == "a"
 
 
-def test_metrics_lock_that_is_a_directory_is_refused_up_front(monkeypatch, tmp_path):
-    _fake_parts(monkeypatch)
+def test_default_fake_parts_run_in_worker_processes(fake_parts, tmp_path):
+    """The command line's default on two cores is --workers 2: the fake parts (conftest.py) are
+    importable by the spawned workers, so a property example without --workers runs them."""
+    fake_parts()
+    rc, err = _main(["reproduce", "a", "b", "--out", str(tmp_path), "--workers", "2"])
+    assert rc == 0, err
+    assert (tmp_path / "a" / "fig1.png").read_text() == "a" and (tmp_path / "b" / "fig1.png").read_text() == "b"
+    assert json.loads((tmp_path / "metrics.json").read_text())["b"]["metrics"]["v"]["value"] == 1.0
+
+
+def test_metrics_lock_that_is_a_directory_is_refused_up_front(fake_parts, tmp_path):
+    fake_parts()
     (tmp_path / ".metrics.json.lock").mkdir()
     rc, err = _main(["reproduce", "a", "--out", str(tmp_path), "--workers", "1"])  # was a raw IsADirectoryError
     assert rc == 2 and ".metrics.json.lock exists and is not a file" in err and "Traceback" not in err
@@ -618,11 +607,11 @@ _PLACE = st.sampled_from(["fresh", "run", "run/a", "run/a/x", "run/b/y/z", "run/
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(place=_PLACE, parts=st.lists(st.sampled_from(["a", "b", "all", "zz"]), min_size=0, max_size=3),
        workers=st.sampled_from(["1", "0", "x", None]))
-def test_property_reproduce_out_places(monkeypatch, tmp_path_factory, place, parts, workers):
+def test_property_reproduce_out_places(fake_parts, tmp_path_factory, place, parts, workers):
     """Wherever --out points, reproduce either refuses with one line (exit 2) before any part
     runs, or writes a complete run whose metrics.json is strict JSON; an earlier run is never
     changed by a refused one."""
-    _fake_parts(monkeypatch)
+    fake_parts()
     root = tmp_path_factory.mktemp("out")
     assert _main(["reproduce", "--out", str(root / "run"), "--workers", "1"])[0] == 0
     (root / "file").write_text("x")
