@@ -1,0 +1,18 @@
+"""The computations of the book's chapters, one module per chapter, apart from their drawing.
+
+A chapter's experiment module measures or loads its data, runs its designs and its checks on the
+true units, and returns each result as a frozen dataclass whose fields say what they hold (units,
+and whether a verdict is exact or holds on the measured lines only). Results are cached per
+process and per argument set (``functools.lru_cache``; a call that raises is not cached), so a
+chapter, its figures and the tests share one computation. The drawing is in
+``hddlib.figures``, whose functions take these results and import no solver.
+
+* :mod:`hddlib.experiments.kinney`: Kinney, de Callafon & de Oliveira (2007), spectral
+  over-bounding of FRF data (the data set-up, the LP and SDP over-bounds, the grid refinement,
+  the Fig. 4 controller, the control-relevant bound and the whole-circle checks).
+
+The chapter modules are not imported here (each pulls in its solvers): import the one you need,
+``from hddlib.experiments import kinney``.
+"""
+
+__all__: list[str] = []

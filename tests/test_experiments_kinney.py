@@ -1,0 +1,166 @@
+"""The experiments layer of the Kinney chapter (issues 27.5 and 28.1): computations in
+hddlib.experiments.kinney as frozen, documented results, cached by argument and never caching an
+exception; hddlib.figures.kinney draws them and imports no solver, model or design module.
+
+Fast: no test here runs a design (the chapter's numbers are tests/test_overbound_chapter.py's).
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import re
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hddlib.datadriven import SingleStageVerification
+from hddlib.experiments import kinney as KE
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ROOT / "hddlib" / "figures" / "kinney.py"
+
+#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
+FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
+             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
+
+RESULTS = (KE.MeasuredPopulation, KE.ChapterData, KE.LpSdpComparison, KE.RobustController,
+           KE.ControlRelevantComparison, KE.ExactChecks, SingleStageVerification)
+
+
+def imported_modules(source: str, package: str) -> set[str]:
+    """Absolute names of every module a source imports (at module level or inside a function),
+    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
+    ``m.name`` (the name may be a submodule)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            found.add(mod)
+            found.update(f"{mod}.{a.name}" for a in node.names)
+    return found
+
+
+def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
+    return sorted(m for m in imported_modules(source, package)
+                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
+
+
+def test_figures_module_imports_no_solver_model_or_design_module():
+    bad = forbidden_imports(FIGURES.read_text())
+    assert not bad, f"hddlib/figures/kinney.py imports {bad}: take the results of hddlib.experiments.kinney instead"
+    mods = imported_modules(FIGURES.read_text(), "hddlib.figures")
+    assert "hddlib.experiments.kinney" in mods  # it obtains its results there
+
+
+def test_import_checker_detects_solver_imports():
+    src = ("import numpy as np\nfrom ..overbound import overbound\nfrom .. import lti\n"
+           "def f():\n    import cvxpy as cp\n    from hddlib.datadriven.strategies import design_simo\n"
+           "from ..experiments.kinney import chapter_data\n")
+    assert forbidden_imports(src) == ["cvxpy", "hddlib.datadriven.strategies",
+                                      "hddlib.datadriven.strategies.design_simo", "hddlib.lti",
+                                      "hddlib.overbound", "hddlib.overbound.overbound"]
+
+
+def _attribute_names(doc: str) -> set[str]:
+    """Entry names of the numpydoc Attributes section (``a, b : type`` counts both)."""
+    m = re.search(r"\n(\s*)Attributes\n\1-+\n(.*?)(?:\n\1[A-Z][a-z]+\n\1-+\n|\Z)", doc, re.S)
+    assert m, "no Attributes section"
+    indent = m.group(1)
+    names: set[str] = set()
+    for line in m.group(2).splitlines():
+        if line.startswith(indent) and not line.startswith(indent + " ") and " : " in line:
+            names.update(n.strip() for n in line.split(" : ", 1)[0].split(","))
+    return names
+
+
+@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
+def test_results_are_frozen_dataclasses_with_every_field_documented(cls):
+    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
+    fields = {f.name for f in dataclasses.fields(cls)}
+    documented = _attribute_names(cls.__doc__)
+    assert fields == documented, f"{cls.__name__}: undocumented {fields - documented}, stale {documented - fields}"
+    obj = cls(**{f: None for f in fields})
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(obj, next(iter(fields)), 1)
+
+
+def test_results_list_their_verdict_kind():
+    """Each verdict field of the verification says whether it is exact or on the measured lines."""
+    doc = SingleStageVerification.__doc__
+    for word in ("exact", "on the measured lines", "Models:", "Data:"):
+        assert word in doc
+    assert "exact" in KE.ExactChecks.__doc__ and "not a certificate" in KE.RobustController.__doc__
+
+
+@pytest.mark.parametrize("call, exc, name", [
+    (lambda: KE.solve(method="socp"), ValueError, "method"),
+    (lambda: KE.solve(kind="absolute"), ValueError, "kind"),
+    (lambda: KE.solve(order=0), ValueError, "order"),
+    (lambda: KE.refined(order=2.5), ValueError, "order"),
+    (lambda: KE.lp_vs_sdp(n_design=1), ValueError, "n_design"),
+    (lambda: KE.chapter_data(n_design="50"), TypeError, "n_design"),
+    (lambda: KE.chapter_data(seed=-1), ValueError, "seed"),
+    (lambda: KE.measured_population(seed=1.5), ValueError, "seed"),
+    (lambda: KE.control_relevant(refine="yes"), TypeError, "refine"),
+    (lambda: KE.loosest_member(eps=0.0), ValueError, "eps"),
+    (lambda: KE.loosest_member(n_circle=4), ValueError, "n_circle"),
+    (lambda: KE.check_grid_fine(0.0), ValueError, "Ts"),
+    (lambda: KE.band_peak(None, 100.0, 10.0), ValueError, "f_hi"),
+    (lambda: KE.band_peak(None, 10.0, 100.0, n_grid=2), ValueError, "n_grid"),
+])
+def test_bad_arguments_named_before_any_computation(call, exc, name):
+    with pytest.raises(exc, match=name):
+        call()
+
+
+@pytest.fixture
+def empty_caches():
+    """Run with the module's caches empty, and empty them again afterwards (a test that caches
+    stand-in results must not leave them to the chapter's tests)."""
+    KE.clear_caches()
+    yield
+    KE.clear_caches()
+
+
+def test_an_exception_is_never_cached(monkeypatch, empty_caches):
+    calls = []
+
+    def failing_measurement(seed):
+        calls.append(seed)
+        raise RuntimeError("rig disconnected")
+
+    monkeypatch.setattr(KE, "_measured_population", failing_measurement)
+    for _ in range(2):
+        with pytest.raises(RuntimeError, match="rig disconnected"):
+            KE.chapter_data(37, seed=1)
+    assert calls == [1, 1]  # the second call ran again: nothing was cached
+    assert KE._chapter_data.cache_info().currsize == 0
+
+
+def test_one_cache_entry_per_argument_set(monkeypatch, empty_caches):
+    """solve(), solve(8, 50, "sdp", "relative") and solve(order=8.0) are one computation and one
+    object; another argument set is another."""
+    fake = types.SimpleNamespace(freq=np.array([1e3, 2e3]), Ts=1e-5, dm_dense=np.array([0.1, 0.2]),
+                                 idx=np.array([0, 1]))
+    monkeypatch.setattr(KE, "_chapter_data", lambda n_design, seed: fake)
+    calls = []
+
+    def fake_overbound(freq, Ts, wl, u0, u1, order, method, kind):
+        calls.append((order, method, kind))
+        return object()
+
+    monkeypatch.setattr(KE, "overbound", fake_overbound)
+    a = KE.solve()
+    assert KE.solve(8, 50, "sdp", "relative") is a and KE.solve(order=8.0) is a
+    assert calls == [(8, "sdp", "relative")]
+    assert KE.solve(8, 50, "lp") is not a and len(calls) == 2
