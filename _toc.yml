@@ -43,6 +43,7 @@ parts:
           - file: book/api/validation
           - file: book/api/io
           - file: book/api/capstone
+          - file: book/api/experiments
   - caption: References
     chapters:
       - file: book/bibliography
