@@ -744,6 +744,35 @@ class _Plain(str):
         p.text(str.__str__(self))
 
 
+def round_bound(x: float, digits: int = 3, direction: str = "up") -> float:
+    """``x`` rounded to ``digits`` significant digits towards ``direction`` (``"up"`` for an upper
+    bound, ``"down"`` for a lower one), exactly (decimal arithmetic on the float's exact value).
+
+    A certified bound printed rounded to nearest can fall on the wrong side of what it bounds,
+    and it flips with the last bits of the computation whenever it sits near the half-way point;
+    rounded in the bound's own direction it stays a bound, and the printed digit changes only
+    where the bound crosses a printed value itself.
+
+    >>> round_bound(9.0333, 3), round_bound(9.0355, 3), round_bound(9.03, 3)
+    (9.04, 9.04, 9.03)
+    >>> round_bound(1.886, 2, "down")
+    1.8
+    """
+    import decimal
+
+    if direction not in ("up", "down"):
+        raise ValueError(f"round_bound: direction must be 'up' or 'down', got {direction!r}")
+    if not isinstance(digits, (int, np.integer)) or isinstance(digits, bool) or digits < 1:
+        raise ValueError(f"round_bound: digits must be an integer >= 1, got {digits!r}")
+    x = float(x)
+    if not math.isfinite(x) or x == 0.0:
+        return x
+    d = decimal.Decimal(x)
+    q = decimal.Decimal(1).scaleb(d.adjusted() - int(digits) + 1)
+    mode = decimal.ROUND_CEILING if direction == "up" else decimal.ROUND_FLOOR
+    return float(d.quantize(q, rounding=mode))
+
+
 def glue(name: str, variable: Any, display: bool = True) -> None:
     """:func:`myst_nb.glue`, keeping the value in this kernel for :func:`glued` too.
 
