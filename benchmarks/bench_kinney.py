@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from hddlib.figures import kinney as K
+from hddlib.experiments import kinney as K
 from hddlib.overbound import (
     control_relevant_bounds,
     nominal_frf,
@@ -59,7 +59,7 @@ def main() -> int:
             print(f"N={idx.size:4d} order={order}: nominal SOCP {t_nom:6.3f} s | LP bisection {t_lp:6.3f} s "
                   f"({lp.n_solves} solves, gamma {lp.gamma:.4g}) | SDP bisection {t_sdp:6.3f} s "
                   f"({sdp.n_solves} solves, build {sdp.build_seconds:.3f} s, gamma {sdp.gamma:.4g}) [{flag}]")
-    T = K.robust_controller()["T_dense"]
+    T = K.robust_controller().T_dense
     bc = control_relevant_bounds(cd.dm_dense[idx], T[idx])
     t_cr, cr = best_of(lambda: overbound(fd[idx], Ts, *bc, 8, method="sdp", kind="control"))
     print(f"N={idx.size:4d} order=8: control-relevant SDP bisection {t_cr:6.3f} s ({cr.n_solves} solves)")

@@ -77,9 +77,9 @@ def main() -> None:
     print(f"design: {wall:.1f} s wall ({wall / a.iters:.2f} s per iteration); budget 60 s, goal 20 s")
     print("report:", d.report.summary())
     v = verify_single_stage(d.controller, plants)
-    m = v["margins"]["worst"]
-    print(f"true models: stable on {int(np.sum(v['max_pole_radius'] < 1))}/{len(plants)}, largest pole radius "
-          f"{v['max_pole_radius'].max():.5f}; dense grid GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
+    m = v.margins["worst"]
+    print(f"true models: stable on {int(np.sum(v.max_pole_radius < 1))}/{len(plants)}, largest pole radius "
+          f"{v.max_pole_radius.max():.5f}; dense grid GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
           f"|S| peak {m['peak_db']:.3g} dB")
 
 
