@@ -734,6 +734,91 @@ def _golden_min(fun, drv: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[n
 N_PEAK_CANDIDATES = 3
 
 
+#: Missed crossings: a local extremum of ``log|L|`` (of ``Im L/|L|`` with ``Re L < 0``) on the
+#: drive's sample points within this distance of 0 (0.87 dB; 5.7 deg of -180 deg) is searched for
+#: a pair of crossings between its neighbours, which the sampled sign changes cannot see (seen:
+#: a drive whose |L| peaks 9e-6 below 0 dB on the samples and crosses it twice between them, a
+#: crossover pair at PM -25.6 deg; the grid found it with one BLAS kernel and stepped over it with
+#: another).
+XOVER_SEARCH = 0.1
+
+#: Points of the sub-grid on which a candidate extremum's bracket is searched for crossings
+#: before the golden-section search (a bracket can hold more than one extremum).
+N_XOVER_SUB = 16
+
+
+def _log_abs(Lx: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return np.log(np.abs(Lx))
+
+
+def _sine(Lx: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        return Lx.imag / np.abs(Lx)
+
+
+def _missed_crossings(loop: _ChunkLoop, ok: np.ndarray, f_all: np.ndarray, v: np.ndarray,
+                      g) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of ``g(L)`` between sample points whose sampled values have the same sign.
+
+    Candidates: local extrema of ``g(L)`` (``v``: its samples on ``f_all``, NaN where not
+    eligible) at distinct interior points within :data:`XOVER_SEARCH` of 0. Each bracket (the
+    extremum's neighbours) is sampled at :data:`N_XOVER_SUB` + 1 points: every sign change there is
+    a crossing; a bracket without one gets a golden-section search (:func:`_golden_min`) for its
+    extremum about the best sub-grid point, and a pair of crossings if the extremum lies on the
+    other side of 0. Roots by :func:`_illinois` and :func:`_polish`, as the sampled crossings.
+    Returns ``(drive, L)``: drives as indices into ``ok``, ``L`` at each root."""
+    e = (np.empty(0, int), np.empty(0, complex))
+    if v.shape[1] < 3:
+        return e
+    c, lft, rgt = v[:, 1:-1], v[:, :-2], v[:, 2:]
+    fin = np.isfinite(c) & np.isfinite(lft) & np.isfinite(rgt)
+    with np.errstate(invalid="ignore"):
+        same = (np.sign(lft) == np.sign(c)) & (np.sign(rgt) == np.sign(c)) & (c != 0)
+        is_max = fin & same & (c >= lft) & (c >= rgt) & ~((c == lft) & (c == rgt))
+        is_min = fin & same & (c <= lft) & (c <= rgt) & ~((c == lft) & (c == rgt))
+        near = np.abs(c) <= XOVER_SEARCH
+    # Nyquist (L real there, handled by the caller) and points repeated by clipping are no extrema
+    fc = f_all[:, 1:-1]
+    interior = (fc > f_all[:, :-2]) & (fc < f_all[:, 2:]) & (fc < f_all[:, -1:])
+    dd, jj = np.nonzero((is_max | is_min) & near & interior)
+    if dd.size == 0:
+        return e
+    sgn = np.where(is_max[dd, jj], -1.0, 1.0)  # the extremum is a minimum of sgn * g
+    lo, hi = f_all[dd, jj], f_all[dd, jj + 2]
+    K = N_XOVER_SUB
+    sub = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, K + 1)
+    G = g(loop.at(ok[np.repeat(dd, K + 1)], sub.ravel())).reshape(dd.size, K + 1)
+    G[:, 0], G[:, -1] = lft[dd, jj], rgt[dd, jj]
+    fin = np.isfinite(G)
+    sc = fin[:, :-1] & fin[:, 1:] & ((G[:, :-1] > 0) != (G[:, 1:] > 0))
+
+    def fun(d, f):
+        return g(loop.at(ok[d], f))
+
+    rows, cols = np.nonzero(sc)
+    out_d, out_x = [dd[rows]], [_illinois(fun, dd[rows], sub[rows, cols], sub[rows, cols + 1],
+                                          G[rows, cols], G[rows, cols + 1])]
+    rest = np.flatnonzero(~sc.any(axis=1))
+    if rest.size:
+        k = np.argmin(np.where(fin[rest], sgn[rest, None] * G[rest], np.inf), axis=1)
+        k = np.clip(k, 1, K - 1)
+        a, b = sub[rest, k - 1], sub[rest, k + 1]
+        d_r = dd[rest]
+        xs, _ = _golden_min(lambda d, f: sgn[rest] * g(loop.at(ok[d], f)), d_r, a, b)
+        gx = g(loop.at(ok[d_r], xs))
+        pair = np.isfinite(gx) & (np.sign(gx) != np.sign(c[dd[rest], jj[rest]])) & (gx != 0)
+        if pair.any():
+            i = rest[pair]
+            for end, fe in ((lo[i], lft[dd[i], jj[i]]), (hi[i], rgt[dd[i], jj[i]])):
+                out_d.append(dd[i])
+                out_x.append(_illinois(fun, dd[i], end, xs[pair], fe, gx[pair]))
+    d_all, x_all = np.concatenate(out_d), np.concatenate(out_x)
+    if d_all.size == 0:
+        return e
+    return d_all, _polish(loop, ok[d_all], x_all, g)[1]
+
+
 def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.ndarray,
                    stable: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """GM (dB), PM (deg) and the peak of ``|S|`` (dB) of every stable drive, from crossovers and
@@ -829,7 +914,14 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
                 return np.log(np.abs(Lx))
 
         x, Lx = _polish(loop, ok[dd], x, glog)
-        p = (np.degrees(np.angle(Lx)) + 360.0) % 360.0 - 180.0
+        p = _pm_of(Lx)
+    else:
+        p = np.empty(0)
+    # crossings the samples stepped over (:func:`_missed_crossings`)
+    qd, qL = _missed_crossings(loop, ok, f_all, lm, _log_abs)
+    if qd.size:
+        dd, p = np.concatenate([dd, qd]), np.concatenate([p, _pm_of(qL)])
+    if dd.size:
         # the crossover of smallest |PM| decides (python-control's rule)
         key = np.abs(p)
         order = np.lexsort((key, dd))
@@ -869,6 +961,12 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
         with np.errstate(divide="ignore"):
             g = np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
         np.minimum.at(gm_ok, dd, g)
+    # phase crossings the samples stepped over
+    with np.errstate(invalid="ignore"):
+        sn_neg = np.where(neg, sn, np.nan)
+    qd, qL = _missed_crossings(loop, ok, f_all, sn_neg, _sine)
+    if qd.size:
+        np.minimum.at(gm_ok, qd, _gm_of(qL))
     # Nyquist: L is real there; a phase crossover if it is negative
     Lny = L_all[:, -1]  # the largest frequency of the sorted points is Nyquist
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -876,6 +974,18 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
     gm_ok = np.minimum(gm_ok, np.where(np.isfinite(gny), gny, np.inf))
     gm[ok] = gm_ok
     return gm, pm, sp
+
+
+def _pm_of(Lx: np.ndarray) -> np.ndarray:
+    """The phase margin (deg, in ``[-180, 180)``) of crossover values ``L``."""
+    return (np.degrees(np.angle(Lx)) + 360.0) % 360.0 - 180.0
+
+
+def _gm_of(Lx: np.ndarray) -> np.ndarray:
+    """The gain margin (dB) of phase-crossover values ``L`` (``inf`` unless ``Re L < 0``, ``|L| < 1``)."""
+    mag = np.abs(Lx)
+    with np.errstate(divide="ignore"):
+        return np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
 
 
 def evaluate_chunk(start: int, stop: int, seed: int, cd: Any, spread: Any = None) -> dict:
@@ -903,14 +1013,14 @@ def evaluate_chunk(start: int, stop: int, seed: int, cd: Any, spread: Any = None
     dependence on the chunk: the per-drive count of pole sample points is padded to the chunk's
     largest with copies of Nyquist, which can move a refinement bracket that ends at Nyquist by
     rounding, so they are guaranteed to agree to ~1e-12 relative (bitwise on the tests' lots)."""
-    from threadpoolctl import threadpool_limits
+    from .config import blas_threads
 
     many = isinstance(cd, dict)
     cds = cd if many else {"_": cd}
     for k, c in cds.items():
         if not isinstance(c, ControllerData):
             raise TypeError(f"cd[{k!r}] must be a ControllerData (prepare_controller), got {type(c).__name__}")
-    with threadpool_limits(1):
+    with blas_threads(1):
         lot = draw_lot(start, stop, seed, spread)
         cache: dict = {}
         out = {k: _evaluate_chunk(start, stop, lot, c, cache) for k, c in cds.items()}
@@ -1140,7 +1250,7 @@ def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
     (``vcm_modal``, ``pzt_modal``; e.g. the nominal drive or a design lot's true models). Returns
     the same arrays (``index`` is the position in ``plants``). Raises ``TypeError`` for a plant
     without modal models or a ``cd`` that is not a :class:`ControllerData`."""
-    from threadpoolctl import threadpool_limits
+    from .config import blas_threads
 
     if not isinstance(cd, ControllerData):
         raise TypeError(f"cd must be a ControllerData (prepare_controller), got {type(cd).__name__}")
@@ -1151,7 +1261,7 @@ def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
     lot = {k: {"f": np.array([getattr(p, f"{k}_modal").freq_hz for p in plants]),
                "zeta": np.array([getattr(p, f"{k}_modal").zeta for p in plants]),
                "r": np.array([getattr(p, f"{k}_modal").residue for p in plants])} for k in ("vcm", "pzt")}
-    with threadpool_limits(1):
+    with blas_threads(1):
         return _evaluate_chunk(0, len(plants), lot, cd, {})
 
 

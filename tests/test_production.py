@@ -245,3 +245,48 @@ def test_controller_with_an_internal_model_on_a_grid_line():
     r = pr.evaluate_chunk(0, 2, 2027, cd)
     assert np.all(np.isfinite(r["pole_radius"]))
     assert np.all(np.isfinite(r["pes_3sigma_nm"][r["stable"]]))
+
+
+class _BumpLoop:
+    """A loop of one drive whose |L| sits at ``base`` dB with a Gaussian bump (``height`` dB,
+    ``width`` Hz, centre ``f0``) and a constant phase: the bump crosses 0 dB twice between
+    sample points when it is narrower than their spacing."""
+
+    def __init__(self, base=-0.3, height=0.6, f0=1000.0, width=2.0, phase_deg=-160.0):
+        self.base, self.height, self.f0, self.width, self.phase = base, height, f0, width, phase_deg
+
+    def db(self, f):
+        f = np.asarray(f, float)
+        hump = 0.05 * np.exp(-(((f - 1003.0) / 10.0) ** 2))  # makes the middle sample a local maximum
+        return self.base + hump + self.height * np.exp(-(((f - self.f0) / self.width) ** 2))
+
+    def at(self, drv, f, exact=False):
+        f = np.asarray(f, float)
+        return 10 ** (self.db(f) / 20) * np.exp(1j * np.radians(self.phase)) * np.ones_like(f)
+
+
+def _crossings_of(loop, f_samples):
+    f_all = np.asarray([f_samples], float)
+    lm = pr._log_abs(loop.at(np.zeros(f_all.size, int), f_all[0]))[None, :]
+    return pr._missed_crossings(loop, np.array([0]), f_all, lm, pr._log_abs)
+
+
+@pytest.mark.parametrize("f0,width", [(1000.0, 2.0), (1000.9, 0.3)])
+def test_missed_crossing_pair_between_samples_is_found(f0, width):
+    """A 0 dB crossing pair between two samples whose values are all below 0 dB (the sign-change
+    search sees none): found by the sub-grid (bump 2 Hz wide) or by the golden-section search about
+    the best sub-grid point (0.3 Hz, narrower than the sub-grid's 1.6 Hz), each root where the
+    bump's formula puts it, and the phase margin of the constant phase."""
+    loop = _BumpLoop(f0=f0, width=width)
+    samples = [990.0, 1003.0, 1016.0]
+    assert np.all(loop.db(samples) < 0)  # the premise: no sign change on the samples
+    d, L = _crossings_of(loop, samples)
+    assert d.tolist() == [0, 0]
+    assert np.abs(np.log(np.abs(L))) == pytest.approx([0, 0], abs=1e-9)
+    assert pr._pm_of(L) == pytest.approx([20.0, 20.0], abs=1e-9)
+
+
+def test_no_crossing_invented_below_0_db():
+    """A bump that peaks at -0.15 dB between the samples has no crossing: none returned."""
+    d, L = _crossings_of(_BumpLoop(base=-0.75, height=0.6), [990.0, 1003.0, 1016.0])
+    assert d.size == 0 and L.size == 0
