@@ -631,7 +631,7 @@ def yield_rows(res: dict) -> list[dict]:
     ``ci95_pct`` (Wilson 95 %, :func:`hddlib.production.wilson_interval`), the same with the audio
     condition (``audio_yield_pct``, ``audio_ci95_pct``), failure counts per criterion
     (``unstable``, ``gm``, ``pm``, ``s_max``, ``pes``; a stable drive can fail several),
-    ``knife_edge`` (criterion -> drives within 1e-6 of its limit,
+    ``knife_edge`` (criterion -> drives within :data:`~hddlib.production.KNIFE_EDGE` of its limit,
     :meth:`~hddlib.production.YieldResult.knife_edge`), ``gm_min``, ``pm_min`` (dB, deg; over
     the stable drives), ``pes_median``, ``pes_p99`` (nm), ``audio_median`` (nm) and ``worst``: the
     drive of the lot farthest from the spec (largest pole radius if any drive is unstable, else

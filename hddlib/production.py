@@ -1909,8 +1909,12 @@ def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any,
 
 
 #: Relative distance to a limit below which a drive's verdict is a knife edge (closed-loop radius
-#: 1 ± 1e-6, a margin at its spec ± 1e-6): rounding on another machine or BLAS kernel could flip it.
-KNIFE_EDGE = 1e-6
+#: 1 ± 1e-5, a margin at its spec ± 1e-5 relative): another machine or BLAS kernel could flip it.
+#: Ten times the median spread of the per-drive values of the capstone's designed controllers
+#: between two OpenBLAS kernels (1e-6; the evaluation itself agrees to ~1e-11, the designs carry
+#: their solver's rounding): at 1e-6 the band's own edge was within that spread (a drive at
+#: |S| = 6 dB + 1.4e-6 relative with one kernel, + 0.7e-6 with another).
+KNIFE_EDGE = 1e-5
 
 
 def _check_run_args(n_drives, chunk, workers, seed, spec, dask: bool = True) -> tuple:
