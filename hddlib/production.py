@@ -909,11 +909,7 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
 
         x = _illinois(logmag, dd, f_all[dd, jj], f_all[dd, jj + 1], lm[dd, jj], lm[dd, jj + 1])
 
-        def glog(Lx):
-            with np.errstate(divide="ignore"):
-                return np.log(np.abs(Lx))
-
-        x, Lx = _polish(loop, ok[dd], x, glog)
+        x, Lx = _polish(loop, ok[dd], x, _log_abs)
         p = _pm_of(Lx)
     else:
         p = np.empty(0)
@@ -952,15 +948,8 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
 
         x = _illinois(sine, dd, f_all[dd, jj], f_all[dd, jj + 1], sn[dd, jj], sn[dd, jj + 1])
 
-        def gsin(Lx):
-            with np.errstate(invalid="ignore"):
-                return Lx.imag / np.abs(Lx)
-
-        x, Lx = _polish(loop, ok[dd], x, gsin)
-        mag = np.abs(Lx)
-        with np.errstate(divide="ignore"):
-            g = np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
-        np.minimum.at(gm_ok, dd, g)
+        x, Lx = _polish(loop, ok[dd], x, _sine)
+        np.minimum.at(gm_ok, dd, _gm_of(Lx))
     # phase crossings the samples stepped over
     with np.errstate(invalid="ignore"):
         sn_neg = np.where(neg, sn, np.nan)
