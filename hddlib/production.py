@@ -757,20 +757,28 @@ def _sine(Lx: np.ndarray) -> np.ndarray:
         return Lx.imag / np.abs(Lx)
 
 
-def _missed_crossings(loop: _ChunkLoop, ok: np.ndarray, f_all: np.ndarray, v: np.ndarray,
-                      g) -> tuple[np.ndarray, np.ndarray]:
-    """Roots of ``g(L)`` between sample points whose sampled values have the same sign.
+#: The functions of ``L`` whose roots or extrema are refined: ``log|L|`` (gain crossovers),
+#: ``Im L / |L|`` (phase crossovers) and ``|1 + L|`` (the ``|S|`` peak), by number.
+LOG_ABS, SINE, ONE_PLUS = 0, 1, 2
 
-    Candidates: local extrema of ``g(L)`` (``v``: its samples on ``f_all``, NaN where not
-    eligible) at distinct interior points within :data:`XOVER_SEARCH` of 0. Each bracket (the
-    extremum's neighbours) is sampled at :data:`N_XOVER_SUB` + 1 points: every sign change there is
-    a crossing; a bracket without one gets a golden-section search (:func:`_golden_min`) for its
-    extremum about the best sub-grid point, and a pair of crossings if the extremum lies on the
-    other side of 0. Roots by :func:`_illinois` and :func:`_polish`, as the sampled crossings.
-    Returns ``(drive, L)``: drives as indices into ``ok``, ``L`` at each root."""
-    e = (np.empty(0, int), np.empty(0, complex))
+
+def _g_kind(kind: np.ndarray, Lx: np.ndarray) -> np.ndarray:
+    """``log|L|``, ``Im L/|L|`` or ``|1 + L|`` of each element of ``Lx`` by its ``kind``."""
+    out = np.empty(Lx.shape)
+    for k, g in ((LOG_ABS, _log_abs), (SINE, _sine), (ONE_PLUS, lambda x: np.abs(1.0 + x))):
+        m = kind == k
+        if m.any():
+            out[m] = g(Lx[m])
+    return out
+
+
+def _missed_candidates(f_all: np.ndarray, v: np.ndarray) -> tuple:
+    """Brackets that may hold a pair of roots of ``g(L)`` the samples ``v`` (on ``f_all``, NaN where
+    not eligible) cannot see: local extrema at distinct interior points within
+    :data:`XOVER_SEARCH` of 0. Returns ``(drive, sign, lo, hi, v_lo, v_hi, v_mid)``, ``sign`` -1 at
+    a maximum (the extremum is a minimum of ``sign * g``)."""
     if v.shape[1] < 3:
-        return e
+        return (np.empty(0, int),) + (np.empty(0),) * 6
     c, lft, rgt = v[:, 1:-1], v[:, :-2], v[:, 2:]
     fin = np.isfinite(c) & np.isfinite(lft) & np.isfinite(rgt)
     with np.errstate(invalid="ignore"):
@@ -782,41 +790,101 @@ def _missed_crossings(loop: _ChunkLoop, ok: np.ndarray, f_all: np.ndarray, v: np
     fc = f_all[:, 1:-1]
     interior = (fc > f_all[:, :-2]) & (fc < f_all[:, 2:]) & (fc < f_all[:, -1:])
     dd, jj = np.nonzero((is_max | is_min) & near & interior)
-    if dd.size == 0:
-        return e
-    sgn = np.where(is_max[dd, jj], -1.0, 1.0)  # the extremum is a minimum of sgn * g
-    lo, hi = f_all[dd, jj], f_all[dd, jj + 2]
+    return (dd, np.where(is_max[dd, jj], -1.0, 1.0), f_all[dd, jj], f_all[dd, jj + 2], lft[dd, jj],
+            rgt[dd, jj], c[dd, jj])
+
+
+def _refine(loop: _ChunkLoop, ok: np.ndarray, f_all: np.ndarray, roots: list, peaks: tuple,
+            missed: list) -> tuple[list, list, tuple]:
+    """Every refinement of a chunk at once: one evaluation of the loop per iteration for all drives
+    and all problems (a point's value does not depend on the others evaluated with it, and each
+    problem's iteration is its own, so the results are those of separate searches).
+
+    ``roots``: ``(kind, (drive, a, b, g_a, g_b))`` items, sampled brackets of roots of
+    ``g_kind(L)`` (:func:`_g_kind`, :func:`_illinois`). ``peaks``: ``(drive, lo, hi)`` of ``|S|``
+    maxima (:func:`_golden_min` on ``|1 + L|``). ``missed``: ``(kind, v)`` items, ``v`` the samples
+    of ``g_kind(L)`` on ``f_all``, whose candidate brackets (:func:`_missed_candidates`) are each
+    sampled at :data:`N_XOVER_SUB` + 1 points: every sign change there is a root; a bracket without
+    one gets a golden-section search for its extremum about the best sub-grid point, and a pair of
+    roots if the extremum lies on the other side of 0. Drives are indices into ``ok``.
+
+    Returns, per item of ``roots`` and of ``missed``, the roots ``(drive, L)`` polished by
+    :func:`_polish` (a missed item's: its sub-grid sign changes, then the low and the high root of
+    each pair), and the peaks ``(drive, |1 + L|)`` with ``|1 + L|`` exact at the best point."""
+    ints = np.empty(0, int)
+    # the candidates of the missed crossings, every kind at once, sampled on their sub-grids
+    cand = [_missed_candidates(f_all, v) for _, v in missed]
+    m_item = np.concatenate([np.full(c[0].size, q) for q, c in enumerate(cand)] + [ints])
+    m_kind = np.array([kd for kd, _ in missed] + [0], int)[m_item]
+    md, msg, mlo, mhi, mvl, mvr, mvc = (np.concatenate([c[q] for c in cand]) if cand else ints
+                                        for q in range(7))
     K = N_XOVER_SUB
-    sub = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, K + 1)
-    G = g(loop.at(ok[np.repeat(dd, K + 1)], sub.ravel())).reshape(dd.size, K + 1)
-    G[:, 0], G[:, -1] = lft[dd, jj], rgt[dd, jj]
+    sub = mlo[:, None] + (mhi - mlo)[:, None] * np.linspace(0.0, 1.0, K + 1)
+    if md.size:
+        Lsub = loop.at(ok[np.repeat(md, K + 1)], sub.ravel())
+        G = _g_kind(np.repeat(m_kind, K + 1), Lsub).reshape(md.size, K + 1)
+    else:
+        G = np.empty((0, K + 1))
+    G[:, 0], G[:, -1] = mvl, mvr
     fin = np.isfinite(G)
     sc = fin[:, :-1] & fin[:, 1:] & ((G[:, :-1] > 0) != (G[:, 1:] > 0))
-
-    def fun(d, f):
-        return g(loop.at(ok[d], f))
-
     rows, cols = np.nonzero(sc)
-    out_d, out_x = [dd[rows]], [_illinois(fun, dd[rows], sub[rows, cols], sub[rows, cols + 1],
-                                          G[rows, cols], G[rows, cols + 1])]
     rest = np.flatnonzero(~sc.any(axis=1))
-    if rest.size:
-        k = np.argmin(np.where(fin[rest], sgn[rest, None] * G[rest], np.inf), axis=1)
-        k = np.clip(k, 1, K - 1)
-        a, b = sub[rest, k - 1], sub[rest, k + 1]
-        d_r = dd[rest]
-        xs, _ = _golden_min(lambda d, f: sgn[rest] * g(loop.at(ok[d], f)), d_r, a, b)
-        gx = g(loop.at(ok[d_r], xs))
-        pair = np.isfinite(gx) & (np.sign(gx) != np.sign(c[dd[rest], jj[rest]])) & (gx != 0)
-        if pair.any():
-            i = rest[pair]
-            for end, fe in ((lo[i], lft[dd[i], jj[i]]), (hi[i], rgt[dd[i], jj[i]])):
-                out_d.append(dd[i])
-                out_x.append(_illinois(fun, dd[i], end, xs[pair], fe, gx[pair]))
-    d_all, x_all = np.concatenate(out_d), np.concatenate(out_x)
-    if d_all.size == 0:
-        return e
-    return d_all, _polish(loop, ok[d_all], x_all, g)[1]
+    k = np.argmin(np.where(fin[rest], msg[rest, None] * G[rest], np.inf), axis=1) if rest.size else ints
+    k = np.clip(k, 1, K - 1)
+    # one golden-section search: the |S| peaks and the extrema of the brackets without a sign change
+    pd, plo, phi = peaks
+    n_pk = pd.size
+    e_drv = np.concatenate([pd, md[rest]])
+    e_kind = np.concatenate([np.full(n_pk, ONE_PLUS), m_kind[rest]])
+    e_sgn = np.concatenate([np.ones(n_pk), msg[rest]])
+    best_x, best_v = np.empty(0), np.empty(0)
+    if e_drv.size:
+        best_x, best_v = _golden_min(lambda e, f: e_sgn[e] * _g_kind(e_kind[e], loop.at(ok[e_drv[e]], f)),
+                                     np.arange(e_drv.size), np.concatenate([plo, sub[rest, k - 1]]),
+                                     np.concatenate([phi, sub[rest, k + 1]]))
+    xs, gx = best_x[n_pk:], msg[rest] * best_v[n_pk:]  # g at the extremum (sign * sign = 1 exactly)
+    pair = np.isfinite(gx) & (np.sign(gx) != np.sign(mvc[rest])) & (gx != 0)
+    i = rest[pair]
+    # one Illinois over every root: sampled (per kind), then per missed kind its sub-grid sign
+    # changes and the two roots of each pair (the bracket's low end to the extremum, then the high)
+    groups = list(roots)
+    for q, (kd, _) in enumerate(missed):
+        s_r, p_r = m_item[rows] == q, m_item[i] == q
+        rr, cc, ip, xp = rows[s_r], cols[s_r], i[p_r], xs[pair][p_r]
+        groups.append((kd, (md[rr], sub[rr, cc], sub[rr, cc + 1], G[rr, cc], G[rr, cc + 1])))
+        groups.append((kd, (md[ip], mlo[ip], xp, mvl[ip], gx[pair][p_r])))
+        groups.append((kd, (md[ip], mhi[ip], xp, mvr[ip], gx[pair][p_r])))
+    r_kind = np.concatenate([np.full(g[1][0].size, g[0]) for g in groups] + [ints])
+    r_drv, ra, rb, rfa, rfb = (np.concatenate([g[1][q] for g in groups] + [np.empty(0)]) for q in range(5))
+    r_drv = r_drv.astype(int)
+    x = np.empty(0)
+    Lx = np.empty(0, complex)
+    if r_drv.size:
+        x = _illinois(lambda e, f: _g_kind(r_kind[e], loop.at(ok[r_drv[e]], f)), np.arange(r_drv.size),
+                      ra, rb, rfa, rfb)
+        x, Lx = _polish(loop, ok[r_drv], x, lambda L: _g_kind(r_kind, L))
+    # split back: the groups in their order
+    sizes = np.cumsum([0] + [g[1][0].size for g in groups])
+    part = [(r_drv[a:b], Lx[a:b]) for a, b in zip(sizes[:-1], sizes[1:])]
+    sampled = part[:len(roots)]
+    missed_out = []
+    for q in range(len(missed)):
+        three = part[len(roots) + 3 * q: len(roots) + 3 * q + 3]
+        missed_out.append((np.concatenate([t[0] for t in three]), np.concatenate([t[1] for t in three])))
+    peak_v = np.empty(0)
+    if n_pk:
+        peak_v = np.abs(1.0 + loop.at(ok[pd], best_x[:n_pk], exact=True))
+    return sampled, missed_out, (pd, peak_v)
+
+
+def _missed_crossings(loop: _ChunkLoop, ok: np.ndarray, f_all: np.ndarray, v: np.ndarray,
+                      kind: int) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of ``g_kind(L)`` (:func:`_g_kind`) between sample points whose sampled values ``v``
+    have the same sign (:func:`_refine`'s missed crossings alone). Returns ``(drive, L)``: drives
+    as indices into ``ok``, ``L`` at each root."""
+    _, out, _ = _refine(loop, ok, f_all, [], (np.empty(0, int), np.empty(0), np.empty(0)), [(kind, v)])
+    return out[0]
 
 
 def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.ndarray,
@@ -889,41 +957,12 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
     lo = f_all[dd, np.maximum(j - 1, 0)]
     hi = f_all[dd, np.minimum(j + 1, last)]
     best = np.max(s_abs, axis=1)
-    if dd.size:
-        xs, _ = _golden_min(lambda d, f: np.abs(1.0 + at(d, f)), dd, lo, hi)
-        v = np.abs(1.0 + loop.at(ok[dd], xs, exact=True))
-        with np.errstate(divide="ignore"):
-            np.maximum.at(best, dd, np.where(np.isfinite(v), 1.0 / v, -np.inf))
-    with np.errstate(divide="ignore"):
-        sp[ok] = 20 * np.log10(best)
-    # gain crossovers |L| = 1
+    peaks = (dd, lo, hi)
+    # gain crossovers |L| = 1: sign changes of log|L|
     with np.errstate(divide="ignore", invalid="ignore"):
         lm = np.log(np.abs(L_all))
     cr = np.isfinite(lm[:, :-1]) & np.isfinite(lm[:, 1:]) & ((lm[:, :-1] > 0) != (lm[:, 1:] > 0))
-    dd, jj = np.nonzero(cr)
-    pm_ok = np.full(ok.size, np.inf)
-    if dd.size:
-        def logmag(d, f):
-            with np.errstate(divide="ignore"):
-                return np.log(np.abs(at(d, f)))
-
-        x = _illinois(logmag, dd, f_all[dd, jj], f_all[dd, jj + 1], lm[dd, jj], lm[dd, jj + 1])
-
-        x, Lx = _polish(loop, ok[dd], x, _log_abs)
-        p = _pm_of(Lx)
-    else:
-        p = np.empty(0)
-    # crossings the samples stepped over (:func:`_missed_crossings`)
-    qd, qL = _missed_crossings(loop, ok, f_all, lm, _log_abs)
-    if qd.size:
-        dd, p = np.concatenate([dd, qd]), np.concatenate([p, _pm_of(qL)])
-    if dd.size:
-        # the crossover of smallest |PM| decides (python-control's rule)
-        key = np.abs(p)
-        order = np.lexsort((key, dd))
-        first = order[np.r_[True, dd[order][1:] != dd[order][:-1]]]
-        pm_ok[dd[first]] = p[first]
-    pm[ok] = np.where(np.isfinite(pm_ok), pm_ok, np.nan)
+    dg, jg = np.nonzero(cr)
     # phase crossovers: Im L = 0 with Re L < 0; the smallest GM of those with |L| < 1
     with np.errstate(invalid="ignore"):
         sn = L_all.imag / np.abs(L_all)
@@ -938,24 +977,31 @@ def _exact_margins(loop: _ChunkLoop, fm: np.ndarray, Lg: np.ndarray, lam: np.nda
     pc &= est > 0
     crude = np.min(np.where(pc, np.maximum(est_hi, 0.0), np.inf), axis=1)
     pc &= est_hi <= crude[:, None] + 6.0
-    dd, jj = np.nonzero(pc)
-    gm_ok = np.full(ok.size, np.inf)
-    if dd.size:
-        def sine(d, f):
-            Lx = at(d, f)
-            with np.errstate(invalid="ignore"):
-                return Lx.imag / np.abs(Lx)
-
-        x = _illinois(sine, dd, f_all[dd, jj], f_all[dd, jj + 1], sn[dd, jj], sn[dd, jj + 1])
-
-        x, Lx = _polish(loop, ok[dd], x, _sine)
-        np.minimum.at(gm_ok, dd, _gm_of(Lx))
-    # phase crossings the samples stepped over
+    dp, jp = np.nonzero(pc)
     with np.errstate(invalid="ignore"):
         sn_neg = np.where(neg, sn, np.nan)
-    qd, qL = _missed_crossings(loop, ok, f_all, sn_neg, _sine)
-    if qd.size:
-        np.minimum.at(gm_ok, qd, _gm_of(qL))
+    # every refinement at once (:func:`_refine`): the sampled crossings, the crossings the samples
+    # stepped over (:func:`_missed_candidates`) and the |S| peaks
+    roots = [(LOG_ABS, (dg, f_all[dg, jg], f_all[dg, jg + 1], lm[dg, jg], lm[dg, jg + 1])),
+             (SINE, (dp, f_all[dp, jp], f_all[dp, jp + 1], sn[dp, jp], sn[dp, jp + 1]))]
+    (g_s, p_s), (g_m, p_m), (pk_d, pk_v) = _refine(loop, ok, f_all, roots, peaks,
+                                                   [(LOG_ABS, lm), (SINE, sn_neg)])
+    with np.errstate(divide="ignore"):
+        np.maximum.at(best, pk_d, np.where(np.isfinite(pk_v), 1.0 / pk_v, -np.inf))
+        sp[ok] = 20 * np.log10(best)
+    # PM: the crossover of smallest |PM| decides (python-control's rule); sampled ones first
+    dd = np.concatenate([g_s[0], g_m[0]])
+    p = _pm_of(np.concatenate([g_s[1], g_m[1]]))
+    pm_ok = np.full(ok.size, np.inf)
+    if dd.size:
+        key = np.abs(p)
+        order = np.lexsort((key, dd))
+        first = order[np.r_[True, dd[order][1:] != dd[order][:-1]]]
+        pm_ok[dd[first]] = p[first]
+    pm[ok] = np.where(np.isfinite(pm_ok), pm_ok, np.nan)
+    gm_ok = np.full(ok.size, np.inf)
+    np.minimum.at(gm_ok, p_s[0], _gm_of(p_s[1]))
+    np.minimum.at(gm_ok, p_m[0], _gm_of(p_m[1]))
     # Nyquist: L is real there; a phase crossover if it is negative
     Lny = L_all[:, -1]  # the largest frequency of the sorted points is Nyquist
     with np.errstate(divide="ignore", invalid="ignore"):

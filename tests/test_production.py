@@ -268,7 +268,7 @@ class _BumpLoop:
 def _crossings_of(loop, f_samples):
     f_all = np.asarray([f_samples], float)
     lm = pr._log_abs(loop.at(np.zeros(f_all.size, int), f_all[0]))[None, :]
-    return pr._missed_crossings(loop, np.array([0]), f_all, lm, pr._log_abs)
+    return pr._missed_crossings(loop, np.array([0]), f_all, lm, pr.LOG_ABS)
 
 
 @pytest.mark.parametrize("f0,width", [(1000.0, 2.0), (1000.9, 0.3)])
