@@ -1828,6 +1828,26 @@ def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[An
             cluster.close()
 
 
+def _warm_worker() -> None:
+    """Run on every worker as a lot starts, while the client prepares its controllers: the
+    imports a chunk's controller data needs when it is unpickled (:mod:`hddlib.lti`, which
+    imports python-control and scipy.signal: ~1.4 s of a new worker's first task otherwise)."""
+    import hddlib.hardware.population  # noqa: F401
+    import hddlib.lti  # noqa: F401
+
+
+def _warm_workers(client: Any) -> list:
+    """A :func:`_warm_worker` task on each worker of ``client`` (``None``: none), not waited for:
+    the futures, to be held until the lot's own tasks are done."""
+    if client is None:
+        return []
+    try:
+        addrs = list(client.scheduler_info().get("workers", {}))
+    except Exception:  # no scheduler information yet: the first chunks pay the imports
+        return []
+    return [client.submit(_warm_worker, workers=[a], allow_other_workers=False, pure=False) for a in addrs]
+
+
 def _short(exc: BaseException, limit: int = 300) -> str:
     text = " ".join(f"{type(exc).__name__}: {exc}".split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -2032,6 +2052,7 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
     if scheduler is None and w > 0:
         _check_not_bootstrapping()
     with _cluster(0 if scheduler is not None else w, scheduler, timeout) as client:  # before the slow part
+        warm = _warm_workers(client)  # the workers import while this process prepares
         if prepared is None:
             prepared = {k: prepare_controller(c) for k, c in controllers.items()}
         show = (n * len(prepared) > 5000) if progress is None else bool(progress)
@@ -2046,6 +2067,7 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
                 sink(a, b, parts)
 
         data, seconds = _run_chunks(prepared, n, ch, seed, spread, client, show, tee)
+        del warm
     wk = scheduler if scheduler is not None else w
     return {k: YieldResult(None if data is None else data[k], spec, seed, seconds / len(prepared), wk, ch,
                            prepared[k].meta, None if tallies is None else tallies[k])
