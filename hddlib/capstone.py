@@ -46,7 +46,8 @@ __all__ = [
     "CONTROLLERS", "chapter_yields", "yield_rows", "addon_widths", "nominal_check", "WIDTH_SCALES",
     "N_LOW", "LOW_TOP_HZ", "paired_rows", "audio_pes", "SPEC_PARAMS", "spec_curve", "pes_decides",
     "design_status", "theorem3_exact", "theorem3_delta_m", "pzt_notch", "with_pzt_filter", "PZT_NOTCH",
-    "notched", "fresh_lot_yields",
+    "notched", "fresh_lot_yields", "TIGHT_S_BOUNDS_DB", "SHIP_YIELD_PCT", "SHIP_LO_PCT", "SHIP_S_BOUND_DB",
+    "N_CHECK", "CHECK_SEED", "tight_design", "tight_notched", "ships", "TightSweep", "tight_sweep", "ship_choice", "ship_check",
 ]
 
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
@@ -156,13 +157,18 @@ def design_limits() -> dict:
     return {"eta_ym": (lv.PZT_STROKE_NM / 3.0) ** 2, "eta_uv": uv, "eta_uv_s": uv}
 
 
-def design_weights(extra=()) -> list:
+def design_weights(extra=(), s_bound_db: float | None = None) -> list:
     """:func:`hddlib.datadriven.default_weights` with the dual-stage ``|S|`` bound at
-    :data:`S_BOUND_DB` (from the shipping spec), plus ``extra`` constraints."""
+    ``s_bound_db`` dB (default :data:`S_BOUND_DB`, from the shipping spec), plus ``extra``
+    constraints. Raises ``ValueError`` for a bound that is not a positive finite number of dB."""
     from .datadriven import HinfSpec, default_weights
 
-    lvl = 10 ** (-S_BOUND_DB / 20)
-    W = [HinfSpec(w.loop, w.tf, (lambda f, v=lvl: np.full(np.shape(f), v)), f"d: E r→e ({S_BOUND_DB:g} dB)")
+    s_db = S_BOUND_DB if s_bound_db is None else s_bound_db
+    if isinstance(s_db, bool) or not isinstance(s_db, (int, float)) or not (0 < s_db < np.inf):
+        raise ValueError(f"s_bound_db must be a positive number of dB (|S| <= 10^(s/20)), got {s_bound_db!r}")
+    s_db = float(s_db)
+    lvl = 10 ** (-s_db / 20)
+    W = [HinfSpec(w.loop, w.tf, (lambda f, v=lvl: np.full(np.shape(f), v)), f"d: E r→e ({s_db:g} dB)")
          if (w.loop, w.tf) == ("dual", "S") else w for w in default_weights()]
     return W + list(extra)
 
@@ -278,13 +284,14 @@ def weight_order() -> int:
 # 3. two designs
 # ---------------------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=4)
-def data_driven_design(n_iter: int = N_ITER):
+def data_driven_design(n_iter: int = N_ITER, s_bound_db: float | None = None):
     """Bagherieh & Horowitz's SIMO design (Eq. 59) on every measured drive of :func:`design_lot`,
-    weights :func:`design_weights`, limits :func:`design_limits`, at most ``n_iter`` iterations
-    with the Bagherieh chapter's stopping rule."""
+    weights :func:`design_weights` (dual-stage ``|S|`` bound ``s_bound_db``, default
+    :data:`S_BOUND_DB`), limits :func:`design_limits`, at most ``n_iter`` iterations with the
+    Bagherieh chapter's stopping rule."""
     from .datadriven.strategies import STOP_RTOL, design_simo
 
-    return design_simo(design_lot()["data"], weights=design_weights(), n_iter=int(n_iter),
+    return design_simo(design_lot()["data"], weights=design_weights(s_bound_db=s_bound_db), n_iter=int(n_iter),
                        stop_rtol=STOP_RTOL, require_data_support=False, **design_limits())
 
 
@@ -591,6 +598,101 @@ def notched(which: str = "data-driven") -> ShippedController:
     (:func:`with_pzt_filter`)."""
     base = shipped(data_driven_design(), name="data-driven") if which == "data-driven" else addon()["controller"]
     return with_pzt_filter(base, pzt_notch(*PZT_NOTCH), f"{which} + PZT notch")
+
+
+#: Dual-stage ``|S|`` bounds (dB) of the tightened designs of Section 7 (:func:`tight_sweep`), from
+#: the chapter's :data:`S_BOUND_DB`: the chapter's lot fails the notched design mostly on ``|S|``
+#: a little above the spec on drives the design never saw, so the design keeps room on its own
+#: drives' lines.
+TIGHT_S_BOUNDS_DB = (5.0, 4.0, 3.0, 2.5, 2.0)
+#: The shipping rule: yield at least this (%) with the lower end of its Wilson 95 % interval above
+#: :data:`SHIP_LO_PCT`, on drives the controller was neither designed nor chosen on.
+SHIP_YIELD_PCT, SHIP_LO_PCT = 99.0, 98.0
+#: The bound :func:`ship_choice` takes from :func:`tight_sweep` on the chapter's lot (the chapter
+#: checks that it still does), for the command line's ``data-driven-tight+notch`` without the sweep.
+SHIP_S_BOUND_DB = 2.5
+#: Drives and seed of the lot that checks the chosen controller (never used to choose it).
+N_CHECK, CHECK_SEED = 20000, LOT_SEED + 2
+
+
+@functools.lru_cache(maxsize=8)
+def tight_design(s_bound_db: float, n_iter: int = N_ITER):
+    """:func:`data_driven_design` with the dual-stage ``|S|`` bound at ``s_bound_db`` dB (cached;
+    at :data:`S_BOUND_DB` the chapter's design itself)."""
+    if float(s_bound_db) == float(S_BOUND_DB) and int(n_iter) == N_ITER:
+        return data_driven_design()
+    return data_driven_design(int(n_iter), s_bound_db=float(s_bound_db))
+
+
+def tight_notched(s_bound_db: float) -> ShippedController:
+    """The shipped :func:`tight_design` at ``s_bound_db`` with the PZT notch :data:`PZT_NOTCH`
+    (:func:`with_pzt_filter`), named ``"|S| <= s dB + notch"``. Raises ``RuntimeError`` with the
+    design's status if the design did not finish."""
+    d = tight_design(s_bound_db)
+    if not hasattr(d, "controller"):
+        raise RuntimeError(f"the design with |S| <= {s_bound_db:g} dB did not finish: {d}")
+    name = f"|S| <= {s_bound_db:g} dB + notch"
+    return with_pzt_filter(shipped(d, name=name), pzt_notch(*PZT_NOTCH), name)
+
+
+def ships(yield_pct: float, ci95_pct) -> bool:
+    """The shipping rule (:data:`SHIP_YIELD_PCT`, :data:`SHIP_LO_PCT`) on a yield and its interval."""
+    return bool(yield_pct >= SHIP_YIELD_PCT and ci95_pct[0] > SHIP_LO_PCT)
+
+
+@dataclass(frozen=True)
+class TightSweep:
+    """The tightened designs of Section 7 on one lot (:func:`tight_sweep`).
+
+    Attributes
+    ----------
+    bounds : tuple of float
+        The designs' dual-stage ``|S|`` bounds, dB.
+    names : dict
+        Bound -> the controller's name (``"|S| <= s dB + notch"``).
+    results : dict
+        Name -> :class:`~hddlib.production.YieldResult` (per-drive data, audio included).
+    seconds : float
+        Wall-clock time of the designs and the lot.
+    """
+
+    bounds: tuple
+    names: dict
+    results: dict
+    seconds: float
+
+    def result(self, bound: float):
+        """The :class:`~hddlib.production.YieldResult` of the design at ``bound`` dB."""
+        return self.results[self.names[float(bound)]]
+
+
+@functools.lru_cache(maxsize=2)
+def tight_sweep(bounds: tuple = TIGHT_S_BOUNDS_DB, n_drives: int = N_LOT, workers: int = 2) -> TightSweep:
+    """:func:`tight_notched` at each of ``bounds`` on the chapter's lot (:func:`lot_yield`, seed
+    :data:`LOT_SEED`, audio included), as a :class:`TightSweep`. Cached."""
+    t0 = time.perf_counter()
+    names = {float(b): f"|S| <= {float(b):g} dB + notch" for b in bounds}
+    ctrls = {names[float(b)]: tight_notched(float(b)) for b in bounds}
+    res = lot_yield(ctrls, int(n_drives), workers=int(workers))
+    return TightSweep(tuple(float(b) for b in bounds), names, {k: res[k] for k in ctrls}, time.perf_counter() - t0)
+
+
+def ship_choice(sweep: TightSweep) -> float:
+    """The bound of :func:`tight_sweep` whose controller passes the most drives of the lot; of
+    equal counts, the loosest (the least sensitivity given up for it)."""
+    best = max(sweep.bounds, key=lambda b: (int(np.sum(sweep.result(b).passed())), b))
+    return float(best)
+
+
+@functools.lru_cache(maxsize=2)
+def ship_check(s_bound_db: float = SHIP_S_BOUND_DB, n_drives: int = N_CHECK, seed: int = CHECK_SEED,
+               workers: int = 2) -> dict:
+    """The chosen tightened controller and the chapter's notched design on a lot never used to
+    design or choose either (``n_drives`` drives, seed ``seed``, audio included; streamed results
+    are not used: the per-drive data feed the paired test). Cached."""
+    ctrls = {f"|S| <= {float(s_bound_db):g} dB + notch": tight_notched(float(s_bound_db)),
+             "data-driven + PZT notch": notched()}
+    return lot_yield(ctrls, int(n_drives), seed=int(seed), workers=int(workers))
 
 
 #: The chapter's controllers, in the order of its table.

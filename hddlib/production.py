@@ -2079,7 +2079,7 @@ def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100
 # ---------------------------------------------------------------------------------------------
 #: Controllers ``python -m hddlib yield --controller NAME`` knows (besides a controller file).
 CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w", "full-width-addon",
-                    "data-driven+notch")
+                    "data-driven+notch", "data-driven-tight+notch")
 
 
 def _capstone_controller(name: str) -> Any:
@@ -2093,6 +2093,8 @@ def _capstone_controller(name: str) -> Any:
         return cp.addon("data-driven", cp.addon_bands()[1])["controller"]
     if name == "data-driven+notch":
         return cp.notched()
+    if name == "data-driven-tight+notch":  # the capstone's Section 7: the controller that ships
+        return cp.tight_notched(cp.SHIP_S_BOUND_DB)
     nw = cp.nominal_w_design()
     if not hasattr(nw, "controller"):
         raise ValueError(f"the capstone's nominal |WT|<1 design failed ({nw}); no controller 'nominal-w'")

@@ -126,3 +126,42 @@ def test_pzt_notch_depth_width_and_dc():
     np.testing.assert_allclose(cd.resp["kvbar"], cd0.resp["kvbar"], rtol=1e-9)
     with pytest.raises(ValueError, match="f_hz"):
         cp.pzt_notch(30000.0, 100.0, 10.0, TS)
+
+
+def test_design_weights_bound_sets_the_dual_sensitivity_level():
+    """``s_bound_db`` moves only the dual-stage |S| constraint, to 10^(-s/20) on every line;
+    the default is S_BOUND_DB; a bound that is not a positive number of dB is refused by name."""
+    f = np.array([10.0, 1e3, 1e4])
+    for s in (None, 2.5, 4.0):
+        W = cp.design_weights(s_bound_db=s)
+        dual = [w for w in W if (w.loop, w.tf) == ("dual", "S")]
+        assert len(dual) == 1
+        want = 10 ** (-(cp.S_BOUND_DB if s is None else s) / 20)
+        assert np.array_equal(dual[0].weight(f), np.full(3, want))
+        others = [w.label for w in W if (w.loop, w.tf) != ("dual", "S")]
+        assert others == [w.label for w in cp.design_weights() if (w.loop, w.tf) != ("dual", "S")]
+    for bad in (0.0, -1.0, float("nan"), float("inf"), "3", True):
+        with pytest.raises(ValueError, match="s_bound_db"):
+            cp.design_weights(s_bound_db=bad)
+
+
+def test_shipping_rule_and_choice_of_bound():
+    """The rule needs both the yield and the interval's lower end; the choice takes the most
+    drives passing and, of equal counts, the loosest bound."""
+    assert cp.ships(99.2, (98.5, 99.6)) and not cp.ships(98.9, (98.5, 99.3))
+    assert not cp.ships(99.5, (97.9, 99.9))  # a small lot: the interval decides
+
+    class _R:
+        def __init__(self, n_pass):
+            self.n_pass = n_pass
+
+        def passed(self):
+            return np.arange(10) < self.n_pass
+
+    def sweep(counts):
+        bounds = tuple(float(b) for b in counts)
+        names = {b: f"{b:g}" for b in bounds}
+        return cp.TightSweep(bounds, names, {names[b]: _R(c) for b, c in zip(bounds, counts.values())}, 0.0)
+
+    assert cp.ship_choice(sweep({4: 6, 3: 9, 2.5: 8})) == 3.0
+    assert cp.ship_choice(sweep({4: 9, 3: 9, 2: 7})) == 4.0

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import nbformat
 
+from hddlib.config import blas_env
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -82,7 +84,7 @@ def main(argv: list[str]) -> int:
     nbs = [Path(p).resolve() for p in a.notebooks] or sorted((ROOT / "book").glob("*/*.ipynb"))
     env = dict(os.environ)
     env.pop("MPLBACKEND", None)
-    env.update({"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    env.update(blas_env(1))
     if a.kernel:
         env["OPENBLAS_CORETYPE"] = a.kernel
     if a.generic_numba:

@@ -46,6 +46,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import browser_check as bc  # noqa: E402  (Chromium path, flags, widget-state reader)
 
+from hddlib.config import blas_env  # noqa: E402
+
 BIN = Path(sys.executable).parent
 DEFAULT_RUN = "book/chen/youla_repetitive.ipynb"
 
@@ -145,7 +147,7 @@ class Lab:
             "JUPYTERLAB_SETTINGS_DIR": str(settings),
             "JUPYTERLAB_WORKSPACES_DIR": str(tmp / "workspaces"),
             "JUPYTER_RUNTIME_DIR": str(tmp / "runtime"),
-            "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+            **blas_env(1),
         }
         self.env.pop("MPLBACKEND", None)
         self.cmd = [

@@ -37,10 +37,12 @@ from pathlib import Path
 import nbformat
 from nbclient import NotebookClient
 
+from hddlib.config import blas_env
+
 #: One BLAS thread in every kernel, as in `make test`: a multi-threaded BLAS sums in an order that
 #: depends on the thread count, and the iterative designs carry that rounding to printed digits
 #: (seen: the Kinney chapter's SDP gamma 0.6129 with one thread, 0.6131 with two).
-SINGLE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+SINGLE_THREAD = blas_env(1)
 os.environ.update(SINGLE_THREAD)
 
 

@@ -9,8 +9,8 @@ import numpy as np
 
 from .. import capstone as cp
 
-__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "fig_spec_sensitivity", "SPEC_RANGES", "yields",
-           "reproduce"]
+__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "fig_spec_sensitivity", "plot_tight_sweep", "SPEC_RANGES",
+           "yields", "reproduce"]
 
 
 def fig_weights():
@@ -138,9 +138,75 @@ def fig_spec_sensitivity(res: dict, names=None):
     return fig
 
 
+def plot_tight_sweep(sweep, ax=None):
+    """The tightened designs of :func:`hddlib.capstone.tight_sweep` against their ``|S|`` bound:
+    (a) the lot's yield with its Wilson 95 % interval and the shipping rule (dashed: the yield
+    asked, dotted: the interval's lower end asked); (b) the drives failing each criterion (a
+    stable drive can fail several). ``ax``: two axes to draw on (default: a new figure)."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import use_style
+
+    use_style()
+    if ax is None:
+        fig, ax = plt.subplots(1, 2, figsize=(7.5, 3.2))
+    else:
+        fig = ax[0].figure
+    b = np.array(sweep.bounds)
+    y = np.array([sweep.result(s).summary()["yield_pct"] for s in sweep.bounds])
+    ci = np.array([sweep.result(s).summary()["ci95_pct"] for s in sweep.bounds])
+    ax[0].errorbar(b, y, yerr=[y - ci[:, 0], ci[:, 1] - y], fmt="o-", capsize=3, lw=1.3)
+    ax[0].axhline(cp.SHIP_YIELD_PCT, color="k", ls="--", lw=0.8, label=f"{cp.SHIP_YIELD_PCT:g} %")
+    ax[0].axhline(cp.SHIP_LO_PCT, color="k", ls=":", lw=0.8, label=f"{cp.SHIP_LO_PCT:g} %")
+    ax[0].set_xlabel("Design bound on |S| [dB]")
+    ax[0].set_ylabel("Yield [%]")
+    ax[0].set_title("(a) yield, 95 % interval", fontsize=10)
+    ax[0].legend(fontsize=9)
+    for k in ("unstable", "gm", "pm", "s_max", "pes"):
+        n = [int(sweep.result(s).failing()[k].sum()) for s in sweep.bounds]
+        ax[1].plot(b, n, "o-", lw=1.3, label={"s_max": "|S|", "gm": "GM", "pm": "PM", "pes": "PES", "unstable": "Unstable"}[k])
+    ax[1].set_xlabel("Design bound on |S| [dB]")
+    ax[1].set_yscale("symlog", linthresh=1.0)  # 0, 1, 10, ... drives
+    ax[1].set_ylim(-0.2, 10 ** (np.log10(max(1.0, ax[1].get_ylim()[1])) + 1.6))  # room for the legend
+    ax[1].set_ylabel("Drives failing")
+    ax[1].set_title("(b) failures by criterion", fontsize=10)
+    ax[1].legend(fontsize=9, ncol=3, loc="upper center", columnspacing=1.0, handlelength=1.5)
+    for a in ax:
+        a.invert_xaxis()  # tighter to the right
+    fig.tight_layout()
+    return fig
+
+
 def yields(n_drives: int = cp.N_LOT, workers: int = 2) -> dict:
     """The chapter's yield run (:func:`hddlib.capstone.chapter_yields`, cached)."""
     return cp.chapter_yields(n_drives, workers)
+
+
+def _ship_metrics() -> dict:
+    """Section 7's metrics: the |S| bound chosen on the lot, the chosen controller's yield on the
+    check lot with its interval, and the paired test against the notched design there."""
+    from ..production import paired_comparison
+    from ..reproduce import Metric
+
+    sweep = cp.tight_sweep()
+    b = cp.ship_choice(sweep)
+    check = cp.ship_check(b)
+    t, nt = check[sweep.names[b]], check["data-driven + PZT notch"]
+    st = t.summary()
+    c = paired_comparison(t, nt)
+    lot = f"{t.n} drives, seed {cp.CHECK_SEED}, never used to design or choose"
+    return {
+        "ship_s_bound_db": Metric(b, unit="dB", note="the tightened design's |S| bound with the most drives passing "
+                                                     f"the chapter's lot, of {', '.join(f'{x:g}' for x in sweep.bounds)}"),
+        "yield_ship_check_pct": Metric(st["yield_pct"], unit="%",
+                                       note=f"{lot}; Wilson 95 % CI {st['ci95_pct'][0]:.2f}-{st['ci95_pct'][1]:.2f} %; "
+                                            f"ships: {cp.ships(st['yield_pct'], st['ci95_pct'])}"),
+        "yield_ship_check_ci95_lo_pct": Metric(st["ci95_pct"][0], unit="%", note="Wilson 95 %"),
+        "yield_ship_check_ci95_hi_pct": Metric(st["ci95_pct"][1], unit="%", note="Wilson 95 %"),
+        "paired_p_ship_vs_design_notch": Metric(
+            c["p_value"], note=f"McNemar exact on the check lot: {c['a_only']} pass only with the tightened design, "
+                               f"{c['b_only']} only with the notched design"),
+    }
 
 
 def reproduce(out_dir: Path):
@@ -191,6 +257,7 @@ def reproduce(out_dir: Path):
             r["p_value"], note=f"McNemar exact, same drives: {r['a_only']} pass only with {r['a']}, "
                                f"{r['b_only']} only with {r['b']}")
            for r in paired},
+        **_ship_metrics(),
         "yield_drives": Metric(n),
         "yield_drives_per_second": Metric(n / sec, unit="1/s",
                                           note=f"drives of the lot per second, each with {len(names)} controllers, "
