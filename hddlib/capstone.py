@@ -47,7 +47,7 @@ __all__ = [
     "N_LOW", "LOW_TOP_HZ", "paired_rows", "audio_pes", "SPEC_PARAMS", "spec_curve", "pes_decides",
     "design_status", "theorem3_exact", "theorem3_delta_m", "pzt_notch", "with_pzt_filter", "PZT_NOTCH",
     "notched", "fresh_lot_yields", "TIGHT_S_BOUNDS_DB", "SHIP_YIELD_PCT", "SHIP_LO_PCT", "SHIP_S_BOUND_DB",
-    "N_CHECK", "CHECK_SEED", "tight_design", "tight_notched", "ships", "TightSweep", "tight_sweep", "ship_choice", "ship_check",
+    "N_CHECK", "CHECK_SEED", "tight_notched", "audio_loss_level", "ships", "TightSweep", "tight_sweep", "ship_choice", "ship_check",
 ]
 
 #: Seed of the design drives (``dual_stage_sets``); the yield lot uses :data:`LOT_SEED`.
@@ -283,15 +283,20 @@ def weight_order() -> int:
 # ---------------------------------------------------------------------------------------------
 # 3. two designs
 # ---------------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=4)
 def data_driven_design(n_iter: int = N_ITER, s_bound_db: float | None = None):
     """Bagherieh & Horowitz's SIMO design (Eq. 59) on every measured drive of :func:`design_lot`,
     weights :func:`design_weights` (dual-stage ``|S|`` bound ``s_bound_db``, default
     :data:`S_BOUND_DB`), limits :func:`design_limits`, at most ``n_iter`` iterations with the
-    Bagherieh chapter's stopping rule."""
+    Bagherieh chapter's stopping rule. Cached per ``(n_iter, bound)``: the default and an explicit
+    :data:`S_BOUND_DB` are one design."""
+    return _data_driven_design(int(n_iter), float(S_BOUND_DB if s_bound_db is None else s_bound_db))
+
+
+@functools.lru_cache(maxsize=8)
+def _data_driven_design(n_iter: int, s_bound_db: float):
     from .datadriven.strategies import STOP_RTOL, design_simo
 
-    return design_simo(design_lot()["data"], weights=design_weights(s_bound_db=s_bound_db), n_iter=int(n_iter),
+    return design_simo(design_lot()["data"], weights=design_weights(s_bound_db=s_bound_db), n_iter=n_iter,
                        stop_rtol=STOP_RTOL, require_data_support=False, **design_limits())
 
 
@@ -615,20 +620,11 @@ SHIP_S_BOUND_DB = 2.5
 N_CHECK, CHECK_SEED = 20000, LOT_SEED + 2
 
 
-@functools.lru_cache(maxsize=8)
-def tight_design(s_bound_db: float, n_iter: int = N_ITER):
-    """:func:`data_driven_design` with the dual-stage ``|S|`` bound at ``s_bound_db`` dB (cached;
-    at :data:`S_BOUND_DB` the chapter's design itself)."""
-    if float(s_bound_db) == float(S_BOUND_DB) and int(n_iter) == N_ITER:
-        return data_driven_design()
-    return data_driven_design(int(n_iter), s_bound_db=float(s_bound_db))
-
-
 def tight_notched(s_bound_db: float) -> ShippedController:
-    """The shipped :func:`tight_design` at ``s_bound_db`` with the PZT notch :data:`PZT_NOTCH`
+    """The shipped :func:`data_driven_design` at ``s_bound_db`` with the PZT notch :data:`PZT_NOTCH`
     (:func:`with_pzt_filter`), named ``"|S| <= s dB + notch"``. Raises ``RuntimeError`` with the
     design's status if the design did not finish."""
-    d = tight_design(s_bound_db)
+    d = data_driven_design(s_bound_db=s_bound_db)
     if not hasattr(d, "controller"):
         raise RuntimeError(f"the design with |S| <= {s_bound_db:g} dB did not finish: {d}")
     name = f"|S| <= {s_bound_db:g} dB + notch"
@@ -806,6 +802,15 @@ def audio_pes(r, scale: float) -> np.ndarray:
 #: :class:`~hddlib.production.YieldSpec`, or ``"audio"`` (the audio level, a factor on
 #: :data:`hddlib.hardware.levels.AUDIO_SIGMAS_NM`, the PES limit that of the spec).
 SPEC_PARAMS = ("gm_db", "pm_deg", "max_s_db", "pes_fraction", "audio")
+
+
+def audio_loss_level(r, loss_pct: float = 1.0) -> float:
+    """The largest audio level (x the chapter's, on a grid of 0.001 up to 1) at which the audio
+    condition's yield of ``r`` is within ``loss_pct`` points of its yield without audio vibration
+    (:func:`spec_curve`, ``"audio"``)."""
+    lev = np.linspace(0.0, 1.0, 1001)
+    y = spec_curve(r, "audio", lev)
+    return float(lev[np.flatnonzero(y >= y[0] - loss_pct)[-1]])
 
 
 def spec_curve(r, param: str, values) -> np.ndarray:

@@ -153,8 +153,9 @@ def plot_tight_sweep(sweep, ax=None):
     else:
         fig = ax[0].figure
     b = np.array(sweep.bounds)
-    y = np.array([sweep.result(s).summary()["yield_pct"] for s in sweep.bounds])
-    ci = np.array([sweep.result(s).summary()["ci95_pct"] for s in sweep.bounds])
+    summ = [sweep.result(s).summary() for s in sweep.bounds]
+    y = np.array([q["yield_pct"] for q in summ])
+    ci = np.array([q["ci95_pct"] for q in summ])
     ax[0].errorbar(b, y, yerr=[y - ci[:, 0], ci[:, 1] - y], fmt="o-", capsize=3, lw=1.3)
     ax[0].axhline(cp.SHIP_YIELD_PCT, color="k", ls="--", lw=0.8, label=f"{cp.SHIP_YIELD_PCT:g} %")
     ax[0].axhline(cp.SHIP_LO_PCT, color="k", ls=":", lw=0.8, label=f"{cp.SHIP_LO_PCT:g} %")
