@@ -2117,7 +2117,7 @@ _DESIGN_MODULES = ("hddlib.capstone", "hddlib.datadriven.strategies", "hddlib.da
                    "hddlib.hardware.disturbances", "hddlib.hardware.rig")
 #: Parts of the package that cannot change a designed controller (output, plotting, the command
 #: line, this cache): left out of the source digest so that editing them keeps the cache.
-_NOT_DESIGN_SOURCES = ("figures/", "widgets.py", "plotting.py", "diagrams.py", "reproduce.py", "__main__.py",
+_NOT_DESIGN_SOURCES = ("figures/", "widgets.py", "plotting.py", "reproduce.py", "__main__.py",
                        "_atomic.py", "controller_store.py", "io.py")
 #: Libraries whose versions change a design's numbers (solvers, linear algebra).
 _DESIGN_LIBRARIES = ("numpy", "scipy", "control", "clarabel", "cvxpy", "numba", "slycot")

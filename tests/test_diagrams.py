@@ -7,7 +7,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
-from hddlib import diagrams  # noqa: E402
+from hddlib.figures import diagrams  # noqa: E402
 
 
 @pytest.mark.parametrize("name", [n for n in diagrams.__all__ if n != "Diagram"])

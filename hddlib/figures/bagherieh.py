@@ -1130,7 +1130,7 @@ def reproduce(out_dir: Path) -> PartResult:
     figs = []
     t0 = time.perf_counter()
     chapter_data()
-    from .. import diagrams
+    from . import diagrams
 
     for fn, fid in ((diagrams.bagherieh_fig01, "fig01"), (diagrams.bagherieh_fig02, "fig02"),
                     (diagrams.bagherieh_fig03, "fig03"), (diagrams.bagherieh_fig15, "fig15"),

@@ -34,13 +34,13 @@ import control
 import numpy as np
 
 from .. import youla as yk
-from ..diagrams import Diagram
 from ..frequency import db, evaluate
 from ..hardware import disturbances as dist
 from ..hardware import servo
 from ..hardware.chen_benchmark import ChenBenchmark, chen_benchmark, vcm_gain_mismatch
 from ..plotting import COLORS, ROLE, bode_axes, finish_freq_axis, mag_axes, plot_mag, plot_phase, use_style
 from ..reduction import balanced_truncation, ssbal
+from .diagrams import Diagram
 
 __all__ = [
     "TS", "SEED", "F_MIN", "F_MAX", "FIG8_CENTRES", "FIG8_ALPHA", "FIG9_CENTRES", "FIG9_ALPHA",

@@ -321,9 +321,9 @@ def fig_po_order(cd: ChapterData, ax=None):
 def reproduce(out_dir: Path):
     """Draw and save every figure of the part; return the metrics (``hddlib.reproduce.PartResult``)
     of :func:`hddlib.experiments.kinney.metrics`."""
-    from ..diagrams import kinney_fig01
     from ..experiments import kinney as KE
     from ..reproduce import PartResult, save_figure
+    from .diagrams import kinney_fig01
 
     out_dir = Path(out_dir)
     cd = KE.chapter_data()

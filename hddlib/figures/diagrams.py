@@ -14,7 +14,7 @@ import matplotlib.patches as mpatches
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .plotting import COLORS, use_style
+from ..plotting import COLORS, use_style
 
 __all__ = [
     "Diagram",
