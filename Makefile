@@ -113,8 +113,10 @@ test: $(STAMP)
 	@echo "make test: all stages passed"
 
 # JupyterLab refuses to start as root without --allow-root (containers and CI machines run as root).
+# Kernels over CurveZMQ-encrypted TCP, as in tools/kernels.py (no plain-TCP warning at each start).
 lab: $(STAMP)
-	@$(CLEAN_ENV) $(BIN)/jupyter lab book $(if $(filter 0,$(shell id -u)),--allow-root)
+	@$(CLEAN_ENV) $(BIN)/jupyter lab book --KernelManager.transport_encryption=auto \
+	  $(if $(filter 0,$(shell id -u)),--allow-root)
 
 # Every notebook in JupyterLab in headless Chromium, offline (tools/lab_check.py): no raw MyST in the
 # rendered markdown, and one chapter's cells run with a live slider computing a value between frames.

@@ -45,6 +45,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import browser_check as bc  # noqa: E402  (Chromium path, flags, widget-state reader)
+from kernels import LAB_ARGS  # noqa: E402  (kernels over CurveZMQ-encrypted TCP)
 
 from hddlib.config import blas_env  # noqa: E402
 
@@ -93,6 +94,8 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+#: What a kernel prints when its manager provisioned no CurveZMQ keys (tools/kernels.py).
+PLAIN_TCP_WARNING = "Kernel is running over TCP without encryption"
 #: Roles of the book that jupyterlab-myst does not know: it shows their body as plain text.
 UNKNOWN_ROLE = re.compile(r"\{(glue(?::[a-z]+)?|py:[a-z]+|func|meth|class|mod|data|attr|obj|exc|any|numref|doc)\}"
                           r"`([^`]+)`")
@@ -155,6 +158,7 @@ class Lab:
             f"--ServerApp.port={self.port}", "--ServerApp.port_retries=0",
             f"--IdentityProvider.token={self.token}", f"--ServerApp.root_dir={root}",
             "--expose-app-in-browser", "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+            *LAB_ARGS,
         ] + (["--allow-root"] if os.geteuid() == 0 else [])
         self.proc: subprocess.Popen | None = None
 
@@ -453,6 +457,12 @@ def main(argv: list[str] | None = None) -> int:
                     for r in raw[:3]:
                         print(f"     (allowed) {r}")
             ctx.close()
+        # the kernels' start-up messages are in the server's log
+        lab.log.flush()
+        plain = (tmp / "lab.log").read_text(errors="replace").count(PLAIN_TCP_WARNING)
+        if plain:
+            failed += 1
+            print(f"FAIL {plain} kernel start(s) warned {PLAIN_TCP_WARNING!r} (tools/kernels.py)")
     outside = sorted({u for u in blocked if not fnmatch.fnmatch(u, "*127.0.0.1*")})
     if outside:
         print(f"lab check: {len(outside)} request(s) outside 127.0.0.1 blocked, e.g. {outside[:3]}")

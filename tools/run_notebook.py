@@ -39,6 +39,9 @@ from nbclient import NotebookClient
 
 from hddlib.config import blas_env
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from kernels import EncryptedKernelManager  # noqa: E402
+
 #: One BLAS thread in every kernel, as in `make test`: a multi-threaded BLAS sums in an order that
 #: depends on the thread count, and the iterative designs carry that rounding to printed digits
 #: (seen: the Kinney chapter's SDP gamma 0.6129 with one thread, 0.6131 with two).
@@ -155,6 +158,7 @@ def run(path: Path, timeout: int = 600) -> float:
         timeout=timeout,
         timeout_func=_cell_timeout,
         kernel_name="python3",
+        kernel_manager_class=EncryptedKernelManager,
         resources={"metadata": {"path": str(path.parent)}},
         store_widget_state=True,
     )
