@@ -757,10 +757,19 @@ def robust_controller() -> RobustController:
     return _robust_controller()
 
 
-@functools.lru_cache(maxsize=1)
-def _robust_controller() -> RobustController:
+@functools.lru_cache(maxsize=2)
+def _true_units(seed: int) -> tuple:
+    """The 36 true units of the population, ZOH-discretised at the rig's sample time: the plants
+    on which the Fig. 4 loop is verified (by :func:`robust_controller` on grids, by
+    :func:`exact_checks` exactly)."""
     from ..hardware.models import c2d_zoh
 
+    pop = _measured_population(seed)
+    return tuple(c2d_zoh(p, pop.Ts) for p in pop.plants)
+
+
+@functools.lru_cache(maxsize=1)
+def _robust_controller() -> RobustController:
     cd = _chapter_data(N_DESIGN, SEED)
     ref = _refined(W_ORDER, N_DESIGN, "sdp", "relative")
     W = ref.result.weight()
@@ -772,7 +781,7 @@ def _robust_controller() -> RobustController:
     T = complementary_sensitivity(cd.P_o, des.K, cd.freq_dense)
     T_full = complementary_sensitivity(cd.P_o, des.K, full)
     W_full = evaluate(W, full)
-    true_d = [c2d_zoh(p, cd.Ts) for p in cd.plants]
+    true_d = _true_units(SEED)
     radii = [closed_loop_stable(p, des.K)[1] for p in true_d]
     Kf = evaluate(des.K, full)
     Pt = np.array([modal_response(p, full) for p in true_d])
@@ -954,7 +963,6 @@ def _exact_checks() -> ExactChecks:
     import control
 
     from .. import lti
-    from ..hardware.models import c2d_zoh
 
     cd = _chapter_data(N_DESIGN, SEED)
     rc = _robust_controller()
@@ -970,8 +978,8 @@ def _exact_checks() -> ExactChecks:
                "WT_rel": lti.peak_gain(W_rel * T), "WT_cr": lti.peak_gain(W_cr * T),
                "WT_loose": lti.peak_gain(W_lo * T), "S_sys": S, "T_sys": T}
     rows = []
-    for p in cd.plants:
-        Pl = control.ss(c2d_zoh(p, cd.Ts))
+    for p in _true_units(SEED):
+        Pl = control.ss(p)
         Ll = Pl * Kc
         Sl = lti.closed_loop(Ll)
         cert = lti.is_stable(Sl)
@@ -1120,7 +1128,7 @@ def metrics() -> dict:
 
 #: The cached computations of this module (bound once: :func:`clear_caches` empties these even
 #: when a test has replaced a module attribute).
-_CACHED = (_measured_population, _chapter_data, _solve, _refined, _lp_vs_sdp, _robust_controller,
+_CACHED = (_measured_population, _true_units, _chapter_data, _solve, _refined, _lp_vs_sdp, _robust_controller,
            _loosest_member, _control_relevant, _exact_checks)
 
 

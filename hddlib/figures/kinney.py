@@ -69,6 +69,20 @@ def _mag_axes(ax, title: str):
     return ax.figure, ax
 
 
+def _delta_m_lines(ax, cd: ChapterData, design_points: bool = True) -> None:
+    """The measured ``delta_m``: on every dense line (thin grey) and, optionally, at the design
+    points (markers); the background of Figs. 3 and 5 and of the refinement figure."""
+    ax.plot(cd.freq_dense, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
+    if design_points:
+        ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ (design points)")
+
+
+def _finish_bound_axes(ax, cd: ChapterData) -> None:
+    """The no-data shading and the legend of the over-bound figures."""
+    shade_no_data(ax, cd)
+    ax.legend(loc="upper left", fontsize=8)
+
+
 def _new_axes(ax, figsize):
     import matplotlib.pyplot as plt
 
@@ -147,9 +161,8 @@ def fig3(cmp: LpSdpComparison, ax=None):
     # log-spaced requests snap to the dense grid's lines, where neighbours can coincide
     got = f"{cd.idx.size} design lines" + (f" ({cd.n_design} requested)" if cd.idx.size != cd.n_design else "")
     fig, ax = _mag_axes(ax, f"Fig. 3: relative-error over-bounds, order {cmp.order}, {got}")
-    fd, ff = cd.freq_dense, _full_grid(cd)
-    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ on the dense grid")
-    ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ at the design points")
+    ff = _full_grid(cd)
+    _delta_m_lines(ax, cd)
     ax.plot(ff, db(lp.magnitude(ff)), color=COLORS["orange"], lw=1.5,
             label=f"LP (grid positivity), $\\gamma$ = {lp.gamma:.3g}")
     ax.plot(ff, db(sdp.magnitude(ff)), color=COLORS["green"], lw=1.5,
@@ -158,8 +171,7 @@ def fig3(cmp: LpSdpComparison, ax=None):
     if np.any(neg):
         ax.plot(ff[neg], np.full(neg.sum(), ax.get_ylim()[0] + 2), "|", color=COLORS["red"], ms=8,
                 label="LP spectrum negative")
-    shade_no_data(ax, cd)
-    ax.legend(loc="upper left", fontsize=8)
+    _finish_bound_axes(ax, cd)
     return fig
 
 
@@ -229,8 +241,7 @@ def fig5(cmp: ControlRelevantComparison, ax=None):
         npts = f"{cd.idx.size} points"
     fig, ax = _mag_axes(ax, f"Fig. 5: relative-error vs control-relevant bound, order {cmp.order}")
     fd, ff = cd.freq_dense, _full_grid(cd)
-    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
-    ax.plot(cd.freq, db(cd.dm), **ROLE["data"], label=r"$\delta_m$ (design points)")
+    _delta_m_lines(ax, cd)
     ax.plot(ff, db(rel.magnitude(ff)), color=COLORS["green"], lw=1.5,
             label=f"relative error, $\\gamma$ = {rel.gamma:.3g}")
     ax.plot(ff, db(cr.magnitude(ff)), color=COLORS["blue"], lw=1.5,
@@ -241,8 +252,7 @@ def fig5(cmp: ControlRelevantComparison, ax=None):
     ax.plot(fd, db(cr.gamma / np.abs(cmp.T_dense)), color=COLORS["blue"], lw=0.8, ls=":",
             label=r"its upper bound $\gamma/|T|$")
     ax.set_ylim(-40, 30)
-    shade_no_data(ax, cd)
-    ax.legend(loc="upper left", fontsize=8)
+    _finish_bound_axes(ax, cd)
     ax.text(0.99, 0.02, npts, transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
     return fig
 
@@ -268,7 +278,7 @@ def fig_refine(ref, cd: ChapterData, ax=None):
     fig, ax = _mag_axes(ax, f"Refinement: order {ref.result.order}, {cd.idx.size} -> {r1.freq_hz.size} points "
                             f"({len(ref.rounds)} rounds)")
     fd, ff = cd.freq_dense, _full_grid(cd)
-    ax.plot(fd, db(cd.dm_dense), color=COLORS["grey"], lw=0.6, label=r"$\delta_m$ (dense grid)")
+    _delta_m_lines(ax, cd, design_points=False)
     ax.plot(ff, db(r0.magnitude(ff)), color=COLORS["green"], lw=1.2, ls="--",
             label=f"SDP on the design grid, worst violation {c0.worst_violation_db:.2g} dB")
     ax.plot(ff, db(r1.magnitude(ff)), color=COLORS["blue"], lw=1.4,
@@ -277,8 +287,7 @@ def fig_refine(ref, cd: ChapterData, ax=None):
     ax.plot(fd[v], db(cd.dm_dense[v]), ".", color=COLORS["red"], ms=3, label="violations before")
     added = np.setdiff1d(ref.design_idx, cd.idx)
     ax.plot(fd[added], db(cd.dm_dense[added]), "x", color=COLORS["purple"], ms=5, label="added points")
-    shade_no_data(ax, cd)
-    ax.legend(loc="upper left", fontsize=8)
+    _finish_bound_axes(ax, cd)
     return fig
 
 
