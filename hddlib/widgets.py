@@ -250,7 +250,11 @@ class Frames:
         The drawing function (kept by :func:`render_frames` for the widget's live mode; ``None``:
         the widget offers the frames only).
     dpi, colors : float, int
-        Resolution and palette of the frames, used again for live figures.
+        Resolution (dots per figure inch as shown on the page) and palette of the frames, used
+        again for live figures.
+    scale : int
+        Pixel density: each frame holds ``scale`` image pixels per CSS pixel (2: sharp on a HiDPI
+        screen and when zoomed), and the widget shows it at ``1/scale`` of its pixel width.
     """
 
     specs: tuple[SliderSpec, ...]
@@ -258,12 +262,16 @@ class Frames:
     draw: Callable[..., Figure] | None = field(default=None, repr=False, compare=False)
     dpi: float = field(default=90, repr=False, compare=False)
     colors: int = field(default=64, repr=False, compare=False)
+    scale: int = field(default=2, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         specs = tuple(self.specs) if isinstance(self.specs, list | tuple) else None
         if specs is None or not all(isinstance(s, SliderSpec) for s in specs):
             raise TypeError(f"Frames: specs must be a tuple of SliderSpec, got {self.specs!r}")
         object.__setattr__(self, "specs", specs)
+        if isinstance(self.scale, bool) or not isinstance(self.scale, int | np.integer) or not 1 <= self.scale <= 3:
+            raise ValueError(f"Frames: scale (image pixels per CSS pixel) must be an int within [1, 3], "
+                             f"got {self.scale!r}")
         if not isinstance(self.images, dict):
             raise TypeError(f"Frames: images must be a dict of PNG bytes keyed by index tuples, got "
                             f"{type(self.images).__name__}")
@@ -301,6 +309,11 @@ class Frames:
         return f"Frames({names}: {len(self)} PNG frames, {self.nbytes / 1024:.0f} KiB)"
 
 
+def _png_width(png: bytes) -> int:
+    """Width in pixels of a PNG (its IHDR chunk, bytes 16-19)."""
+    return int.from_bytes(png[16:20], "big")
+
+
 def _png_quantised(fig: Figure, dpi: float, colors: int) -> bytes:
     from PIL import Image
 
@@ -321,6 +334,7 @@ def render_frames(
     dpi: float = 90,
     colors: int = 64,
     max_frames: int = MAX_FRAMES,
+    scale: int = 2,
 ) -> Frames:
     """Draw the figure for every slider position and keep each as a small PNG.
 
@@ -332,12 +346,16 @@ def render_frames(
     *specs : SliderSpec
         One or two sliders, outermost first.
     dpi : float, optional
-        Resolution of the frames (90: the house 7-inch figure is about 560-600 px wide after the
-        tight crop, inside the book's text column).
+        Resolution of the frames as shown (90: the house 7-inch figure is about 560-600 CSS px wide
+        after the tight crop, inside the book's text column).
     colors : int, optional
         Palette size of the quantised PNGs (2 to 256); 64 keeps a Bode plot at about 10–20 KiB.
     max_frames : int, optional
         Largest number of frames allowed (default :data:`MAX_FRAMES`).
+    scale : int, optional
+        Pixel density (1 to 3): the frames are rendered at ``dpi * scale`` and shown at ``1/scale``
+        of their pixel size, so their text and lines stay sharp on a HiDPI screen and when zoomed
+        (default 2; about 2.5x the bytes of ``scale=1``).
 
     Returns
     -------
@@ -348,10 +366,10 @@ def render_frames(
     ------
     TypeError
         If ``draw`` is not callable, a spec is not a :class:`SliderSpec`, ``draw`` does not return a
-        Figure, ``dpi`` is not a number or ``max_frames`` not an int.
+        Figure, ``dpi`` is not a number or ``max_frames`` or ``scale`` not an int.
     ValueError
         If no spec or more than two are given, two specs share a name, the combinations exceed
-        ``max_frames``, or ``dpi``/``colors`` are out of range.
+        ``max_frames``, or ``dpi``/``colors``/``scale`` are out of range.
     RuntimeError
         If rendering a frame fails inside ``savefig`` (e.g. bad mathtext); it names the slider
         values of that frame and chains the original error.
@@ -374,6 +392,7 @@ def render_frames(
     # TypeError for a string or None, ValueError out of range (the values themselves are used as given)
     check_int(max_frames, "render_frames: max_frames (the most frames allowed)", min_value=1)
     check_real(dpi, "render_frames: dpi", lo=10.0, hi=300.0, unit="dots per inch")
+    check_int(scale, "render_frames: scale (image pixels per CSS pixel)", min_value=1, max_value=3)
     n = math.prod(len(s) for s in specs)
     if n > max_frames:
         raise ValueError(
@@ -395,7 +414,7 @@ def render_frames(
                 f"{type(fig).__name__}, not a matplotlib Figure; end draw with `return fig`"
             )
         try:
-            images[idx] = _png_quantised(fig, dpi, int(colors))
+            images[idx] = _png_quantised(fig, dpi * scale, int(colors))
         except Exception as e:
             raise RuntimeError(
                 f"render_frames: drawing or saving the frame "
@@ -404,7 +423,7 @@ def render_frames(
             ) from e
         finally:
             plt.close(fig)
-    return Frames(tuple(specs), images, draw=draw, dpi=dpi, colors=int(colors))
+    return Frames(tuple(specs), images, draw=draw, dpi=dpi, colors=int(colors), scale=int(scale))
 
 
 # --------------------------------------------------------------------------------------------
@@ -466,8 +485,13 @@ def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
     return s
 
 
-def _image(png: bytes, widgets: Any) -> Any:
-    return widgets.Image(value=png, format="png", layout=widgets.Layout(max_width="100%", height="auto"))
+def _image_layout(png: bytes, scale: int, widgets: Any) -> Any:
+    """Shown at ``1/scale`` of the PNG's pixel width (never wider than the page), height to match."""
+    return widgets.Layout(width=f"{_png_width(png) / scale:g}px", max_width="100%", height="auto")
+
+
+def _image(png: bytes, scale: int, widgets: Any) -> Any:
+    return widgets.Image(value=png, format="png", layout=_image_layout(png, scale, widgets))
 
 
 def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bool = True) -> Any:
@@ -535,7 +559,7 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
 
     if len(specs) == 1:
         stack = widgets.Stack(
-            children=[_image(frames.png(i), widgets) for i in range(shape[0])],
+            children=[_image(frames.png(i), frames.scale, widgets) for i in range(shape[0])],
             selected_index=0,
             layout=widgets.Layout(max_width="100%"),
         )
@@ -544,7 +568,7 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
         inner = []
         for i in range(shape[0]):
             st = widgets.Stack(
-                children=[_image(frames.png(i, j), widgets) for j in range(shape[1])],
+                children=[_image(frames.png(i, j), frames.scale, widgets) for j in range(shape[1])],
                 selected_index=0,
                 layout=widgets.Layout(max_width="100%"),
             )
@@ -634,8 +658,8 @@ class _LiveMode:
         w = self.w
         values = [sp.values[sl.index] for sp, sl in zip(self.frames.specs, self.sliders)]
         self.controls = [self._control(sp, v) for sp, v in zip(self.frames.specs, values)]
-        self.image = w.Image(value=self.frames.png(*[sl.index for sl in self.sliders]), format="png",
-                             layout=w.Layout(max_width="100%", height="auto"))
+        first = self.frames.png(*[sl.index for sl in self.sliders])
+        self.image = w.Image(value=first, format="png", layout=_image_layout(first, self.frames.scale, w))
         self.image.add_class("hdd-live-image")
         self.status = w.HTML("<small>live: move a slider; values between the frames are computed.</small>",
                              layout=w.Layout(flex="1 1 12em", min_width="0", max_width="100%"))
@@ -677,7 +701,7 @@ class _LiveMode:
         try:
             if not isinstance(fig, Figure):
                 raise TypeError(f"draw returned {type(fig).__name__}, not a matplotlib Figure")
-            png = _png_quantised(fig, self.frames.dpi, self.frames.colors)
+            png = _png_quantised(fig, self.frames.dpi * self.frames.scale, self.frames.colors)
         finally:
             if isinstance(fig, Figure):
                 plt.close(fig)
@@ -698,6 +722,7 @@ class _LiveMode:
             return
         self.last_error = None
         self.image.value = png
+        self.image.layout.width = _image_layout(png, self.frames.scale, self.w).width
         self.status.value = f"<small>{shown}: {how}</small>"
 
 

@@ -65,10 +65,33 @@ def test_one_slider_frames_are_small_palette_pngs_and_figures_closed(fr1):
         assert png[:8] == b"\x89PNG\r\n\x1a\n"
         with Image.open(io.BytesIO(png)) as im:
             assert im.mode == "P"  # palette-quantised
-            assert 400 <= im.size[0] <= 900
-        assert 2_000 < len(png) < 25_000
+            assert 2 * 400 <= im.size[0] <= 2 * 900  # 2 image pixels per CSS pixel (scale=2)
+        assert 2_000 < len(png) < 60_000
     # different parameters give different pictures
     assert len({fr.png(i) for i in range(4)}) == 4
+
+
+def test_frames_are_shown_at_their_css_size_whatever_their_pixel_density():
+    """scale=2 renders twice the pixels of scale=1 and the widget shows both at the same CSS width."""
+    from hddlib.widgets import frame_widget
+
+    spec = SliderSpec("alpha", [0.2, 0.5], "ζ")
+    one, two = (render_frames(bode, spec, scale=k) for k in (1, 2))
+    w1, w2 = (Image.open(io.BytesIO(f.png(0))).size[0] for f in (one, two))
+    assert abs(w2 - 2 * w1) <= 2  # the tight crop rounds to whole pixels
+    for f, w in ((one, w1), (two, w2)):
+        shown = [c for c in _walk(frame_widget(f, live=False)) if type(c).__name__ == "Image"]
+        assert shown and all(c.layout.width == f"{w / f.scale:g}px" and c.layout.max_width == "100%"
+                             for c in shown[:1])
+    for bad in (0, 4, 1.5, True):
+        with pytest.raises((TypeError, ValueError), match="scale"):
+            render_frames(bode, spec, scale=bad)
+
+
+def _walk(w):
+    yield w
+    for c in getattr(w, "children", ()):
+        yield from _walk(c)
 
 
 def test_two_sliders_every_combination():
