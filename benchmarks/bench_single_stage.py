@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_single_stage.py [--plants 30] [--lines 600] [--order 12] [--iters 8]
 
 The plants are the own-drive family of the chapter *Using hddlib on your drive*
-(:func:`hddlib.figures.own_drive.vcm_family`, 44 kHz, 10 us delay); the lines are ``--lines``
+(:func:`hddlib.hardware.vcm44k.vcm_family`, 44 kHz, 10 us delay); the lines are ``--lines``
 frequencies: 60 % log-spaced from 20 Hz to 0.9995 Nyquist, 40 % linearly spaced within +-9 % of
 the nominal 5.25 kHz mode (zeta = 0.001, the sharpest) and of the other modes. Prints the CPU model,
 the wall time per iteration and in total, the data-support verdict, and the verification of the
@@ -40,11 +40,11 @@ def main() -> None:
     import numpy as np
 
     from hddlib.datadriven import DataSupportWarning, design_single_stage, verify_single_stage
-    from hddlib.figures.own_drive import NOMINAL, TS, vcm_family
     from hddlib.frequency import FRFData, evaluate
+    from hddlib.hardware.vcm44k import NOMINAL, TS, vcm_family
 
     print(f"CPU: {_cpu()} ({os.cpu_count()} logical cores, shared)")
-    plants, _ = vcm_family(a.plants)
+    plants, _ = vcm_family(a.plants, seed=14)
     nyq = 0.5 / TS
     n_log = int(0.6 * a.lines)
     f_log = np.geomspace(20.0, 0.9995 * nyq, n_log)

@@ -102,8 +102,8 @@ def siso_toy():
 # --------------------------------------------------------------------------- single-stage plants
 def _easy_vcm_family(n: int = 3, seed: int = 1):
     """Rigid body + two well-damped modes, 10 us delay: resolvable by a short log grid."""
-    from hddlib.figures.own_drive import TS, c2d_zoh_delay
-    from hddlib.hardware.models import ModalModel
+    from hddlib.hardware.models import ModalModel, c2d_zoh_delay
+    from hddlib.hardware.vcm44k import TS
 
     rng = np.random.default_rng(seed)
     out = []

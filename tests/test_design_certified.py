@@ -28,9 +28,9 @@ from hddlib.datadriven.grids import NyquistWarning, nyquist_on_lines
 from hddlib.datadriven.iterations import DesignStoppedWarning, MixedProblem
 from hddlib.datadriven.single_stage import _k_values, single_stage_problem
 from hddlib.datadriven.strategies import _closed_loop_poles
-from hddlib.figures.own_drive import TS, c2d_zoh_delay
 from hddlib.frequency import FRFData, evaluate, log_grid
-from hddlib.hardware.models import ModalModel
+from hddlib.hardware.models import ModalModel, c2d_zoh_delay
+from hddlib.hardware.vcm44k import TS
 
 
 def _family(n=4, seed=1, zeta=0.01):

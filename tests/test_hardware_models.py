@@ -1,4 +1,5 @@
-"""Tests of hddlib.hardware.models: IEEJ benchmark numbers, ZOH discretisation, the Kinney rig."""
+"""Tests of hddlib.hardware.models: IEEJ benchmark numbers, ZOH discretisation (with and without an
+input delay), the Kinney rig; and the 44 kHz VCM family of hddlib.hardware.vcm44k."""
 
 import control
 import numpy as np
@@ -18,12 +19,14 @@ from hddlib.hardware.models import (
     DualStagePlant,
     ModalModel,
     c2d_zoh,
+    c2d_zoh_delay,
     ieej_dual_stage,
     ieej_modal,
     modal_ss,
     pd_controller,
     pzt_suspension,
 )
+from hddlib.hardware.vcm44k import DELAY_S, NOMINAL, TS, vcm_family
 
 
 def _mode_freqs_damping(sys):
@@ -256,3 +259,117 @@ def test_pzt_suspension_fixed_rig_controller():
     np.testing.assert_allclose(evaluate(a, f), evaluate(b, f), rtol=1e-12)
     c = pzt_suspension(pzt, strong, pd=pd_controller(strong))
     assert not np.allclose(evaluate(a, f), evaluate(c, f))
+
+
+# --------------------------------------------------------------------------- ZOH with an input delay
+def _mimo_with_feedthrough() -> control.StateSpace:
+    """A stable continuous system with 3 states, 2 inputs, 2 outputs and D != 0."""
+    A = np.array([[-50.0, 2000.0, 0.0], [-2000.0, -50.0, 0.0], [0.0, 0.0, -300.0]])
+    B = np.array([[0.0, 1.0], [1000.0, 0.0], [500.0, 200.0]])
+    C = np.array([[1.0, 0.0, 1.0], [0.0, 2.0, -1.0]])
+    D = np.array([[0.3, 0.0], [0.0, -0.1]])
+    return control.ss(A, B, C, D)
+
+
+def _response(sysd, f):
+    """C (zI - A)^-1 B + D at z = exp(j 2 pi f Ts), by dense solves (independent of hddlib)."""
+    A, B, C, D = (np.asarray(x) for x in (sysd.A, sysd.B, sysd.C, sysd.D))
+    z = np.exp(2j * np.pi * np.asarray(f) * sysd.dt)
+    return np.array([C @ np.linalg.solve(zk * np.eye(A.shape[0]) - A, B) + D for zk in z])
+
+
+F_CHECK = np.geomspace(10.0, 0.49 / TS, 60)
+
+
+@pytest.mark.parametrize("sys", [NOMINAL.ss(), _mimo_with_feedthrough()], ids=["vcm44k", "mimo_D"])
+def test_zoh_delay_of_zero_is_the_plain_zoh(sys):
+    d0 = c2d_zoh_delay(sys, TS, 0.0)
+    m = sys.ninputs
+    assert d0.nstates == sys.nstates + m and d0.dt == TS
+    np.testing.assert_allclose(_response(d0, F_CHECK), _response(c2d_zoh(sys, TS), F_CHECK), rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("sys", [NOMINAL.ss(), _mimo_with_feedthrough()], ids=["vcm44k", "mimo_D"])
+def test_zoh_delay_of_one_sample_is_the_plain_zoh_times_z_inverse(sys):
+    d1 = c2d_zoh_delay(sys, TS, TS)
+    zinv = np.exp(-2j * np.pi * F_CHECK * TS)[:, None, None]
+    np.testing.assert_allclose(_response(d1, F_CHECK), zinv * _response(c2d_zoh(sys, TS), F_CHECK),
+                               rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("tau", [0.25 * TS, DELAY_S, 0.9 * TS])
+def test_zoh_delay_is_step_invariant_against_the_delayed_closed_form(tau):
+    """A unit step issued at t = 0 acts from t = tau: the samples are y_c(k Ts - tau)."""
+    n = 200
+    t = np.maximum(np.arange(n) * TS - tau, 0.0)
+    yc = _step_modal(NOMINAL, t)
+    yd = _step_discrete(c2d_zoh_delay(NOMINAL.ss(), TS, tau), n)
+    np.testing.assert_allclose(yd, yc, atol=1e-9 * np.max(np.abs(yc)))
+
+
+def test_zoh_delay_adds_its_phase_lag_at_low_frequency():
+    P0 = c2d_zoh_delay(NOMINAL.ss(), TS, 0.0)
+    P1 = c2d_zoh_delay(NOMINAL.ss(), TS, 10e-6)
+    f = np.array([200.0, 2000.0])
+    # at low frequency the ZOH adds half a sample; the delay adds 10 us more of phase lag
+    lag = np.angle(evaluate(P1, f) / evaluate(P0, f))
+    np.testing.assert_allclose(lag, -2 * np.pi * f * 10e-6, rtol=2e-3)
+
+
+@pytest.mark.parametrize("args, exc, name", [
+    ((1.0, TS, 0.0), TypeError, "sys"),
+    ((control.ss(-1.0, 1.0, 1.0, 0.0, TS), TS, 0.0), TypeError, "sys"),
+    ((None, TS, 0.0), TypeError, "sys"),
+    (("P", 0.0, 0.0), TypeError, "sys"),
+    (("P", 0.0, 1e-6), TypeError, "sys"),
+])
+def test_zoh_delay_rejects_a_bad_system(args, exc, name):
+    with pytest.raises(exc, match=name):
+        c2d_zoh_delay(*args)
+
+
+@pytest.mark.parametrize("Ts, delay_s, exc, name", [
+    (0.0, 0.0, ValueError, "Ts"),
+    (-TS, 0.0, ValueError, "Ts"),
+    (True, 0.0, TypeError, "Ts"),
+    (TS, -1e-6, ValueError, "delay_s"),
+    (TS, 1.5 * TS, ValueError, "delay_s"),
+    (TS, float("nan"), ValueError, "delay_s"),
+    (TS, "1e-5", TypeError, "delay_s"),
+    (TS, None, TypeError, "delay_s"),
+])
+def test_zoh_delay_names_a_bad_sampling_time_or_delay(Ts, delay_s, exc, name):
+    with pytest.raises(exc, match=name):
+        c2d_zoh_delay(NOMINAL.ss(), Ts, delay_s)
+
+
+# --------------------------------------------------------------------------- the 44 kHz VCM family
+def test_vcm_family_is_seeded_and_exactly_discretised():
+    plants, modal = vcm_family(3, seed=14)
+    again, _ = vcm_family(3, seed=14)
+    other, _ = vcm_family(3, seed=15)
+    assert len(plants) == len(modal) == 3
+    for p, q, m in zip(plants, again, modal):
+        assert p.dt == TS and p.nstates == 2 * NOMINAL.n_modes + 1
+        np.testing.assert_array_equal(p.A, q.A)
+        np.testing.assert_array_equal(p.B, q.B)
+        ref = c2d_zoh_delay(m.ss(), TS, DELAY_S)
+        np.testing.assert_array_equal(p.A, ref.A)
+    assert not np.array_equal(plants[0].A, other[0].A)
+    # units vary around the nominal model: every mode within 15 % of nominal (5 sigma of 3 %)
+    for m in modal:
+        flex = NOMINAL.freq_hz > 0
+        assert np.all(np.abs(m.freq_hz[flex] / NOMINAL.freq_hz[flex] - 1) < 0.15)
+
+
+@pytest.mark.parametrize("kw, exc, name", [
+    ({"n": 0}, ValueError, "n"),
+    ({"n": 2.5}, ValueError, "n"),
+    ({"seed": -1}, ValueError, "seed"),
+    ({"seed": 1.5}, TypeError, "seed"),
+    ({"Ts": 0.0}, ValueError, "Ts"),
+    ({"delay_s": 2 * TS}, ValueError, "delay_s"),
+])
+def test_vcm_family_names_a_bad_argument(kw, exc, name):
+    with pytest.raises(exc, match=name):
+        vcm_family(**kw)

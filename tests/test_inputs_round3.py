@@ -8,8 +8,8 @@ import pytest
 
 from hddlib.datadriven import design_single_stage, initial_controller, nyquist_lines, verify_single_stage
 from hddlib.datadriven.single_stage import single_stage_problem
-from hddlib.figures.own_drive import TS
 from hddlib.frequency import FRFData, evaluate, log_grid
+from hddlib.hardware.vcm44k import TS
 
 
 @pytest.fixture(scope="module")

@@ -302,7 +302,7 @@ def test_zinv_powers_n_checked(n):
 @pytest.fixture(scope="module")
 def dd(easy_vcm_family):
     from hddlib.datadriven import initial_controller, nyquist_lines
-    from hddlib.figures.own_drive import TS as TSD
+    from hddlib.hardware.vcm44k import TS as TSD
 
     plants = easy_vcm_family(2)
     f = np.union1d(log_grid(30.0, 21000.0, 140), nyquist_lines(21000.0, TSD))

@@ -18,24 +18,12 @@ from hddlib.datadriven import (
     nyquist_lines,
     verify_single_stage,
 )
-from hddlib.figures.own_drive import NOMINAL, TS, c2d_zoh_delay, vcm_family
 from hddlib.frequency import FRFData, evaluate, log_grid
+from hddlib.hardware.vcm44k import TS, vcm_family
 
 
 def _frf(plants, f):
     return FRFData(f, np.array([evaluate(p, f) for p in plants]), Ts=TS, meta={"units": "nm/A"})
-
-
-def test_c2d_zoh_delay_matches_the_delayed_continuous_model():
-    m = NOMINAL
-    P0 = c2d_zoh_delay(m.ss(), TS, 0.0)
-    P1 = c2d_zoh_delay(m.ss(), TS, 10e-6)
-    f = np.array([200.0, 2000.0])
-    # at low frequency the ZOH adds half a sample; the delay adds 10 us more of phase lag
-    lag = np.angle(evaluate(P1, f) / evaluate(P0, f))
-    np.testing.assert_allclose(lag, -2 * np.pi * f * 10e-6, rtol=2e-3)
-    with pytest.raises(ValueError, match="delay_s"):
-        c2d_zoh_delay(m.ss(), TS, TS)
 
 
 def test_data_support_flags_the_gap_to_nyquist_and_the_sharp_mode():

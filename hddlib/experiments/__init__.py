@@ -7,6 +7,8 @@ process and per argument set (``functools.lru_cache``; a call that raises is not
 chapter, its figures and the tests share one computation. The drawing is in
 ``hddlib.figures``, whose functions take these results and import no solver.
 
+* :mod:`hddlib.experiments.hardware`: the chapter "The simulated drive" (actuators, populations,
+  disturbances, rig measurements, the baseline loop and its PES);
 * :mod:`hddlib.experiments.kinney`: Kinney, de Callafon & de Oliveira (2007), spectral
   over-bounding of FRF data (the data set-up, the LP and SDP over-bounds, the grid refinement,
   the Fig. 4 controller, the control-relevant bound and the whole-circle checks).

@@ -2,7 +2,9 @@
 
 Modules: :mod:`~hddlib.hardware.models` (IEEJ benchmark plant, Kinney PZT-suspension rig),
 :mod:`~hddlib.hardware.population` (seeded product variability),
-:mod:`~hddlib.hardware.disturbances` (runout, vibration and noise spectra and time series).
+:mod:`~hddlib.hardware.disturbances` (runout, vibration and noise spectra and time series),
+:mod:`~hddlib.hardware.vcm44k` (a second drive: a single-stage VCM family sampled at 44 kHz, with
+an input delay inside the sample).
 The FRF rig (``rig``) and the track-following simulator (``servo``) add their exports below.
 """
 
@@ -39,6 +41,7 @@ from .models import (
     ModalModel,
     PDController,
     c2d_zoh,
+    c2d_zoh_delay,
     ieej_dual_stage,
     ieej_modal,
     modal_ss,
@@ -92,6 +95,7 @@ __all__ = [
     "ModalModel",
     "PDController",
     "c2d_zoh",
+    "c2d_zoh_delay",
     "ieej_dual_stage",
     "ieej_modal",
     "modal_ss",

@@ -35,7 +35,8 @@ Delays
 ``plant.py`` contains no delay: the plants are pure modal sums. The benchmark's own time-domain
 simulation (``function_simulation.py``) applies the controller output without computation delay,
 through a multirate (x2) hold at ``Ts/2`` on both inputs. The discrete models here are plain
-single-rate ZOH models at ``Ts``; add a delay or multirate hold in the loop simulation if wanted.
+single-rate ZOH models at ``Ts``; add a delay or multirate hold in the loop simulation if wanted,
+or discretise with an input delay inside the sample by :func:`c2d_zoh_delay`.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..frequency import check_Ts as _check_Ts
+from ..validation import check_real
 
 __all__ = [
     "TS_IEEJ",
@@ -65,6 +67,7 @@ __all__ = [
     "ModalModel",
     "modal_ss",
     "c2d_zoh",
+    "c2d_zoh_delay",
     "DualStagePlant",
     "ieej_modal",
     "ieej_dual_stage",
@@ -268,6 +271,78 @@ def c2d_zoh(sys: control.StateSpace, Ts: float) -> control.StateSpace:
     M[:n, n:] = B * T
     E = sla.expm(M)
     return control.ss(E[:n, :n], E[:n, n:], C, D, T)
+
+
+def c2d_zoh_delay(sys: control.StateSpace, Ts: float, delay_s: float) -> control.StateSpace:
+    """Exact zero-order-hold discretisation of a continuous ``StateSpace`` with an input delay.
+
+    The command ``u[k]``, issued at ``k Ts``, reaches the plant ``tau = delay_s`` later (a
+    computation and amplifier delay, ``0 <= tau <= Ts``) and is held until ``(k+1) Ts + tau``.
+    Over one sample the plant sees ``u[k-1]`` on ``[k Ts, k Ts + tau)`` and ``u[k]`` on
+    ``[k Ts + tau, (k+1) Ts)``, so that
+
+    ``x[k+1] = e^{A Ts} x[k] + G1 u[k-1] + G0 u[k]``, ``G0 = int_0^{Ts-tau} e^{A s} ds B``,
+    ``G1 = e^{A (Ts-tau)} int_0^{tau} e^{A s} ds B``,
+
+    each block from one augmented-matrix exponential as in :func:`c2d_zoh`. The state is
+    augmented with ``u[k-1]`` (one state per input). The output sampled at ``k Ts`` sees the
+    input held then: ``y[k] = C x[k] + D u[k]`` for ``tau = 0`` and ``C x[k] + D u[k-1]`` for
+    ``tau > 0``. A delay of zero gives :func:`c2d_zoh` (the extra states do not act); a delay of
+    one sample gives :func:`c2d_zoh` times ``z^-1``.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Continuous-time model, ``m`` inputs and ``p`` outputs.
+    Ts : float
+        Sampling time, s.
+    delay_s : float
+        Input delay ``tau``, s, in ``[0, Ts]``.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete model (``dt = Ts``) with ``n + m`` states: the ``n`` states of ``sys`` and the
+        previous input ``u[k-1]``.
+
+    Raises
+    ------
+    TypeError
+        ``sys`` not a continuous ``StateSpace``; ``Ts`` or ``delay_s`` not a real number.
+    ValueError
+        A bad ``Ts``; ``delay_s`` outside ``[0, Ts]``.
+    """
+    if not isinstance(sys, control.StateSpace):
+        raise TypeError(f"sys must be a continuous control.StateSpace, got {type(sys).__name__}")
+    if control.isdtime(sys, strict=True):
+        raise TypeError("sys is already discrete; pass a continuous-time StateSpace")
+    Ts = _check_Ts(Ts)
+    tau = check_real(delay_s, "delay_s", unit="s")
+    if not 0 <= tau <= Ts:
+        raise ValueError(f"delay_s must be in [0, Ts] = [0, {Ts:.6g}] s, got {delay_s!r}")
+    A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
+    n, m = B.shape
+
+    def phi_gam(t):
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A * t, B
+        M[:n, n:] *= t
+        E = sla.expm(M)
+        return E[:n, :n], E[:n, n:]
+
+    P, G0 = phi_gam(Ts - tau)
+    Pt, Gt = phi_gam(tau)
+    Ad = np.zeros((n + m, n + m))
+    Ad[:n, :n] = P @ Pt
+    Ad[:n, n:] = P @ Gt
+    Bd = np.zeros((n + m, m))
+    Bd[:n] = G0
+    Bd[n:] = np.eye(m)
+    if tau > 0:  # the output at k Ts sees the previous command, still held
+        Cd, Dd = np.hstack([C, D]), np.zeros_like(D)
+    else:
+        Cd, Dd = np.hstack([C, np.zeros_like(D)]), D
+    return control.ss(Ad, Bd, Cd, Dd, Ts)
 
 
 # ---------------------------------------------------------------------------------------------
