@@ -8,6 +8,8 @@ Implements Chen & Tomizuka (``chen2016youla``), Sections III-VI:
 * :func:`youla_controller` — the add-on controller ``C~ = (1 + D Q)/(1 - N Q)`` (Eq. 8);
 * :func:`addon_closed_loop`, :func:`theorem2_poles` — the closed loop of Fig. 3 with a single
   copy of ``Q`` and the pole bookkeeping of Theorem 2;
+* :func:`youla_addon` — the add-on of Fig. 3 as the two-input block ``Q [D, N]`` that a loop
+  simulator (:class:`hddlib.hardware.servo.ServoLoop`) inserts before the baseline controller;
 * :func:`sensitivity_eq9` (``S = S0 (1 - N Q)``, exact when ``L = N/D``) and
   :func:`sensitivity_exact` (any mismatch between ``L`` and ``Lhat``);
 * :func:`band_q` — the band-pass ``Q`` of Eq. 20 (one band) and Eq. 21 (``n`` bands) with the
@@ -51,6 +53,7 @@ __all__ = [
     "youla_controller",
     "addon_closed_loop",
     "theorem2_poles",
+    "youla_addon",
     "sensitivity_eq9",
     "sensitivity_exact",
     "band_q_coefficients",
@@ -358,6 +361,72 @@ def addon_closed_loop(L, N, D, Q, addon: bool = True) -> control.StateSpace:
     C = youla_controller(N, D, Q)
     _same_dt("L", L, "Q", control.ss(Q))
     return control.feedback(_delay(0, L.dt), control.series(C, L), sign=-1)
+
+
+def _as_discrete_block(x, Ts: float, name: str) -> control.StateSpace:
+    """``x`` as a discrete state-space system with ``dt = Ts``: a real number is a static gain,
+    a discrete system must have ``dt == Ts`` (relative tolerance 1e-9) and finite matrices."""
+    if isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_)):
+        if not np.isfinite(x):
+            raise ValueError(f"{name} is a non-finite static gain")
+        return control.ss([], [], [], [[float(x)]], dt=Ts)
+    sys = _as_ss(x, name)
+    if sys.dt is True:
+        raise ValueError(f"{name} has an unspecified sampling time; create it with dt={Ts!r}")
+    if abs(sys.dt - Ts) > 1e-9 * Ts:
+        raise ValueError(f"{name} has dt={sys.dt!r} s but the loop runs at Ts={Ts!r} s; resample it")
+    if not all(np.all(np.isfinite(np.asarray(m, dtype=float))) for m in (sys.A, sys.B, sys.C, sys.D)):
+        raise ValueError(f"{name} has non-finite state-space matrices")
+    return sys
+
+
+def youla_addon(Q, N, D, Ts: float) -> control.StateSpace:
+    """The add-on block of Fig. 3 as a two-input block for a loop simulator.
+
+    The reduced-complexity Youla controller (Eq. 8) ``C~ = (1 + D Q) / (1 - N Q)`` between the
+    measured error ``e_m`` and the baseline controller input ``e_c`` is realised as
+    ``e_c = e_m + Q (D e_m + N e_c)``; this returns the block ``Q [D, N]`` with inputs
+    ``[e_m, e_c]`` and one output, the ``addon`` of :class:`hddlib.hardware.servo.ServoLoop`.
+    With ``L = N / D`` the sensitivity becomes ``S = S_o (1 - N Q)`` (Eq. 9). For the
+    inverse-based factorisation (Eq. 13) ``N = z^-m`` and ``D = z^-m Lhat^-1 = 1/L_m``.
+
+    Parameters
+    ----------
+    Q, N, D : LTI or float
+        Discrete SISO python-control systems with ``dt = Ts``, or real numbers (static gains).
+        ``N`` must be strictly proper (``N = z^-m``, ``m >= 1``), so that the add-on introduces
+        no algebraic loop.
+    Ts : float
+        Sampling time, s.
+
+    Returns
+    -------
+    StateSpace
+        The block ``Q [D, N]``: inputs ``[e_m, e_c]``, one output.
+
+    Raises
+    ------
+    TypeError
+        A block that is neither a number nor a discrete python-control system.
+    ValueError
+        A block that is not SISO, has another sampling time or is unstable (Theorem 2: the
+        add-on loop keeps the poles of ``Q``, ``N`` and ``D``), or an ``N`` that is not
+        strictly proper.
+    """
+    Ts = _check_Ts(Ts)
+    Qd, Nd, Dd = (_as_discrete_block(s, Ts, nm) for s, nm in ((Q, "Q"), (N, "N"), (D, "D")))
+    for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
+        if s.ninputs != 1 or s.noutputs != 1:
+            raise ValueError(f"{nm} must be SISO")
+    for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
+        # Theorem 2: the add-on loop keeps the poles of Q, N and D, so an unstable one makes the
+        # loop unstable whatever the controllers are
+        check_stable(s, nm)
+    if abs(float(np.asarray(Nd.D).ravel()[0])) > 0:
+        raise ValueError("N must be strictly proper (N = z^-m with m >= 1) to avoid an algebraic loop")
+    DN = control.append(Dd, Nd)  # 2 in, 2 out
+    summ = control.ss([], [], [], [[1.0, 1.0]], dt=Ts)
+    return control.series(control.series(DN, summ), Qd)
 
 
 def theorem2_poles(L, N, D, Q) -> dict[str, np.ndarray]:

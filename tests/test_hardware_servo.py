@@ -14,8 +14,8 @@ from hddlib.hardware.servo import (
     simulate_ss,
     simulate_ss_direct,
     three_sigma,
-    youla_addon,
 )
+from hddlib.youla import youla_addon
 
 TS = 1.0 / (120 * 420)
 S = control.tf("s")
@@ -208,3 +208,25 @@ def test_baseline_controller_on_the_ieej_model():
         baseline_controller(p, vcm_crossover_hz=3000, pzt_crossover_hz=2500)
     with pytest.raises(ValueError, match="gain crossover"):
         loop_margins(np.full(10, 0.1 + 0j), np.arange(1.0, 11.0))
+
+
+def test_the_simulator_does_not_depend_on_the_youla_module():
+    """The hardware layer imports no algorithm module: the Youla add-on block is built by
+    hddlib.youla.youla_addon and handed to ServoLoop as ``addon``. (Only the transitional
+    module ``__getattr__`` that keeps the old name importable refers to it.)"""
+    import ast
+    import inspect
+
+    from hddlib.hardware import servo
+
+    mods = set()
+    for stmt in ast.parse(inspect.getsource(servo)).body:
+        if isinstance(stmt, ast.FunctionDef) and stmt.name == "__getattr__":
+            continue
+        for node in ast.walk(stmt):
+            if isinstance(node, ast.ImportFrom):
+                mods.add("." * node.level + (node.module or ""))
+            elif isinstance(node, ast.Import):
+                mods.update(a.name for a in node.names)
+    assert not {m for m in mods if "youla" in m}, mods
+    assert "youla_addon" not in servo.__all__ and "youla_addon" not in vars(servo)

@@ -24,7 +24,6 @@ from hddlib.hardware import (
     dual_stage_sets,
     measure_frf,
     simulate_ss,
-    youla_addon,
 )
 from hddlib.hardware.disturbances import WhiteNoise, ieej_rro
 from hddlib.hardware.models import c2d_zoh, ieej_modal, modal_ss
@@ -39,6 +38,7 @@ from hddlib.overbound import (
 )
 from hddlib.overbound import bounds as bounds_mod
 from hddlib.reduction import balanced_truncation
+from hddlib.youla import youla_addon
 
 TS = 1e-5
 TS_LOOP = 1.0 / (120 * 420)

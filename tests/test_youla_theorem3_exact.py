@@ -130,7 +130,7 @@ def test_rejects_bad_input():
 
 @pytest.mark.slow
 def test_chen_baseline_and_bands_against_dense_grid():
-    from hddlib.figures import chen as C
+    from hddlib.experiments import chen as C
 
     b = C.chapter().bench
     blocks = (b.P1, b.P2, b.C1, b.C2, C.weight(C.W1_SPEC), C.weight(C.W2_SPEC))
@@ -141,7 +141,8 @@ def test_chen_baseline_and_bands_against_dense_grid():
         assert res.certified
         assert res.value >= ref * (1 - 1e-7)
         assert res.upper >= ref * (1 - 1e-12)
-        grid = C.theorem3_curves("fig9")["max_base" if kind == "base" else "max_addon"]
+        c = C.theorem3_curves("fig9")
+        grid = c.max_base if kind == "base" else c.max_addon
         assert grid <= res.upper
 
 
@@ -149,7 +150,7 @@ def test_chen_baseline_and_bands_against_dense_grid():
 def test_chen_repetitive_addon_is_not_robustly_stable():
     """Issue 24: the repetitive add-on's index is 1.0056 at 6613 Hz (0.26 Hz wide, between the
     chapter's 1200 log lines, which gave 0.856)."""
-    from hddlib.figures import chen as C
+    from hddlib.experiments import chen as C
 
     res = C.theorem3_exact("rc")
     assert res.nominal.stable and res.certified
@@ -163,4 +164,4 @@ def test_chen_repetitive_addon_is_not_robustly_stable():
     loc = _index(blocks, fl, C._thm3_addon("rc"))
     assert loc.max() <= res.upper
     assert loc.max() >= res.value * (1 - 1e-4)
-    assert C.theorem3_curves("rc")["max_addon"] < 0.9  # what the 1200 lines said
+    assert C.theorem3_curves("rc").max_addon < 0.9  # what the 1200 lines said

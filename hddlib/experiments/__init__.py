@@ -7,6 +7,10 @@ process and per argument set (``functools.lru_cache``; a call that raises is not
 chapter, its figures and the tests share one computation. The drawing is in
 ``hddlib.figures``, whose functions take these results and import no solver.
 
+* :mod:`hddlib.experiments.chen`: Chen & Tomizuka (2016), reduced-complexity Youla
+  parameterisation for DISO loops (the benchmark and its factorisation, the band, peak-filter and
+  repetitive add-ons, the audio and RRO simulations, Theorem 3 on the lines and over the whole
+  circle);
 * :mod:`hddlib.experiments.hardware`: the chapter "The simulated drive" (actuators, populations,
   disturbances, rig measurements, the baseline loop and its PES);
 * :mod:`hddlib.experiments.kinney`: Kinney, de Callafon & de Oliveira (2007), spectral

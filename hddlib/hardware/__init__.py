@@ -79,7 +79,6 @@ from .servo import (
     pes_spectrum,
     simulate_ss,
     three_sigma,
-    youla_addon,
 )
 
 __all__ = [
@@ -140,7 +139,6 @@ __all__ = [
     "pes_spectrum",
     "simulate_ss",
     "three_sigma",
-    "youla_addon",
     "BaselineController",
     "Margins",
     "baseline_controller",

@@ -57,7 +57,6 @@ __all__ = [
     "resolve_signal",
     "ServoLoop",
     "ServoResult",
-    "youla_addon",
     "three_sigma",
     "pes_spectrum",
 ]
@@ -542,36 +541,6 @@ class ServoResult:
         return three_sigma(self.pes)
 
 
-def youla_addon(Q: Any, N: Any, D: Any, Ts: float) -> control.StateSpace:
-    """The add-on block of Chen & Tomizuka's Fig. 3 as a two-input block for :class:`ServoLoop`.
-
-    The reduced-complexity Youla controller (Eq. 8) ``C̃ = (1 + D Q) / (1 - N Q)`` between the
-    measured error ``e_m`` and the baseline controller input ``e_c`` is realised as
-    ``e_c = e_m + Q (D e_m + N e_c)``; this returns the block ``Q [D, N]`` with inputs
-    ``[e_m, e_c]``. With ``L = N / D`` the sensitivity becomes ``S = S_o (1 - N Q)`` (Eq. 9). For
-    the inverse-based factorisation (Eq. 13) ``N = z^-m`` and ``D = z^-m L̂^-1 = 1/L_m``.
-
-    ``Q``, ``N``, ``D`` are discrete SISO python-control systems with ``dt = Ts`` (or numbers).
-    ``N`` must be strictly proper (``N = z^-m``, ``m >= 1``) so that the add-on introduces no
-    algebraic loop; raises ``ValueError`` otherwise.
-    """
-    Qd, Nd, Dd = (as_discrete(s, Ts, nm) for s, nm in ((Q, "Q"), (N, "N"), (D, "D")))
-    for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
-        if s.ninputs != 1 or s.noutputs != 1:
-            raise ValueError(f"{nm} must be SISO")
-    from ..youla import check_stable
-
-    for s, nm in ((Qd, "Q"), (Nd, "N"), (Dd, "D")):
-        # Theorem 2 of Chen & Tomizuka: the add-on loop keeps the poles of Q, N and D, so an
-        # unstable one makes the loop unstable whatever the controllers are
-        check_stable(s, nm)
-    if abs(float(np.asarray(Nd.D).ravel()[0])) > 0:
-        raise ValueError("N must be strictly proper (N = z^-m with m >= 1) to avoid an algebraic loop")
-    DN = control.append(Dd, Nd)  # 2 in, 2 out
-    summ = control.ss([], [], [], [[1.0, 1.0]], dt=Ts)
-    return control.series(control.series(DN, summ), Qd)
-
-
 class ServoLoop:
     """A discrete-time track-following loop, assembled once, simulated fast.
 
@@ -593,7 +562,7 @@ class ServoLoop:
         ``z^-1``; Chen & Tomizuka ``P̂_2 = 0.3674868 z^-1``). Default: the discretised ``pzt``.
     addon : LTI, optional
         Two-input, one-output discrete block ``A`` with ``e_c = e_m + A [e_m, e_c]`` (for the
-        Youla add-on use :func:`youla_addon`).
+        Youla add-on use :func:`hddlib.youla.youla_addon`).
     Ts : float
         Sampling time, seconds. Default: ``vcm.dt`` for a discrete ``vcm``.
 
@@ -656,7 +625,7 @@ class ServoLoop:
         if addon is not None:
             Ad = as_discrete(addon, self.Ts, "addon")
             if Ad.ninputs != 2 or Ad.noutputs != 1:
-                raise ValueError("addon must have two inputs [e_m, e_c] and one output (see youla_addon)")
+                raise ValueError("addon must have two inputs [e_m, e_c] and one output (see hddlib.youla.youla_addon)")
             a_out = net.add(Ad)
             ec = _lc((1.0, em), (1.0, a_out[0]))
             net.connect(a_out, [em, ec])
@@ -803,3 +772,4 @@ class ServoLoop:
             controller_input=col["controller_input"],
             meta=meta,
         )
+
