@@ -55,6 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     _add_yield(sub)
     args = ap.parse_args(argv)
     if args.cmd == "yield":
+        import matplotlib
+
+        matplotlib.use("Agg")  # the histogram is written to a file (hddlib.figures.production)
         return _yield_main(args)
     parts = list(dict.fromkeys(args.parts or ["all"]))
     bad = [p for p in parts if p != "all" and p not in PARTS]

@@ -72,7 +72,7 @@ def save_controller(controller: Any, path: Any, name: str | None = None) -> Path
     ----------
     controller : object
         Anything :func:`hddlib.production.prepare_controller` accepts: ``kbar`` (e.g.
-        :class:`hddlib.capstone.ShippedController`), or ``Kv``/``Km`` with optional
+        :class:`hddlib.experiments.capstone.ShippedController`), or ``Kv``/``Km`` with optional
         ``pzt_model``, ``fm_vcm``, ``fm_pzt``, ``multirate`` (e.g. the hardware baseline);
         ``None`` for the hardware baseline.
     path : str or pathlib.Path

@@ -46,7 +46,7 @@ sensitivity-decoupling structure (Bagherieh & Horowitz Fig. 3): ``u_m = K_m e``,
 multirate filters ``fm_vcm``, ``fm_pzt`` at ``Ts/multirate`` of
 :class:`~hddlib.hardware.baseline.BaselineController` (``None``: single-rate ZOH); or any object
 with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs), such as
-:class:`hddlib.capstone.ShippedController` or a controller file read by
+:class:`hddlib.experiments.capstone.ShippedController` or a controller file read by
 ``hddlib.controller_store.load_controller``. The default is the hardware chapter's baseline.
 
 Example (the capstone chapter), as a script: the local Dask workers are processes started by
@@ -54,12 +54,13 @@ re-importing the script, so the work must be under the ``__main__`` guard (witho
 would start the lot again; :func:`run_yield` then stops with :class:`BootstrapError`)::
 
     from hddlib import production
+    from hddlib.figures.production import plot_histogram
 
     if __name__ == "__main__":
         lot = production.run_yield(2000, workers=2)          # baseline controller
         s = lot.summary()
         print(s["yield_pct"], s["ci95_pct"])
-        fig = lot.fig_histogram()
+        fig = plot_histogram(lot)
 
 Command line: ``python -m hddlib yield --drives N [--controller NAME|FILE] [--workers W |
 --scheduler ADDRESS] [--audio] --out DIR`` streams the lot and writes ``drives.csv`` (one row a
@@ -98,6 +99,7 @@ __all__ = [
     "YieldSpec",
     "DEFAULT_SPEC",
     "YieldResult",
+    "LotHistogram",
     "LotTally",
     "CRITERIA",
     "wilson_interval",
@@ -1426,7 +1428,7 @@ def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = Fals
         pa, pb = res_a.passed_audio(), res_b.passed_audio()
         if pa is None or pb is None:
             raise ValueError("audio=True needs results evaluated with the audio condition "
-                             "(ControllerData.psd['audio'], e.g. hddlib.capstone.lot_yield(audio=True))")
+                             "(ControllerData.psd['audio'], e.g. hddlib.experiments.capstone.lot_yield(audio=True))")
     else:
         pa, pb = res_a.passed(), res_b.passed()
     a_only, b_only = int(np.sum(pa & ~pb)), int(np.sum(~pa & pb))
@@ -1471,7 +1473,7 @@ class LotTally:
     (smallest GM and PM, largest pole radius), the ``n_worst`` drives of largest PES 3σ, and
     fixed-bin histograms of the PES 3σ (:data:`PES_BINS`, 0.1 nm) and of the gain margin
     (:data:`GM_BINS`, 0.1 dB), from which the streamed summary's PES median and 99th percentile
-    are read (to the bin width) and :meth:`YieldResult.fig_histogram` draws.
+    are read (to the bin width) and :meth:`YieldResult.histogram` gives.
 
     Parameters
     ----------
@@ -1581,7 +1583,7 @@ class YieldResult:
 
     ``data`` is ``None`` for a streamed run (``python -m hddlib yield``, :func:`run_yield` with
     ``sink``): then ``tally`` (a :class:`LotTally`) carries the counts, and :meth:`summary` and
-    :meth:`fig_histogram` are computed from it (PES percentiles to 0.1 nm).
+    :meth:`histogram` are computed from it (PES percentiles to 0.1 nm).
     """
 
     data: dict | None
@@ -1694,40 +1696,52 @@ class YieldResult:
                "workers": self.workers, "chunk": self.chunk, "meta": self.meta}
         return out
 
-    def fig_histogram(self):
-        """Histograms of the PES 3σ and the gain margin over the lot, with the spec limits."""
-        import matplotlib.pyplot as plt
-
-        from .plotting import COLORS, use_style
-
-        use_style()
-        s = self.spec
+    def histogram(self) -> LotHistogram:
+        """The lot's histograms of the PES 3σ and of the gain margin (the stable drives), on the
+        fixed bins of :class:`LotTally`, with the counts and the spec they are drawn against
+        (:func:`hddlib.figures.production.plot_histogram` draws them)."""
         t = self._as_tally()
-        fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4))
-        w = np.diff(PES_BINS)
-        axes[0].bar(PES_BINS[:-1], t.pes_hist[1:PES_BINS.size], width=w, align="edge", color=COLORS["blue"])
-        axes[0].axvline(s.max_pes_nm, color=COLORS["red"], ls="--", label=f"spec {s.max_pes_nm:.3g} nm")
-        axes[0].set_xlabel("PES 3σ [nm]")
-        nz = np.flatnonzero(t.pes_hist[1:PES_BINS.size])
-        if nz.size:
-            axes[0].set_xlim(PES_BINS[max(nz[0] - 5, 0)], max(PES_BINS[min(nz[-1] + 6, PES_BINS.size - 1)],
-                                                               1.05 * s.max_pes_nm))
-        g = t.gm_hist[1:GM_BINS.size]
-        axes[1].bar(GM_BINS[:-1], g, width=np.diff(GM_BINS), align="edge", color=COLORS["green"])
-        nz = np.flatnonzero(g)
-        if nz.size:
-            axes[1].set_xlim(min(GM_BINS[max(nz[0] - 5, 0)], s.gm_db - 1), GM_BINS[min(nz[-1] + 6, GM_BINS.size - 1)])
-        axes[1].axvline(s.gm_db, color=COLORS["red"], ls="--", label=f"spec {s.gm_db:.3g} dB")
-        axes[1].set_xlabel("Gain margin [dB]" + (f" ({t.n_gm_inf} drives with GM = inf not shown)"
-                                                  if t.n_gm_inf else ""))
-        for ax in axes:
-            ax.set_ylabel("Drives")
-            ax.legend(loc="upper right", fontsize=8)
-        lo, hi = wilson_interval(t.n_pass, t.n)
-        fig.suptitle(f"{t.n} drives, yield {100 * t.n_pass / t.n:.3g} % (95 % CI {100 * lo:.3g}–{100 * hi:.3g})",
-                     fontsize=10)
-        fig.tight_layout()
-        return fig
+        return LotHistogram(PES_BINS, t.pes_hist[1:PES_BINS.size].copy(), GM_BINS, t.gm_hist[1:GM_BINS.size].copy(),
+                            t.n_gm_inf, t.n, t.n_pass, wilson_interval(t.n_pass, t.n), self.spec)
+
+
+@dataclass(frozen=True)
+class LotHistogram:
+    """Histograms of a lot (:meth:`YieldResult.histogram`), counted in the fixed bins of
+    :class:`LotTally` (exact counts of the lot's drives).
+
+    Attributes
+    ----------
+    pes_edges_nm : ndarray
+        Bin edges of the PES 3σ, nm (:data:`PES_BINS`, 0.1 nm).
+    pes_counts : ndarray
+        Stable drives per PES bin, ``len(pes_edges_nm) - 1`` counts (drives beyond the last edge
+        are not counted here).
+    gm_edges_db : ndarray
+        Bin edges of the gain margin, dB (:data:`GM_BINS`, 0.1 dB).
+    gm_counts : ndarray
+        Stable drives with a finite gain margin per bin.
+    n_gm_inf : int
+        Stable drives without a phase crossover (GM = inf), not in ``gm_counts``.
+    n_drives : int
+        Drives in the lot.
+    n_pass : int
+        Drives that meet the spec.
+    pass_ci95 : tuple of float
+        Wilson 95 % interval of the pass fraction ``(lo, hi)``, fractions.
+    spec : YieldSpec
+        The spec of the verdicts (its PES and GM limits are drawn).
+    """
+
+    pes_edges_nm: np.ndarray = field(repr=False)
+    pes_counts: np.ndarray = field(repr=False)
+    gm_edges_db: np.ndarray = field(repr=False)
+    gm_counts: np.ndarray = field(repr=False)
+    n_gm_inf: int
+    n_drives: int
+    n_pass: int
+    pass_ci95: tuple
+    spec: YieldSpec
 
 
 def _check_count(x: Any, name: str, minimum: int) -> int:
@@ -2083,14 +2097,14 @@ CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w",
 
 
 def _capstone_controller(name: str) -> Any:
-    from . import capstone as cp
+    from .experiments import capstone as cp
 
     if name == "data-driven":
         return cp.shipped(cp.data_driven_design(), name="data-driven")
     if name == "data-driven+addon":
-        return cp.addon()["controller"]
+        return cp.addon().controller
     if name == "full-width-addon":
-        return cp.addon("data-driven", cp.addon_bands()[1])["controller"]
+        return cp.addon("data-driven", cp.addon_bands()[1]).controller
     if name == "data-driven+notch":
         return cp.notched()
     if name == "data-driven-tight+notch":  # the capstone's Section 7: the controller that ships
@@ -2112,7 +2126,7 @@ def controller_cache_dir() -> Path:
 
 #: Modules whose module-level constants (upper-case names) are design inputs of the capstone's
 #: controllers: the chapter's own choices, the design's stopping rule, the drive family and levels.
-_DESIGN_MODULES = ("hddlib.capstone", "hddlib.datadriven.strategies", "hddlib.datadriven.grids",
+_DESIGN_MODULES = ("hddlib.experiments.capstone", "hddlib.datadriven.strategies", "hddlib.datadriven.grids",
                    "hddlib.hardware.levels", "hddlib.hardware.population", "hddlib.hardware.models",
                    "hddlib.hardware.disturbances", "hddlib.hardware.rig")
 #: Parts of the package that cannot change a designed controller (output, plotting, the command
@@ -2142,7 +2156,7 @@ def _const_text(v: Any) -> str | None:
 def _design_inputs() -> dict:
     """Every input that changes a capstone controller: the upper-case module constants of
     :data:`_DESIGN_MODULES` (all of them, so that a new one cannot be forgotten; their values
-    now, e.g. a notebook's ``hddlib.capstone.N_LOW = 20``), a digest of the
+    now, e.g. a notebook's ``hddlib.experiments.capstone.N_LOW = 20``), a digest of the
     package's source (every ``.py`` file but :data:`_NOT_DESIGN_SOURCES`: the design's code) and
     the versions of :data:`_DESIGN_LIBRARIES`."""
     import importlib
@@ -2355,15 +2369,13 @@ def cli_main(args: Any) -> int:
             return fail(f"could not write drives.csv in {out} ({err}); the previous files, if any, are unchanged", 1)
         finally:
             fh.close()
-        import matplotlib
+        from .figures import production as figures
 
-        matplotlib.use("Agg")
         summ = res.summary()
         summ["controller"] = what
         text = json.dumps(encode_tree(summ), indent=1, allow_nan=False)
-        fig = res.fig_histogram()
         try:
-            fig.savefig(stage / "yield_hist.png", dpi=110, format="png")
+            figures.save_histogram(res, stage / "yield_hist.png")
             (stage / "yield_summary.json").write_text(text)
             with _atomic.defer_sigint():
                 for name in YIELD_FILES:
@@ -2371,13 +2383,6 @@ def cli_main(args: Any) -> int:
         except OSError as err:
             return fail(f"could not write {', '.join(YIELD_FILES)} to {out} ({err}); the previous files, "
                         "if any, are unchanged", 1)
-        finally:
-            from matplotlib.figure import Figure
-
-            if isinstance(fig, Figure):
-                import matplotlib.pyplot as plt
-
-                plt.close(fig)
     print(f"{summ['drives']} drives of {what}: yield {summ['yield_pct']:.4g} % (95 % CI "
           f"{summ['ci95_pct'][0]:.4g}-{summ['ci95_pct'][1]:.4g}), {summ['drives_per_second']:.3g} drives/s; "
           f"written to {out}")

@@ -1,14 +1,14 @@
-"""Capstone pipeline (hddlib.capstone): lot measurement, Kinney weights, controller hand-over to the
+"""Capstone pipeline (hddlib.experiments.capstone): lot measurement, Kinney weights, controller hand-over to the
 yield engine, the one-client yield run."""
 
 import control
 import numpy as np
 import pytest
 
-from hddlib import capstone as cp
 from hddlib import production as pr
 from hddlib.datadriven import VCM_UNIT
 from hddlib.datadriven.strategies import DecouplingController
+from hddlib.experiments import capstone as cp
 
 TS = 1 / 50400.0
 
@@ -105,11 +105,11 @@ def test_spec_curve_recomputes_the_verdicts():
     with pytest.raises(ValueError, match="param"):
         cp.spec_curve(r, "rpm", [1.0])
     rows = cp.yield_rows(res)
-    lo, hi = rows[0]["ci95_pct"]
-    assert lo - 1e-9 <= rows[0]["yield_pct"] <= hi + 1e-9  # Wilson at k = 0: lo ~ 1e-15
+    lo, hi = rows[0].ci95_pct
+    assert lo - 1e-9 <= rows[0].yield_pct <= hi + 1e-9  # Wilson at k = 0: lo ~ 1e-15
     pr_ = cp.paired_rows(res, [("baseline", "fake")])[0]
-    assert pr_["a_only"] + pr_["both"] == int(np.sum(r.passed()))
-    assert 0 <= pr_["p_value"] <= 1
+    assert pr_.a_only + pr_.both == int(np.sum(r.passed()))
+    assert 0 <= pr_.p_value <= 1
 
 
 def test_pzt_notch_depth_width_and_dc():
@@ -161,7 +161,7 @@ def test_shipping_rule_and_choice_of_bound():
     def sweep(counts):
         bounds = tuple(float(b) for b in counts)
         names = {b: f"{b:g}" for b in bounds}
-        return cp.TightSweep(bounds, names, {names[b]: _R(c) for b, c in zip(bounds, counts.values())}, 0.0)
+        return cp.TightSweep(bounds, names, {names[b]: _R(c) for b, c in zip(bounds, counts.values())}, (), 0.0)
 
     assert cp.ship_choice(sweep({4: 6, 3: 9, 2.5: 8})) == 3.0
     assert cp.ship_choice(sweep({4: 9, 3: 9, 2: 7})) == 4.0

@@ -4,9 +4,9 @@ import control
 import numpy as np
 import pytest
 
-from hddlib import capstone as cp
 from hddlib import production as pr
 from hddlib import youla as yk
+from hddlib.experiments import capstone as cp
 from hddlib.frequency import evaluate
 from hddlib.hardware.models import DualStagePlant, ModalModel
 

@@ -298,7 +298,9 @@ def test_yield_files_are_replaced_together(monkeypatch, tmp_path, capsys, how):
         with pytest.raises(RuntimeError, match="summary failed"):
             main(["yield", "--drives", "3", "--workers", "0", "--out", str(tmp_path)])
     else:
-        monkeypatch.setattr(pr.YieldResult, "fig_histogram", lambda self: _HalfWrittenFigure())
+        from hddlib.figures import production as figures
+
+        monkeypatch.setattr(figures, "plot_histogram", lambda lot_result: _HalfWrittenFigure())
         assert _call(["yield", "--drives", "3", "--workers", "0", "--out", str(tmp_path)]) == 1
         err = capsys.readouterr().err
         assert len(err.splitlines()) == 1 and "No space left" in err, err

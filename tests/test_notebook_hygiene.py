@@ -208,7 +208,7 @@ def test_checker_detects_problems(tmp_path: Path):
 # `hddlib.datadriven.strategies.design_simo` both count. Figure wrappers, plotting and widgets
 # have no API entry and are not checked.
 API_MODULES = ("hddlib.frequency", "hddlib.hardware", "hddlib.overbound", "hddlib.datadriven",
-               "hddlib.youla", "hddlib.reduction", "hddlib.io", "hddlib.validation", "hddlib.capstone",
+               "hddlib.youla", "hddlib.reduction", "hddlib.io", "hddlib.validation",
                "hddlib.production", "hddlib.experiments")
 NOT_LINKED = ("hddlib.figures", "hddlib.plotting", "hddlib.widgets")
 PY_ROLE = re.compile(r"\{py:(?:func|class|meth|obj|data|attr|exc|mod)\}`(?:[^`<]*<)?~?\.?([\w.]+)>?`")

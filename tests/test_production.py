@@ -137,7 +137,9 @@ def test_histogram_with_an_infinite_gain_margin():
     r.data["gm_db"] = r.data["gm_db"].copy()
     r.data["gm_db"][0] = np.inf
     r.data["stable"] = np.ones_like(r.data["stable"], dtype=bool)
-    fig = r.fig_histogram()
+    from hddlib.figures.production import plot_histogram
+
+    fig = plot_histogram(r)
     assert "GM = inf" in fig.axes[1].get_xlabel()
 
 

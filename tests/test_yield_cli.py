@@ -140,13 +140,14 @@ def test_audio_column(tmp_path):
 
 def test_cache_key_covers_every_design_input(tmp_path, monkeypatch):
     """A capstone controller's cache file is keyed on every input that changes it: each upper-case
-    constant of hddlib.capstone (among them N_LOW, LOW_TOP_HZ and PZT_NOTCH, which the key once
-    missed, so a changed chapter read a stale controller), the design's stopping rule, the design
-    code and nothing that cannot change the controller (a figure module)."""
+    constant of hddlib.experiments.capstone (among them N_LOW, LOW_TOP_HZ and PZT_NOTCH, which the
+    key once missed, so a changed chapter read a stale controller), the design's stopping rule, the
+    design code (the chapter's experiments module among it) and nothing that cannot change the
+    controller (a figure module)."""
     import shutil
 
-    from hddlib import capstone as cp
     from hddlib.datadriven import strategies as st
+    from hddlib.experiments import capstone as cp
 
     monkeypatch.setenv("HDDLIB_CACHE_DIR", str(tmp_path / "cache"))
     base = pr.controller_cache_path("data-driven")
@@ -172,7 +173,12 @@ def test_cache_key_covers_every_design_input(tmp_path, monkeypatch):
     shutil.copytree(pkg, copy, ignore=shutil.ignore_patterns("__pycache__"))
     d0 = pr._source_digest(copy)
     assert d0 == pr._source_digest(pkg)
-    (copy / "figures" / "capstone.py").write_text((copy / "figures" / "capstone.py").read_text() + "\n# x\n")
+    for fig in ("capstone.py", "production.py"):
+        (copy / "figures" / fig).write_text((copy / "figures" / fig).read_text() + "\n# x\n")
     assert pr._source_digest(copy) == d0
+    (copy / "experiments" / "capstone.py").write_text((copy / "experiments" / "capstone.py").read_text() + "\n# x\n")
+    d1 = pr._source_digest(copy)
+    assert d1 != d0
     (copy / "datadriven" / "strategies.py").write_text((copy / "datadriven" / "strategies.py").read_text() + "\n# x\n")
-    assert pr._source_digest(copy) != d0
+    assert pr._source_digest(copy) not in (d0, d1)
+    assert not (pkg / "capstone.py").exists()  # the chapter lives in hddlib/experiments/ only

@@ -7,6 +7,9 @@ process and per argument set (``functools.lru_cache``; a call that raises is not
 chapter, its figures and the tests share one computation. The drawing is in
 ``hddlib.figures``, whose functions take these results and import no solver.
 
+* :mod:`hddlib.experiments.capstone`: the capstone, from a production lot's FRFs to a shipped
+  controller (design lot, Kinney weights, the two designs, the add-on and Theorem 3, the chapter's
+  lots and their statistics, Section 7's tightened design and its check);
 * :mod:`hddlib.experiments.chen`: Chen & Tomizuka (2016), reduced-complexity Youla
   parameterisation for DISO loops (the benchmark and its factorisation, the band, peak-filter and
   repetitive add-ons, the audio and RRO simulations, Theorem 3 on the lines and over the whole

@@ -1,5 +1,22 @@
-"""The capstone chapter's figures and metrics (issue 15): the pipeline of :mod:`hddlib.capstone`
-(cached there, shared with the chapter), saved by :func:`reproduce`."""
+"""The capstone chapter's figures: drawing only.
+
+Each function takes results of :mod:`hddlib.experiments.capstone` (which computes and caches
+them) and returns the :class:`matplotlib.figure.Figure`. No solver runs here.
+
+* :func:`fig_weights` (two :class:`~hddlib.experiments.capstone.Uncertainty`) — ``delta_m`` and
+  the refined ``|W|`` of both actuators;
+* :func:`fig_theorem3` (:class:`~hddlib.experiments.capstone.Theorem3Lines` per loop) — the
+  Theorem 3 index on the measured lines;
+* :func:`fig_yield` (:class:`~hddlib.experiments.capstone.LotYields`) — the lot's PES and margin
+  histograms per controller;
+* :func:`fig_spec_sensitivity` (:class:`~hddlib.experiments.capstone.SpecSensitivity`) — the
+  yields against each spec parameter;
+* :func:`plot_tight_sweep` (:class:`~hddlib.experiments.capstone.TightSweep`) — Section 7's
+  tightened designs.
+
+:func:`reproduce` draws and saves the part's figures and returns the metrics of
+:func:`hddlib.experiments.capstone.metrics`.
+"""
 
 from __future__ import annotations
 
@@ -7,25 +24,26 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import capstone as cp
+from ..experiments import capstone as cp
+from ..plotting import use_style
 
-__all__ = ["fig_weights", "fig_theorem3", "fig_yield", "fig_spec_sensitivity", "plot_tight_sweep", "SPEC_RANGES",
-           "yields", "reproduce"]
+__all__ = ["THEOREM3_LOOPS", "fig_weights", "fig_theorem3", "fig_yield", "fig_spec_sensitivity",
+           "plot_tight_sweep", "reproduce"]
+
+#: The loops of :func:`fig_theorem3` in :func:`reproduce`: ``(design, with the add-on)``.
+THEOREM3_LOOPS = (("data-driven", False), ("data-driven", True), ("nominal-W", False))
 
 
-def fig_weights():
-    """``delta_m`` and the refined ``|W|`` of the chosen order for both actuators."""
+def fig_weights(vcm, pzt):
+    """``delta_m`` and the refined ``|W|`` of the VCM and the PZT
+    (:func:`hddlib.experiments.capstone.uncertainty` of each, same order)."""
     import matplotlib.pyplot as plt
 
-    from ..plotting import use_style
-
     use_style()
-    k = cp.weight_order()
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), sharey=True)
-    for ax, a in zip(axes, ("vcm", "pzt")):
-        u = cp.uncertainty(a, k)
+    for ax, a, u in zip(axes, ("vcm", "pzt"), (vcm, pzt)):
         ax.semilogx(u.f, 20 * np.log10(u.delta_m), label="delta_m")
-        ax.semilogx(u.f, 20 * np.log10(u.W_f), label=f"|W|, order {k}")
+        ax.semilogx(u.f, 20 * np.log10(u.W_f), label=f"|W|, order {u.order}")
         ax.set_xlabel("Frequency [Hz]")
         ax.set_title(a.upper())
     axes[0].set_ylabel("Magnitude [dB]")
@@ -34,17 +52,15 @@ def fig_weights():
     return fig
 
 
-def fig_theorem3():
-    """Theorem 3 index (Eq. 18, Kinney's weights) of both designs, with and without the add-on."""
+def fig_theorem3(indices):
+    """Theorem 3 index (Eq. 18, Kinney's weights) on the measured lines: ``indices`` maps
+    ``(design, with_addon)`` to :func:`hddlib.experiments.capstone.theorem3` of that loop."""
     import matplotlib.pyplot as plt
-
-    from ..plotting import use_style
 
     use_style()
     fig, ax = plt.subplots(figsize=(7, 3))
-    for w, a in (("data-driven", False), ("data-driven", True), ("nominal-W", False)):
-        r = cp.theorem3(w, a)
-        ax.semilogx(r["f"], 20 * np.log10(r["value"]), label=f"{w}{' + add-on' if a else ''}")
+    for (w, a), r in indices.items():
+        ax.semilogx(r.f, 20 * np.log10(r.value), label=f"{w}{' + add-on' if a else ''}")
     ax.axhline(0, color="k", lw=0.8, ls="--")
     ax.set_xlabel("Frequency [Hz]")
     ax.set_ylabel("Index [dB]")
@@ -53,13 +69,11 @@ def fig_theorem3():
     return fig
 
 
-def fig_yield(res: dict):
+def fig_yield(res):
     """Histograms over the lot of the PES 3σ (stable drives, operating set) and of the gain and
     phase margins (finite values; a drive without a phase crossover has no gain margin) for every
-    controller of ``res`` (:func:`hddlib.capstone.lot_yield`), with the spec limits."""
+    controller of ``res`` (:func:`hddlib.experiments.capstone.lot_yield`), with the spec limits."""
     import matplotlib.pyplot as plt
-
-    from ..plotting import use_style
 
     use_style()
     names = [k for k in res if not k.startswith("_")]
@@ -96,39 +110,20 @@ def fig_yield(res: dict):
     return fig
 
 
-#: The ranges of :func:`fig_spec_sensitivity`: spec parameter -> (values, axis label, scale of the
-#: shown value: the PES limit is drawn in nm).
-SPEC_RANGES = {
-    "gm_db": (np.linspace(0.0, 10.0, 101), "GM limit [dB]", 1.0),
-    "pm_deg": (np.linspace(0.0, 60.0, 121), "PM limit [deg]", 1.0),
-    "max_s_db": (np.linspace(3.0, 15.0, 121), "|S| peak limit [dB]", 1.0),
-    "pes_fraction": (np.linspace(0.10, 0.40, 121), "PES 3σ limit [nm]", None),
-    "audio": (np.linspace(0.0, 1.2, 121), "audio level [× the chapter's]", 1.0),
-}
-
-
-def fig_spec_sensitivity(res: dict, names=None):
-    """Yield of each controller of ``res`` (:func:`hddlib.capstone.lot_yield`, per-drive data)
-    against each spec parameter, the others at the spec of the run
-    (:func:`hddlib.capstone.spec_curve`): GM, PM and ``|S|``-peak limits, the PES limit and the
-    audio vibration's level (the yield with the audio condition). Dashed: the spec's value."""
+def fig_spec_sensitivity(sens):
+    """Yield of each controller against each spec parameter, the others at the spec of the run
+    (``sens``: :func:`hddlib.experiments.capstone.spec_sensitivity`): GM, PM and ``|S|``-peak
+    limits, the PES limit and the audio vibration's level (the yield with the audio condition).
+    Dashed: the spec's value."""
     import matplotlib.pyplot as plt
 
-    from ..hardware.levels import TRACK_PITCH_NM
-    from ..plotting import use_style
-
     use_style()
-    names = [k for k in res if not k.startswith("_")] if names is None else list(names)
-    spec = res[names[0]].spec
     fig, axes = plt.subplots(3, 2, figsize=(7.5, 8.4))  # the text column's width
-    now = {"gm_db": spec.gm_db, "pm_deg": spec.pm_deg, "max_s_db": spec.max_s_db,
-           "pes_fraction": spec.max_pes_nm, "audio": 1.0}
-    for ax, (p, (vals, lab, sc)) in zip(axes.flat, SPEC_RANGES.items()):
-        x = vals * (TRACK_PITCH_NM if sc is None else sc)
-        for k in names:
-            ax.plot(x, cp.spec_curve(res[k], p, vals), lw=1.3, label=k)
-        ax.axvline(now[p], color="k", ls="--", lw=0.8)
-        ax.set_xlabel(lab)
+    for ax, p in zip(axes.flat, sens.x):
+        for k in sens.names:
+            ax.plot(sens.x[p], sens.yields[p][k], lw=1.3, label=k)
+        ax.axvline(sens.current[p], color="k", ls="--", lw=0.8)
+        ax.set_xlabel(sens.labels[p])
         ax.set_ylabel("Yield [%]" + (" (audio condition)" if p == "audio" else ""))
         ax.set_ylim(-2, 102)
     axes.flat[-1].axis("off")
@@ -139,13 +134,11 @@ def fig_spec_sensitivity(res: dict, names=None):
 
 
 def plot_tight_sweep(sweep, ax=None):
-    """The tightened designs of :func:`hddlib.capstone.tight_sweep` against their ``|S|`` bound:
-    (a) the lot's yield with its Wilson 95 % interval and the shipping rule (dashed: the yield
-    asked, dotted: the interval's lower end asked); (b) the drives failing each criterion (a
-    stable drive can fail several). ``ax``: two axes to draw on (default: a new figure)."""
+    """The tightened designs of :func:`hddlib.experiments.capstone.tight_sweep` against their
+    ``|S|`` bound: (a) the lot's yield with its Wilson 95 % interval and the shipping rule (dashed:
+    the yield asked, dotted: the interval's lower end asked); (b) the drives failing each criterion
+    (a stable drive can fail several). ``ax``: two axes to draw on (default: a new figure)."""
     import matplotlib.pyplot as plt
-
-    from ..plotting import use_style
 
     use_style()
     if ax is None:
@@ -153,9 +146,8 @@ def plot_tight_sweep(sweep, ax=None):
     else:
         fig = ax[0].figure
     b = np.array(sweep.bounds)
-    summ = [sweep.result(s).summary() for s in sweep.bounds]
-    y = np.array([q["yield_pct"] for q in summ])
-    ci = np.array([q["ci95_pct"] for q in summ])
+    y = np.array([r.yield_pct for r in sweep.rows])
+    ci = np.array([r.ci95_pct for r in sweep.rows])
     ax[0].errorbar(b, y, yerr=[y - ci[:, 0], ci[:, 1] - y], fmt="o-", capsize=3, lw=1.3)
     ax[0].axhline(cp.SHIP_YIELD_PCT, color="k", ls="--", lw=0.8, label=f"{cp.SHIP_YIELD_PCT:g} %")
     ax[0].axhline(cp.SHIP_LO_PCT, color="k", ls=":", lw=0.8, label=f"{cp.SHIP_LO_PCT:g} %")
@@ -163,9 +155,9 @@ def plot_tight_sweep(sweep, ax=None):
     ax[0].set_ylabel("Yield [%]")
     ax[0].set_title("(a) yield, 95 % interval", fontsize=10)
     ax[0].legend(fontsize=9)
+    labels = {"s_max": "|S|", "gm": "GM", "pm": "PM", "pes": "PES", "unstable": "Unstable"}
     for k in ("unstable", "gm", "pm", "s_max", "pes"):
-        n = [int(sweep.result(s).failing()[k].sum()) for s in sweep.bounds]
-        ax[1].plot(b, n, "o-", lw=1.3, label={"s_max": "|S|", "gm": "GM", "pm": "PM", "pes": "PES", "unstable": "Unstable"}[k])
+        ax[1].plot(b, [getattr(r, k) for r in sweep.rows], "o-", lw=1.3, label=labels[k])
     ax[1].set_xlabel("Design bound on |S| [dB]")
     ax[1].set_yscale("symlog", linthresh=1.0)  # 0, 1, 10, ... drives
     ax[1].set_ylim(-0.2, 10 ** (np.log10(max(1.0, ax[1].get_ylim()[1])) + 1.6))  # room for the legend
@@ -178,90 +170,14 @@ def plot_tight_sweep(sweep, ax=None):
     return fig
 
 
-def yields(n_drives: int = cp.N_LOT, workers: int = 2) -> dict:
-    """The chapter's yield run (:func:`hddlib.capstone.chapter_yields`, cached)."""
-    return cp.chapter_yields(n_drives, workers)
-
-
-def _ship_metrics() -> dict:
-    """Section 7's metrics: the |S| bound chosen on the lot, the chosen controller's yield on the
-    check lot with its interval, and the paired test against the notched design there."""
-    from ..production import paired_comparison
-    from ..reproduce import Metric
-
-    sweep = cp.tight_sweep()
-    b = cp.ship_choice(sweep)
-    check = cp.ship_check(b)
-    t, nt = check[sweep.names[b]], check["data-driven + PZT notch"]
-    st = t.summary()
-    c = paired_comparison(t, nt)
-    lot = f"{t.n} drives, seed {cp.CHECK_SEED}, never used to design or choose"
-    return {
-        "ship_s_bound_db": Metric(b, unit="dB", note="the tightened design's |S| bound with the most drives passing "
-                                                     f"the chapter's lot, of {', '.join(f'{x:g}' for x in sweep.bounds)}"),
-        "yield_ship_check_pct": Metric(st["yield_pct"], unit="%",
-                                       note=f"{lot}; Wilson 95 % CI {st['ci95_pct'][0]:.2f}-{st['ci95_pct'][1]:.2f} %; "
-                                            f"ships: {cp.ships(st['yield_pct'], st['ci95_pct'])}"),
-        "yield_ship_check_ci95_lo_pct": Metric(st["ci95_pct"][0], unit="%", note="Wilson 95 %"),
-        "yield_ship_check_ci95_hi_pct": Metric(st["ci95_pct"][1], unit="%", note="Wilson 95 %"),
-        "paired_p_ship_vs_design_notch": Metric(
-            c["p_value"], note=f"McNemar exact on the check lot: {c['a_only']} pass only with the tightened design, "
-                               f"{c['b_only']} only with the notched design"),
-    }
-
-
 def reproduce(out_dir: Path):
-    """Save the figures; return the metrics of issue 15 point 3 as a ``PartResult`` (the numbers
-    of the chapter: the same cached designs and the same lot)."""
-    from ..reproduce import Metric, PartResult, save_figure
+    """Save the figures; return the metrics of :func:`hddlib.experiments.capstone.metrics` as a
+    ``PartResult`` (the numbers of the chapter: the same cached designs and the same lot)."""
+    from ..reproduce import PartResult, save_figure
 
     out_dir = Path(out_dir)
-    ids = [save_figure(fig_weights(), out_dir, "weights"), save_figure(fig_theorem3(), out_dir, "theorem3")]
-    res = yields()
-    ids.append(save_figure(fig_yield(res), out_dir, "yield"))
-    rows = {r["name"]: r for r in cp.yield_rows(res)}
-    names = [k for k in res if not k.startswith("_")]
-    n = res["baseline"].n
-    sec = res["_seconds"]
-    spec = res["baseline"].spec
-    lot = (f"{n} drives, seed {cp.LOT_SEED}, audio vibration included; spec stable, GM>={spec.gm_db:g} dB, "
-           f"PM>={spec.pm_deg:g} deg, |S|<={spec.max_s_db:g} dB, PES 3s<={100 * spec.pes_fraction:g}% of the track pitch")
-    nw = rows.get("nominal + |WT|<1")
-    keys = {"baseline": "baseline", "data-driven": "design", "data-driven + add-on": "design_addon",
-            "nominal + |WT|<1": "nominal_w", "full-width add-on": "full_addon",
-            "data-driven + PZT notch": "design_notch"}
-    pairs = [(a, b) for a, b in (("data-driven", "baseline"), ("data-driven + add-on", "data-driven"),
-                                 ("nominal + |WT|<1", "data-driven"), ("full-width add-on", "data-driven"),
-                                 ("data-driven + PZT notch", "data-driven")) if a in rows and b in rows]
-    paired = cp.paired_rows(res, pairs)
-    m = {
-        "weight_order": Metric(cp.weight_order(), note="lowest order within 1 dB of order 6 (both actuators)"),
-        "ddesign_worst_gm_db": Metric(rows["data-driven"]["gm_min"], unit="dB",
-                                      note=f"smallest GM over the stable drives of the lot ({lot})"),
-        "nominal_w_design_worst_gm_db": Metric(np.nan if nw is None else nw["gm_min"], unit="dB",
-                                               note="same for the nominal design with |W T| < 1 (nan: no design)"),
-        "addon_thm3_index": Metric(cp.theorem3_exact("data-driven", True).value,
-                                   note="Eq. 18 with Kinney's W over the whole circle (theorem3_exact; "
-                                        "< 1 with nominal stability: robust)"),
-        "addon_thm3_index_delta_m": Metric(cp.theorem3_delta_m("data-driven", True)["index"],
-                                           note="Eq. 18 with W = delta_m on the lines: a lower bound for "
-                                                "every weight that covers the lot"),
-        **{f"yield_{key}_pct": Metric(rows[k]["yield_pct"], unit="%",
-                                       note=f"{lot}; Wilson 95 % CI {rows[k]['ci95_pct'][0]:.2f}-"
-                                            f"{rows[k]['ci95_pct'][1]:.2f} %")
-           for k, key in keys.items() if k in rows},
-        **{f"yield_{key}_ci95_lo_pct": Metric(rows[k]["ci95_pct"][0], unit="%", note="Wilson 95 %")
-           for k, key in keys.items() if k in rows},
-        **{f"yield_{key}_ci95_hi_pct": Metric(rows[k]["ci95_pct"][1], unit="%", note="Wilson 95 %")
-           for k, key in keys.items() if k in rows},
-        **{f"paired_p_{keys[r['a']]}_vs_{keys[r['b']]}": Metric(
-            r["p_value"], note=f"McNemar exact, same drives: {r['a_only']} pass only with {r['a']}, "
-                               f"{r['b_only']} only with {r['b']}")
-           for r in paired},
-        **_ship_metrics(),
-        "yield_drives": Metric(n),
-        "yield_drives_per_second": Metric(n / sec, unit="1/s",
-                                          note=f"drives of the lot per second, each with {len(names)} controllers, "
-                                               "2 local Dask workers, cluster start-up included"),
-    }
-    return PartResult(ids, m)
+    k = cp.weight_order()
+    ids = [save_figure(fig_weights(cp.uncertainty("vcm", k), cp.uncertainty("pzt", k)), out_dir, "weights"),
+           save_figure(fig_theorem3({key: cp.theorem3(*key) for key in THEOREM3_LOOPS}), out_dir, "theorem3")]
+    ids.append(save_figure(fig_yield(cp.chapter_yields()), out_dir, "yield"))
+    return PartResult(ids, cp.metrics())
