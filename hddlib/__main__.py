@@ -49,8 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--workers", type=int, default=None,
                     help="parts run at a time, each in its own process (default: the number of cores, "
                          "at most 2); 1 runs them one after the other, for timing metrics on quiet cores")
-    from .production import add_cli as _add_yield
-    from .production import cli_main as _yield_main
+    from .yield_cli import add_cli as _add_yield
+    from .yield_cli import cli_main as _yield_main
 
     _add_yield(sub)
     args = ap.parse_args(argv)

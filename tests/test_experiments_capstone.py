@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from hddlib import production as pr
+from hddlib import yield_cli as ycli
 from hddlib.datadriven import DesignError
 from hddlib.experiments import capstone as cp
 from hddlib.hardware.levels import TRACK_PITCH_NM
@@ -103,9 +104,9 @@ def test_production_draws_nothing_and_experiments_draw_nothing():
 
 def test_the_chapter_lives_in_experiments_and_its_code_keys_the_controller_cache():
     assert not (ROOT / "hddlib" / "capstone.py").exists()
-    assert "hddlib.experiments.capstone" in pr._DESIGN_MODULES
-    assert not any(x.startswith("experiments") for x in pr._NOT_DESIGN_SOURCES)
-    assert "figures/" in pr._NOT_DESIGN_SOURCES
+    assert "hddlib.experiments.capstone" in ycli._DESIGN_MODULES
+    assert not any(x.startswith("experiments") for x in ycli._NOT_DESIGN_SOURCES)
+    assert "figures/" in ycli._NOT_DESIGN_SOURCES
 
 
 # ------------------------------------------------------------------------------------ results

@@ -11,6 +11,7 @@ import pytest
 
 from hddlib import controller_store as cs
 from hddlib import production as pr
+from hddlib import yield_cli as ycli
 from hddlib.__main__ import main
 
 
@@ -28,7 +29,7 @@ def test_cli_writes_table_summary_and_histogram(tmp_path, capsys):
     assert main(["yield", "--drives", "7", "--workers", "0", "--chunk", "3", "--out", str(out)]) == 0
     rows = _read_csv(out / "drives.csv")
     assert [int(r["index"]) for r in rows] == list(range(7))  # drive order, whatever the chunking
-    assert set(rows[0]) == set(pr.CSV_COLUMNS) | {"failed"}
+    assert set(rows[0]) == set(ycli.CSV_COLUMNS) | {"failed"}
     summ = json.loads((out / "yield_summary.json").read_text(), parse_constant=_no_nan)
     for k in ("yield_pct", "ci95_pct", "n_drives", "drives_per_second", "failures"):
         assert k in summ, k
@@ -113,15 +114,15 @@ def test_unreadable_controller_file_and_unknown_name(tmp_path, capsys):
 
 def test_capstone_names_read_the_cache_and_refuse_without_design(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("HDDLIB_CACHE_DIR", str(tmp_path / "cache"))
-    path = pr.controller_cache_path("data-driven")
+    path = ycli.controller_cache_path("data-driven")
     assert str(tmp_path / "cache") in str(path)
     with pytest.raises(ValueError, match="not cached"):
-        pr.resolve_controller("data-driven", design=False)
+        ycli.resolve_controller("data-driven", design=False)
     # a cached file (here the baseline written under the name) is used without designing
     path.parent.mkdir(parents=True)
     cs.save_controller(None, path, name="data-driven")
-    monkeypatch.setattr(pr, "_capstone_controller", lambda name: pytest.fail("designed although cached"))
-    c, what = pr.resolve_controller("data-driven")
+    monkeypatch.setattr(ycli, "_capstone_controller", lambda name: pytest.fail("designed although cached"))
+    c, what = ycli.resolve_controller("data-driven")
     assert isinstance(c, cs.StoredController) and "data-driven" in what
     out = tmp_path / "o"
     assert main(["yield", "--drives", "2", "--workers", "0", "--controller", "data-driven", "--no-design",
@@ -150,9 +151,9 @@ def test_cache_key_covers_every_design_input(tmp_path, monkeypatch):
     from hddlib.experiments import capstone as cp
 
     monkeypatch.setenv("HDDLIB_CACHE_DIR", str(tmp_path / "cache"))
-    base = pr.controller_cache_path("data-driven")
-    assert base == pr.controller_cache_path("data-driven")  # deterministic
-    assert base != pr.controller_cache_path("data-driven+notch")
+    base = ycli.controller_cache_path("data-driven")
+    assert base == ycli.controller_cache_path("data-driven")  # deterministic
+    assert base != ycli.controller_cache_path("data-driven+notch")
     changed = {"N_LOW": cp.N_LOW + 1, "LOW_TOP_HZ": cp.LOW_TOP_HZ * 1.5,
                "PZT_NOTCH": (cp.PZT_NOTCH[0] + 100.0,) + tuple(cp.PZT_NOTCH[1:])}
     for k in sorted(vars(cp)):
@@ -163,22 +164,22 @@ def test_cache_key_covers_every_design_input(tmp_path, monkeypatch):
     for k, v in changed.items():
         with monkeypatch.context() as m:
             m.setattr(cp, k, v)
-            assert pr.controller_cache_path("data-driven") != base, k
+            assert ycli.controller_cache_path("data-driven") != base, k
     with monkeypatch.context() as m:
         m.setattr(st, "STOP_RTOL", st.STOP_RTOL * 2)
-        assert pr.controller_cache_path("data-driven") != base
+        assert ycli.controller_cache_path("data-driven") != base
     # the source digest: an edit of the design code changes it, an edit of a figure module not
     pkg = Path(pr.__file__).resolve().parent
     copy = tmp_path / "pkg"
     shutil.copytree(pkg, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    d0 = pr._source_digest(copy)
-    assert d0 == pr._source_digest(pkg)
+    d0 = ycli._source_digest(copy)
+    assert d0 == ycli._source_digest(pkg)
     for fig in ("capstone.py", "production.py"):
         (copy / "figures" / fig).write_text((copy / "figures" / fig).read_text() + "\n# x\n")
-    assert pr._source_digest(copy) == d0
+    assert ycli._source_digest(copy) == d0
     (copy / "experiments" / "capstone.py").write_text((copy / "experiments" / "capstone.py").read_text() + "\n# x\n")
-    d1 = pr._source_digest(copy)
+    d1 = ycli._source_digest(copy)
     assert d1 != d0
     (copy / "datadriven" / "strategies.py").write_text((copy / "datadriven" / "strategies.py").read_text() + "\n# x\n")
-    assert pr._source_digest(copy) not in (d0, d1)
+    assert ycli._source_digest(copy) not in (d0, d1)
     assert not (pkg / "capstone.py").exists()  # the chapter lives in hddlib/experiments/ only
