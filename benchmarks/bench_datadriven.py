@@ -66,10 +66,10 @@ def main() -> None:
                     help="re-solve the design's programs under Clarabel setting variants")
     a = ap.parse_args()
     from hddlib.datadriven.benchmark import subsample
-    from hddlib.figures.bagherieh import chapter_data
+    from hddlib.experiments.bagherieh import chapter_data
 
     print(f"machine: {_cpu()}")
-    data = chapter_data()["data"]
+    data = chapter_data().data
     goals = {}
     if not a.design_only:
         goals["speedup"] = _compare(data if a.full else subsample(data, a.plants, a.step))

@@ -92,29 +92,29 @@ def test_simo4_reduction_is_certified_on_the_true_models():
     0.99995); the rule removes it, and the certificate then shows the real loss: a closed-loop
     pole pair near 685 Hz just inside the circle, |S| far above the 10 dB bound, where the
     full-order controller meets it."""
-    import hddlib.figures.bagherieh as B
+    import hddlib.experiments.bagherieh as BE
     from hddlib.datadriven.strategies import KV_POLE_RADIUS_CHECK
 
-    d = B.design("SIMO4")
-    kvs, _ = B._stable_parts(d)
+    d = BE.design("SIMO4")
+    kvs, _ = BE._stable_parts(d)
     raw, _ = balanced_truncation(kvs, 16, method="matchdc")
     assert np.max(np.abs(raw.poles())) > KV_POLE_RADIUS_CHECK  # the artefact the rule removes
-    r = B._reduce(d)
-    assert r["states_kv"] == 15 and len(r["pairs_kv"]) == 1
-    pole, zero, change = r["pairs_kv"][0]
+    r = BE.reduction("SIMO4")
+    assert r.states_kv == 15 and len(r.pairs_kv) == 1
+    pole, zero, change = r.pairs_kv[0]
     assert pole.real < -0.999 and change <= PAIR_REL_CHANGE
-    assert r["kv_pole_radius"] < KV_POLE_RADIUS_CHECK
-    full = B.certify_controller(d.controller)
-    red = B.certify_controller(B.reduced_controller("SIMO4"))
-    assert full["stable"] and full["s_peak_dual_db"] < 11.0
-    assert red["stable"] and 600 < red["radius_f_hz"] < 750
-    assert red["s_peak_dual_db"] > 30.0 and 600 < red["s_peak_dual_f_hz"] < 750
+    assert r.kv_pole_radius < KV_POLE_RADIUS_CHECK
+    full = BE.certify_controller(d.controller)
+    red = BE.certify_controller(BE.reduced_controller("SIMO4"))
+    assert full.stable and full.s_peak_dual_db < 11.0
+    assert red.stable and 600 < red.radius_f_hz < 750
+    assert red.s_peak_dual_db > 30.0 and 600 < red.s_peak_dual_f_hz < 750
     # the exact peak is never below a dense evaluation of the same loop (tolerance of peak_gain)
     from hddlib.datadriven.strategies import _true_maps
 
-    vd, dual = B._true_plants(B.chapter_data()["plants"][1], d.controller.Ts)
-    S = _true_maps(dual, B.reduced_controller("SIMO4").kbar_ss(), "dual")["S"]
+    vd, dual = BE._true_plants(BE.chapter_data().plants[1], d.controller.Ts)
+    S = _true_maps(dual, BE.reduced_controller("SIMO4").kbar_ss(), "dual")["S"]
     pk = lti.peak_gain(S, stable_only=False)
     f = np.linspace(600.0, 750.0, 3001)
     assert np.max(np.abs(lti.freqresp(S, f))) <= pk.value * (1 + 2 * pk.tol)
-    assert 20 * np.log10(pk.value) <= red["s_peak_dual_db"] + 1e-9
+    assert 20 * np.log10(pk.value) <= red.s_peak_dual_db + 1e-9

@@ -1,9 +1,9 @@
-"""The knife-edge test of the Bagherieh chapter's iteration counts (figures.bagherieh.stop_knife_edge)."""
+"""The knife-edge test of the Bagherieh chapter's iteration counts (experiments.bagherieh.stop_knife_edge)."""
 
 import numpy as np
 import pytest
 
-from hddlib.figures.bagherieh import KNIFE_EDGE_SPREADS, stop_knife_edge
+from hddlib.experiments.bagherieh import KNIFE_EDGE_SPREADS, stop_knife_edge
 
 # SIMO4, condition II: the objective after each iteration, solver tolerance 1e-8 and 1e-10 (this
 # machine, measured once); the stop at iteration 20 rests on a change 1.10e-3 -> 0.92e-3.
@@ -27,10 +27,10 @@ def _converging(n, ratio=0.8, first=0.5, J0=100.0):
 
 def test_condition_ii_count_is_a_knife_edge_and_rounded():
     out = stop_knife_edge(J8, J10)
-    assert out["iterations"] == out["shadow_iterations"] == 20
+    assert out.iterations == out.shadow_iterations == 20
     # the deciding changes are within 10 % of the rule, the shadow moves the last ones by ~30 %
-    assert out["margin"] < 0.1 and out["spread"] > 0.25
-    assert out["knife_edge"] and out["label"] == "≈20"
+    assert out.margin < 0.1 and out.spread > 0.25
+    assert out.knife_edge and out.label == "≈20"
 
 
 def test_a_determined_count_is_printed_as_is():
@@ -38,16 +38,16 @@ def test_a_determined_count_is_printed_as_is():
     rel = np.abs(np.diff(J)) / J[:-1] / 1e-3
     shadow = J * (1 + 1e-9 * np.arange(J.size))  # rounding-sized perturbation
     out = stop_knife_edge(J, shadow)
-    assert out["margin"] == pytest.approx(np.min(np.abs(rel[-3:] - 1)))
-    assert out["spread"] < 1e-4 and out["margin"] > KNIFE_EDGE_SPREADS * out["spread"]
-    assert not out["knife_edge"] and out["label"] == "14"
+    assert out.margin == pytest.approx(np.min(np.abs(rel[-3:] - 1)))
+    assert out.spread < 1e-4 and out.margin > KNIFE_EDGE_SPREADS * out.spread
+    assert not out.knife_edge and out.label == "14"
 
 
 def test_shadow_stopping_elsewhere_or_no_convergence_is_a_knife_edge():
     J = _converging(13)
-    assert stop_knife_edge(J, J[:-1])["knife_edge"]  # the shadow stopped one earlier
-    assert stop_knife_edge(J, J, converged=False)["knife_edge"]
-    assert stop_knife_edge(J, J, converged=False)["label"] == "≈15"
+    assert stop_knife_edge(J, J[:-1]).knife_edge  # the shadow stopped one earlier
+    assert stop_knife_edge(J, J, converged=False).knife_edge
+    assert stop_knife_edge(J, J, converged=False).label == "≈15"
 
 
 def test_bad_histories_are_refused():

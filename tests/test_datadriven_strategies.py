@@ -187,23 +187,6 @@ def test_margins_from_frf_match_a_known_loop():
     assert m["worst"]["gm_db"] == pytest.approx(20 * np.log10(gm), abs=0.2)
 
 
-def test_fig13_weights_change_only_the_two_stated_bounds():
-    from hddlib.datadriven.strategies import default_weights, fig13_weights
-
-    f = np.array([10.0, 100.0, 200.0, 2000.0])
-    base = {w.label: w for w in default_weights()}
-    for stringent in (False, True):
-        w13 = {w.label: w for w in fig13_weights(stringent)}
-        assert w13.keys() == base.keys()
-        changed = {k for k in base if not np.allclose(np.abs(np.asarray(w13[k].weight_on(f))),
-                                                      np.abs(np.asarray(base[k].weight_on(f))))}
-        assert changed == ({"d: E r→e", "d: U wv→um"} if stringent else {"d: E r→e"})
-    w13 = {w.label: w for w in fig13_weights(True)}
-    bound_db = lambda w: -20 * np.log10(np.abs(w.weight_on(f)))  # noqa: E731
-    np.testing.assert_allclose(bound_db(w13["d: E r→e"]), [-65.0, -25.0, -12.96, 10.0], atol=0.01)
-    np.testing.assert_allclose(bound_db(w13["d: U wv→um"]), [30.0, 30.0, 30.0, 46.0], atol=1e-9)
-
-
 def test_km_pointwise_floor_agrees_with_the_design_and_with_k_zero(simo):
     """mu(f) <= the design's own worst dual-stage ratio at f (its K_m value is a candidate); where
     K_m = 0 meets every other bound the floor of the target is -inf; bad input raises."""
@@ -231,22 +214,22 @@ def test_km_pointwise_floor_agrees_with_the_design_and_with_k_zero(simo):
 def test_chapter_caches_ignore_how_arguments_are_spelled(monkeypatch):
     """design()/chapter_data() of the chapter are cached per process; a positional and a keyword
     spelling of the same arguments must not run the (expensive) computation twice."""
-    import hddlib.figures.bagherieh as B
+    import hddlib.experiments.bagherieh as BE
 
     calls = []
-    monkeypatch.setattr(B, "design_simo", lambda data, **kw: calls.append(kw) or ("design", kw["eta_ym"]))
-    monkeypatch.setattr(B, "chapter_data", lambda seed=B.SEED: {"data": ("data", seed)})
-    B._design.cache_clear()
+    monkeypatch.setattr(BE, "design_simo", lambda data, **kw: calls.append(kw) or ("design", kw["eta_ym"]))
+    monkeypatch.setattr(BE, "chapter_data", lambda seed=BE.SEED: SimpleNamespace(data=("data", seed)))
+    BE._design_outcome.cache_clear()
     try:
-        a = B.design("SIMO2")
-        b = B.design("SIMO2", "I", seed=B.SEED)
-        c = B.design("SIMO2", condition="I", weight_set="default")
+        a = BE.design("SIMO2")
+        b = BE.design("SIMO2", "I", seed=BE.SEED)
+        c = BE.design("SIMO2", condition="I", weight_set="default")
         assert a is b is c and len(calls) == 1
-        assert B.design("SIMO2", "II") is not a and len(calls) == 2
+        assert BE.design("SIMO2", "II") is not a and len(calls) == 2
         with pytest.raises(ValueError, match="weight_set"):
-            B.design("SIMO2", weight_set="tight")
+            BE.design("SIMO2", weight_set="tight")
     finally:
-        B._design.cache_clear()
+        BE._design_outcome.cache_clear()
 
 
 def test_kv_keeps_a_real_integrator_and_stable_poles(simo):
@@ -362,19 +345,23 @@ def test_design_error_survives_pickling():
 
 
 def test_precompute_designs_checks_keys_and_fills_the_cache(monkeypatch):
-    import hddlib.figures.bagherieh as B
+    import hddlib.experiments.bagherieh as BE
 
     with pytest.raises(ValueError, match="unknown scenario"):
-        B.precompute_designs([("SIMO9", "I", "default")])
+        BE.precompute_designs([("SIMO9", "I", "default")])
     with pytest.raises(ValueError, match="condition"):
-        B.precompute_designs([("SIMO1", "III", "default")])
+        BE.precompute_designs([("SIMO1", "III", "default")])
     with pytest.raises(ValueError, match="weight_set"):
-        B.precompute_designs([("SIMO1", "I", "tight")])
+        BE.precompute_designs([("SIMO1", "I", "tight")])
     with pytest.raises(ValueError, match="workers"):
-        B.precompute_designs([("SIMO1", "I", "default")], workers=0)
-    monkeypatch.setattr(B, "_design", lambda *key: ("design", key))
-    monkeypatch.setattr(B, "_GIVEN", {})
-    out = B.precompute_designs([("SIMO2", "II", "default"), ("SIMO2", "II", "default")], workers=1)
+        BE.precompute_designs([("SIMO1", "I", "default")], workers=0)
+
+    def fake(*key):
+        return BE.DesignOutcome(*key, True, ("design", key), "feasible", None, None, None, None)
+
+    monkeypatch.setattr(BE, "_design_outcome", fake)
+    monkeypatch.setattr(BE, "_GIVEN", {})
+    out = BE.precompute_designs([("SIMO2", "II", "default"), ("SIMO2", "II", "default")], workers=1)
     assert list(out) == [("SIMO2", "II", "default")]
-    assert B.design("SIMO2", "II") == ("design", ("SIMO2", "II", "default", B.SEED))
-    assert B.precompute_designs([("SIMO2", "II", "default")], workers=2) == {}  # already known: skipped
+    assert BE.design("SIMO2", "II") == ("design", ("SIMO2", "II", "default", BE.SEED))
+    assert BE.precompute_designs([("SIMO2", "II", "default")], workers=2) == {}  # already known: skipped

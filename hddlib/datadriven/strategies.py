@@ -41,7 +41,6 @@ __all__ = [
     "DualStageData",
     "DecouplingController",
     "default_weights",
-    "fig13_weights",
     "km_pointwise_floor",
     "initial_vcm_controller",
     "simo_problem",
@@ -202,21 +201,11 @@ def _weight_const(db_level: float):
     return lambda f: np.full(np.shape(f), w)
 
 
-def _weight_shaped(lo_db: float, hi_db: float, f1: float, f2: float):
-    """``1/|W|`` equal to ``lo_db`` below ``f1``, ``hi_db`` above ``f2``, log-linear between."""
-    def fn(f):
-        f = np.asarray(f, float)
-        x = np.clip((np.log10(np.maximum(f, 1e-9)) - np.log10(f1)) / (np.log10(f2) - np.log10(f1)), 0, 1)
-        return 10 ** (-(lo_db + (hi_db - lo_db) * x) / 20)
-    return fn
-
-
 def default_weights() -> list[HinfSpec]:
     """The H-infinity constraints of Eqs. 45, 46, 48, 49 with this book's weights.
 
     Constant weights like the paper's Eqs. 83-85 (their values, like ours, depend on the units);
     levels are given as bounds ``1/|W|`` in dB in our units (nm, VCM_UNIT, nm of MA stroke).
-    The Fig. 13 experiment uses :func:`fig13_weights`.
     """
     c = _weight_const
     W = [
@@ -242,45 +231,6 @@ def default_weights() -> list[HinfSpec]:
         HinfSpec("dual", "U_w1_u1", c(12.0), "d: U wm→um"),
     ]
     return W
-
-
-#: Fig. 13 experiment: the dual-stage sensitivity bound is ``MA_DUTY_DB_AT_10HZ`` at 10 Hz, rising at
-#: 40 dB/decade up to the 10 dB of :func:`default_weights`. From about 100 to 400 Hz this is 3-5 dB
-#: below what the sequential design's VCM loop reaches alone, so the MA has work there.
-MA_DUTY_DB_AT_10HZ: float = -65.0
-#: Fig. 13 experiment: the stringent ``U_{wv->um}`` bound, ``(level dB below f1, f1 Hz, f2 Hz)``;
-#: log-linear from the level at ``f1`` back to the 46 dB of :func:`default_weights` at ``f2``.
-STRINGENT_WV_UM: tuple = (30.0, 300.0, 1000.0)
-
-
-def _sd_duty(db_at_10hz: float):
-    def fn(f):
-        f = np.maximum(np.asarray(f, float), 1e-9)
-        return 10 ** (-np.minimum(10.0, db_at_10hz + 40.0 * np.log10(f / 10.0)) / 20)
-    return fn
-
-
-def fig13_weights(stringent: bool = True) -> list[HinfSpec]:
-    """The weights of this book's Fig. 13 experiment: :func:`default_weights` with two changes.
-
-    1. ``d: E r→e`` becomes ``|S_d| <= min(10 dB, MA_DUTY_DB_AT_10HZ + 40 log10(f/10 Hz))``: a
-       dual-stage loop that must reject run-out better than the VCM loop alone (100-400 Hz). With
-       the default set ``K_m = 0`` meets every dual-stage bound (the dual-stage loop is then the
-       single-stage loop), so no tightening of a bound on ``K_m`` alone could make the sequential
-       step infeasible; this requirement removes that escape.
-    2. ``stringent=True``: ``d: U wv→um`` is lowered from 46 dB to ``STRINGENT_WV_UM`` (30 dB below
-       300 Hz, back to 46 dB at 1 kHz), where ``U_{wv->um} ~ G_v S_v (1 - S_m)/G_m`` is fixed by
-       ``K_v`` once the MA must act (see :func:`km_pointwise_floor`).
-    """
-    out = []
-    for w in default_weights():
-        if w.label == "d: E r→e":
-            w = HinfSpec("dual", "S", _sd_duty(MA_DUTY_DB_AT_10HZ), "d: E r→e")
-        elif w.label == "d: U wv→um" and stringent:
-            lo, f1, f2 = STRINGENT_WV_UM
-            w = HinfSpec("dual", "U_w0_u1", _weight_shaped(lo, 46.0, f1, f2), "d: U wv→um")
-        out.append(w)
-    return out
 
 
 def initial_vcm_controller(freq_hz, Gv, Ts: float, fc_hz: float = 800.0) -> control.TransferFunction:

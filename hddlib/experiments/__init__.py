@@ -7,6 +7,10 @@ process and per argument set (``functools.lru_cache``; a call that raises is not
 chapter, its figures and the tests share one computation. The drawing is in
 ``hddlib.figures``, whose functions take these results and import no solver.
 
+* :mod:`hddlib.experiments.bagherieh`: Bagherieh & Horowitz (2018), data-driven mixed H2/H-infinity
+  design of a dual-stage drive (the rig data, the Table I designs under conditions I and II, the
+  true-model checks and margins, the Fig. 12 reduction, the Fig. 13 experiment and the stopping
+  rule's knife edges);
 * :mod:`hddlib.experiments.capstone`: the capstone, from a production lot's FRFs to a shipped
   controller (design lot, Kinney weights, the two designs, the add-on and Theorem 3, the chapter's
   lots and their statistics, Section 7's tightened design and its check);
