@@ -365,3 +365,25 @@ def test_precompute_designs_checks_keys_and_fills_the_cache(monkeypatch):
     assert list(out) == [("SIMO2", "II", "default")]
     assert BE.design("SIMO2", "II") == ("design", ("SIMO2", "II", "default", BE.SEED))
     assert BE.precompute_designs([("SIMO2", "II", "default")], workers=2) == {}  # already known: skipped
+
+
+@pytest.mark.slow
+def test_speedup_subsample_of_the_chapter_passes_the_nyquist_test_on_its_lines():
+    """reproduce bagherieh's LMI comparison runs the design's first iteration on its subsample of the
+    chapter's data: the initial controller must pass the Nyquist test on the subsample's lines. With
+    every 7th line (the old default) it did not: the winding number is not determined between 10
+    and 680 Hz, and `reproduce bagherieh` failed at its last metric."""
+    import inspect
+
+    from hddlib.datadriven.benchmark import speedup_vs_lmi, subsample
+    from hddlib.datadriven.iterations import _check_initial
+    from hddlib.datadriven.strategies import simo_problem
+    from hddlib.experiments.bagherieh import chapter_data
+
+    data = chapter_data().data
+    sig = inspect.signature(speedup_vs_lmi).parameters
+    prob, _ = simo_problem(subsample(data, sig["n_plants"].default, sig["step"].default), n=25, n_iter=2)
+    _check_initial(prob)
+    old, _ = simo_problem(subsample(data, 2, 7), n=25, n_iter=2)
+    with pytest.raises(ValueError, match="winding number not determined"):
+        _check_initial(old)

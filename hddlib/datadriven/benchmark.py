@@ -150,17 +150,22 @@ def compare_stage2(data, n: int = 25) -> dict:
                     "iterations": rec.info.iterations, "n_cones": rec.info.n_cones, "nnz": rec.info.nnz,
                     "note": rec.info.note, "status": rec.info.status, "wall_two_iterations": time.perf_counter() - t0}
     ours = out["active_set"]
+    if "seconds" not in ours:  # nothing to time: say why instead of failing on a missing key
+        raise DesignError("compare_stage2: the stage-2 solve of the designs failed on these data, so there is "
+                          "no time to compare; use more lines (a smaller step of subsample)", ours["status"], 2, 2)
     lmi = _lmi_solve(prob, loops, J1, r1.rho)
     lmi_total = lmi["build_seconds"] + lmi["compile_plus_solve_seconds"]
     return {"ours": ours, "ours_all_cones": out["all_cones"], "lmi": lmi, "speedup": lmi_total / ours["seconds"],
             "lmi_total": lmi_total}
 
 
-def speedup_vs_lmi(data, n_plants: int = 2, step: int = 7) -> dict:
+def speedup_vs_lmi(data, n_plants: int = 2, step: int = 4) -> dict:
     """:func:`compare_stage2` on a subsample small enough for the LMI transcription (reproduce()).
 
-    ``step = 7`` keeps 29 of the chapter's 200 design lines: an order-25 design needs at least 26
-    (every 8th line, 25 of them, is refused by the design's entry check)."""
+    ``step = 4`` keeps 50 of the chapter's 200 design lines (about 39 Hz apart): the initial
+    controller and the stage-1 loop must pass the Nyquist test on the lines of the subsample (with
+    every 7th line, 10 Hz and 680 Hz are the first two and the winding number is not determined
+    between them), and an order-25 design needs at least 26 lines."""
     small = subsample(data, n_plants, step)
     r = compare_stage2(small)
     note = (f"stage-2 SIMO solve, {n_plants} plants x {small.freq_hz.size}+{small.stab_freq_hz.size} lines, "
