@@ -8,7 +8,6 @@ Fast apart from the tests marked slow (one SIMO design, about a minute on one co
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import re
 from pathlib import Path
@@ -23,9 +22,6 @@ from hddlib.experiments import bagherieh as BE
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "bagherieh.py"
 
-#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
-FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
-             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
 
 RESULTS = (BE.ChapterData, BE.NoiseModels, BE.DesignOutcome, BE.IterationHistory, BE.ScenarioLoops,
            BE.Compensators, BE.WeightBound, BE.ClosedLoopView, BE.Verification, BE.Margins, BE.ScenarioMetrics,
@@ -34,48 +30,6 @@ RESULTS = (BE.ChapterData, BE.NoiseModels, BE.DesignOutcome, BE.IterationHistory
 
 
 # ------------------------------------------------------------------------- the drawing module
-def imported_modules(source: str, package: str) -> set[str]:
-    """Absolute names of every module a source imports (at module level or inside a function),
-    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
-    ``m.name`` (the name may be a submodule)."""
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            found.add(mod)
-            found.update(f"{mod}.{a.name}" for a in node.names)
-    return found
-
-
-def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
-    return sorted(m for m in imported_modules(source, package)
-                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
-
-
-def test_figures_module_imports_no_solver_model_or_design_module():
-    src = FIGURES.read_text()
-    bad = forbidden_imports(src)
-    assert not bad, f"hddlib/figures/bagherieh.py imports {bad}: take the results of hddlib.experiments.bagherieh"
-    assert "hddlib.experiments.bagherieh" in imported_modules(src, "hddlib.figures")  # its results come from there
-
-
-def test_import_checker_detects_solver_imports():
-    src = ("import numpy as np\nimport control\nfrom ..datadriven import VCM_UNIT\nfrom .. import reduction\n"
-           "def f():\n    from ..hardware.disturbances import bagherieh_spectra\n"
-           "    import scipy.optimize as so\n"
-           "from ..experiments.bagherieh import chapter_data\nfrom . import diagrams\n")
-    assert forbidden_imports(src) == ["control", "hddlib.datadriven", "hddlib.datadriven.VCM_UNIT",
-                                      "hddlib.hardware.disturbances",
-                                      "hddlib.hardware.disturbances.bagherieh_spectra", "hddlib.reduction",
-                                      "scipy.optimize"]
-    assert forbidden_imports("from hddlib.experiments import bagherieh\nfrom .diagrams import x\n") == []
 
 
 # --------------------------------------------------------------------------------- the results

@@ -9,7 +9,6 @@ in the test (the chapter's numbers are tests/test_capstone.py's and the notebook
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import re
 import types
@@ -27,9 +26,6 @@ from hddlib.hardware.levels import TRACK_PITCH_NM
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = {name: ROOT / "hddlib" / "figures" / f"{name}.py" for name in ("capstone", "production")}
 
-#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
-FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
-             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
 #: The only parts of hddlib a drawing module of these two chapters imports.
 ALLOWED_HDDLIB = ("hddlib.experiments", "hddlib.plotting", "hddlib.reproduce", "hddlib.figures")
 
@@ -38,68 +34,17 @@ RESULTS = (cp.DesignLot, cp.Uncertainty, cp.WeightOrder, cp.WeightSweep, cp.Desi
            cp.YieldRow, cp.PairedRow, cp.SpecSensitivity, cp.TightSweep, pr.LotHistogram)
 
 
-def imported_modules(source: str, package: str) -> set[str]:
-    """Absolute names of every module a source imports (at module level or inside a function),
-    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
-    ``m.name`` (the name may be a submodule)."""
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            found.add(mod)
-            found.update(f"{mod}.{a.name}" for a in node.names)
-    return found
-
-
-def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
-    return sorted(m for m in imported_modules(source, package)
-                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
-
-
 def _under(name: str, prefixes) -> bool:
     return any(name == p or name.startswith(p + ".") for p in prefixes)
 
 
 # ------------------------------------------------------------------------------------- layers
-@pytest.mark.parametrize("name", sorted(FIGURES))
-def test_figures_modules_import_no_solver_model_or_design_module(name):
-    src = FIGURES[name].read_text()
-    bad = forbidden_imports(src)
-    assert not bad, f"hddlib/figures/{name}.py imports {bad}: take the results of hddlib.experiments instead"
-    mods = imported_modules(src, "hddlib.figures")
-    other = sorted(m for m in mods if m.startswith("hddlib") and not _under(m, ALLOWED_HDDLIB))
-    assert not other, f"hddlib/figures/{name}.py imports {other} (only {ALLOWED_HDDLIB}; duck typing for results)"
-    if name == "capstone":
-        assert "hddlib.experiments.capstone" in mods  # it obtains its results there
 
 
-def test_import_checker_detects_solver_imports():
-    src = ("import numpy as np\nfrom ..hardware.levels import TRACK_PITCH_NM\nfrom .. import youla\n"
-           "def f():\n    import control\n    from hddlib.datadriven.strategies import design_simo\n"
-           "from ..experiments.capstone import spec_curve\n")
-    assert forbidden_imports(src) == ["control", "hddlib.datadriven.strategies",
-                                      "hddlib.datadriven.strategies.design_simo", "hddlib.hardware.levels",
-                                      "hddlib.hardware.levels.TRACK_PITCH_NM", "hddlib.youla"]
-    assert "hddlib.experiments.capstone.spec_curve" in imported_modules(src, "hddlib.figures")
-    assert forbidden_imports("from ..experiments import capstone as cp\nimport matplotlib.pyplot as plt\n") == []
-
-
-def test_production_draws_nothing_and_experiments_draw_nothing():
-    """The yield engine (core) and the chapter's computations import no plotting module: the
-    histogram of ``python -m hddlib yield`` is hddlib.figures.production's."""
-    for path, package in ((ROOT / "hddlib" / "production.py", "hddlib"),
-                          (ROOT / "hddlib" / "experiments" / "capstone.py", "hddlib.experiments")):
-        mods = imported_modules(path.read_text(), package)
-        assert not [m for m in mods if _under(m, ("matplotlib", "hddlib.plotting"))], path
-        assert not [m for m in mods if _under(m, ("hddlib.figures",))] or path.name == "production.py", path
-    assert not hasattr(pr.YieldResult, "fig_histogram")
+def test_the_engine_computes_the_histogram_and_does_not_draw_it():
+    """The yield engine's histogram is data (``LotHistogram``); hddlib.figures.production draws it
+    (the imports themselves are checked by tests/test_layering.py)."""
+    assert not hasattr(pr.YieldResult, "fig_histogram") and hasattr(pr.YieldResult, "histogram")
 
 
 def test_the_chapter_lives_in_experiments_and_its_code_keys_the_controller_cache():

@@ -8,7 +8,6 @@ whole-circle Theorem 3 check (tests/test_youla_theorem3_exact.py, slow).
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import re
 from pathlib import Path
@@ -22,57 +21,11 @@ from hddlib.experiments import chen as CE
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "chen.py"
 
-#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
-FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
-             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
 
 RESULTS = (CE.Chapter, CE.ModelChecks, CE.PlantResponses, CE.DecoupledSensitivity, CE.BandCurves, CE.BandDesign,
            CE.AudioPesCurves, CE.AudioSimulation, CE.AudioPes, CE.PeakFilterDesign, CE.PeakCurves, CE.BandStats,
            CE.SixBandComparison, CE.RcCurves, CE.RepetitiveFactor, CE.RcPesAnalytic, CE.RroSimulation, CE.Table1,
            CE.Theorem3Curves, CE.Theorem3Check)
-
-
-def imported_modules(source: str, package: str) -> set[str]:
-    """Absolute names of every module a source imports (at module level or inside a function),
-    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
-    ``m.name`` (the name may be a submodule)."""
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            found.add(mod)
-            found.update(f"{mod}.{a.name}" for a in node.names)
-    return found
-
-
-def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
-    return sorted(m for m in imported_modules(source, package)
-                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
-
-
-def test_figures_module_imports_no_solver_model_or_design_module():
-    src = FIGURES.read_text()
-    bad = forbidden_imports(src)
-    assert not bad, f"hddlib/figures/chen.py imports {bad}: take the results of hddlib.experiments.chen instead"
-    mods = imported_modules(src, "hddlib.figures")
-    assert "hddlib.experiments.chen" in mods  # it obtains its results there
-
-
-def test_import_checker_detects_forbidden_imports():
-    src = ("import numpy as np\nimport control\nfrom .. import youla as yk\n"
-           "from ..hardware import servo\nfrom ..reduction import ssbal\n"
-           "def f():\n    from scipy.optimize import brentq\n    from hddlib.lti import peak_gain\n"
-           "from ..experiments.chen import chapter\nfrom ..frequency import db\nfrom .diagrams import Diagram\n")
-    assert forbidden_imports(src) == ["control", "hddlib.hardware", "hddlib.hardware.servo", "hddlib.lti",
-                                      "hddlib.lti.peak_gain", "hddlib.reduction", "hddlib.reduction.ssbal",
-                                      "hddlib.youla", "scipy.optimize", "scipy.optimize.brentq"]
 
 
 def _attribute_names(doc: str) -> set[str]:

@@ -24,56 +24,13 @@ from hddlib.hardware.servo import ServoResult
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "hardware.py"
 
-#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
-FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
-             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
 
 RESULTS = (HX.Actuators, HX.ChenFig05, HX.Population, HX.DisturbanceSpectra, HX.FRFErrors, HX.RigMeasurement,
            HX.FRFComparison, HX.Baseline, HX.BaselineLoop, HX.CaseCheck, HX.BaselineCases, HX.PESRecord,
            HX.PESSpectra, HX.SimSpeed)
 
 
-def imported_modules(source: str, package: str) -> set[str]:
-    """Absolute names of every module a source imports (at module level or inside a function),
-    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
-    ``m.name`` (the name may be a submodule)."""
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            found.add(mod)
-            found.update(f"{mod}.{a.name}" for a in node.names)
-    return found
-
-
-def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
-    return sorted(m for m in imported_modules(source, package)
-                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
-
-
 # ------------------------------------------------------------------------------------ layering
-def test_figures_module_imports_no_solver_model_or_design_module():
-    src = FIGURES.read_text()
-    bad = forbidden_imports(src)
-    assert not bad, f"hddlib/figures/hardware.py imports {bad}: take the results of hddlib.experiments.hardware"
-    assert "hddlib.experiments.hardware" in imported_modules(src, "hddlib.figures")  # its results come from there
-
-
-def test_import_checker_detects_forbidden_imports():
-    src = ("import numpy as np\nfrom .. import hardware as hw\nfrom ..hardware.servo import ServoLoop\n"
-           "def f():\n    import control\n    from hddlib.lti import margins\n"
-           "def g():\n    from .. import lti\n"
-           "from ..experiments.hardware import baseline\nfrom ..frequency import db\n")
-    assert forbidden_imports(src) == ["control", "hddlib.hardware", "hddlib.hardware.servo",
-                                      "hddlib.hardware.servo.ServoLoop", "hddlib.lti", "hddlib.lti.margins"]
-    assert forbidden_imports("from ..experiments.hardware import SEED\nimport matplotlib.pyplot as plt\n") == []
 
 
 def test_figures_module_computes_nothing():

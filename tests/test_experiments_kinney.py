@@ -7,7 +7,6 @@ Fast: no test here runs a design (the chapter's numbers are tests/test_overbound
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import re
 import types
@@ -22,53 +21,9 @@ from hddlib.experiments import kinney as KE
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "kinney.py"
 
-#: Modules a drawing module must not import: solvers, and hddlib's model, design and solver layers.
-FORBIDDEN = ("cvxpy", "clarabel", "scipy.optimize", "control", "hddlib.overbound", "hddlib.datadriven",
-             "hddlib.hardware", "hddlib.lti", "hddlib.youla", "hddlib.reduction", "hddlib._solvers")
 
 RESULTS = (KE.MeasuredPopulation, KE.ChapterData, KE.LpSdpComparison, KE.RobustController,
            KE.ControlRelevantComparison, KE.ExactChecks, SingleStageVerification)
-
-
-def imported_modules(source: str, package: str) -> set[str]:
-    """Absolute names of every module a source imports (at module level or inside a function),
-    relative imports resolved against ``package``; ``from m import name`` counts ``m`` and
-    ``m.name`` (the name may be a submodule)."""
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            found.add(mod)
-            found.update(f"{mod}.{a.name}" for a in node.names)
-    return found
-
-
-def forbidden_imports(source: str, package: str = "hddlib.figures") -> list[str]:
-    return sorted(m for m in imported_modules(source, package)
-                  if any(m == f or m.startswith(f + ".") for f in FORBIDDEN))
-
-
-def test_figures_module_imports_no_solver_model_or_design_module():
-    bad = forbidden_imports(FIGURES.read_text())
-    assert not bad, f"hddlib/figures/kinney.py imports {bad}: take the results of hddlib.experiments.kinney instead"
-    mods = imported_modules(FIGURES.read_text(), "hddlib.figures")
-    assert "hddlib.experiments.kinney" in mods  # it obtains its results there
-
-
-def test_import_checker_detects_solver_imports():
-    src = ("import numpy as np\nfrom ..overbound import overbound\nfrom .. import lti\n"
-           "def f():\n    import cvxpy as cp\n    from hddlib.datadriven.strategies import design_simo\n"
-           "from ..experiments.kinney import chapter_data\n")
-    assert forbidden_imports(src) == ["cvxpy", "hddlib.datadriven.strategies",
-                                      "hddlib.datadriven.strategies.design_simo", "hddlib.lti",
-                                      "hddlib.overbound", "hddlib.overbound.overbound"]
 
 
 def _attribute_names(doc: str) -> set[str]:

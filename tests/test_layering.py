@@ -5,8 +5,7 @@
   (``FORBIDDEN_IN_FIGURES``); they take the results of ``hddlib.experiments``.
 * ``hddlib/experiments/*.py`` import no figure module.
 * The core (every other module but the command line: ``__main__``, ``reproduce``, ``yield_cli``;
-  and ``plotting``, ``widgets``)
-  imports neither experiments nor figures.
+  and ``plotting``, ``widgets``) imports neither experiments nor figures, nor matplotlib.
 * The hardware layer (models, rig, disturbances, servo loop) imports no algorithm of the papers.
 
 Imports are read from the source (module level and inside functions), so a lazy import counts.
@@ -94,14 +93,25 @@ def test_experiments_import_no_figures(path: Path):
 
 @pytest.mark.parametrize("path", CORE, ids=rel)
 def test_core_imports_no_experiments_or_figures(path: Path):
-    bad = matching(imports_of(path), ("hddlib.experiments", "hddlib.figures", "hddlib.reproduce"))
-    assert not bad, f"{rel(path)} imports {bad}: the core sits below the chapters"
+    bad = matching(imports_of(path), ("hddlib.experiments", "hddlib.figures", "hddlib.reproduce", "matplotlib"))
+    assert not bad, f"{rel(path)} imports {bad}: the core sits below the chapters and draws nothing"
 
 
 @pytest.mark.parametrize("path", HARDWARE, ids=rel)
 def test_hardware_layer_needs_no_algorithm(path: Path):
     bad = matching(imports_of(path), ALGORITHMS)
     assert not bad, f"{rel(path)} imports {bad}: the simulated drive must not depend on the papers' algorithms"
+
+
+CHAPTERS = sorted(p.stem for p in EXPERIMENTS if p.stem != "__init__")
+
+
+@pytest.mark.parametrize("chapter", CHAPTERS)
+def test_each_chapter_draws_from_its_experiments(chapter: str):
+    """A chapter with an experiments module has a figures module that takes its results from it."""
+    path = PKG / "figures" / f"{chapter}.py"
+    assert path.is_file(), f"hddlib/experiments/{chapter}.py has no drawing module hddlib/figures/{chapter}.py"
+    assert f"hddlib.experiments.{chapter}" in imports_of(path)
 
 
 def test_the_layers_are_not_empty():
