@@ -1,9 +1,13 @@
-"""The book's figures, one module per book part, each with ``reproduce(out_dir) ->
+"""The book's figures: drawing only, one module per book part, each with ``reproduce(out_dir) ->
 hddlib.reproduce.PartResult``.
 
-:mod:`hddlib.figures.kinney` and :mod:`hddlib.figures.capstone` only draw: their functions take
-the frozen results of :mod:`hddlib.experiments.kinney` and :mod:`hddlib.experiments.capstone`,
-importing no solver; :mod:`hddlib.figures.production` draws a production lot's histograms
-(:meth:`hddlib.production.YieldResult.histogram`) for ``python -m hddlib yield``. The other
-modules keep one function per paper figure that computes what it draws and returns the figure
-and the data it plots."""
+Every module here draws results that :mod:`hddlib.experiments` computes and imports no solver,
+model or design module (``tests/test_layering.py`` checks it): :mod:`hddlib.figures.hardware`,
+:mod:`hddlib.figures.kinney`, :mod:`hddlib.figures.bagherieh`, :mod:`hddlib.figures.chen` and
+:mod:`hddlib.figures.capstone` take the frozen results of the experiments module of the same
+name (each function takes a result, accepts ``ax``/``axes`` and returns the figure);
+:mod:`hddlib.figures.production` draws a production lot's histograms
+(:meth:`hddlib.production.YieldResult.histogram`) for ``python -m hddlib yield``;
+:mod:`hddlib.figures.diagrams` draws the papers' block diagrams in code. A part's ``reproduce``
+calls its experiments, then draws and saves.
+"""

@@ -3,7 +3,8 @@
 Small drawing primitives (:class:`Diagram`: blocks, summing junctions, wires with arrow heads) and
 the block diagrams of the papers that are not data plots: Fig. 1 of Kinney et al.; Figs. 1, 2, 3
 and 15 of Bagherieh & Horowitz. (The Chen & Tomizuka diagrams live in :mod:`hddlib.figures.chen`
-and use the same primitives.) Each figure function returns ``(fig, {})`` like the data figures.
+and use the same primitives.) Each diagram function returns ``(fig, data)``: the figure and the geometry it drew (empty
+for most).
 """
 
 from __future__ import annotations
