@@ -16,10 +16,12 @@ import control
 import numpy as np
 
 from . import lti as _lti
-from .validation import check_complex_array, check_frf, check_grid, check_int, check_real, check_Ts
+from .config import with_blas_threads
+from .validation import check_complex_array, check_frf, check_grid, check_int, check_real, check_Ts, describe
 
 __all__ = [
     "FRFData",
+    "as_frf_data",
     "linear_grid",
     "log_grid",
     "evaluate",
@@ -88,6 +90,7 @@ def log_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
 POLE_RTOL: float = _lti.POLE_RTOL
 
 
+@with_blas_threads
 def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  pts: np.ndarray, chunk: int = 4096, pole_hits: bool = False):
     """``C (p I - A)^-1 B + D`` at every point ``p`` (shape ``(n_out, n_in, n_points)``): the
@@ -109,6 +112,7 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     return out, hit
 
 
+@with_blas_threads  # as lti.freqresp: the same bits whatever the machine's BLAS thread setting
 def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     """Frequency response of a python-control LTI system on a grid in Hz.
 
@@ -172,7 +176,7 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 
-def check_population(freq_hz: Any, frf: Any, Ts: float | None = None, name: str = "frf", *,
+def check_population(freq_hz: Any, frf: Any = None, Ts: float | None = None, name: str = "frf", *,
                      miso: bool = False, nonzero: bool = True,
                      sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """A population of measured FRFs on one grid: the one population check of ``hddlib``.
@@ -186,8 +190,10 @@ def check_population(freq_hz: Any, frf: Any, Ts: float | None = None, name: str 
 
     Parameters
     ----------
-    freq_hz : array_like
+    freq_hz : array_like, FRFData or control.FrequencyResponseData
         The grid in Hz (:func:`hddlib.validation.check_grid`; below Nyquist when ``Ts`` is given).
+        An :class:`FRFData`, a SISO ``control.FrequencyResponseData`` or a list of them (one per
+        unit, :func:`as_frf_data`) is accepted here instead, with ``frf`` and ``Ts`` left out.
     frf : array_like
         Complex values, last axis ``len(freq_hz)``: ``(n_freq,)`` is one unit; ``(n_units,
         n_freq)``; with ``miso`` also ``(n_units, n_in, n_freq)``.
@@ -227,6 +233,7 @@ def check_population(freq_hz: Any, frf: Any, Ts: float | None = None, name: str 
     >>> check_population([10.0, 20.0], [[1j, 2j]], miso=True)[1].shape
     (1, 1, 2)
     """
+    freq_hz, frf, Ts = _frf_args(freq_hz, frf, Ts, name="freq_hz", response_name=name)
     return check_frf(freq_hz, frf, Ts, name, layout="miso" if miso else "population", nonzero=nonzero,
                      sorted_grid=sorted_grid)
 
@@ -308,6 +315,186 @@ class FRFData:
         return control.FrequencyResponseData(r, 2 * np.pi * self.freq_hz, **kw)
 
 
+def _is_sampled(dt: Any) -> bool:
+    """``True`` for a python-control ``dt`` that states a sampling time (a number ``> 0``)."""
+    return not isinstance(dt, (bool, np.bool_)) and dt is not None and float(dt) > 0
+
+
+def _is_frf_input(x: Any) -> bool:
+    """``True`` for what :func:`as_frf_data` takes in place of a grid: an :class:`FRFData`, a
+    ``control.FrequencyResponseData`` or a non-empty list or tuple of them (and nothing else)."""
+    if isinstance(x, (FRFData, control.FrequencyResponseData)):
+        return True
+    return (isinstance(x, (list, tuple)) and len(x) > 0
+            and all(isinstance(d, control.FrequencyResponseData) for d in x))
+
+
+def _from_frds(data: Any, Ts: Any, name: str) -> FRFData:
+    """:class:`FRFData` of one SISO FRD (response ``(n_freq,)``) or a list of them on one grid
+    (``(n_units, n_freq)``): the inverse of :meth:`FRFData.to_frd`, with the arithmetic of
+    :func:`hddlib.io.from_frd` (``freq_hz = omega / (2 pi)``, lines sorted by frequency)."""
+    many = isinstance(data, (list, tuple))
+    items = list(data) if many else [data]
+    label = (lambda j: f"{name}[{j}]") if many else (lambda j: name)
+    R, names, w0, dts, unsampled = [], [], None, [], []
+    for j, d in enumerate(items):
+        if not isinstance(d, control.FrequencyResponseData):
+            raise TypeError(f"{label(j)} must be control.FrequencyResponseData, got {describe(d)}")
+        if d.ninputs != 1 or d.noutputs != 1:
+            raise ValueError(f"{label(j)} is a {d.noutputs}x{d.ninputs} FRD; pass SISO FRDs, one per unit "
+                             "(a list of them on one grid for a population)")
+        w = np.asarray(d.omega, float)
+        if w0 is None:
+            w0 = w
+        elif w.shape != w0.shape or not np.allclose(w, w0, rtol=1e-12, atol=0):
+            raise ValueError(f"{label(j)} has another frequency grid than {label(0)}; measure every unit on one grid")
+        R.append(np.asarray(d.frdata).reshape(-1))
+        names.append(str(d.name))
+        (dts if _is_sampled(d.dt) else unsampled).append((j, d.dt))
+    if dts and unsampled:
+        raise ValueError(f"{label(dts[0][0])} is sampled (dt={dts[0][1]!r} s) but {label(unsampled[0][0])} has "
+                         f"dt={unsampled[0][1]!r}: give every FRD of one population the same sampling time")
+    if dts:
+        T0 = float(dts[0][1])
+        for j, dt in dts[1:]:
+            if not np.isclose(float(dt), T0, rtol=1e-9, atol=0):
+                raise ValueError(f"{label(0)} has dt={T0!r} s but {label(j)} dt={dt!r} s: the units of one "
+                                 "population share one sampling time")
+        if Ts is not None and not np.isclose(check_Ts(Ts), T0, rtol=1e-9, atol=0):
+            raise ValueError(f"Ts={Ts!r} s given, but {name} has dt={T0!r} s: leave Ts out (the FRD states it)")
+        Ts = T0
+    r = np.array(R) if many else R[0]
+    o = np.argsort(w0, kind="stable")  # an FRD may hold its lines in any order: keep each with its value
+    f = check_grid(w0[o] / (2 * np.pi), Ts=Ts, name=f"the lines of {name} (omega / 2 pi, Hz)")
+    meta = {"unit_names": names} if many else {"name": names[0]}
+    try:
+        return FRFData(f, np.ascontiguousarray(r[..., o]), Ts, meta=meta)  # C order: BLAS rounds by layout
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"{name}: {exc}") from None
+
+
+def as_frf_data(data: Any, response: Any = None, Ts: Any = None, *, name: str = "freq_hz",
+                response_name: str = "response", Ts_name: str = "Ts", single: bool = False,
+                require_Ts: bool = False) -> FRFData:
+    """FRF data given in any of the package's three forms, as :class:`FRFData`.
+
+    The one coercion of FRF data at the public boundaries of ``hddlib``: a function that takes
+    FRF data as ``(freq_hz, response, Ts)`` accepts an :class:`FRFData` or a python-control
+    ``FrequencyResponseData`` in the grid's position through this function.
+
+    Parameters
+    ----------
+    data : FRFData, control.FrequencyResponseData, list of them, or array_like
+        An :class:`FRFData` (returned as is); a SISO ``control.FrequencyResponseData``
+        (``omega`` in rad/s; response ``(n_freq,)``) or a list of them on one grid (a population,
+        ``(n_units, n_freq)``); or the grid in Hz of the raw form ``(freq_hz, response, Ts)``.
+    response : array_like, optional
+        Raw form only: the complex values, ``(n_freq,)`` or ``(n_units, n_freq)``. Must be
+        ``None`` when ``data`` is an FRFData or an FRD (they carry their response).
+    Ts : float, optional
+        Sampling time in s. Must be ``None`` with an FRFData (it carries its own). With an FRD it
+        is the FRD's ``dt`` when that is a number ``> 0`` (a ``Ts`` given must then agree),
+        else (``dt = 0``, python-control's default, or an unspecified ``dt``) this argument:
+        ``None`` makes continuous-time data.
+    name, response_name, Ts_name : str
+        The caller's names of the three arguments, for error messages.
+    single : bool
+        One unit wanted: a population of one unit becomes ``(n_freq,)``, more units are refused.
+    require_Ts : bool
+        Refuse data without a sampling time.
+
+    Returns
+    -------
+    FRFData
+        The data; for an FRD the lines are ``omega / (2 pi)`` sorted by frequency (a round trip
+        through :meth:`FRFData.to_frd` may move a line by one rounding of that arithmetic) and
+        ``meta`` holds the FRD's ``name`` (``meta["unit_names"]`` for a list).
+
+    Raises
+    ------
+    TypeError
+        ``response`` or ``Ts`` given beside an FRFData, ``response`` beside an FRD, a missing
+        ``response`` in the raw form, a list holding something other than FRDs, non-numeric
+        data: the message names the argument and the fix.
+    ValueError
+        A MIMO FRD, FRDs on different grids or at different sampling times, a ``Ts`` that
+        contradicts an FRD's ``dt``, a bad grid or response (every check of :class:`FRFData`),
+        several units with ``single``, no sampling time with ``require_Ts``.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> frf = as_frf_data([10.0, 20.0], [1 + 1j, 2 - 1j], 1e-3)          # the raw triple
+    >>> as_frf_data(frf) is frf
+    True
+    >>> back = as_frf_data(frf.to_frd())                                  # a python-control FRD
+    >>> back.Ts, np.allclose(back.freq_hz, frf.freq_hz), back.response.tolist()
+    (0.001, True, [(1+1j), (2-1j)])
+    >>> as_frf_data(frf, Ts=1e-3)
+    Traceback (most recent call last):
+    ...
+    TypeError: freq_hz is an FRFData, which carries its sampling time (Ts=0.001 s): leave Ts out
+    """
+    if isinstance(data, FRFData):
+        if response is not None:
+            raise TypeError(f"{name} is an FRFData, which carries its grid and response: leave {response_name} out "
+                            f"(got {describe(response)})")
+        if Ts is not None:
+            fix = (f"its sampling time (Ts={data.Ts!r} s)" if data.Ts is not None
+                   else "Ts=None; state the sampling time in the FRFData: FRFData(freq_hz, response, Ts)")
+            raise TypeError(f"{name} is an FRFData, which carries {fix}: leave {Ts_name} out")
+        frf = data
+    elif _is_frf_input(data):
+        if response is not None:
+            raise TypeError(f"{name} is a control.FrequencyResponseData, which carries its grid and response: leave "
+                            f"{response_name} out (got {describe(response)})")
+        frf = _from_frds(data, None if Ts is None else check_Ts(Ts, Ts_name), name)
+    else:
+        if isinstance(data, (list, tuple)) and any(isinstance(d, (FRFData, control.FrequencyResponseData))
+                                                   for d in data):
+            raise TypeError(f"{name} mixes FRF objects and other values; pass one FRFData, one "
+                            "control.FrequencyResponseData or a list of FRDs only")
+        if response is None:
+            raise TypeError(f"{response_name} is missing: pass {name} (the grid, Hz) with {response_name} (the "
+                            f"complex values), or an FRFData or a control.FrequencyResponseData as {name}")
+        T = None if Ts is None else check_Ts(Ts, Ts_name)
+        f = check_grid(data, Ts=T, name=name)
+        r = check_complex_array(response, response_name, ndim=(1, 2))
+        if r.shape[-1] != f.size:
+            raise ValueError(f"{response_name} must have shape (n_freq,) or (n_units, n_freq) with n_freq="
+                             f"{f.size} (the length of {name}), got {r.shape}")
+        frf = FRFData(f, r, T)
+    if single and frf.n_units > 1:
+        raise ValueError(f"{name} holds {frf.n_units} units but one is wanted here: pass one unit "
+                         "(FRFData.unit(i), or one FRD)")
+    if single and frf.response.ndim == 2:
+        frf = frf.unit(0)
+    if require_Ts and frf.Ts is None:
+        raise ValueError(f"{name} states no sampling time (Ts is None); give it one: FRFData(freq_hz, response, "
+                         f"Ts), control.FrequencyResponseData(response, omega, dt=Ts), or {Ts_name}=")
+    return frf
+
+
+def _refuse_complex_grid(freq_hz: Any, usage: str) -> None:
+    """A grid holding complex values is FRF values passed in the grid's place (the order of the
+    arguments swapped): ``TypeError`` naming the order ``usage``, never a silently wrong answer."""
+    if np.iscomplexobj(freq_hz) and np.any(np.imag(freq_hz) != 0):
+        raise TypeError(f"freq_hz must be the real frequency grid in Hz, got complex values: the order is {usage}, "
+                        "the grid first; swap the arguments")
+
+
+def _frf_args(data: Any, response: Any, Ts: Any, *, name: str, response_name: str, Ts_name: str = "Ts",
+              single: bool = False, require_Ts: bool = False) -> tuple[Any, Any, Any]:
+    """``(freq_hz, response, Ts)`` of the FRF data at a public boundary: an FRFData or
+    control.FRD(s) in the grid's position is unpacked through :func:`as_frf_data`; anything else
+    comes back unchanged, for the caller's own (raw-form) checks and messages."""
+    if not _is_frf_input(data):
+        return data, response, Ts
+    frf = as_frf_data(data, response, Ts, name=name, response_name=response_name, Ts_name=Ts_name,
+                      single=single, require_Ts=require_Ts)
+    return frf.freq_hz, frf.response, frf.Ts
+
+
 def hinf_norm_grid(H: Any) -> float:
     """Peak magnitude of a SISO response sampled on a grid (a lower bound of the H-infinity norm).
 
@@ -323,7 +510,7 @@ def hinf_norm_grid(H: Any) -> float:
     return float(np.max(np.abs(h)))
 
 
-def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
+def h2_norm_grid(H: Any, freq_hz: Any = None, Ts: float | None = None) -> float:
     """H2 norm of a discrete-time SISO response from samples on ``[0, Nyquist)``.
 
     Trapezoidal rule for ``sqrt( (1/pi) \\int_0^pi |H(e^{jw})|^2 dw )``; accurate only when the grid
@@ -331,8 +518,10 @@ def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
 
     Parameters
     ----------
-    H : (n_freq,) array_like
-        Complex (or magnitude) response on ``freq_hz``.
+    H : (n_freq,) array_like, FRFData or control.FrequencyResponseData
+        Complex (or magnitude) response on ``freq_hz``; or one unit of FRF data with its grid and
+        sampling time, an :class:`FRFData` or a SISO ``control.FrequencyResponseData``
+        (:func:`as_frf_data`), with ``freq_hz`` and ``Ts`` left out.
     freq_hz : (n_freq,) array_like
         Strictly increasing grid in Hz below ``1/(2 Ts)``, at least 2 points.
     Ts : float
@@ -341,8 +530,14 @@ def h2_norm_grid(H: Any, freq_hz: Any, Ts: float) -> float:
     Raises
     ------
     ValueError
-        Non-finite ``H``, a length different from ``freq_hz``, a bad grid or ``Ts``.
+        Non-finite ``H``, a length different from ``freq_hz``, a bad grid or ``Ts``, FRF data of
+        several units or without a sampling time.
+    TypeError
+        ``freq_hz`` or ``Ts`` given beside FRF data in ``H``.
     """
+    if _is_frf_input(H):
+        frf = as_frf_data(H, freq_hz, Ts, name="H", response_name="freq_hz", single=True, require_Ts=True)
+        H, freq_hz, Ts = frf.response, frf.freq_hz, frf.Ts
     Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts, min_size=2)
     h = check_complex_array(H, "H", shape=f.shape)

@@ -207,7 +207,7 @@ def test_baseline_controller_on_the_ieej_model():
     with pytest.raises(ValueError, match="crossover"):
         baseline_controller(p, vcm_crossover_hz=3000, pzt_crossover_hz=2500)
     with pytest.raises(ValueError, match="gain crossover"):
-        loop_margins(np.full(10, 0.1 + 0j), np.arange(1.0, 11.0))
+        loop_margins(np.arange(1.0, 11.0), np.full(10, 0.1 + 0j))
 
 
 def test_the_simulator_does_not_depend_on_the_youla_module():

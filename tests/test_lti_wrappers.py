@@ -82,7 +82,7 @@ def test_loop_margins_phase_margin_is_frf_margins():
     f = np.geomspace(1.0, 0.4999 / TS, 4000)
     z = np.exp(2j * np.pi * f * TS)
     L = 0.4 * (z - 0.9) / ((z - 1) ** 2 * (z - 0.2))  # a delay more: a phase crossover below Nyquist
-    m, fm = loop_margins(L, f), lti.frf_margins(f, L)
+    m, fm = loop_margins(f, L), lti.frf_margins(f, L)
     assert m.phase_margin_deg == fm.pm_deg
     assert m.crossings_hz == fm.gain_crossovers_hz and m.crossover_hz == max(fm.gain_crossovers_hz)
     # the upper gain margin on the lines, close to the exact one of the model

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..frequency import check_grid, check_Ts
+from ..frequency import _frf_args, _refuse_complex_grid, check_grid, check_Ts
 from ..validation import check_complex_array, check_int, check_positive, check_real
 
 __all__ = ["DataSupportWarning", "DataSupportError", "DataSupport", "check_data_support", "nyquist_lines",
@@ -168,7 +168,7 @@ def _merge(ranges):
     return out
 
 
-def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_FRACTION,
+def check_data_support(freq_hz, G=None, Ts: float | None = None, nyquist_fraction: float = NYQUIST_FRACTION,
                        max_phase_step_deg: float = MAX_PHASE_STEP_DEG,
                        max_peak_ratio_db: float = MAX_PEAK_RATIO_DB, action: str = "warn") -> DataSupport:
     """Can these FRF lines support a claim of closed-loop stability between them?
@@ -176,6 +176,10 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
     Parameters
     ----------
     freq_hz : (F,) increasing lines, Hz, below Nyquist.
+        Or the FRF data themselves, with ``G`` and ``Ts`` left out: an
+        :class:`~hddlib.frequency.FRFData` with its ``Ts``, a SISO
+        ``control.FrequencyResponseData`` or a list of them, one per plant
+        (:func:`hddlib.frequency.as_frf_data`).
     G : (F,), (l, F) or (l, n_in, F) complex FRFs of ``l`` plants.
     Ts : sampling time, s.
     nyquist_fraction : the last line must reach this fraction of ``1/(2 Ts)``.
@@ -201,10 +205,12 @@ def check_data_support(freq_hz, G, Ts: float, nyquist_fraction: float = NYQUIST_
         (NaN and infinities included).
     TypeError
         A tolerance that is not a real number; a real ``G`` (magnitudes: the phase steps the
-        check looks at would all read as zero).
+        check looks at would all read as zero); ``G`` or ``Ts`` given beside FRF data in
+        ``freq_hz``.
     """
     if action not in ("warn", "raise", "report"):
         raise ValueError(f"action must be 'warn', 'raise' or 'report', got {action!r}")
+    freq_hz, G, Ts = _frf_args(freq_hz, G, Ts, name="freq_hz", response_name="G", require_Ts=True)
     Ts = check_Ts(Ts)
     f = check_grid(freq_hz, Ts=Ts, name="freq_hz")
     nyquist_fraction = check_real(nyquist_fraction, "nyquist_fraction (of the Nyquist frequency)", lo=0.0,
@@ -429,6 +435,10 @@ def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_S
     Parameters
     ----------
     freq_hz : (F,) lines in Hz, any order (sorted here), ``F >= 2``.
+        :func:`nyquist_on_lines` also takes the loop's FRF data themselves here, with ``L``
+        left out: an :class:`~hddlib.frequency.FRFData` of one unit or a SISO
+        ``control.FrequencyResponseData`` (:func:`hddlib.frequency.as_frf_data`). Complex
+        values here (``L`` in the grid's place) raise ``TypeError``.
     L : (F,) complex loop values on them.
     ctrl_poles : poles (z-plane) of the controller, exact (eigenvalues of its realisation or roots
         of its denominator): the count outside the circle is what the winding must equal.
@@ -523,8 +533,10 @@ def _nyquist_core(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_S
     return undetermined(why, k)
 
 
-def nyquist_on_lines(freq_hz, L, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_STEP_DEG,
+def nyquist_on_lines(freq_hz, L=None, ctrl_poles=(), max_step_deg: float = NYQUIST_MAX_STEP_DEG,
                      end_deg: float = NYQUIST_END_DEG, den=None, ref=None) -> NyquistOnLines:
+    freq_hz, L, _ = _frf_args(freq_hz, L, None, name="freq_hz", response_name="L", single=True)
+    _refuse_complex_grid(freq_hz, "nyquist_on_lines(freq_hz, L, ...)")
     return _nyquist_core(freq_hz, L, ctrl_poles, max_step_deg, end_deg, den, ref)[0]
 
 

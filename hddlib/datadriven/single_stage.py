@@ -43,7 +43,16 @@ from typing import Any
 import control
 import numpy as np
 
-from ..frequency import FRFData, check_Ts, db, log_grid
+from ..frequency import (
+    FRFData,
+    _frf_args,
+    _is_frf_input,
+    _refuse_complex_grid,
+    as_frf_data,
+    check_Ts,
+    db,
+    log_grid,
+)
 from ..io import _check_frf
 from ..validation import check_int, check_positive, check_real, describe
 from ._blas import one_blas_thread
@@ -86,10 +95,17 @@ DEFAULT_BOUNDS_DB = {"S": 6.0, "T": 6.0}
 
 
 def _frf_lines(frf: Any, name: str) -> FRFData:
-    """``frf`` checked as design or verification lines: ``hddlib.io._check_frf`` (an
-    :class:`~hddlib.frequency.FRFData` with a stated ``Ts``), then its response, which may have
-    been changed in place since :class:`~hddlib.frequency.FRFData` checked it: one SISO response
-    per plant on every line, finite, no plant zero on every line."""
+    """``frf`` checked as design or verification lines: a ``control.FrequencyResponseData`` (or a
+    list of them, one per plant) made :class:`~hddlib.frequency.FRFData` by
+    :func:`~hddlib.frequency.as_frf_data`; then ``hddlib.io._check_frf`` (an FRFData with a
+    stated ``Ts``), then its response, which may have been changed in place since
+    :class:`~hddlib.frequency.FRFData` checked it: one SISO response per plant on every line,
+    finite, no plant zero on every line."""
+    if not _is_frf_input(frf):
+        raise TypeError(f"{name} must be hddlib.frequency.FRFData or control.FrequencyResponseData (a list of them, "
+                        f"one per plant), got {describe(frf)}; build one with FRFData(freq_hz, response, Ts)")
+    if not isinstance(frf, FRFData):
+        frf = as_frf_data(frf, name=name, require_Ts=True)
     frf = _check_frf(frf, name)
     r, f = np.asarray(frf.response), np.asarray(frf.freq_hz, float)
     if r.ndim not in (1, 2) or r.shape[-1] != f.size:
@@ -304,7 +320,10 @@ def initial_controller(frf: FRFData, fc_hz=None, min_pm_deg: float = 15.0, min_g
     The first candidate whose worst margins on every line of every plant are at least
     ``min_pm_deg`` and ``min_gm_db`` (:func:`margins_from_frf`) is returned as a discrete
     ``TransferFunction`` (``dt = Ts``). The data cannot prove stability (see
-    :func:`verify_single_stage`); the margins are the check a user has.
+    :func:`verify_single_stage`); the margins are the check a user has. ``frf`` is an
+    :class:`~hddlib.frequency.FRFData` with its ``Ts``, or a SISO
+    ``control.FrequencyResponseData`` (a list of them, one per plant) with a stated sampling time
+    (:func:`hddlib.frequency.as_frf_data`).
 
     Raises ``ValueError`` when no candidate meets the margins (name a lower ``fc_hz`` or pass your
     own stabilising ``K0`` to :func:`design_single_stage`).
@@ -407,8 +426,16 @@ class SingleStageDesign:
         yield self.report
 
 
-def closed_loops(K, f, G, Ts) -> dict:
-    """``S, T, KS, GS`` of the loop ``u = -K y`` on lines ``f`` for plant FRFs ``G (l, F)``."""
+def closed_loops(K, freq_hz, G=None, Ts=None) -> dict:
+    """``S, T, KS, GS`` of the loop ``u = -K y`` on the lines ``freq_hz`` (Hz) for plant FRFs
+    ``G`` ``(l, F)`` or ``(F,)`` sampled at ``Ts`` (s); each ``(l, F)``.
+
+    ``freq_hz`` may instead be the plants' FRF data, with ``G`` and ``Ts`` left out: an
+    :class:`~hddlib.frequency.FRFData` with its ``Ts``, a SISO ``control.FrequencyResponseData``
+    or a list of them (:func:`hddlib.frequency.as_frf_data`). A complex ``freq_hz`` (values in
+    the grid's place) raises ``TypeError``."""
+    f, G, Ts = _frf_args(freq_hz, G, Ts, name="freq_hz", response_name="G", require_Ts=True)
+    _refuse_complex_grid(f, "closed_loops(K, freq_hz, G, Ts)")
     k = _k_values(K, f, Ts)[None]
     G = np.atleast_2d(G)
     S = 1 / (1 + G * k)
@@ -422,7 +449,8 @@ def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=No
     """The convex iteration of :func:`design_single_stage`, not yet run: ``(problem, param, K0)``.
 
     Exposed so that the problem can be inspected or run with :func:`run_mixed` directly; see
-    :func:`design_single_stage` for the arguments.
+    :func:`design_single_stage` for the arguments (``frf`` and ``stab_frf`` an
+    :class:`~hddlib.frequency.FRFData` or a ``control.FrequencyResponseData``, as there).
     """
     frf = _frf_lines(frf, "frf")
     Ts = check_Ts(frf.Ts)
@@ -512,9 +540,11 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
 
     Parameters
     ----------
-    frf : FRFData
+    frf : FRFData or control.FrequencyResponseData
         FRFs of ``l >= 1`` plants on one grid (``response (l, F)``, output per input unit, e.g.
-        nm/V), with ``Ts``. Every line carries the H-infinity bounds and the H2 quadrature.
+        nm/V), with ``Ts``. Every line carries the H-infinity bounds and the H2 quadrature. A
+        SISO ``control.FrequencyResponseData`` (or a list of them, one per plant) with a stated
+        sampling time is accepted too (:func:`hddlib.frequency.as_frf_data`).
     order : int
         Controller order ``n`` (>= 2): ``K = q_x/((1 - z^-1) q_y)`` with ``deg q = n - 1`` (Eqs. 21-22).
         Its ``2 n`` coefficients must not exceed the ``2 F l`` real equations of ``F`` lines
@@ -539,7 +569,7 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
         must be 0 for every plant (``_nyquist_winding``; it assumes the plant has no pole
         outside the unit circle, which FRF data cannot show, and counts poles at ``z = 1`` as
         integrators).
-    stab_frf : FRFData, optional
+    stab_frf : FRFData or control.FrequencyResponseData, optional
         Extra lines of the same plants that carry only the H-infinity and stability conditions
         (e.g. lines close to Nyquist), :func:`hddlib.datadriven.grids.append_stability_lines`.
     n_iter, alpha, condition, tol
@@ -603,7 +633,8 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
     if bounds_db is not None and not isinstance(bounds_db, dict):
         raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0, 'T': 6.0}} (dB), got {describe(bounds_db)}")
     if stab_frf is not None:
-        _check_stab_frf(frf, _frf_lines(stab_frf, "stab_frf"))
+        stab_frf = _frf_lines(stab_frf, "stab_frf")
+        _check_stab_frf(frf, stab_frf)
     _check_order(order, frf.freq_hz.size + (0 if stab_frf is None else stab_frf.freq_hz.size),
                  np.atleast_2d(frf.response).shape[0])
     # the check sees every line the design sees
@@ -802,9 +833,11 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     ----------
     controller : discrete python-control SISO system
         The controller ``K`` (``dt = Ts``), in the loop ``u = -K y``.
-    plants_or_frf : sequence of discrete SISO models, or FRFData
+    plants_or_frf : sequence of discrete SISO models, FRFData, or control.FrequencyResponseData
         True plant models (``dt = Ts``): the checks are exact; or measured lines
-        (:class:`~hddlib.frequency.FRFData`): the checks hold on the lines only.
+        (:class:`~hddlib.frequency.FRFData`, or a SISO ``control.FrequencyResponseData`` or a
+        list of them, one per plant, with a stated sampling time,
+        :func:`hddlib.frequency.as_frf_data`): the checks hold on the lines only.
     bounds_db : dict, optional
         The bounds of :func:`design_single_stage` to re-check (keys ``"S"``, ``"T"``, ``"KS"``,
         ``"GS"``); default none.
@@ -842,7 +875,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     if bounds_db is not None and not isinstance(bounds_db, dict):
         raise TypeError(f"bounds_db must be a dict such as {{'S': 6.0}} (dB), got {describe(bounds_db)}")
     out: dict = {}
-    if isinstance(plants_or_frf, FRFData):
+    if _is_frf_input(plants_or_frf):
         frf = _frf_lines(plants_or_frf, "plants_or_frf")
         Ts = frf.Ts
         _check_controller(controller, Ts)
@@ -859,9 +892,10 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
             raise ValueError("plants_or_frf is empty")
         Ts = None
         for j, p in enumerate(plants):
-            if not isinstance(p, control.LTI) or not control.isdtime(p, strict=True):
+            if (not isinstance(p, control.LTI) or isinstance(p, control.FrequencyResponseData)
+                    or not control.isdtime(p, strict=True)):
                 raise TypeError(f"plants_or_frf[{j}] must be a discrete python-control model (discretise it, "
-                                "e.g. hddlib.hardware.models.c2d_zoh) or pass FRFData")
+                                "e.g. hddlib.hardware.models.c2d_zoh) or pass FRFData (or FRDs only)")
             Ts = float(p.dt) if Ts is None else Ts
             if not np.isclose(float(p.dt), Ts, rtol=1e-9, atol=0):
                 raise ValueError(f"plants_or_frf[{j}].dt = {p.dt!r} differs from the first plant's {Ts!r}")

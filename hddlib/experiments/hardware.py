@@ -969,7 +969,7 @@ def _baseline_cases(n_grid: int) -> BaselineCases:
     for k in IEEJ_CASES:
         p = ieej_dual_stage(k)
         r = c.responses(p, f)
-        rows[k] = CaseCheck(IEEJ_CASES[k][0], loop_margins(r["L"], f), float(np.max(db(r["S"]))),
+        rows[k] = CaseCheck(IEEJ_CASES[k][0], loop_margins(f, r["L"]), float(np.max(db(r["S"]))),
                             float(np.max(db(r["T"]))), c.loop(p).max_pole_modulus)
     return BaselineCases(f, n_grid, rows,
                          min(v.margins.gain_margin_db for v in rows.values()),

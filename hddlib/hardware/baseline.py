@@ -44,7 +44,8 @@ from typing import Any
 import control
 import numpy as np
 
-from ..frequency import db, evaluate
+from ..frequency import _frf_args, _refuse_complex_grid, db, evaluate
+from ..validation import check_complex_array, check_grid
 from .models import DualStagePlant, ieej_dual_stage
 from .servo import ServoLoop, ServoResult, frequency_response
 
@@ -83,9 +84,16 @@ class Margins:
                 f"GM {self.gain_margin_db:.3g} dB, peak |S| {self.peak_sensitivity_db:.3g} dB")
 
 
-def loop_margins(L: Any, freq_hz: Any) -> Margins:
-    """:class:`Margins` of the open-loop response ``L`` sampled on ``freq_hz`` (dense, increasing):
-    verdicts **on the sampled lines**.
+def loop_margins(freq_hz: Any, L: Any = None) -> Margins:
+    """:class:`Margins` of the open-loop response ``L`` sampled on ``freq_hz`` (Hz, dense, strictly
+    increasing): verdicts **on the sampled lines**.
+
+    The grid comes first, then the values, as in
+    :func:`hddlib.datadriven.strategies.margins_from_frf`; ``freq_hz`` may instead be the loop's
+    FRF data, with ``L`` left out: an :class:`~hddlib.frequency.FRFData` of one unit or a SISO
+    ``control.FrequencyResponseData`` (:func:`hddlib.frequency.as_frf_data`). A complex
+    ``freq_hz`` (the values first, the order of earlier versions) is refused with a
+    ``TypeError``.
 
     A wrapper of :func:`hddlib.lti.frf_margins` in this chapter's conventions (python-control's
     signs): the gain crossovers and their phase margins are ``frf_margins``'s (``log|L|`` and the
@@ -99,12 +107,15 @@ def loop_margins(L: Any, freq_hz: Any) -> Margins:
     phase, 7.4139 by ``Im L`` on 8000 lines for case 1) and would move printed digits. With a
     model of the loop, use :func:`hddlib.lti.margins`. Use a grid dense enough to resolve the
     resonances (the book uses 8000 log-spaced points up to Nyquist). Raises ``ValueError`` for
-    mismatched shapes, non-finite data or exact zeros, or a loop without a gain crossover.
+    mismatched shapes, a bad grid, non-finite data or exact zeros, or a loop without a gain
+    crossover; ``TypeError`` for a complex grid or a real (magnitude-only) ``L``.
     """
     from ..lti import frf_margins
 
-    f = np.asarray(freq_hz, dtype=float)
-    L = np.asarray(L, dtype=complex)
+    freq_hz, L, _ = _frf_args(freq_hz, L, None, name="freq_hz", response_name="L", single=True)
+    _refuse_complex_grid(freq_hz, "loop_margins(freq_hz, L) (as margins_from_frf(f, L))")
+    f = check_grid(freq_hz, name="freq_hz")
+    L = check_complex_array(L, "L", require_complex=True, finite=False)
     if L.shape != f.shape or f.ndim != 1 or f.size < 3:
         raise ValueError(f"L and freq_hz must be 1-D of the same length >= 3, got {L.shape} and {f.shape}")
     if not (np.all(np.isfinite(L)) and np.all(np.isfinite(f))):
@@ -302,9 +313,9 @@ class BaselineController:
         f = np.geomspace(1.0, 0.9995 * 0.5 / self.Ts, 8000) if freq_hz is None else np.asarray(freq_hz)
         r = self.responses(plant, f)
         return {
-            "vcm": loop_margins(r["Pv"] * r["Kv"], f),
-            "pzt": loop_margins(r["Pm"] * r["Km"], f),
-            "dual": loop_margins(r["L"], f),
+            "vcm": loop_margins(f, r["Pv"] * r["Kv"]),
+            "pzt": loop_margins(f, r["Pm"] * r["Km"]),
+            "dual": loop_margins(f, r["L"]),
         }
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 # hddlib.overbound.check_population is the one population check, re-exported (canonical layout (n_units, n_freq))
-from ..frequency import check_population
+from ..frequency import _frf_args, _is_frf_input, as_frf_data, check_population
 from ..validation import check_complex_array, check_frf, check_int, check_real, check_Ts, check_weights
 from .spectral import solve_with_fallback
 
@@ -59,14 +59,16 @@ class OverboundError(RuntimeError):
         self.status = status
 
 
-def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = False,
+def nominal_frf(freq_hz, frf=None, solver: str = "CLARABEL", return_mask: bool = False,
                 tol: float = 1e-3):
     """Eq. (9): nominal FRF minimising the worst-case relative error at every frequency.
 
     Parameters
     ----------
     freq_hz : ndarray, shape (N,)
-        The frequency grid, Hz.
+        The frequency grid, Hz. Or the population itself, with ``frf`` left out: an
+        :class:`~hddlib.frequency.FRFData`, a SISO ``control.FrequencyResponseData`` or a list
+        of them, one per unit (:func:`hddlib.frequency.as_frf_data`).
     frf : ndarray, shape (p, N)
         The complex population ``F_l(w_k)``: one row per unit.
     solver : str
@@ -112,6 +114,7 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = Fals
     """
     import cvxpy as cp
 
+    freq_hz, frf, _ = _frf_args(freq_hz, frf, None, name="freq_hz", response_name="frf")
     _, F = check_population(freq_hz, frf)
     p, N = F.shape
     m = np.median(np.abs(F), axis=0)
@@ -143,13 +146,37 @@ def nominal_frf(freq_hz, frf, solver: str = "CLARABEL", return_mask: bool = Fals
     return (F_nom, df, bad) if return_mask else (F_nom, df)
 
 
+def _same_grid_values(frf, reference, name: str):
+    """The values of ``frf`` and ``reference`` (:func:`worst_relative_error`), FRF data among them
+    unpacked by :func:`~hddlib.frequency.as_frf_data`; raw arrays come back unchanged."""
+    grids = []
+    if _is_frf_input(frf):
+        d = as_frf_data(frf, name="frf")
+        frf = d.response
+        grids.append(("frf", d.freq_hz))
+    if _is_frf_input(reference):
+        d = as_frf_data(reference, name=name, single=True)
+        reference = d.response
+        grids.append((name, d.freq_hz))
+    if len(grids) == 2:
+        (_, f0), (_, f1) = grids
+        if f0.shape != f1.shape or not np.allclose(f0, f1, rtol=1e-12, atol=0):
+            raise ValueError(f"{name} is on another frequency grid than frf ({f1.size} and {f0.size} lines): "
+                             "evaluate both on one grid")
+    return frf, reference
+
+
 def worst_relative_error(frf, reference, name: str = "reference") -> np.ndarray:
     """``max_l |F_l / reference - 1|`` per frequency (Eqs. 9 and 10).
 
     ``frf``: complex ``(n_freq,)`` or ``(n_units, n_freq)``; ``reference``: complex ``(n_freq,)``,
-    non-zero. Raises ``TypeError`` for real (magnitude-only) data and ``ValueError`` for
-    non-finite values, a zero reference or mismatched grids.
+    non-zero. Either may be FRF data with its grid instead, an :class:`~hddlib.frequency.FRFData`
+    or a SISO ``control.FrequencyResponseData`` (a list of them for the units of ``frf``,
+    :func:`hddlib.frequency.as_frf_data`); when both carry a grid, it must be the same. Raises
+    ``TypeError`` for real (magnitude-only) data and ``ValueError`` for non-finite values, a zero
+    reference or mismatched grids.
     """
+    frf, reference = _same_grid_values(frf, reference, name)
     F = np.atleast_2d(check_complex_array(frf, "frf", ndim=(1, 2), require_complex=True))
     P = check_complex_array(reference, name, require_complex=True, nonzero=True)
     if P.shape != F.shape[-1:]:
@@ -195,7 +222,7 @@ def _stabilise(den, max_radius):
 SK_CONVERGED = 1e-6
 
 
-def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
+def fit_nominal_model(freq_hz, F_nom=None, Ts: float | None = None, order: int | None = None, n_iter: int = 30,
                       relative_degree: int = 0, weight=None, max_pole_radius: float = 0.999,
                       dc_zeros: int = 0, return_info: bool = False):
     """Frequency-domain least-squares fit of a stable discrete-time nominal model ``P_o``.
@@ -224,9 +251,17 @@ def fit_nominal_model(freq_hz, F_nom, Ts: float, order: int, n_iter: int = 30,
     :data:`SK_CONVERGED` (relative) in the last of the ``n_iter`` Sanathanan-Koerner iterations. A fit that did not converge is the last iterate of a cycle, not
     a solution the data determine: its coefficients (and every figure drawn from it) depend on the
     rounding of the least-squares solves, so they differ between machines and BLAS kernels.
+
+    ``freq_hz`` may be the nominal FRF itself, with ``F_nom`` and ``Ts`` left out: an
+    :class:`~hddlib.frequency.FRFData` of one unit with its ``Ts`` or a SISO
+    ``control.FrequencyResponseData`` with a stated sampling time
+    (:func:`hddlib.frequency.as_frf_data`); give ``order`` by keyword then,
+    ``fit_nominal_model(nominal, order=10)``.
     """
     import control
 
+    freq_hz, F_nom, Ts = _frf_args(freq_hz, F_nom, Ts, name="freq_hz", response_name="F_nom", single=True,
+                                   require_Ts=True)
     order = check_int(order, "order", min_value=1)
     relative_degree = check_int(relative_degree, "relative_degree", min_value=0, max_value=order)
     n_iter = check_int(n_iter, "n_iter", min_value=1)
@@ -290,12 +325,15 @@ def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
     Parameters
     ----------
     frf : ndarray, shape (p, N) or (N,)
-        The complex population ``F_l(w_k)`` (one row per unit).
+        The complex population ``F_l(w_k)`` (one row per unit); or an
+        :class:`~hddlib.frequency.FRFData`, a SISO ``control.FrequencyResponseData`` or a list of
+        them (one per unit, :func:`hddlib.frequency.as_frf_data`).
     P_o_response : ndarray, shape (N,)
         The complex response of the nominal on the same grid: the fitted model evaluated there,
         ``hddlib.frequency.evaluate(P_o, freq_hz)`` (the paper's Eq. 10), or the nominal FRF
         ``F_nom`` of :func:`nominal_frf` itself (then ``delta_m`` is its ``delta_f``, before
-        any model is fitted). Non-zero.
+        any model is fitted). Non-zero. One unit of FRF data (FRFData or FRD) is accepted too;
+        when ``frf`` is FRF data as well, the two grids must be the same.
 
     Returns
     -------
@@ -319,7 +357,8 @@ def multiplicative_uncertainty(frf, P_o_response) -> np.ndarray:
     return worst_relative_error(frf, P_o_response, "P_o_response")
 
 
-def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, orders=range(4, 21, 2),
+def select_nominal_order(freq_hz, F_nom=None, Ts: float | None = None, freq_check=None, frf_check=None,
+                         orders=range(4, 21, 2),
                          tol_median: float = 0.05, **fit_kw):
     """Choose the order of the nominal model ``P_o`` from the relative error of the units.
 
@@ -338,8 +377,24 @@ def select_nominal_order(freq_hz, F_nom, Ts: float, freq_check, frf_check, order
     Returns ``(order, P_o, rows)`` with one row per order: ``(order, max |P_o/F_nom - 1|,
     median delta_m, max delta_m, max pole radius of P_o, converged)``. Raises ``ValueError`` for
     an empty ``orders``, a negative ``tol_median`` or mismatched shapes.
+
+    FRF data may be given as objects instead (:func:`hddlib.frequency.as_frf_data`): the nominal
+    FRF as an :class:`~hddlib.frequency.FRFData` (one unit, with its ``Ts``) or a SISO
+    ``control.FrequencyResponseData`` in ``freq_hz`` (``F_nom`` and ``Ts`` left out), and the
+    population as an FRFData, an FRD or a list of FRDs in ``freq_check`` (``frf_check`` left
+    out; a sampling time it states must be the nominal's): e.g.
+    ``select_nominal_order(nominal, freq_check=population, orders=(4, 6, 8))``.
     """
     from ..frequency import evaluate
+
+    freq_hz, F_nom, Ts = _frf_args(freq_hz, F_nom, Ts, name="freq_hz", response_name="F_nom", single=True,
+                                   require_Ts=True)
+    if _is_frf_input(freq_check):
+        chk = as_frf_data(freq_check, frf_check, name="freq_check", response_name="frf_check")
+        if chk.Ts is not None and Ts is not None and not np.isclose(chk.Ts, check_Ts(Ts), rtol=1e-9, atol=0):
+            raise ValueError(f"freq_check has Ts={chk.Ts!r} s but the nominal FRF Ts={Ts!r} s: check the "
+                             "population at the sampling time of the nominal")
+        freq_check, frf_check = chk.freq_hz, chk.response
 
     orders = [int(n) for n in orders]
     if not orders:

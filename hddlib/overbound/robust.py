@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frequency import check_grid, evaluate
+from ..frequency import _is_frf_input, as_frf_data, check_grid, evaluate
 
 __all__ = ["RobustDesign", "lag_controller", "lowpass_controller", "complementary_sensitivity",
            "closed_loop_stable", "design_robust_lag"]
@@ -238,10 +238,13 @@ def design_robust_lag(P_o, W, freq_check, corners_hz=(100.0, 300.0, 1000.0, 3000
         Grid (Hz) for the ``|S|``, ``|T|`` peaks, e.g. 1 Hz to Nyquist (default ``freq_check``).
     s_max_db, t_max_db : float, optional
         Limits on the peaks (dB).
-    frf_perf : tuple, optional
+    frf_perf : tuple, FRFData or control.FrequencyResponseData, optional
         ``(freq_hz, frf)`` of measured units, ``frf`` ``(p, M)``: the ``|S|``, ``|T|`` limits then
         hold for every measured unit on its lines as well as for ``P_o`` (``peak_S_db`` and
-        ``peak_T_db`` report the worst of both).
+        ``peak_T_db`` report the worst of both). An :class:`~hddlib.frequency.FRFData`, a SISO
+        ``control.FrequencyResponseData`` or a list of them (one per unit,
+        :func:`hddlib.frequency.as_frf_data`) is accepted too; a sampling time it states must be
+        ``P_o``'s.
 
     Raises
     ------
@@ -259,9 +262,16 @@ def design_robust_lag(P_o, W, freq_check, corners_hz=(100.0, 300.0, 1000.0, 3000
     cands = [tuple(_check_corners(c if np.ndim(c) else [c, c], Ts)) for c in corners_hz]
     if not cands:
         raise ValueError("corners_hz must hold at least one candidate")
+    if _is_frf_input(frf_perf):
+        d = as_frf_data(frf_perf, name="frf_perf")
+        if d.Ts is not None and not np.isclose(d.Ts, Ts, rtol=1e-9, atol=0):
+            raise ValueError(f"frf_perf has Ts={d.Ts!r} s but P_o dt={Ts!r} s: measure the units at the sampling "
+                             "time of the nominal model")
+        frf_perf = (d.freq_hz, d.response)
     if frf_perf is not None:
         if not (isinstance(frf_perf, tuple) and len(frf_perf) == 2):
-            raise TypeError("frf_perf must be a tuple (freq_hz, frf) or None")
+            raise TypeError("frf_perf must be a tuple (freq_hz, frf), an FRFData, a control.FrequencyResponseData "
+                            "(or a list of them, one per unit) or None")
         fm = check_grid(frf_perf[0], Ts=Ts, name="frf_perf[0]")
         Fm = np.atleast_2d(np.asarray(frf_perf[1], dtype=complex))
         if Fm.ndim != 2 or Fm.shape[1] != fm.size or not np.all(np.isfinite(Fm)):
