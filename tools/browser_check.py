@@ -354,6 +354,14 @@ JS_FIGURES = r"""
   natural_ratio: i.naturalHeight / i.naturalWidth}))
 """
 
+# The widget frames (hddlib.widgets.render_frames, scale=2): stored at twice the CSS width their
+# layout gives them, like the figures above.
+JS_FRAMES = r"""
+() => Array.from(document.querySelectorAll('img.widget-image')).filter(i => i.offsetParent !== null
+        && i.naturalWidth > 0).map(i => ({natural: i.naturalWidth,
+  width: i.style.width ? parseFloat(i.style.width) : null, shown: i.getBoundingClientRect().width}))
+"""
+
 JS_WIDE = r"""
 (iw) => {
   const out = [];
@@ -590,6 +598,14 @@ def check_page(ctx, url: str, page_path: Path, build: Path, origin: str, shots: 
     squashed = [f["src"] for f in figs if abs(f["ratio"] - f["natural_ratio"]) > 0.02 * f["natural_ratio"]]
     if squashed:
         fails.append(f"{len(squashed)} figures drawn at another aspect ratio than stored, e.g. {squashed[:2]}")
+    frames = page.evaluate(JS_FRAMES)
+    res["widget_frames"] = len(frames)
+    if not frames and page.evaluate("() => document.querySelectorAll('.hdd-frame-widget').length"):
+        fails.append("the page has frame widgets but no visible frame image (img.widget-image)")
+    flat = [f["natural"] for f in frames if f["width"] is None or abs(f["natural"] - 2 * f["width"]) > 2]
+    if flat:
+        fails.append(f"{len(flat)} widget frames not stored at twice their display width (render_frames "
+                     f"scale=2), e.g. natural widths {flat[:3]}")
     res["min_figure_scale"] = round(min((f["shown"] / f["width"] for f in figs if f["width"]), default=1.0), 3)
     bad_links = sorted({r for h in page.evaluate(JS_LINKS) if (r := check_link(h, page_path, build, origin))})
     if bad_links:
