@@ -916,14 +916,15 @@ def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, densi
             "worst_hinf": hinf[worst_label], "worst_label": worst_label, "dense_freq_hz": fd}
 
 
-def closed_loops_frf(ctrl: DecouplingController, f, Gv, Gm) -> dict:
-    """Every closed loop of both loops on a grid from plant FRFs ``Gv, Gm (l, F)`` (Eq. 23).
+def closed_loops_frf(ctrl: DecouplingController, freq_hz, Gv, Gm) -> dict:
+    """Every closed loop of both loops on the grid ``freq_hz`` (Hz) from plant FRFs ``Gv, Gm (l, F)``
+    (Eq. 23).
 
     Keys ``"single"`` / ``"dual"`` -> dict of tf name -> complex array (``(l, F)`` for SISO,
     ``(l, a, b, F)`` for the MIMO ones ``E_w_e`` (1x2), ``U_r_u`` (2x1), ``U_w_u`` (2x2)).
     """
-    kv = ctrl.kv(f)
-    kb = ctrl.kbar(f)
+    kv = ctrl.kv(freq_hz)
+    kb = ctrl.kbar(freq_hz)
     out = {}
     Ls = Gv * kv[None]
     Ss = 1 / (1 + Ls)
@@ -961,20 +962,22 @@ def _sigma_weighted(H, W, f):
     return s * (scale if np.ndim(scale) == 0 else scale[None])
 
 
-def hinf_on_grid(ctrl: DecouplingController, f, Gv, Gm, weights) -> dict:
-    """Worst ``sigma_max(W H_i)`` over plants and grid for every constraint (label -> value)."""
-    cl = closed_loops_frf(ctrl, f, Gv, Gm)
-    return {W.label or f"{W.loop}:{W.tf}": float(np.max(_sigma_weighted(cl[W.loop][W.tf], W, f))) for W in weights}
+def hinf_on_grid(ctrl: DecouplingController, freq_hz, Gv, Gm, weights) -> dict:
+    """Worst ``sigma_max(W H_i)`` over plants and the grid ``freq_hz`` (Hz) for every constraint
+    (label -> value)."""
+    cl = closed_loops_frf(ctrl, freq_hz, Gv, Gm)
+    return {W.label or f"{W.loop}:{W.tf}": float(np.max(_sigma_weighted(cl[W.loop][W.tf], W, freq_hz)))
+            for W in weights}
 
 
 #: Label of every margin figure computed from FRF lines (:func:`margins_from_frf`).
 ON_THE_LINES: str = "on the measured lines"
 
 
-def margins_from_frf(f, L) -> dict:
+def margins_from_frf(freq_hz, L) -> dict:
     """Sensitivity peak, gain and phase margins and every crossover, **on the measured lines**.
 
-    ``L``: ``(l, F)`` open-loop FRF values of ``l`` plants on the lines ``f`` (Hz). Per plant, the
+    ``L``: ``(l, F)`` open-loop FRF values of ``l`` plants on the lines ``freq_hz`` (Hz). Per plant, the
     figures of :func:`hddlib.lti.frf_margins` with python-control's conventions
     (``control.stability_margins``): the phase margin ``mod(angle L, 360) - 180`` (deg) at the
     gain crossover with the smallest ``|PM|``, negative when ``L`` passes above ``-1`` (an unstable
@@ -992,14 +995,14 @@ def margins_from_frf(f, L) -> dict:
     plant (``plant_gm``, ``plant_pm``, ``plant_peak``) of that same plant's crossover.
 
     Raises ``TypeError`` for real (magnitude-only) ``L`` and ``ValueError`` for a bad grid (at
-    least 2 increasing frequencies), an ``L`` whose last axis is not ``len(f)``, or non-finite
+    least 2 increasing frequencies), an ``L`` whose last axis is not ``len(freq_hz)``, or non-finite
     values (a NaN would drop crossings silently).
     """
     from .. import lti
 
-    f, L = check_frf(f, L, None, "L", layout="population")
+    f, L = check_frf(freq_hz, L, None, "L", layout="population")
     if f.size < 2:
-        raise ValueError("f must hold at least 2 frequencies to locate crossovers")
+        raise ValueError("freq_hz must hold at least 2 frequencies to locate crossovers")
     L = L[:, 0] if L.ndim == 3 else L
     keys = ("peak_db", "gm_db", "pm_deg", "f_gm", "f_pm", "gain_crossovers_hz", "gain_crossovers_pm_deg",
             "phase_crossovers_hz", "phase_crossovers_gm_db")
@@ -1060,14 +1063,14 @@ class _PointController:
         return self._kbar
 
 
-def km_pointwise_floor(kv, f, Gv, Gm, Ts: float, weights, target: str = "d: U wv→um",
+def km_pointwise_floor(kv, freq_hz, Gv, Gm, Ts: float, weights, target: str = "d: U wv→um",
                        n_r: int = 121, n_th: int = 120, r_range=(1e-4, 1e4), extra=None) -> dict:
     """With ``K_v`` fixed, what any ``K_m`` can do at each frequency (the sequential step, Eq. 58).
 
     At one frequency every dual-stage closed loop depends on ``K_v`` and on the single complex
     number ``k = K_m(e^{jw})``, shared by all plants. Over a log-polar grid of ``k`` (``n_r`` radii
     in ``r_range``, ``n_th`` angles, plus ``k = 0`` and the values ``extra (F,)`` if given, e.g. a
-    design's own ``K_m``) this returns, per frequency of ``f``:
+    design's own ``K_m``) this returns, per frequency of ``freq_hz``:
 
     * ``mu``: ``min_k max`` over every dual-stage constraint of ``sigma(W H)``. ``mu > 1`` means no
       ``K_m`` of any order or structure meets the dual-stage constraints there (up to the grid);
@@ -1077,11 +1080,11 @@ def km_pointwise_floor(kv, f, Gv, Gm, Ts: float, weights, target: str = "d: U wv
     ``kv (F,)`` complex values of ``K_v``; ``Gv, Gm (l, F)`` plant FRFs; ``weights``: the
     :class:`HinfSpec` list (only ``loop == "dual"`` entries are used; ``target`` must be one).
     """
-    f = np.asarray(f, float)
+    f = np.asarray(freq_hz, float)
     kv = np.asarray(kv, complex)
     Gv, Gm = np.atleast_2d(Gv), np.atleast_2d(Gm)
     if kv.shape != f.shape or Gv.shape != Gm.shape or Gv.shape[1] != f.size:
-        raise ValueError("kv must be (F,) and Gv, Gm (l, F) on the grid f")
+        raise ValueError("kv must be (F,) and Gv, Gm (l, F) on the grid freq_hz")
     dual = [w for w in weights if w.loop == "dual"]
     if target not in [w.label for w in dual]:
         raise ValueError(f"target {target!r} is not a dual-stage constraint; choose from {[w.label for w in dual]}")

@@ -113,7 +113,7 @@ def loop_margins(freq_hz: Any, L: Any = None) -> Margins:
     from ..lti import frf_margins
 
     freq_hz, L, _ = _frf_args(freq_hz, L, None, name="freq_hz", response_name="L", single=True)
-    _refuse_complex_grid(freq_hz, "loop_margins(freq_hz, L) (as margins_from_frf(f, L))")
+    _refuse_complex_grid(freq_hz, "loop_margins(freq_hz, L) (as margins_from_frf(freq_hz, L))")
     f = check_grid(freq_hz, name="freq_hz")
     L = check_complex_array(L, "L", require_complex=True, finite=False)
     if L.shape != f.shape or f.ndim != 1 or f.size < 3:
