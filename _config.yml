@@ -93,7 +93,7 @@ sphinx:
     napoleon_use_rtype: false
     nitpick_ignore_regex:
       # third-party types named in docstrings (no intersphinx: the build is offline)
-      - [py:class, "(numpy|np|scipy|control|ct|cvxpy|cp|matplotlib|mpl|clarabel|ipywidgets|PIL)(\\..*)?"]
+      - [py:class, "(numpy|np|scipy|control|ct|cvxpy|cp|matplotlib|mpl|clarabel|ipywidgets|PIL|collections)(\\..*)?"]
       - [py:class, "(ndarray|array_like|LTI|StateSpace|TransferFunction|FrequencyResponseData|Figure|Axes|Generator)"]
       - [py:(exc|class), "(pyo3_runtime|cvxpy)\\..*"]
       # prose that napoleon reads as a type ("float, shape (n,)", "nm 1σ", "0 = rigid body"):

@@ -1693,7 +1693,7 @@ class YieldResult:
     def histogram(self) -> LotHistogram:
         """The lot's histograms of the PES 3σ and of the gain margin (the stable drives), on the
         fixed bins of :class:`LotTally`, with the counts and the spec they are drawn against
-        (:func:`hddlib.figures.production.plot_histogram` draws them)."""
+        (``hddlib.figures.production.plot_histogram`` draws them)."""
         t = self._as_tally()
         return LotHistogram(PES_BINS, t.pes_hist[1:PES_BINS.size].copy(), GM_BINS, t.gm_hist[1:GM_BINS.size].copy(),
                             t.n_gm_inf, t.n, t.n_pass, wilson_interval(t.n_pass, t.n), self.spec)

@@ -3,7 +3,7 @@
 A finite float is written as is; ``inf``, ``-inf`` and ``NaN`` as the strings ``"inf"``,
 ``"-inf"`` and ``"nan"``. The metrics of ``python -m hddlib reproduce`` (``metrics.json``) and the
 summary and per-drive files of ``python -m hddlib yield`` are written this way; a reader gets the
-numbers back with :func:`decode_number`. Re-exported by :mod:`hddlib.reproduce`.
+numbers back with :func:`decode_number`. Re-exported by ``hddlib.reproduce``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The top layer over the lot engine :mod:`hddlib.production` (which it calls) and 
 chapter (:mod:`hddlib.experiments.capstone`, whose controllers it designs once and caches):
 
 * :data:`CONTROLLER_NAMES`, :func:`resolve_controller`: ``--controller NAME`` or a controller file
-  (:mod:`hddlib.controller_store`); a capstone controller is designed once and cached in
+  (``hddlib.controller_store``); a capstone controller is designed once and cached in
   :func:`controller_cache_dir`, keyed by every input that changes it
   (:func:`controller_cache_path`);
 * :func:`add_cli`, :func:`cli_main`: the argparse subcommand and its run, streaming the lot into

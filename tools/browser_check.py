@@ -21,7 +21,7 @@ every page it asserts (issue 12):
 * at 1280 and at 400 px, at every position of every slider, its label and its readout are not cut
   and its track is at least 200 px (1280) or 150 px (400) wide;
 * at 400 px the page does not scroll sideways;
-* the page's HTML plus its images are at most 3 MB;
+* the page's HTML plus its images are at most 4 MB;
 * exercises are numbered 1, 2, ... on each page, a solution's title is not a link, and theorem
   boxes carry the paper's number ("Theorem 2 (Chen & Tomizuka) — ...");
 * on the API pages (``book/api/``), no reStructuredText printed raw (double backticks or a
@@ -64,7 +64,9 @@ CHROME_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-PAGE_BUDGET = 3_000_000  # bytes of HTML + images per page
+# bytes of HTML + images per page: the widget frames at 2x (render_frames scale=2, sharp on HiDPI
+# screens) made the two pages with the most frames 3.5-3.7 MB (were 2-2.5 MB at 1x)
+PAGE_BUDGET = 4_000_000
 SLIDER_MODELS = {
     "IntSliderModel",
     "FloatSliderModel",

@@ -457,8 +457,7 @@ def main(argv: list[str] | None = None) -> int:
                     for r in raw[:3]:
                         print(f"     (allowed) {r}")
             ctx.close()
-        # the kernels' start-up messages are in the server's log
-        lab.log.flush()
+        # the kernels' start-up messages are in the server's log (closed and complete by now)
         plain = (tmp / "lab.log").read_text(errors="replace").count(PLAIN_TCP_WARNING)
         if plain:
             failed += 1

@@ -124,7 +124,7 @@ F_MIN, F_MAX = 10.0, 19000.0
 #: ``STOP_RTOL`` (relative objective change below 1e-3 over two iterations, H2 constraints met),
 #: at most this many iterations (the paper stops at 10 for every scenario).
 N_ITER_MAX = 30
-#: Every design :func:`hddlib.figures.bagherieh.reproduce` draws from, as :func:`design` keys
+#: Every design ``hddlib.figures.bagherieh.reproduce`` draws from, as :func:`design` keys
 #: ``(name, condition, weight_set)``, the longest first (condition II needs 20-21 iterations,
 #: condition I 13-14).
 REPRODUCE_DESIGNS = (("SIMO1", "II", "default"), ("SIMO2", "II", "default"), ("SIMO3", "II", "default"),
@@ -1314,8 +1314,10 @@ def iterations(name: str, condition: str = "I") -> int:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     d = design(name, condition)
     return max(len(r.records) for r in d.results)
@@ -1410,8 +1412,10 @@ def history(name: str, condition: str = "I") -> IterationHistory:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _history(_name(name), _condition(condition))
 
@@ -1441,8 +1445,10 @@ def loops(name: str, condition: str = "I") -> ScenarioLoops:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _loops(_name(name), _condition(condition))
 
@@ -1473,8 +1479,10 @@ def compensators(name: str, condition: str = "I") -> Compensators:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _compensators(_name(name), _condition(condition))
 
@@ -1551,8 +1559,10 @@ def verification(name: str, condition: str = "I", seed: int = SEED, weight_set: 
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _verification(*_key(name, condition, weight_set, seed))
 
@@ -1588,8 +1598,10 @@ def margins(name: str, condition: str = "I") -> Margins:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _margins(_name(name), _condition(condition))
 
@@ -1670,8 +1682,10 @@ def scenario_metrics(name: str) -> ScenarioMetrics:
 
     Raises
     ------
-    ValueError, hddlib.datadriven.DesignError
+    ValueError
         As for :func:`design`.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     return _scenario_metrics(_name(name))
 
@@ -1737,8 +1751,10 @@ def reduction(name: str, order_kv: int = 16, order_km: int = 20, condition: str 
 
     Raises
     ------
-    ValueError, TypeError, hddlib.datadriven.DesignError
+    ValueError, TypeError
         Bad arguments (before any computation); a failed design.
+    hddlib.datadriven.DesignError
+        The design failed (as for :func:`design`).
     """
     order_kv, order_km = _orders(order_kv, order_km)
     return _reduction(_name(name), order_kv, order_km, _condition(condition))

@@ -27,7 +27,7 @@ way a factory would, on a fresh lot of drives (:mod:`hddlib.production`):
    the bound chosen on the chapter's lot and the chosen controller on a lot never used to design
    or choose it; :func:`metrics` — the numbers ``python -m hddlib reproduce capstone`` records.
 
-The drawing is in :mod:`hddlib.figures.capstone`, which takes these results.
+The drawing is in ``hddlib.figures.capstone``, which takes these results.
 
 Two kinds of verdict appear in the results: **exact** (from the models: the yield engine's
 margins, ``|S|`` peaks and closed-loop radii of every drawn drive, Theorem 3 over the whole circle
@@ -1204,7 +1204,7 @@ def chapter_yields(n_drives: int = N_LOT, workers: int = 2) -> LotYields:
     at their full half-power widths and the data-driven design with the PZT notch
     (:func:`notched`) on one lot of ``n_drives`` (:data:`LOT_SEED`, audio vibration included),
     :func:`lot_yield` on ``workers`` local Dask workers. Cached: the chapter and
-    :func:`hddlib.figures.capstone.reproduce` read one run.
+    ``hddlib.figures.capstone.reproduce`` read one run.
 
     Raises
     ------

@@ -76,7 +76,7 @@ TS = 4e-5
 SEED = 2016
 #: Nyquist frequency of the benchmark, Hz.
 NYQUIST = 0.5 / TS
-#: Band of every frequency-domain result: from 1 Hz to 1 Hz below Nyquist (12.5 kHz).
+#: Every frequency-domain result runs from 1 Hz to 1 Hz below Nyquist (12.5 kHz).
 F_MIN, F_MAX = 1.0, NYQUIST - 1.0
 #: Fig. 8: three narrow bands (centres not printed in the paper: chosen close together near 1 kHz).
 FIG8_CENTRES = (900.0, 1000.0, 1100.0)

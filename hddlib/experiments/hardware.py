@@ -419,7 +419,7 @@ class CaseCheck:
     ----------
     label : str
         The benchmark's name of the case (e.g. ``"RT/PZT+0%"``).
-    margins : Margins
+    margins : hddlib.hardware.baseline.Margins
         Margins of the dual-stage loop, **on the grid** of :attr:`BaselineCases.f`.
     s_peak_db, t_peak_db : float
         Largest ``|S|`` and ``|T|`` on that grid, dB.
