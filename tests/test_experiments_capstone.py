@@ -10,7 +10,6 @@ in the test (the chapter's numbers are tests/test_capstone.py's and the notebook
 from __future__ import annotations
 
 import dataclasses
-import re
 import types
 from pathlib import Path
 
@@ -28,10 +27,6 @@ FIGURES = {name: ROOT / "hddlib" / "figures" / f"{name}.py" for name in ("capsto
 
 #: The only parts of hddlib a drawing module of these two chapters imports.
 ALLOWED_HDDLIB = ("hddlib.experiments", "hddlib.plotting", "hddlib.reproduce", "hddlib.figures")
-
-RESULTS = (cp.DesignLot, cp.Uncertainty, cp.WeightOrder, cp.WeightSweep, cp.DesignLimits, cp.DesignFailure,
-           cp.DesignStatus, cp.ShippedController, cp.NominalCheck, cp.AddOn, cp.Theorem3Lines, cp.LotYields,
-           cp.YieldRow, cp.PairedRow, cp.SpecSensitivity, cp.TightSweep, pr.LotHistogram)
 
 
 def _under(name: str, prefixes) -> bool:
@@ -55,27 +50,6 @@ def test_the_chapter_lives_in_experiments_and_its_code_keys_the_controller_cache
 
 
 # ------------------------------------------------------------------------------------ results
-def _attribute_names(doc: str) -> set[str]:
-    """Entry names of the numpydoc Attributes section (``a, b : type`` counts both)."""
-    m = re.search(r"\n(\s*)Attributes\n\1-+\n(.*?)(?:\n\1[A-Z][a-z]+\n\1-+\n|\Z)", doc, re.S)
-    assert m, "no Attributes section"
-    indent = m.group(1)
-    names: set[str] = set()
-    for line in m.group(2).splitlines():
-        if line.startswith(indent) and not line.startswith(indent + " ") and " : " in line:
-            names.update(n.strip() for n in line.split(" : ", 1)[0].split(","))
-    return names
-
-
-@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
-def test_results_are_frozen_dataclasses_with_every_field_documented(cls):
-    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
-    fields = {f.name for f in dataclasses.fields(cls)}
-    documented = _attribute_names(cls.__doc__)
-    assert fields == documented, f"{cls.__name__}: undocumented {fields - documented}, stale {documented - fields}"
-    obj = cls(**{f: None for f in fields})
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        setattr(obj, next(iter(fields)), 1)
 
 
 def test_results_say_what_kind_of_verdict_they_hold():

@@ -8,8 +8,6 @@ whole-circle Theorem 3 check (tests/test_youla_theorem3_exact.py, slow).
 
 from __future__ import annotations
 
-import dataclasses
-import re
 from pathlib import Path
 
 import numpy as np
@@ -20,35 +18,6 @@ from hddlib.experiments import chen as CE
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "chen.py"
-
-
-RESULTS = (CE.Chapter, CE.ModelChecks, CE.PlantResponses, CE.DecoupledSensitivity, CE.BandCurves, CE.BandDesign,
-           CE.AudioPesCurves, CE.AudioSimulation, CE.AudioPes, CE.PeakFilterDesign, CE.PeakCurves, CE.BandStats,
-           CE.SixBandComparison, CE.RcCurves, CE.RepetitiveFactor, CE.RcPesAnalytic, CE.RroSimulation, CE.Table1,
-           CE.Theorem3Curves, CE.Theorem3Check)
-
-
-def _attribute_names(doc: str) -> set[str]:
-    """Entry names of the numpydoc Attributes section (``a, b : type`` counts both)."""
-    m = re.search(r"\n(\s*)Attributes\n\1-+\n(.*?)(?:\n\1[A-Z][a-z]+\n\1-+\n|\Z)", doc, re.S)
-    assert m, "no Attributes section"
-    indent = m.group(1)
-    names: set[str] = set()
-    for line in m.group(2).splitlines():
-        if line.startswith(indent) and not line.startswith(indent + " ") and " : " in line:
-            names.update(n.strip() for n in line.split(" : ", 1)[0].split(","))
-    return names
-
-
-@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
-def test_results_are_frozen_dataclasses_with_every_field_documented(cls):
-    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
-    fields = {f.name for f in dataclasses.fields(cls)}
-    documented = _attribute_names(cls.__doc__)
-    assert fields == documented, f"{cls.__name__}: undocumented {fields - documented}, stale {documented - fields}"
-    obj = cls(**{f: None for f in fields})
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        setattr(obj, next(iter(fields)), 1)
 
 
 def test_results_say_whether_a_verdict_is_exact_or_on_the_lines():

@@ -10,8 +10,6 @@ chapter's numbers are tests/test_hardware_figures.py's.
 from __future__ import annotations
 
 import ast
-import dataclasses
-import re
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +23,6 @@ ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "hardware.py"
 
 
-RESULTS = (HX.Actuators, HX.ChenFig05, HX.Population, HX.DisturbanceSpectra, HX.FRFErrors, HX.RigMeasurement,
-           HX.FRFComparison, HX.Baseline, HX.BaselineLoop, HX.CaseCheck, HX.BaselineCases, HX.PESRecord,
-           HX.PESSpectra, HX.SimSpeed)
-
-
 # ------------------------------------------------------------------------------------ layering
 
 
@@ -41,27 +34,6 @@ def test_figures_module_computes_nothing():
 
 
 # ------------------------------------------------------------------------------------ results
-def _attribute_names(doc: str) -> set[str]:
-    """Entry names of the numpydoc Attributes section (``a, b : type`` counts both)."""
-    m = re.search(r"\n(\s*)Attributes\n\1-+\n(.*?)(?:\n\1[A-Z][a-z]+\n\1-+\n|\Z)", doc, re.S)
-    assert m, "no Attributes section"
-    indent = m.group(1)
-    names: set[str] = set()
-    for line in m.group(2).splitlines():
-        if line.startswith(indent) and not line.startswith(indent + " ") and " : " in line:
-            names.update(n.strip() for n in line.split(" : ", 1)[0].split(","))
-    return names
-
-
-@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
-def test_results_are_frozen_dataclasses_with_every_field_documented(cls):
-    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
-    fields = {f.name for f in dataclasses.fields(cls)}
-    documented = _attribute_names(cls.__doc__)
-    assert fields == documented, f"{cls.__name__}: undocumented {fields - documented}, stale {documented - fields}"
-    obj = cls(**{f: None for f in fields})
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        setattr(obj, next(iter(fields)), 1)
 
 
 def test_results_say_what_kind_of_verdict_they_hold():

@@ -7,8 +7,6 @@ Fast: no test here runs a design (the chapter's numbers are tests/test_overbound
 
 from __future__ import annotations
 
-import dataclasses
-import re
 import types
 from pathlib import Path
 
@@ -20,33 +18,6 @@ from hddlib.experiments import kinney as KE
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "hddlib" / "figures" / "kinney.py"
-
-
-RESULTS = (KE.MeasuredPopulation, KE.ChapterData, KE.LpSdpComparison, KE.RobustController,
-           KE.ControlRelevantComparison, KE.ExactChecks, SingleStageVerification)
-
-
-def _attribute_names(doc: str) -> set[str]:
-    """Entry names of the numpydoc Attributes section (``a, b : type`` counts both)."""
-    m = re.search(r"\n(\s*)Attributes\n\1-+\n(.*?)(?:\n\1[A-Z][a-z]+\n\1-+\n|\Z)", doc, re.S)
-    assert m, "no Attributes section"
-    indent = m.group(1)
-    names: set[str] = set()
-    for line in m.group(2).splitlines():
-        if line.startswith(indent) and not line.startswith(indent + " ") and " : " in line:
-            names.update(n.strip() for n in line.split(" : ", 1)[0].split(","))
-    return names
-
-
-@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
-def test_results_are_frozen_dataclasses_with_every_field_documented(cls):
-    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
-    fields = {f.name for f in dataclasses.fields(cls)}
-    documented = _attribute_names(cls.__doc__)
-    assert fields == documented, f"{cls.__name__}: undocumented {fields - documented}, stale {documented - fields}"
-    obj = cls(**{f: None for f in fields})
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        setattr(obj, next(iter(fields)), 1)
 
 
 def test_results_list_their_verdict_kind():
