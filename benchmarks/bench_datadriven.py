@@ -287,19 +287,19 @@ def _compare(small) -> float:
     print(f"stage-2 SIMO problem: {small.n_plants} plants, {small.freq_hz.size} design + "
           f"{small.stab_freq_hz.size} extra lines, n = 25")
     r = compare_stage2(small)
-    lm, us = r["lmi"], r["ours"]
-    print(f"  LMI transcription (cvxpy + Clarabel): {lm['n_lmis']} LMIs, build {lm['build_seconds']:.2f} s, "
-          f"compile + solve {lm['compile_plus_solve_seconds']:.2f} s (Clarabel {lm['solve_seconds']:.2f} s, "
-          f"{lm['iterations']} iterations), status {lm['status']}, objective {lm['objective']:.6g}")
-    print(f"  hddlib cones (active set, as in the designs): {us['seconds']:.3f} s (assembly + Clarabel; "
-          f"{us['note']}), last solve {us['n_cones']} cones, {us['nnz']} nonzeros, objective {us['objective']:.6g}")
-    ua = r["ours_all_cones"]
-    if "seconds" in ua:
-        print(f"  hddlib cones, every cone kept: {ua['seconds']:.3f} s, {ua['n_cones']} cones, objective {ua['objective']:.6g}")
+    lm, us = r.lmi, r.ours
+    print(f"  LMI transcription (cvxpy + Clarabel): {lm.n_lmis} LMIs, build {lm.build_seconds:.2f} s, "
+          f"compile + solve {lm.compile_plus_solve_seconds:.2f} s (Clarabel {lm.solve_seconds:.2f} s, "
+          f"{lm.iterations} iterations), status {lm.status}, objective {lm.objective:.6g}")
+    print(f"  hddlib cones (active set, as in the designs): {us.seconds:.3f} s (assembly + Clarabel; "
+          f"{us.note}), last solve {us.n_cones} cones, {us.nnz} nonzeros, objective {us.objective:.6g}")
+    ua = r.ours_all_cones
+    if ua.seconds is not None:
+        print(f"  hddlib cones, every cone kept: {ua.seconds:.3f} s, {ua.n_cones} cones, objective {ua.objective:.6g}")
     else:
-        print(f"  hddlib cones, every cone kept: Clarabel status {ua['status']}")
-    print(f"  speed-up: {r['speedup']:.1f}x ({_cpu()})")
-    return float(r["speedup"])
+        print(f"  hddlib cones, every cone kept: Clarabel status {ua.status}")
+    print(f"  speed-up: {r.speedup:.1f}x ({_cpu()})")
+    return float(r.speedup)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,9 @@ File format (JSON, ``"format": "hddlib-controller"``, ``"version": 1``):
   reduction), so both forms give the same yield bit for bit;
 * ``multirate`` and ``fm_vcm``, ``fm_pzt``: the multirate output filters at ``Ts/multirate``
   (``A, B, C, D`` of one input and one output) or ``null``;
-* ``name`` and ``design``: free text (the design's facts, e.g. its name and the hddlib version).
+* ``name`` and ``design``: free text (the design's facts, e.g. its name and its weights);
+* ``hddlib_version``: the version that wrote the file (a record for the reader; loading does not
+  check it, ``version`` above is the format's).
 
 Numbers are written with Python's shortest round-trip representation, so loading gives the same
 matrices bit for bit. A file of another format, a newer version, a matrix of the wrong shape or a
@@ -28,9 +30,14 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import control
+
+    from .production import ControllerLike
 
 __all__ = ["save_controller", "load_controller", "StoredController", "FORMAT", "VERSION"]
 
@@ -42,14 +49,29 @@ VERSION = 1
 
 @dataclass
 class StoredController:
-    """A controller read by :func:`load_controller`, in the form :mod:`hddlib.production` reads:
-    ``kbar`` (python-control ``StateSpace``, ``e -> [u_v, u_m]``, ``dt = Ts``), ``fm_vcm`` and
-    ``fm_pzt`` (``StateSpace`` at ``Ts/multirate`` or ``None``), ``multirate``, ``name``,
-    ``design`` (dict) and ``path`` (the file)."""
+    """A controller read by :func:`load_controller`, in the form :mod:`hddlib.production` reads.
 
-    kbar: Any
-    fm_vcm: Any
-    fm_pzt: Any
+    Attributes
+    ----------
+    kbar : control.StateSpace
+        The composite controller ``e -> [u_v, u_m]`` (one input, two outputs), discrete at
+        ``Ts`` (the file's ``"Ts"``), in benchmark input units.
+    fm_vcm, fm_pzt : control.StateSpace or None
+        The multirate output filters of the VCM and PZT commands (one input, one output) at
+        ``Ts/multirate``, or ``None``.
+    multirate : int
+        Multirate factor (>= 1; 1 when the file has none); above 1 at least one filter is given.
+    name : str
+        The name stored in the file (``""`` if it has none).
+    design : dict
+        The design's facts, free text: ``str`` keys and values.
+    path : str
+        The file it was read from, as given to ``load_controller``.
+    """
+
+    kbar: control.StateSpace
+    fm_vcm: control.StateSpace | None
+    fm_pzt: control.StateSpace | None
     multirate: int
     name: str = ""
     design: dict = field(default_factory=dict)
@@ -65,7 +87,7 @@ def _mats_json(mats: tuple) -> dict:
     return {k: np.asarray(m, float).tolist() for k, m in zip("ABCD", mats)}
 
 
-def save_controller(controller: Any, path: Any, name: str | None = None) -> Path:
+def save_controller(controller: ControllerLike | None, path: str | Path, name: str | None = None) -> Path:
     """Write ``controller`` to ``path`` (JSON, module docstring), atomically.
 
     Parameters
@@ -101,9 +123,9 @@ def save_controller(controller: Any, path: Any, name: str | None = None) -> Path
     if name is None:
         name = design.get("name") or ("baseline" if controller is None else type(controller).__name__)
     doc = {"format": FORMAT, "version": VERSION, "name": str(name), "hddlib_version": __version__,
-           "Ts": parts["Ts"], "kbar": _mats_json(parts["kbar"]), "multirate": parts["multirate"],
-           "fm_vcm": None if parts["fm_vcm"] is None else _mats_json(parts["fm_vcm"]),
-           "fm_pzt": None if parts["fm_pzt"] is None else _mats_json(parts["fm_pzt"]),
+           "Ts": parts.Ts, "kbar": _mats_json(parts.kbar), "multirate": parts.multirate,
+           "fm_vcm": None if parts.fm_vcm is None else _mats_json(parts.fm_vcm),
+           "fm_pzt": None if parts.fm_pzt is None else _mats_json(parts.fm_pzt),
            "design": design}
     p = Path(path)
     if not p.parent.is_dir():
@@ -143,7 +165,7 @@ def _system(doc: Any, outputs: int, where: str) -> tuple:
             _matrix(doc, "D", (outputs, 1), where))
 
 
-def load_controller(path: Any) -> StoredController:
+def load_controller(path: str | Path) -> StoredController:
     """Read a controller file written by :func:`save_controller`, checking every field.
 
     Parameters

@@ -89,10 +89,43 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable
+    from typing import Protocol, TypeAlias
+
+    import control
+    from dask.distributed import Client
+
+    from .hardware.baseline import BaselineController
+    from .hardware.models import DualStagePlant
+    from .hardware.population import Spread
+    from .lti import PointResponse
+
+    class DecouplingController(Protocol):
+        """A controller of the sensitivity-decoupling structure (module docstring): discrete ``Kv``,
+        ``Km``; ``pzt_model``, ``fm_vcm``, ``fm_pzt``, ``multirate`` optional (read by ``getattr``)."""
+
+        @property
+        def Kv(self) -> control.LTI: ...
+
+        @property
+        def Km(self) -> control.LTI: ...
+
+    class CompositeController(Protocol):
+        """A controller with a ready composite ``kbar`` (``e -> [u_v, u_m]``, one input, two outputs)."""
+
+        @property
+        def kbar(self) -> control.LTI: ...
+
+    #: A controller as :func:`controller_parts` takes it (module docstring, "Controllers").
+    ControllerLike: TypeAlias = "DecouplingController | CompositeController"
+    #: A sink of a streamed run: ``sink(start, stop, arrays)`` per chunk, in drive order.
+    Sink: TypeAlias = Callable[[int, int, dict], object]
 
 __all__ = [
     "YieldSpec",
@@ -100,15 +133,19 @@ __all__ = [
     "YieldResult",
     "LotHistogram",
     "LotTally",
+    "YieldIntervals",
     "CRITERIA",
     "wilson_interval",
+    "PairedComparison",
     "paired_comparison",
     "ControllerData",
     "prepare_controller",
+    "ControllerParts",
     "controller_parts",
     "draw_lot",
     "evaluate_chunk",
     "evaluate_plants",
+    "DriveEvaluation",
     "evaluate_drive",
     "run_yield",
     "run_lot",
@@ -141,13 +178,15 @@ class BootstrapError(SystemExit):
 class YieldSpec:
     """The shipping specification of one drive.
 
-    Parameters
+    Attributes
     ----------
     gm_db, pm_deg : float
-        Smallest gain (dB) and phase (deg) margins of the dual-stage open loop ``L = 1/S - 1``.
+        Smallest gain (dB, default 4) and phase (deg, default 30) margins of the dual-stage open
+        loop ``L = 1/S - 1``: the upper gain margin and the phase margin of the gain crossover of
+        smallest ``|PM|``, as :func:`evaluate_chunk` computes them (exact).
     pes_fraction : float
-        Largest PES 3σ as a fraction of the track pitch (20 % of 52.7 nm = 10.5 nm; the IEEJ
-        benchmark's example controllers reach 13 %).
+        Largest PES 3σ as a fraction of the track pitch (default 20 % of 52.7 nm = 10.5 nm,
+        :attr:`max_pes_nm`; the IEEJ benchmark's example controllers reach 13 %).
     max_s_db : float
         Largest peak of the dual-stage sensitivity ``|S|`` (dB), default 6 dB: the common HDD and
         servo robustness rule ``||S||_inf <= 2`` (modulus margin ``min |1 + L| >= 0.5``). It
@@ -204,16 +243,63 @@ DEFAULT_SPEC = YieldSpec()
 class ControllerData:
     """Everything a worker needs about the controller and the grids, as plain arrays (picklable).
 
-    ``kbar``: ``(A, B, C, D)`` of the composite controller ``e -> [u_v, u_m]``; ``fm``: per actuator
-    ``(A, B, C, D)`` of the multirate filter or ``None``; ``resp``: responses on the grid ``f`` of
-    ``Kv (1 + Ĝ_m Km)`` and ``Km`` and, per actuator and multirate branch, of the filter times the
-    hold; ``psd``: disturbance spectra on the PES part of the grid (``fan``, ``rv``, ``noise``; an
-    optional ``audio`` entry makes :func:`evaluate_chunk` also return ``pes_audio_3sigma_nm``, the
-    PES 3σ with that spectrum added at the head); ``kpoint`` and ``fpoint``: the controller and, per
-    actuator, the multirate filter (or ``None``) as :class:`hddlib.lti.PointResponse`, for their
-    responses at any points (the refinements of :func:`evaluate_chunk`); ``kmin`` and ``hidden``:
-    the minimal part of ``kbar`` and the eigenvalues of its hidden modes (``_minimal_part``),
-    from which the closed-loop poles are computed.
+    Made by :func:`prepare_controller`.
+
+    Attributes
+    ----------
+    Ts : float
+        Sampling time of the controller, s.
+    multirate : int
+        Factor of the multirate hold (1: single-rate ZOH, no filter).
+    kbar : tuple of ndarray
+        ``(A, B, C, D)`` of the composite controller ``e -> [u_v, u_m]`` (one input, two
+        outputs) at ``Ts``.
+    fm : dict
+        ``"vcm"``, ``"pzt"`` -> ``(A, B, C, D)`` of that actuator's multirate filter at
+        ``Ts/multirate``, or ``None``.
+    f : ndarray
+        Every line the responses are evaluated on, Hz, in three consecutive parts (not one
+        increasing grid): the margin grid (``n_margin`` log-spaced lines from 1 Hz to 0.99995
+        Nyquist), the PES grid (``n_pes`` lines: every 8 Hz, dense at the fan modes) and the RRO
+        harmonics ``rro_f``.
+    n_margin : int
+        Lines of the margin grid, ``f[:n_margin]``.
+    n_pes : int
+        Lines of the PES grid, ``f[n_margin:n_margin + n_pes]``.
+    resp : dict
+        Complex responses on ``f``: ``"kvbar"`` and ``"km"``, the two outputs of ``kbar``
+        (``Kv (1 + Ĝ_m Km)`` and ``Km`` for a sensitivity-decoupling controller); per actuator
+        ``act`` and multirate branch ``b``, ``"{act}_branch{b}"``, the filter times the hold
+        divided by ``multirate`` at the image ``f - b/Ts``, and ``"z_{b}"``, the fast-rate
+        ``z = exp(j 2 pi (f - b/Ts) Ts/multirate)`` they are taken at.
+    psd : dict
+        One-sided disturbance spectra on the PES grid (:func:`hddlib.hardware.levels.drive_disturbances`):
+        ``"fan"`` (fan-induced vibration at the head, nm²/Hz), ``"rv"`` (rotational vibration at
+        the VCM input, (VCM input units)²/Hz), ``"noise"`` (sensor noise, nm²/Hz); an optional
+        ``"audio"`` entry (at the head, nm²/Hz) makes :func:`evaluate_chunk` also return
+        ``pes_audio_3sigma_nm``, the PES 3σ with that spectrum added.
+    rro_powers : ndarray
+        Power ``A_k^2 / 2`` of each RRO harmonic of the drive's disturbance set below 0.99995
+        Nyquist, nm².
+    rro_f : ndarray
+        Their frequencies, Hz (the last part of ``f``).
+    meta : dict
+        ``"controller"`` (the controller's class name) and ``"design"`` (its ``design`` dict,
+        values as strings).
+    kpoint : hddlib.lti.PointResponse
+        The controller ``kbar`` as a :class:`hddlib.lti.PointResponse`, for its response at any
+        points (the refinements of :func:`evaluate_chunk`).
+    fpoint : dict
+        ``"vcm"``, ``"pzt"`` -> that actuator's multirate filter as a
+        :class:`hddlib.lti.PointResponse` at ``Ts/multirate``, or ``None`` (no filter, or
+        ``multirate`` 1).
+    kmin : tuple of ndarray or None
+        ``(A, B, C, D)`` of the minimal part of ``kbar`` (``_minimal_part``; ``kbar`` itself
+        when nothing is removed), from which the closed-loop poles are computed; ``None`` for a
+        ``ControllerData`` made by hand (then ``kbar`` is used).
+    hidden : ndarray or None
+        Eigenvalues of the hidden modes of ``kbar`` (complex, possibly empty): closed-loop poles
+        of every drive, added to those of the loop with ``kmin``.
     """
 
     Ts: float
@@ -228,10 +314,10 @@ class ControllerData:
     rro_powers: np.ndarray
     rro_f: np.ndarray
     meta: dict = field(default_factory=dict)
-    kpoint: Any = None
+    kpoint: PointResponse | None = None
     fpoint: dict = field(default_factory=dict)
-    kmin: Any = None
-    hidden: Any = None
+    kmin: tuple[np.ndarray, ...] | None = None
+    hidden: np.ndarray | None = None
 
 
 def _grids(Ts: float, n_margin: int = 2000) -> tuple[np.ndarray, np.ndarray]:
@@ -347,18 +433,54 @@ def _minimal_part(kbar: tuple) -> tuple[tuple, np.ndarray]:
     return (A1t[:o, :o].copy(), (P.T @ B1)[:o].copy(), (C1 @ P)[:, :o].copy(), D.copy()), hidden.astype(complex)
 
 
-#: Points of the shared log grid on which crossovers and peaks are located before their refinement.
-N_MARGIN = 2000
+@dataclass(frozen=True)
+class ControllerParts:
+    """A controller reduced to matrices (:func:`controller_parts`), as :func:`prepare_controller`
+    and ``hddlib.controller_store.save_controller`` use them. The matrices are the controller's
+    own realisations (``control.ss`` of its blocks, the composite assembled exactly): no
+    approximation.
+
+    Attributes
+    ----------
+    Ts : float
+        Sampling time of the controller, s.
+    kbar : tuple of ndarray
+        ``(A, B, C, D)`` of the composite controller ``e -> [u_v, u_m]`` (one input, two outputs)
+        at ``Ts``.
+    multirate : int
+        Multirate factor of the filters (the controller's ``multirate``, default 2); 1 without a
+        filter (single-rate ZOH).
+    controller : object
+        The controller reduced (the hardware chapter's baseline when none was given).
+    fm_vcm : tuple of ndarray or None
+        ``(A, B, C, D)`` of the VCM multirate interpolation filter at ``Ts / multirate``, or
+        ``None`` without one.
+    fm_pzt : tuple of ndarray or None
+        The same for the PZT.
+    """
+
+    Ts: float
+    kbar: tuple
+    multirate: int
+    controller: ControllerLike
+    fm_vcm: tuple | None
+    fm_pzt: tuple | None
 
 
-def controller_parts(controller: Any = None) -> dict:
-    """The controller reduced to matrices: ``Ts``, ``kbar`` (``(A, B, C, D)`` of the composite
-    ``e -> [u_v, u_m]``), ``fm_vcm``, ``fm_pzt`` (``(A, B, C, D)`` or ``None``) and ``multirate``
-    (1 without a filter), as :func:`prepare_controller` and
+def controller_parts(controller: ControllerLike | None = None) -> ControllerParts:
+    """The controller reduced to matrices: the composite ``e -> [u_v, u_m]``, the multirate
+    filters and their factor, as :func:`prepare_controller` and
     ``hddlib.controller_store.save_controller`` use them.
 
-    Raises ``TypeError`` if ``controller`` lacks a composite ``kbar`` or discrete ``Kv``/``Km``
-    at a common ``Ts``.
+    Returns
+    -------
+    ControllerParts
+        ``Ts``, ``kbar``, ``multirate``, ``fm_vcm``, ``fm_pzt`` and the controller itself.
+
+    Raises
+    ------
+    TypeError
+        ``controller`` lacks a composite ``kbar`` or discrete ``Kv``/``Km`` at a common ``Ts``.
     """
     import control
 
@@ -388,15 +510,16 @@ def controller_parts(controller: Any = None) -> dict:
         kbar = _composite(*(_ss_mats(control.ss(k)) for k in (Kv, Km, Gm)))
     fm_v, fm_p = getattr(controller, "fm_vcm", None), getattr(controller, "fm_pzt", None)
     m = int(getattr(controller, "multirate", 2)) if (fm_v is not None or fm_p is not None) else 1
-    return {"Ts": Ts, "kbar": kbar, "multirate": m, "controller": controller,
-            "fm_vcm": None if fm_v is None else _ss_mats(fm_v), "fm_pzt": None if fm_p is None else _ss_mats(fm_p)}
+    return ControllerParts(Ts=Ts, kbar=kbar, multirate=m, controller=controller,
+                           fm_vcm=None if fm_v is None else _ss_mats(fm_v),
+                           fm_pzt=None if fm_p is None else _ss_mats(fm_p))
 
 
 #: Points of the shared log grid on which crossovers and peaks are located before their refinement.
 N_MARGIN = 2000
 
 
-def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> ControllerData:
+def prepare_controller(controller: ControllerLike | None = None, n_margin: int = N_MARGIN) -> ControllerData:
     """Reduce ``controller`` (module docstring; default the hardware baseline) to :class:`ControllerData`.
 
     ``n_margin``: points of the log grid 1 Hz - Nyquist on which crossovers and peaks are found
@@ -408,7 +531,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
     from .hardware import levels as lv
 
     parts = controller_parts(controller)
-    controller, Ts, kbar, m = parts["controller"], parts["Ts"], parts["kbar"], parts["multirate"]
+    controller, Ts, kbar, m = parts.controller, parts.Ts, parts.kbar, parts.multirate
     fmar, fpes = _grids(Ts, n_margin)
     fh = dist.ieej_rro().harmonics_hz
     fh = fh[fh < 0.99995 * 0.5 / Ts]
@@ -424,7 +547,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
         raise ValueError(f"the controller's response is not finite at {f[k]:.9g} Hz (a pole there, exactly "
                          "in floating point); move the controller's pole or the grid line")
     resp = {"kvbar": K[0], "km": K[1]}
-    fm = {"vcm": parts["fm_vcm"], "pzt": parts["fm_pzt"]}
+    fm = {"vcm": parts.fm_vcm, "pzt": parts.fm_pzt}
     Tf = Ts / m
     fpoint = {a: (lti.PointResponse(fm[a], Ts=Tf) if (m > 1 and fm[a] is not None) else None)
               for a in ("vcm", "pzt")}
@@ -448,7 +571,7 @@ def prepare_controller(controller: Any = None, n_margin: int = N_MARGIN) -> Cont
 # ---------------------------------------------------------------------------------------------
 # the lot
 # ---------------------------------------------------------------------------------------------
-def draw_lot(start: int, stop: int, seed: int = 2027, spread: Any = None) -> dict:
+def draw_lot(start: int, stop: int, seed: int = 2027, spread: Spread | float | None = None) -> dict:
     """Modal parameters of drives ``start .. stop-1`` of the lot drawn with ``seed``.
 
     Drive ``i`` uses ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` and the draws of
@@ -1019,7 +1142,8 @@ def _gm_of(Lx: np.ndarray) -> np.ndarray:
         return np.where((Lx.real < 0) & (mag < 1), -20 * np.log10(np.where(mag > 0, mag, 1e-300)), np.inf)
 
 
-def evaluate_chunk(start: int, stop: int, seed: int, cd: Any, spread: Any = None) -> dict:
+def evaluate_chunk(start: int, stop: int, seed: int, cd: ControllerData | dict[str, ControllerData],
+                   spread: Spread | float | None = None) -> dict:
     """Evaluate drives ``start .. stop-1`` of the lot, vectorised; returns arrays per drive:
     ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``, ``pes_3sigma_nm``
     (and ``pes_audio_3sigma_nm`` when ``cd.psd`` has ``"audio"``; margins, peak and PES are
@@ -1275,7 +1399,7 @@ def _evaluate_chunk(start: int, stop: int, lot: dict, cd: ControllerData, cache:
     return out
 
 
-def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
+def evaluate_plants(plants: Iterable[DualStagePlant], cd: ControllerData) -> dict:
     """The vectorised evaluation of :func:`evaluate_chunk` on given drives instead of a drawn lot:
     ``plants``, a list of :class:`~hddlib.hardware.models.DualStagePlant` built from modal models
     (``vcm_modal``, ``pzt_modal``; e.g. the nominal drive or a design lot's true models). Returns
@@ -1296,10 +1420,55 @@ def evaluate_plants(plants: Any, cd: ControllerData) -> dict:
         return _evaluate_chunk(0, len(plants), lot, cd, {})
 
 
-def evaluate_drive(i: int, seed: int = 2027, controller: Any = None, spread: Any = None) -> dict:
+@dataclass(frozen=True)
+class DriveEvaluation:
+    """One drive of the lot evaluated with the general tools (:func:`evaluate_drive`), the
+    reference for the vectorised chunk. An unstable drive has only ``index``, ``stable`` and
+    ``pole_radius``: its margins, ``|S|`` peak and PES are not computed and are ``None`` (the
+    chunk's arrays hold ``nan`` there).
+
+    Attributes
+    ----------
+    index : int
+        The drive's index in the lot.
+    stable : bool
+        Closed-loop stability of ``controller.loop`` on the drive (eigenvalues of the closed loop).
+    pole_radius : float
+        Largest closed-loop pole modulus (eigenvalues: exact to rounding).
+    gm_db : float or None
+        Gain margin of the dual-stage loop, dB, from ``controller.margins`` on a 4000-point log
+        grid from 1 Hz to Nyquist (on the grid, not exact); ``None`` for an unstable drive.
+    pm_deg : float or None
+        Phase margin, degrees, on the same grid; ``None`` for an unstable drive.
+    s_peak_db : float or None
+        Peak of the dual-stage ``|S|``, dB, on the same grid; ``None`` for an unstable drive.
+    pes_3sigma_nm : float or None
+        Predicted PES 3σ under :func:`hddlib.hardware.levels.drive_disturbances`, nm (3 x
+        :func:`hddlib.hardware.levels.pes_sigma`'s ``total``, a numerical integral on its grid);
+        ``None`` for an unstable drive.
+    """
+
+    index: int
+    stable: bool
+    pole_radius: float
+    gm_db: float | None = None
+    pm_deg: float | None = None
+    s_peak_db: float | None = None
+    pes_3sigma_nm: float | None = None
+
+
+def evaluate_drive(i: int, seed: int = 2027, controller: BaselineController | None = None,
+                   spread: Spread | float | None = None) -> DriveEvaluation:
     """Drive ``i`` of the lot evaluated one by one with the general tools (a
     :class:`~hddlib.hardware.models.DualStagePlant`, ``controller.margins``, ``controller.loop`` and
-    :func:`hddlib.hardware.levels.pes_sigma`): the reference for the vectorised chunk."""
+    :func:`hddlib.hardware.levels.pes_sigma`): the reference for the vectorised chunk.
+
+    Returns
+    -------
+    DriveEvaluation
+        Stability, pole radius, margins, ``|S|`` peak and PES 3σ of the drive (the last four
+        ``None`` for an unstable drive).
+    """
     from .hardware import levels as lv
     from .hardware.baseline import baseline_controller
     from .hardware.models import DualStagePlant, ModalModel
@@ -1314,11 +1483,11 @@ def evaluate_drive(i: int, seed: int = 2027, controller: Any = None, spread: Any
     try:
         loop = c.loop(p)
     except UnstableLoopError as err:
-        return {"index": i, "stable": False, "pole_radius": err.max_pole_modulus}
+        return DriveEvaluation(index=i, stable=False, pole_radius=err.max_pole_modulus)
     m = c.margins(p, f)["dual"]
-    pes = 3 * lv.pes_sigma(loop, lv.drive_disturbances())["total"]
-    return {"index": i, "stable": True, "pole_radius": loop.max_pole_modulus, "gm_db": m.gain_margin_db,
-            "pm_deg": m.phase_margin_deg, "s_peak_db": m.peak_sensitivity_db, "pes_3sigma_nm": pes}
+    pes = 3 * lv.pes_sigma(loop, lv.drive_disturbances()).total
+    return DriveEvaluation(index=i, stable=True, pole_radius=loop.max_pole_modulus, gm_db=m.gain_margin_db,
+                           pm_deg=m.phase_margin_deg, s_peak_db=m.peak_sensitivity_db, pes_3sigma_nm=pes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1375,7 +1544,47 @@ def wilson_interval(k: int, n: int, conf: float = 0.95) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = False) -> dict:
+@dataclass(frozen=True)
+class PairedComparison:
+    """McNemar's exact test of two yields on the same drives (:func:`paired_comparison`). The
+    counts are exact counts of the lot's verdicts; the p-value is exact (the binomial tail).
+
+    Attributes
+    ----------
+    n_drives : int
+        Drives of the lot.
+    a_only : int
+        Drives that pass with ``a`` and fail with ``b``.
+    b_only : int
+        Drives that pass with ``b`` and fail with ``a``.
+    both : int
+        Drives that pass with both.
+    neither : int
+        Drives that fail with both.
+    p_value : float
+        McNemar's exact two-sided p: the binomial test of ``a_only`` among the
+        ``a_only + b_only`` discordant drives against 1/2 (``scipy.stats.binomtest``); 1.0
+        without a discordant drive.
+    yield_a_pct : float
+        Yield of ``a``, % of the lot.
+    yield_b_pct : float
+        Yield of ``b``, % of the lot.
+    difference_pct : float
+        ``a - b``: ``(a_only - b_only) / n_drives``, % of the lot.
+    """
+
+    n_drives: int
+    a_only: int
+    b_only: int
+    both: int
+    neither: int
+    p_value: float
+    yield_a_pct: float
+    yield_b_pct: float
+    difference_pct: float
+
+
+def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = False) -> PairedComparison:
     """McNemar's exact test of two yields on the **same** drives (two controllers, or two specs).
 
     Parameters
@@ -1389,14 +1598,8 @@ def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = Fals
 
     Returns
     -------
-    dict
-        ``n_drives``; ``a_only`` (drives that pass with ``a`` and fail with ``b``), ``b_only``,
-        ``both``, ``neither``; ``p_value``: McNemar's exact two-sided p, the binomial test of
-        ``a_only`` among the ``a_only + b_only`` discordant drives against 1/2
-        (``scipy.stats.binomtest``; 1.0 without a discordant drive); ``yield_a_pct``,
-        ``yield_b_pct`` and ``difference_pct`` (``a - b``). Only the discordant drives carry
-        information about which controller is better on this population: two yields with
-        overlapping intervals can differ significantly, and vice versa.
+    PairedComparison
+        The four counts of the pairs of verdicts, McNemar's exact p and the two yields.
 
     Raises
     ------
@@ -1405,6 +1608,12 @@ def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = Fals
     ValueError
         Different drives (seed or index array), a streamed result without per-drive data, or
         ``audio=True`` for a result without the audio condition.
+
+    Notes
+    -----
+    Only the discordant drives (``a_only``, ``b_only``) carry information about which
+    controller is better on this population: two yields with overlapping intervals can differ
+    significantly, and vice versa.
     """
     from scipy.stats import binomtest
 
@@ -1429,10 +1638,10 @@ def paired_comparison(res_a: YieldResult, res_b: YieldResult, audio: bool = Fals
     m = a_only + b_only
     p = 1.0 if m == 0 else float(binomtest(a_only, m, 0.5, alternative="two-sided").pvalue)
     n = int(pa.size)
-    return {"n_drives": n, "a_only": a_only, "b_only": b_only, "both": int(np.sum(pa & pb)),
-            "neither": int(np.sum(~pa & ~pb)), "p_value": p,
-            "yield_a_pct": 100.0 * float(np.mean(pa)), "yield_b_pct": 100.0 * float(np.mean(pb)),
-            "difference_pct": 100.0 * (a_only - b_only) / n}
+    return PairedComparison(n_drives=n, a_only=a_only, b_only=b_only, both=int(np.sum(pa & pb)),
+                            neither=int(np.sum(~pa & ~pb)), p_value=p,
+                            yield_a_pct=100.0 * float(np.mean(pa)), yield_b_pct=100.0 * float(np.mean(pb)),
+                            difference_pct=100.0 * (a_only - b_only) / n)
 
 
 #: The criteria of :class:`YieldSpec`, in the order a drive's failures are listed.
@@ -1571,20 +1780,63 @@ def _yield_block(n: int, n_pass: int, fails: dict, n_pass_audio: int | None) -> 
     return out
 
 
+@dataclass(frozen=True)
+class YieldIntervals:
+    """Wilson 95 % intervals of a lot's rates (:meth:`YieldResult.ci95`), as fractions in
+    ``[0, 1]`` (:func:`wilson_interval` of the exact counts).
+
+    Attributes
+    ----------
+    pass_fraction : tuple of float
+        ``(lo, hi)`` of the fraction of drives that meet the spec.
+    audio_pass_fraction : tuple of float or None
+        ``(lo, hi)`` of the fraction that meets it with the audio vibration added; ``None`` if
+        the audio condition was not evaluated.
+    failures : dict
+        Criterion (:data:`CRITERIA`) -> ``(lo, hi)`` of the fraction of drives that fail it.
+    """
+
+    pass_fraction: tuple
+    audio_pass_fraction: tuple | None
+    failures: dict
+
+
 @dataclass
 class YieldResult:
     """Per-drive results of a lot (arrays in drive order), the spec, and run facts.
 
-    ``data`` is ``None`` for a streamed run (``python -m hddlib yield``, :func:`run_yield` with
-    ``sink``): then ``tally`` (a :class:`LotTally`) carries the counts, and :meth:`summary` and
-    :meth:`histogram` are computed from it (PES percentiles to 0.1 nm).
+    Returned by :func:`run_yield` and :func:`run_lot`. For a streamed run (``python -m hddlib
+    yield``, :func:`run_yield` with ``sink``) :meth:`summary` and :meth:`histogram` are computed
+    from ``tally`` (PES percentiles to 0.1 nm).
+
+    Attributes
+    ----------
+    data : dict or None
+        Name -> array over the drives of the lot, as :func:`evaluate_chunk` returns them:
+        ``index``, ``pole_radius``, ``stable``, ``gm_db``, ``pm_deg``, ``s_peak_db``,
+        ``pes_3sigma_nm`` (and ``pes_audio_3sigma_nm`` with the audio condition); ``None`` for a
+        streamed run.
+    spec : YieldSpec
+        The spec the verdicts are taken against.
+    seed : int
+        Seed of the lot (drive ``i`` from child ``i`` of ``SeedSequence(seed)``).
+    seconds : float
+        Wall-clock time of the run, s (divided by the number of controllers of a :func:`run_lot`).
+    workers : int or str
+        Local worker processes (0: in this process), or the address of the Dask scheduler used.
+    chunk : int
+        Drives per task.
+    meta : dict
+        The controller's facts (:attr:`ControllerData.meta`).
+    tally : LotTally or None
+        The counts of a streamed run (a :class:`LotTally`); ``None`` when ``data`` is held.
     """
 
     data: dict | None
     spec: YieldSpec
     seed: int
     seconds: float
-    workers: Any
+    workers: int | str
     chunk: int
     meta: dict = field(default_factory=dict)
     tally: LotTally | None = None
@@ -1617,15 +1869,19 @@ class YieldResult:
         with np.errstate(invalid="ignore"):
             return self.passed() & (d["pes_audio_3sigma_nm"] <= s.max_pes_nm)
 
-    def ci95(self) -> dict:
-        """Wilson 95 % intervals (fractions): ``pass_fraction``, ``audio_pass_fraction`` (if the
-        audio condition was evaluated) and, per criterion, the failure rate."""
+    def ci95(self) -> YieldIntervals:
+        """Wilson 95 % intervals (fractions) of the pass fraction, of the audio pass fraction (if
+        the audio condition was evaluated) and, per criterion, of the failure rate.
+
+        Returns
+        -------
+        YieldIntervals
+            The intervals as ``(lo, hi)`` pairs.
+        """
         t = self._as_tally()
-        out = {"pass_fraction": wilson_interval(t.n_pass, t.n)}
-        if t.n_pass_audio is not None:
-            out["audio_pass_fraction"] = wilson_interval(t.n_pass_audio, t.n)
-        out["failures"] = {k: wilson_interval(v, t.n) for k, v in t.fails.items()}
-        return out
+        audio = None if t.n_pass_audio is None else wilson_interval(t.n_pass_audio, t.n)
+        return YieldIntervals(pass_fraction=wilson_interval(t.n_pass, t.n), audio_pass_fraction=audio,
+                              failures={k: wilson_interval(v, t.n) for k, v in t.fails.items()})
 
     def audio_summary(self) -> dict | None:
         """Pass fraction (with its Wilson 95 % interval) and PES 3σ median / 99th percentile under
@@ -1738,7 +1994,7 @@ class LotHistogram:
     spec: YieldSpec
 
 
-def _check_count(x: Any, name: str, minimum: int) -> int:
+def _check_count(x: int, name: str, minimum: int) -> int:
     if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {x!r}")
     return int(x)
@@ -1759,14 +2015,14 @@ def _check_not_bootstrapping(who: str = "run_yield") -> None:
             "or use workers=0 or a running scheduler (scheduler=...)")
 
 
-def _check_timeout(t: Any) -> float:
+def _check_timeout(t: float) -> float:
     if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not (
             math.isfinite(t) and t > 0):
         raise ValueError(f"connect_timeout must be a positive finite number of seconds, got {t!r}")
     return float(t)
 
 
-def _check_scheduler(scheduler: Any) -> str | None:
+def _check_scheduler(scheduler: str | None) -> str | None:
     if scheduler is None:
         return None
     if not isinstance(scheduler, str) or not scheduler.strip():
@@ -1784,7 +2040,7 @@ WORKER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": 1 << 26, "MALLOC_TRIM_THRESHOLD_"
 
 
 @contextmanager
-def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[Any]:
+def _cluster(workers: int, scheduler: str | None, timeout: float) -> Iterator[Client | None]:
     """A Dask client on a new local cluster of ``workers`` processes or on the scheduler at
     ``scheduler``; ``None`` for ``workers == 0`` without a scheduler (run in this process).
     :class:`ClusterError` in one line if the cluster cannot be started or reached."""
@@ -1844,7 +2100,7 @@ def _warm_worker() -> None:
     import hddlib.lti  # noqa: F401
 
 
-def _warm_workers(client: Any) -> list:
+def _warm_workers(client: Client | None) -> list:
     """A :func:`_warm_worker` task on each worker of ``client`` (``None``: none), not waited for:
     the futures, to be held until the lot's own tasks are done."""
     if client is None:
@@ -1904,7 +2160,8 @@ class _Progress:
             self.bar.close()
 
 
-def _iter_chunks(cds: dict, bounds: list, seed: int, spread: Any, client: Any, window: int) -> Iterator[tuple]:
+def _iter_chunks(cds: dict[str, ControllerData], bounds: list, seed: int, spread: Spread | float | None,
+                 client: Client | None, window: int) -> Iterator[tuple]:
     """``(start, stop, results)`` of every chunk, **in drive order**, as they are done: in this
     process (``client`` ``None``) or on Dask with at most ``window`` tasks in flight (submitted
     ahead, gathered oldest first), so the memory held is a few chunks' whatever the lot size."""
@@ -1939,8 +2196,8 @@ def _iter_chunks(cds: dict, bounds: list, seed: int, spread: Any, client: Any, w
             "workers), with a scheduler check that its `dask worker` processes run") from None
 
 
-def _run_chunks(cds: dict, n: int, ch: int, seed: int, spread: Any, client: Any, show: bool,
-                sink: Any = None) -> tuple[dict | None, float]:
+def _run_chunks(cds: dict[str, ControllerData], n: int, ch: int, seed: int, spread: Spread | float | None,
+                client: Client | None, show: bool, sink: Sink | None = None) -> tuple[dict | None, float]:
     """Every chunk of the lot as one task evaluating every controller of ``cds`` on ``client``
     (``None``: in this process). Without ``sink``: returns name -> concatenated arrays, and the
     wall-clock seconds. With ``sink``: calls ``sink(start, stop, results)`` for each chunk in drive
@@ -1997,10 +2254,11 @@ def _check_run_args(n_drives, chunk, workers, seed, spec, dask: bool = True) -> 
     return n, ch, w, _check_count(seed, "seed", 0)
 
 
-def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: int = 100, workers: int = 2,
-              scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
-              progress: bool | None = None, connect_timeout: float = CONNECT_TIMEOUT,
-              sink: Any = None, prepared: ControllerData | None = None) -> YieldResult:
+def run_yield(n_drives: int, controller: ControllerLike | None = None, seed: int = 2027, chunk: int = 100,
+              workers: int = 2, scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC,
+              spread: Spread | float | None = None, progress: bool | None = None,
+              connect_timeout: float = CONNECT_TIMEOUT, sink: Sink | None = None,
+              prepared: ControllerData | None = None) -> YieldResult:
     """Evaluate a lot of ``n_drives`` drives (module docstring) and return a :class:`YieldResult`.
 
     ``workers``: worker processes of a local Dask cluster (0: run in this process);
@@ -2035,9 +2293,9 @@ def run_yield(n_drives: int, controller: Any = None, seed: int = 2027, chunk: in
 
 
 def run_lot(controllers: dict, n_drives: int, seed: int = 2027, chunk: int = 100, workers: int = 2,
-            scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Any = None,
+            scheduler: str | None = None, spec: YieldSpec = DEFAULT_SPEC, spread: Spread | float | None = None,
             progress: bool | None = None, prepared: dict | None = None,
-            connect_timeout: float = CONNECT_TIMEOUT, sink: Any = None) -> dict:
+            connect_timeout: float = CONNECT_TIMEOUT, sink: Sink | None = None) -> dict:
     """Several controllers on the same lot in one run: name -> :class:`YieldResult`.
 
     ``controllers``: name -> controller (``None``: the hardware baseline), or pass ``prepared``

@@ -27,11 +27,37 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import _atomic
 from .config import blas_threads_env
 from .strict_json import decode_number, encode_number, encode_tree
+
+if TYPE_CHECKING:
+    from typing import TypedDict
+
+    from matplotlib.figure import Figure
+
+    class MetricRecord(TypedDict):
+        """One metric of a part in ``metrics.json`` (numbers decoded)."""
+
+        value: float | None
+        paper: float | None
+        unit: str
+        note: str
+
+    class PartRecord(TypedDict):
+        """One part in ``metrics.json`` (numbers decoded): what :func:`run` and :func:`read_metrics` return."""
+
+        figures: list[str]
+        seconds: float | None
+        metrics: dict[str, MetricRecord]
+
+    class FailedRecord(TypedDict):
+        """One entry of the ``"failed"`` object of ``metrics.json`` (:func:`read_failed`)."""
+
+        reason: str
+        traceback: str | None
 
 __all__ = ["PARTS", "Metric", "PartResult", "available_parts", "save_figure", "save_table", "run", "format_metrics",
            "encode_number", "decode_number", "encode_tree", "read_metrics", "read_failed", "check_parts",
@@ -49,14 +75,27 @@ PARTS: dict[str, str] = {
 
 @dataclass
 class Metric:
-    """One reproduced number: ours, the paper's (``None`` if the paper prints none), unit, note."""
+    """One reproduced number: ours, the paper's, its unit and a note (one entry of ``metrics.json``).
+
+    Attributes
+    ----------
+    value : float
+        Our number (``None`` is written as ``null``; ``inf``/``nan`` as the strings ``"inf"``,
+        ``"-inf"``, ``"nan"``, as ``encode_number`` does).
+    paper : float or None
+        The paper's number, ``None`` if the paper prints none.
+    unit : str
+        Unit of both numbers (e.g. ``"dB"``, ``"nm"``, ``"s"``); ``""`` if dimensionless.
+    note : str
+        What the number is or how it compares, in plain words (may be empty).
+    """
 
     value: float
     paper: float | None = None
     unit: str = ""
     note: str = ""
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, float | str | None]:
         return {
             "value": encode_number(self.value),
             "paper": encode_number(self.paper),
@@ -67,7 +106,16 @@ class Metric:
 
 @dataclass
 class PartResult:
-    """What a part's ``reproduce(out_dir)`` returns: the figure ids it wrote and its metrics."""
+    """What a part's ``reproduce(out_dir)`` returns: the figure ids it wrote and its metrics.
+
+    Attributes
+    ----------
+    figures : list of str
+        Ids of the figures and tables the part wrote into ``out_dir`` (``<id>.png``, tables also
+        ``<id>.csv``), as ``save_figure`` / ``save_table`` return them.
+    metrics : dict
+        Metric name -> ``Metric``: the part's reproduced numbers, written to ``metrics.json``.
+    """
 
     figures: list[str] = field(default_factory=list)
     metrics: dict[str, Metric] = field(default_factory=dict)
@@ -78,7 +126,7 @@ def available_parts() -> list[str]:
     return [p for p, mod in PARTS.items() if importlib.util.find_spec(mod) is not None]
 
 
-def save_figure(fig: Any, out_dir: Path, fig_id: str) -> str:
+def save_figure(fig: Figure, out_dir: Path, fig_id: str) -> str:
     """Save a matplotlib figure as ``out_dir/<fig_id>.png``, close it, and return ``fig_id``."""
     import matplotlib.pyplot as plt
 
@@ -114,7 +162,7 @@ def save_table(header: Sequence[str], rows: Sequence[Sequence[Any]], out_dir: Pa
     return table_id
 
 
-def format_metrics(results: dict[str, dict[str, Any]]) -> str:
+def format_metrics(results: dict[str, PartRecord]) -> str:
     """A plain-text table of every metric: part, name, ours, paper, unit."""
     lines = [f"{'part':<10} {'metric':<42} {'ours':>12} {'paper':>12}  unit"]
     for part, res in results.items():
@@ -130,7 +178,7 @@ def format_metrics(results: dict[str, dict[str, Any]]) -> str:
 FAILED_KEY = "failed"
 
 
-def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
+def read_metrics(path: Path) -> dict[str, PartRecord]:
     """Read a ``metrics.json`` written by :func:`run`, with non-finite values decoded.
 
     Returns ``{}`` if the file does not exist. Raises ``ValueError`` naming the file and the
@@ -142,14 +190,14 @@ def read_metrics(path: Path) -> dict[str, dict[str, Any]]:
     return _read_metrics_file(Path(path))[0]
 
 
-def read_failed(path: Path) -> dict[str, dict[str, Any]]:
+def read_failed(path: Path) -> dict[str, FailedRecord]:
     """The ``"failed"`` entry of a ``metrics.json``: part -> ``{"reason": one line, "traceback":
     text or None}`` for each part whose last run failed (its previous results, if any, are still in
     the file and on disk). ``{}`` if there is none or no file; ``ValueError`` as :func:`read_metrics`."""
     return _read_metrics_file(Path(path))[1]
 
 
-def _read_metrics_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
+def _read_metrics_file(path: Path) -> tuple[dict[str, PartRecord], dict[str, FailedRecord]]:
     if not path.exists():
         return {}, {}
     bad = f"existing {path} is malformed"
@@ -161,8 +209,8 @@ def _read_metrics_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str,
         raise ValueError(f"cannot read {path}: {exc}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{bad}: top level must be an object of parts, got {type(data).__name__}")
-    out: dict[str, dict[str, Any]] = {}
-    failed: dict[str, dict[str, Any]] = {}
+    out: dict[str, PartRecord] = {}
+    failed: dict[str, FailedRecord] = {}
     try:
         for part, res in data.items():
             if part == FAILED_KEY:
@@ -177,7 +225,7 @@ def _read_metrics_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str,
                 raise ValueError(f"{part}.figures must be a list of figure ids")
             if not isinstance(res["metrics"], dict):
                 raise ValueError(f"{part}.metrics must be an object")
-            mets = {}
+            mets: dict[str, MetricRecord] = {}
             for name, m in res["metrics"].items():
                 if not isinstance(m, dict) or not {"value", "paper", "unit", "note"} <= set(m):
                     raise ValueError(f"{part}.metrics.{name} must have value, paper, unit and note")
@@ -192,7 +240,7 @@ def _read_metrics_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str,
     return out, failed
 
 
-def _encode_results(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def _encode_results(results: dict[str, PartRecord]) -> dict[str, dict[str, Any]]:
     return {p: {"figures": r["figures"], "seconds": encode_number(r["seconds"]),
                 "metrics": {k: dict(m, value=encode_number(m["value"]), paper=encode_number(m["paper"]))
                             for k, m in r["metrics"].items()}}
@@ -243,7 +291,7 @@ class PartsFailed(RuntimeError):
     parts that succeeded (written, and in ``metrics.json``), ``failed`` part -> one-line reason
     (recorded under ``"failed"`` in ``metrics.json``)."""
 
-    def __init__(self, results: dict[str, dict[str, Any]], failed: dict[str, str]):
+    def __init__(self, results: dict[str, PartRecord], failed: dict[str, str]):
         self.results, self.failed = results, failed
         super().__init__("part(s) failed: " + "; ".join(f"{p}: {r}" for p, r in failed.items()))
 
@@ -283,7 +331,7 @@ class _Writer:
     def __init__(self, out: Path):
         self.out, self.mpath = out, out / "metrics.json"
         self.lock = out / ".metrics.json.lock"
-        self.done: dict[str, dict[str, Any]] = {}
+        self.done: dict[str, PartRecord] = {}
         self.failed: dict[str, str] = {}
 
     def _update(self, change) -> None:
@@ -304,7 +352,7 @@ class _Writer:
             self.failure(p, _reason(exc), exc)
 
     def success(self, p: str, stage: Path, res: PartResult, sec: float) -> None:
-        entry = {
+        entry: PartRecord = {
             "figures": list(res.figures),
             "seconds": round(sec, 2),
             "metrics": {k: {"value": None if m.value is None else float(m.value),
@@ -365,7 +413,7 @@ def _run_part(p: str, module: str, target: Path) -> tuple[str, PartResult, float
     return p, res, time.perf_counter() - t0
 
 
-def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, dict[str, Any]]:
+def run(parts: Sequence[str], out: Path, workers: int = 1) -> dict[str, PartRecord]:
     """Reproduce ``parts`` (or every available part for ``["all"]``) into ``out``.
 
     Writes ``out/PART/<id>.png`` (and ``.csv`` for tables) and ``out/metrics.json`` (non-finite

@@ -50,13 +50,28 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, Literal
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
 from .validation import check_int, check_real
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    import ipywidgets
+    import traitlets
+    from IPython.lib.pretty import PrettyPrinter
+    from ipywidgets.widgets.widget_link import Link
+
+    #: What :func:`live_range` returns: the kind of live control and its ``(lo, hi, step)``.
+    LiveRange: TypeAlias = (tuple[Literal["int"], int, int, int] | tuple[Literal["float"], float, float, float]
+                            | tuple[Literal["choice"], None, None, None])
+    #: A live control of :class:`_LiveMode` (see :func:`live_range`).
+    LiveControl: TypeAlias = ipywidgets.Dropdown | ipywidgets.IntSlider | ipywidgets.FloatSlider
 
 __all__ = [
     "SliderSpec", "Frames", "render_frames", "frame_widget", "live_range", "glue", "glued",
@@ -91,7 +106,7 @@ def _nice_step(span: float) -> float:
     return 10.0 ** math.floor(math.log10(span / 100.0)) if span > 0 else 1.0
 
 
-def live_range(spec: SliderSpec) -> tuple[str, Any, Any, Any] | None:
+def live_range(spec: SliderSpec) -> LiveRange | None:
     """What the slider of ``spec`` offers in a running notebook (the widget's *live* mode).
 
     Returns
@@ -138,18 +153,19 @@ def live_range(spec: SliderSpec) -> tuple[str, Any, Any, Any] | None:
 class SliderSpec:
     """One slider: the parameter it sets, the values offered, and a label in plain words.
 
-    Parameters
+    Attributes
     ----------
     name : str
         Keyword argument of the drawing function that the slider sets (a Python identifier).
-    values : sequence
-        The values offered, in slider order (at least one). Only these are precomputed.
+    values : tuple
+        The values offered, in slider order (at least one; given as a list, tuple, range or 1-D
+        array, stored as a tuple). Only these are precomputed.
     label : str
         What the slider controls, in plain words (e.g. ``"pole radius α"``), shown beside it.
-    labels : sequence of str, optional
-        The displayed string of each value (same length as ``values``); by default the value
-        printed with four significant digits.
-    live : None, False or tuple, optional
+    labels : tuple of str
+        The displayed string of each value (one per value, all distinct; given as a sequence or
+        ``None``, stored as a tuple); by default the value printed with four significant digits.
+    live : None, False or tuple
         What the slider offers in a running notebook (the widget's *live* mode, see
         :func:`live_range`). ``None`` (default): numbers get a continuous slider from the smallest
         to the largest value (integers in steps of 1), other values a drop-down list of the values.
@@ -171,7 +187,7 @@ class SliderSpec:
     values: Sequence[Any]
     label: str
     labels: Sequence[str] | None = None
-    live: Any = None
+    live: Literal[False] | tuple[float, ...] | list[float] | None = None
     _labels: tuple[str, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -461,7 +477,7 @@ def _readout_em(labels: Sequence[str]) -> int:
     return int(min(max(math.ceil(0.6 * max(len(s) for s in labels) + 1.0), 4), _MAX_READOUT_EM))
 
 
-def _style(widgets: Any) -> Any:
+def _style(widgets: ModuleType) -> ipywidgets.HTML:
     """The invisible widget holding the CSS of a frame widget (see :data:`_CSS`)."""
     rules = "".join(f".hdd-frame-widget .hdd-ro-{n} > .widget-readout {{ min-width: min({n}em, calc(100% - 12px)); }}\n"
                     for n in range(4, _MAX_READOUT_EM + 1))
@@ -470,7 +486,7 @@ def _style(widgets: Any) -> Any:
     return w
 
 
-def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
+def _slider(spec: SliderSpec, widgets: ModuleType, label_width: str) -> ipywidgets.SelectionSlider:
     s = widgets.SelectionSlider(
         options=list(spec._labels),
         index=0,
@@ -485,16 +501,16 @@ def _slider(spec: SliderSpec, widgets: Any, label_width: str) -> Any:
     return s
 
 
-def _image_layout(png: bytes, scale: int, widgets: Any) -> Any:
+def _image_layout(png: bytes, scale: int, widgets: ModuleType) -> ipywidgets.Layout:
     """Shown at ``1/scale`` of the PNG's pixel width (never wider than the page), height to match."""
     return widgets.Layout(width=f"{_png_width(png) / scale:g}px", max_width="100%", height="auto")
 
 
-def _image(png: bytes, scale: int, widgets: Any) -> Any:
+def _image(png: bytes, scale: int, widgets: ModuleType) -> ipywidgets.Image:
     return widgets.Image(value=png, format="png", layout=_image_layout(png, scale, widgets))
 
 
-def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bool = True) -> Any:
+def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bool = True) -> ipywidgets.VBox:
     """An ipywidgets widget that shows the precomputed frame of the slider positions, with no kernel.
 
     Parameters
@@ -551,9 +567,9 @@ def frame_widget(frames: Frames, *, index: Sequence[int] | None = None, live: bo
     label_width = f"{min(0.6 * max(len(s.label) for s in specs) + 0.5, 16):.1f}em"
     sliders = [_slider(s, widgets, label_width) for s in specs]
     style = _style(widgets)
-    links: list[Any] = []
+    links: list[Link | traitlets.link] = []
 
-    def connect(slider: Any, stack: Any) -> None:
+    def connect(slider: ipywidgets.SelectionSlider, stack: ipywidgets.Stack) -> None:
         links.append(widgets.jslink((slider, "index"), (stack, "selected_index")))
         links.append(widgets.link((slider, "index"), (stack, "selected_index")))
 
@@ -623,7 +639,7 @@ class _LiveMode:
         self.toggle, self.note, self.label_width, self.w = toggle, note, label_width, widgets
         self.style = style
         self.static_children = tuple(box.children)
-        self.controls: list[Any] | None = None
+        self.controls: list[LiveControl] | None = None
         self.image = None
         self.status = None
         self.cache: dict[tuple, bytes] = {}
@@ -632,7 +648,7 @@ class _LiveMode:
         box._hdd_live = self  # tests and the lab check reach the live part through the box
 
     # --- building ------------------------------------------------------------------------------
-    def _control(self, spec: SliderSpec, value: Any) -> Any:
+    def _control(self, spec: SliderSpec, value: Any) -> LiveControl:
         w = self.w
         kind = live_range(spec)
         common = dict(description=spec.label, style={"description_width": self.label_width},
@@ -726,7 +742,7 @@ class _LiveMode:
         self.status.value = f"<small>{shown}: {how}</small>"
 
 
-def w_hbox(widgets: Any, *children: Any) -> Any:
+def w_hbox(widgets: ModuleType, *children: ipywidgets.Widget) -> ipywidgets.HBox:
     """A row of widgets under a frame widget (the live toggle and its note or status)."""
     # wraps on a narrow screen (the note goes under the button) instead of scrolling sideways
     return widgets.HBox(list(children), layout=widgets.Layout(max_width="100%", align_items="center",
@@ -740,7 +756,7 @@ def _html_escape(text: str) -> str:
 
 
 @functools.cache
-def _frame_box_class(widgets: Any) -> type:
+def _frame_box_class(widgets: ModuleType) -> type:
     class FrameBox(widgets.VBox):
         """A VBox whose text form is one short line (the notebook's text/plain output)."""
 
@@ -765,7 +781,7 @@ class _Plain(str):
     def __repr__(self) -> str:
         return str.__str__(self)
 
-    def _repr_pretty_(self, p: Any, cycle: bool) -> None:
+    def _repr_pretty_(self, p: PrettyPrinter, cycle: bool) -> None:
         p.text(str.__str__(self))
 
 

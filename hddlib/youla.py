@@ -52,6 +52,7 @@ __all__ = [
     "relative_degree",
     "youla_controller",
     "addon_closed_loop",
+    "Theorem2Poles",
     "theorem2_poles",
     "youla_addon",
     "sensitivity_eq9",
@@ -250,10 +251,27 @@ def _delay(m: int, Ts: float) -> control.StateSpace:
 class InverseFactorization:
     """The inverse-based factorisation ``L ~ N/D`` of Eqs. 12-13.
 
-    ``N = z^-m``; ``D = z^-m Lhat^-1``; ``Lm = z^r Lhat`` with ``r`` the relative degree of
-    ``Lhat`` (biproper, stable, minimum phase; ``Lm = D^-1`` when ``m = r``, the paper's case
-    ``m = r = 1``); ``Lhat`` the low-order nominal loop; ``hsv`` the Hankel singular values of
-    ``L`` when ``Lhat`` came from balanced truncation (else ``None``). Discrete StateSpace.
+    Made by :func:`inverse_factorization`; every system is a discrete ``control.StateSpace`` at
+    the sampling time of ``Lhat``.
+
+    Attributes
+    ----------
+    N : control.StateSpace
+        ``N = z^-m``, ``m`` pure delays.
+    D : control.StateSpace
+        ``D = z^-m Lhat^-1`` (proper and stable, since ``m >= r`` and ``Lhat`` is minimum phase).
+    Lm : control.StateSpace
+        ``Lm = z^r Lhat``: biproper, stable and minimum phase; ``Lm = D^-1`` when ``m = r`` (the
+        paper's case ``m = r = 1``).
+    Lhat : control.StateSpace
+        The low-order nominal loop: the one given, or the balanced truncation of ``L``.
+    m : int
+        Delays of ``N`` (the relative degree ``r`` by default, at least ``r``).
+    r : int
+        Relative degree of ``Lhat``.
+    hsv : ndarray or None
+        All Hankel singular values of ``L``, decreasing, when ``Lhat`` came from balanced
+        truncation (:func:`hddlib.reduction.balanced_truncation`); ``None`` when ``Lhat`` was given.
     """
 
     N: control.StateSpace
@@ -429,17 +447,55 @@ def youla_addon(Q, N, D, Ts: float) -> control.StateSpace:
     return control.series(control.series(DN, summ), Qd)
 
 
-def theorem2_poles(L, N, D, Q) -> dict[str, np.ndarray]:
-    """Pole bookkeeping of Theorem 2: ``{"closed_loop": poles of addon_closed_loop,
-    "baseline": poles of 1/(1+L), "Q", "N", "D"}`` (arrays of complex poles). For ``L = N/D``
-    exactly, ``closed_loop`` equals the union of the other four (footnote 2)."""
-    return {
-        "closed_loop": np.atleast_1d(control.poles(addon_closed_loop(L, N, D, Q))),
-        "baseline": np.atleast_1d(control.poles(control.feedback(_delay(0, L.dt), _as_ss(L, "L")))),
-        "Q": np.atleast_1d(control.poles(Q)),
-        "N": np.atleast_1d(control.poles(N)),
-        "D": np.atleast_1d(control.poles(D)),
-    }
+@dataclass(frozen=True)
+class Theorem2Poles:
+    """Pole bookkeeping of Theorem 2 (:func:`theorem2_poles`): the poles of the add-on loop of
+    Fig. 3 next to those the theorem predicts. Each field is a 1-D complex ndarray of the poles
+    (eigenvalues of the state-space realisation, ``control.poles``: numerical, to the rounding
+    of the eigenvalue solver), discrete ``z``-plane.
+
+    Attributes
+    ----------
+    closed_loop : ndarray
+        Poles of :func:`addon_closed_loop` (the whole loop with one copy of ``Q``).
+    baseline : ndarray
+        Poles of the baseline loop ``1/(1 + L)``.
+    Q : ndarray
+        Poles of ``Q``.
+    N : ndarray
+        Poles of ``N``.
+    D : ndarray
+        Poles of ``D``.
+
+    Notes
+    -----
+    For ``L = N/D`` exactly, ``closed_loop`` equals the union of the other four (footnote 2).
+    """
+
+    closed_loop: np.ndarray
+    baseline: np.ndarray
+    Q: np.ndarray
+    N: np.ndarray
+    D: np.ndarray
+
+
+def theorem2_poles(L, N, D, Q) -> Theorem2Poles:
+    """Pole bookkeeping of Theorem 2: the poles of :func:`addon_closed_loop`, of the baseline
+    loop ``1/(1+L)`` and of ``Q``, ``N`` and ``D``. For ``L = N/D`` exactly, the closed loop's
+    equal the union of the other four (footnote 2).
+
+    Returns
+    -------
+    Theorem2Poles
+        The five arrays of complex poles.
+    """
+    return Theorem2Poles(
+        closed_loop=np.atleast_1d(control.poles(addon_closed_loop(L, N, D, Q))),
+        baseline=np.atleast_1d(control.poles(control.feedback(_delay(0, L.dt), _as_ss(L, "L")))),
+        Q=np.atleast_1d(control.poles(Q)),
+        N=np.atleast_1d(control.poles(N)),
+        D=np.atleast_1d(control.poles(D)),
+    )
 
 
 def _responses(names, values, complex_names=()):

@@ -10,7 +10,16 @@ import numpy as np
 import pytest
 
 from hddlib.datadriven import DualStageData, HinfSpec, design_sequential, design_simo, margins_from_frf
-from hddlib.datadriven.strategies import VCM_UNIT, closed_loops_frf, controller_at, verify_design
+from hddlib.datadriven.strategies import (
+    VCM_UNIT,
+    DesignVerification,
+    FRFMargins,
+    KmPointwiseFloor,
+    WorstMargins,
+    closed_loops_frf,
+    controller_at,
+    verify_design,
+)
 from hddlib.frequency import evaluate
 
 TS = 1.0 / 50400
@@ -149,7 +158,10 @@ def test_simo_design_stages_stability_and_bounds(simo):
     # K_v stable (the Fig. 3 implementation needs it) and both loops stable with the true models
     assert np.max(np.abs(np.roots(np.polydiv(d.controller.kv_den[::-1], [1.0, -1.0][::-1])[0][::-1]))) < 1
     v = verify_design(d, plants, f, weights=_weights())
-    assert max(v["max_pole_radius"].values()) < 1
+    assert isinstance(v, DesignVerification)
+    assert max(v.max_pole_radius.values()) < 1
+    assert v.max_pole_radius == {k: max(r) for k, r in v.pole_radii.items()}
+    assert v.worst_hinf == max(v.hinf_worst.values()) and v.hinf_worst[v.worst_label] == v.worst_hinf
     # the H2 bound of the objective dominates its true value once in the problem
     assert d.bounds["e_dual"][-1] >= d.history["e_dual"][-1] * (1 - 1e-5)
     # controller_at(k = last) is the final controller
@@ -180,11 +192,15 @@ def test_margins_from_frf_match_a_known_loop():
     s = 2j * np.pi * f
     L = (2 * np.pi * 500) ** 2 / (s * (s + 2 * np.pi * 300)) * np.exp(-s * 1e-4)
     m = margins_from_frf(f, L)
+    assert isinstance(m, FRFMargins) and isinstance(m.worst, WorstMargins)
     sys = control.tf([(2 * np.pi * 500) ** 2], [1, 2 * np.pi * 300, 0]) * control.tf(*control.pade(1e-4, 8))
     gm, pm, wpc, wgc = control.margin(sys)
-    assert m["worst"]["pm_deg"] == pytest.approx(pm, abs=0.5)
-    assert m["worst"]["f_pm"] == pytest.approx(wgc / (2 * np.pi), rel=0.01)
-    assert m["worst"]["gm_db"] == pytest.approx(20 * np.log10(gm), abs=0.2)
+    assert m.worst.pm_deg == pytest.approx(pm, abs=0.5)
+    assert m.worst.f_pm == pytest.approx(wgc / (2 * np.pi), rel=0.01)
+    assert m.worst.gm_db == pytest.approx(20 * np.log10(gm), abs=0.2)
+    # the sensitivity peak on the lines, computed independently
+    assert m.peak_db[0] == m.worst.peak_db == pytest.approx(float(np.max(20 * np.log10(np.abs(1 / (1 + L))))))
+    assert m.worst.plant_peak == m.worst.plant_pm == 0 and type(m.worst.gm_db) is float
 
 
 def test_km_pointwise_floor_agrees_with_the_design_and_with_k_zero(simo):
@@ -196,15 +212,16 @@ def test_km_pointwise_floor_agrees_with_the_design_and_with_k_zero(simo):
     c = d.controller
     W = _weights()
     r = km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, W, target="d: Tm", n_r=31, n_th=24, extra=c.km(f))
+    assert isinstance(r, KmPointwiseFloor) and r.freq_hz.shape == r.mu.shape == r.floor_db.shape == r.k_best.shape
     own = np.array([max(hinf_on_grid(c, f[j:j + 1], data.Gv[:, j:j + 1], data.Gm[:, j:j + 1],
                                      [w for w in W if w.loop == "dual"]).values()) for j in range(f.size)])
-    assert np.all(r["mu"] <= own * (1 + 1e-9))
-    assert np.all(r["mu"] > 0)
+    assert np.all(r.mu <= own * (1 + 1e-9))
+    assert np.all(r.mu > 0)
     # K_m = 0: the dual loop is the single loop with the design's K_v, whose |S| meets 10 dB here
     s_ok = np.max(np.abs(closed_loops_frf(c, f, data.Gv, data.Gm)["single"]["S"]), axis=0) < 10 ** 0.5
     rr = km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, [w for w in W if w.label in ("d: S", "d: Tm")],
                             target="d: Tm", n_r=5, n_th=4)
-    assert np.all(np.isneginf(rr["floor_db"][s_ok]))
+    assert np.all(np.isneginf(rr.floor_db[s_ok]))
     with pytest.raises(ValueError, match="target"):
         km_pointwise_floor(c.kv(f), f, data.Gv, data.Gm, TS, W, target="s: S")
     with pytest.raises(ValueError, match="kv must be"):
@@ -331,6 +348,22 @@ def test_speedup_subsample_supports_the_design_order():
     simo_problem(small, n=25)
     with pytest.raises(ValueError, match="needs at least 26 design frequencies"):
         simo_problem(subsample(data, 2, 8), n=25)
+
+
+def test_speedup_vs_lmi_returns_typed_records(monkeypatch):
+    """compare_stage2 / speedup_vs_lmi give a Stage2Comparison of typed solves; the LMI solve (a
+    minute with cvxpy) is replaced by a fixed record, so the speed-up is checked by hand."""
+    from hddlib.datadriven import benchmark as B
+
+    data, _, _ = _data(n_plants=2, n_f=200, n_s=63)
+    fake = B.LMISolve("optimal", 0.5, 1.0, 0.5, 2.0, 10, 7)
+    monkeypatch.setattr(B, "_lmi_solve", lambda *a: fake)
+    r = B.speedup_vs_lmi(data)
+    assert isinstance(r, B.Stage2Comparison) and r.lmi is fake
+    assert isinstance(r.ours, B.Stage2Solve) and isinstance(r.ours_all_cones, B.Stage2Solve)
+    assert r.ours.status == "Solved" and r.ours.seconds > 0 and r.ours.n_cones <= r.ours_all_cones.n_cones
+    assert r.lmi_total == 3.0 and r.speedup == 3.0 / r.ours.seconds
+    assert r.note.startswith("stage-2 SIMO solve, 2 plants x 50+") and "LMI (cvxpy+Clarabel) 3 s" in r.note
 
 
 def test_design_error_survives_pickling():

@@ -234,19 +234,19 @@ def test_margins_from_frf_follow_python_control():
     for L in _loops():
         gm, pm, _, wpc, wgc = control.stability_margins(L)[:5]
         m = margins_from_frf(f, lti.freqresp(L, f)[None])
-        w = m["worst"]
-        assert m["label"] == "on the measured lines" and w["label"] == "on the measured lines"
+        w = m.worst
+        assert m.label == "on the measured lines" and w.label == "on the measured lines"
         if np.isfinite(pm):
-            assert w["pm_deg"] == pytest.approx(pm, abs=0.05)
-            assert w["f_pm"] == pytest.approx(wgc / (2 * np.pi), rel=1e-3)
+            assert w.pm_deg == pytest.approx(pm, abs=0.05)
+            assert w.f_pm == pytest.approx(wgc / (2 * np.pi), rel=1e-3)
         if np.isfinite(gm) and gm > 0:
-            assert w["gm_db"] == pytest.approx(20 * np.log10(gm), abs=0.01)
+            assert w.gm_db == pytest.approx(20 * np.log10(gm), abs=0.01)
         else:
-            assert w["gm_db"] == np.inf
-        assert len(m["gain_crossovers_hz"][0]) >= (1 if np.isfinite(pm) else 0)
+            assert w.gm_db == np.inf
+        assert len(m.gain_crossovers_hz[0]) >= (1 if np.isfinite(pm) else 0)
     # the unstable one: negative PM and negative-dB GM
-    w = margins_from_frf(f, lti.freqresp(_loops()[0], f)[None])["worst"]
-    assert w["pm_deg"] < 0 and w["gm_db"] < 0
+    w = margins_from_frf(f, lti.freqresp(_loops()[0], f)[None]).worst
+    assert w.pm_deg < 0 and w.gm_db < 0
     assert "on the measured lines" in margins_from_frf.__doc__
 
 
@@ -260,9 +260,10 @@ def test_verify_single_stage_exact_peaks_and_nyquist(fam):
     assert v.peaks_db["S"] == pytest.approx(20 * np.log10(S_peak), abs=1e-6)
     assert v.hinf_method["S"] == "exact" and v.stable and v.nyquist_ok
     m0 = lti.margins(control.ss(plants[0]) * control.ss(K0))
-    assert v.margins["pm_deg"][0] == pytest.approx(m0.pm_deg, abs=1e-9)
+    assert v.margins.pm_deg[0] == pytest.approx(m0.pm_deg, abs=1e-9)
+    assert v.margins.label == v.margins.worst.label == "exact (models)"
     vd = verify_single_stage(K0, frf)
-    assert vd.nyquist_ok and vd.margins["label"] == "on the measured lines" and vd.on_measured_lines
+    assert vd.nyquist_ok and vd.margins.label == "on the measured lines" and vd.on_measured_lines
     # the Nyquist test and the eigenvalues agree on the dense model lines, whatever the gain
     for g in (0.1, 1.0, 3.0):
         vg = verify_single_stage(g * K0, plants, n_dense=4000)
@@ -282,7 +283,7 @@ def test_verify_single_stage_warns_when_fine_margins_hide_a_failed_nyquist():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         v = verify_single_stage(K, FRFData(f, L[None], Ts))
-    w = v.margins["worst"]
-    assert w["gm_db"] > 0 and w["pm_deg"] > 0
+    w = v.margins.worst
+    assert w.gm_db > 0 and w.pm_deg > 0
     assert not v.nyquist_ok and not v.nyquist[0].determined
     assert any(issubclass(c.category, NyquistWarning) and "Nyquist" in str(c.message) for c in caught)

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hddlib.datadriven import DesignError
+from hddlib.datadriven import DesignError, FRFMargins
 from hddlib.experiments import bagherieh as BE
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -251,6 +251,8 @@ def test_simo1_results_are_typed_cached_and_drawn():
     assert lp.response("dual", "U_w_u").shape == (5, lp.f.size) and np.isrealobj(lp.response("dual", "U_w_u"))
     m = BE.margins("SIMO1")
     assert m is BE.margins("SIMO1", "I") and len(m.data) == len(m.true) == 2
+    assert all(isinstance(x, FRFMargins) and x.label == "on the measured lines" for x in m.data + m.true)
+    assert m.data[1].worst.gm_db == float(np.min(m.data[1].gm_db))  # the worst over the drives
     hv = BE.h2_values(BE.design("SIMO1").controller)
     assert hv.e_dual == pytest.approx(np.sqrt(BE.design("SIMO1").history["e_dual"][-1]), rel=1e-9)
     view = BE.closed_loop_at("SIMO1", 99, "dual", "S")

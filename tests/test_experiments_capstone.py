@@ -74,8 +74,7 @@ def test_yield_row_and_paired_row_carry_every_criterion_and_test_field():
     rows = {f.name for f in dataclasses.fields(cp.YieldRow)}
     assert set(pr.CRITERIA) <= rows
     paired = {f.name for f in dataclasses.fields(cp.PairedRow)}
-    assert {"n_drives", "a_only", "b_only", "both", "neither", "p_value", "yield_a_pct", "yield_b_pct",
-            "difference_pct"} <= paired
+    assert {f.name for f in dataclasses.fields(pr.PairedComparison)} <= paired
 
 
 # ------------------------------------------------------------------------------ bad arguments
@@ -226,8 +225,9 @@ def test_paired_rows_are_the_production_tests_with_the_audio_condition(lot):
     (row,) = cp.paired_rows(lot, [("design", "baseline")])
     c = pr.paired_comparison(lot["design"], lot["baseline"])
     ca = pr.paired_comparison(lot["design"], lot["baseline"], audio=True)
-    assert {k: getattr(row, k) for k in c} == c and (row.a, row.b) == ("design", "baseline")
-    assert (row.p_value_audio, row.a_only_audio, row.b_only_audio) == (ca["p_value"], ca["a_only"], ca["b_only"])
+    assert {k: getattr(row, k) for k in dataclasses.asdict(c)} == dataclasses.asdict(c)
+    assert (row.a, row.b) == ("design", "baseline")
+    assert (row.p_value_audio, row.a_only_audio, row.b_only_audio) == (ca.p_value, ca.a_only, ca.b_only)
 
 
 def test_spec_sensitivity_is_the_spec_curves_with_the_pes_limit_in_nm(lot):

@@ -21,6 +21,7 @@ import pytest
 from hddlib import io
 from hddlib.datadriven.grids import DataSupportWarning, check_data_support, nyquist_lines, nyquist_on_lines
 from hddlib.datadriven.single_stage import (
+    ClosedLoops,
     closed_loops,
     design_single_stage,
     initial_controller,
@@ -267,6 +268,10 @@ def test_closed_loops_forms_and_the_freq_hz_name(vcm):
     fo, K = vcm["forms"], vcm["K0"]
     f, G, _ = fo["raw"]
     ref = closed_loops(K, f, G, TS)
+    assert isinstance(ref, ClosedLoops)
+    L = G * evaluate(K, f)[None]  # the loop, evaluated independently
+    np.testing.assert_allclose(ref.S, 1 / (1 + L), rtol=1e-12)
+    np.testing.assert_allclose(ref.T, L / (1 + L), rtol=1e-12)
     _same(closed_loops(K, freq_hz=f, G=G, Ts=TS), ref)
     for form in ("frfdata", "frd"):
         _same(closed_loops(K, fo[form]), ref)

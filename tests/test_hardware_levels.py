@@ -32,8 +32,8 @@ def test_derived_levels_match_their_computation(nominal):
     r = lv.lumped_runout_sigma(loop)
     assert r == pytest.approx(lv.LUMPED_RUNOUT_NM, rel=0.03)
     # the lumped pair then gives the detailed PES (the definition of the level)
-    det = lv.pes_sigma(loop, lv.drive_disturbances())["total"]
-    lum = lv.pes_sigma(loop, lv.lumped_disturbances(r))["total"]
+    det = lv.pes_sigma(loop, lv.drive_disturbances()).total
+    lum = lv.pes_sigma(loop, lv.lumped_disturbances(r)).total
     assert lum == pytest.approx(det, rel=1e-6)
     assert lv.vcm_volt_calibration(runout_nm=r) == pytest.approx(lv.VCM_VOLT, rel=0.05)
     # audio vibration dominates the PES under the baseline, as in Chen & Tomizuka Fig. 10
@@ -52,7 +52,7 @@ def test_multirate_plant_without_filter_is_the_plain_zoh():
 
 def test_baseline_meets_the_benchmark_on_all_cases(nominal):
     p, c, loop = nominal
-    pes = 3 * lv.pes_sigma(loop, lv.drive_disturbances(sensor_noise=False))["total"]
+    pes = 3 * lv.pes_sigma(loop, lv.drive_disturbances(sensor_noise=False)).total
     assert abs(pes / lv.IEEJ_EXAMPLE_PES_NM - 1) <= 0.25
     f = np.geomspace(1.0, 0.99995 * 0.5 / p.Ts, 6000)
     for k in range(1, 10):

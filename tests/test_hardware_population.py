@@ -9,6 +9,7 @@ from hddlib.hardware.models import IEEJ_PZT_FREQ_HZ, TS_IEEJ, DualStagePlant, ie
 from hddlib.hardware.population import (
     DEFAULT_SPREAD,
     Spread,
+    UnitFactors,
     draw_factors,
     dual_stage_sets,
     perturb_modal,
@@ -27,10 +28,10 @@ def test_factor_statistics():
     """Over 3000 draws the log-frequency, log-damping, residue and gain spreads match Spread."""
     rng = np.random.default_rng(0)
     F = [draw_factors(8, rng) for _ in range(3000)]
-    lf = np.log(np.array([f["freq"] for f in F]))
-    ld = np.log(np.array([f["damping"] for f in F]))
-    r = np.array([f["residue"] for f in F])
-    g = np.array([f["gain"] for f in F])
+    lf = np.log(np.array([f.freq for f in F]))
+    ld = np.log(np.array([f.damping for f in F]))
+    r = np.array([f.residue for f in F])
+    g = np.array([f.gain for f in F])
     s = DEFAULT_SPREAD
     c = 0.986  # std of a standard normal truncated at 3 sigma
     assert np.std(lf) == pytest.approx(c * s.freq_rel, rel=0.03)
@@ -139,11 +140,15 @@ def test_arm_share_zero_and_one():
 def test_perturb_modal_keeps_rigid_body_residue_up_to_gain():
     vcm, _ = ieej_modal()
     fac = draw_factors(vcm.n_modes, np.random.default_rng(0))
+    assert isinstance(fac, UnitFactors) and isinstance(fac.gain, float)
+    assert fac.gain == 1.0 + DEFAULT_SPREAD.gain_rel * fac.z["g"]
     v = perturb_modal(vcm, fac)
     assert v.freq_hz[0] == 0
-    assert v.residue[0] == pytest.approx(vcm.residue[0] * fac["gain"])
+    assert v.residue[0] == pytest.approx(vcm.residue[0] * fac.gain)
     with pytest.raises(ValueError, match="factors"):
         perturb_modal(vcm, draw_factors(3, np.random.default_rng(0)))
+    with pytest.raises(TypeError, match="UnitFactors"):
+        perturb_modal(vcm, {"freq": fac.freq, "damping": fac.damping, "residue": fac.residue, "gain": 1.0})
 
 
 @pytest.mark.parametrize("kw, exc, match", [

@@ -20,6 +20,8 @@ from hddlib.hardware.baseline import BaselineController
 from hddlib.hardware.ieej_example import (
     IEEJ_FM_PZT,
     IEEJ_FM_VCM,
+    CaseCertificate,
+    CaseCertificates,
     IEEJExampleController,
     case_certificates,
     dual_stage_open_loop,
@@ -105,7 +107,7 @@ def test_pes_prediction_matches_time_simulation(ctrl, nominal):
     """Frequency-domain PES 3σ (benchmark setting: fan vibration + RRO at the head, RV at the VCM
     input, no sensor noise) against four 2.6 s records of ServoLoop.simulate: the mean variance of
     the records estimates the PES variance to about 1 %, so 2.5 % on the 3σ is 5 standard errors."""
-    pred = 3 * lv.pes_sigma(ctrl.loop(nominal), lv.drive_disturbances(sensor_noise=False))["total"]
+    pred = 3 * lv.pes_sigma(ctrl.loop(nominal), lv.drive_disturbances(sensor_noise=False)).total
     assert pred == pytest.approx(REVIEWER_PES_NM, abs=0.006)
     var = [np.var(hw.simulate_baseline(nominal, seed=s, sensor_noise=False, controller=ctrl).pes)
            for s in range(4)]
@@ -119,16 +121,25 @@ def test_channels_add_up(ctrl, nominal):
     loop = ctrl.loop(nominal)
     d = lv.drive_disturbances(sensor_noise=False)
     s = lv.pes_sigma(loop, d)
-    assert s["noise"] == 0.0
-    assert s["total"] ** 2 == pytest.approx(s["runout"] ** 2 + s["vcm_input"] ** 2, rel=1e-12)
+    assert isinstance(s, lv.PESSigma)
+    assert s.noise == 0.0 and s.pzt_input == 0.0
+    assert s.total ** 2 == pytest.approx(s.runout ** 2 + s.vcm_input ** 2, rel=1e-12)
     fan, rro = d["runout"]
-    parts = [lv.pes_sigma(loop, {"runout": x})["total"] for x in (fan, rro)]
-    assert s["runout"] ** 2 == pytest.approx(parts[0] ** 2 + parts[1] ** 2, rel=1e-12)
+    parts = [lv.pes_sigma(loop, {"runout": x}).total for x in (fan, rro)]
+    assert s.runout ** 2 == pytest.approx(parts[0] ** 2 + parts[1] ** 2, rel=1e-12)
+    # one channel alone: the RV part, independently, as the integral of |E_{u_v->e}|^2 psd on
+    # the same (here coarser) linear grid
+    f = np.linspace(0.5, 0.49999 / loop.Ts, 2001)
+    rv = d["vcm_input"]
+    ref = np.sqrt(np.trapezoid(np.abs(loop.response("pes", "vcm_input", f)) ** 2 * rv.psd(f), f))
+    assert lv.pes_sigma(loop, {"vcm_input": rv}, n_grid=2001).vcm_input == pytest.approx(ref, rel=1e-12)
+    with pytest.raises(ValueError, match="unknown channel"):
+        lv.pes_sigma(loop, {"head": fan})
     # the benchmark controller's advantage is in the RV channel
     b = hw.baseline_controller(nominal)
     sb = lv.pes_sigma(b.loop(nominal), d)
-    assert sb["vcm_input"] > 1.5 * s["vcm_input"]
-    assert abs(sb["runout"] - s["runout"]) < 0.01 * s["runout"]
+    assert sb.vcm_input > 1.5 * s.vcm_input
+    assert abs(sb.runout - s.runout) < 0.01 * s.runout
     # time domain: the whole record is the sum of the one-channel records
     n = 2**14
     whole = loop.simulate(n, seed=5, runout=d["runout"], vcm_input=d["vcm_input"]).pes
@@ -141,12 +152,16 @@ def test_case_certificates_nominal(ctrl, nominal):
     """Exact margins on the nominal case agree with the dense-grid margins of the baseline's
     routine to the grid's resolution, and the peak |S| is not below any grid value."""
     r = case_certificates(ctrl, cases=[2])
-    row = r["cases"][2]
-    assert r["all_stable"] and row["stable"]
+    assert isinstance(r, CaseCertificates) and list(r.cases) == [2]
+    row = r.cases[2]
+    assert isinstance(row, CaseCertificate) and row.label == hw.IEEJ_CASES[2][0]
+    assert r.all_stable and row.stable
+    assert r.max_pole_radius == row.pole_radius == lti.is_stable(ctrl.loop(nominal).closed_loop).radius
     g = ctrl.margins(nominal)["dual"]
-    assert row["gm_db"] == pytest.approx(g.gain_margin_db, abs=0.05)
-    assert row["pm_deg"] == pytest.approx(g.phase_margin_deg, abs=0.2)
-    assert row["s_peak_db"] >= g.peak_sensitivity_db - 1e-9
-    assert row["s_peak_db"] == pytest.approx(g.peak_sensitivity_db, abs=0.05)
-    assert r["worst_gm_case"] == r["worst_pm_case"] == r["worst_s_case"] == 2
+    assert row.gm_db == pytest.approx(g.gain_margin_db, abs=0.05)
+    assert row.pm_deg == pytest.approx(g.phase_margin_deg, abs=0.2)
+    assert row.s_peak_db >= g.peak_sensitivity_db - 1e-9
+    assert row.s_peak_db == pytest.approx(g.peak_sensitivity_db, abs=0.05)
+    assert r.worst_gm_case == r.worst_pm_case == r.worst_s_case == 2
+    assert (r.worst_gm_db, r.worst_pm_deg, r.worst_s_peak_db) == (row.gm_db, row.pm_deg, row.s_peak_db)
     assert isinstance(control.ss(ctrl.Kv), control.StateSpace)

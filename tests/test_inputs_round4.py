@@ -486,7 +486,7 @@ def test_draw_factors_needs_a_generator():
 
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
         draw_factors(3, 0)
-    assert draw_factors(3, np.random.default_rng(0))["freq"].shape == (3,)
+    assert draw_factors(3, np.random.default_rng(0)).freq.shape == (3,)
 
 
 def test_simulate_ss_with_a_transfer_function_says_realise_it():

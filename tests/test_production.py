@@ -15,18 +15,54 @@ def test_vectorised_chunk_matches_the_per_drive_evaluation(cd):
     r = pr.evaluate_chunk(0, 3, 2027, cd)
     for i in range(1):  # the reference evaluation takes ~15 s per drive
         d = pr.evaluate_drive(i, 2027)
-        assert r["stable"][i] == d["stable"]
-        assert r["pole_radius"][i] == pytest.approx(d["pole_radius"], rel=1e-6)
+        assert isinstance(d, pr.DriveEvaluation) and d.index == i
+        assert r["stable"][i] == d.stable
+        assert r["pole_radius"][i] == pytest.approx(d.pole_radius, rel=1e-6)
         # the reference reads GM, PM and |S| on a 4000-point grid (GM 7.661 dB for drive 0, exact
         # 7.647 dB by hddlib.lti.margins); the engine's are exact (compared with hddlib.lti in
         # test_margins_and_peak_match_hddlib_lti): here they agree to the grid's resolution
-        assert r["gm_db"][i] == pytest.approx(d["gm_db"], abs=0.05)
-        assert r["pm_deg"][i] == pytest.approx(d["pm_deg"], abs=0.05)
-        assert r["s_peak_db"][i] == pytest.approx(d["s_peak_db"], abs=0.05)
-        assert r["pes_3sigma_nm"][i] == pytest.approx(d["pes_3sigma_nm"], rel=1e-3)
+        assert r["gm_db"][i] == pytest.approx(d.gm_db, abs=0.05)
+        assert r["pm_deg"][i] == pytest.approx(d.pm_deg, abs=0.05)
+        assert r["s_peak_db"][i] == pytest.approx(d.s_peak_db, abs=0.05)
+        assert r["pes_3sigma_nm"][i] == pytest.approx(d.pes_3sigma_nm, rel=1e-3)
 
 
-@pytest.mark.slow
+def test_evaluate_drive_of_an_unstable_loop_has_no_margins():
+    """An unstable drive: stability and pole radius only (the loop's eigenvalues), the rest None."""
+    import dataclasses
+
+    from hddlib.hardware.baseline import baseline_controller
+
+    c = baseline_controller()
+    d = pr.evaluate_drive(0, 2027, controller=dataclasses.replace(c, Kv=-c.Kv))
+    assert isinstance(d, pr.DriveEvaluation) and (d.index, d.stable) == (0, False) and d.pole_radius > 1
+    assert (d.gm_db, d.pm_deg, d.s_peak_db, d.pes_3sigma_nm) == (None, None, None, None)
+
+
+def test_controller_parts_are_the_controllers_matrices():
+    """The baseline reduced to matrices: its filters' own realisations, its Ts and multirate factor;
+    a ready composite kbar without filters is single-rate."""
+    import types
+
+    import control
+
+    from hddlib.hardware.baseline import baseline_controller
+
+    c = baseline_controller()
+    parts = pr.controller_parts(c)
+    assert isinstance(parts, pr.ControllerParts) and parts.controller is c
+    assert parts.Ts == float(c.Kv.dt) and parts.multirate == c.multirate
+    fv = control.ss(c.fm_vcm)
+    for got, want in zip(parts.fm_vcm, (fv.A, fv.B, fv.C, fv.D)):
+        np.testing.assert_array_equal(got, want)
+    n = c.Kv.nstates + c.Km.nstates + control.ss(c.pzt_model).nstates
+    assert parts.kbar[0].shape == (n, n) and parts.kbar[3].shape == (2, 1)
+    kb = control.ss([[0.5]], [[1.0]], [[1.0], [2.0]], [[0.0], [0.0]], 1e-4)
+    one = pr.controller_parts(types.SimpleNamespace(kbar=kb))
+    assert (one.Ts, one.multirate, one.fm_vcm, one.fm_pzt) == (1e-4, 1, None, None)
+    np.testing.assert_array_equal(one.kbar[2], [[1.0], [2.0]])
+
+
 def _loop_ss(cd, i, seed=2027):
     """Drive i's loop L = P kbar as one state-space model at Ts (plant lifted as in the engine)."""
     import control

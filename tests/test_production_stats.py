@@ -79,8 +79,10 @@ def test_summary_counts_cis_and_strict_json():
     assert s["failure_ci95_pct"]["pes"][0] == 0.0 and s["failure_ci95_pct"]["pes"][1] > 0
     assert s["audio_yield_pct"] == pytest.approx(20.0)
     ci = r.ci95()
-    assert set(ci) == {"pass_fraction", "audio_pass_fraction", "failures"}
-    assert set(ci["failures"]) == set(pr.CRITERIA)
+    assert isinstance(ci, pr.YieldIntervals)
+    assert ci.pass_fraction == pr.wilson_interval(1, 5) and ci.audio_pass_fraction == pr.wilson_interval(1, 5)
+    assert set(ci.failures) == set(pr.CRITERIA) and ci.failures["unstable"] == pr.wilson_interval(1, 5)
+    assert _result([True], [6], [40], [5], [5]).ci95().audio_pass_fraction is None
     text = json.dumps(encode_tree(s), allow_nan=False)
     assert "NaN" not in text and json.loads(text)["yield_pct"] == pytest.approx(20.0)
 
@@ -108,14 +110,17 @@ def test_paired_comparison_mcnemar_exact():
 
     ra, rb = res(pa), res(pb)
     c = pr.paired_comparison(ra, rb)
+    assert isinstance(c, pr.PairedComparison) and c.n_drives == n
     a_only, b_only = int(np.sum(pa & ~pb)), int(np.sum(~pa & pb))
-    assert (c["a_only"], c["b_only"]) == (a_only, b_only)
-    assert c["both"] + c["neither"] + a_only + b_only == n
+    assert (c.a_only, c.b_only) == (a_only, b_only)
+    assert c.both + c.neither + a_only + b_only == n
+    assert (c.yield_a_pct, c.yield_b_pct) == (100 * np.mean(pa), 100 * np.mean(pb))
+    assert c.difference_pct == pytest.approx(c.yield_a_pct - c.yield_b_pct, rel=1e-12)
     # exact two-sided binomial p by hand: 2 * P(X <= min) for X ~ Bin(m, 1/2), capped at 1
     m = a_only + b_only
     ref = min(1.0, 2 * binom.cdf(min(a_only, b_only), m, 0.5))
-    assert c["p_value"] == pytest.approx(ref, rel=1e-12)
-    assert pr.paired_comparison(ra, ra)["p_value"] == 1.0
+    assert c.p_value == pytest.approx(ref, rel=1e-12)
+    assert pr.paired_comparison(ra, ra).p_value == 1.0
     with pytest.raises(ValueError, match="same drives"):
         pr.paired_comparison(ra, res(pb, seed=1))
     shifted = _result(np.ones(n, bool), 6 * ones, 40 * ones, 5 * ones, 5 * ones, index=np.arange(1, n + 1))

@@ -100,7 +100,7 @@ def test_design_single_stage_returns_a_checked_controller(easy_design):
     assert rep.status == "Solved"
     assert all(v < 1 for v in rep.hinf_worst.values()), rep.hinf_worst
     assert rep.peaks_db["S"] <= 6.0 + 1e-6
-    assert rep.margins["gm_db"] > 5.0 and rep.margins["pm_deg"] > 25.0
+    assert rep.margins.gm_db > 5.0 and rep.margins.pm_deg > 25.0
     assert rep.controller_pole_radius <= 0.97 + 1e-6
     assert rep.support.ok
     # H2 objective decreases over stages 2-3
@@ -123,7 +123,7 @@ def test_verify_single_stage_with_models_and_with_data(easy_design):
         vd = verify_single_stage(d.controller, coarse)
     assert vd.stable is None and vd.source == "data" and vd.max_pole_radius is None
     assert vd.support is not None and not vd.support.ok
-    assert np.isfinite(vd.margins["worst"]["gm_db"])
+    assert np.isfinite(vd.margins.worst.gm_db)
     # a frozen result: a verdict cannot be overwritten after the check
     with pytest.raises(dataclasses.FrozenInstanceError):
         vd.stable = True

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from hddlib.datadriven import conic, run_mixed
 from hddlib.datadriven import lifted_ipm as L
-from hddlib.datadriven.conic import ConicProgram, DesignError, check_answer, kkt_residuals
+from hddlib.datadriven.conic import ConicProgram, DesignError, KKTResiduals, check_answer, kkt_residuals
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +24,11 @@ def problem(siso_toy):
 @pytest.fixture(scope="module")
 def programs(problem, siso_toy):
     return siso_toy.programs(problem)
+
+
+def _values(res: KKTResiduals) -> list:
+    """The four residuals of a :class:`KKTResiduals`, in field order."""
+    return [res.primal, res.dual, res.dual_cone, res.gap]
 
 
 def _rebuild(q, A, b, spec, scale, lift):
@@ -52,7 +57,9 @@ def test_every_answer_passes_the_primal_dual_gap_check(programs):
     for q, A, b, spec, scale, lift, tol, _ in programs:
         x, st, it, obj, sec, setup, z = L.solve_lifted(q, A, b, spec, lift, scale, tol=tol, return_dual=True)
         res = kkt_residuals(q, A, b, spec, x, z)
-        assert set(res) == {"primal", "dual", "dual_cone", "gap"}
+        assert isinstance(res, KKTResiduals) and None not in (res.dual, res.dual_cone, res.gap)
+        assert res.primal == conic.feasibility_violation(A, b, spec, x)
+        assert kkt_residuals(q, A, b, spec, x) == KKTResiduals(res.primal)  # no dual: primal only
         assert check_answer(A, b, spec, q, x, z, tol)[0] is None, res
         xc, stc, *_, zc = conic._clarabel_solve(q, A, b, spec, tol, 200, return_dual=True)
         assert check_answer(A, b, spec, q, xc, zc, tol)[0] is None
@@ -65,7 +72,7 @@ def test_strict_mode_solves_a_good_program(programs):
     x, info = _rebuild(q, A, b, spec, scale, lift).solve(tol=tol, solver="lifted")
     assert info.solver == "lifted-ipm" and info.fallbacks == 0
     assert info.objective == pytest.approx(obj_c, rel=1e-5, abs=1e-6)
-    assert max(info.residuals.values()) <= conic.LIFTED_RECHECK * tol
+    assert max(_values(info.residuals)) <= conic.LIFTED_RECHECK * tol
 
 
 def test_strict_mode_raises_where_auto_falls_back(programs):
@@ -124,7 +131,7 @@ def test_a_corrupted_clarabel_answer_is_refused(programs, monkeypatch):
     # an unchanged answer passes
     monkeypatch.setattr(conic, "_clarabel_solve", real)
     x, info = _rebuild(q, A, b, spec, scale, None).solve(tol=tol, solver="clarabel")
-    assert info.solver == "clarabel" and set(info.residuals) == {"primal", "dual", "dual_cone", "gap"}
+    assert info.solver == "clarabel" and None not in _values(info.residuals)
 
 
 @pytest.mark.parametrize("exc", [TypeError, IndexError, AttributeError, KeyError])
@@ -190,5 +197,5 @@ def test_clarabel_solved_with_violated_rows_is_refused(siso_toy):
             _rebuild(q3, A, b, spec, scale, None).solve(tol=tol, solver="clarabel")
         # the lifted IPM solves the same program to the tolerance
         x, info = _rebuild(q3, A, b, spec, scale, lift).solve(tol=tol, solver="lifted")
-        assert max(info.residuals.values()) <= conic.LIFTED_RECHECK * tol
+        assert max(_values(info.residuals)) <= conic.LIFTED_RECHECK * tol
     assert seen >= 1

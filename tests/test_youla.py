@@ -68,10 +68,12 @@ def test_theorem2_pole_bookkeeping(bench):
     N, D = _exact_pair(b)
     Q = y.band_q([1500.0], 0.9, b.Ts)
     p = y.theorem2_poles(b.L, N, D, Q)
-    predicted = np.concatenate([p["baseline"], p["Q"], p["N"], p["D"]])
-    assert p["closed_loop"].size == predicted.size
+    assert isinstance(p, y.Theorem2Poles)
+    np.testing.assert_array_equal(np.sort_complex(p.Q), np.sort_complex(np.atleast_1d(Q.poles())))
+    predicted = np.concatenate([p.baseline, p.Q, p.N, p.D])
+    assert p.closed_loop.size == predicted.size
     for z in predicted:  # every predicted pole is a closed-loop pole (up to numerical noise)
-        assert np.min(np.abs(p["closed_loop"] - z)) < 1e-4
+        assert np.min(np.abs(p.closed_loop - z)) < 1e-4
 
 
 @settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])

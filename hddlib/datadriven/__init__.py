@@ -29,7 +29,10 @@ from .parameterizations import ControllerParam
 from .strategies import (
                          VCM_UNIT,
                          DecouplingController,
+                         DesignVerification,
                          DualStageData,
+                         FRFMargins,
+                         WorstMargins,
                          default_weights,
                          design_sequential,
                          design_simo,
@@ -44,7 +47,8 @@ __all__ = [
     "PlantFactors", "factorize_marginal", "factorize_stable", "factorize_with_controller", "normalize_factors",
     "H2Term", "HinfSpec", "MixedProblem", "run_mixed", "trapezoid_weights", "ControllerParam",
     "VCM_UNIT", "DecouplingController", "DualStageData", "default_weights", "design_sequential",
-    "design_simo", "margins_from_frf", "simo_problem", "verify_design",
+    "design_simo", "margins_from_frf", "simo_problem", "verify_design", "DesignVerification", "FRFMargins",
+    "WorstMargins",
 ]
 
 # Single-stage designs from a user's FRFs, and the lines they need (issue 14).

@@ -53,8 +53,18 @@ __all__ = [
 class Loop:
     """One feedback loop of a design: plant factors and how its controller factors depend on Z.
 
-    ``fac``: :class:`PlantFactors` (``l`` plants, ``n_in`` inputs, ``F`` frequencies);
-    ``AX``: ``(n_in, V, F)`` complex, ``AY``: ``(V, F)`` complex.
+    Attributes
+    ----------
+    name : str
+        The loop's name, its key in ``MixedProblem.loops`` (e.g. ``"single"``, ``"dual"``).
+    fac : PlantFactors
+        The plant factors (:class:`~hddlib.datadriven.factorizations.PlantFactors`: ``l`` plants,
+        ``n_in`` inputs, ``F`` frequencies).
+    AX : ndarray
+        How the controller factor ``X`` depends on the channel values: ``X_c = sum_v AX[c, v] Z_v``
+        at each line, complex, shape ``(n_in, V, F)`` (made complex by the constructor).
+    AY : ndarray
+        The same for ``Y = sum_v AY[v] Z_v``, complex, shape ``(V, F)``.
     """
 
     name: str

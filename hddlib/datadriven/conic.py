@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from .._solvers import is_solver_panic  # the one implementation, re-exported here
 
 __all__ = ["DesignError", "ConicProgram", "SolveInfo", "is_solver_panic", "feasibility_violation",
-           "kkt_residuals", "check_answer"]
+           "kkt_residuals", "KKTResiduals", "check_answer"]
 
 logger = logging.getLogger(__name__)
 
@@ -51,6 +51,55 @@ class DesignError(RuntimeError):
 
 @dataclass
 class SolveInfo:
+    """How one :meth:`ConicProgram.solve` went: the solver that answered, its timings and the size
+    of the assembled program ``min c'x  s.t.  b - A x in K``.
+
+    Attributes
+    ----------
+    status : str
+        The accepted answer's solver status: ``"Solved"`` (lifted method, Clarabel),
+        ``"AlmostSolved"`` (Clarabel, re-checked at :data:`ALMOST_TOL`), ``"solved"`` or
+        ``"solved_inaccurate"`` (SCS). A failed solve raises :class:`DesignError` instead.
+    solver : str
+        Who answered: ``"lifted-ipm"``, ``"clarabel"`` (also for an injected solve function,
+        which replaces Clarabel's call) or ``"scs"`` (after a Clarabel panic).
+    seconds : float
+        Solve time, s, setup included: the answering solver's, plus the lifted method's when it
+        handed the program back (not when it raised or found no lifted structure).
+    build_seconds : float
+        Time to assemble ``(q, A, b)`` from the blocks (:meth:`ConicProgram.assemble`), s.
+    iterations : int
+        Iterations of the answering solver (interior-point iterations; ADMM iterations for SCS);
+        a lifted attempt's iterations are not counted (the ``note`` names them).
+    n_vars : int
+        Variables of the program (:attr:`ConicProgram.n`).
+    n_rows : int
+        Rows of ``A``: zero-cone, orthant and every second-order cone row.
+    n_cones : int
+        Cones: each second-order cone, plus one for the zero cone and one for the orthant when
+        the program has them.
+    nnz : int
+        Non-zeros of the assembled, column-scaled ``A``.
+    objective : float
+        The objective ``c'x`` at the answer, as the solver reports it (the column scaling leaves
+        it unchanged).
+    note : str
+        What happened besides the plain solve (a lifted attempt handed back or failed, a Clarabel
+        panic solved with SCS; :func:`~hddlib.datadriven.iterations.run_mixed` appends the active
+        set and the solves of the iteration); ``""`` when nothing did.
+    setup_seconds : float
+        The answering solver's setup, s, included in ``seconds``: Clarabel's presolve,
+        equilibration, symbolic and first numeric factorisation, or the lifted method's reduction
+        of the program. ``0.0`` when unknown (SCS, an injected solve function).
+    fallbacks : int
+        1 when the lifted interior-point method was tried and Clarabel answered (it handed the
+        program back, its answer failed :func:`check_answer`, it failed numerically or the program
+        had no lifted structure), else 0; the designs sum it over their solves.
+    residuals : KKTResiduals or None
+        The relative residuals of the accepted answer (:func:`kkt_residuals`; its dual figures
+        ``None`` without a dual, e.g. from an injected solve function); ``None`` when unknown.
+    """
+
     status: str
     solver: str
     seconds: float
@@ -62,28 +111,32 @@ class SolveInfo:
     nnz: int
     objective: float
     note: str = ""
-    #: Clarabel's setup (presolve, equilibration, symbolic and first numeric factorisation), s;
-    #: included in ``seconds``. 0 when unknown (SCS, an injected solve function).
     setup_seconds: float = 0.0
-    #: 1 when the lifted interior-point method was tried and Clarabel answered (it handed the
-    #: program back, its answer failed :func:`check_answer`, it failed numerically or the program
-    #: had no lifted structure); the designs sum it over their solves
     fallbacks: int = 0
-    #: the relative residuals of the accepted answer (:func:`kkt_residuals`)
-    residuals: dict = field(default_factory=dict)
+    residuals: KKTResiduals | None = None
 
 
 @dataclass
 class ConicProgram:
-    """Accumulates cone blocks; variables are allocated with :meth:`add_vars`."""
+    """Accumulates cone blocks; variables are allocated with :meth:`add_vars`.
+
+    Attributes
+    ----------
+    n : int
+        Variables allocated so far (the length of ``x``).
+    c : dict
+        Variable index -> its objective coefficient in ``min c'x``, summed over the
+        :meth:`add_objective` calls (variables not listed have 0).
+    lifting : Lifting or None
+        Optional :class:`~hddlib.datadriven.lifted_ipm.Lifting`: lets :meth:`solve` use the lifted
+        interior-point method of :mod:`~hddlib.datadriven.lifted_ipm`; ``None``: Clarabel only.
+    """
 
     n: int = 0
     _zero: list = field(default_factory=list)
     _nonneg: list = field(default_factory=list)
     _soc: list = field(default_factory=list)  # (dim, cols, vals, const)
     c: dict = field(default_factory=dict)
-    #: optional :class:`~hddlib.datadriven.lifted_ipm.Lifting`: lets :meth:`solve` use the lifted
-    #: interior-point method of :mod:`~hddlib.datadriven.lifted_ipm`
     lifting: object = None
 
     def add_vars(self, k: int) -> int:
@@ -117,6 +170,7 @@ class ConicProgram:
         self._soc.append((cols.shape[1], cols, vals, const))
 
     def add_objective(self, cols, vals) -> None:
+        """Add ``vals`` to the linear objective coefficients of the variables ``cols``."""
         for j, v in zip(np.ravel(cols), np.ravel(vals)):
             self.c[int(j)] = self.c.get(int(j), 0.0) + float(v)
 
@@ -220,7 +274,7 @@ class ConicProgram:
                 if status == "Solved":
                     bad, res = check_answer(A, b, spec, q, x, z, tol)
                 else:
-                    bad, res = status, {}
+                    bad, res = status, None
                 if bad is None:
                     info = SolveInfo(status, "lifted-ipm", t_solve, tb, iters, self.n, A.shape[0], n_cones,
                                      A.nnz, obj, "", t_setup, 0, res)
@@ -275,27 +329,62 @@ LIFTED_RECHECK: float = 10.0
 ALMOST_TOL: float = 1e-4
 
 
-def kkt_residuals(q, A, b, spec, x, z=None) -> dict:
+@dataclass(frozen=True)
+class KKTResiduals:
+    """The relative residuals of a primal-dual answer of ``min q'x s.t. b - A x in K``
+    (:func:`kkt_residuals`): dimensionless, each relative to the size of the data and the answer.
+
+    The three dual figures are ``None`` when no dual ``z`` was given (an injected solve function
+    that returns none) or ``x`` is missing or not finite; ``inf`` when ``z`` has the wrong shape or
+    is not finite.
+
+    Attributes
+    ----------
+    primal : float
+        :func:`feasibility_violation` of ``x``: the largest violation of ``b - A x in K`` over the
+        rows, each relative to its size (``inf`` for a missing or non-finite ``x``).
+    dual : float or None
+        ``||q + A'z||_inf / max(1, ||q||_inf + ||x||_inf + ||z||_inf, max_j (|A|'|z|)_j)``: the dual
+        residual relative to the size of the data and of the iterates, as in the stopping rules of
+        Clarabel and of the lifted IPM.
+    dual_cone : float or None
+        The largest violation of ``z in K*`` (orthant ``-z``, cones ``||z[1:]|| - z[0]``)
+        relative to ``max(1, ||z||_inf)``.
+    gap : float or None
+        The duality gap ``|q'x + b'z| / max(1, min(|q'x|, |b'z|))``.
+    """
+
+    primal: float
+    dual: float | None = None
+    dual_cone: float | None = None
+    gap: float | None = None
+
+
+def kkt_residuals(q, A, b, spec, x, z=None) -> KKTResiduals:
     """The relative residuals of a primal-dual answer of ``min q'x s.t. b - A x in K``.
 
-    ``primal``: :func:`feasibility_violation` (each row relative to its size); ``dual``:
-    ``||q + A'z||_inf / max(1, ||q||_inf + ||x||_inf + ||z||_inf, max_j (|A|'|z|)_j)`` (the dual
-    residual relative to the size of the data and of the iterates, as in the stopping rules of
-    Clarabel and of the lifted IPM); ``dual_cone``: the largest violation of ``z in K*`` (orthant
-    ``-z``, cones ``||z[1:]|| - z[0]``) relative to ``max(1, ||z||_inf)``; ``gap``: ``|q'x + b'z| /
-    max(1, min(|q'x|, |b'z|))``. Without ``z`` only ``primal`` is given.
+    ``primal``: :func:`feasibility_violation` (each row relative to its size); ``dual``: the dual
+    residual ``q + A'z`` relative to the size of the data and of the iterates; ``dual_cone``: the
+    largest violation of ``z in K*``; ``gap``: the relative duality gap (the formulas are those of
+    :class:`KKTResiduals`). Without ``z`` (or with a missing or non-finite ``x``) only ``primal``
+    is computed and the other three are ``None``.
+
+    Returns
+    -------
+    KKTResiduals
+        The four relative residuals, the dual ones ``None`` when ``z`` is not given.
     """
-    out = {"primal": feasibility_violation(A, b, spec, x)}
+    primal = feasibility_violation(A, b, spec, x)
     if z is None or x is None or not np.all(np.isfinite(x)):
-        return out
+        return KKTResiduals(primal)
     z = np.asarray(z, float)
     if z.shape != (A.shape[0],) or not np.all(np.isfinite(z)):
-        return {**out, "dual": np.inf, "dual_cone": np.inf, "gap": np.inf}
+        return KKTResiduals(primal, np.inf, np.inf, np.inf)
     q = np.asarray(q, float)
     rd = q + A.T @ z
     amax = float(np.max(np.abs(abs(A).T @ np.abs(z)), initial=0.0))
     nz = float(np.max(np.abs(z), initial=0.0))
-    out["dual"] = float(np.max(np.abs(rd), initial=0.0)) / max(
+    dual = float(np.max(np.abs(rd), initial=0.0)) / max(
         1.0, float(np.max(np.abs(q), initial=0.0)) + float(np.max(np.abs(x), initial=0.0)) + nz, amax)
     worst = 0.0
     off = 0
@@ -311,24 +400,25 @@ def kkt_residuals(q, A, b, spec, x, z=None) -> dict:
                 v = z[off:off + D * L].reshape(L, D)
                 worst = max(worst, float(np.max(np.linalg.norm(v[:, 1:], axis=1) - v[:, 0])))
             off += D * L
-    out["dual_cone"] = max(worst, 0.0) / max(1.0, nz)
+    dual_cone = max(worst, 0.0) / max(1.0, nz)
     pobj, dobj = float(q @ x), float(-np.asarray(b, float) @ z)
-    out["gap"] = abs(pobj - dobj) / max(1.0, min(abs(pobj), abs(dobj)))
-    return out
+    gap = abs(pobj - dobj) / max(1.0, min(abs(pobj), abs(dobj)))
+    return KKTResiduals(primal, dual, dual_cone, gap)
 
 
-def check_answer(A, b, spec, q, x, z, tol: float) -> tuple[str | None, dict]:
+def check_answer(A, b, spec, q, x, z, tol: float) -> tuple[str | None, KKTResiduals]:
     """``(None, residuals)`` when every residual of :func:`kkt_residuals` is within
     :data:`LIFTED_RECHECK` ``* max(tol, 1e-9)``, else ``(description of the worst one, residuals)``.
-    Without a dual ``z`` (an injected solve function) only the primal rows are checked."""
+    Without a dual ``z`` (an injected solve function) only the primal rows are checked (the dual
+    residuals are ``None``)."""
     res = kkt_residuals(q, A, b, spec, x, z)
     lim = LIFTED_RECHECK * max(tol, 1e-9)
     names = {"primal": "primal residual (a row violated by", "dual": "dual residual (",
              "dual_cone": "dual cone violated (by", "gap": "duality gap ("}
-    for k in ("primal", "dual", "dual_cone", "gap"):
-        v = res.get(k)
+    for k, what in names.items():
+        v = getattr(res, k)
         if v is not None and not v <= lim:
-            return f"{names[k]} {v:.1e} relative > {lim:.1e})", res
+            return f"{what} {v:.1e} relative > {lim:.1e})", res
     return None, res
 
 

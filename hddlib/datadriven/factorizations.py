@@ -56,7 +56,18 @@ def same_grid(*grids, names=None) -> np.ndarray:
 class PlantFactors:
     """Stable factors of ``l`` MISO plants on one grid: ``G_i = N_i / M_i`` (Eq. 3).
 
-    ``N``: ``(l, n_in, F)``, ``M``: ``(l, F)``, ``freq_hz``: ``(F,)``, ``Ts`` in seconds.
+    Attributes
+    ----------
+    freq_hz : ndarray
+        The lines, Hz, shape ``(F,)`` (a design grid may be unsorted: design lines, then
+        stability-only lines).
+    N : ndarray
+        Complex numerator factors on the lines, shape ``(l, n_in, F)`` (plants x inputs x lines),
+        in the plant's units.
+    M : ndarray
+        Complex denominator factors on the lines, shape ``(l, F)`` (dimensionless).
+    Ts : float
+        Sampling time, s.
     """
 
     freq_hz: np.ndarray

@@ -64,11 +64,26 @@ class DataSupportError(ValueError):
 
 @dataclass
 class DataSupport:
-    """Result of :func:`check_data_support`.
+    """Result of :func:`check_data_support`, a verdict on the measured lines; :attr:`ok`: no range
+    and no gap.
 
-    ``ranges``: list of ``(f_lo, f_hi, reason, plants)`` (Hz, Hz, text, plant indices) to measure
-    more densely; ``nyquist_gap``: ``(f_last, f_needed)`` Hz or ``None``; ``suggested_freq_hz``:
-    lines to add (sorted, not on the grid); ``ok``: no range and no gap.
+    Attributes
+    ----------
+    freq_hz : ndarray
+        The checked lines, Hz, shape ``(F,)``.
+    Ts : float
+        Sampling time, s.
+    ranges : list
+        The ranges to measure more densely, as ``(f_lo, f_hi, reason, plants)`` tuples (Hz, Hz,
+        text, sorted list of plant indices along the first axis of ``G``), increasing and merged
+        where they overlap; ``reason`` is ``"phase step"``, ``"one-line peak"`` or both joined by
+        ``", "``. Empty when every resonance is resolved.
+    nyquist_gap : tuple or None
+        ``(f_last, f_needed)``, Hz: the last line and the ``nyquist_fraction`` of Nyquist it
+        should reach; ``None`` when it does.
+    suggested_freq_hz : ndarray
+        Lines to add, Hz, sorted and none on the grid: dense lines inside each flagged range and
+        :func:`nyquist_lines` for a gap (empty when nothing is flagged).
     """
 
     freq_hz: np.ndarray
@@ -79,6 +94,7 @@ class DataSupport:
 
     @property
     def ok(self) -> bool:
+        """No range without support and no gap below Nyquist: the data support a design."""
         return not self.ranges and self.nyquist_gap is None
 
     def message(self) -> str:
@@ -328,13 +344,32 @@ NYQUIST_POLE_TOL: float = 1e-6
 class NyquistOnLines:
     """Result of :func:`nyquist_on_lines` for one loop and plant ("on the measured lines").
 
-    ``determined``: the lines resolve the phase of ``1 + L`` and its ends (else ``reason`` says
-    why and ``winding`` is ``None``); ``winding``: net counter-clockwise encirclements of ``-1``
-    by ``L`` along the unit circle (indented outside ``z = 1``); ``required``: open-loop poles of
-    the controller strictly outside the unit circle (the plant is assumed to have none);
-    ``k_one``: poles of ``L`` at ``z = 1`` (from the slope of ``|L|`` at the lowest lines);
-    ``ok``: determined and ``winding == required`` (closed loop stable by the Nyquist criterion,
-    on the measured lines).
+    :attr:`ok`: determined and ``winding == required`` (closed loop stable by the Nyquist
+    criterion, on the measured lines).
+
+    Attributes
+    ----------
+    determined : bool
+        The lines resolve the phase of ``1 + L`` and its ends (else ``reason`` says why and
+        ``winding`` is ``None``).
+    winding : int or None
+        Net counter-clockwise encirclements of ``-1`` by ``L`` along the unit circle (indented
+        outside ``z = 1``), on the measured lines; ``None`` when not determined.
+    required : int
+        Open-loop poles of the controller strictly outside the unit circle (an integrator within
+        :data:`NYQUIST_POLE_TOL` of ``z = 1`` not counted; the plant is assumed to have none).
+    k_one : int
+        Poles of ``L`` at ``z = 1``, 0 to 4, from the slope of ``|L|`` over the two lowest lines
+        (of ``|(1 + L) Y|`` when the controller's denominator factor ``den`` is given).
+    max_step_deg : float
+        The largest phase change, deg, between adjacent lines of the function whose winding was
+        counted (``1 + L``, ``(1 + L) Y`` with ``den``, ``(1 + L)/K`` with ``ctrl``, or its ratio
+        to the reference), over the steps where ``|1 + L| < NYQUIST_FAR`` at either line (0 if
+        there are none); ``nan`` when not determined.
+    reason : str
+        Why the winding is not determined; for a winding counted relative to the reference loop
+        (``ref``) ``"relative to the reference loop (...)"`` with why the function itself was
+        not resolved; ``""`` otherwise.
     """
 
     determined: bool
@@ -346,6 +381,7 @@ class NyquistOnLines:
 
     @property
     def ok(self) -> bool:
+        """The winding was determined on the lines and equals the required one (stable loop)."""
         return bool(self.determined and self.winding == self.required)
 
     def describe(self) -> str:

@@ -35,7 +35,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +45,9 @@ from .conic import ConicProgram, DesignError, SolveInfo
 from .factorizations import normalize_factors
 from .grids import _nyquist_core
 from .lifted_ipm import Lifting
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = ["HinfSpec", "H2Term", "MixedProblem", "IterationRecord", "MixedResult", "run_mixed",
            "trapezoid_weights", "certify_iterate", "certify_result", "certify_nyquist", "DesignStoppedWarning"]
@@ -84,11 +87,29 @@ DESIGN_TOL: float = 1e-8
 
 @dataclass
 class HinfSpec:
-    """``||W H_i||_inf < 1`` for every plant of ``loop``; ``weight(f_hz)`` -> magnitude, or a matrix."""
+    """``||W H_i||_inf < 1`` for every plant of ``loop``, imposed at every line of the problem.
+
+    Attributes
+    ----------
+    loop : str
+        The loop it constrains, a key of :attr:`MixedProblem.loops` (e.g. ``"single"``,
+        ``"dual"``).
+    tf : str
+        The closed loop ``H``, a name of :mod:`~hddlib.datadriven.conditions` (``"S"``, ``"T"``,
+        ``"U_r_u0"``, ``"E_w_e"``, ...).
+    weight : object
+        ``W``: a callable ``f_hz -> |W|`` (an array on the lines, or a number), a number, or a
+        constant matrix (a left factor ``(r, n_in)`` for ``U_r_u`` / ``U_w_u``, a column
+        ``(n_in, 1)`` for ``E_w_e``; see :func:`~hddlib.datadriven.conditions.numerator_coefs`).
+        The bound is ``sigma_max(W H_i) < 1`` (for a scalar weight ``|H| < 1/|W|``).
+    label : str
+        The name of the constraint in :attr:`IterationRecord.hinf_worst` and the reports; ``""``:
+        ``"<loop>:<tf>"`` is used.
+    """
 
     loop: str
     tf: str
-    weight: Any
+    weight: Callable[[np.ndarray], ArrayLike] | ArrayLike
     label: str = ""
 
     def weight_on(self, f: np.ndarray):
@@ -100,10 +121,22 @@ class HinfSpec:
 
 @dataclass
 class H2Term:
-    """An averaged variance ``(1/l) sum_i sum_c ||H_{c,i} sqrt(S_c)||_2^2`` (Eqs. 50-55).
+    """An averaged variance ``(1/l) sum_i sum_c ||H_{c,i} sqrt(S_c)||_2^2`` (Eqs. 50-55), by the
+    trapezoidal quadrature over the design lines (:attr:`MixedProblem.design_mask`).
 
-    ``components``: list of ``(tf, psd)`` with ``psd`` an array on the design grid (units^2/Hz).
-    ``eta``: the bound of Eq. 26 (``None`` for the objective of Eq. 27).
+    Attributes
+    ----------
+    name : str
+        Its key in :attr:`IterationRecord.h2`, ``h2_bound``, ``etas`` and ``slacks``.
+    loop : str
+        The loop of the closed loops, a key of :attr:`MixedProblem.loops`.
+    components : list
+        ``(tf, psd)`` pairs: a closed-loop name of :mod:`~hddlib.datadriven.conditions` and the
+        one-sided PSD of its input (input units^2/Hz), an array on every line of the problem,
+        shape ``(F,)``, or a number (the stability-only lines have zero quadrature weight).
+    eta : float or None
+        The bound of Eq. 26 (output units^2, positive), imposed from stage 3; ``None`` for the
+        objective of Eq. 27.
     """
 
     name: str
@@ -116,10 +149,111 @@ class H2Term:
 class MixedProblem:
     """Everything one mixed design needs; see :func:`run_mixed`.
 
-    ``BZ (V, F, n_coef)``: factor channel values from coefficients; ``coef_channel (n_coef,)``:
-    channel each coefficient feeds (used for scaling); ``loops``: name -> :class:`Loop` with the
-    *unnormalised* plant factors; ``init``: loop name -> ``(X0 (n_in, F), Y0 (F,))`` factor values of
-    the initial controller used to normalise at iteration 1.
+    Attributes
+    ----------
+    freq_hz : ndarray
+        Every line of the design, Hz, shape ``(F,)``: the design lines, then any stability-only
+        lines (``design_mask``).
+    Ts : float
+        Sampling time, s.
+    BZ : ndarray
+        Factor channel values from coefficients, complex, shape ``(V, F, n_coef)``:
+        ``Z_v(f_k) = BZ[v, k] @ rho``.
+    coef_channel : ndarray
+        The channel each coefficient feeds, shape ``(n_coef,)`` (used for the column scaling).
+    loops : dict
+        Loop name -> :class:`~hddlib.datadriven.conditions.Loop` with the *unnormalised* plant
+        factors.
+    hinf : list
+        The :class:`HinfSpec` constraints, imposed at every stage.
+    objective : H2Term
+        The H2 objective (``eta=None``), minimised from stage 2.
+    constraints : list
+        The :class:`H2Term` constraints (each with its ``eta``), imposed from stage 3.
+    init : dict
+        Loop name -> ``(X0 (n_in, F), Y0 (F,))`` factor values of the initial controller used to
+        normalise at iteration 1; a loop not listed (or ``None``) is not normalised there.
+    condition : str
+        ``"I"`` (Theorem IV.1, Eq. 31) or ``"II"`` (Karimi & Kammer) for the H-infinity
+        constraints.
+    n_iter : int
+        Iterations of Fig. 2 (stage 1, 2, then 3), ``>= 1``; the stopping rule of the designs
+        lowers it in place to the iteration where it ended.
+    backoff : float
+        Relative back-off of the H-infinity constraints: the program imposes
+        ``(1 + backoff) sigma(W H) < 1``, so an answer met to the solver's tolerance still meets
+        the bound.
+    tol : float
+        Gap and feasibility tolerance of every convex solve (default :data:`DESIGN_TOL`).
+    ctrl_stab : list
+        Controller-only conditions (Theorem IV.3, Eq. 39 form) as ``(name, rows)``, ``rows``
+        complex ``(P, n_coef)``, ``q = rows @ rho`` at ``P`` points: ``Re q >= 0`` at the first
+        solve, then ``Re(q_prev* q) >= stab_delta |q_prev|^2`` with ``q_prev`` of the previous
+        solution.
+    ctrl_stab_dense : list
+        The same conditions, ``(name, rows)``, on many more points (same order as ``ctrl_stab``).
+        Every solve is checked on them and violated points join the program (on the program's
+        points alone a ``K_v`` pole crossed the circle between two points, seen with condition
+        II); :func:`certify_iterate` checks the roots of ``q`` they determine.
+    ctrl_ratio_min : list
+        ``(name, a, b, r_min)``: the ratio ``(a . rho)/(b . rho)`` of two real linear functions of
+        the coefficients stays ``>= r_min`` (e.g. ``K_v``'s integral gain), written linearly with
+        the sign of ``b . rho`` at the previous controller.
+    design_mask : ndarray or None
+        ``True`` on the design lines, which carry the H2 quadrature; ``False`` on stability-only
+        lines (H-infinity and stability conditions only), shape ``(F,)``. ``None``: every line
+        is a design line.
+    stage1_retries : int
+        Stage 1 is solved again, normalised by its own solution (Eq. 41), while the margin is not
+        positive, at most this many times.
+    soft_h2 : bool
+        The H2 constraints with an exact penalty, ``J <= eta (1 + s)``, ``s >= 0`` penalised
+        (:attr:`IterationRecord.slacks`); ``False``: as hard constraints.
+    penalty : float
+        The objective's weight of each slack ``s`` of ``soft_h2``.
+    prune_below : float
+        Active set from stage 3 on: an H-infinity cone is left out when its ratio ``||W H||`` at
+        the previous iterate is below this (violated cones are added back and the step solved
+        again); ``<= 0`` keeps every cone.
+    prune_below_early : float
+        The same threshold at iterations 1 and 2, whose reference (the initial controller, then
+        the stage-1 point) is far from the solution.
+    Z0 : ndarray or None
+        Channel values of the initial controller, complex, shape ``(V, F)``: the reference of the
+        active set at iteration 1 (they need not lie in the parameterisation; only the closed
+        loops they give are used), and of the Nyquist test of ``K0`` for a loop without ``init``.
+    stab_delta : float
+        The ``delta`` of the controller-only conditions after the first solve, dimensionless
+        (relative to ``|q_prev|^2``).
+    monitors : list
+        :class:`H2Term` quantities evaluated on every iterate but not in the program (the SIMO
+        design reports the single-stage error variance this way).
+    solver : str
+        ``"auto"``: each program by the lifted interior-point method
+        (:mod:`~hddlib.datadriven.lifted_ipm`), Clarabel for a program it hands back or whose
+        answer fails the re-check; ``"clarabel"``: Clarabel only; ``"lifted"``: the lifted method
+        only, no fallback (a program it hands back is a :class:`DesignError`).
+    ctrl_poles : callable or None
+        ``rho -> {loop name: poles (z-plane) of that loop's controller K = X/Y}``, exact (roots of
+        the controller's denominator polynomial). With it every iterate is certified by the
+        Nyquist criterion on the lines (:func:`certify_nyquist`); the designs of
+        :mod:`hddlib.datadriven` set it. ``None``: no Nyquist certificate.
+    init_poles : dict or None
+        Loop name -> poles of the initial controller ``K0`` of that loop: with ``ctrl_poles`` set,
+        ``K0`` (its factors ``init[loop]``, or the channel values ``Z0``) is checked by the same
+        test before iterating. ``None``: not checked.
+    init_response : dict or None
+        Loop name -> callable ``f_hz ->`` the initial controller's exact (scalar) response: the
+        ``K0`` test then needs the lines to resolve only the plant
+        (:func:`~hddlib.datadriven.grids.nyquist_on_lines`, ``ctrl``).
+    on_failure : str
+        ``"raise"``: an iteration that fails raises :class:`DesignError`; ``"stop"``: an iteration
+        ``k > 1`` that fails ends the design with the certified iterates before it
+        (:attr:`MixedResult.stop_reason`, and a :class:`DesignStoppedWarning` unless
+        ``quiet_stop`` says the stop is a stopping rule).
+    quiet_stop : callable or None
+        ``(error, n_certified) -> bool``: ``True`` when a stop of ``on_failure="stop"`` is the
+        design's stopping rule (no warning); ``None``: every stop warns.
     """
 
     freq_hz: np.ndarray
@@ -208,6 +342,45 @@ class MixedProblem:
 
 @dataclass
 class IterationRecord:
+    """One certified iterate of :func:`run_mixed` (what its callback receives).
+
+    Attributes
+    ----------
+    k : int
+        The iteration, 1-based (the stage-1 retries do not count).
+    stage : int
+        1 (H-infinity only, maximal margin), 2 (H2 objective) or 3 (objective and H2
+        constraints).
+    rho : ndarray
+        The controller coefficients of the iterate, real, shape ``(n_coef,)``.
+    h2 : dict
+        H2 term name -> its true averaged variance for this controller on the design lines
+        (objective and every constraint, at every stage; units of the term's output squared).
+    h2_bound : dict
+        H2 term name -> the solver's upper bound of it (Theorem IV.2), for the terms in this
+        iteration's program only (none at stage 1).
+    hinf_worst : dict
+        Constraint label -> ``max_i max_k sigma(W H_i)`` over the plants and every line of the
+        problem (stability-only lines included, no back-off): below 1 is met, on the lines.
+    info : SolveInfo
+        The last solve of the iteration, with ``seconds`` replaced by the solve and build time of
+        all its solves (the active-set rounds), ``fallbacks`` summed over them, and ``note``
+        naming the cones kept and the solves.
+    margin : float or None
+        Stage 1's condition margin ``tau`` (positive for a kept iterate); ``None`` at stages 2-3.
+    solves : int
+        Stage 1: the stage-1 solves it took (retries included, each normalised by the one
+        before); else 1. The active-set rounds are in ``info.note``.
+    etas : dict
+        H2 constraint name -> the bound ``eta`` imposed at this iteration (empty before stage 3).
+    slacks : dict
+        H2 constraint name -> the relative violation ``s`` the exact penalty allowed (``J <= eta
+        (1 + s)``; 0 = met); empty before stage 3 or without ``soft_h2``.
+    nyquist : dict
+        Loop name -> list of :class:`~hddlib.datadriven.grids.NyquistOnLines`, one per plant
+        (:func:`certify_nyquist`); empty without ``problem.ctrl_poles``.
+    """
+
     k: int
     stage: int
     rho: np.ndarray
@@ -225,9 +398,24 @@ class IterationRecord:
 
 @dataclass
 class MixedResult:
-    """Every certified iterate of :func:`run_mixed`. ``stop_reason``: why the iteration ended
-    before ``problem.n_iter`` (the failed iteration's :class:`DesignError` text; ``None`` when it
-    ran to the end or its stopping rule), ``stop_error`` that error."""
+    """Every certified iterate of :func:`run_mixed`; :attr:`rho` is the last one's coefficients.
+
+    Attributes
+    ----------
+    problem : MixedProblem
+        The problem that was run.
+    records : list
+        The certified iterates, one :class:`IterationRecord` per iteration, in order.
+    seconds : float
+        Wall time of the run, s (the initial controller's Nyquist test included).
+    stop_reason : str or None
+        Why the iteration ended before ``problem.n_iter``: the failed iteration's
+        :class:`DesignError` text (also when ``problem.quiet_stop`` took the stop for the
+        stopping rule and no warning was issued); ``None`` when it ran to the end, ``n_iter``
+        lowered by the stopping rule included.
+    stop_error : DesignError or None
+        That error; ``None`` with ``stop_reason``.
+    """
 
     problem: MixedProblem
     records: list
@@ -237,6 +425,7 @@ class MixedResult:
 
     @property
     def rho(self) -> np.ndarray:
+        """The last certified iterate's controller coefficients."""
         return self.records[-1].rho
 
     @property

@@ -85,9 +85,18 @@ class LiftedIPMFailure(RuntimeError):
 class Lifting:
     """Declares ``x[zcols[f, i]] = sum_j B[f, i, j] x[rcols[j]]`` (unscaled variables).
 
-    ``zcols (F, nz)``: the lifted columns; ``rcols (n_rho,)``: the coefficient columns;
-    ``B (F, nz, n_rho)`` real; ``zero_rows``: the rows of the zero block (in assembly order) that
-    state the lifting (they are dropped: the lifted values are substituted).
+    Attributes
+    ----------
+    zcols : ndarray
+        The lifted columns (variable indices), integer, shape ``(F, nz)``: ``nz`` per line (the
+        designs: real and imaginary part of each factor channel, ``nz = 2 V``).
+    rcols : ndarray
+        The coefficient columns, integer, shape ``(n_rho,)``.
+    B : ndarray
+        The lifting map, real, shape ``(F, nz, n_rho)``.
+    zero_rows : ndarray
+        The rows of the zero block that state the lifting, integer positions within that block
+        (0 = its first row, in assembly order): they are dropped, the lifted values substituted.
     """
 
     zcols: np.ndarray

@@ -41,14 +41,22 @@ def poly_freq(coef: np.ndarray, freq_hz: np.ndarray, Ts: float) -> np.ndarray:
 class ControllerParam:
     """Linear parameterisation of a SIMO controller ``K = X/Y`` with ``m`` outputs.
 
-    Parameters
+    The constructor takes the attributes below as its arguments.
+
+    Attributes
     ----------
-    n : order parameter of Eqs. 12-22 (``n >= 1``).
-    m : number of controller outputs (plant inputs), ``m >= 1``.
-    kind : ``"fir"`` (Eqs. 13-14) or ``"integrator"`` (Eqs. 21-22, integrator in output 1).
-    poles : factor poles (length ``n``; complex ones in conjugate pairs), all ``|p| < 1``.
-        Default: all at the origin (FIR) or ``[alpha] + [0]*(n-1)`` (integrator).
-    alpha : the pole of Eq. 21-22 used when ``poles`` is not given (integrator kind).
+    n : int
+        Order parameter of Eqs. 12-22, ``n >= 1``.
+    m : int
+        Number of controller outputs (plant inputs), ``m >= 1``.
+    kind : str
+        ``"fir"`` (Eqs. 13-14) or ``"integrator"`` (Eqs. 21-22, integrator in output 1).
+    poles : tuple
+        The factor poles (z-plane), ``n`` of them (complex ones in conjugate pairs), all
+        ``|p| < 1``. Not given: filled in by the constructor, all at the origin (FIR) or
+        ``(alpha, 0, ..., 0)`` (integrator).
+    alpha : float
+        The pole of Eqs. 21-22 used when ``poles`` is not given (integrator kind).
 
     Raises
     ------

@@ -38,7 +38,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -71,21 +71,27 @@ from .iterations import DESIGN_TOL, H2Term, HinfSpec, MixedProblem, MixedResult
 from .parameterizations import ControllerParam
 from .strategies import (
     ON_THE_LINES,
+    FRFMargins,
+    WorstMargins,
     _closed_loop_poles,
     _integral_gain,
     _lti_poles,
     _run,
     _set_controller_conditions,
+    _worst_margins,
     den_poles,
     initial_vcm_controller,
     margins_from_frf,
     stopping_rule,
 )
 
+if TYPE_CHECKING:
+    from ..frequency import FRFObject
+
 __all__ = ["SINGLE_LOOPS", "DEFAULT_BOUNDS_DB", "SingleStageReport", "SingleStageDesign", "initial_controller",
            "single_stage_problem", "design_single_stage", "verify_single_stage", "SingleStageVerification",
            "controller_tf",
-           "closed_loops"]
+           "closed_loops", "ClosedLoops"]
 
 #: Names accepted in ``bounds_db`` -> closed loop of :mod:`hddlib.datadriven.conditions`.
 SINGLE_LOOPS = {"S": "S", "T": "T", "KS": "U_r_u0", "GS": "E_w0_e"}
@@ -94,7 +100,7 @@ SINGLE_LOOPS = {"S": "S", "T": "T", "KS": "U_r_u0", "GS": "E_w0_e"}
 DEFAULT_BOUNDS_DB = {"S": 6.0, "T": 6.0}
 
 
-def _frf_lines(frf: Any, name: str) -> FRFData:
+def _frf_lines(frf: FRFObject, name: str) -> FRFData:
     """``frf`` checked as design or verification lines: a ``control.FrequencyResponseData`` (or a
     list of them, one per plant) made :class:`~hddlib.frequency.FRFData` by
     :func:`~hddlib.frequency.as_frf_data`; then ``hddlib.io._check_frf`` (an FRFData with a
@@ -339,9 +345,9 @@ def initial_controller(frf: FRFData, fc_hz=None, min_pm_deg: float = 15.0, min_g
         if not f[0] < fc < f[-1]:
             raise ValueError(f"fc_hz={fc!r} must lie inside the measured band {f[0]:.4g}-{f[-1]:.4g} Hz")
         K0 = initial_vcm_controller(f, G, Ts, fc_hz=fc)
-        m = margins_from_frf(f, G * _k_values(K0, f, Ts)[None])["worst"]
-        tried.append(f"{fc:g} Hz: PM {m['pm_deg']:.3g} deg, GM {m['gm_db']:.3g} dB")
-        if m["pm_deg"] >= min_pm_deg and m["gm_db"] >= min_gm_db:
+        m = margins_from_frf(f, G * _k_values(K0, f, Ts)[None]).worst
+        tried.append(f"{fc:g} Hz: PM {m.pm_deg:.3g} deg, GM {m.gm_db:.3g} dB")
+        if m.pm_deg >= min_pm_deg and m.gm_db >= min_gm_db:
             return K0
     raise ValueError("no initial controller met the margins on the data (" + "; ".join(tried)
                      + "); pass a lower fc_hz or your own stabilising K0")
@@ -364,23 +370,56 @@ def controller_tf(par: ControllerParam, rho, Ts: float) -> control.TransferFunct
 class SingleStageReport:
     """What :func:`design_single_stage` did and what its controller achieves on the lines.
 
-    ``iterations``: one dict per iteration (``k``, ``stage``, ``status``, ``seconds``, ``h2``: true
-    averaged variances, ``hinf_worst``: worst ``|W H|`` per bound, ``note``); ``status``: the last
-    solver status; ``margins``: worst ``gm_db``, ``pm_deg``, ``peak_db`` (of ``|S|``) and their
-    frequencies over every plant and line (:func:`margins_from_frf`); ``peaks_db``: worst ``|H|``
-    in dB of S, T, KS, GS on the lines; ``hinf_worst``: worst ``|W H|`` per bound (< 1 = met);
-    ``controller_pole_radius``: largest modulus of the poles of ``K`` other than its integrator;
-    ``support``: the data-support check; ``seconds``: wall time; ``stop_reason``: why the design
-    ended before ``n_iter`` iterations (the failed iteration and its check; ``stopped`` is the same
-    text, kept for the stopping rule's callers), ``None`` when it ran to the end or converged.
     :meth:`summary` says when the data-support check failed (a design made with
     ``require_data_support=False``) and when the design stopped early. Every margin and peak is
-    on the measured lines.
+    on the measured lines: the design lines and any ``stab_frf`` lines.
+
+    Attributes
+    ----------
+    iterations : list
+        One dict per certified iteration: ``k``, ``stage``, ``status`` (solver status),
+        ``seconds`` (its solves, s), ``h2`` (true averaged variances, name -> output units^2),
+        ``hinf_worst`` (worst ``|W H|`` per bound on the lines), ``margin`` (stage 1's condition
+        margin, else ``None``) and ``note`` (the solver's note).
+    status : str
+        The solver status of the last iteration.
+    margins : WorstMargins
+        The :class:`~hddlib.datadriven.strategies.WorstMargins` of :func:`margins_from_frf`:
+        worst ``gm_db``, ``pm_deg``, ``peak_db`` of ``|S|`` and their frequencies over every plant
+        and line.
+    peaks_db : dict
+        ``"S"``, ``"T"``, ``"KS"``, ``"GS"`` -> the largest ``|H|`` over the plants and lines, dB
+        (``KS`` and ``GS`` in the controller's and the plant's units).
+    hinf_worst : dict
+        Bound name (a key of ``bounds_db``) -> the largest ``|W H|`` over the plants and lines
+        (dimensionless; below 1 is met).
+    controller_pole_radius : float
+        The largest modulus of the poles of ``K`` other than its integrator (the roots of
+        ``q_y``); 0 when ``K`` has none.
+    support : DataSupport
+        The data-support check (:func:`check_data_support`) on every line of the design.
+    seconds : float
+        Wall time of :func:`design_single_stage`, s (checks, iterations and the evaluation on the
+        lines).
+    n_plants : int
+        Plants ``l`` of the data.
+    n_lines : int
+        Lines of the design: the design lines plus any ``stab_frf`` lines.
+    order : int
+        The controller order ``n``.
+    converged : bool
+        With ``stop_rtol``: the stopping rule ended the design (no failure); ``False`` without
+        ``stop_rtol`` or when it ran ``n_iter`` iterations without the rule holding.
+    stopped : str or None
+        The same text as ``stop_reason``, kept for the stopping rule's callers.
+    stop_reason : str or None
+        Why the design ended before ``n_iter`` iterations (the failed iteration and its check);
+        ``None`` when it ran to the end or converged.
     """
 
     iterations: list
     status: str
-    margins: dict
+    margins: WorstMargins
     peaks_db: dict
     hinf_worst: dict
     controller_pole_radius: float
@@ -400,8 +439,8 @@ class SingleStageReport:
         m = self.margins
         out = (f"order {self.order}, {self.n_plants} plants x {self.n_lines} lines, "
                f"{len(self.iterations)} iterations ({self.status}), {self.seconds:.3g} s wall; "
-               f"worst on the lines: GM {m['gm_db']:.3g} dB, PM {m['pm_deg']:.3g} deg, "
-               f"|S| peak {m['peak_db']:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
+               f"worst on the lines: GM {m.gm_db:.3g} dB, PM {m.pm_deg:.3g} deg, "
+               f"|S| peak {m.peak_db:.3g} dB; K pole radius {self.controller_pole_radius:.3g}")
         if self.support is not None and not self.support.ok:
             out += ("; DATA SUPPORT CHECK FAILED (designed with require_data_support=False): "
                     + self.support.message())
@@ -412,8 +451,24 @@ class SingleStageReport:
 
 @dataclass
 class SingleStageDesign:
-    """``controller`` (``TransferFunction``, ``dt = Ts``), ``report``, the raw iteration ``result``
-    and the parameterisation; unpacks as ``K, report = design``."""
+    """A single-stage design (:func:`design_single_stage`); unpacks as ``K, report = design``.
+
+    Attributes
+    ----------
+    controller : TransferFunction
+        ``K = q_x / ((1 - z^-1) q_y)``, a discrete ``control.TransferFunction`` with ``dt = Ts``
+        (``u = -K y``).
+    report : SingleStageReport
+        What the design did and what ``K`` achieves on the lines.
+    result : MixedResult
+        The raw iteration (:func:`~hddlib.datadriven.iterations.run_mixed`): every certified
+        iterate; its ``rho`` is ``K``'s coefficients.
+    param : ControllerParam
+        The parameterisation (``m = 1``, integrator kind, order ``n``) that maps ``rho`` to ``K``.
+    problem : MixedProblem or None
+        The convex iteration that was run (:func:`single_stage_problem`); ``None`` only for a
+        design built by hand.
+    """
 
     controller: control.TransferFunction
     report: SingleStageReport
@@ -426,20 +481,50 @@ class SingleStageDesign:
         yield self.report
 
 
-def closed_loops(K, freq_hz, G=None, Ts=None) -> dict:
+@dataclass(frozen=True)
+class ClosedLoops:
+    """The four closed loops of ``u = -K y`` on the lines (:func:`closed_loops`), **on the given
+    lines** only: complex arrays of shape ``(l, F)``, one row per plant.
+
+    Attributes
+    ----------
+    S : ndarray
+        The sensitivity ``1/(1 + G K)`` (dimensionless).
+    T : ndarray
+        The complementary sensitivity ``G K/(1 + G K)`` (dimensionless).
+    KS : ndarray
+        ``K/(1 + G K)``, from the reference (or noise) to the plant input, in the controller's
+        units (plant input per plant output).
+    GS : ndarray
+        ``G/(1 + G K)``, from an input disturbance to the output, in the plant's units.
+    """
+
+    S: np.ndarray = field(repr=False)
+    T: np.ndarray = field(repr=False)
+    KS: np.ndarray = field(repr=False)
+    GS: np.ndarray = field(repr=False)
+
+
+def closed_loops(K, freq_hz, G=None, Ts=None) -> ClosedLoops:
     """``S, T, KS, GS`` of the loop ``u = -K y`` on the lines ``freq_hz`` (Hz) for plant FRFs
     ``G`` ``(l, F)`` or ``(F,)`` sampled at ``Ts`` (s); each ``(l, F)``.
 
     ``freq_hz`` may instead be the plants' FRF data, with ``G`` and ``Ts`` left out: an
     :class:`~hddlib.frequency.FRFData` with its ``Ts``, a SISO ``control.FrequencyResponseData``
     or a list of them (:func:`hddlib.frequency.as_frf_data`). A complex ``freq_hz`` (values in
-    the grid's place) raises ``TypeError``."""
+    the grid's place) raises ``TypeError``.
+
+    Returns
+    -------
+    ClosedLoops
+        ``S``, ``T``, ``KS`` and ``GS`` on the lines, each ``(l, F)``.
+    """
     f, G, Ts = _frf_args(freq_hz, G, Ts, name="freq_hz", response_name="G", require_Ts=True)
     _refuse_complex_grid(f, "closed_loops(K, freq_hz, G, Ts)")
     k = _k_values(K, f, Ts)[None]
     G = np.atleast_2d(G)
     S = 1 / (1 + G * k)
-    return {"S": S, "T": G * k * S, "KS": k * S, "GS": G * S}
+    return ClosedLoops(S=S, T=G * k * S, KS=k * S, GS=G * S)
 
 
 def single_stage_problem(frf: FRFData, order: int, bounds_db=None, runout_psd=None, noise_psd=None,
@@ -676,12 +761,12 @@ def design_single_stage(frf: FRFData, order: int, bounds_db=None, runout_psd=Non
             "h2": dict(r.h2), "hinf_worst": dict(r.hinf_worst), "margin": r.margin, "note": r.info.note}
            for r in res.records]
     cl = closed_loops(K, f_all, G_all, Ts)
-    marg = margins_from_frf(f_all, G_all * _k_values(K, f_all, Ts)[None])["worst"]
-    peaks = {k: float(np.max(db(v))) for k, v in cl.items()}
+    marg = margins_from_frf(f_all, G_all * _k_values(K, f_all, Ts)[None]).worst
+    peaks = {k: float(np.max(db(getattr(cl, k)))) for k in SINGLE_LOOPS}
     hw = {}
     for spec in prob.hinf:
         key = next(k for k, v in SINGLE_LOOPS.items() if v == spec.tf)
-        hw[spec.label] = float(np.max(np.abs(cl[key]) * spec.weight_on(f_all)[None]))
+        hw[spec.label] = float(np.max(np.abs(getattr(cl, key)) * spec.weight_on(f_all)[None]))
     qx, qy = par.split(res.rho)
     # poles of K besides z = 1: q_y(z^-1) = 0, i.e. the roots of sum_j qy_j z^(n-1-j)
     rq = np.roots(qy)
@@ -716,9 +801,10 @@ def _ctrl_den_poles(K, f, Ts):
     return poles, np.polynomial.polynomial.polyval(zinv, den)
 
 
-def _margins_dict(ms: list, peaks_db: list, label: str) -> dict:
-    """The dict of :func:`~hddlib.datadriven.strategies.margins_from_frf` from exact
-    :class:`hddlib.lti.Margins` per plant (``pm_deg`` ``nan`` without a gain crossover)."""
+def _margins_record(ms: list, peaks_db: list, label: str) -> FRFMargins:
+    """The :class:`~hddlib.datadriven.strategies.FRFMargins` of
+    :func:`~hddlib.datadriven.strategies.margins_from_frf` from exact :class:`hddlib.lti.Margins`
+    per plant (``pm_deg`` ``nan`` without a gain crossover)."""
     out = {"peak_db": np.array(peaks_db, float), "gm_db": np.array([m.gm_db for m in ms], float),
            "pm_deg": np.array([m.pm_deg if np.isfinite(m.pm_deg) else np.nan for m in ms], float),
            "f_gm": np.array([m.gm_freq_hz for m in ms], float),
@@ -727,22 +813,10 @@ def _margins_dict(ms: list, peaks_db: list, label: str) -> dict:
            "gain_crossovers_pm_deg": [tuple(m.gain_crossovers_pm_deg) for m in ms],
            "phase_crossovers_hz": [tuple(m.phase_crossovers_hz) for m in ms],
            "phase_crossovers_gm_db": [tuple(float(20 * np.log10(g)) if g > 0 else np.inf for g in m.phase_crossovers_gm)
-                                      for m in ms],
-           "label": label}
-
-    def pick(x, fx, fn):
-        ok = ~np.isnan(x)
-        if not ok.any():
-            return float("nan"), float("nan"), None
-        i = int(np.flatnonzero(ok)[fn(x[ok])])
-        return float(x[i]), (float(fx[i]) if fx is not None else float("nan")), i
-
-    gm, fgm, igm = pick(out["gm_db"], out["f_gm"], np.argmin)
-    pm, fpm, ipm = pick(out["pm_deg"], out["f_pm"], np.argmin)
-    pk, _, ipk = pick(out["peak_db"], None, np.argmax)
-    out["worst"] = {"peak_db": pk, "gm_db": gm, "pm_deg": pm, "f_gm": fgm, "f_pm": fpm, "plant_gm": igm,
-                    "plant_pm": ipm, "plant_peak": ipk, "label": label}
-    return out
+                                      for m in ms]}
+    return FRFMargins(**out, label=label,
+                      worst=_worst_margins(out["peak_db"], out["gm_db"], out["pm_deg"], out["f_gm"], out["f_pm"],
+                                           label))
 
 
 @dataclass(frozen=True)
@@ -770,12 +844,13 @@ class SingleStageVerification:
     max_pole_radius : ndarray or None
         Models: the largest closed-loop pole modulus per plant, shape ``(n_plants,)``
         (dimensionless; ``< 1`` is stable; exact). Data: ``None``.
-    margins : dict
-        The dict of :func:`~hddlib.datadriven.strategies.margins_from_frf`: per plant
-        ``peak_db`` (of ``|S|``, dB), ``gm_db`` (dB), ``pm_deg`` (degrees), ``f_gm``, ``f_pm``
-        (Hz), every crossover, and ``"worst"`` over the plants, with python-control's signs;
-        its ``"label"`` says how they were found. Models: from :func:`hddlib.lti.margins`,
-        every crossover up to Nyquist (exact); data: on the measured lines.
+    margins : FRFMargins
+        The :class:`~hddlib.datadriven.strategies.FRFMargins` of
+        :func:`~hddlib.datadriven.strategies.margins_from_frf`: per plant ``peak_db`` (of
+        ``|S|``, dB), ``gm_db`` (dB), ``pm_deg`` (degrees), ``f_gm``, ``f_pm`` (Hz), every
+        crossover, and ``worst`` over the plants, with python-control's signs; its ``label``
+        says how they were found. Models: from :func:`hddlib.lti.margins`, every crossover up
+        to Nyquist (exact); data: on the measured lines.
     peaks_db : dict
         The worst ``|S|``, ``|T|``, ``|KS|``, ``|GS|`` over the plants (keys ``"S"``, ``"T"``,
         ``"KS"``, ``"GS"``), dB. Models: exact peaks over the whole unit circle; data: the
@@ -809,7 +884,7 @@ class SingleStageVerification:
     source: str
     stable: bool | None
     max_pole_radius: np.ndarray | None
-    margins: dict
+    margins: FRFMargins
     peaks_db: dict
     hinf_worst: dict
     hinf_method: dict
@@ -918,7 +993,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     cl = closed_loops(controller, f, G, Ts)
     if plants is None:
         m = margins_from_frf(f, L)
-        out["peaks_db"] = {k: float(np.max(db(v))) for k, v in cl.items()}
+        out["peaks_db"] = {k: float(np.max(db(getattr(cl, k)))) for k in SINGLE_LOOPS}
     else:  # exact, from the models: crossovers by root finding, peaks over the whole circle
         ms, peaks, maps = [], {k: [] for k in ("S", "T", "KS", "GS")}, []
         for p in plants:
@@ -929,10 +1004,10 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
             maps.append(mp)
             for k, H in mp.items():
                 peaks[k].append(lti.peak_gain(H, stable_only=False).value)
-        m = _margins_dict(ms, [float(db(np.array(v))) for v in peaks["S"]], "exact (models)")
+        m = _margins_record(ms, [float(db(np.array(v))) for v in peaks["S"]], "exact (models)")
         out["peaks_db"] = {k: float(db(np.array(max(v)))) for k, v in peaks.items()}
-    if out["source"] == "data" and np.any(~np.isfinite(m["pm_deg"])):
-        warnings.warn(f"{int(np.sum(~np.isfinite(m['pm_deg'])))} plant(s) have no gain crossover on the lines: "
+    if out["source"] == "data" and np.any(~np.isfinite(m.pm_deg)):
+        warnings.warn(f"{int(np.sum(~np.isfinite(m.pm_deg)))} plant(s) have no gain crossover on the lines: "
                       "their phase margin is not measured", DataSupportWarning, stacklevel=2)
     out["margins"] = m
     # the Nyquist criterion on the lines (measured, or the dense model lines), K's poles exact
@@ -940,18 +1015,18 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
     nyq = [nyquist_on_lines(f, L[i], kp, den=kden) for i in range(L.shape[0])]
     out["nyquist"] = tuple(nyq)
     out["nyquist_ok"] = bool(all(r.ok for r in nyq))
-    looks_fine = bool(np.all(m["gm_db"] > 0) and np.all(np.nan_to_num(m["pm_deg"], nan=-1.0) > 0))
+    looks_fine = bool(np.all(m.gm_db > 0) and np.all(np.nan_to_num(m.pm_deg, nan=-1.0) > 0))
     if looks_fine:
         if out["source"] == "data" and not out["nyquist_ok"]:
             i = next(j for j, r in enumerate(nyq) if not r.ok)
-            warnings.warn(f"the loop looks fine {ON_THE_LINES} (worst GM {m['worst']['gm_db']:.3g} dB, PM "
-                          f"{m['worst']['pm_deg']:.3g} deg) but fails the Nyquist criterion on them for "
+            warnings.warn(f"the loop looks fine {ON_THE_LINES} (worst GM {m.worst.gm_db:.3g} dB, PM "
+                          f"{m.worst.pm_deg:.3g} deg) but fails the Nyquist criterion on them for "
                           f"{sum(not r.ok for r in nyq)} plant(s) (plant {i}: {nyq[i].describe()})",
                           NyquistWarning, stacklevel=2)
         elif out["source"] == "models" and not out["stable"]:
             i = int(np.argmax(out["max_pole_radius"]))
-            warnings.warn(f"the margins look fine (worst GM {m['worst']['gm_db']:.3g} dB, PM "
-                          f"{m['worst']['pm_deg']:.3g} deg) but the closed loop is unstable: plant {i} has a "
+            warnings.warn(f"the margins look fine (worst GM {m.worst.gm_db:.3g} dB, PM "
+                          f"{m.worst.pm_deg:.3g} deg) but the closed loop is unstable: plant {i} has a "
                           f"closed-loop pole of radius {out['max_pole_radius'][i]:.6g} (eigenvalues)",
                           NyquistWarning, stacklevel=2)
     hw, how = {}, {}
@@ -968,7 +1043,7 @@ def verify_single_stage(controller, plants_or_frf, bounds_db=None, n_dense: int 
                     vals.append(peaks[k][len(vals)] * float(_weight_fn(k, b)(np.ones(1))[0]))
             hw[k], how[k] = float(max(vals)), "exact"
         else:
-            hw[k] = float(np.max(np.abs(cl[k]) * _weight_fn(k, b)(f)[None]))
+            hw[k] = float(np.max(np.abs(getattr(cl, k)) * _weight_fn(k, b)(f)[None]))
             how[k] = ON_THE_LINES if plants is None else "dense lines"
     out["hinf_worst"] = hw
     out["hinf_method"] = how

@@ -51,7 +51,11 @@ __all__ = [
     "STOP_RTOL",
     "DecouplingDesign",
     "verify_design",
+    "DesignVerification",
     "margins_from_frf",
+    "FRFMargins",
+    "WorstMargins",
+    "KmPointwiseFloor",
     "TF_LABELS",
     "controller_at",
     "closed_loops_frf",
@@ -88,9 +92,28 @@ TF_LABELS = {
 class DualStageData:
     """FRF data of ``l`` VCM/MA pairs on one grid and the noise spectra (Figs. 4-5).
 
-    ``Gv``, ``Gm``: ``(l, F)`` complex (nm per VCM_UNIT, nm/nm); ``R``, ``N``: ``(F,)`` one-sided
-    PSDs of run-out and measurement noise (nm^2/Hz). Raises ``ValueError`` on a bad grid,
-    mismatched shapes, non-finite data or negative spectra.
+    Raises ``ValueError`` on a bad grid, mismatched shapes, non-finite data or negative spectra.
+
+    Attributes
+    ----------
+    freq_hz : ndarray
+        The design lines, Hz, shape ``(F,)``.
+    Ts : float
+        Sampling time, s.
+    Gv : ndarray
+        VCM FRFs, complex, shape ``(l, F)``, nm per :data:`VCM_UNIT` ("V").
+    Gm : ndarray
+        MA FRFs, complex, shape ``(l, F)``, nm per nm of static stroke.
+    R : ndarray
+        One-sided PSD of the run-out on the lines, nm^2/Hz, shape ``(F,)``.
+    N : ndarray
+        One-sided PSD of the measurement noise on the lines, nm^2/Hz, shape ``(F,)``.
+    stab_freq_hz : ndarray or None
+        Stability-only lines, Hz, shape ``(n_stab,)``: they carry the H-infinity and stability
+        conditions but no H2 quadrature (zero PSDs there; :meth:`design_grid`). ``None``: none.
+    stab_Gv, stab_Gm : ndarray or None
+        The VCM and MA FRFs of the same ``l`` pairs on ``stab_freq_hz``, complex, shape
+        ``(l, n_stab)``, units as ``Gv``, ``Gm``; ``None`` without stability-only lines.
     """
 
     freq_hz: np.ndarray
@@ -144,7 +167,20 @@ class DualStageData:
 
 @dataclass
 class DecouplingController:
-    """``K_v = kv_num/kv_den``, ``K_m = km_num/km_den`` (polynomials in z^-1, lowest power first)."""
+    """``K_v = kv_num/kv_den``, ``K_m = km_num/km_den`` (polynomials in z^-1, lowest power first),
+    in the structure of Fig. 3 (``K_bar`` of Eq. 42: :meth:`kbar`, :meth:`kbar_ss`).
+
+    Attributes
+    ----------
+    kv_num, kv_den : ndarray
+        Numerator and denominator coefficients of the VCM compensator ``K_v`` (:data:`VCM_UNIT`
+        per nm), real, in ``z^-1``; ``kv_den`` carries the integrator factor ``1 - z^-1``.
+    km_num, km_den : ndarray
+        Numerator and denominator coefficients of the MA compensator ``K_m`` (nm of stroke per
+        nm), real, in ``z^-1``.
+    Ts : float
+        Sampling time, s.
+    """
 
     kv_num: np.ndarray
     kv_den: np.ndarray
@@ -502,9 +538,38 @@ def _kv_conditions(par: ControllerParam, Ts: float, den_blocks: dict, x1_block: 
 @dataclass
 class DecouplingDesign:
     """A finished design: controller, iteration history per step, timings, and the data-support
-    check of each actuator's lines (``support``: ``{"VCM": DataSupport, "MA": DataSupport}``, see
-    :func:`data_support`). :meth:`summary` says when that check failed (a design made with
-    ``require_data_support=False``) and when the design stopped early."""
+    check of each actuator's lines. :meth:`summary` says when that check failed (a design made with
+    ``require_data_support=False``) and when the design stopped early.
+
+    Attributes
+    ----------
+    strategy : str
+        ``"SIMO"`` (:func:`design_simo`) or ``"sequential SISO"`` (:func:`design_sequential`).
+    controller : DecouplingController
+        The final controller.
+    results : list
+        One :class:`~hddlib.datadriven.iterations.MixedResult` per step (SIMO: one; sequential:
+        the ``K_v`` step, then the ``K_m`` step).
+    history : dict
+        Quantity (H2 term name, e.g. ``"e_dual"``, ``"uv_dual"``, ``"ym"``, ``"e_single"``) ->
+        list over the iterations of its true averaged variance on the design lines (nm^2, or
+        ``VCM_UNIT^2`` for the VCM inputs); sequential: each step's quantities over that step's
+        iterations.
+    bounds : dict
+        The same quantities -> list over the iterations of the solver's Theorem IV.2 bound,
+        ``nan`` where the quantity was not in that iteration's program.
+    seconds : float
+        Wall time of the design, s.
+    params : dict
+        The design's settings and outcome: the orders (``"n"``; sequential ``"n_v"``, ``"n_m"``),
+        ``"eta_ym"``, ``"condition"``, the parameterisations (``"par"``; sequential ``"pv"``,
+        ``"pm"``), ``"stop_rtol"``, ``"n_iter_max"``, ``"converged"`` (the stopping rule ended
+        every step), ``"stopped"`` (why a step ended early, else ``None``) and
+        ``"require_data_support"``.
+    support : dict
+        ``{"VCM": DataSupport, "MA": DataSupport}``: :func:`data_support` on every line the
+        design sees.
+    """
 
     strategy: str
     controller: DecouplingController
@@ -853,8 +918,49 @@ def _constant_weight(spec: HinfSpec, f: np.ndarray):
     return float(wa[0]) if np.all(wa == wa[0]) else None
 
 
+@dataclass(frozen=True)
+class DesignVerification:
+    """A dual-stage design checked with the true models (:func:`verify_design`).
+
+    Attributes
+    ----------
+    max_pole_radius : dict
+        ``"single"`` / ``"dual"`` -> the largest closed-loop pole modulus over the plants, float
+        (dimensionless; eigenvalues of the closed-loop ``A`` of the Fig. 3 implementation, every
+        internal mode): exact, ``< 1`` is stable.
+    pole_radii : dict
+        ``"single"`` / ``"dual"`` -> the same per plant, a list of floats in the order of
+        ``plants`` (exact).
+    hinf_worst : dict
+        Constraint label -> worst ``sigma_max(W H)`` over the plants and the whole unit circle,
+        float (dimensionless; below 1 is met): exact for a constant weight
+        (:func:`hddlib.lti.peak_gain`), on the dense lines to Nyquist for a frequency-dependent
+        one (:attr:`hinf_method`).
+    hinf_freq_hz : dict
+        Constraint label -> where that worst value is attained, Hz.
+    hinf_method : dict
+        Constraint label -> ``"exact"`` or ``"dense lines to Nyquist"``.
+    worst_hinf : float
+        The largest value of :attr:`hinf_worst` (dimensionless).
+    worst_label : str
+        The constraint label it belongs to.
+    dense_freq_hz : ndarray
+        The dense linear grid of the frequency-dependent weights, Hz, shape ``(F_dense,)``: from
+        the first design line to just below Nyquist, ``density`` times denser than ``freq_hz``.
+    """
+
+    max_pole_radius: dict
+    pole_radii: dict = field(repr=False)
+    hinf_worst: dict = field(repr=False)
+    hinf_freq_hz: dict = field(repr=False)
+    hinf_method: dict = field(repr=False)
+    worst_hinf: float
+    worst_label: str
+    dense_freq_hz: np.ndarray = field(repr=False)
+
+
 @one_blas_thread
-def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, density: int = 10) -> dict:
+def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, density: int = 10) -> DesignVerification:
     """Check a design with the true models (never used in the design), up to Nyquist.
 
     For every plant (``DualStagePlant`` with ``vcm_d``, ``pzt_d``) and both loops: the largest
@@ -863,10 +969,13 @@ def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, densi
     constant weight (the weights of Eqs. 45-49, :func:`default_weights`) the exact peak of
     ``sigma(W H)`` by :func:`hddlib.lti.peak_gain` (level sets, cannot step over a resonance); for
     a frequency-dependent weight on a linear grid ``density`` times denser than ``freq_hz``,
-    extended from the first line to Nyquist. Returns a dict with ``max_pole_radius`` (per loop),
-    ``pole_radii``, ``hinf_worst`` (label -> worst sigma(W H) over the plants, should be < 1),
-    ``hinf_freq_hz`` (where), ``hinf_method`` (label -> ``"exact"`` or ``"dense lines to
-    Nyquist"``), ``worst_hinf``, ``worst_label`` and ``dense_freq_hz`` (the grid).
+    extended from the first line to Nyquist.
+
+    Returns
+    -------
+    DesignVerification
+        The pole radii per loop and the worst ``sigma(W H)`` of every constraint, each exact or on
+        the dense lines as its attributes say.
     """
     from .. import lti
 
@@ -911,9 +1020,9 @@ def verify_design(design: DecouplingDesign, plants, freq_hz, weights=None, densi
                 hw[label] = (float(val), float(fr))
     hinf = {k: v[0] for k, v in hw.items()}
     worst_label = max(hinf, key=hinf.get)
-    return {"max_pole_radius": {k: max(v) for k, v in radii.items()}, "pole_radii": radii,
-            "hinf_worst": hinf, "hinf_freq_hz": {k: v[1] for k, v in hw.items()}, "hinf_method": how,
-            "worst_hinf": hinf[worst_label], "worst_label": worst_label, "dense_freq_hz": fd}
+    return DesignVerification(max_pole_radius={k: max(v) for k, v in radii.items()}, pole_radii=radii,
+                              hinf_worst=hinf, hinf_freq_hz={k: v[1] for k, v in hw.items()}, hinf_method=how,
+                              worst_hinf=hinf[worst_label], worst_label=worst_label, dense_freq_hz=fd)
 
 
 def closed_loops_frf(ctrl: DecouplingController, freq_hz, Gv, Gm) -> dict:
@@ -974,7 +1083,116 @@ def hinf_on_grid(ctrl: DecouplingController, freq_hz, Gv, Gm, weights) -> dict:
 ON_THE_LINES: str = "on the measured lines"
 
 
-def margins_from_frf(freq_hz, L) -> dict:
+@dataclass(frozen=True)
+class WorstMargins:
+    """The worst margins over the plants (Eqs. 61-65), :attr:`FRFMargins.worst`.
+
+    Each value is that of one plant, with the frequency of that same plant's crossover; how they
+    were found (on the measured lines, or exactly from models) is :attr:`label`.
+
+    Attributes
+    ----------
+    peak_db : float
+        The largest peak of ``|S| = |1/(1+L)|`` over the plants, dB (``nan`` without plants).
+    gm_db : float
+        The smallest gain margin over the plants, dB (python-control's sign: negative when the
+        deciding phase crossover has ``|L| > 1``; ``inf`` when no plant has a phase crossover).
+    pm_deg : float
+        The smallest phase margin over the plants with a gain crossover, degrees (negative when
+        ``L`` passes above -1); ``nan`` when no plant has one.
+    f_gm, f_pm : float
+        The frequencies of the crossovers that decide :attr:`gm_db` and :attr:`pm_deg`, Hz
+        (``nan`` when there is none).
+    plant_gm, plant_pm, plant_peak : int or None
+        Index of the plant of :attr:`gm_db`, :attr:`pm_deg` and :attr:`peak_db` (``None`` when
+        every value is ``nan``).
+    label : str
+        How the figures were found: :data:`ON_THE_LINES` for :func:`margins_from_frf`.
+    """
+
+    peak_db: float
+    gm_db: float
+    pm_deg: float
+    f_gm: float
+    f_pm: float
+    plant_gm: int | None
+    plant_pm: int | None
+    plant_peak: int | None
+    label: str
+
+
+@dataclass(frozen=True)
+class FRFMargins:
+    """Sensitivity peak, gain and phase margins and every crossover of ``l`` loops
+    (:func:`margins_from_frf`), python-control's conventions.
+
+    :attr:`label` says how they were found: :data:`ON_THE_LINES` for :func:`margins_from_frf`
+    (crossovers located between adjacent lines; nothing between the lines is seen), ``"exact
+    (models)"`` for :func:`~hddlib.datadriven.single_stage.verify_single_stage` on models.
+
+    Attributes
+    ----------
+    peak_db : ndarray
+        Per plant, the peak of ``|1/(1+L)|``, dB, shape ``(l,)``.
+    gm_db : ndarray
+        Per plant, the gain margin ``-20 log10 |L|`` at the phase crossover whose ``|L|`` is
+        closest to 1 in the log sense, dB, shape ``(l,)``; negative when that crossover has
+        ``|L| > 1``, ``inf`` without a phase crossover.
+    pm_deg : ndarray
+        Per plant, the phase margin ``mod(angle L, 360) - 180`` at the gain crossover with the
+        smallest ``|PM|``, degrees, shape ``(l,)``; negative when ``L`` passes above -1, ``nan``
+        when the plant has no gain crossover (not measured).
+    f_gm, f_pm : ndarray
+        Per plant, the frequencies of those two deciding crossovers, Hz, shape ``(l,)`` (``nan``
+        when there is none).
+    gain_crossovers_hz : list of tuple
+        Per plant, every frequency where ``|L| = 1``, Hz, increasing.
+    gain_crossovers_pm_deg : list of tuple
+        Per plant, the phase margin at each of them, degrees.
+    phase_crossovers_hz : list of tuple
+        Per plant, every frequency where ``L`` crosses the negative real axis, Hz, increasing.
+    phase_crossovers_gm_db : list of tuple
+        Per plant, the gain margin ``-20 log10 |L|`` at each of them, dB.
+    label : str
+        How the figures were found (see above).
+    worst : WorstMargins
+        The largest peak and the smallest GM and PM over the plants, with their frequencies and
+        plants.
+    """
+
+    peak_db: np.ndarray
+    gm_db: np.ndarray
+    pm_deg: np.ndarray
+    f_gm: np.ndarray
+    f_pm: np.ndarray
+    gain_crossovers_hz: list = field(repr=False)
+    gain_crossovers_pm_deg: list = field(repr=False)
+    phase_crossovers_hz: list = field(repr=False)
+    phase_crossovers_gm_db: list = field(repr=False)
+    label: str
+    worst: WorstMargins
+
+
+def _worst_margins(peak_db, gm_db, pm_deg, f_gm, f_pm, label: str) -> WorstMargins:
+    """The largest peak and the smallest GM and PM over the plants (``nan`` entries skipped), each
+    with its plant and the frequency of that plant's crossover."""
+
+    def pick(x, fx, fn):
+        x = np.asarray(x, float)
+        ok = ~np.isnan(x)
+        if not ok.any():
+            return float("nan"), float("nan"), None
+        i = int(np.flatnonzero(ok)[fn(x[ok])])
+        return float(x[i]), float(fx[i]) if fx is not None else float("nan"), i
+
+    gm, fgm, igm = pick(gm_db, f_gm, np.argmin)
+    pm, fpm, ipm = pick(pm_deg, f_pm, np.argmin)
+    pk, _, ipk = pick(peak_db, None, np.argmax)
+    return WorstMargins(peak_db=pk, gm_db=gm, pm_deg=pm, f_gm=fgm, f_pm=fpm, plant_gm=igm, plant_pm=ipm,
+                        plant_peak=ipk, label=label)
+
+
+def margins_from_frf(freq_hz, L) -> FRFMargins:
     """Sensitivity peak, gain and phase margins and every crossover, **on the measured lines**.
 
     ``L``: ``(l, F)`` open-loop FRF values of ``l`` plants on the lines ``freq_hz`` (Hz). Per plant, the
@@ -986,17 +1204,19 @@ def margins_from_frf(freq_hz, L) -> dict:
     crossover. Crossovers are found between adjacent lines by linear interpolation (of ``log|L|``
     and of the unwrapped phase): nothing between the lines is seen, hence the label.
 
-    Returns a dict of per-plant arrays ``peak_db`` (of ``|1/(1+L)|`` on the lines), ``gm_db``,
-    ``pm_deg`` (``nan`` when a plant has no gain crossover on the lines: not measured), ``f_gm``,
-    ``f_pm`` (Hz of the deciding crossovers), per-plant tuples of every crossover
-    ``gain_crossovers_hz`` / ``gain_crossovers_pm_deg`` and ``phase_crossovers_hz`` /
-    ``phase_crossovers_gm_db``, ``label`` (:data:`ON_THE_LINES`), and ``worst`` (Eqs. 61-65):
-    the largest peak, the smallest GM and PM over the plants, each with the frequency and the
-    plant (``plant_gm``, ``plant_pm``, ``plant_peak``) of that same plant's crossover.
+    Returns
+    -------
+    FRFMargins
+        The per-plant peaks, margins and crossovers on the lines, labelled :data:`ON_THE_LINES`,
+        and their worst case over the plants (Eqs. 61-65) as a :class:`WorstMargins`.
 
-    Raises ``TypeError`` for real (magnitude-only) ``L`` and ``ValueError`` for a bad grid (at
-    least 2 increasing frequencies), an ``L`` whose last axis is not ``len(freq_hz)``, or non-finite
-    values (a NaN would drop crossings silently).
+    Raises
+    ------
+    TypeError
+        A real (magnitude-only) ``L``.
+    ValueError
+        A bad grid (at least 2 increasing frequencies), an ``L`` whose last axis is not
+        ``len(freq_hz)``, or non-finite values (a NaN would drop crossings silently).
     """
     from .. import lti
 
@@ -1029,22 +1249,9 @@ def margins_from_frf(freq_hz, L) -> dict:
         with np.errstate(divide="ignore"):
             out["phase_crossovers_gm_db"].append(tuple(float(20 * np.log10(g)) for g in m.phase_crossovers_gm))
     res = {k: (np.array(out[k]) if k in keys[:5] else out[k]) for k in keys}
-    res["label"] = ON_THE_LINES
-
-    def _worst(x, fx, fn):
-        x = np.asarray(x, float)
-        ok = ~np.isnan(x)
-        if not ok.any():
-            return float("nan"), float("nan"), None
-        i = int(np.flatnonzero(ok)[fn(x[ok])])
-        return float(x[i]), float(fx[i]) if fx is not None else float("nan"), i
-
-    gm, fgm, igm = _worst(res["gm_db"], res["f_gm"], np.argmin)
-    pm, fpm, ipm = _worst(res["pm_deg"], res["f_pm"], np.argmin)
-    pk, _, ipk = _worst(res["peak_db"], None, np.argmax)
-    res["worst"] = {"peak_db": pk, "gm_db": gm, "pm_deg": pm, "f_gm": fgm, "f_pm": fpm,
-                    "plant_gm": igm, "plant_pm": ipm, "plant_peak": ipk, "label": ON_THE_LINES}
-    return res
+    return FRFMargins(**res, label=ON_THE_LINES,
+                      worst=_worst_margins(res["peak_db"], res["gm_db"], res["pm_deg"], res["f_gm"], res["f_pm"],
+                                           ON_THE_LINES))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1063,22 +1270,52 @@ class _PointController:
         return self._kbar
 
 
+@dataclass(frozen=True)
+class KmPointwiseFloor:
+    """What any ``K_m`` can do with ``K_v`` fixed, per line (:func:`km_pointwise_floor`), **on the
+    given lines** and up to the search grid of ``k = K_m(e^{jw})``.
+
+    Attributes
+    ----------
+    freq_hz : ndarray
+        The lines, Hz, shape ``(F,)``.
+    mu : ndarray
+        Per line, ``min_k max`` over every dual-stage constraint and plant of ``sigma(W H)``
+        (dimensionless), shape ``(F,)``: ``mu > 1`` means no ``K_m`` of any order or structure
+        meets the dual-stage constraints at that line (up to the grid of ``k``).
+    floor_db : ndarray
+        Per line, the smallest ``max_i |H_target|`` over the ``k`` that meet the other
+        constraints, dB, shape ``(F,)`` (``+inf`` if none does, ``-inf`` if one makes it 0), to
+        compare with the target's bound ``1/|W|``.
+    k_best : ndarray
+        Per line, the ``k`` that attains :attr:`mu`, complex, shape ``(F,)``.
+    """
+
+    freq_hz: np.ndarray = field(repr=False)
+    mu: np.ndarray = field(repr=False)
+    floor_db: np.ndarray = field(repr=False)
+    k_best: np.ndarray = field(repr=False)
+
+
 def km_pointwise_floor(kv, freq_hz, Gv, Gm, Ts: float, weights, target: str = "d: U wv→um",
-                       n_r: int = 121, n_th: int = 120, r_range=(1e-4, 1e4), extra=None) -> dict:
+                       n_r: int = 121, n_th: int = 120, r_range=(1e-4, 1e4), extra=None) -> KmPointwiseFloor:
     """With ``K_v`` fixed, what any ``K_m`` can do at each frequency (the sequential step, Eq. 58).
 
     At one frequency every dual-stage closed loop depends on ``K_v`` and on the single complex
     number ``k = K_m(e^{jw})``, shared by all plants. Over a log-polar grid of ``k`` (``n_r`` radii
     in ``r_range``, ``n_th`` angles, plus ``k = 0`` and the values ``extra (F,)`` if given, e.g. a
-    design's own ``K_m``) this returns, per frequency of ``freq_hz``:
-
-    * ``mu``: ``min_k max`` over every dual-stage constraint of ``sigma(W H)``. ``mu > 1`` means no
-      ``K_m`` of any order or structure meets the dual-stage constraints there (up to the grid);
-    * ``floor_db``: the smallest ``max_i |H_target|`` (dB) over the ``k`` that meet the others
-      (``+inf`` if none does), to compare with the target's bound ``1/|W|``.
+    design's own ``K_m``) this finds, per frequency of ``freq_hz``, ``mu``: ``min_k max`` over
+    every dual-stage constraint of ``sigma(W H)`` (``mu > 1``: no ``K_m`` of any order or
+    structure meets the dual-stage constraints there, up to the grid), and ``floor_db``: the
+    smallest ``max_i |H_target|`` (dB) over the ``k`` that meet the others.
 
     ``kv (F,)`` complex values of ``K_v``; ``Gv, Gm (l, F)`` plant FRFs; ``weights``: the
     :class:`HinfSpec` list (only ``loop == "dual"`` entries are used; ``target`` must be one).
+
+    Returns
+    -------
+    KmPointwiseFloor
+        ``mu``, ``floor_db`` and the best ``k`` per line of ``freq_hz``.
     """
     f = np.asarray(freq_hz, float)
     kv = np.asarray(kv, complex)
@@ -1117,4 +1354,4 @@ def km_pointwise_floor(kv, freq_hz, Gv, Gm, Ts: float, weights, target: str = "d
         ok = others < 1
         floor[j] = float(20 * np.log10(np.min(tgt[ok]))) if ok.any() and np.min(tgt[ok]) > 0 else (
             -np.inf if ok.any() else np.inf)
-    return {"freq_hz": f, "mu": mu, "floor_db": floor, "k_best": k_best}
+    return KmPointwiseFloor(freq_hz=f, mu=mu, floor_db=floor, k_best=k_best)

@@ -481,8 +481,9 @@ class Margins:
     """Worst-case margins of a design (Eqs. 61-65; :func:`margins`, Tables II and III).
 
     Each entry is a pair (single stage, dual stage) of
-    :func:`~hddlib.datadriven.strategies.margins_from_frf` dicts (``"worst"``: peak of ``|S|``,
-    GM in dB, PM in deg, their frequencies in Hz, over the five drives).
+    :class:`~hddlib.datadriven.strategies.FRFMargins` of
+    :func:`~hddlib.datadriven.strategies.margins_from_frf` (``worst``: peak of ``|S|``, GM in dB,
+    PM in deg, their frequencies in Hz, over the five drives).
 
     Attributes
     ----------
@@ -1572,8 +1573,8 @@ def _verification(name: str, condition: str, weight_set: str, seed: int) -> Veri
     d = design(name, condition, weight_set=weight_set, seed=seed)
     ch = chapter_data(seed)
     v = verify_design(d, ch.plants, ch.f, weights=_weights(weight_set))
-    return Verification(v["max_pole_radius"], v["pole_radii"], v["hinf_worst"], v["hinf_freq_hz"],
-                        v["hinf_method"], v["worst_hinf"], v["worst_label"], v["dense_freq_hz"])
+    return Verification(v.max_pole_radius, v.pole_radii, v.hinf_worst, v.hinf_freq_hz,
+                        v.hinf_method, v.worst_hinf, v.worst_label, v.dense_freq_hz)
 
 
 def _margins_on(ctrl, f, Gv, Gm):
@@ -1637,8 +1638,8 @@ def _margin_table(which):
         m = margins(n)
         rows.append([n, "paper"] + [fm.format(p) for p, fm in zip(paper[n], fmts)])
         for src, pair in (("data", m.data), ("true", m.true)):
-            w = pair[which]["worst"]
-            ours = (w["peak_db"], w["gm_db"], w["pm_deg"], w["f_gm"], w["f_pm"])
+            w = pair[which].worst
+            ours = (w.peak_db, w.gm_db, w.pm_deg, w.f_gm, w.f_pm)
             rows.append(["", src] + [fm.format(o) for o, fm in zip(ours, fmts)])
     return header, rows
 
@@ -1702,12 +1703,12 @@ def _scenario_metrics(name: str) -> ScenarioMetrics:
         dual_e_rms=h["e_dual"], single_e_rms=h["e_single"], dual_uv_rms=h["uv_dual"],
         single_uv_rms=h["uv_single"], ym_rms=h["ym"],
         max_cl_pole_radius=max(v.max_pole_radius.values()),
-        worst_gm_db=min(ms["worst"]["gm_db"], md["worst"]["gm_db"]),
-        worst_pm_deg=min(ms["worst"]["pm_deg"], md["worst"]["pm_deg"]),
-        s_peak_db=max(ms["worst"]["peak_db"], md["worst"]["peak_db"]),
-        true_worst_gm_db=min(mt[0]["worst"]["gm_db"], mt[1]["worst"]["gm_db"]),
-        true_worst_pm_deg=min(mt[0]["worst"]["pm_deg"], mt[1]["worst"]["pm_deg"]),
-        true_s_peak_db=max(mt[0]["worst"]["peak_db"], mt[1]["worst"]["peak_db"]),
+        worst_gm_db=min(ms.worst.gm_db, md.worst.gm_db),
+        worst_pm_deg=min(ms.worst.pm_deg, md.worst.pm_deg),
+        s_peak_db=max(ms.worst.peak_db, md.worst.peak_db),
+        true_worst_gm_db=min(mt[0].worst.gm_db, mt[1].worst.gm_db),
+        true_worst_pm_deg=min(mt[0].worst.pm_deg, mt[1].worst.pm_deg),
+        true_s_peak_db=max(mt[0].worst.peak_db, mt[1].worst.peak_db),
         iterations=iterations(name), converged=bool(d.params.get("converged")),
         worst_hinf_dense=v.worst_hinf, worst_hinf_label=v.worst_label, seconds=d.seconds)
 
@@ -1966,7 +1967,7 @@ def _reduced_check(name: str, order_kv: int, order_km: int) -> ReducedCheck:
         row[kind] = ReducedLoop(max_pole_radius=cert.radius, radius=cert.radius, radius_f_hz=cert.radius_f_hz,
                                 s_peak_single_db=cert.s_peak_single_db, s_peak_single_f_hz=cert.s_peak_single_f_hz,
                                 s_peak_dual_db=cert.s_peak_dual_db, s_peak_dual_f_hz=cert.s_peak_dual_f_hz,
-                                stable=cert.stable, worst_hinf=v["worst_hinf"], worst_label=v["worst_label"],
+                                stable=cert.stable, worst_hinf=v.worst_hinf, worst_label=v.worst_label,
                                 e_dual=h.e_dual, e_single=h.e_single, uv_dual=h.uv_dual, uv_single=h.uv_single,
                                 ym=h.ym, **info[kind])
     return ReducedCheck(name, order_kv, order_km, row["full"], row["reduced"])
@@ -2016,7 +2017,7 @@ def _fig13_experiment() -> Fig13Experiment:
         # what K_v sets: the single-stage E_{wv->e} = G_v S_v (max over the drives, dB)
         ewv = db(np.max(np.abs(closed_loops_frf(c, fs, data.Gv[:, sel], data.Gm[:, sel])["single"]["E_w0_e"]),
                         axis=0))
-        pw[n] = PointwiseFloor(r["freq_hz"], r["mu"], r["floor_db"], r["k_best"], ewv)
+        pw[n] = PointwiseFloor(r.freq_hz, r.mu, r.floor_db, r.k_best, ewv)
     curve = e_rms = radius = worst = label = None
     if o_simo.feasible:
         curve = closed_loops_frf(d_simo.controller, f, data.Gv, data.Gm)["dual"]["U_w0_u1"]
@@ -2263,7 +2264,7 @@ def metrics(designs_seconds: float | None = None) -> dict:
                                     f"the {len(REPRODUCE_DESIGNS)} designs of the part, wall time, "
                                     f"{min(os.cpu_count() or 1, len(REPRODUCE_DESIGNS))} processes")
     sp = speedup_vs_lmi(chapter_data().data)
-    out["speedup_vs_lmi"] = Metric(sp["speedup"], None, "x", sp["note"])
+    out["speedup_vs_lmi"] = Metric(sp.speedup, None, "x", sp.note)
     return out
 
 

@@ -53,7 +53,7 @@ import functools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -69,6 +69,10 @@ from ..hardware import rig
 from ..hardware.population import dual_stage_sets
 from ..overbound import multiplicative_uncertainty, nominal_frf, refine_overbound, relative_error_bounds
 from ..validation import check_choice, check_int, check_real
+
+if TYPE_CHECKING:
+    from ..frequency import FRFData
+    from ..overbound import RefinementResult
 
 __all__ = [
     "DESIGN_SEED", "N_LOT", "N_DRIVES", "N_LINES", "N_ITER", "LOT_SEED", "W_ORDERS", "RRO_HARMONICS",
@@ -155,9 +159,9 @@ class DesignLot:
     """
 
     plants: tuple = field(repr=False)
-    vcm: Any = field(repr=False)
-    pzt: Any = field(repr=False)
-    data: Any = field(repr=False)
+    vcm: FRFData = field(repr=False)
+    pzt: FRFData = field(repr=False)
+    data: DualStageData = field(repr=False)
     Ts: float
     seconds: float
 
@@ -202,8 +206,8 @@ class Uncertainty:
     F_nom: np.ndarray = field(repr=False)
     delta_m: np.ndarray = field(repr=False)
     order: int
-    refinement: Any = field(repr=False)
-    W: Any = field(repr=False)
+    refinement: RefinementResult = field(repr=False)
+    W: control.TransferFunction = field(repr=False)
     W_f: np.ndarray = field(repr=False)
     covered: bool
     gamma: float
@@ -311,9 +315,9 @@ class DesignStatus:
     """
 
     iterations: int
-    cap: Any
+    cap: int | None
     converged: bool
-    stopped: Any
+    stopped: str | None
 
 
 @dataclass(frozen=True)
@@ -337,11 +341,11 @@ class ShippedController:
         engine uses when it is given; single-rate ZOH.
     """
 
-    Kv: Any
-    Km: Any
-    pzt_model: Any
+    Kv: control.StateSpace
+    Km: control.StateSpace
+    pzt_model: control.StateSpace
     design: dict = field(default_factory=dict)
-    kbar: Any = None
+    kbar: control.StateSpace | None = None
 
 
 @dataclass(frozen=True)
@@ -402,12 +406,12 @@ class AddOn:
         The design with the add-on, for the yield engine.
     """
 
-    fac: Any = field(repr=False)
+    fac: youla.InverseFactorization = field(repr=False)
     order: int
     band_loop_factor: float
-    Q: Any = field(repr=False)
+    Q: control.StateSpace = field(repr=False)
     alphas: np.ndarray
-    Ctilde: Any = field(repr=False)
+    Ctilde: control.StateSpace = field(repr=False)
     theorem2_radius: float
     controller: ShippedController = field(repr=False)
 
@@ -562,9 +566,9 @@ class PairedRow:
     yield_a_pct: float
     yield_b_pct: float
     difference_pct: float
-    p_value_audio: Any
-    a_only_audio: Any
-    b_only_audio: Any
+    p_value_audio: float | None
+    a_only_audio: int | None
+    b_only_audio: int | None
 
 
 @dataclass(frozen=True)
@@ -934,7 +938,7 @@ def _composite(ctrl) -> tuple:
     return C1, km
 
 
-def shipped(design, addon_block: Any = None, name: str = "") -> ShippedController:
+def shipped(design, addon_block: control.LTI | None = None, name: str = "") -> ShippedController:
     """The controller of ``design`` (a ``DecouplingDesign``) for the yield engine, optionally
     preceded by the add-on ``C~`` (``addon_block``, :func:`hddlib.youla.youla_controller`).
     Raises ``TypeError`` for a design that did not finish."""
@@ -1141,8 +1145,8 @@ def _audio_psd(cd) -> np.ndarray:
 
 
 def lot_yield(controllers: dict, n_drives: int = N_LOT, seed: int = LOT_SEED, workers: int = 2,
-              chunk: int = 100, audio: bool = True, spec: Any = None, scheduler: str | None = None,
-              progress: bool = False) -> LotYields:
+              chunk: int = 100, audio: bool = True, spec: production.YieldSpec | None = None,
+              scheduler: str | None = None, progress: bool = False) -> LotYields:
     """Evaluate every controller of ``controllers`` (name -> controller, ``None`` for the hardware
     baseline) on the same lot with :func:`hddlib.production.run_lot`: each Dask task draws a chunk
     of drives once and evaluates every controller on it, on a local cluster of ``workers``
@@ -1285,8 +1289,8 @@ def paired_rows(res: Mapping, pairs) -> tuple:
         audio = {"p_value_audio": None, "a_only_audio": None, "b_only_audio": None}
         if res[a].passed_audio() is not None and res[b].passed_audio() is not None:
             ca = production.paired_comparison(res[a], res[b], audio=True)
-            audio = {"p_value_audio": ca["p_value"], "a_only_audio": ca["a_only"], "b_only_audio": ca["b_only"]}
-        rows.append(PairedRow(a=a, b=b, **c, **audio))
+            audio = {"p_value_audio": ca.p_value, "a_only_audio": ca.a_only, "b_only_audio": ca.b_only}
+        rows.append(PairedRow(a=a, b=b, **dataclasses.asdict(c), **audio))
     return tuple(rows)
 
 
@@ -1607,8 +1611,8 @@ def _ship_metrics() -> dict:
         "yield_ship_check_ci95_lo_pct": Metric(st["ci95_pct"][0], unit="%", note="Wilson 95 %"),
         "yield_ship_check_ci95_hi_pct": Metric(st["ci95_pct"][1], unit="%", note="Wilson 95 %"),
         "paired_p_ship_vs_design_notch": Metric(
-            c["p_value"], note=f"McNemar exact on the check lot: {c['a_only']} pass only with the tightened design, "
-                               f"{c['b_only']} only with the notched design"),
+            c.p_value, note=f"McNemar exact on the check lot: {c.a_only} pass only with the tightened design, "
+                            f"{c.b_only} only with the notched design"),
     }
 
 

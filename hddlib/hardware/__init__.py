@@ -51,6 +51,7 @@ from .models import (
 from .population import (
     DEFAULT_SPREAD,
     Spread,
+    UnitFactors,
     draw_factors,
     dual_stage_sets,
     perturb_modal,
@@ -120,6 +121,7 @@ __all__ = [
     "spectral_sample",
     "DEFAULT_SPREAD",
     "Spread",
+    "UnitFactors",
     "draw_factors",
     "dual_stage_sets",
     "perturb_modal",

@@ -39,7 +39,7 @@ GM ≥ 4.5 dB, PM ≥ 32° and peak |S| ≤ 9 dB on every case: one peak per IEE
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -48,6 +48,14 @@ from ..frequency import _frf_args, _refuse_complex_grid, db, evaluate
 from ..validation import check_complex_array, check_grid
 from .models import DualStagePlant, ieej_dual_stage
 from .servo import ServoLoop, ServoResult, frequency_response
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike
+
+    from ..frequency import FRFObject
+    from .disturbances import Disturbance
 
 __all__ = [
     "BASELINE_DESIGN",
@@ -66,11 +74,25 @@ __all__ = [
 class Margins:
     """Stability margins of an open loop ``L`` read from a dense frequency grid.
 
-    ``crossover_hz``: highest gain crossover ``|L| = 1``; ``phase_margin_deg``: smallest phase
-    margin over all gain crossovers; ``gain_margin_db``: smallest ``-20 log10 |L|`` over the
-    phase crossovers (``∠L = -180°``) with ``|L| < 1`` (the usual upper gain margin; a PI loop on
-    a double integrator is conditionally stable and also has a lower one, not reported);
-    ``peak_sensitivity_db``: ``max |1/(1+L)|`` in dB (its inverse is the modulus margin).
+    Made by :func:`loop_margins`: every figure is a verdict on the sampled lines (crossovers
+    located between lines by linear interpolation), in python-control's conventions.
+
+    Attributes
+    ----------
+    crossover_hz : float
+        The highest gain crossover ``|L| = 1``, Hz (the last of ``crossings_hz``).
+    phase_margin_deg : float
+        Phase margin in degrees at the gain crossover of smallest ``|PM|``, with its sign
+        (negative when ``L`` passes above -1), as :func:`hddlib.lti.frf_margins` reports it.
+    gain_margin_db : float
+        The usual upper gain margin, dB: the smallest ``-20 log10 |L|`` over the phase crossovers
+        (``∠L = -180°``: a sign change of ``Im L`` with ``Re L < 0``) with ``|L| < 1``; ``inf``
+        without such a crossover. A PI loop on a double integrator is conditionally stable and
+        also has a lower one, not reported.
+    peak_sensitivity_db : float
+        ``max |1/(1+L)|`` over the sampled lines, dB (its inverse is the modulus margin).
+    crossings_hz : tuple of float
+        Every gain crossover ``|L| = 1`` on the grid, Hz, increasing (``()`` by default).
     """
 
     crossover_hz: float
@@ -84,7 +106,7 @@ class Margins:
                 f"GM {self.gain_margin_db:.3g} dB, peak |S| {self.peak_sensitivity_db:.3g} dB")
 
 
-def loop_margins(freq_hz: Any, L: Any = None) -> Margins:
+def loop_margins(freq_hz: ArrayLike | FRFObject, L: ArrayLike | None = None) -> Margins:
     """:class:`Margins` of the open-loop response ``L`` sampled on ``freq_hz`` (Hz, dense, strictly
     increasing): verdicts **on the sampled lines**.
 
@@ -182,7 +204,7 @@ def _fast_notches(freqs: tuple, Ts_fast: float, pzt: bool) -> control.StateSpace
     return _series(*blocks)
 
 
-def multirate_plant(model: control.StateSpace, Ts: float, fast_filter: Any = None,
+def multirate_plant(model: control.StateSpace, Ts: float, fast_filter: control.StateSpace | None = None,
                     factor: int = 2) -> control.StateSpace:
     """The actuator as the controller sees it through a ``factor``-times multirate hold (at ``Ts``).
 
@@ -215,7 +237,8 @@ def multirate_plant(model: control.StateSpace, Ts: float, fast_filter: Any = Non
     return control.ss(Am, Bm, C, D, float(Ts))
 
 
-def vcm_compensator(plant: DualStagePlant, crossover_hz: float, vcm_model: Any = None) -> control.StateSpace:
+def vcm_compensator(plant: DualStagePlant, crossover_hz: float,
+                    vcm_model: control.LTI | None = None) -> control.StateSpace:
     """The baseline VCM compensator ``K_v`` (PI + lead + 5.3 kHz notch + 12 kHz low-pass) with
     ``|P_v K_v| = 1`` at ``crossover_hz`` on ``vcm_model`` (default the plant's ZOH VCM)."""
     fv = float(crossover_hz)
@@ -246,9 +269,34 @@ _EFFECTIVE: dict = {}
 class BaselineController:
     """The baseline sensitivity-decoupling controller (discrete state space at ``Ts``).
 
-    ``Kv`` (PES in nm -> VCM input units), ``Km`` (PES in nm -> PZT input, nm of stroke),
-    ``pzt_model`` = ``Ĝ_m = z^-1``; ``fm_vcm``, ``fm_pzt``: the multirate interpolation filters
-    at ``Ts/multirate`` (``None`` for a single-rate controller); ``design`` records the design.
+    Made by :func:`baseline_controller` (module docstring): ``u_m = K_m e``,
+    ``u_v = K_v (e + Ĝ_m u_m)``.
+
+    Attributes
+    ----------
+    Kv : control.StateSpace
+        VCM compensator at ``Ts``: PES in nm -> VCM input (benchmark drive units); PI, lead,
+        5.3 kHz notch and 12 kHz low-pass (:func:`vcm_compensator`).
+    Km : control.StateSpace
+        PZT compensator at ``Ts``: PES in nm -> PZT input (nm of static stroke); leaky integrator,
+        14 kHz low-pass and the phase-compensated fan-mode peak filters.
+    pzt_model : control.TransferFunction
+        ``Ĝ_m`` of the sensitivity-decoupling structure, discrete at ``Ts``: ``z^-1`` (Bagherieh &
+        Horowitz Eq. 60).
+    Ts : float
+        Sampling time, s (``1/50400`` for the IEEJ plant).
+    design : dict
+        What the design was: for :func:`baseline_controller` the crossovers
+        ``vcm_crossover_hz``, ``pzt_crossover_hz`` (Hz), ``peaks`` (frequency Hz, gain, damping
+        triples) and their ``peak_phases_rad``, ``multirate``, ``designed_on`` (the plant's name),
+        ``structure``, ``vcm_sections``, ``pzt_sections``; empty by default.
+    fm_vcm, fm_pzt : control.StateSpace or None
+        The multirate interpolation filters of the VCM and PZT commands, discrete at
+        ``Ts/multirate`` (the notches of the module docstring, unit DC gain); ``None`` for a single-rate
+        controller, which sees the plain ZOH models (:meth:`effective_plant`).
+    multirate : int
+        Factor of the multirate hold: 2, or 1 for a single-rate controller (not used when both
+        filters are ``None``).
     """
 
     Kv: control.StateSpace
@@ -256,8 +304,8 @@ class BaselineController:
     pzt_model: control.TransferFunction
     Ts: float
     design: dict = field(default_factory=dict)
-    fm_vcm: Any = None
-    fm_pzt: Any = None
+    fm_vcm: control.StateSpace | None = None
+    fm_pzt: control.StateSpace | None = None
     multirate: int = 2
 
     def effective_plant(self, plant: DualStagePlant) -> tuple[control.StateSpace, control.StateSpace]:
@@ -278,7 +326,8 @@ class BaselineController:
         _EFFECTIVE[key] = (plant, self, out)
         return out
 
-    def loop(self, plant: DualStagePlant, structure: str = "decoupled", addon: Any = None) -> ServoLoop:
+    def loop(self, plant: DualStagePlant, structure: str = "decoupled",
+             addon: control.LTI | None = None) -> ServoLoop:
         """The dual-stage loop on ``plant`` (``"decoupled"``), or the single-stage VCM loop
         (``structure="siso"``, the PZT switched off as in a milli-actuator failure). The
         ``vcm_input`` disturbance of the returned loop enters before the multirate filter (at
@@ -292,7 +341,7 @@ class BaselineController:
         return ServoLoop(vcm, self.Kv, pzt, self.Km, structure="decoupled",
                          pzt_model=self.pzt_model, addon=addon, Ts=self.Ts)
 
-    def responses(self, plant: DualStagePlant, freq_hz: Any) -> dict:
+    def responses(self, plant: DualStagePlant, freq_hz: ArrayLike) -> dict:
         """Frequency responses on ``freq_hz``: ``Pv``, ``Pm`` (effective), ``Kv``, ``Km``, ``S``
         (dual stage), ``L = 1/S - 1``, ``Sv``, ``Sm``, ``T = 1 - S``."""
         f = np.asarray(freq_hz, dtype=float)
@@ -306,7 +355,7 @@ class BaselineController:
         return {"f": f, "Pv": Pv, "Pm": Pm, "Kv": Kv, "Km": Km, "L": L, "S": S, "T": 1.0 - S,
                 "Sv": 1 / (1 + Pv * Kv), "Sm": 1 / (1 + Pm * Km)}
 
-    def margins(self, plant: DualStagePlant, freq_hz: Any = None) -> dict[str, Margins]:
+    def margins(self, plant: DualStagePlant, freq_hz: ArrayLike | None = None) -> dict[str, Margins]:
         """Margins of the VCM loop ``P_v K_v``, the PZT loop ``P_m K_m`` and the dual-stage open
         loop ``L = 1/S - 1`` (S the dual-stage sensitivity, Bagherieh & Horowitz Table III's "open
         loop from r to y"), on a dense log grid (default 8000 points, 1 Hz to 0.9995 Nyquist)."""
@@ -320,7 +369,8 @@ class BaselineController:
 
 
 def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: float | None = None,
-                        pzt_crossover_hz: float | None = None, peaks: Any = None,
+                        pzt_crossover_hz: float | None = None,
+                        peaks: Sequence[tuple[float, float, float]] | None = None,
                         multirate: bool = True) -> BaselineController:
     """Design the baseline controller (module docstring) on ``plant`` (default: IEEJ nominal, case 2).
 
@@ -392,7 +442,8 @@ def baseline_controller(plant: DualStagePlant | None = None, vcm_crossover_hz: f
     return ctrl
 
 
-def ieej_disturbances(sensor_noise: bool = True, rro_seed: int = 0) -> dict[str, Any]:
+def ieej_disturbances(sensor_noise: bool = True,
+                      rro_seed: int = 0) -> dict[str, Disturbance | list[Disturbance] | None]:
     """The IEEJ benchmark's disturbances, keyed by where they enter :meth:`ServoLoop.simulate`.
 
     ``runout``: fan-induced vibration + RRO (at the head), ``vcm_input``: rotational vibration,
@@ -401,7 +452,7 @@ def ieej_disturbances(sensor_noise: bool = True, rro_seed: int = 0) -> dict[str,
     """
     from . import disturbances as dist
 
-    out: dict[str, Any] = {
+    out: dict[str, Disturbance | list[Disturbance] | None] = {
         "runout": [dist.ieej_fan_vibration(), dist.ieej_rro(seed=rro_seed)],
         "vcm_input": dist.ieej_rotational_vibration(),
     }

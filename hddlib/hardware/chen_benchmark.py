@@ -195,11 +195,46 @@ def vcm_gain_mismatch() -> float:
 class ChenBenchmark:
     """All printed objects of the Chen & Tomizuka benchmark, plus the derived loop.
 
-    Continuous: ``Pv``, ``Pm`` (StateSpace). Discrete (dt = ``Ts``): ``Pv_d``, ``Pm_d`` (ZOH,
-    StateSpace), ``Nv``, ``Nm``, ``P1hat``, ``P2hat``, ``Cv``, ``C2``, ``C1``, ``Lm``, ``Lhat``
-    (TransferFunction; low order), and the derived ``P1 = Pv_d Nv``, ``P2 = Pm_d Nm`` and the
-    loop ``L = P1 C1 + P2 C2`` (Eq. 6) as StateSpace. ``vcm_gain_scale`` is the factor applied to
-    the printed VCM gain (1.0 for ``vcm_gain="printed"``).
+    Made by :func:`chen_benchmark`. Every discrete object has ``dt = Ts``; the printed ones are
+    low-order transfer functions, the plants and the derived loop state space (balanced by
+    ``hddlib.reduction.ssbal``). Units are not stated in the source (module docstring).
+
+    Attributes
+    ----------
+    Ts : float
+        Sampling time, s: :data:`TS` = 4e-5 (25 kHz, Nyquist 12.5 kHz).
+    Pv : control.StateSpace
+        The printed continuous VCM ``Pv(s)`` (5 states, :func:`vcm_continuous`), its gain times
+        ``vcm_gain_scale``.
+    Pm : control.StateSpace
+        The printed continuous micro-actuator ``Pm(s)`` (4 states, :func:`ma_continuous`).
+    Pv_d, Pm_d : control.StateSpace
+        Their zero-order-hold discretisations at ``Ts``.
+    Nv, Nm : control.TransferFunction
+        The printed notch filters of the VCM and the MA (4th order each, :func:`notch_vcm`,
+        :func:`notch_ma`).
+    P1hat, P2hat : control.TransferFunction
+        The printed nominal models: ``P1hat`` (3rd order, two delays) and
+        ``P2hat = 0.3674868 z^-1``.
+    Cv, C2 : control.TransferFunction
+        The printed baseline controllers of the VCM loop and the MA (:func:`controller_cv`,
+        :func:`controller_c2`).
+    C1 : control.TransferFunction
+        The VCM controller of the decoupled-sensitivity design, ``Cv (1 + C2 P2hat)`` (4th order).
+    Lm : control.TransferFunction
+        The printed ``Lm(z^-1) = D^-1`` (Eq. 13 with ``m = 1``; biproper, minimum phase).
+    Lhat : control.TransferFunction
+        The printed 4th-order nominal loop ``Lhat = z^-1 Lm`` (Eq. 13, ``N = z^-1``).
+    P1, P2 : control.StateSpace
+        The derived plants seen by the controllers, ``P1 = Pv_d Nv`` and ``P2 = Pm_d Nm``.
+    L : control.StateSpace
+        The derived open loop ``L = P1 C1 + P2 C2`` (Eq. 6); its closed loop is unstable with the
+        printed VCM gain (module docstring).
+    vcm_gain_scale : float
+        The factor applied to the printed VCM gain: 1.0 for ``vcm_gain="printed"``,
+        :func:`vcm_gain_mismatch` (about 2.8e-9) for ``"matched"``, else the float given.
+    name : str
+        ``"Chen-Tomizuka benchmark"``, with the VCM gain factor appended when it is not 1.
     """
 
     Ts: float

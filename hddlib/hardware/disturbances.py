@@ -48,15 +48,19 @@ for the audio-vibration peaks; Bagherieh & Horowitz (Fig. 5) for the shapes of R
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from hddlib.frequency import check_grid
 from hddlib.frequency import check_Ts as _check_Ts
 
 from ..validation import as_generator, check_positive
 from .models import IEEJ_TRACK_PITCH_NM, TS_IEEJ
+
+if TYPE_CHECKING:
+    from ..validation import SeedLike
 
 __all__ = [
     "Disturbance",
@@ -100,7 +104,7 @@ IEEJ_FAN_MODES: tuple[tuple[float, float, float], ...] = (
 # ---------------------------------------------------------------------------------------------
 
 
-def _check_n(n: Any) -> int:
+def _check_n(n: int) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise TypeError(f"n must be a positive integer number of samples, got {n!r}")
     if n <= 0:
@@ -108,11 +112,11 @@ def _check_n(n: Any) -> int:
     return int(n)
 
 
-def _rng(rng: Any) -> np.random.Generator:
+def _rng(rng: SeedLike) -> np.random.Generator:
     return as_generator(rng, "rng")
 
 
-def _freq(freq_hz: Any, Ts: float | None) -> np.ndarray:
+def _freq(freq_hz: ArrayLike, Ts: float | None) -> np.ndarray:
     """Frequencies for psd(): any shape without Ts (finite, >= 0); a checked grid with Ts."""
     if Ts is not None:
         return check_grid(freq_hz, Ts=_check_Ts(Ts), name="freq_hz")
@@ -124,7 +128,7 @@ def _freq(freq_hz: Any, Ts: float | None) -> np.ndarray:
     return f
 
 
-def _positive(x: Any, name: str, allow_zero: bool = False) -> float:
+def _positive(x: float, name: str, allow_zero: bool = False) -> float:
     try:
         v = float(x)
     except (TypeError, ValueError):
@@ -134,7 +138,7 @@ def _positive(x: Any, name: str, allow_zero: bool = False) -> float:
     return v
 
 
-def spectral_sample(psd, n: int, Ts: float, rng: Any, min_df_hz: float | None = None) -> np.ndarray:
+def spectral_sample(psd, n: int, Ts: float, rng: SeedLike, min_df_hz: float | None = None) -> np.ndarray:
     """Gaussian series of ``n`` samples at ``Ts`` whose one-sided PSD is ``psd(f)`` on ``[0, 1/(2Ts))``.
 
     ``psd`` is a callable mapping frequencies (Hz, array) to a one-sided PSD (units²/Hz). The
@@ -182,7 +186,7 @@ class Disturbance:
     def _psd(self, f: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def psd(self, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
+    def psd(self, freq_hz: ArrayLike, Ts: float | None = None) -> np.ndarray:
         """One-sided PSD on ``freq_hz``, in (``units``)²/Hz (checked below Nyquist when ``Ts`` is given)."""
         f = _freq(freq_hz, Ts)
         return np.asarray(self._psd(f), dtype=float)
@@ -190,7 +194,7 @@ class Disturbance:
     def _min_df(self) -> float | None:
         return None
 
-    def sample(self, n: int, Ts: float, rng: Any) -> np.ndarray:
+    def sample(self, n: int, Ts: float, rng: SeedLike) -> np.ndarray:
         """``n`` samples at ``Ts`` (s), seeded by ``rng``; PSD = ``psd`` on [0, 1/(2Ts)) (spectral method)."""
         return spectral_sample(self._psd, n, Ts, rng, self._min_df())
 
@@ -210,7 +214,18 @@ class Disturbance:
 
 @dataclass
 class SumDisturbance(Disturbance):
-    """Sum of independent disturbances entering at the same point (PSDs add; samples add)."""
+    """Sum of independent disturbances entering at the same point (PSDs add; samples add).
+
+    Its ``enters`` is that of the parts and its ``units`` those of the first part (set on
+    construction; parts entering at different points are refused with a ``ValueError``).
+
+    Attributes
+    ----------
+    parts : list of Disturbance
+        The summed disturbances, at least one, all with the same ``enters``.
+    name : str
+        Label, ``"sum"`` by default.
+    """
 
     parts: list = field(default_factory=list)
     name: str = "sum"
@@ -246,10 +261,28 @@ class SumDisturbance(Disturbance):
 class ShapedNoise(Disturbance):
     """Sum of independent continuous white noises through rational shaping filters.
 
-    ``sections``: list of ``(num, den)`` polynomial coefficients in ``s`` (highest power first);
-    section ``k`` is driven by its own white noise of two-sided PSD ``intensity`` (units_in² s).
-    One-sided output PSD: ``psd(f) = 2 * intensity * scale^2 * sum_k |num_k(j2pif)/den_k(j2pif)|^2``.
-    ``scale`` converts the filter output to ``units`` (e.g. 1e9 for metres -> nm).
+    Section ``k`` is driven by its own white noise of two-sided PSD ``intensity``. One-sided
+    output PSD: ``psd(f) = 2 * intensity * scale^2 * sum_k |num_k(j2pif)/den_k(j2pif)|^2``.
+
+    Attributes
+    ----------
+    sections : list of tuple
+        ``(num, den)`` polynomial coefficients in ``s`` (highest power first, stored as float
+        arrays), one pair per section; each proper and stable (every root of ``den`` with
+        ``Re < 0``), else ``ValueError``.
+    intensity : float
+        Two-sided PSD of each section's driving white noise, units_in² s (> 0).
+    scale : float
+        Converts the filter output to ``units`` (e.g. 1e9 for metres -> nm); 1 by default.
+    name : str
+        Label.
+    units : str
+        Units of the output (``"nm"``; ``"VCM input"`` for the rotational vibration).
+    enters : str
+        Where it acts in the loop: ``"output"`` (default), ``"vcm_input"`` or ``"sensor"``
+        (module docstring).
+    source : str
+        Where the model and its numbers come from.
     """
 
     sections: list
@@ -277,7 +310,7 @@ class ShapedNoise(Disturbance):
         self.intensity = _positive(self.intensity, "intensity")
         self.scale = _positive(self.scale, "scale")
 
-    def response(self, freq_hz: Any) -> np.ndarray:
+    def response(self, freq_hz: ArrayLike) -> np.ndarray:
         """Complex responses of the sections, shape ``(n_sections, *freq.shape)``."""
         s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
         return np.array([np.polyval(num, s) / np.polyval(den, s) for num, den in self.sections])
@@ -304,6 +337,20 @@ class WhiteNoise(Disturbance):
 
     Sampled at ``Ts`` its standard deviation is ``sqrt(level / (2 Ts))``; :meth:`from_sigma` sets
     the level from a per-sample sigma at a reference ``Ts``.
+
+    Attributes
+    ----------
+    level : float
+        One-sided PSD, units²/Hz (>= 0), flat on ``[0, 1/(2 Ts))``.
+    name : str
+        Label, ``"white noise"`` by default.
+    units : str
+        Units of the signal, ``"nm"`` by default.
+    enters : str
+        Where it acts in the loop: ``"sensor"`` (default), ``"output"`` or ``"vcm_input"``
+        (module docstring).
+    source : str
+        Where the level comes from.
     """
 
     level: float
@@ -337,7 +384,26 @@ class RunoutSpectrum(Disturbance):
     """Broadband runout with magnitude inversely related to frequency (Bagherieh & Horowitz, Fig. 5).
 
     ``psd(f) = level / (1 + (f/corner_hz)^2) + floor``: flat below ``corner_hz``, amplitude ~ 1/f
-    above it (PSD ~ 1/f^2), with an optional white floor (units²/Hz).
+    above it (PSD ~ 1/f^2), with an optional white floor. :meth:`from_sigma` sets ``level`` from a
+    standard deviation at ``Ts``.
+
+    Attributes
+    ----------
+    level : float
+        One-sided PSD below the corner, units²/Hz (> 0).
+    corner_hz : float
+        Corner frequency, Hz (> 0).
+    floor : float
+        White floor added to the PSD, units²/Hz (>= 0; 0 by default).
+    name : str
+        Label, ``"runout"`` by default.
+    units : str
+        Units of the signal, ``"nm"`` by default.
+    enters : str
+        Where it acts in the loop: ``"output"`` (default), ``"vcm_input"`` or ``"sensor"``
+        (module docstring).
+    source : str
+        Where the shape and level come from.
     """
 
     level: float
@@ -378,20 +444,37 @@ class RunoutSpectrum(Disturbance):
 class RepeatableRunout(Disturbance):
     """Repeatable runout: harmonics of the spindle frequency, ``sum_k A_k sin(2 pi k f0 t + phi_k)``.
 
-    ``fundamental_hz``: ``f0`` (120 Hz for 7200 rpm; ``1/(N Ts)`` for an ``N``-sector repetitive
-    loop). ``amplitudes_nm[k-1]``, ``phases_rad[k-1]``: amplitude (peak, nm) and phase of harmonic
-    ``k``. The power of harmonic ``k`` is ``A_k^2 / 2``.
+    The power of harmonic ``k`` is ``A_k^2 / 2``.
 
     Line spectrum on a grid: :meth:`psd` spreads each harmonic's power over the grid cell that
     contains it (``A_k^2 / 2`` divided by the local grid spacing, at the grid point nearest
     ``k f0``), so that ``trapz``-like sums of the returned PSD over the grid give the harmonic powers
     and the total variance. Harmonics outside the grid are dropped. :meth:`sample` is deterministic
     (the phases belong to the drive); ``rng`` is accepted for a uniform interface and ignored.
+
+    Attributes
+    ----------
+    fundamental_hz : float
+        ``f0``, Hz (120 Hz for 7200 rpm; ``1/(N Ts)`` for an ``N``-sector repetitive loop).
+    amplitudes_nm : ndarray
+        Shape ``(K,)``: ``amplitudes_nm[k-1]`` is the peak amplitude ``A_k`` of harmonic ``k``,
+        nm (finite, >= 0).
+    phases_rad : ndarray
+        Shape ``(K,)``: ``phases_rad[k-1]`` is the phase ``phi_k`` of harmonic ``k``, rad; zeros
+        when ``None`` is given.
+    name : str
+        Label, ``"RRO"`` by default.
+    units : str
+        Units of the signal, ``"nm"``.
+    enters : str
+        Where it acts in the loop, ``"output"`` (the head position) by default.
+    source : str
+        Where the level and shape come from.
     """
 
     fundamental_hz: float
-    amplitudes_nm: Any
-    phases_rad: Any = None
+    amplitudes_nm: np.ndarray
+    phases_rad: np.ndarray | None = None
     name: str = "RRO"
     units: str = "nm"
     enters: str = "output"
@@ -418,7 +501,7 @@ class RepeatableRunout(Disturbance):
         """Power of each harmonic, ``A_k^2 / 2`` (nm²)."""
         return self.amplitudes_nm**2 / 2
 
-    def psd(self, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
+    def psd(self, freq_hz: ArrayLike, Ts: float | None = None) -> np.ndarray:
         """Line spectrum expressed on the grid ``freq_hz`` (strictly increasing, >= 2 points), nm²/Hz."""
         f = check_grid(freq_hz, Ts=None if Ts is None else _check_Ts(Ts), name="freq_hz")
         if f.size < 2:
@@ -604,7 +687,7 @@ def bagherieh_noise(sigma_nm: float = 2.0, Ts: float = TS_IEEJ) -> WhiteNoise:
                                  enters="sensor", source="NSS rule; level assumed")
 
 
-def bagherieh_spectra(freq_hz: Any, Ts: float = TS_IEEJ, runout: RunoutSpectrum | None = None,
+def bagherieh_spectra(freq_hz: ArrayLike, Ts: float = TS_IEEJ, runout: RunoutSpectrum | None = None,
                       noise: WhiteNoise | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Magnitudes ``|R(e^{jw})|``, ``|N(e^{jw})|`` on ``freq_hz``, **in units of 10 nm** (the paper's units).
 

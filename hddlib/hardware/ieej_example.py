@@ -48,7 +48,7 @@ state-space model, for the exact margins of :func:`hddlib.lti.margins`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -56,6 +56,11 @@ import numpy as np
 from .baseline import BaselineController
 from .models import IEEJ_CASES, IEEJ_MULTIRATE, TS_IEEJ, DualStagePlant, ieej_dual_stage
 from .servo import ServoLoop, frequency_response
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "IEEJ_CD_VCM",
@@ -65,6 +70,8 @@ __all__ = [
     "IEEJExampleController",
     "ieej_example_controller",
     "dual_stage_open_loop",
+    "CaseCertificate",
+    "CaseCertificates",
     "case_certificates",
 ]
 
@@ -182,15 +189,35 @@ _NM = 1e-9  # metres per nm
 class IEEJExampleController(BaselineController):
     """The benchmark's example controllers as a :class:`~hddlib.hardware.baseline.BaselineController`.
 
-    Same fields (``Kv`` = ``Cd_vcm`` for errors in nm, ``Km`` = ``Cd_pzt``, ``fm_vcm``,
-    ``fm_pzt``, ``multirate = 2``), with the **parallel** structure of the benchmark:
-    ``pzt_model`` is the zero system (``Ĝ_m = 0``), so ``u_v = K_v e`` and ``u_m = K_m e``.
-    :meth:`loop` builds a ``structure="parallel"`` :class:`~hddlib.hardware.servo.ServoLoop`
-    (the same closed loop as the decoupled structure with ``Ĝ_m = 0``) and :meth:`responses`
-    uses ``L = P_v K_v + P_m K_m``.
+    The same fields, filled by :func:`ieej_example_controller`, with the **parallel** structure of
+    the benchmark: ``u_v = K_v e`` and ``u_m = K_m e``. :meth:`loop` builds a
+    ``structure="parallel"`` :class:`~hddlib.hardware.servo.ServoLoop` (the same closed loop as
+    the decoupled structure with ``Ĝ_m = 0``) and :meth:`responses` uses ``L = P_v K_v + P_m K_m``.
+
+    Attributes
+    ----------
+    Kv : control.StateSpace
+        ``Cd_vcm`` for errors in nm (its output matrices ``C``, ``D`` times 1e-9): PES in nm ->
+        VCM drive signal, 9 states, at ``Ts``.
+    Km : control.StateSpace
+        ``Cd_pzt``: PES in nm -> PZT input in nm of stroke (dimensionless, unchanged), 5 states,
+        at ``Ts``.
+    pzt_model : control.TransferFunction
+        The zero system at ``Ts`` (``Ĝ_m = 0``: the parallel structure).
+    Ts : float
+        Sampling time, s: exactly ``1/50400`` (:data:`~hddlib.hardware.models.TS_IEEJ`).
+    design : dict
+        What the controllers are: ``source``, ``structure``, ``multirate``, ``units`` (the 1e-9
+        factor) and ``orders`` (state counts of ``Cd_vcm``, ``Cd_pzt``, ``Fm_vcm``, ``Fm_pzt``).
+    fm_vcm, fm_pzt : control.StateSpace
+        ``Fm_vcm`` (24 states) and ``Fm_pzt`` (10 states), the benchmark's multirate
+        interpolation filters, discrete at ``Ts/2``.
+    multirate : int
+        Factor of the multirate hold, 2 (:data:`~hddlib.hardware.models.IEEJ_MULTIRATE`).
     """
 
-    def loop(self, plant: DualStagePlant, structure: str = "parallel", addon: Any = None) -> ServoLoop:
+    def loop(self, plant: DualStagePlant, structure: str = "parallel",
+             addon: control.LTI | None = None) -> ServoLoop:
         """The benchmark's parallel dual-stage loop on ``plant`` (``"parallel"``; ``"decoupled"``
         is accepted and gives the same loop, ``Ĝ_m = 0``), or the single-stage VCM loop
         (``"siso"``, the PZT switched off). Disturbances enter as in the baseline's loop (the
@@ -202,7 +229,7 @@ class IEEJExampleController(BaselineController):
             raise ValueError(f"structure must be 'parallel', 'decoupled' or 'siso', got {structure!r}")
         return ServoLoop(vcm, self.Kv, pzt, self.Km, structure="parallel", addon=addon, Ts=self.Ts)
 
-    def responses(self, plant: DualStagePlant, freq_hz: Any) -> dict:
+    def responses(self, plant: DualStagePlant, freq_hz: ArrayLike) -> dict:
         """As :meth:`BaselineController.responses` for the parallel structure:
         ``L = P_v K_v + P_m K_m``, ``S = 1/(1 + L)``; ``Sv``, ``Sm`` the single loops."""
         f = np.asarray(freq_hz, dtype=float)
@@ -275,8 +302,85 @@ def dual_stage_open_loop(controller: BaselineController, plant: DualStagePlant) 
     return control.parallel(v_path, pm_path)
 
 
+@dataclass(frozen=True)
+class CaseCertificate:
+    """Exact stability and margins of a controller's dual-stage loop on one benchmark plant case
+    (:func:`case_certificates`). Every figure is exact: from the eigenvalues of the assembled
+    closed loop or from :func:`hddlib.lti.margins` of :func:`dual_stage_open_loop` (every
+    crossover a root, no grid).
 
-def case_certificates(controller: BaselineController, cases: Any = None) -> dict:
+    Attributes
+    ----------
+    label : str
+        The case's name in the benchmark (:data:`~hddlib.hardware.models.IEEJ_CASES`), e.g.
+        ``"HT/PZT+5%"``.
+    stable : bool
+        Closed-loop stability, :func:`hddlib.lti.is_stable` on ``controller.loop(plant).closed_loop``.
+    pole_radius : float
+        Largest closed-loop pole modulus (spectral radius of that closed loop).
+    gm_db : float
+        Gain margin, dB: the smallest over the phase crossovers with ``|L| < 1`` (the upper gain
+        margin, the definition of the baseline's search); ``inf`` without such a crossover.
+    pm_deg : float
+        Phase margin, degrees: the smallest ``|PM|`` (with its sign) over all gain crossovers;
+        ``inf`` without a gain crossover.
+    s_peak_db : float
+        Peak of the sensitivity ``|S|`` over the whole band, dB (``-20 log10`` of the stability
+        margin ``sm``).
+    s_peak_hz : float
+        Where that peak is attained, Hz.
+    """
+
+    label: str
+    stable: bool
+    pole_radius: float
+    gm_db: float
+    pm_deg: float
+    s_peak_db: float
+    s_peak_hz: float
+
+
+@dataclass(frozen=True)
+class CaseCertificates:
+    """Exact stability and margins of a controller's dual-stage loop on a set of benchmark plant
+    cases, and the worst of each over them (:func:`case_certificates`). Exact, as each
+    :class:`CaseCertificate`.
+
+    Attributes
+    ----------
+    cases : dict
+        Case number (a key of :data:`~hddlib.hardware.models.IEEJ_CASES`) -> its
+        :class:`CaseCertificate`, in the order the cases were given.
+    worst_gm_db : float
+        Smallest ``gm_db`` over the cases, dB.
+    worst_gm_case : int
+        The case where it is attained (the first one on a tie).
+    worst_pm_deg : float
+        Smallest ``pm_deg`` over the cases, degrees.
+    worst_pm_case : int
+        The case where it is attained (the first one on a tie).
+    worst_s_peak_db : float
+        Largest ``s_peak_db`` over the cases, dB.
+    worst_s_case : int
+        The case where it is attained (the first one on a tie).
+    max_pole_radius : float
+        Largest ``pole_radius`` over the cases.
+    all_stable : bool
+        Every case's loop is stable.
+    """
+
+    cases: dict
+    worst_gm_db: float
+    worst_gm_case: int
+    worst_pm_deg: float
+    worst_pm_case: int
+    worst_s_peak_db: float
+    worst_s_case: int
+    max_pole_radius: float
+    all_stable: bool
+
+
+def case_certificates(controller: BaselineController, cases: Iterable[int] | None = None) -> CaseCertificates:
     """Exact stability and margins of ``controller``'s dual-stage loop on the benchmark's plant
     cases (default all nine, :data:`~hddlib.hardware.models.IEEJ_CASES`).
 
@@ -285,9 +389,14 @@ def case_certificates(controller: BaselineController, cases: Any = None) -> dict
     :func:`hddlib.lti.margins` of :func:`dual_stage_open_loop` (every crossover found exactly, no
     grid): ``gm_db``, the smallest gain margin over the phase crossovers with ``|L| < 1`` (the
     upper gain margin, the definition of the baseline's search), ``pm_deg``, the smallest phase
-    margin (smallest ``|PM|``, with its sign) over all gain crossovers, and ``s_peak_db``/``s_peak_hz``, the peak of ``|S|`` over
-    the whole band (``1/sm``). Also ``worst_gm_db``, ``worst_pm_deg``, ``worst_s_peak_db``
-    (and the case of each) and ``max_pole_radius`` over the cases.
+    margin (smallest ``|PM|``, with its sign) over all gain crossovers, and
+    ``s_peak_db``/``s_peak_hz``, the peak of ``|S|`` over the whole band (``1/sm``). Also the
+    worst of each over the cases (and the case of each) and ``max_pole_radius``.
+
+    Returns
+    -------
+    CaseCertificates
+        One :class:`CaseCertificate` per case and the worst figures over them.
     """
     from .. import lti
 
@@ -299,24 +408,24 @@ def case_certificates(controller: BaselineController, cases: Any = None) -> dict
         m = lti.margins(dual_stage_open_loop(controller, p))
         upper = [g for g in m.phase_crossovers_gm if g > 1.0]
         pms = sorted(m.gain_crossovers_pm_deg, key=abs)
-        rows[k] = {
-            "label": IEEJ_CASES[k][0],
-            "stable": bool(cert.stable),
-            "pole_radius": float(cert.radius),
-            "gm_db": float(20 * np.log10(min(upper))) if upper else float("inf"),
-            "pm_deg": float(pms[0]) if pms else float("inf"),
-            "s_peak_db": float(-20 * np.log10(m.sm)),
-            "s_peak_hz": float(m.sm_freq_hz),
-        }
+        rows[k] = CaseCertificate(
+            label=IEEJ_CASES[k][0],
+            stable=bool(cert.stable),
+            pole_radius=float(cert.radius),
+            gm_db=float(20 * np.log10(min(upper))) if upper else float("inf"),
+            pm_deg=float(pms[0]) if pms else float("inf"),
+            s_peak_db=float(-20 * np.log10(m.sm)),
+            s_peak_hz=float(m.sm_freq_hz),
+        )
 
     def worst(key, fn):
-        k = fn(rows, key=lambda j: rows[j][key])
-        return rows[k][key], k
+        k = fn(rows, key=lambda j: getattr(rows[j], key))
+        return getattr(rows[k], key), k
 
     gm, kg = worst("gm_db", min)
     pm, kp = worst("pm_deg", min)
     sp, ks_ = worst("s_peak_db", max)
-    return {"cases": rows, "worst_gm_db": gm, "worst_gm_case": kg, "worst_pm_deg": pm,
-            "worst_pm_case": kp, "worst_s_peak_db": sp, "worst_s_case": ks_,
-            "max_pole_radius": max(r["pole_radius"] for r in rows.values()),
-            "all_stable": all(r["stable"] for r in rows.values())}
+    return CaseCertificates(cases=rows, worst_gm_db=gm, worst_gm_case=kg, worst_pm_deg=pm,
+                            worst_pm_case=kp, worst_s_peak_db=sp, worst_s_case=ks_,
+                            max_pole_radius=max(r.pole_radius for r in rows.values()),
+                            all_stable=all(r.stable for r in rows.values()))

@@ -61,11 +61,16 @@ fail if the rounded constants drift from the computation.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .models import IEEJ_PZT_STROKE_NM, IEEJ_TRACK_PITCH_NM, TS_IEEJ
+
+if TYPE_CHECKING:
+    from .disturbances import Disturbance
+    from .models import DualStagePlant
+    from .servo import ServoLoop
 
 __all__ = [
     "TRACK_PITCH_NM",
@@ -88,6 +93,7 @@ __all__ = [
     "levels_table",
     "drive_disturbances",
     "lumped_disturbances",
+    "PESSigma",
     "pes_sigma",
     "lumped_runout_sigma",
     "vcm_volt_calibration",
@@ -132,7 +138,22 @@ VCM_VOLT: float = 3.8e-9
 
 @dataclass(frozen=True)
 class Level:
-    """One row of :func:`levels_table`: a level, its unit, where it enters and its justification."""
+    """One row of :func:`levels_table`: a level, its unit, where it enters and its justification.
+
+    Attributes
+    ----------
+    name : str
+        What the level is (e.g. ``"sensor noise"``).
+    value : float
+        Its value, in ``unit``.
+    unit : str
+        ``"nm"`` at the head, or the benchmark's drive unit at the VCM input.
+    enters : str
+        Where it enters the loop (``"head"``, ``"VCM input"``, ``"sensor"``, ``"-"`` for a
+        reference level).
+    source : str
+        Where the number comes from.
+    """
 
     name: str
     value: float
@@ -175,7 +196,7 @@ def drive_disturbances(sensor_noise: bool = True, audio: bool = False, rro_seed:
     """
     from . import disturbances as d
 
-    runout: list[Any] = [d.ieej_fan_vibration(), d.ieej_rro(seed=rro_seed, rms_nm=RRO_RMS_NM)]
+    runout: list[Disturbance] = [d.ieej_fan_vibration(), d.ieej_rro(seed=rro_seed, rms_nm=RRO_RMS_NM)]
     if audio:
         runout.append(d.audio_vibration(AUDIO_PEAKS_HZ, AUDIO_SIGMAS_NM))
     return {"runout": runout, "vcm_input": d.ieej_rotational_vibration(),
@@ -194,16 +215,59 @@ def _grid(Ts: float, n: int = 20001) -> np.ndarray:
     return np.linspace(0.5, 0.49999 / Ts, n)
 
 
-def pes_sigma(loop: Any, disturbances: dict, n_grid: int = 20001) -> dict:
+#: The inputs of a loop a disturbance of :func:`pes_sigma` can enter (``ServoLoop``'s inputs).
+_PES_CHANNELS = ("runout", "vcm_input", "noise", "pzt_input")
+
+
+@dataclass(frozen=True)
+class PESSigma:
+    """Predicted PES 1σ of a loop per disturbance channel (:func:`pes_sigma`), nm.
+
+    Each part is ``sqrt(∫ |H(f)|^2 psd(f) df)`` of the disturbances entering at that point,
+    integrated by the trapezoidal rule on :func:`pes_sigma`'s linear grid (a numerical value on
+    that grid, not exact); the lines of a repeatable runout are summed line by line through
+    ``|H|^2`` (``|S|^2`` at the head). A channel without a disturbance is ``0.0``.
+
+    Attributes
+    ----------
+    runout : float
+        PES 1σ from the disturbances at the head (``"runout"``: fan vibration, RRO, audio), nm.
+    vcm_input : float
+        PES 1σ from those at the VCM input (``"vcm_input"``: rotational vibration), nm.
+    noise : float
+        PES 1σ from the sensor noise (``"noise"``), nm.
+    pzt_input : float
+        PES 1σ from disturbances at the PZT input (``"pzt_input"``; none in the drive's sets), nm.
+    total : float
+        ``sqrt`` of the sum of the four variances (independent channels), nm.
+    """
+
+    runout: float
+    vcm_input: float
+    noise: float
+    pzt_input: float
+    total: float
+
+
+def pes_sigma(loop: ServoLoop, disturbances: dict, n_grid: int = 20001) -> PESSigma:
     """Predicted PES 1σ (nm) of ``loop`` (a :class:`~hddlib.hardware.servo.ServoLoop`) per channel.
 
     ``sqrt(∫ |H(f)|^2 psd(f) df)`` for each random disturbance on a linear grid of ``n_grid``
-    points to 0.99998 Nyquist, the RRO lines through ``|S|^2``. Returns
-    ``{"runout": ..., "vcm_input": ..., "noise": ..., "total": ...}`` (absent channels 0).
+    points to 0.99998 Nyquist, the RRO lines through ``|S|^2``. ``disturbances`` maps a loop
+    input (``"runout"``, ``"vcm_input"``, ``"noise"``, ``"pzt_input"``) to a disturbance, a list
+    of them or ``None``, as :func:`drive_disturbances` does; absent channels are 0. Raises
+    ``ValueError`` for another key.
+
+    Returns
+    -------
+    PESSigma
+        The PES 1σ of each channel and the total, nm.
     """
     f = _grid(loop.Ts, n_grid)
-    out = {"runout": 0.0, "vcm_input": 0.0, "noise": 0.0}
+    out = dict.fromkeys(_PES_CHANNELS, 0.0)
     for ch, spec in disturbances.items():
+        if ch not in out:
+            raise ValueError(f"disturbances: unknown channel {ch!r}; the loop's inputs are {_PES_CHANNELS}")
         if spec is None:
             continue
         parts = spec if isinstance(spec, (list, tuple)) else [spec]
@@ -219,25 +283,25 @@ def pes_sigma(loop: Any, disturbances: dict, n_grid: int = 20001) -> dict:
                 var += float(np.trapezoid(H2 * p.psd(f), f))
         out[ch] = var
     out["total"] = sum(out.values())
-    return {k: float(np.sqrt(v)) for k, v in out.items()}
+    return PESSigma(**{k: float(np.sqrt(v)) for k, v in out.items()})
 
 
-def lumped_runout_sigma(loop: Any, noise_nm: float = LUMPED_NOISE_NM) -> float:
+def lumped_runout_sigma(loop: ServoLoop, noise_nm: float = LUMPED_NOISE_NM) -> float:
     """The lumped run-out level (nm 1σ, Bagherieh Fig. 5 shape) giving ``loop`` the same PES as the
     detailed set :func:`drive_disturbances`; the basis of :data:`LUMPED_RUNOUT_NM`.
 
     Raises ``ValueError`` if the sensor noise alone already exceeds the detailed PES.
     """
-    target = pes_sigma(loop, drive_disturbances())["total"]
+    target = pes_sigma(loop, drive_disturbances()).total
     unit = pes_sigma(loop, lumped_disturbances(1.0, noise_nm))
-    n = unit["noise"]
-    r1 = unit["runout"]
+    n = unit.noise
+    r1 = unit.runout
     if target <= n:
         raise ValueError("the noise alone exceeds the detailed PES; lower noise_nm")
     return float(np.sqrt(target**2 - n**2) / r1)
 
 
-def vcm_volt_calibration(plant: Any = None, bandwidth_hz: float = BAGHERIEH_BANDWIDTH_HZ,
+def vcm_volt_calibration(plant: DualStagePlant | None = None, bandwidth_hz: float = BAGHERIEH_BANDWIDTH_HZ,
                          runout_nm: float = LUMPED_RUNOUT_NM, eta_uv_v: float = BAGHERIEH_ETA_UV_V) -> float:
     """Drive units per volt: the VCM input 1σ of a single-stage VCM loop crossing over at
     ``bandwidth_hz`` (the baseline's VCM compensator, :func:`~hddlib.hardware.baseline.vcm_compensator`)
@@ -255,10 +319,10 @@ def vcm_volt_calibration(plant: Any = None, bandwidth_hz: float = BAGHERIEH_BAND
     return float(np.sqrt(var) / eta_uv_v)
 
 
-def audio_share(loop: Any) -> float:
+def audio_share(loop: ServoLoop) -> float:
     """Ratio of the audio-vibration part of ``loop``'s PES to the rest of it (detailed set)."""
     from . import disturbances as d
 
-    rest = pes_sigma(loop, drive_disturbances())["total"]
-    aud = pes_sigma(loop, {"runout": d.audio_vibration(AUDIO_PEAKS_HZ, AUDIO_SIGMAS_NM)})["total"]
+    rest = pes_sigma(loop, drive_disturbances()).total
+    aud = pes_sigma(loop, {"runout": d.audio_vibration(AUDIO_PEAKS_HZ, AUDIO_SIGMAS_NM)}).total
     return float(aud / rest)

@@ -42,11 +42,11 @@ or discretise with an input delay inside the sample by :func:`c2d_zoh_delay`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import control
 import numpy as np
 import scipy.linalg as sla
+from numpy.typing import ArrayLike
 
 from ..frequency import check_Ts as _check_Ts
 from ..validation import check_real
@@ -129,7 +129,7 @@ IEEJ_CASES: dict[int, tuple[str, str, float, float, float, float]] = {
 _NM_PER_M = 1e9
 
 
-def _as_vector(x: Any, name: str, n: int | None = None) -> np.ndarray:
+def _as_vector(x: ArrayLike, name: str, n: int | None = None) -> np.ndarray:
     v = np.atleast_1d(np.asarray(x, dtype=float))
     if v.ndim != 1 or v.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array, got shape {v.shape}")
@@ -145,7 +145,7 @@ def _as_vector(x: Any, name: str, n: int | None = None) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # Modal models
 # ---------------------------------------------------------------------------------------------
-def modal_ss(freq_hz: Any, zeta: Any, residue: Any) -> control.StateSpace:
+def modal_ss(freq_hz: ArrayLike, zeta: ArrayLike, residue: ArrayLike) -> control.StateSpace:
     """Continuous modal-sum state space ``sum_i r_i / (s^2 + 2 zeta_i w_i s + w_i^2)``, ``w_i = 2 pi f_i``.
 
     Block ``i`` has ``A_i = [[0, w_i], [-w_i, -2 zeta_i w_i]]``, ``B_i = [0, r_i / w_i]^T``,
@@ -219,7 +219,7 @@ class ModalModel:
         """Continuous modal state space (see :func:`modal_ss`)."""
         return modal_ss(self.freq_hz, self.zeta, self.residue)
 
-    def response(self, freq_hz: Any) -> np.ndarray:
+    def response(self, freq_hz: ArrayLike) -> np.ndarray:
         """Continuous frequency response on a grid in Hz, evaluated mode by mode (complex array)."""
         f = np.asarray(freq_hz, dtype=float)
         if not np.all(np.isfinite(f)):
@@ -234,7 +234,7 @@ class ModalModel:
             return float("inf")
         return float(np.sum(self.residue / (2 * np.pi * self.freq_hz) ** 2))
 
-    def scaled(self, freq: Any = 1.0, damping: Any = 1.0, residue: Any = 1.0, gain: float = 1.0,
+    def scaled(self, freq: ArrayLike = 1.0, damping: ArrayLike = 1.0, residue: ArrayLike = 1.0, gain: float = 1.0,
                name: str | None = None) -> ModalModel:
         """A copy with frequencies x ``freq``, damping x ``damping``, residues x ``residue`` x ``gain``.
 
@@ -348,7 +348,7 @@ def c2d_zoh_delay(sys: control.StateSpace, Ts: float, delay_s: float) -> control
 # ---------------------------------------------------------------------------------------------
 # IEEJ benchmark
 # ---------------------------------------------------------------------------------------------
-def _case_number(case: Any) -> int:
+def _case_number(case: int | str) -> int:
     if isinstance(case, bool):
         raise TypeError("case must be 1..9, 'nominal', 'caseN' or a label such as 'LT/PZT+5%'")
     if isinstance(case, (int, np.integer)):
@@ -369,7 +369,7 @@ def _case_number(case: Any) -> int:
     raise TypeError(f"case must be an int 1..9 or a string, got {type(case).__name__}")
 
 
-def ieej_modal(case: Any = "nominal") -> tuple[ModalModel, ModalModel]:
+def ieej_modal(case: int | str = "nominal") -> tuple[ModalModel, ModalModel]:
     """The IEEJ benchmark's VCM and PZT modal parameters for one plant case (outputs in nm).
 
     VCM: ``kappa_i Kp 1e9 / (s^2 + 2 (c_z zeta_i)(c_v w_i) s + (c_v w_i)^2)``; PZT: the 8 modes with
@@ -455,7 +455,7 @@ class DualStagePlant:
         return control.ss(A, B, C, D, self.Ts) if discrete else control.ss(A, B, C, D)
 
 
-def ieej_dual_stage(case: Any = "nominal", Ts: float = TS_IEEJ) -> DualStagePlant:
+def ieej_dual_stage(case: int | str = "nominal", Ts: float = TS_IEEJ) -> DualStagePlant:
     """The IEEJ dual-stage HDD benchmark plant (Atsumi 2022) for one of its nine cases.
 
     VCM: 16 modes (rigid body + 15 resonances from 5.3 to 44.8 kHz), ``Kp = 3.7976e7`` m/s^2 per
@@ -502,6 +502,20 @@ class PDController:
     """A PD controller with roll-off, ``K(s) = k (s + w_z) / (1 + s / w_p)`` (error in nm -> VCM input).
 
     Designed by :func:`pd_controller` for crossover ``bandwidth_hz`` on the rigid-body VCM gain.
+    Continuous time; :meth:`ss` gives its one-state realisation.
+
+    Attributes
+    ----------
+    k : float
+        Gain, in VCM input units per nm times s (``K(0) = k w_z``), set so that
+        ``|K(jw_c) Kp / w_c^2| = 1`` at ``w_c = 2 pi bandwidth_hz``; its sign is that of the
+        rigid-body residue ``Kp``.
+    wz : float
+        Zero ``w_z``, rad/s: ``w_c / lead_ratio``.
+    wp : float
+        Roll-off pole ``w_p``, rad/s: ``w_c lead_ratio``.
+    bandwidth_hz : float
+        The crossover frequency it is designed for, Hz.
     """
 
     k: float

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -33,9 +33,13 @@ import numpy as np
 from ..validation import as_generator
 from .models import TS_IEEJ, DualStagePlant, ModalModel, ieej_modal, pzt_suspension
 
+if TYPE_CHECKING:
+    from ..validation import SeedLike
+
 __all__ = [
     "Spread",
     "DEFAULT_SPREAD",
+    "UnitFactors",
     "draw_factors",
     "perturb_modal",
     "dual_stage_sets",
@@ -96,7 +100,7 @@ class Spread:
 DEFAULT_SPREAD = Spread()
 
 
-def _spread(spread: Any) -> Spread:
+def _spread(spread: Spread | float | None) -> Spread:
     if spread is None:
         return DEFAULT_SPREAD
     if isinstance(spread, Spread):
@@ -111,7 +115,7 @@ def _spread(spread: Any) -> Spread:
 MAX_UNITS = 100_000
 
 
-def _count(n: Any, name: str) -> int:
+def _count(n: int, name: str) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise TypeError(f"{name} must be a positive integer, got {n!r}")
     if n <= 0:
@@ -122,7 +126,7 @@ def _count(n: Any, name: str) -> int:
     return int(n)
 
 
-def _seed_rng(seed: Any) -> np.random.Generator:
+def _seed_rng(seed: SeedLike) -> np.random.Generator:
     return as_generator(seed, "seed")
 
 
@@ -136,14 +140,52 @@ def _tn(rng: np.random.Generator, shape, clip: float) -> np.ndarray:
     return z
 
 
+@dataclass(frozen=True)
+class UnitFactors:
+    """Random factors of one unit (:func:`draw_factors`), applied by :func:`perturb_modal`.
+    Exact functions of the deviates ``z`` (no approximation).
+
+    Attributes
+    ----------
+    freq : ndarray
+        ``exp(freq_rel z_f)``, shape ``(n_modes,)``: factor of each mode's natural frequency.
+    damping : ndarray
+        ``exp(damping_log z_d)``, shape ``(n_modes,)``: factor of each mode's damping ratio.
+    residue : ndarray
+        ``1 + residue_rel z_r``, shape ``(n_modes,)``: factor of each mode's residue
+        (:func:`perturb_modal` leaves the rigid-body modes' at 1).
+    gain : float
+        ``1 + gain_rel z_g``: factor of the actuator's overall gain.
+    z : dict
+        The truncated standard normal deviates: ``"f"``, ``"d"``, ``"r"`` (arrays of
+        ``n_modes``) and ``"g"`` (a float), as drawn or as given to :func:`draw_factors`.
+    """
+
+    freq: np.ndarray
+    damping: np.ndarray
+    residue: np.ndarray
+    gain: float
+    z: dict
+
+
+def _factors_meta(f: UnitFactors) -> dict:
+    """The four factors of ``f`` (without the deviates), as a unit's ``meta`` records them."""
+    return {"freq": f.freq, "damping": f.damping, "residue": f.residue, "gain": f.gain}
+
+
 def draw_factors(n_modes: int, rng: np.random.Generator, spread: Spread | None = None,
-                 z: dict | None = None) -> dict:
-    """Random factors for one unit: ``{"freq": (n,), "damping": (n,), "residue": (n,), "gain": float}``.
+                 z: dict | None = None) -> UnitFactors:
+    """Random factors for one unit.
 
     ``freq = exp(freq_rel z_f)``, ``damping = exp(damping_log z_d)``,
     ``residue = 1 + residue_rel z_r``, ``gain = 1 + gain_rel z_g`` with truncated standard normals
     ``z``; pass ``z`` (a dict with keys ``f, d, r, g``) to impose the normal deviates, as the
-    hierarchical generator does. Also returns the deviates under ``"z"``.
+    hierarchical generator does.
+
+    Returns
+    -------
+    UnitFactors
+        The four factors and the deviates ``z``.
     """
     sp = _spread(spread)
     n = _count(n_modes, "n_modes")
@@ -153,31 +195,34 @@ def draw_factors(n_modes: int, rng: np.random.Generator, spread: Spread | None =
     if z is None:
         z = {"f": _tn(rng, n, sp.clip), "d": _tn(rng, n, sp.clip), "r": _tn(rng, n, sp.clip),
              "g": float(_tn(rng, 1, sp.clip)[0])}
-    return {
-        "freq": np.exp(sp.freq_rel * np.asarray(z["f"])),
-        "damping": np.exp(sp.damping_log * np.asarray(z["d"])),
-        "residue": 1.0 + sp.residue_rel * np.asarray(z["r"]),
-        "gain": 1.0 + sp.gain_rel * float(z["g"]),
-        "z": z,
-    }
+    return UnitFactors(
+        freq=np.exp(sp.freq_rel * np.asarray(z["f"])),
+        damping=np.exp(sp.damping_log * np.asarray(z["d"])),
+        residue=1.0 + sp.residue_rel * np.asarray(z["r"]),
+        gain=1.0 + sp.gain_rel * float(z["g"]),
+        z=z,
+    )
 
 
-def perturb_modal(model: ModalModel, factors: dict, name: str | None = None) -> ModalModel:
-    """Apply :func:`draw_factors` output to a :class:`ModalModel` (rigid-body modes: gain only)."""
+def perturb_modal(model: ModalModel, factors: UnitFactors, name: str | None = None) -> ModalModel:
+    """Apply :func:`draw_factors` output (a :class:`UnitFactors`) to a :class:`ModalModel`
+    (rigid-body modes: gain only)."""
     if not isinstance(model, ModalModel):
         raise TypeError("model must be a ModalModel")
+    if not isinstance(factors, UnitFactors):
+        raise TypeError(f"factors must be a UnitFactors (draw_factors(...)), got {type(factors).__name__}")
     n = model.n_modes
     for key in ("freq", "damping", "residue"):
-        if np.shape(factors[key]) != (n,):
-            raise ValueError(f"factors[{key!r}] must have one entry per mode ({n}), got {np.shape(factors[key])}")
+        if np.shape(getattr(factors, key)) != (n,):
+            raise ValueError(f"factors.{key} must have one entry per mode ({n}), "
+                             f"got {np.shape(getattr(factors, key))}")
     rigid = model.freq_hz == 0
-    res = np.where(rigid, 1.0, factors["residue"])
-    return model.scaled(freq=factors["freq"], damping=factors["damping"], residue=res, gain=factors["gain"],
-                        name=name)
+    res = np.where(rigid, 1.0, factors.residue)
+    return model.scaled(freq=factors.freq, damping=factors.damping, residue=res, gain=factors.gain, name=name)
 
 
-def dual_stage_sets(n: int = 5, seed: Any = 0, spread: Any = None, Ts: float = TS_IEEJ,
-                    case: Any = "nominal") -> list[DualStagePlant]:
+def dual_stage_sets(n: int = 5, seed: SeedLike = 0, spread: Spread | float | None = None, Ts: float = TS_IEEJ,
+                    case: int | str = "nominal") -> list[DualStagePlant]:
     """``n`` dual-stage plants (VCM + milli-actuator pairs) drawn around the IEEJ benchmark case.
 
     For the data-driven chapter (Bagherieh & Horowitz use five VCM and five MA responses, Fig. 4,
@@ -201,14 +246,13 @@ def dual_stage_sets(n: int = 5, seed: Any = 0, spread: Any = None, Ts: float = T
         meta = {"source": "IEEJ benchmark modal models (Atsumi 2022) with hddlib.hardware.population spread",
                 "seed": seed if not isinstance(seed, np.random.Generator) else "generator",
                 "unit": i, "base_case": case, "spread": asdict(sp),
-                "vcm_factors": {k: v for k, v in fv.items() if k != "z"},
-                "pzt_factors": {k: v for k, v in fp.items() if k != "z"}}
+                "vcm_factors": _factors_meta(fv), "pzt_factors": _factors_meta(fp)}
         out.append(DualStagePlant.from_modal(vcm, pzt, Ts, f"dual-stage unit {i}", None, meta))
     return out
 
 
-def suspension_population_modal(n_arms: int = 4, n_per_arm: int = 9, seed: Any = 0,
-                                spread: Any = None) -> list[dict]:
+def suspension_population_modal(n_arms: int = 4, n_per_arm: int = 9, seed: SeedLike = 0,
+                                spread: Spread | float | None = None) -> list[dict]:
     """Modal parameters of the hierarchical PZT-suspension population (Kinney et al., Sec. II).
 
     For each arm ``a`` and each of its suspensions ``j``, every normal deviate is
@@ -238,13 +282,12 @@ def suspension_population_modal(n_arms: int = 4, n_per_arm: int = 9, seed: Any =
             fp = draw_factors(pzt0.n_modes, rng, sp, z=z)
             pzt = perturb_modal(pzt0, fp, f"PZT suspension arm {a} #{j}")
             units.append({"arm": a, "index": j, "pzt": pzt, "vcm": vcm,
-                          "pzt_factors": {k: v for k, v in fp.items() if k != "z"},
-                          "vcm_factors": {k: v for k, v in fv.items() if k != "z"}})
+                          "pzt_factors": _factors_meta(fp), "vcm_factors": _factors_meta(fv)})
     return units
 
 
-def suspension_population(n_arms: int = 4, n_per_arm: int = 9, seed: Any = 0, spread: Any = None,
-                          pd_bandwidth_hz: float = 200.0) -> list[control.StateSpace]:
+def suspension_population(n_arms: int = 4, n_per_arm: int = 9, seed: SeedLike = 0,
+                          spread: Spread | float | None = None, pd_bandwidth_hz: float = 200.0) -> list[control.StateSpace]:
     """The Kinney et al. population: ``n_arms x n_per_arm`` PZT suspensions on the LDV rig (continuous).
 
     Unit ``a * n_per_arm + j`` is suspension ``j`` on arm ``a`` (arm-major order), built by

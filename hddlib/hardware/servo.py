@@ -38,15 +38,33 @@ whose numerator/denominator are in powers of ``z`` (multiply through by ``z^n``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
 import scipy.linalg as sla
 import scipy.signal
+from numpy.typing import ArrayLike
 
 from ..frequency import check_Ts
 from ..validation import as_generator, check_int, check_real_array, is_time_series
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Protocol, TypeAlias
+
+    from ..validation import SeedLike
+
+    class Sampler(Protocol):
+        """A disturbance that draws its own samples (e.g. those of :mod:`hddlib.hardware.disturbances`)."""
+
+        def sample(self, n: int, Ts: float, rng: np.random.Generator) -> ArrayLike: ...
+
+    #: A disturbance as :func:`resolve_signal` takes it: ``None``, a noise level, a time series, a
+    #: :class:`Sampler` or a list/tuple of these (summed).
+    SignalSpec: TypeAlias = "float | ArrayLike | Sampler | Sequence[SignalSpec] | None"
+    #: A discrete state-space model as :func:`simulate_ss` takes it.
+    StateSpaceLike: TypeAlias = control.StateSpace | tuple[ArrayLike, ...] | list[ArrayLike]
 
 __all__ = [
     "UnstableLoopError",
@@ -80,7 +98,7 @@ class UnstableLoopError(ValueError):
 # --------------------------------------------------------------------------------------------
 # discrete state-space helpers
 # --------------------------------------------------------------------------------------------
-def as_discrete(sys: Any, Ts: float, name: str = "sys") -> control.StateSpace:
+def as_discrete(sys: control.LTI | float, Ts: float, name: str = "sys") -> control.StateSpace:
     """Return ``sys`` as a discrete ``control.StateSpace`` with sampling time ``Ts`` (seconds).
 
     * a continuous LTI system is discretised by zero-order hold (``control.sample_system``, in
@@ -195,7 +213,7 @@ def _block_length(n: int, m: int, p: int) -> int:
     return 64 if m * p <= 12 else 32
 
 
-def simulate_ss(sys: Any, w: Any, x0: Any = None, return_state: bool = False):
+def simulate_ss(sys: StateSpaceLike, w: ArrayLike, x0: ArrayLike | None = None, return_state: bool = False):
     """Simulate a discrete state-space system, fast and exactly.
 
     ``x[k+1] = A x[k] + B w[k]``, ``y[k] = C x[k] + D w[k]``, ``k = 0..N-1``, from ``x0``
@@ -253,7 +271,7 @@ def simulate_ss(sys: Any, w: Any, x0: Any = None, return_state: bool = False):
     return (y, x) if return_state else y
 
 
-def simulate_ss_direct(sys: Any, w: Any, x0: Any = None) -> np.ndarray:
+def simulate_ss_direct(sys: StateSpaceLike, w: ArrayLike, x0: ArrayLike | None = None) -> np.ndarray:
     """Reference implementation: the plain state-space recursion, one sample at a time.
 
     Same interface as :func:`simulate_ss` (without ``return_state``); slow (pure Python), for
@@ -274,7 +292,7 @@ def simulate_ss_direct(sys: Any, w: Any, x0: Any = None) -> np.ndarray:
     return y
 
 
-def frequency_response(sys: Any, freq_hz: Any, chunk: int = 1024) -> np.ndarray:
+def frequency_response(sys: control.StateSpace, freq_hz: ArrayLike, chunk: int = 1024) -> np.ndarray:
     """SISO frequency response of a discrete ``control.StateSpace`` on many frequencies, fast.
 
     A thin wrapper of :func:`hddlib.frequency.evaluate` (the evaluator of
@@ -404,7 +422,8 @@ def _lc(*terms: tuple[float, dict]) -> dict:
 # --------------------------------------------------------------------------------------------
 # signals
 # --------------------------------------------------------------------------------------------
-def resolve_signal(spec: Any, n: int, Ts: float, rng: np.random.Generator, name: str) -> np.ndarray | None:
+def resolve_signal(spec: SignalSpec, n: int, Ts: float, rng: np.random.Generator,
+                   name: str) -> np.ndarray | None:
     """Turn a disturbance specification into a time series of ``n`` samples (or ``None``).
 
     ``spec`` may be ``None`` (absent), a number (white Gaussian noise with that standard deviation,
@@ -454,7 +473,7 @@ def resolve_signal(spec: Any, n: int, Ts: float, rng: np.random.Generator, name:
     return x
 
 
-def _describe(spec: Any) -> Any:
+def _describe(spec: SignalSpec) -> str | list | None:
     if spec is None:
         return None
     if isinstance(spec, (list, tuple)):
@@ -466,7 +485,7 @@ def _describe(spec: Any) -> Any:
     return type(spec).__name__
 
 
-def three_sigma(x: Any) -> float:
+def three_sigma(x: ArrayLike) -> float:
     """Three standard deviations of a record (mean removed), in the record's units.
 
     The HDD industry's measure of track-following accuracy (Bagherieh & Horowitz Sec. V-B; the
@@ -484,7 +503,7 @@ def three_sigma(x: Any) -> float:
     return float(3.0 * np.std(a))
 
 
-def pes_spectrum(x: Any, Ts: float, nperseg: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def pes_spectrum(x: ArrayLike, Ts: float, nperseg: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power spectral density of a PES record by Welch's method.
 
     Hann window, 50 % overlap, mean removed; ``nperseg`` defaults to ``min(N, 4096)`` samples
@@ -513,11 +532,37 @@ def pes_spectrum(x: Any, Ts: float, nperseg: int | None = None) -> tuple[np.ndar
 class ServoResult:
     """Time records of one track-following simulation (``n`` samples at ``Ts``).
 
-    ``pes`` = e = r - y (true position error, nm); ``pes_measured`` = e + n (what the controller
-    sees, nm); ``u_vcm``, ``u_pzt`` = controller outputs (actuator input units); ``y_vcm``,
-    ``y_pzt`` = actuator outputs (nm), ``y`` = head position (nm); ``controller_input`` = e_c.
-    PZT signals are ``None`` in a single-stage loop. ``meta`` records structure, seed and the
-    disturbances used."""
+    Returned by :meth:`ServoLoop.simulate`; signals as in the module docstring, every record of
+    shape ``(n,)``.
+
+    Attributes
+    ----------
+    Ts : float
+        Sampling time, s.
+    pes : ndarray
+        ``e = r - y``, the true position error, nm.
+    pes_measured : ndarray
+        ``e_m = e + n``, the measured PES (what the controller sees), nm.
+    u_vcm : ndarray
+        ``u_v``, the VCM command of the controller (actuator input units; the input disturbance
+        ``w_v`` not included).
+    u_pzt : ndarray or None
+        ``u_m``, the PZT command (actuator input units); ``None`` in a single-stage loop.
+    y_vcm : ndarray
+        ``y_v = P_v (u_v + w_v)``, the VCM's contribution to the head position, nm.
+    y_pzt : ndarray or None
+        ``y_m = P_m (u_m + w_m)``, the PZT's contribution, nm; ``None`` in a single-stage loop.
+    y : ndarray
+        ``y = y_v + y_m``, the head position, nm.
+    controller_input : ndarray
+        ``e_c = e_m + A [e_m, e_c]``, the controller input with the add-on ``A``, nm (equal to
+        ``pes_measured`` without add-on).
+    meta : dict
+        ``structure``, ``Ts``, ``n``, ``seed``, ``order`` (states of the closed loop) and
+        ``disturbances`` (a description of each loop input);
+        :func:`~hddlib.hardware.baseline.simulate_baseline` adds ``dropped_transient`` (samples
+        cut from the start).
+    """
 
     Ts: float
     pes: np.ndarray
@@ -574,8 +619,10 @@ class ServoLoop:
         The closed loop is unstable.
     """
 
-    def __init__(self, vcm: Any, Kv: Any, pzt: Any = None, Km: Any = None, *, structure: str | None = None,
-                 pzt_model: Any = None, addon: Any = None, Ts: float | None = None):
+    def __init__(self, vcm: control.LTI | float, Kv: control.LTI | float,
+                 pzt: control.LTI | float | None = None, Km: control.LTI | float | None = None, *,
+                 structure: str | None = None, pzt_model: control.LTI | float | None = None,
+                 addon: control.LTI | None = None, Ts: float | None = None):
         if Ts is None:
             if isinstance(vcm, control.LTI) and control.isdtime(vcm, strict=True) and vcm.dt is not True:
                 Ts = float(vcm.dt)
@@ -684,7 +731,7 @@ class ServoLoop:
             )
 
     # ---- frequency domain ---------------------------------------------------------------
-    def response(self, output: str, input: str, freq_hz: Any) -> np.ndarray:
+    def response(self, output: str, input: str, freq_hz: ArrayLike) -> np.ndarray:
         """Closed-loop frequency response from ``input`` (one of ``LOOP_INPUTS``) to ``output``
         (one of ``LOOP_OUTPUTS``) on ``freq_hz`` (Hz, below Nyquist)."""
         if output not in LOOP_OUTPUTS:
@@ -697,13 +744,13 @@ class ServoLoop:
                          np.asarray(cl.D)[i, j], dt=self.Ts)
         return frequency_response(sub, freq_hz)
 
-    def sensitivity(self, freq_hz: Any) -> np.ndarray:
+    def sensitivity(self, freq_hz: ArrayLike) -> np.ndarray:
         """``E_{r→e}``: the sensitivity function of the whole loop (add-on included)."""
         return self.response("pes", "runout", freq_hz)
 
     # ---- time domain --------------------------------------------------------------------
-    def simulate(self, n: int, runout: Any = None, noise: Any = None, vcm_input: Any = None,
-                 pzt_input: Any = None, seed: Any = 0) -> ServoResult:
+    def simulate(self, n: int, runout: SignalSpec = None, noise: SignalSpec = None,
+                 vcm_input: SignalSpec = None, pzt_input: SignalSpec = None, seed: SeedLike = 0) -> ServoResult:
         """Simulate ``n`` samples from rest.
 
         Parameters

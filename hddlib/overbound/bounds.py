@@ -80,12 +80,53 @@ _CERT_GRID = 8193  # dense grid on [0, pi] for the positivity part of the certif
 class OverboundResult:
     """A solved over-bound. Coefficients are in the data's units (``Phi = beta/alpha``).
 
-    ``A``, ``B``: trigonometric coefficients ``[A_0 .. A_n]``, ``[B_0 .. B_n]`` (``A_0 = 1``).
-    ``g``: the value the returned coefficients achieve on the design grid (after polishing, see
-    :func:`overbound`), ``g_bisect``: the bisection's feasible end, ``g_lo``: a value shown
-    infeasible (or a valid lower bound); ``gamma``: ``g`` (relative) or ``sqrt(g)``
-    (control-relevant). ``events``: solver
-    incidents (panics, fallbacks). ``seconds``: wall time of the bisection; ``n_solves``.
+    :attr:`gamma`: ``g`` (relative) or ``sqrt(g)`` (control-relevant).
+
+    Attributes
+    ----------
+    method : str
+        ``"sdp"`` (positivity on the whole circle, Theorem 1) or ``"lp"`` (at the grid points
+        only).
+    kind : str
+        ``"relative"`` (Section VI-C) or ``"control"`` (VI-D): how ``gamma`` is read from ``g``.
+    order : int
+        Degree ``n`` of the numerator and denominator of the weight.
+    freq_hz : ndarray
+        The design grid, Hz, shape ``(N,)``.
+    Ts : float
+        Sampling time of the weight, s.
+    A : ndarray
+        Denominator coefficients ``[A_0 .. A_n]`` of ``alpha`` (Eq. 15), ``A_0 = 1``
+        (dimensionless), shape ``(n + 1,)``.
+    B : ndarray
+        Numerator coefficients ``[B_0 .. B_n]`` of ``beta``, in the squared units of ``W_l``,
+        shape ``(n + 1,)``.
+    g : float
+        The value the returned coefficients achieve on the design grid, ``max_k (Phi_k -
+        U_0,k)/U_1,k`` after polishing (see :func:`overbound`; not below the smallest admissible
+        ``g``): a verdict at the design points.
+    g_lo : float
+        A value shown infeasible by the bisection (or a valid lower bound: the given ``g_lo``, or
+        the smallest ``g`` with ``W_u >= W_l`` on the grid).
+    t_star : float
+        The auxiliary ``t*`` of the fixed-``g`` test at ``g_bisect`` (scaled relaxed upper-bound
+        rows; ``<= 0`` is feasible).
+    n_solves : int
+        Convex solves of the bisection (the tie-break solve not counted).
+    seconds : float
+        Wall time of the bisection and the tie-break solve, s.
+    build_seconds : float
+        Time to build the problem (the cvxpy problem for the SDP), s.
+    rtol : float
+        Relative tolerance of the bisection (``g_hi - g_lo <= rtol g_hi``).
+    eps : float
+        Positivity margin of Eq. (19) on the normalised spectra.
+    events : list
+        Solver incidents and decisions as text (panics, SCS fallbacks, rejected answers, a bound
+        met at the smallest admissible ``g``, an unused tie-break, a polish that raised ``g``),
+        also logged at INFO.
+    g_bisect : float
+        The bisection's feasible end (``nan`` when not set).
     """
 
     method: str
@@ -659,15 +700,34 @@ def overbound(freq_hz, Ts: float, lower, upper0, upper1, order: int, method: str
 
 @dataclass
 class DenseCheck:
-    """A bound evaluated on a dense grid (beyond the paper).
+    """A bound evaluated on a dense grid (beyond the paper): every verdict holds on the dense grid
+    only.
 
-    ``min_spectrum``: min over the dense grid of ``alpha/mean|alpha|`` and ``beta/mean|beta|`` (the
-    normalised denominator and numerator spectra; negative means the weight cannot be spectrally
-    factored).
-    ``negative``: mask of dense points where ``alpha <= 0`` or ``beta <= 0`` (breaks of the curve).
-    ``violation_db``: ``20 log10(W_l/|W|)`` per dense point (``+inf`` where negative); positive
-    values violate the lower bound. ``worst_violation_db`` its maximum (``<= 0`` means the bound
-    holds on the dense grid); ``worst_freq_hz`` where it occurs.
+    Attributes
+    ----------
+    freq_hz : ndarray
+        The dense grid, Hz, shape ``(M,)``.
+    magnitude : ndarray
+        ``|W| = sqrt(beta/alpha)`` per dense point, ``nan`` where ``alpha`` or ``beta`` is not
+        positive, shape ``(M,)``.
+    min_spectrum : float
+        Min over the dense grid of ``alpha/mean|alpha|`` and ``beta/mean|beta|`` (the normalised
+        denominator and numerator spectra; negative means the weight cannot be spectrally
+        factored).
+    negative : ndarray
+        Boolean mask of dense points where ``alpha <= 0`` or ``beta <= 0`` (breaks of the curve),
+        shape ``(M,)``.
+    violation_db : ndarray
+        ``20 log10(W_l/|W|)`` per dense point, dB (``+inf`` where negative), shape ``(M,)``;
+        positive values violate the lower bound.
+    worst_violation_db : float
+        Its maximum, dB (``<= 0`` means the lower bound holds on the dense grid).
+    worst_freq_hz : float
+        Where it occurs, Hz.
+    upper_violation_db : ndarray or None
+        ``20 log10(|W|/W_u)`` per dense point at the result's ``g``, dB (``+inf`` where negative),
+        shape ``(M,)``; positive values violate the upper bound. ``None`` when no upper bound was
+        given.
     """
 
     freq_hz: np.ndarray
@@ -750,21 +810,34 @@ def check_dense(result: OverboundResult, freq_dense, lower_dense, upper0_dense=N
 
 @dataclass
 class RefinementResult:
-    """Grid refinement history: one ``(result, check)`` per round; ``result``/``check`` the last."""
+    """Grid refinement history (:func:`refine_overbound`); :attr:`result` / :attr:`check` are the
+    last round's.
+
+    Attributes
+    ----------
+    rounds : list
+        One ``(OverboundResult, DenseCheck)`` pair per round, in order.
+    design_idx : list
+        Sorted indices into the dense grid of the design points: those of the last round, plus
+        the points its check added when the rounds ran out (``max_rounds``) before the bound held.
+    """
 
     rounds: list
     design_idx: list
 
     @property
     def result(self) -> OverboundResult:
+        """The last round's over-bound."""
         return self.rounds[-1][0]
 
     @property
     def check(self) -> DenseCheck:
+        """The last round's check on the dense grid."""
         return self.rounds[-1][1]
 
     @property
     def converged(self) -> bool:
+        """The lower bound holds on the whole dense grid (the upper bound is not part of it)."""
         return self.check.worst_violation_db <= 0
 
 

@@ -119,13 +119,37 @@ def closed_loop_stable(P, K) -> tuple[bool, float]:
 
 @dataclass
 class RobustDesign:
-    """Result of :func:`design_robust_lag`.
+    """Result of :func:`design_robust_lag`. ``bandwidth_hz``, ``crossover_hz`` and the peaks are
+    verdicts on the grids; ``pole_radius`` is exact.
 
-    ``K`` the controller, ``k`` its DC gain, ``corners_hz`` its poles (Hz; ``corner_hz`` the
-    first), ``bandwidth_hz`` the highest frequency with ``|T| >= 1/sqrt(2)``, ``crossover_hz``
-    the highest with ``|L| >= 1``, ``peak_WT`` the largest ``|W T|`` on the check grid,
-    ``pole_radius`` the largest nominal closed-loop pole radius, ``peak_S_db``/``peak_T_db`` the
-    largest ``|S|``, ``|T|`` (dB) on the performance grid, ``target`` the ``|W T|`` limit.
+    Attributes
+    ----------
+    K : TransferFunction
+        The controller ``lowpass_controller(k, corners_hz, Ts)`` (:func:`lowpass_controller`), a
+        discrete ``control.TransferFunction`` with the plant's ``dt``.
+    k : float
+        Its DC gain: the largest admissible gain found in ``[k_min, k_max]`` (logarithmic scan,
+        then bisection).
+    corner_hz : float
+        The first of ``corners_hz``, Hz.
+    bandwidth_hz : float
+        The highest frequency of the check and performance grids where the nominal ``|T| >=
+        1/sqrt(2)``, Hz; 0 if none.
+    peak_WT : float
+        The largest ``|W T|`` of the nominal loop on the check grid (dimensionless, at most
+        ``target``).
+    pole_radius : float
+        The largest nominal closed-loop pole radius (exact; ``< 1``).
+    crossover_hz : float
+        The highest frequency of the check and performance grids where the nominal ``|L| >= 1``,
+        Hz; ``nan`` if none.
+    target : float
+        The ``|W T|`` limit.
+    corners_hz : tuple
+        The controller's pole corners ``f_i``, Hz (poles at ``exp(-2 pi f_i Ts)``).
+    peak_S_db, peak_T_db : float
+        The largest ``|S|``, ``|T|`` on the performance grid, dB: of the nominal model and, with
+        ``frf_perf``, of every measured unit on its lines (the worst of both).
     """
 
     K: object
