@@ -68,7 +68,7 @@ def reset_defaults() -> None:
     defaults.update(_DEFAULTS)
 
 
-def _thread_count(n: Any) -> int:
+def _thread_count(n: int | None) -> int:
     """``n``, or ``defaults["blas_threads"]`` for ``None``, checked: an integer ``>= 1``."""
     name = "n"
     if n is None:

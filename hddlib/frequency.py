@@ -9,15 +9,24 @@ Conventions used across ``hddlib`` (see the book's introduction):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import lti as _lti
 from .config import with_blas_threads
 from .validation import check_complex_array, check_frf, check_grid, check_int, check_real, check_Ts, describe
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    #: FRF data as one object (:func:`as_frf_data`): an :class:`FRFData`, a SISO python-control FRD or a
+    #: list of FRDs on one grid (a population).
+    FRFObject: TypeAlias = "FRFData | control.FrequencyResponseData | Sequence[control.FrequencyResponseData]"
 
 __all__ = [
     "FRFData",
@@ -34,13 +43,13 @@ __all__ = [
 ]
 
 
-def db(x: Any) -> np.ndarray:
+def db(x: ArrayLike) -> np.ndarray:
     """Magnitude in decibels, ``20 log10 |x|`` (zeros map to ``-inf`` without a warning)."""
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(np.abs(np.asarray(x)))
 
 
-def _grid_ends(f_min: Any, f_max: Any, positive: bool) -> tuple[float, float]:
+def _grid_ends(f_min: float, f_max: float, positive: bool) -> tuple[float, float]:
     lo = check_real(f_min, "f_min", lo=0.0, lo_open=positive, unit="Hz")
     hi = check_real(f_max, "f_max", lo=0.0, lo_open=True, unit="Hz")
     if not lo < hi:
@@ -113,7 +122,7 @@ def _ss_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
 
 
 @with_blas_threads  # as lti.freqresp: the same bits whatever the machine's BLAS thread setting
-def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
+def evaluate(sys: control.LTI, freq_hz: ArrayLike) -> np.ndarray:
     """Frequency response of a python-control LTI system on a grid in Hz.
 
     :func:`hddlib.lti.freqresp` on a checked grid (the evaluation is the same, to the bit): the
@@ -176,7 +185,8 @@ def evaluate(sys: Any, freq_hz: Any) -> np.ndarray:
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 
-def check_population(freq_hz: Any, frf: Any = None, Ts: float | None = None, name: str = "frf", *,
+def check_population(freq_hz: ArrayLike | FRFObject, frf: ArrayLike | None = None, Ts: float | None = None,
+                     name: str = "frf", *,
                      miso: bool = False, nonzero: bool = True,
                      sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """A population of measured FRFs on one grid: the one population check of ``hddlib``.
@@ -315,12 +325,12 @@ class FRFData:
         return control.FrequencyResponseData(r, 2 * np.pi * self.freq_hz, **kw)
 
 
-def _is_sampled(dt: Any) -> bool:
+def _is_sampled(dt: float | bool | None) -> bool:
     """``True`` for a python-control ``dt`` that states a sampling time (a number ``> 0``)."""
     return not isinstance(dt, (bool, np.bool_)) and dt is not None and float(dt) > 0
 
 
-def _is_frf_input(x: Any) -> bool:
+def _is_frf_input(x: ArrayLike | FRFObject) -> bool:
     """``True`` for what :func:`as_frf_data` takes in place of a grid: an :class:`FRFData`, a
     ``control.FrequencyResponseData`` or a non-empty list or tuple of them (and nothing else)."""
     if isinstance(x, (FRFData, control.FrequencyResponseData)):
@@ -329,7 +339,8 @@ def _is_frf_input(x: Any) -> bool:
             and all(isinstance(d, control.FrequencyResponseData) for d in x))
 
 
-def _from_frds(data: Any, Ts: Any, name: str) -> FRFData:
+def _from_frds(data: control.FrequencyResponseData | Sequence[control.FrequencyResponseData], Ts: float | None,
+               name: str) -> FRFData:
     """:class:`FRFData` of one SISO FRD (response ``(n_freq,)``) or a list of them on one grid
     (``(n_units, n_freq)``): the inverse of :meth:`FRFData.to_frd`, with the arithmetic of
     :func:`hddlib.io.from_frd` (``freq_hz = omega / (2 pi)``, lines sorted by frequency)."""
@@ -373,7 +384,8 @@ def _from_frds(data: Any, Ts: Any, name: str) -> FRFData:
         raise type(exc)(f"{name}: {exc}") from None
 
 
-def as_frf_data(data: Any, response: Any = None, Ts: Any = None, *, name: str = "freq_hz",
+def as_frf_data(data: FRFObject | ArrayLike, response: ArrayLike | None = None, Ts: float | None = None, *,
+                name: str = "freq_hz",
                 response_name: str = "response", Ts_name: str = "Ts", single: bool = False,
                 require_Ts: bool = False) -> FRFData:
     """FRF data given in any of the package's three forms, as :class:`FRFData`.
@@ -475,7 +487,7 @@ def as_frf_data(data: Any, response: Any = None, Ts: Any = None, *, name: str = 
     return frf
 
 
-def _refuse_complex_grid(freq_hz: Any, usage: str) -> None:
+def _refuse_complex_grid(freq_hz: ArrayLike, usage: str) -> None:
     """A grid holding complex values is FRF values passed in the grid's place (the order of the
     arguments swapped): ``TypeError`` naming the order ``usage``, never a silently wrong answer."""
     if np.iscomplexobj(freq_hz) and np.any(np.imag(freq_hz) != 0):
@@ -483,8 +495,9 @@ def _refuse_complex_grid(freq_hz: Any, usage: str) -> None:
                         "the grid first; swap the arguments")
 
 
-def _frf_args(data: Any, response: Any, Ts: Any, *, name: str, response_name: str, Ts_name: str = "Ts",
-              single: bool = False, require_Ts: bool = False) -> tuple[Any, Any, Any]:
+def _frf_args(data: FRFObject | ArrayLike, response: ArrayLike | None, Ts: float | None, *, name: str,
+              response_name: str, Ts_name: str = "Ts", single: bool = False,
+              require_Ts: bool = False) -> tuple[ArrayLike, ArrayLike | None, float | None]:
     """``(freq_hz, response, Ts)`` of the FRF data at a public boundary: an FRFData or
     control.FRD(s) in the grid's position is unpacked through :func:`as_frf_data`; anything else
     comes back unchanged, for the caller's own (raw-form) checks and messages."""
@@ -495,7 +508,7 @@ def _frf_args(data: Any, response: Any, Ts: Any, *, name: str, response_name: st
     return frf.freq_hz, frf.response, frf.Ts
 
 
-def hinf_norm_grid(H: Any) -> float:
+def hinf_norm_grid(H: ArrayLike) -> float:
     """Peak magnitude of a SISO response sampled on a grid (a lower bound of the H-infinity norm).
 
     Raises ``ValueError`` for an empty or non-finite ``H`` (a NaN would otherwise be silently
@@ -510,7 +523,7 @@ def hinf_norm_grid(H: Any) -> float:
     return float(np.max(np.abs(h)))
 
 
-def h2_norm_grid(H: Any, freq_hz: Any = None, Ts: float | None = None) -> float:
+def h2_norm_grid(H: ArrayLike | FRFObject, freq_hz: ArrayLike | None = None, Ts: float | None = None) -> float:
     """H2 norm of a discrete-time SISO response from samples on ``[0, Nyquist)``.
 
     Trapezoidal rule for ``sqrt( (1/pi) \\int_0^pi |H(e^{jw})|^2 dw )``; accurate only when the grid

@@ -48,6 +48,7 @@ from typing import Any
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .frequency import FRFData, check_Ts
 from .validation import check_coherence, check_grid, describe
@@ -63,7 +64,7 @@ _NEAR_KEY_RE = re.compile(r"^\s*#+\s*(ts|units|format|meta)\s*:", re.IGNORECASE)
 _OWN_META = ("units", "unit_names", "source")
 
 
-def _path(path: Any, name: str = "path") -> Path:
+def _path(path: str | os.PathLike[str], name: str = "path") -> Path:
     """``path`` as a :class:`~pathlib.Path`; ``TypeError`` naming the argument for anything else."""
     if isinstance(path, (bool, np.bool_)) or not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"{name} must be a file path (str or os.PathLike), got {describe(path)}")
@@ -128,7 +129,7 @@ def _names(frf: FRFData, unit_names) -> list[str]:
     return names
 
 
-def _check_frf(frf: Any, name: str = "frf") -> FRFData:
+def _check_frf(frf: FRFData, name: str = "frf") -> FRFData:
     if not isinstance(frf, FRFData):
         raise TypeError(f"{name} must be hddlib.frequency.FRFData, got {type(frf).__name__}; "
                         "build one with FRFData(freq_hz, response, Ts)")
@@ -169,7 +170,7 @@ def _extra_meta(meta: dict, stacklevel: int = 3) -> dict:
     return keep
 
 
-def _freq_vector(freq_hz: Any, source: str, name: str = "frequencies") -> np.ndarray:
+def _freq_vector(freq_hz: ArrayLike, source: str, name: str = "frequencies") -> np.ndarray:
     """The frequencies as a 1-D float array; a matrix (more than one axis longer than 1) is an error."""
     f = np.asarray(freq_hz)
     try:

@@ -49,15 +49,24 @@ import math
 import numbers
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
 import scipy.linalg as sla
 import scipy.optimize as sopt
+from numpy.typing import ArrayLike
 
 from .config import with_blas_threads
 from .validation import check_frf, describe
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    #: A system description accepted by the functions below (see the module docstring): a python-control
+    #: model, a tuple ``(A, B, C, D)`` of real matrices or a pair ``(num, den)`` in powers of ``z^-1``.
+    SystemLike: TypeAlias = (control.StateSpace | control.TransferFunction | tuple[ArrayLike, ...]
+                             | list[ArrayLike])
 
 __all__ = [
     "freqresp",
@@ -128,7 +137,7 @@ class _Sys:
         return self.D.shape == (1, 1)
 
 
-def _real_matrix(x: Any, name: str) -> np.ndarray:
+def _real_matrix(x: ArrayLike, name: str) -> np.ndarray:
     if isinstance(x, (str, bytes, dict, set)) or x is None:
         raise TypeError(f"{name} must be a real matrix, got {describe(x)}")
     try:
@@ -147,7 +156,7 @@ def _real_matrix(x: Any, name: str) -> np.ndarray:
     return a
 
 
-def _check_Ts_arg(Ts: Any, zero_ok: bool) -> float | None:
+def _check_Ts_arg(Ts: float | None, zero_ok: bool) -> float | None:
     if Ts is None:
         return None
     if isinstance(Ts, np.ndarray) and Ts.ndim == 0 and Ts.dtype.kind in "iuf":
@@ -161,7 +170,7 @@ def _check_Ts_arg(Ts: Any, zero_ok: bool) -> float | None:
     return T
 
 
-def _poly_desc(c: Any, name: str) -> np.ndarray:
+def _poly_desc(c: ArrayLike, name: str) -> np.ndarray:
     a = _real_matrix(c, name)
     a = np.atleast_1d(a)
     if a.ndim != 1:
@@ -229,7 +238,7 @@ def _tf_elements(sys: control.TransferFunction, improper_ok: bool = False):
     return els, p, m
 
 
-def _parse(sys: Any, Ts: Any, name: str = "sys", timebase_none: float | None = None,
+def _parse(sys: SystemLike, Ts: float | None, name: str = "sys", timebase_none: float | None = None,
            evaluate_only: bool = False) -> _Sys:
     """Canonical :class:`_Sys` of any accepted description (see the module docstring).
 
@@ -326,7 +335,7 @@ def _nonempty(s: _Sys, name: str) -> _Sys:
     return s
 
 
-def _real_freqs(freq_hz: Any, name: str = "freq_hz") -> np.ndarray:
+def _real_freqs(freq_hz: ArrayLike, name: str = "freq_hz") -> np.ndarray:
     """``freq_hz`` as a 1-D float array of real numbers (a type error for anything else)."""
     if isinstance(freq_hz, (str, bytes, dict, set)) or freq_hz is None:
         raise TypeError(f"{name} must be an array of frequencies in Hz, got {describe(freq_hz)}")
@@ -336,7 +345,7 @@ def _real_freqs(freq_hz: Any, name: str = "freq_hz") -> np.ndarray:
     return np.atleast_1d(f.astype(float))
 
 
-def _freqs(freq_hz: Any, dt: float, name: str = "freq_hz") -> np.ndarray:
+def _freqs(freq_hz: ArrayLike, dt: float, name: str = "freq_hz") -> np.ndarray:
     f = _real_freqs(freq_hz, name)
     if f.ndim != 1 or f.size == 0:
         raise ValueError(f"{name} must be a scalar or a non-empty 1-D array in Hz, got shape {f.shape}")
@@ -623,7 +632,7 @@ def _response(s: _Sys, f: np.ndarray, pts: np.ndarray | None = None, chunk: int 
 
 
 @_one_blas_thread
-def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
+def freqresp(sys: SystemLike, freq_hz: ArrayLike, Ts: float | None = None) -> np.ndarray:
     """Frequency response ``H(e^{j 2 pi f Ts})`` (discrete) or ``H(j 2 pi f)`` (continuous).
 
     Parameters
@@ -690,7 +699,7 @@ def freqresp(sys: Any, freq_hz: Any, Ts: float | None = None) -> np.ndarray:
     return out[0, 0] if out.shape[:2] == (1, 1) else out
 
 
-def zinv_powers(freq_hz: Any, Ts: float, n: int) -> np.ndarray:
+def zinv_powers(freq_hz: ArrayLike, Ts: float, n: int) -> np.ndarray:
     """``(n_freq, n)`` matrix of ``z^-k``, ``k = 0 .. n-1``, at ``z = exp(j 2 pi f Ts)``, by integer
     powers of ``z^-1`` (the monomial basis of a linear parameterisation, and the arithmetic of
     ``polyval_zinv(..., method="powers")``). ``ValueError``/``TypeError`` for a ``Ts`` that is not
@@ -703,7 +712,7 @@ def zinv_powers(freq_hz: Any, Ts: float, n: int) -> np.ndarray:
     return zinv[:, None] ** np.arange(int(n))[None, :]
 
 
-def _poly_Ts(Ts: Any) -> float:
+def _poly_Ts(Ts: float) -> float:
     """The sampling time of a polynomial in ``z^-1``: a positive, finite number of seconds."""
     T = _check_Ts_arg(Ts, zero_ok=False)
     if T is None:
@@ -711,7 +720,7 @@ def _poly_Ts(Ts: Any) -> float:
     return T
 
 
-def _poly_freqs(freq_hz: Any) -> np.ndarray:
+def _poly_freqs(freq_hz: ArrayLike) -> np.ndarray:
     """Frequencies (Hz) of a polynomial evaluation: numeric and finite (O(F), no sorting)."""
     f = _real_freqs(freq_hz)
     if not np.all(np.isfinite(f)):
@@ -719,7 +728,7 @@ def _poly_freqs(freq_hz: Any) -> np.ndarray:
     return f
 
 
-def polyval_zinv(coef: Any, freq_hz: Any, Ts: float, method: str = "horner") -> np.ndarray:
+def polyval_zinv(coef: ArrayLike, freq_hz: ArrayLike, Ts: float, method: str = "horner") -> np.ndarray:
     """``sum_k coef[..., k] z^-k`` at ``z = exp(j 2 pi f Ts)``: the package's one evaluator of
     bare polynomials in ``z^-1``.
 
@@ -881,7 +890,7 @@ def _certificate(s: _Sys, tol: float = 0.0) -> StabilityCertificate:
 
 
 @_one_blas_thread
-def is_stable(sys: Any, tol: float = 0.0, Ts: float | None = None) -> StabilityCertificate:
+def is_stable(sys: SystemLike, tol: float = 0.0, Ts: float | None = None) -> StabilityCertificate:
     """Stability of a discrete or continuous LTI model from the eigenvalues of its ``A``.
 
     Parameters
@@ -936,7 +945,7 @@ def is_stable(sys: Any, tol: float = 0.0, Ts: float | None = None) -> StabilityC
 
 
 @_one_blas_thread
-def pole_radius(sys: Any, Ts: float | None = None) -> float:
+def pole_radius(sys: SystemLike, Ts: float | None = None) -> float:
     """Spectral radius ``max |lambda_i(A)|`` of a discrete system, ``max Re(lambda_i)`` of a
     continuous one.
 
@@ -968,7 +977,7 @@ def pole_radius(sys: Any, Ts: float | None = None) -> float:
     return _certificate(_parse(sys, Ts)).radius
 
 
-def _parse_loop(L: Any, Ts: Any, hint: str) -> _Sys:
+def _parse_loop(L: SystemLike, Ts: float | None, hint: str) -> _Sys:
     """A SISO, well-posed loop ``L`` (negative feedback) parsed; ``hint`` says what to do with a
     MIMO one."""
     s = _parse(L, Ts, "L")
@@ -981,7 +990,7 @@ def _parse_loop(L: Any, Ts: Any, hint: str) -> _Sys:
 
 
 @_one_blas_thread
-def closed_loop(L: Any, Ts: float | None = None) -> control.StateSpace:
+def closed_loop(L: SystemLike, Ts: float | None = None) -> control.StateSpace:
     """Sensitivity ``S = 1 / (1 + L)`` of a SISO loop as a python-control ``StateSpace``.
 
     Built with ``control.feedback(1, L)`` on a state-space realisation of ``L`` (transfer
@@ -1312,7 +1321,7 @@ def _refine(eng: _Engine, glb: float, xlb: float, tol: float):
     return best_v, best_x
 
 
-def _check_tol(tol: Any) -> float:
+def _check_tol(tol: float) -> float:
     if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real):
         raise TypeError(f"tol must be a real number, got {describe(tol)}")
     t = float(tol)
@@ -1341,7 +1350,7 @@ def _boundary_pole(s: _Sys):
 
 
 @_one_blas_thread
-def peak_gain(sys: Any, tol: float = 1e-8, Ts: float | None = None, *,
+def peak_gain(sys: SystemLike, tol: float = 1e-8, Ts: float | None = None, *,
               stable_only: bool = True) -> PeakGain:
     """Peak of ``sigma_max(H)`` over the whole unit circle (discrete) or ``omega >= 0``
     (continuous): the H-infinity norm of a stable system, by a level-set method.
@@ -1652,7 +1661,7 @@ def _loop_crossings(eng: _Engine):
 
 
 @_one_blas_thread
-def margins(L: Any, Ts: float | None = None) -> Margins:
+def margins(L: SystemLike, Ts: float | None = None) -> Margins:
     """Gain, phase and stability margins of a SISO loop model, every crossover found exactly.
 
     Parameters
@@ -1734,7 +1743,7 @@ def margins(L: Any, Ts: float | None = None) -> Margins:
 
 
 @_one_blas_thread
-def frf_margins(freq_hz: Any, L: Any) -> Margins:
+def frf_margins(freq_hz: ArrayLike, L: ArrayLike) -> Margins:
     """Margins from FRF data of a SISO loop: verdicts **on the measured lines** only.
 
     Parameters
@@ -1980,7 +1989,7 @@ class PointResponse:
     (2+0j)
     """
 
-    def __init__(self, sys: Any, Ts: float | None = None) -> None:
+    def __init__(self, sys: SystemLike, Ts: float | None = None) -> None:
         if isinstance(sys, control.TransferFunction):
             raise ValueError("PointResponse needs a state-space model; realise the transfer function "
                              "first (control.ss(sys)) or use freqresp")
@@ -2004,7 +2013,7 @@ class PointResponse:
         self._V = (C(V.real), C(V.imag))
         self._Ab, self._Bb, self._Cb = C(ev.Ab), C(ev.Bb[:, 0]), C(ev.Cb)
 
-    def __call__(self, z: Any, refine: int = 2) -> np.ndarray:
+    def __call__(self, z: ArrayLike, refine: int = 2) -> np.ndarray:
         """The response at the points ``z`` (complex, any shape): ``(outputs, *z.shape)``.
 
         ``refine``: steps of iterative refinement (``0``, ``1`` or ``2``; class docstring)."""

@@ -9,12 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .frequency import db
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 __all__ = [
     "STYLE_FILE",
@@ -45,7 +49,7 @@ COLORS = {
 }
 
 #: Line styles for recurring roles, so a "true model" or a "bound" looks alike in every chapter.
-ROLE: dict[str, dict[str, Any]] = {
+ROLE: dict[str, dict[str, str | float]] = {
     "true": {"color": COLORS["grey"], "lw": 1.0, "ls": "-"},
     "measured": {"color": COLORS["blue"], "lw": 0.9, "ls": "-", "alpha": 0.8},
     "nominal": {"color": COLORS["red"], "lw": 1.8, "ls": "-"},
@@ -99,7 +103,7 @@ def sharp_inline_figures() -> bool:
     return True
 
 
-def finish_freq_axis(ax: Any, f_min: float | None = None, f_max: float | None = None) -> None:
+def finish_freq_axis(ax: Axes, f_min: float | None = None, f_max: float | None = None) -> None:
     """Log frequency axis in Hz with the house label."""
     ax.set_xscale("log")
     ax.set_xlabel("Frequency [Hz]")
@@ -143,7 +147,7 @@ def _style(role: str | None, kw: dict) -> dict:
     return base
 
 
-def plot_mag(ax: Any, freq_hz: Any, H: Any, role: str | None = None, **kw: Any):
+def plot_mag(ax: Axes, freq_hz: ArrayLike, H: ArrayLike, role: str | None = None, **kw: Any):
     """Plot ``20 log10 |H|`` against frequency in Hz. ``H`` may be ``(n_freq,)`` or
     ``(n_curves, n_freq)``; extra keywords go to ``Axes.plot``. Returns the lines."""
     H = np.atleast_2d(np.asarray(H))
@@ -154,7 +158,8 @@ def plot_mag(ax: Any, freq_hz: Any, H: Any, role: str | None = None, **kw: Any):
     return lines
 
 
-def plot_phase(ax: Any, freq_hz: Any, H: Any, role: str | None = None, unwrap: bool = True, **kw: Any):
+def plot_phase(ax: Axes, freq_hz: ArrayLike, H: ArrayLike, role: str | None = None, unwrap: bool = True,
+               **kw: Any):
     """Plot the phase of ``H`` in degrees (unwrapped along frequency by default)."""
     H = np.atleast_2d(np.asarray(H))
     lines = []
@@ -166,7 +171,7 @@ def plot_phase(ax: Any, freq_hz: Any, H: Any, role: str | None = None, unwrap: b
     return lines
 
 
-def plot_bode(axes: Iterable[Any], freq_hz: Any, H: Any, role: str | None = None, **kw: Any):
+def plot_bode(axes: Iterable[Axes], freq_hz: ArrayLike, H: ArrayLike, role: str | None = None, **kw: Any):
     """Magnitude and phase on the two axes from :func:`bode_axes`."""
     am, ap = axes
     plot_mag(am, freq_hz, H, role=role, **kw)

@@ -9,7 +9,7 @@ numbers back with :func:`decode_number`. Re-exported by ``hddlib.reproduce``.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, SupportsFloat
 
 __all__ = ["encode_number", "decode_number", "encode_tree"]
 
@@ -17,7 +17,7 @@ __all__ = ["encode_number", "decode_number", "encode_tree"]
 _NONFINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
 
 
-def encode_number(v: Any) -> float | str | None:
+def encode_number(v: SupportsFloat | None) -> float | str | None:
     """A metric value for JSON: a finite float as is, ``inf``/``-inf``/``NaN`` as the strings
     ``"inf"``, ``"-inf"``, ``"nan"``, ``None`` as ``null``.
 

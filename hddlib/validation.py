@@ -26,9 +26,20 @@ TypeError: Ts must be a positive sampling time in seconds (a real number), got T
 from __future__ import annotations
 
 import numbers
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    #: What :func:`as_generator` accepts as a seed: an integer ``>= 0``, a ``numpy.random.SeedSequence`` or a
+    #: ``numpy.random.Generator`` (``None`` where a function allows it).
+    SeedLike: TypeAlias = int | np.integer | np.random.SeedSequence | np.random.Generator
+
+_T = TypeVar("_T")
 
 __all__ = [
     "describe",
@@ -73,7 +84,7 @@ def _is_real_scalar(x: Any) -> bool:
 # ---------------------------------------------------------------------------------------------
 # scalars
 # ---------------------------------------------------------------------------------------------
-def check_real(x: Any, name: str, *, lo: float | None = None, hi: float | None = None,
+def check_real(x: float | None, name: str, *, lo: float | None = None, hi: float | None = None,
                lo_open: bool = False, hi_open: bool = False, finite: bool = True,
                unit: str = "", none_ok: bool = False) -> float | None:
     """A real number (``bool`` and complex rejected) within ``[lo, hi]`` (ends open on request).
@@ -98,12 +109,12 @@ def check_real(x: Any, name: str, *, lo: float | None = None, hi: float | None =
     return v
 
 
-def check_positive(x: Any, name: str, unit: str = "", *, none_ok: bool = False) -> float | None:
+def check_positive(x: float | None, name: str, unit: str = "", *, none_ok: bool = False) -> float | None:
     """A finite real number ``> 0`` (see :func:`check_real`)."""
     return check_real(x, name, lo=0.0, lo_open=True, unit=unit, none_ok=none_ok)
 
 
-def check_Ts(Ts: Any, name: str = "Ts") -> float:
+def check_Ts(Ts: float, name: str = "Ts") -> float:
     """A sampling time in seconds: a finite real number ``> 0`` (``True`` is not 1 s).
 
     Raises
@@ -122,7 +133,7 @@ def check_Ts(Ts: Any, name: str = "Ts") -> float:
     return T
 
 
-def check_int(n: Any, name: str, *, min_value: int | None = None, max_value: int | None = None,
+def check_int(n: int | float | None, name: str, *, min_value: int | None = None, max_value: int | None = None,
               none_ok: bool = False) -> int | None:
     """An integer (an integral float such as ``3.0`` is accepted; ``bool``, NaN, ``2.5`` are not).
 
@@ -144,7 +155,7 @@ def check_int(n: Any, name: str, *, min_value: int | None = None, max_value: int
     return i
 
 
-def check_choice(x: Any, name: str, choices) -> Any:
+def check_choice(x: _T, name: str, choices: Sequence[_T]) -> _T:
     """``x`` must be one of ``choices`` (compared with ``==``; strings are case-sensitive)."""
     try:
         ok = any(isinstance(x, type(c)) and not isinstance(x, (bool, np.bool_)) and x == c for c in choices)
@@ -158,7 +169,7 @@ def check_choice(x: Any, name: str, choices) -> Any:
 # ---------------------------------------------------------------------------------------------
 # arrays
 # ---------------------------------------------------------------------------------------------
-def _as_array(x: Any, name: str, kind: str) -> np.ndarray:
+def _as_array(x: ArrayLike, name: str, kind: str) -> np.ndarray:
     if x is None:
         raise TypeError(f"{name} must be an array of {kind} numbers, got None")
     if isinstance(x, (str, bytes, dict, set)):
@@ -189,7 +200,7 @@ def _check_shape(a: np.ndarray, name: str, ndim=None, shape=None) -> None:
             raise ValueError(f"{name} must have shape {want}, got {a.shape}")
 
 
-def check_real_array(x: Any, name: str, *, ndim=None, shape=None, finite: bool = True,
+def check_real_array(x: ArrayLike, name: str, *, ndim=None, shape=None, finite: bool = True,
                      positive: bool = False, nonneg: bool = False, nonempty: bool = True,
                      unit: str = "") -> np.ndarray:
     """A real float array: ``TypeError`` for complex or non-numeric data, ``ValueError`` for a
@@ -218,7 +229,7 @@ def check_real_array(x: Any, name: str, *, ndim=None, shape=None, finite: bool =
     return a
 
 
-def check_complex_array(x: Any, name: str, *, ndim=None, shape=None, finite: bool = True,
+def check_complex_array(x: ArrayLike, name: str, *, ndim=None, shape=None, finite: bool = True,
                         require_complex: bool = False, nonzero: bool = False,
                         nonempty: bool = True) -> np.ndarray:
     """A complex array (frequency-response values).
@@ -248,7 +259,7 @@ def check_complex_array(x: Any, name: str, *, ndim=None, shape=None, finite: boo
     return a
 
 
-def check_grid(freq_hz: Any, Ts: float | None = None, name: str = "freq_hz", *,
+def check_grid(freq_hz: ArrayLike, Ts: float | None = None, name: str = "freq_hz", *,
                positive: bool = False, sorted_grid: bool = True, min_size: int = 1) -> np.ndarray:
     """A frequency grid in Hz: 1-D, finite, ``>= 0`` (``> 0`` with ``positive``), strictly
     increasing (or only unique with ``sorted_grid=False``), at least ``min_size`` points, and for
@@ -279,7 +290,7 @@ def check_grid(freq_hz: Any, Ts: float | None = None, name: str = "freq_hz", *,
     return f
 
 
-def check_frf(freq_hz: Any, G: Any, Ts: float | None = None, name: str = "frf", *,
+def check_frf(freq_hz: ArrayLike, G: ArrayLike, Ts: float | None = None, name: str = "frf", *,
               layout: str = "population", nonzero: bool = False, require_complex: bool = True,
               sorted_grid: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Frequency-response data on a grid: the one FRF check of ``hddlib``.
@@ -345,7 +356,7 @@ def check_frf(freq_hz: Any, G: Any, Ts: float | None = None, name: str = "frf", 
     return f, A
 
 
-def check_coherence(c: Any, shape, name: str = "coherence") -> np.ndarray:
+def check_coherence(c: ArrayLike, shape, name: str = "coherence") -> np.ndarray:
     """Magnitude-squared coherence: real, of the given shape, every value in ``[0, 1]``."""
     a = check_real_array(c, name, shape=shape, nonempty=False)
     if np.any((a < 0) | (a > 1)):
@@ -354,7 +365,7 @@ def check_coherence(c: Any, shape, name: str = "coherence") -> np.ndarray:
     return a
 
 
-def check_weights(w: Any, name: str, n: int) -> np.ndarray:
+def check_weights(w: ArrayLike, name: str, n: int) -> np.ndarray:
     """``n`` finite, non-negative real weights (quadrature or fit weights) with a positive sum."""
     a = check_real_array(w, name, shape=(n,), nonneg=True)
     if not np.sum(a) > 0:
@@ -369,7 +380,8 @@ _SEED_HELP = ("pass an integer >= 0, a numpy.random.SeedSequence or a numpy.rand
               "(numpy.random.default_rng(seed))")
 
 
-def as_seed_sequence(seed: Any, name: str = "seed", *, allow_none: bool = False) -> np.random.SeedSequence:
+def as_seed_sequence(seed: int | np.integer | np.random.SeedSequence | None, name: str = "seed", *,
+                     allow_none: bool = False) -> np.random.SeedSequence:
     """A ``numpy.random.SeedSequence`` from an int ``>= 0`` or a ``SeedSequence``.
 
     ``None`` (fresh OS entropy, not reproducible) only with ``allow_none``.
@@ -387,7 +399,8 @@ def as_seed_sequence(seed: Any, name: str = "seed", *, allow_none: bool = False)
     return np.random.SeedSequence(int(seed))
 
 
-def as_generator(seed: Any, name: str = "seed", *, allow_none: bool = False) -> np.random.Generator:
+def as_generator(seed: SeedLike | None, name: str = "seed", *,
+                 allow_none: bool = False) -> np.random.Generator:
     """A ``numpy.random.Generator`` from an int ``>= 0``, a ``SeedSequence`` or a ``Generator``
     (returned as is, so the caller's stream advances).
 

@@ -16,11 +16,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import production as pr
+
+if TYPE_CHECKING:
+    import argparse
+    from collections.abc import Callable
+
+    from .controller_store import StoredController
+    from .experiments.capstone import ShippedController
 
 __all__ = ["CONTROLLER_NAMES", "controller_cache_dir", "controller_cache_path", "resolve_controller", "add_cli",
            "cli_main", "YIELD_FILES", "CSV_COLUMNS"]
@@ -31,7 +38,7 @@ CONTROLLER_NAMES = ("baseline", "data-driven", "data-driven+addon", "nominal-w",
                     "data-driven+notch", "data-driven-tight+notch")
 
 
-def _capstone_controller(name: str) -> Any:
+def _capstone_controller(name: str) -> ShippedController:
     from .experiments import capstone as cp
 
     if name == "data-driven":
@@ -141,7 +148,8 @@ def controller_cache_path(name: str) -> Path:
     return controller_cache_dir() / f"{name}-{__version__}-{key}.json"
 
 
-def resolve_controller(spec: str, design: bool = True, log: Any = None) -> tuple[Any, str]:
+def resolve_controller(spec: str, design: bool = True,
+                       log: Callable[[str], object] | None = None) -> tuple[StoredController | None, str]:
     """The controller named by ``spec``: ``"baseline"`` (the hardware chapter's), a capstone
     controller of :data:`CONTROLLER_NAMES`, or the path of a file written by
     ``hddlib.controller_store.save_controller``. Returns ``(controller, description)``
@@ -187,7 +195,7 @@ def resolve_controller(spec: str, design: bool = True, log: Any = None) -> tuple
                      "a file; write a controller file with hddlib.controller_store.save_controller(ctrl, path)")
 
 
-def add_cli(subparsers: Any) -> None:
+def add_cli(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``yield`` subcommand to an argparse subparsers object (used by ``python -m hddlib``)."""
     y = subparsers.add_parser("yield", help="production-lot yield of a controller on Dask")
     y.add_argument("--drives", type=int, required=True,
@@ -234,7 +242,7 @@ def _csv_rows(d: dict, spec: pr.YieldSpec, audio: bool) -> str:
     return "\n".join(lines) + ("\n" if lines else "")
 
 
-def cli_main(args: Any) -> int:
+def cli_main(args: argparse.Namespace) -> int:
     """Run the ``yield`` subcommand; returns the exit code: 2 for bad arguments (checked, with
     ``--out`` and the controller, before any drive is evaluated), 1 when the cluster cannot be
     reached or fails or the outputs cannot be written, 130 on Ctrl-C; one line on stderr for each.
@@ -250,7 +258,7 @@ def cli_main(args: Any) -> int:
     from . import _atomic
     from .strict_json import encode_tree
 
-    def fail(msg: Any, code: int = 2) -> int:
+    def fail(msg: str | Exception, code: int = 2) -> int:
         print(f"python -m hddlib yield: error: {msg}", file=sys.stderr)
         return code
 

@@ -39,14 +39,19 @@ sees), not the continuous response at ``j 2 pi f``.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, Literal
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..frequency import FRFData, check_grid, check_Ts, evaluate
 from ..validation import as_seed_sequence, check_positive
 from .servo import _describe, _Net, as_discrete, resolve_signal, simulate_ss
+
+if TYPE_CHECKING:
+    from .servo import SignalSpec
 
 __all__ = ["excited_lines", "rig_controller", "measure_frf", "measure_population", "double_integrator_weights"]
 
@@ -69,7 +74,7 @@ def _smooth_at_least(n: int) -> int:
     return best
 
 
-def excited_lines(freq_hz: Any, Ts: float, period: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+def excited_lines(freq_hz: ArrayLike, Ts: float, period: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """The excited lines a request maps onto (see the module docstring).
 
     Returns ``(lines_hz, k, N)``: the line frequencies in Hz, their DFT indices and the period in
@@ -100,7 +105,7 @@ def excited_lines(freq_hz: Any, Ts: float, period: int | None = None) -> tuple[n
     return k / (N * Ts), k, N
 
 
-def double_integrator_weights(freq_hz: Any, bandwidth_hz: float = 100.0) -> np.ndarray:
+def double_integrator_weights(freq_hz: ArrayLike, bandwidth_hz: float = 100.0) -> np.ndarray:
     """Multisine line weights for a double-integrator-like actuator measured in closed loop.
 
     ``w = (f² + (2 f_b)²) / f_0²``: rising like ``f²`` above the rig loop's bandwidth ``f_b``, so
@@ -121,7 +126,7 @@ def _is_stable_discrete(sys: control.StateSpace) -> bool:
     return A.size == 0 or float(np.max(np.abs(np.linalg.eigvals(A)))) < 1.0 - 1e-9
 
 
-def rig_controller(plant: Any, Ts: float, bandwidth_hz: float = 100.0) -> control.TransferFunction:
+def rig_controller(plant: control.LTI, Ts: float, bandwidth_hz: float = 100.0) -> control.TransferFunction:
     """A low-bandwidth lead (PD-like) controller that holds a double-integrator-like actuator.
 
     ``C(s) = k (1 + s/ω_z) / (1 + s/ω_p)`` with ``ω_z = ω_c / 3``, ``ω_p = 3 ω_c`` (about 53° of
@@ -149,7 +154,7 @@ def rig_controller(plant: Any, Ts: float, bandwidth_hz: float = 100.0) -> contro
     )
 
 
-def _rig_loop(Pd: control.StateSpace, C: Any, Ts: float) -> control.StateSpace:
+def _rig_loop(Pd: control.StateSpace, C: control.LTI, Ts: float) -> control.StateSpace:
     """Closed loop of the rig: inputs [r (excitation at the plant input), d (disturbance and
     noise on the measured output), w (input disturbance)], outputs [y_meas, u]."""
     net = _Net(3)
@@ -189,10 +194,11 @@ def _excitation(kind: str, k: np.ndarray, N: int, Ts: float, rng: np.random.Gene
 MAX_RECORD_SAMPLES = 50_000_000
 
 
-def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisine", n_avg: int = 16,
-                noise: Any = None, controller: Any = None, seed: int | np.random.SeedSequence = 0,
-                amplitude: float | None = None, target_rms_nm: float = 10.0, line_weights: Any = None,
-                input_disturbance: Any = None, period: int | None = None, n_transient: int | None = None,
+def measure_frf(plant: control.LTI, freq_hz: ArrayLike, Ts: float, excitation: str = "multisine",
+                n_avg: int = 16, noise: SignalSpec = None, controller: control.LTI | Literal["open"] | None = None,
+                seed: int | np.random.SeedSequence | np.random.Generator = 0, amplitude: float | None = None,
+                target_rms_nm: float = 10.0, line_weights: ArrayLike | None = None,
+                input_disturbance: SignalSpec = None, period: int | None = None, n_transient: int | None = None,
                 estimator: str = "indirect", bandwidth_hz: float = 100.0) -> FRFData:
     """Measure the FRF of ``plant`` by running the experiment in simulated discrete time.
 
@@ -393,7 +399,8 @@ def measure_frf(plant: Any, freq_hz: Any, Ts: float, excitation: str = "multisin
     return FRFData(lines, G, Ts=Ts, coherence=coh, meta=meta)
 
 
-def measure_population(plants: Any, freq_hz: Any, Ts: float, seed: int = 0, controller: Any = None,
+def measure_population(plants: Iterable[control.LTI] | control.LTI, freq_hz: ArrayLike, Ts: float,
+                       seed: int = 0, controller: control.LTI | Literal["open"] | None = None,
                        bandwidth_hz: float = 100.0, **kwargs: Any) -> FRFData:
     """Measure every unit of a population with the same rig settings.
 

@@ -14,7 +14,7 @@ The models are exact: ZOH discretisation of the continuous modal model with the 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -22,6 +22,9 @@ import numpy as np
 from ..validation import as_generator, check_int, check_real, check_Ts
 from .models import ModalModel, c2d_zoh_delay
 from .population import draw_factors, perturb_modal
+
+if TYPE_CHECKING:
+    from ..validation import SeedLike
 
 __all__ = ["TS", "DELAY_S", "KP", "NOMINAL", "vcm_family"]
 
@@ -40,7 +43,7 @@ NOMINAL = ModalModel(
 )
 
 
-def vcm_family(n: int = 30, seed: Any = 0, Ts: float = TS,
+def vcm_family(n: int = 30, seed: SeedLike = 0, Ts: float = TS,
                delay_s: float = DELAY_S) -> tuple[list[control.StateSpace], list[ModalModel]]:
     """``n`` units of the family, drawn around :data:`NOMINAL` (unit 0 is a random unit too).
 

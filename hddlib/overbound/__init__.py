@@ -13,6 +13,8 @@ multiplicative-uncertainty weight:
 * :mod:`.robust` — a simple robustly stabilising controller designed from the weight (Fig. 4).
 """
 
+from __future__ import annotations
+
 from .bounds import (
     DenseCheck,
     OverboundResult,
