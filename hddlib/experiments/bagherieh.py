@@ -80,12 +80,12 @@ __all__ = [
     "ChapterData", "NoiseModels", "DesignOutcome", "IterationHistory", "ScenarioLoops", "Compensators",
     "WeightBound", "ClosedLoopView", "Verification", "Margins", "ScenarioMetrics", "Reduction", "Certificate",
     "H2Values", "ReducedLoop", "ReducedCheck", "ShadowDesign", "StopDecision", "PointwiseFloor",
-    "Fig13Experiment",
+    "Fig13Experiment", "Fig15Disk",
     "chapter_data", "noise_models", "subsampled_data", "true_frf", "fig13_weights", "design_kwargs",
     "design_outcome", "design", "use_design", "iterations", "precompute_designs", "history", "loops",
     "compensators", "weight_bounds", "closed_loop_at", "verification", "margins", "table1", "table2", "table3",
     "scenario_metrics", "reduction", "reduced_controller", "certify_controller", "h2_values", "reduced_check",
-    "fig13_experiment", "shadow_designs", "stop_decision", "stop_knife_edge", "metrics", "clear_caches",
+    "fig13_experiment", "fig15_disk", "shadow_designs", "stop_decision", "stop_knife_edge", "metrics", "clear_caches",
 ]
 
 #: Seed of the drives and of the rig (explicit, reproducible).
@@ -878,6 +878,29 @@ class Fig13Experiment:
     simo_worst_label: str | None
 
 
+@dataclass(frozen=True)
+class Fig15Disk:
+    """The illustrative disk of Fig. 15 (appendix proof of Theorem IV.1), :func:`fig15_disk`.
+
+    At one frequency the disk centred at ``z0 = Ñ X + M̃ Y`` with radius ``r = γ⁻¹ σ̄(W X Ñ)``
+    excludes the origin; turning the axes by ``f(jω) = conj(z0)/|z0|`` puts it in the open right
+    half plane, the linear condition ``Re(f z0) > r``. Illustrative values, not data.
+
+    Attributes
+    ----------
+    center : complex
+        The disk's centre ``z0``.
+    radius : float
+        Its radius ``r`` (> 0).
+    margin : float
+        Distance of the disk from the origin, ``|z0| - r`` (> 0: the origin is excluded).
+    """
+
+    center: complex
+    radius: float
+    margin: float
+
+
 # ------------------------------------------------------------------------------ argument checks
 def _name(name) -> str:
     if not isinstance(name, str) or name not in SCENARIOS:
@@ -1395,6 +1418,19 @@ def precompute_designs(keys=REPRODUCE_DESIGNS, workers: int | None = None, seed:
             _GIVEN[key] = pickle.loads(d)
             out[key[:3]] = DESIGN_SECONDS[key[:3]] = sec
     return out
+
+
+def fig15_disk(center: complex = 2.0 + 1.2j, radius: float = 1.1) -> Fig15Disk:
+    """The disk Fig. 15 draws, checked: it must exclude the origin (``|center| > radius > 0``),
+    the premise of the construction (Theorem IV.1). Raises ``ValueError`` otherwise."""
+    center = complex(center)
+    radius = float(radius)
+    if not (np.isfinite(center) and np.isfinite(radius) and radius > 0):
+        raise ValueError(f"center must be a finite complex number and radius a positive number, got "
+                         f"{center!r} and {radius!r}")
+    if abs(center) <= radius:
+        raise ValueError("center must lie outside the disk (|center| > radius) for the construction")
+    return Fig15Disk(center, radius, abs(center) - radius)
 
 
 # ---------------------------------------------------------------------- what the figures show

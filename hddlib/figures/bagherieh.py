@@ -572,7 +572,7 @@ def reproduce(out_dir: Path):
     ch = BE.chapter_data()
     for fn, fid in ((diagrams.bagherieh_fig01, "fig01"), (diagrams.bagherieh_fig02, "fig02"),
                     (diagrams.bagherieh_fig03, "fig03"), (diagrams.bagherieh_fig15, "fig15")):
-        figs.append(save_figure(fn()[0], out_dir, fid))
+        figs.append(save_figure(fn(), out_dir, fid))
     figs.append(save_figure(fig04(ch), out_dir, "fig04"))
     figs.append(save_figure(fig05(BE.noise_models()), out_dir, "fig05"))
     t_designs = time.perf_counter()

@@ -3,8 +3,8 @@
 Small drawing primitives (:class:`Diagram`: blocks, summing junctions, wires with arrow heads) and
 the block diagrams of the papers that are not data plots: Fig. 1 of Kinney et al.; Figs. 1, 2, 3
 and 15 of Bagherieh & Horowitz. (The Chen & Tomizuka diagrams live in :mod:`hddlib.figures.chen`
-and use the same primitives.) Each diagram function returns ``(fig, data)``: the figure and the geometry it drew (empty
-for most).
+and use the same primitives.) Each diagram function returns its figure; the one diagram drawn from
+numbers (Fig. 15) takes them from ``hddlib.experiments.bagherieh.fig15_disk``.
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def kinney_fig01():
     d.wire([(3.4, 1.1), (4.2, 1.1)], "$z_2 = W_2 S r$", (4.7, 1.0), ha="left")
     d.frame(4.1, 1.45, 8.7, 4.1, r"$P_\Delta = (1 + W_1\Delta)P$")
     d.text(8.85, 3.9, r"$\|\Delta\|_\infty < 1$", fontsize=9, ha="left")
-    return d.fig, {}
+    return d.fig
 
 
 def bagherieh_fig01():
@@ -152,7 +152,7 @@ def bagherieh_fig01():
     d.wire([(9.9, 0.7), (9.12, 0.7)], "n", (9.5, 0.75))
     d.wire([(8.88, 0.7), (1.6, 0.7), (1.6, 1.88)])
     d.text(3.3, 2.7, "controller (n outputs)", fontsize=9)
-    return d.fig, {}
+    return d.fig
 
 
 def bagherieh_fig02():
@@ -177,7 +177,7 @@ def bagherieh_fig02():
         d.wire([(4.6, y0 - 0.48), (4.6, y1 + 0.48)])
     d.wire([(8.4, 2.6), (9.4, 2.6), (9.4, 4.2), (8.4, 4.2)])
     d.text(9.55, 3.3, "$k < K$", fontsize=9, ha="left")
-    return d.fig, {}
+    return d.fig
 
 
 def bagherieh_fig03():
@@ -214,17 +214,21 @@ def bagherieh_fig03():
     d.wire([(10.6, 2.8), (10.6, 0.57)])
     d.wire([(11.6, 0.45), (10.72, 0.45)], "n", (11.3, 0.5))
     d.wire([(10.48, 0.45), (1.1, 0.45), (1.1, 2.68)])
-    return d.fig, {}
+    return d.fig
 
 
-def bagherieh_fig15(center: complex = 2.0 + 1.2j, radius: float = 1.1):
+def bagherieh_fig15(disk=None):
     """Fig. 15 of Bagherieh & Horowitz (appendix proof of Theorem IV.1): at one frequency the disk
     centred at ``z0 = Ñ X + M̃ Y`` with radius ``r = γ⁻¹ σ̄(W X Ñ)`` excludes the origin, so a line
     ``d`` through the origin misses it; rotating the axes by ``f(jω)`` makes ``d`` the new
     imaginary axis and puts the disk in the open right half plane, which is the linear condition
-    ``Re(f z0) > r``. Drawn for an illustrative ``z0`` and ``r`` (defaults), not from data."""
-    if abs(center) <= radius:
-        raise ValueError("center must lie outside the disk (|center| > radius) for the construction")
+    ``Re(f z0) > r``. ``disk``: a ``hddlib.experiments.bagherieh.Fig15Disk`` (default: that of
+    ``fig15_disk()``, illustrative values, not data)."""
+    if disk is None:
+        from ..experiments.bagherieh import fig15_disk
+
+        disk = fig15_disk()
+    center, radius = disk.center, disk.radius
     use_style()
     fig, ax = plt.subplots(figsize=(5.6, 4.6))
     ax.set_aspect("equal")
@@ -251,5 +255,4 @@ def bagherieh_fig15(center: complex = 2.0 + 1.2j, radius: float = 1.1):
     ax.set_ylabel("Imaginary part")
     ax.set_title("Bagherieh & Horowitz, Fig. 15: disk excluded from the origin")
     ax.legend(loc="lower left")
-    margin = abs(center) - radius
-    return fig, {"center": center, "radius": radius, "margin": margin}
+    return fig

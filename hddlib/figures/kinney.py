@@ -337,7 +337,7 @@ def reproduce(out_dir: Path):
     out_dir = Path(out_dir)
     cd = KE.chapter_data()
     ids = []
-    fig, _ = kinney_fig01()
+    fig = kinney_fig01()
     ids.append(save_figure(fig, out_dir, "fig01"))
     ids.append(save_figure(fig2(cd), out_dir, "fig02"))
     ids.append(save_figure(fig3(KE.lp_vs_sdp()), out_dir, "fig03"))
