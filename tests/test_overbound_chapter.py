@@ -81,6 +81,7 @@ def test_design_indices_and_controller_inputs():
         lag_controller(-1.0, 100.0, 1e-5)
 
 
+@pytest.mark.slow
 def test_fig4_controller_meets_servo_limits_on_the_whole_band(cd):
     """Issue 10: max |S| <= 6 dB and max |T| <= 3 dB from 1 Hz to Nyquist, |W T| < 1 where W is
     backed by data, the true relative error times |T| < 1 outside the measured band, and all 36
@@ -131,6 +132,7 @@ def ex(cd):
     return K.exact_checks()
 
 
+@pytest.mark.slow
 def test_exact_peaks_match_a_dense_grid_with_local_refinement(cd, ex):
     """The chapter's exact peaks (hddlib.lti.peak_gain over the whole circle) against a 1 Hz
     grid up to Nyquist with local refinement, evaluated by python-control: the grid can only
@@ -157,6 +159,7 @@ def test_exact_peaks_match_a_dense_grid_with_local_refinement(cd, ex):
     assert ex.unit_S[j] == pytest.approx(cases[-1][1].value, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_true_units_exact_limits_and_stability(cd, ex):
     """Issue 24 C: every true loop stable by eigenvalues (none on a knife edge); the nominal
     loop meets |S| <= 6 dB and |T| <= 3 dB on the whole circle; among the true units exactly one
@@ -177,6 +180,7 @@ def test_true_units_exact_limits_and_stability(cd, ex):
     assert np.max(ex.unit_dev_T) < 1
 
 
+@pytest.mark.slow
 def test_control_relevant_family_two_ends(cd, ex):
     """Fig. 5: gamma is the trivial bound max delta_m |T| rounded up to three digits; the
     tightest (drawn) and the loosest members share it, both meet the bounds on every dense

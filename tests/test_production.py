@@ -114,6 +114,7 @@ def test_draw_lot_is_the_population_model_bit_for_bit():
             assert np.array_equal(lot[key]["r"][j], mm.residue)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_chunking_or_workers(cd):
     """Same chunks in this process or in Dask workers: the same function on the same inputs with one
     BLAS thread, so bit for bit. Other chunk sizes: every per-drive operation is per drive by design

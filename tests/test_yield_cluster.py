@@ -49,6 +49,7 @@ _SAME = ("n_drives", "yield_pct", "ci95_pct", "failures", "failure_ci95_pct", "k
          "pm_deg_min", "max_pole_radius", "worst_drives", "pes_3sigma_nm", "seed", "spec")
 
 
+@pytest.mark.slow
 def test_scheduler_and_two_workers_over_tcp_give_the_in_process_summary(tmp_path):
     t0 = time.perf_counter()
     port = _free_port()
