@@ -61,6 +61,7 @@ from ..datadriven.iterations import DESIGN_TOL, HinfSpec
 from ..datadriven.strategies import (
     STOP_RTOL,
     TF_LABELS,
+    DesignVerification,
     closed_loops_frf,
     controller_at,
     design_sequential,
@@ -439,41 +440,9 @@ class ClosedLoopView:
     bound_db: np.ndarray | None = field(repr=False)
 
 
-@dataclass(frozen=True)
-class Verification:
-    """A design checked with the true drives (:func:`verification`, from
-    :func:`~hddlib.datadriven.strategies.verify_design`).
-
-    Attributes
-    ----------
-    max_pole_radius : dict
-        ``"single"`` / ``"dual"`` -> the largest closed-loop pole modulus over the five drives
-        (eigenvalues of the Fig. 3 implementation, every internal mode): exact, ``< 1`` is stable.
-    pole_radii : dict
-        The same per drive (lists of five).
-    hinf_worst : dict
-        Constraint label -> worst ``sigma(W H)`` over the drives and the whole circle (should be
-        ``< 1``): exact for the constant weights, on a dense grid for shaped ones (``hinf_method``).
-    hinf_freq_hz : dict
-        Constraint label -> where that worst value is, Hz.
-    hinf_method : dict
-        Constraint label -> ``"exact"`` or ``"dense lines to Nyquist"``.
-    worst_hinf : float
-        The largest of ``hinf_worst``.
-    worst_label : str
-        Its constraint.
-    dense_freq_hz : ndarray
-        The dense grid (10 times the design lines, to Nyquist), Hz.
-    """
-
-    max_pole_radius: dict
-    pole_radii: dict = field(repr=False)
-    hinf_worst: dict = field(repr=False)
-    hinf_freq_hz: dict = field(repr=False)
-    hinf_method: dict = field(repr=False)
-    worst_hinf: float
-    worst_label: str
-    dense_freq_hz: np.ndarray = field(repr=False)
+#: A design checked with the true drives (:func:`verification`): the core's record, returned as
+#: :func:`~hddlib.datadriven.strategies.verify_design` makes it.
+Verification = DesignVerification
 
 
 @dataclass(frozen=True)
@@ -1608,9 +1577,7 @@ def verification(name: str, condition: str = "I", seed: int = SEED, weight_set: 
 def _verification(name: str, condition: str, weight_set: str, seed: int) -> Verification:
     d = design(name, condition, weight_set=weight_set, seed=seed)
     ch = chapter_data(seed)
-    v = verify_design(d, ch.plants, ch.f, weights=_weights(weight_set))
-    return Verification(v.max_pole_radius, v.pole_radii, v.hinf_worst, v.hinf_freq_hz,
-                        v.hinf_method, v.worst_hinf, v.worst_label, v.dense_freq_hz)
+    return verify_design(d, ch.plants, ch.f, weights=_weights(weight_set))
 
 
 def _margins_on(ctrl, f, Gv, Gm):
